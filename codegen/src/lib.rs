@@ -1,0 +1,4 @@
+//! Synthesis (numerics and certificates) and code emission for hac controllers.
+//!
+//! `numeric` is the dense linear-algebra core every synthesis step is built on.
+pub mod numeric;

@@ -1,0 +1,208 @@
+//! Eigenvalues of general and symmetric real matrices.
+//!
+//! General matrices go through nalgebra's real Schur form after a Parlett-Reinsch balancing: the
+//! plants here mix entries from 1e-4 to 1e3 (GHV lateral), and balancing by powers of two is an
+//! exact similarity that makes the Schur iteration's backward error small relative to the
+//! *balanced* norm, which is what keeps small eigenvalues (slow modes, zeros near the origin)
+//! accurate.
+
+use nalgebra::{linalg::balancing::balance_parlett_reinsch, Complex, DMatrix, DVector, Schur, SymmetricEigen};
+
+use super::error::{NumResult, NumericError};
+use super::validate;
+
+/// Iteration budget handed to nalgebra's QR iterations: generous (LAPACK uses about 30 sweeps per
+/// eigenvalue) but finite, so that a pathological input returns an error rather than spinning.
+fn iteration_budget(n: usize) -> usize {
+    1000 + 100 * n
+}
+
+/// Eigenvalues of a square real matrix, complex pairs included, sorted by real part and then by
+/// imaginary part so that reports and golden files are deterministic.
+pub fn eigenvalues(a: &DMatrix<f64>) -> NumResult<Vec<Complex<f64>>> {
+    let n = validate::square("matrix for eigenvalues", a)?;
+    if n == 0 {
+        return Ok(Vec::new());
+    }
+    let mut balanced = a.clone();
+    if a.iter().any(|&v| v != 0.0) {
+        balance_parlett_reinsch(&mut balanced);
+    }
+    let schur = Schur::try_new(balanced, f64::EPSILON, iteration_budget(n)).ok_or(
+        NumericError::DecompositionFailed {
+            what: "real Schur",
+            rows: n,
+            cols: n,
+        },
+    )?;
+    let mut ev: Vec<Complex<f64>> = schur.complex_eigenvalues().iter().copied().collect();
+    if ev.iter().any(|z| !z.re.is_finite() || !z.im.is_finite()) {
+        return Err(NumericError::DecompositionFailed {
+            what: "real Schur (non-finite eigenvalue)",
+            rows: n,
+            cols: n,
+        });
+    }
+    ev.sort_by(|x, y| x.re.total_cmp(&y.re).then(x.im.total_cmp(&y.im)));
+    Ok(ev)
+}
+
+/// Outcome of a Hurwitz test.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HurwitzCheck {
+    /// Every eigenvalue has a strictly negative real part.
+    pub hurwitz: bool,
+    /// Largest real part (`-inf` for a 0x0 matrix).
+    pub spectral_abscissa: f64,
+    /// The eigenvalues, sorted as by [`eigenvalues`].
+    pub eigenvalues: Vec<Complex<f64>>,
+}
+
+/// Largest real part of the eigenvalues.
+pub fn spectral_abscissa(a: &DMatrix<f64>) -> NumResult<f64> {
+    Ok(is_hurwitz(a)?.spectral_abscissa)
+}
+
+/// Hurwitz test with the spectral abscissa that decided it. Strict: an eigenvalue computed at
+/// exactly zero or above fails. Callers that need a stability margin compare the abscissa
+/// themselves.
+pub fn is_hurwitz(a: &DMatrix<f64>) -> NumResult<HurwitzCheck> {
+    let eigenvalues = eigenvalues(a)?;
+    let spectral_abscissa = eigenvalues
+        .iter()
+        .map(|z| z.re)
+        .fold(f64::NEG_INFINITY, f64::max);
+    Ok(HurwitzCheck {
+        hurwitz: spectral_abscissa < 0.0,
+        spectral_abscissa,
+        eigenvalues,
+    })
+}
+
+/// Eigenvalues of a symmetric matrix in ascending order. Only the symmetric part `(A + A^T)/2` is
+/// used; the input must be symmetric to a relative 1e-8 (rounding from products like `C^T C` is
+/// fine, a genuinely nonsymmetric matrix is an error).
+pub fn symmetric_eigenvalues(a: &DMatrix<f64>) -> NumResult<DVector<f64>> {
+    let n = validate::square("symmetric matrix", a)?;
+    validate::symmetric("symmetric matrix", a, 1e-8)?;
+    if n == 0 {
+        return Ok(DVector::zeros(0));
+    }
+    let s = validate::symmetrise(a);
+    let eig = SymmetricEigen::try_new(s, f64::EPSILON, iteration_budget(n)).ok_or(
+        NumericError::DecompositionFailed {
+            what: "symmetric eigen",
+            rows: n,
+            cols: n,
+        },
+    )?;
+    let mut v: Vec<f64> = eig.eigenvalues.iter().copied().collect();
+    v.sort_by(f64::total_cmp);
+    Ok(DVector::from_vec(v))
+}
+
+/// `(lambda_min, lambda_max)` of a symmetric, non-empty matrix.
+pub fn symmetric_min_max(a: &DMatrix<f64>) -> NumResult<(f64, f64)> {
+    let ev = symmetric_eigenvalues(a)?;
+    if ev.is_empty() {
+        return Err(NumericError::Empty {
+            what: "symmetric matrix",
+            rows: 0,
+            cols: 0,
+        });
+    }
+    Ok((ev[0], ev[ev.len() - 1]))
+}
+
+/// Smallest eigenvalue of a symmetric, non-empty matrix.
+pub fn symmetric_min_eigenvalue(a: &DMatrix<f64>) -> NumResult<f64> {
+    Ok(symmetric_min_max(a)?.0)
+}
+
+/// Largest eigenvalue of a symmetric, non-empty matrix.
+pub fn symmetric_max_eigenvalue(a: &DMatrix<f64>) -> NumResult<f64> {
+    Ok(symmetric_min_max(a)?.1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rotation_generator_has_imaginary_pair() {
+        let a = DMatrix::from_row_slice(2, 2, &[0.0, -3.0, 3.0, 0.0]);
+        let ev = eigenvalues(&a).unwrap();
+        assert_eq!(ev.len(), 2);
+        // Exact data, simple eigenvalues: backward-stable Schur gives errors ~ eps * ||A||.
+        assert!(ev[0].re.abs() < 1e-14 && (ev[0].im + 3.0).abs() < 1e-14);
+        assert!(ev[1].re.abs() < 1e-14 && (ev[1].im - 3.0).abs() < 1e-14);
+        let h = is_hurwitz(&a).unwrap();
+        assert!(!h.hurwitz);
+    }
+
+    #[test]
+    fn triangular_matrix_eigenvalues_are_its_diagonal() {
+        let a = DMatrix::from_row_slice(
+            4,
+            4,
+            &[
+                -1.0, 5.0, 7.0, 1e3, 0.0, -2.0, 3.0, 4.0, 0.0, 0.0, -3.0, 1e-3, 0.0, 0.0, 0.0, -4e-4,
+            ],
+        );
+        let ev = eigenvalues(&a).unwrap();
+        let want = [-3.0, -2.0, -1.0, -4e-4];
+        for (z, w) in ev.iter().zip(want) {
+            // Relative to each eigenvalue: balancing keeps the small one accurate too.
+            assert!((z.re - w).abs() <= 1e-12 * w.abs(), "{z} vs {w}");
+            assert!(z.im.abs() < 1e-12);
+        }
+        let h = is_hurwitz(&a).unwrap();
+        assert!(h.hurwitz);
+        assert!((h.spectral_abscissa + 4e-4).abs() < 1e-15);
+    }
+
+    #[test]
+    fn badly_scaled_ghv_lateral_plant_eigenvalues_match_characteristic_polynomial() {
+        // GHV lateral A_p (Appendix A.3): check that each computed eigenvalue is a root of
+        // det(lambda I - A), evaluated through the 3x3 determinant in closed form.
+        let a = DMatrix::from_row_slice(
+            3,
+            3,
+            &[-0.0697, -0.0104, -1.0, -1336.7, -2.026, -0.0075, 2.0689, -0.0015, -0.0531],
+        );
+        let ev = eigenvalues(&a).unwrap();
+        let tr = a.trace();
+        let det = a.determinant();
+        let m2 = a[(0, 0)] * a[(1, 1)] - a[(0, 1)] * a[(1, 0)] + a[(0, 0)] * a[(2, 2)]
+            - a[(0, 2)] * a[(2, 0)]
+            + a[(1, 1)] * a[(2, 2)]
+            - a[(1, 2)] * a[(2, 1)];
+        for z in &ev {
+            let p = z * z * z - z * z * tr + z * m2 - Complex::new(det, 0.0);
+            let scale = z.norm().powi(3) + z.norm().powi(2) * tr.abs() + z.norm() * m2.abs() + det.abs();
+            assert!(p.norm() <= 1e-12 * scale, "residual {} at {z}", p.norm());
+        }
+    }
+
+    #[test]
+    fn symmetric_extremes() {
+        let a = DMatrix::from_row_slice(2, 2, &[2.0, 1.0, 1.0, 2.0]);
+        let (lo, hi) = symmetric_min_max(&a).unwrap();
+        assert!((lo - 1.0).abs() < 1e-14 && (hi - 3.0).abs() < 1e-14);
+    }
+
+    #[test]
+    fn bad_inputs_are_errors() {
+        let ns = DMatrix::<f64>::zeros(2, 3);
+        assert!(matches!(eigenvalues(&ns), Err(NumericError::NotSquare { .. })));
+        let mut nan = DMatrix::<f64>::identity(2, 2);
+        nan[(1, 0)] = f64::NAN;
+        assert!(matches!(eigenvalues(&nan), Err(NumericError::NonFinite { row: 1, col: 0, .. })));
+        let asym = DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 0.0, 1.0]);
+        assert!(matches!(
+            symmetric_eigenvalues(&asym),
+            Err(NumericError::NotSymmetric { .. })
+        ));
+        assert!(eigenvalues(&DMatrix::<f64>::zeros(0, 0)).unwrap().is_empty());
+    }
+}

@@ -1,0 +1,1673 @@
+//! Syntax tree to validated [`Spec`]: names resolved, expressions evaluated in base units, every
+//! matrix checked against the declared states, inputs and outputs. Errors are collected rather
+//! than returned at the first, so one run reports everything that is wrong.
+
+use std::collections::HashMap;
+
+use nalgebra::DMatrix;
+
+use crate::ast::{self, Expr, ExprKind, Setting, Span, Value};
+use crate::diag::{suggest, SpecError};
+use crate::eval::{shape, Env, Evaluator, Val};
+use crate::spec::*;
+use crate::units::{Dim, UnitSystem};
+
+type Errs = Vec<SpecError>;
+
+fn e(code: &'static str, span: Span, msg: impl Into<String>) -> SpecError {
+    SpecError::new(code, span, msg)
+}
+
+const PLANT_KEYS: &[&str] = &[
+    "A_p", "B_p", "B_gd", "A_g", "B_gp", "C_p", "C_pz", "D_pz", "C_g", "C_gz", "A_w", "B_w", "C_w",
+];
+const PARTITION_KEYS: &[&str] = &[
+    "A_p", "B_p", "B_gd", "A_g", "B_gp", "C_p", "C_pz", "D_pz", "C_g", "C_gz",
+];
+const WHOLE_KEYS: &[&str] = &["A_w", "B_w", "C_w"];
+
+pub fn lower(file: &ast::File, src: &str) -> Result<Spec, Errs> {
+    let mut l = Lowerer {
+        errors: Vec::new(),
+        given_keys: Vec::new(),
+        units: UnitSystem::Si,
+        env: Env::new(),
+        src,
+    };
+    let spec = l.file(file);
+    if l.errors.is_empty() {
+        Ok(spec)
+    } else {
+        l.errors.sort_by_key(|e| e.span.start);
+        Err(l.errors)
+    }
+}
+
+struct Lowerer<'s> {
+    errors: Errs,
+    /// Plant keys written in the subsystem being lowered, so that a matrix that failed to
+    /// evaluate is not also reported missing.
+    given_keys: Vec<&'static str>,
+    units: UnitSystem,
+    env: Env,
+    src: &'s str,
+}
+
+/// A setting whose key was accepted, with its value still to interpret.
+struct Given<'a> {
+    key: &'static str,
+    setting: &'a Setting,
+}
+
+impl<'s> Lowerer<'s> {
+    fn push(&mut self, err: SpecError) {
+        self.errors.push(err);
+    }
+
+    fn text(&self, span: Span) -> &'s str {
+        self.src.get(span.start..span.end).unwrap_or("")
+    }
+
+    fn eval_with(&mut self, x: &Expr, env: &Env, hint: Option<&dyn Fn(&str) -> Option<String>>) -> Option<Val> {
+        let ev = Evaluator {
+            env,
+            units: self.units,
+            unbound_hint: hint,
+        };
+        match ev.eval(x) {
+            Ok(v) => Some(v),
+            Err(err) => {
+                self.push(err);
+                None
+            }
+        }
+    }
+
+    fn eval(&mut self, x: &Expr) -> Option<Val> {
+        let env = std::mem::take(&mut self.env);
+        let v = self.eval_with(x, &env, None);
+        self.env = env;
+        v
+    }
+
+    fn param(&mut self, p: &ast::Param) -> Option<(String, Mat)> {
+        let v = self.eval(&p.value)?;
+        let m = v.m.clone();
+        if !self.env.bind(&p.name.name, v) {
+            self.push(
+                e("hac::duplicate", p.name.span, format!("`{}` is defined twice in this scope", p.name.name))
+                    .label("second definition"),
+            );
+            return None;
+        }
+        Some((p.name.name.clone(), m))
+    }
+
+    /// A value that must be an expression, not `auto`.
+    fn expr_of<'a>(&mut self, s: &'a Setting) -> Option<&'a Expr> {
+        match &s.value {
+            Value::Expr(x) => Some(x),
+            Value::Auto(sp) => {
+                self.push(
+                    e("hac::auto", *sp, format!("`{}` cannot be `auto`", s.key.name))
+                        .label("give a value")
+                        .help("only design knobs that synthesis can choose accept `auto`"),
+                );
+                None
+            }
+        }
+    }
+
+    /// A bare word such as `min_norm`, `linear` or `on`.
+    fn word<'a>(&mut self, s: &'a Setting, allowed: &[&str]) -> Option<&'a str> {
+        let bad = |l: &mut Self, span: Span, found: &str| {
+            let mut err = e(
+                "hac::word",
+                span,
+                format!("`{}` must be one of {}, found `{found}`", s.key.name, list(allowed)),
+            )
+            .label("not allowed here");
+            if let Some(h) = suggest(found, allowed.iter().copied()) {
+                err = err.help(h);
+            }
+            l.push(err);
+        };
+        match &s.value {
+            Value::Expr(Expr {
+                kind: ExprKind::Name(n),
+                span,
+            }) => {
+                if allowed.contains(&n.as_str()) {
+                    Some(n.as_str())
+                } else {
+                    bad(self, *span, n);
+                    None
+                }
+            }
+            v => {
+                let sp = v.span();
+                let found = self.text(sp).to_string();
+                bad(self, sp, &found);
+                None
+            }
+        }
+    }
+
+    fn scalar_of(&mut self, x: &Expr, what: &str, want: Option<Dim>) -> Option<f64> {
+        let v = self.eval(x)?;
+        if !v.is_scalar() {
+            self.push(
+                e("hac::shape", x.span, format!("{what} must be a scalar, found a {} matrix", v.shape()))
+                    .label("not a scalar"),
+            );
+            return None;
+        }
+        if let (Some(w), Some(d)) = (want, v.dim) {
+            if w != d {
+                self.push(
+                    e(
+                        "hac::unit",
+                        x.span,
+                        format!("{what} must be {}, found a quantity of dimension {d}", dim_name(w)),
+                    )
+                    .label("wrong unit"),
+                );
+                return None;
+            }
+        }
+        Some(v.m[(0, 0)])
+    }
+
+    fn positive(&mut self, x: &Expr, what: &str, want: Option<Dim>) -> Option<f64> {
+        let v = self.scalar_of(x, what, want)?;
+        if v > 0.0 {
+            Some(v)
+        } else {
+            self.push(e("hac::range", x.span, format!("{what} must be positive, found {v}")).label("not > 0"));
+            None
+        }
+    }
+
+    /// A matrix of a fixed shape. A scalar stands for a multiple of the identity and a vector for
+    /// a diagonal matrix where `square_sugar` is set.
+    fn sized(&mut self, x: &Expr, key: &str, rows: usize, cols: usize, role: &str, square_sugar: bool) -> Option<Mat> {
+        let v = self.eval(x)?;
+        let m = v.m;
+        if m.nrows() == rows && m.ncols() == cols {
+            return Some(m);
+        }
+        if square_sugar && rows == cols {
+            if m.nrows() == 1 && m.ncols() == 1 {
+                return Some(DMatrix::identity(rows, rows) * m[(0, 0)]);
+            }
+            if (m.nrows() == 1 || m.ncols() == 1) && m.len() == rows {
+                return Some(DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(
+                    rows,
+                    m.iter().copied(),
+                )));
+            }
+        }
+        self.push(
+            e(
+                "hac::shape",
+                x.span,
+                format!("`{key}` must be {rows}x{cols} ({role}), found {}", shape(&m)),
+            )
+            .label(format!("this is {}", shape(&m))),
+        );
+        None
+    }
+
+    /// Settings of one block, each key once and known.
+    fn keyed<'a>(&mut self, settings: &'a [Setting], known: &[&'static str], place: &str) -> Vec<Given<'a>> {
+        let mut seen: HashMap<&'static str, Span> = HashMap::new();
+        let mut out = Vec::new();
+        for s in settings {
+            let k = s.key.name.as_str();
+            let Some(&kk) = known.iter().find(|x| **x == k) else {
+                let mut err = e("hac::unknown-key", s.key.span, format!("unknown setting `{k}` in {place}"))
+                    .label("not a setting here");
+                err = err.help(
+                    suggest(k, known.iter().copied())
+                        .unwrap_or_else(|| format!("settings here are: {}", list(known))),
+                );
+                self.push(err);
+                continue;
+            };
+            if let Some(first) = seen.get(kk) {
+                let (line, _) = crate::diag::line_col(self.src, first.start);
+                self.push(
+                    e("hac::duplicate", s.key.span, format!("`{k}` is set twice in {place}"))
+                        .label(format!("first set on line {line}")),
+                );
+                continue;
+            }
+            seen.insert(kk, s.key.span);
+            out.push(Given { key: kk, setting: s });
+        }
+        out
+    }
+
+    fn file(&mut self, f: &ast::File) -> Spec {
+        // The unit system must be known before any number is converted.
+        let mut units_seen: Option<Span> = None;
+        for it in &f.items {
+            if let ast::TopItem::Units(id) = it {
+                if units_seen.is_some() {
+                    self.push(e("hac::duplicate", id.span, "`units` is declared twice").label("second declaration"));
+                    continue;
+                }
+                units_seen = Some(id.span);
+                match UnitSystem::parse(&id.name) {
+                    Some(u) => self.units = u,
+                    None => self.push(
+                        e("hac::word", id.span, format!("unknown unit system `{}`", id.name))
+                            .label("expected `si` or `us`")
+                            .help("`units si` is metre-kilogram-second, `units us` foot-slug-second"),
+                    ),
+                }
+            }
+        }
+        let mut spec = Spec {
+            title: None,
+            units: self.units,
+            params: Vec::new(),
+            subsystems: Vec::new(),
+            scenarios: Vec::new(),
+            vehicle: None,
+        };
+        let mut state_owner: HashMap<String, String> = HashMap::new();
+        let mut subsystem_spans: HashMap<String, Span> = HashMap::new();
+        let mut scenario_asts = Vec::new();
+        let mut vehicle_span: Option<Span> = None;
+        for it in &f.items {
+            match it {
+                ast::TopItem::Title(t, sp) => {
+                    if spec.title.is_some() {
+                        self.push(e("hac::duplicate", *sp, "`title` is given twice").label("second title"));
+                    }
+                    spec.title = Some(t.clone());
+                }
+                ast::TopItem::Units(_) => {}
+                ast::TopItem::Param(p) => {
+                    if let Some(v) = self.param(p) {
+                        if !p.is_const {
+                            spec.params.push(v);
+                        }
+                    }
+                }
+                ast::TopItem::Subsystem(s) => {
+                    if let Some(prev) = subsystem_spans.insert(s.name.name.clone(), s.name.span) {
+                        let (line, _) = crate::diag::line_col(self.src, prev.start);
+                        self.push(
+                            e("hac::duplicate", s.name.span, format!("subsystem `{}` is defined twice", s.name.name))
+                                .label(format!("first defined on line {line}")),
+                        );
+                        continue;
+                    }
+                    if let Some(sub) = self.subsystem(s, &mut state_owner) {
+                        spec.subsystems.push(sub);
+                    }
+                }
+                ast::TopItem::Scenario(s) => scenario_asts.push(s),
+                ast::TopItem::Vehicle(v) => {
+                    if vehicle_span.is_some() {
+                        self.push(
+                            e("hac::duplicate", v.name.span, "a spec may describe one vehicle")
+                                .label("second `vehicle` block"),
+                        );
+                        continue;
+                    }
+                    vehicle_span = Some(v.span);
+                    spec.vehicle = Some(self.vehicle(v));
+                }
+            }
+        }
+        if f.items.iter().all(|i| !matches!(i, ast::TopItem::Subsystem(_))) {
+            self.push(
+                e("hac::missing", Span::new(0, 0), "the spec has no `subsystem`")
+                    .label("expected a subsystem")
+                    .help("a spec needs at least one `subsystem NAME { states ... inputs ... }`"),
+            );
+        }
+        // Scenarios refer to subsystems by their outputs, states and limiters; checking them
+        // against a subsystem that failed to lower would only report consequences.
+        let declared = f.items.iter().filter(|i| matches!(i, ast::TopItem::Subsystem(_))).count();
+        if spec.subsystems.len() < declared {
+            return spec;
+        }
+        let mut names: HashMap<String, Span> = HashMap::new();
+        for s in scenario_asts {
+            if let Some(prev) = names.insert(s.name.name.clone(), s.name.span) {
+                let (line, _) = crate::diag::line_col(self.src, prev.start);
+                self.push(
+                    e("hac::duplicate", s.name.span, format!("scenario `{}` is defined twice", s.name.name))
+                        .label(format!("first defined on line {line}")),
+                );
+                continue;
+            }
+            // Scenarios that refer to a subsystem that failed to lower would only repeat its
+            // errors; skip them once there are errors.
+            if let Some(sc) = self.scenario(s, &spec) {
+                spec.scenarios.push(sc);
+            }
+        }
+        spec
+    }
+
+    fn signals(&mut self, list: &[ast::Signal], seen: &mut HashMap<String, Span>) -> Vec<Signal> {
+        let mut out = Vec::new();
+        for s in list {
+            if let Some(prev) = seen.insert(s.name.name.clone(), s.name.span) {
+                let (line, _) = crate::diag::line_col(self.src, prev.start);
+                self.push(
+                    e("hac::duplicate", s.name.span, format!("`{}` is declared twice", s.name.name))
+                        .label(format!("first declared on line {line}")),
+                );
+            }
+            let display = s.display_unit.map(|(u, sp)| DisplayUnit {
+                text: self.text(sp).to_string(),
+                per_base: 1.0 / u.to_base(self.units),
+            });
+            out.push(Signal {
+                name: s.name.name.clone(),
+                display,
+            });
+        }
+        out
+    }
+
+    fn subsystem(&mut self, s: &ast::Subsystem, state_owner: &mut HashMap<String, String>) -> Option<Subsystem> {
+        let before = self.errors.len();
+        self.env.push();
+        let r = self.subsystem_inner(s, state_owner);
+        self.env.pop();
+        if self.errors.len() > before {
+            return None;
+        }
+        r
+    }
+
+    fn subsystem_inner(&mut self, s: &ast::Subsystem, state_owner: &mut HashMap<String, String>) -> Option<Subsystem> {
+        use ast::SubItem as I;
+        let name = s.name.name.clone();
+        let here = format!("subsystem `{name}`");
+        for it in &s.items {
+            if let I::Param(p) = it {
+                self.param(p);
+            }
+        }
+        // States and inputs.
+        let states: Vec<&ast::StatesDecl> = s.items.iter().filter_map(|i| if let I::States(d) = i { Some(d) } else { None }).collect();
+        let inputs: Vec<(&Vec<ast::Signal>, Span)> = s.items.iter().filter_map(|i| if let I::Inputs(v, sp) = i { Some((v, *sp)) } else { None }).collect();
+        for extra in states.iter().skip(1) {
+            self.push(e("hac::duplicate", extra.span, format!("{here} declares its states twice")).label("second `states`"));
+        }
+        for extra in inputs.iter().skip(1) {
+            self.push(e("hac::duplicate", extra.1, format!("{here} declares its inputs twice")).label("second `inputs`"));
+        }
+        let Some(st) = states.first() else {
+            self.push(
+                e("hac::missing", s.name.span, format!("{here} declares no states"))
+                    .label("no `states` in this subsystem")
+                    .help("add `states inner [x1, x2] outer [x3]` (outer is optional)"),
+            );
+            return None;
+        };
+        let Some((inp, inp_span)) = inputs.first().copied() else {
+            self.push(
+                e("hac::missing", s.name.span, format!("{here} declares no inputs"))
+                    .label("no `inputs` in this subsystem")
+                    .help("add `inputs [u1, u2]`"),
+            );
+            return None;
+        };
+        let mut seen = HashMap::new();
+        let inner = self.signals(&st.inner, &mut seen);
+        let outer = st.outer.as_deref().map(|o| self.signals(o, &mut seen)).unwrap_or_default();
+        let mut in_seen = HashMap::new();
+        let inputs = self.signals(inp, &mut in_seen);
+        if inner.is_empty() {
+            self.push(e("hac::missing", st.span, format!("{here} has no inner states")).label("`inner [...]` is empty"));
+            return None;
+        }
+        if inputs.is_empty() {
+            self.push(e("hac::missing", inp_span, format!("{here} has no inputs")).label("`inputs [...]` is empty"));
+            return None;
+        }
+        if st.outer.as_ref().is_some_and(|o| o.is_empty()) {
+            self.push(
+                e("hac::missing", st.span, format!("{here} has an empty `outer [...]`"))
+                    .label("no outer states")
+                    .help("leave `outer` out for an inner-loop-only subsystem"),
+            );
+        }
+        for sig in st.inner.iter().chain(st.outer.iter().flatten()) {
+            if let Some(owner) = state_owner.get(&sig.name.name) {
+                if *owner != name {
+                    self.push(
+                        e("hac::duplicate", sig.name.span, format!("state `{}` is already a state of subsystem `{owner}`", sig.name.name))
+                            .label("name used twice")
+                            .help("state names are unique across subsystems because scenarios refer to them by name"),
+                    );
+                }
+            } else {
+                state_owner.insert(sig.name.name.clone(), name.clone());
+            }
+        }
+        if let Some(u) = inputs.iter().find(|u| seen.contains_key(&u.name)) {
+            let sp = in_seen[&u.name];
+            self.push(e("hac::duplicate", sp, format!("input `{}` has the name of a state", u.name)).label("also a state"));
+        }
+        let (n_p, n_g, m) = (inner.len(), outer.len(), inputs.len());
+        let has_outer = n_g > 0;
+
+        // Plant settings.
+        let settings: Vec<Setting> = s.items.iter().filter_map(|i| if let I::Setting(x) = i { Some(x.clone()) } else { None }).collect();
+        let given = self.keyed(&settings, PLANT_KEYS, &here);
+        self.given_keys = given.iter().map(|g| g.key).collect();
+        let mut mats: HashMap<&str, (Mat, Span)> = HashMap::new();
+        for g in &given {
+            if let Some(x) = self.expr_of(g.setting) {
+                if let Some(v) = self.eval(x) {
+                    mats.insert(g.key, (v.m, x.span));
+                }
+            }
+        }
+        let whole_given: Vec<&Given> = given.iter().filter(|g| WHOLE_KEYS.contains(&g.key)).collect();
+        let part_given: Vec<&Given> = given.iter().filter(|g| PARTITION_KEYS.contains(&g.key)).collect();
+        if let (Some(w), Some(p)) = (whole_given.first(), part_given.first()) {
+            self.push(
+                e("hac::plant-form", p.setting.key.span, format!("{here} mixes the whole plant (`{}`) with the partition (`{}`)", w.key, p.key))
+                    .label("partition matrix")
+                    .help("give either A_w, B_w, C_w or the partition matrices A_p, B_p, ..."),
+            );
+            return None;
+        }
+        let form = if whole_given.is_empty() { PlantForm::Partition } else { PlantForm::Whole };
+        let state_list = |v: &[Signal]| v.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", ");
+        let inner_desc = format!("inner states {}", state_list(&inner));
+        let outer_desc = format!("outer states {}", state_list(&outer));
+        let input_desc = format!("inputs {}", state_list(&inputs));
+
+        // Output rows over the whole state [inner; outer], from `output`, `measure`, `regulate`.
+        let nw = n_p + n_g;
+        let mut out_rows: HashMap<String, (Mat, Span)> = HashMap::new();
+        let full_env = {
+            let mut env = self.env.clone();
+            env.push();
+            for (i, sname) in inner.iter().chain(outer.iter()).enumerate() {
+                let mut row = DMatrix::zeros(1, nw);
+                row[(0, i)] = 1.0;
+                env.bind(&sname.name, Val { m: row, dim: None });
+            }
+            env
+        };
+        for it in &s.items {
+            let I::Output(o) = it else { continue };
+            if seen.contains_key(&o.name.name) {
+                self.push(e("hac::duplicate", o.name.span, format!("output `{}` has the name of a state", o.name.name)).label("also a state"));
+                continue;
+            }
+            if out_rows.contains_key(&o.name.name) {
+                self.push(e("hac::duplicate", o.name.span, format!("output `{}` is defined twice", o.name.name)).label("second definition"));
+                continue;
+            }
+            let row = match o.side {
+                None => {
+                    let hint = |n: &str| -> Option<String> { let _ = n; None };
+                    let Some(v) = self.eval_with(&o.value, &full_env, Some(&hint)) else { continue };
+                    if v.m.shape() != (1, nw) {
+                        self.push(
+                            e("hac::shape", o.value.span, format!("output `{}` must be a row over the states ({} entries), found {}", o.name.name, nw, shape(&v.m)))
+                                .label("not a state row")
+                                .help("write it from state names (`l*theta + x`), or use `output inner NAME = [...]` for a literal row"),
+                        );
+                        continue;
+                    }
+                    v.m
+                }
+                Some(side) => {
+                    let (names, offset, len) = match side {
+                        ast::Side::Inner => (&inner, 0, n_p),
+                        ast::Side::Outer => (&outer, n_p, n_g),
+                    };
+                    let mut env = self.env.clone();
+                    env.push();
+                    for (i, sname) in names.iter().enumerate() {
+                        let mut row = DMatrix::zeros(1, len);
+                        row[(0, i)] = 1.0;
+                        env.bind(&sname.name, Val { m: row, dim: None });
+                    }
+                    let other: Vec<String> = match side {
+                        ast::Side::Inner => outer.iter().map(|s| s.name.clone()).collect(),
+                        ast::Side::Outer => inner.iter().map(|s| s.name.clone()).collect(),
+                    };
+                    let sidew = if side == ast::Side::Inner { "inner" } else { "outer" };
+                    let hint = move |n: &str| -> Option<String> {
+                        other.iter().any(|o| o == n).then(|| format!("`{n}` is not an {sidew} state; an `output {sidew}` uses only {sidew} states"))
+                    };
+                    let Some(v) = self.eval_with(&o.value, &env, Some(&hint)) else { continue };
+                    if v.m.shape() != (1, len) {
+                        self.push(
+                            e("hac::shape", o.value.span, format!("output `{}` must be a 1x{len} row over the {sidew} states, found {}", o.name.name, shape(&v.m)))
+                                .label(format!("this is {}", shape(&v.m))),
+                        );
+                        continue;
+                    }
+                    let mut row = DMatrix::zeros(1, nw);
+                    row.view_mut((0, offset), (1, len)).copy_from(&v.m);
+                    row
+                }
+            };
+            out_rows.insert(o.name.name.clone(), (row, o.value.span));
+        }
+        let side_of = |row: &Mat| -> Option<Option<Loop>> {
+            let in_nz = (0..n_p).any(|j| row[(0, j)] != 0.0);
+            let out_nz = (n_p..nw).any(|j| row[(0, j)] != 0.0);
+            match (in_nz, out_nz) {
+                (true, false) => Some(Some(Loop::Inner)),
+                (false, true) => Some(Some(Loop::Outer)),
+                (false, false) => Some(None),
+                (true, true) => None,
+            }
+        };
+        // (names, rows) per loop for measure and regulate.
+        let mut lists: [[Vec<(String, Mat, Span)>; 2]; 2] = Default::default(); // [measure|regulate][inner|outer]
+        for it in &s.items {
+            let (which, names) = match it {
+                I::Measure(v, _) => (0, v),
+                I::Regulate(v, _) => (1, v),
+                _ => continue,
+            };
+            for id in names {
+                let row = if let Some(i) = inner.iter().chain(outer.iter()).position(|x| x.name == id.name) {
+                    let mut r = DMatrix::zeros(1, nw);
+                    r[(0, i)] = 1.0;
+                    r
+                } else if let Some((r, _)) = out_rows.get(&id.name) {
+                    r.clone()
+                } else {
+                    let cands: Vec<&str> = inner.iter().chain(outer.iter()).map(|x| x.name.as_str()).chain(out_rows.keys().map(|k| k.as_str())).collect();
+                    let mut err = e("hac::unknown-name", id.span, format!("`{}` is neither a state nor an output of {here}", id.name)).label("unknown output");
+                    err = err.help(suggest(&id.name, cands.iter().copied()).unwrap_or_else(|| "define it with `output NAME = ...` or name a state".into()));
+                    self.push(err);
+                    continue;
+                };
+                match side_of(&row) {
+                    Some(Some(lp)) => {
+                        let k = if lp == Loop::Inner { 0 } else { 1 };
+                        if lists[which][k].iter().any(|(n, _, _)| *n == id.name) {
+                            self.push(e("hac::duplicate", id.span, format!("`{}` is listed twice", id.name)).label("listed again"));
+                            continue;
+                        }
+                        lists[which][k].push((id.name.clone(), row, id.span));
+                    }
+                    Some(None) => self.push(e("hac::shape", id.span, format!("output `{}` is identically zero", id.name)).label("zero row")),
+                    None => self.push(
+                        e("hac::partition", id.span, format!("output `{}` mixes inner and outer states", id.name))
+                            .label("not of the form (1.2)")
+                            .help("in the partition (1.2) inner outputs see only x_p and outer outputs only x_g"),
+                    ),
+                }
+            }
+        }
+
+        // Assemble the partition.
+        let (a_p, b_p);
+        let (mut b_gd, mut a_g, mut b_gp) = (None, None, None);
+        let mut c_w_rows: Vec<(Mat, Loop)> = Vec::new();
+        match form {
+            PlantForm::Whole => {
+                // Permutation from the written order to inner ++ outer.
+                let perm: Vec<usize> = match &st.order {
+                    None => (0..nw).collect(),
+                    Some(order) => {
+                        let names: Vec<&str> = inner.iter().chain(outer.iter()).map(|s| s.name.as_str()).collect();
+                        let written: Vec<&str> = order.iter().map(|s| s.name.name.as_str()).collect();
+                        let mut ok = written.len() == names.len();
+                        let mut perm = Vec::new();
+                        for n in &names {
+                            match written.iter().position(|w| w == n) {
+                                Some(i) => perm.push(i),
+                                None => ok = false,
+                            }
+                        }
+                        if !ok {
+                            self.push(
+                                e("hac::partition", st.span, "the state order must list exactly the inner and outer states")
+                                    .label("not a permutation of inner ++ outer"),
+                            );
+                            return None;
+                        }
+                        perm
+                    }
+                };
+                let whole_desc = format!("all states {}", state_list(&inner.iter().chain(outer.iter()).cloned().collect::<Vec<_>>()));
+                let aw = self.take_sized(&mats, "A_w", nw, nw, &whole_desc, &here, s.name.span);
+                let bw = self.take_sized(&mats, "B_w", nw, m, &format!("all states by {input_desc}"), &here, s.name.span);
+                let (Some(aw), Some(bw)) = (aw, bw) else { return None };
+                let aw = DMatrix::from_fn(nw, nw, |i, j| aw[(perm[i], perm[j])]);
+                let bw = DMatrix::from_fn(nw, m, |i, j| bw[(perm[i], j)]);
+                let span_b = mats["B_w"].1;
+                for i in n_p..nw {
+                    for j in 0..m {
+                        if bw[(i, j)] != 0.0 {
+                            self.push(
+                                e("hac::partition", span_b, format!("`B_w` drives outer state `{}` from input `{}` ({})", outer[i - n_p].name, inputs[j].name, bw[(i, j)]))
+                                    .label("must be zero in the outer rows")
+                                    .help("in (1.2) inputs enter only the inner-loop dynamics"),
+                            );
+                        }
+                    }
+                }
+                a_p = Some(aw.view((0, 0), (n_p, n_p)).into_owned());
+                b_p = Some(bw.view((0, 0), (n_p, m)).into_owned());
+                if has_outer {
+                    b_gd = Some(aw.view((0, n_p), (n_p, n_g)).into_owned());
+                    b_gp = Some(aw.view((n_p, 0), (n_g, n_p)).into_owned());
+                    a_g = Some(aw.view((n_p, n_p), (n_g, n_g)).into_owned());
+                }
+                if let Some((cw, sp)) = mats.get("C_w") {
+                    if cw.ncols() != nw {
+                        self.push(e("hac::shape", *sp, format!("`C_w` must have {nw} columns ({whole_desc}), found {}", shape(cw))).label(format!("this is {}", shape(cw))));
+                        return None;
+                    }
+                    for r in 0..cw.nrows() {
+                        let row = DMatrix::from_fn(1, nw, |_, j| cw[(r, perm[j])]);
+                        match side_of(&row) {
+                            Some(Some(lp)) => c_w_rows.push((row, lp)),
+                            Some(None) => self.push(e("hac::shape", *sp, format!("row {} of `C_w` is zero", r + 1)).label("zero row")),
+                            None => self.push(
+                                e("hac::partition", *sp, format!("row {} of `C_w` mixes inner and outer states", r + 1))
+                                    .label("not of the form (1.2)"),
+                            ),
+                        }
+                    }
+                    if !lists[0][0].is_empty() || !lists[0][1].is_empty() {
+                        self.push(
+                            e("hac::duplicate", *sp, "measured outputs are given twice: by `C_w` and by `measure`")
+                                .label("C_w")
+                                .help("keep one of them"),
+                        );
+                    }
+                }
+            }
+            PlantForm::Partition => {
+                a_p = self.take_sized(&mats, "A_p", n_p, n_p, &inner_desc, &here, s.name.span);
+                b_p = self.take_sized(&mats, "B_p", n_p, m, &format!("{inner_desc} by {input_desc}"), &here, s.name.span);
+                if has_outer {
+                    a_g = self.take_sized(&mats, "A_g", n_g, n_g, &outer_desc, &here, s.name.span);
+                    b_gp = self.take_sized(&mats, "B_gp", n_g, n_p, &format!("{outer_desc} by {inner_desc}"), &here, s.name.span);
+                    b_gd = self.take_sized(&mats, "B_gd", n_p, n_g, &format!("{inner_desc} by {outer_desc}"), &here, s.name.span);
+                } else {
+                    for k in ["A_g", "B_gp", "B_gd", "C_g", "C_gz"] {
+                        if let Some((_, sp)) = mats.get(k) {
+                            self.push(
+                                e("hac::partition", *sp, format!("`{k}` is given but {here} has no outer states"))
+                                    .label("outer-loop matrix")
+                                    .help("declare them with `states inner [...] outer [...]`"),
+                            );
+                        }
+                    }
+                }
+            }
+        }
+
+        // Output matrices per loop: names and rows.
+        let outputs = |lp: Loop, which: usize, key: &str, prefix: &str, l: &mut Self| -> Option<(Vec<String>, Mat)> {
+            let (k, off, len) = if lp == Loop::Inner { (0, 0, n_p) } else { (1, n_p, n_g) };
+            let mut names = Vec::new();
+            let mut rows: Vec<Mat> = Vec::new();
+            for (n, r, _) in &lists[which][k] {
+                names.push(n.clone());
+                rows.push(r.view((0, off), (1, len)).into_owned());
+            }
+            if which == 0 {
+                for (r, rl) in &c_w_rows {
+                    if *rl == lp {
+                        names.push(format!("{prefix}{}", names.len() + 1));
+                        rows.push(r.view((0, off), (1, len)).into_owned());
+                    }
+                }
+            }
+            if let Some((mat, sp)) = mats.get(key) {
+                if !names.is_empty() {
+                    l.push(
+                        e("hac::duplicate", *sp, format!("`{key}` repeats outputs already given by `{}`", if which == 0 { "measure" } else { "regulate" }))
+                            .label("given twice")
+                            .help("keep the matrix or the names, not both"),
+                    );
+                    return None;
+                }
+                if mat.ncols() != len || mat.nrows() == 0 {
+                    let desc = if lp == Loop::Inner { &inner_desc } else { &outer_desc };
+                    l.push(
+                        e("hac::shape", *sp, format!("`{key}` must have {len} columns ({desc}), found {}", shape(mat)))
+                            .label(format!("this is {}", shape(mat))),
+                    );
+                    return None;
+                }
+                let names = (1..=mat.nrows()).map(|i| format!("{prefix}{i}")).collect();
+                return Some((names, mat.clone()));
+            }
+            let mut mat = DMatrix::zeros(rows.len(), len);
+            for (i, r) in rows.iter().enumerate() {
+                mat.row_mut(i).copy_from(&r.row(0));
+            }
+            Some((names, mat))
+        };
+        let yp = outputs(Loop::Inner, 0, "C_p", "y", self);
+        let zp = outputs(Loop::Inner, 1, "C_pz", "z", self);
+        let (yg, zg) = if has_outer {
+            (outputs(Loop::Outer, 0, "C_g", "yg", self), outputs(Loop::Outer, 1, "C_gz", "zg", self))
+        } else {
+            for which in 0..2 {
+                if let Some((n, _, sp)) = lists[which][1].first() {
+                    self.push(e("hac::partition", *sp, format!("`{n}` is an outer output but {here} has no outer states")).label("outer output"));
+                }
+            }
+            (Some((vec![], DMatrix::zeros(0, 0))), Some((vec![], DMatrix::zeros(0, 0))))
+        };
+        let (Some((y_names, c_p)), Some((z_names, c_pz)), Some((yg_names, c_g)), Some((zg_names, c_gz))) = (yp, zp, yg, zg) else {
+            return None;
+        };
+        let what_missing = |what: &str, how: &str| {
+            e("hac::missing", s.name.span, format!("{here} has no {what}"))
+                .label(format!("no {what}"))
+                .help(how.to_string())
+        };
+        if c_p.nrows() == 0 {
+            self.push(what_missing("inner measured output", "add `measure NAME` with an inner state or output, or `C_p`"));
+        }
+        if c_pz.nrows() == 0 {
+            self.push(what_missing("inner regulated output", "add `regulate NAME` with an inner state or output, or `C_pz`"));
+        }
+        if has_outer && c_g.nrows() == 0 {
+            self.push(what_missing("outer measured output", "add `measure NAME` with an outer state or output, or `C_g`"));
+        }
+        if has_outer && c_gz.nrows() == 0 {
+            self.push(what_missing("outer regulated output", "add `regulate NAME` with an outer state or output, or `C_gz`"));
+        }
+        let n_e = c_pz.nrows();
+        if n_e > m {
+            self.push(
+                e("hac::shape", s.name.span, format!("{here} regulates {n_e} inner outputs with {m} inputs"))
+                    .label("too many regulated outputs")
+                    .help("(1.2) requires n_ep <= m: no more regulated outputs than inputs"),
+            );
+        }
+        let d_pz = match mats.get("D_pz") {
+            Some((mat, sp)) => {
+                if mat.shape() != (n_e, m) && !(mat.len() == 1 && mat[(0, 0)] == 0.0) {
+                    self.push(e("hac::shape", *sp, format!("`D_pz` must be {n_e}x{m} (regulated inner outputs by {input_desc}), found {}", shape(mat))).label(format!("this is {}", shape(mat))));
+                    return None;
+                }
+                if mat.shape() == (n_e, m) { mat.clone() } else { DMatrix::zeros(n_e, m) }
+            }
+            None => DMatrix::zeros(n_e, m),
+        };
+        let (Some(a_p), Some(b_p)) = (a_p, b_p) else { return None };
+        let outer_plant = if has_outer {
+            let (Some(a_g), Some(b_gp), Some(b_gd)) = (a_g, b_gp, b_gd) else { return None };
+            Some(OuterPlant { a_g, b_gp, b_gd, c_g, c_gz })
+        } else {
+            None
+        };
+        let plant = Plant { a_p, b_p, c_p, c_pz, d_pz, outer: outer_plant };
+        let mut sub = Subsystem {
+            name: name.clone(),
+            span: s.span,
+            inner_states: inner,
+            outer_states: outer,
+            inputs,
+            measured: y_names,
+            regulated: z_names,
+            outer_measured: yg_names,
+            outer_regulated: zg_names,
+            form,
+            plant,
+            design: Design {
+                rate_hz: 0.0,
+                sign_lambda: vec![],
+                psi_max: 0.0,
+                inner: InnerDesign {
+                    q: DMatrix::zeros(0, 0),
+                    r: DMatrix::zeros(0, 0),
+                    x: XChoice::Auto,
+                    objective: Objective::MinNorm,
+                    gamma: DMatrix::zeros(0, 0),
+                },
+                outer: None,
+            },
+            limiters: Vec::new(),
+            given: given.iter().map(|g| g.key.to_string()).collect(),
+        };
+        let designs: Vec<&ast::DesignBlock> = s.items.iter().filter_map(|i| if let I::Design(d) = i { Some(d) } else { None }).collect();
+        for extra in designs.iter().skip(1) {
+            self.push(e("hac::duplicate", extra.span, format!("{here} has two `design` blocks")).label("second design block"));
+        }
+        match designs.first() {
+            Some(d) => {
+                let design = self.design(d, &sub, &here)?;
+                sub.design = design.0;
+                sub.given.extend(design.1);
+            }
+            None => {
+                self.push(
+                    e("hac::missing", s.name.span, format!("{here} has no `design` block"))
+                        .label("no design knobs")
+                        .help("add `design { rate = 1 kHz  uncertainty { ... }  inner { Q = ...  R = ... } }`"),
+                );
+                return None;
+            }
+        }
+        for it in &s.items {
+            if let I::Limiter(lb) = it {
+                if let Some(lim) = self.limiter(lb, &sub, &here) {
+                    if sub.limiters.iter().any(|x| x.name == lim.name) {
+                        let sp = lb.name.as_ref().map_or(lb.span, |n| n.span);
+                        self.push(
+                            e("hac::duplicate", sp, format!("{here} has two limiters named `{}`", lim.name))
+                                .label("same name")
+                                .help("name each limiter: `limiter beta { ... }`"),
+                        );
+                        continue;
+                    }
+                    sub.limiters.push(lim);
+                }
+            }
+        }
+        Some(sub)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn take_sized(&mut self, mats: &HashMap<&str, (Mat, Span)>, key: &str, r: usize, c: usize, role: &str, here: &str, at: Span) -> Option<Mat> {
+        match mats.get(key) {
+            Some((m, sp)) => {
+                if m.shape() == (r, c) {
+                    Some(m.clone())
+                } else {
+                    self.push(
+                        e("hac::shape", *sp, format!("`{key}` must be {r}x{c} ({role}), found {}", shape(m)))
+                            .label(format!("this is {}", shape(m))),
+                    );
+                    None
+                }
+            }
+            None if self.given_keys.contains(&key) => None,
+            None => {
+                {
+                    let help = if key == "B_gd" {
+                        format!("write `B_gd = zeros({r}, {c})` if the kinematics truly do not couple into the dynamics (THESIS-NOTES B)")
+                    } else {
+                        format!("add `{key} = [...]` ({r}x{c})")
+                    };
+                    self.push(
+                        e("hac::missing", at, format!("{here} is missing `{key}` ({r}x{c}, {role})"))
+                            .label("required")
+                            .help(help),
+                    );
+                }
+                None
+            }
+        }
+    }
+
+    fn design(&mut self, d: &ast::DesignBlock, sub: &Subsystem, here: &str) -> Option<(Design, Vec<String>)> {
+        let dims = sub.dims();
+        let (n, m, p) = (dims.n, dims.m, dims.p);
+        let mut given = Vec::new();
+        let top = self.keyed(&d.settings, &["rate"], &format!("the design of {here}"));
+        let mut rate = None;
+        for g in &top {
+            if let Some(x) = self.expr_of(g.setting) {
+                rate = self.positive(x, "`rate`", Some(Dim::FREQUENCY));
+            }
+        }
+        let rate = match (rate, top.is_empty()) {
+            (Some(r), _) => Some(r),
+            (None, true) => {
+                self.push(
+                    e("hac::missing", d.span, format!("the design of {here} has no sample `rate`"))
+                        .label("design block")
+                        .help("add `rate = 1 kHz`"),
+                );
+                None
+            }
+            (None, false) => None,
+        };
+        let mut blocks: HashMap<&str, &ast::Block> = HashMap::new();
+        let known = if sub.plant.outer.is_some() { vec!["uncertainty", "inner", "outer"] } else { vec!["uncertainty", "inner"] };
+        for b in &d.blocks {
+            let k = b.name.name.as_str();
+            if k == "outer" && sub.plant.outer.is_none() {
+                self.push(
+                    e("hac::partition", b.name.span, format!("`outer` design knobs are given but {here} has no outer loop"))
+                        .label("no outer states"),
+                );
+                continue;
+            }
+            if !known.contains(&k) {
+                let mut err = e("hac::unknown-key", b.name.span, format!("unknown design block `{k}`")).label("not a design block");
+                err = err.help(suggest(k, known.iter().copied()).unwrap_or_else(|| format!("design blocks are: {}", list(&known))));
+                self.push(err);
+                continue;
+            }
+            if blocks.insert(k, b).is_some() {
+                self.push(e("hac::duplicate", b.name.span, format!("design block `{k}` appears twice")).label("second block"));
+            }
+        }
+        let need = |l: &mut Self, k: &str, help: &str| {
+            l.push(
+                e("hac::missing", d.span, format!("the design of {here} has no `{k}` block"))
+                    .label("design block")
+                    .help(help.to_string()),
+            );
+        };
+        // Uncertainty bounds (Assumption 1E).
+        let (mut sign_lambda, mut psi_max) = (None, None);
+        match blocks.get("uncertainty") {
+            Some(b) => {
+                let gs = self.keyed(&b.settings, &["sign_Lambda", "Psi_max"], "the `uncertainty` block");
+                for g in &gs {
+                    let Some(x) = self.expr_of(g.setting) else { continue };
+                    match g.key {
+                        "sign_Lambda" => {
+                            if let Some(v) = self.eval(x) {
+                                if v.m.len() != m || (v.m.nrows() != 1 && v.m.ncols() != 1) {
+                                    self.push(e("hac::shape", x.span, format!("`sign_Lambda` needs {m} entries (one per input), found {}", shape(&v.m))).label(format!("this is {}", shape(&v.m))));
+                                } else if let Some(bad) = v.m.iter().find(|s| **s != 1.0 && **s != -1.0) {
+                                    self.push(e("hac::range", x.span, format!("`sign_Lambda` entries must be 1 or -1, found {bad}")).label("not a sign"));
+                                } else {
+                                    sign_lambda = Some(v.m.iter().copied().collect::<Vec<_>>());
+                                }
+                            }
+                        }
+                        _ => psi_max = self.positive(x, "`Psi_max`", Some(Dim::NONE)),
+                    }
+                }
+                for (k, v) in [("sign_Lambda", sign_lambda.is_some()), ("Psi_max", psi_max.is_some())] {
+                    if !v && !gs.iter().any(|g| g.key == k) {
+                        self.push(e("hac::missing", b.span, format!("the `uncertainty` block of {here} has no `{k}`")).label("uncertainty bounds").help("both `sign_Lambda` and `Psi_max` are required (Assumption 1E)"));
+                    }
+                }
+            }
+            None => need(self, "uncertainty", "add `uncertainty { sign_Lambda = [1]  Psi_max = 10 }` (Assumption 1E)"),
+        }
+        // Inner loop.
+        let aug = format!("the integral-augmented state of {n}: inner states and {} integrator(s)", dims.n_e);
+        let mut inner = None;
+        match blocks.get("inner") {
+            Some(b) => {
+                let gs = self.keyed(&b.settings, &["Q", "R", "X", "X11", "X12", "X22", "objective", "Gamma"], "the `inner` design block");
+                let (mut q, mut r, mut gamma, mut objective) = (None, None, None, Some(Objective::MinNorm));
+                let (mut x, mut x11, mut x12, mut x22): (Option<XChoice>, Option<Mat>, Option<Mat>, Option<Choice<Mat>>) = (None, None, None, None);
+                let (pm, np) = (p.saturating_sub(m), n.saturating_sub(p));
+                for g in &gs {
+                    given.push(format!("inner.{}{}", g.key, if matches!(g.setting.value, Value::Auto(_)) { " (auto)" } else { "" }));
+                    match g.key {
+                        "objective" => objective = self.word(g.setting, &["min_norm"]).map(|_| Objective::MinNorm),
+                        "X" | "X22" if matches!(g.setting.value, Value::Auto(_)) => {
+                            if g.key == "X" { x = Some(XChoice::Auto) } else { x22 = Some(Choice::Auto) }
+                        }
+                        _ => {
+                            let Some(ex) = self.expr_of(g.setting) else { continue };
+                            match g.key {
+                                "Q" => q = self.sized(ex, "Q", n, n, &aug, true),
+                                "R" => r = self.sized(ex, "R", m, m, "one row and column per input", true),
+                                "Gamma" => gamma = self.sized(ex, "Gamma", n, n, &aug, true),
+                                "X" => x = self.sized(ex, "X", n - m, n - m, "(2.40): (n-m) square, X11 of p-m and X22 of n-p", true).map(XChoice::Full),
+                                "X11" => x11 = self.sized(ex, "X11", pm, pm, "(2.40): p-m square", true),
+                                "X12" => x12 = self.sized(ex, "X12", pm, np, "(2.40): p-m by n-p", false),
+                                _ => x22 = self.sized(ex, "X22", np, np, "(2.40): n-p square", true).map(Choice::Given),
+                            }
+                        }
+                    }
+                }
+                let has_blocks = gs.iter().any(|g| matches!(g.key, "X11" | "X12" | "X22"));
+                let has_x = gs.iter().any(|g| g.key == "X");
+                if has_x && has_blocks {
+                    let sp = gs.iter().find(|g| matches!(g.key, "X11" | "X12" | "X22")).map_or(b.span, |g| g.setting.span);
+                    self.push(e("hac::duplicate", sp, "give `X` whole or by its blocks, not both").label("X block"));
+                }
+                let x = if has_blocks {
+                    match (x11, x12, x22) {
+                        (Some(a), Some(b2), Some(c)) => Some(XChoice::Blocks { x11: a, x12: b2, x22: c }),
+                        _ => {
+                            if !self.errors.iter().any(|er| er.span.start >= b.span.start && er.span.end <= b.span.end) {
+                                self.push(e("hac::missing", b.span, "`X` by blocks needs `X11`, `X12` and `X22` (which may be `auto`)").label("incomplete X"));
+                            }
+                            None
+                        }
+                    }
+                } else {
+                    Some(x.unwrap_or(XChoice::Auto))
+                };
+                for (k, present) in [("Q", q.is_some()), ("R", r.is_some()), ("Gamma", gamma.is_some())] {
+                    if !present && !gs.iter().any(|g| g.key == k) {
+                        let help = match k {
+                            "Gamma" => "add `Gamma = ...`: the adaptation gain of (2.57), a scalar or n x n".to_string(),
+                            _ => format!("add `{k} = ...`: the LQR weight of (2.7)"),
+                        };
+                        self.push(e("hac::missing", b.span, format!("the `inner` design block of {here} has no `{k}`")).label("inner design").help(help));
+                    }
+                }
+                if let (Some(q), Some(r), Some(x), Some(gamma), Some(objective)) = (q, r, x, gamma, objective) {
+                    inner = Some(InnerDesign { q, r, x, objective, gamma });
+                }
+            }
+            None => need(self, "inner", "add `inner { Q = ...  R = ...  Gamma = ... }`"),
+        }
+        // Outer loop.
+        let mut outer = None;
+        if let (Some(op), Some(n_g), Some(n_eg)) = (&sub.plant.outer, dims.n_g, dims.n_eg) {
+            let _ = op;
+            let nbar = n + n_g + n_eg;
+            match blocks.get("outer") {
+                Some(b) => {
+                    let gs = self.keyed(&b.settings, &["Q", "R", "X_D", "P_Lambda", "Q_g", "objective"], "the `outer` design block");
+                    let (mut q, mut r, mut objective) = (None, None, Some(Objective::MinNorm));
+                    let (mut x_d, mut p_l, mut q_g) = (Some(Choice::Auto), Some(Choice::Auto), Some(Choice::Auto));
+                    let fwd = format!("the reference-model state of (3.13): {n} inner, {n_g} outer, {n_eg} forward-loop integrator(s)");
+                    for g in &gs {
+                        given.push(format!("outer.{}{}", g.key, if matches!(g.setting.value, Value::Auto(_)) { " (auto)" } else { "" }));
+                        if g.key == "objective" {
+                            objective = self.word(g.setting, &["min_norm"]).map(|_| Objective::MinNorm);
+                            continue;
+                        }
+                        if matches!(g.setting.value, Value::Auto(_)) && matches!(g.key, "X_D" | "P_Lambda" | "Q_g") {
+                            continue;
+                        }
+                        let Some(ex) = self.expr_of(g.setting) else { continue };
+                        let outer_sq = format!("{n_g} outer states");
+                        match g.key {
+                            "Q" => q = self.sized(ex, "Q", nbar, nbar, &fwd, true),
+                            "R" => r = self.sized(ex, "R", dims.n_e, dims.n_e, "one row and column per inner regulated output", true),
+                            "X_D" => x_d = self.sized(ex, "X_D", n_g, n_g, &outer_sq, true).map(Choice::Given),
+                            "P_Lambda" => p_l = self.sized(ex, "P_Lambda", n_g, n_g, &outer_sq, true).map(Choice::Given),
+                            _ => q_g = self.sized(ex, "Q_g", n_g, n_g, &outer_sq, true).map(Choice::Given),
+                        }
+                    }
+                    for (k, present) in [("Q", q.is_some()), ("R", r.is_some())] {
+                        if !present && !gs.iter().any(|g| g.key == k) {
+                            self.push(e("hac::missing", b.span, format!("the `outer` design block of {here} has no `{k}`")).label("outer design").help(format!("add `{k} = ...`: the forward-loop LQR weight of (3.16)")));
+                        }
+                    }
+                    if let (Some(q), Some(r), Some(x_d), Some(p_lambda), Some(q_g), Some(objective)) = (q, r, x_d, p_l, q_g, objective) {
+                        outer = Some(OuterDesign { q, r, x_d, p_lambda, q_g, objective });
+                    }
+                }
+                None => need(self, "outer", "the subsystem has outer states: add `outer { Q = ...  R = ... }` (forward-loop LQR of (3.16))"),
+            }
+        }
+        let design = Design {
+            rate_hz: rate?,
+            sign_lambda: sign_lambda?,
+            psi_max: psi_max?,
+            inner: inner?,
+            outer: if sub.plant.outer.is_some() { Some(outer?) } else { None },
+        };
+        Some((design, given))
+    }
+
+    fn limiter(&mut self, lb: &ast::LimiterBlock, sub: &Subsystem, here: &str) -> Option<Limiter> {
+        let name = lb.name.as_ref().map_or("default".to_string(), |n| n.name.clone());
+        let dims = sub.dims();
+        let (Some(n_g), Some(n_eg)) = (dims.n_g, dims.n_eg) else {
+            self.push(
+                e("hac::partition", lb.span, format!("{here} has a limiter but no outer loop"))
+                    .label("limiter")
+                    .help("the state limiter of Sec. 3.6 acts through the outer-loop reference model"),
+            );
+            return None;
+        };
+        let nbar = dims.n + n_g + n_eg;
+        let gs = self.keyed(&lb.settings, &["Q_bar", "k_r", "R_lim"], "a `limiter` block");
+        let (mut q_bar, mut k_r, mut r_lim) = (Some(Choice::Auto), None, None);
+        for g in &gs {
+            if g.key == "Q_bar" && matches!(g.setting.value, Value::Auto(_)) {
+                continue;
+            }
+            let Some(x) = self.expr_of(g.setting) else { continue };
+            let ne = dims.n_e;
+            match g.key {
+                "Q_bar" => q_bar = self.sized(x, "Q_bar", nbar, nbar, "the reference-model state of (3.13)", true).map(Choice::Given),
+                "k_r" => k_r = self.sized(x, "k_r", ne, ne, "one row and column per inner regulated output", true),
+                _ => r_lim = self.sized(x, "R_lim", ne, ne, "one row and column per inner regulated output", true),
+            }
+        }
+        for (k, present) in [("k_r", k_r.is_some()), ("R_lim", r_lim.is_some())] {
+            if !present && !gs.iter().any(|g| g.key == k) {
+                self.push(e("hac::missing", lb.span, format!("limiter `{name}` of {here} has no `{k}`")).label("limiter").help(format!("add `{k} = ...` ((3.91)-(3.92))")));
+            }
+        }
+        let mut limits = Vec::new();
+        for lm in &lb.limits {
+            let Some(index) = sub.state_index(&lm.state.name) else {
+                let cands: Vec<&str> = sub.inner_states.iter().chain(sub.outer_states.iter()).map(|s| s.name.as_str()).collect();
+                let mut err = e("hac::unknown-name", lm.state.span, format!("`{}` is not a state of {here}", lm.state.name)).label("unknown state");
+                err = err.help(suggest(&lm.state.name, cands.iter().copied()).unwrap_or_else(|| format!("states are: {}", list(&cands))));
+                self.push(err);
+                continue;
+            };
+            let (Some(a), Some(b)) = (self.positive(&lm.inside, "`inside`", None), self.positive(&lm.outside, "`outside`", None)) else { continue };
+            if a >= b {
+                self.push(
+                    e("hac::range", lm.span, format!("limit on `{}`: `inside` ({a}) must be smaller than `outside` ({b})", lm.state.name))
+                        .label("empty annulus")
+                        .help("gamma ramps from 0 at `inside` to 1 at `outside`"),
+                );
+                continue;
+            }
+            limits.push(LimitSet { state: lm.state.name.clone(), index, inside: a, outside: b });
+        }
+        if lb.limits.is_empty() {
+            self.push(e("hac::missing", lb.span, format!("limiter `{name}` of {here} limits nothing")).label("no `limit`").help("add `limit STATE: inside A, outside B`"));
+        }
+        Some(Limiter { name, q_bar: q_bar?, k_r: k_r?, r_lim: r_lim?, limits })
+    }
+
+    fn vehicle(&mut self, v: &ast::Vehicle) -> Vehicle {
+        self.env.push();
+        let mut values: Vec<(String, Mat)> = Vec::new();
+        let mut seen: HashMap<String, Span> = HashMap::new();
+        let mut put = |l: &mut Self, key: String, s: &Setting| {
+            if let Some(prev) = seen.get(&key) {
+                let (line, _) = crate::diag::line_col(l.src, prev.start);
+                l.push(e("hac::duplicate", s.key.span, format!("`{key}` is set twice")).label(format!("first set on line {line}")));
+                return;
+            }
+            seen.insert(key.clone(), s.key.span);
+            if let Some(x) = l.expr_of(s) {
+                if let Some(val) = l.eval(x) {
+                    values.push((key, val.m));
+                }
+            }
+        };
+        for it in &v.items {
+            match it {
+                ast::VehicleItem::Param(p) => {
+                    self.param(p);
+                }
+                ast::VehicleItem::Setting(s) => put(self, s.key.name.clone(), s),
+                ast::VehicleItem::Block(b) => {
+                    for s in &b.settings {
+                        put(self, format!("{}.{}", b.name.name, s.key.name), s);
+                    }
+                }
+            }
+        }
+        self.env.pop();
+        Vehicle { name: v.name.name.clone(), values }
+    }
+
+    fn scenario(&mut self, s: &ast::Scenario, spec: &Spec) -> Option<Scenario> {
+        self.env.push();
+        let r = self.scenario_inner(s, spec);
+        self.env.pop();
+        r
+    }
+
+    fn find_state(&mut self, id: &ast::Ident, spec: &Spec) -> Option<Target> {
+        for (k, sub) in spec.subsystems.iter().enumerate() {
+            if let Some(index) = sub.state_index(&id.name) {
+                return Some(Target { subsystem: k, name: id.name.clone(), index });
+            }
+        }
+        let cands: Vec<&str> = spec.subsystems.iter().flat_map(|s| s.inner_states.iter().chain(s.outer_states.iter())).map(|s| s.name.as_str()).collect();
+        let mut err = e("hac::unknown-name", id.span, format!("`{}` is not a state of any subsystem", id.name)).label("unknown state");
+        err = err.help(suggest(&id.name, cands.iter().copied()).unwrap_or_else(|| format!("states are: {}", list(&cands))));
+        self.push(err);
+        None
+    }
+
+    fn find_subsystem(&mut self, id: &ast::Ident, spec: &Spec) -> Option<usize> {
+        if let Some(k) = spec.subsystems.iter().position(|s| s.name == id.name) {
+            return Some(k);
+        }
+        let cands: Vec<&str> = spec.subsystems.iter().map(|s| s.name.as_str()).collect();
+        let mut err = e("hac::unknown-name", id.span, format!("no subsystem named `{}`", id.name)).label("unknown subsystem");
+        err = err.help(suggest(&id.name, cands.iter().copied()).unwrap_or_else(|| format!("subsystems are: {}", list(&cands))));
+        self.push(err);
+        None
+    }
+
+    fn scenario_inner(&mut self, s: &ast::Scenario, spec: &Spec) -> Option<Scenario> {
+        use ast::ScenItem as I;
+        let before = self.errors.len();
+        let here = format!("scenario `{}`", s.name.name);
+        for it in &s.items {
+            if let I::Param(p) = it {
+                self.param(p);
+            }
+        }
+        let settings: Vec<Setting> = s.items.iter().filter_map(|i| if let I::Setting(x) = i { Some(x.clone()) } else { None }).collect();
+        let gs = self.keyed(&settings, &["duration", "model", "integrator", "substeps", "adaptation", "limiter"], &here);
+        let (mut duration, mut model, mut substeps, mut adaptation) = (None, Model::Linear, 1usize, false);
+        let mut limiter_setting: Option<&Setting> = None;
+        for g in &gs {
+            match g.key {
+                "duration" => {
+                    if let Some(x) = self.expr_of(g.setting) {
+                        duration = self.positive(x, "`duration`", Some(Dim::TIME));
+                    }
+                }
+                "model" => {
+                    if let Some(w) = self.word(g.setting, &["linear", "nonlinear"]) {
+                        model = if w == "linear" { Model::Linear } else { Model::Nonlinear };
+                        if model == Model::Nonlinear && spec.vehicle.is_none() {
+                            self.push(
+                                e("hac::missing", g.setting.value.span(), format!("{here} uses the nonlinear model but the spec has no `vehicle` block"))
+                                    .label("no vehicle data")
+                                    .help("add `vehicle NAME { ... }` with the evaluation model's data, or use `model = linear`"),
+                            );
+                        }
+                    }
+                }
+                "integrator" => {
+                    self.word(g.setting, &["rk4"]);
+                }
+                "substeps" => {
+                    if let Some(x) = self.expr_of(g.setting) {
+                        if let Some(v) = self.positive(x, "`substeps`", Some(Dim::NONE)) {
+                            if v.fract() != 0.0 || v > 1e6 {
+                                self.push(e("hac::range", x.span, format!("`substeps` must be a whole number from 1 to 1000000, found {v}")).label("not a whole number"));
+                            } else {
+                                substeps = v as usize;
+                            }
+                        }
+                    }
+                }
+                "adaptation" => adaptation = self.word(g.setting, &["on", "off"]) == Some("on"),
+                _ => limiter_setting = Some(g.setting),
+            }
+        }
+        if duration.is_none() && !gs.iter().any(|g| g.key == "duration") {
+            self.push(e("hac::missing", s.name.span, format!("{here} has no `duration`")).label("scenario").help("add `duration = 30 s`"));
+        }
+        let duration_v = duration.unwrap_or(f64::INFINITY);
+        let single = (spec.subsystems.len() == 1).then_some(0usize);
+
+        // The limiter selected at t = 0.
+        let mut limiter: Option<(usize, String)> = None;
+        if let Some(ls) = limiter_setting {
+            let word = match &ls.value {
+                Value::Expr(Expr { kind: ExprKind::Name(n), span }) => Some((n.clone(), *span)),
+                v => {
+                    self.push(e("hac::word", v.span(), "`limiter` must be `off`, `on` or a limiter's name").label("not a limiter"));
+                    None
+                }
+            };
+            if let Some((w, sp)) = word {
+                let all: Vec<(usize, &str)> = spec.subsystems.iter().enumerate().flat_map(|(k, s)| s.limiters.iter().map(move |l| (k, l.name.as_str()))).collect();
+                match w.as_str() {
+                    "off" => {}
+                    "on" => match all.as_slice() {
+                        [(k, n)] => limiter = Some((*k, n.to_string())),
+                        [] => self.push(e("hac::missing", sp, format!("{here} turns a limiter on but no subsystem has one")).label("no limiter").help("add `limiter { ... }` to a subsystem")),
+                        _ => self.push(e("hac::ambiguous", sp, "`limiter = on` is ambiguous: the spec has several limiters").label("which one?").help(format!("name one: {}", list(&all.iter().map(|x| x.1).collect::<Vec<_>>())))),
+                    },
+                    name => match all.iter().filter(|x| x.1 == name).collect::<Vec<_>>().as_slice() {
+                        [(k, n)] => limiter = Some((*k, n.to_string())),
+                        [] => {
+                            let mut names: Vec<&str> = all.iter().map(|x| x.1).collect();
+                            names.extend(["on", "off"]);
+                            let mut err = e("hac::unknown-name", sp, format!("no limiter named `{name}`")).label("unknown limiter");
+                            err = err.help(suggest(name, names.iter().copied()).unwrap_or_else(|| format!("use one of: {}", list(&names))));
+                            self.push(err);
+                        }
+                        _ => self.push(e("hac::ambiguous", sp, format!("two subsystems have a limiter named `{name}`")).label("ambiguous")),
+                    },
+                }
+            }
+        }
+
+        // Commands.
+        let mut commands: Vec<Command> = Vec::new();
+        for it in &s.items {
+            let I::Command { target, value, span } = it else { continue };
+            let mut found = Vec::new();
+            for (k, sub) in spec.subsystems.iter().enumerate() {
+                if let Some(i) = sub.regulated.iter().position(|n| *n == target.name) {
+                    found.push((k, Loop::Inner, i));
+                }
+                if let Some(i) = sub.outer_regulated.iter().position(|n| *n == target.name) {
+                    found.push((k, Loop::Outer, i));
+                }
+            }
+            let (k, lp, i) = match found.as_slice() {
+                [one] => *one,
+                [] => {
+                    let cands: Vec<&str> = spec.subsystems.iter().flat_map(|s| s.regulated.iter().chain(s.outer_regulated.iter())).map(|s| s.as_str()).collect();
+                    let mut err = e("hac::unknown-name", target.span, format!("`{}` is not a regulated output", target.name)).label("cannot be commanded");
+                    err = err.help(suggest(&target.name, cands.iter().copied()).unwrap_or_else(|| format!("regulated outputs are: {}", list(&cands))));
+                    self.push(err);
+                    continue;
+                }
+                _ => {
+                    self.push(e("hac::ambiguous", target.span, format!("`{}` is a regulated output of several subsystems", target.name)).label("ambiguous"));
+                    continue;
+                }
+            };
+            if commands.iter().any(|c| c.name == target.name) {
+                self.push(e("hac::duplicate", *span, format!("`{}` is commanded twice", target.name)).label("second command"));
+                continue;
+            }
+            if let Some(c) = commands.iter().find(|c| c.subsystem == k && c.loop_ != lp) {
+                self.push(
+                    e("hac::conflict", *span, format!("`{}` and `{}` of subsystem `{}` are both commanded", target.name, c.name, spec.subsystems[k].name))
+                        .label("inner and outer commands")
+                        .help("commanding an inner regulated output opens that subsystem's outer loop; command one loop"),
+                );
+                continue;
+            }
+            if let Some(signal) = self.generator(value, *span) {
+                commands.push(Command { subsystem: k, loop_: lp, output: i, name: target.name.clone(), signal });
+            }
+        }
+
+        // Events.
+        let mut events = Vec::new();
+        for it in &s.items {
+            let I::Event { time, actions, .. } = it else { continue };
+            let Some(t) = self.scalar_of(time, "an event time", Some(Dim::TIME)) else { continue };
+            if t < 0.0 || t > duration_v {
+                self.push(e("hac::range", time.span, format!("event at {t} s lies outside the scenario (0 to {duration_v} s)")).label("outside the run"));
+                continue;
+            }
+            for a in actions {
+                if let Some(act) = self.action(a, spec, model, single, &here) {
+                    events.push(Event { time: t, action: act });
+                }
+            }
+        }
+        events.sort_by(|a, b| a.time.total_cmp(&b.time));
+
+        // Expectations, bounds, initial conditions.
+        let mut expect = Expect::Completes;
+        let mut expect_seen = false;
+        let mut bounds = Vec::new();
+        let mut initial = Vec::new();
+        for it in &s.items {
+            match it {
+                I::ExpectDiverges { span, .. } | I::ExpectCompletes(span) if expect_seen => {
+                    self.push(e("hac::duplicate", *span, format!("{here} states its expectation twice")).label("second `expect`"));
+                }
+                I::ExpectDiverges { before, .. } => {
+                    expect_seen = true;
+                    let b = match before {
+                        Some(x) => match self.positive(x, "`before`", Some(Dim::TIME)) {
+                            Some(v) if v <= duration_v => Some(v),
+                            Some(v) => {
+                                self.push(e("hac::range", x.span, format!("`before {v} s` is after the end of the scenario ({duration_v} s)")).label("after the end"));
+                                None
+                            }
+                            None => None,
+                        },
+                        None => None,
+                    };
+                    expect = Expect::Diverges { before: b };
+                }
+                I::ExpectCompletes(_) => expect_seen = true,
+                I::Bound { state, value, .. } => {
+                    if let (Some(tg), Some(v)) = (self.find_state(state, spec), self.positive(value, "a bound", None)) {
+                        if bounds.iter().any(|(t, _): &(Target, f64)| t.name == tg.name) {
+                            self.push(e("hac::duplicate", state.span, format!("`{}` is bounded twice", state.name)).label("second bound"));
+                        } else {
+                            bounds.push((tg, v));
+                        }
+                    }
+                }
+                I::Initial { state, value, .. } => {
+                    if let (Some(tg), Some(v)) = (self.find_state(state, spec), self.scalar_of(value, "an initial value", None)) {
+                        if initial.iter().any(|(t, _): &(Target, f64)| t.name == tg.name) {
+                            self.push(e("hac::duplicate", state.span, format!("`{}` is initialised twice", state.name)).label("second initial value"));
+                        } else {
+                            initial.push((tg, v));
+                        }
+                    }
+                }
+                _ => {}
+            }
+        }
+        if self.errors.len() > before {
+            return None;
+        }
+        Some(Scenario {
+            name: s.name.name.clone(),
+            description: s.description.clone(),
+            span: s.span,
+            duration: duration?,
+            model,
+            substeps,
+            adaptation,
+            limiter,
+            commands,
+            events,
+            expect,
+            bounds,
+            initial,
+        })
+    }
+
+    fn action(&mut self, a: &ast::Action, spec: &Spec, model: Model, single: Option<usize>, here: &str) -> Option<EventAction> {
+        match a {
+            ast::Action::Switch { what, on, subsystem, span } => {
+                let k = match subsystem {
+                    Some(id) => Some(self.find_subsystem(id, spec)?),
+                    None => None,
+                };
+                match what {
+                    ast::SwitchKind::Adaptation => Some(EventAction::Adaptation { on: *on, subsystem: k }),
+                    ast::SwitchKind::Limiter => {
+                        let has = |i: usize| !spec.subsystems[i].limiters.is_empty();
+                        let ok = match k {
+                            Some(i) => has(i),
+                            None => (0..spec.subsystems.len()).any(has),
+                        };
+                        if !ok {
+                            self.push(e("hac::missing", *span, format!("{here} switches a limiter but {} no limiter", if k.is_some() { "that subsystem has" } else { "the spec has" })).label("no limiter"));
+                            return None;
+                        }
+                        Some(EventAction::Limiter { on: *on, subsystem: k })
+                    }
+                }
+            }
+            ast::Action::Uncertainty { subsystem, settings, span } => {
+                if settings.is_empty() {
+                    self.push(e("hac::missing", *span, "this `uncertainty` sets nothing").label("empty block"));
+                    return None;
+                }
+                match model {
+                    Model::Nonlinear => {
+                        if let Some(id) = subsystem {
+                            self.push(
+                                e("hac::conflict", id.span, "nonlinear-model uncertainty is physical and applies to the whole vehicle")
+                                    .label("remove the subsystem name"),
+                            );
+                            return None;
+                        }
+                        let gs = self.keyed(settings, &["surface_effectiveness", "cg_shift_aft", "roll_moment_scale", "cl_beta_scale"], "a nonlinear-model `uncertainty`");
+                        let mut u = PhysicalUncertainty::default();
+                        for g in &gs {
+                            let Some(x) = self.expr_of(g.setting) else { continue };
+                            match g.key {
+                                "cg_shift_aft" => u.cg_shift_aft = self.scalar_of(x, "`cg_shift_aft`", Some(Dim::LENGTH)),
+                                k => {
+                                    let v = self.positive(x, &format!("`{k}`"), Some(Dim::NONE));
+                                    match k {
+                                        "surface_effectiveness" => u.surface_effectiveness = v,
+                                        "roll_moment_scale" => u.roll_moment_scale = v,
+                                        _ => u.cl_beta_scale = v,
+                                    }
+                                }
+                            }
+                        }
+                        Some(EventAction::PhysicalUncertainty(u))
+                    }
+                    Model::Linear => {
+                        let k = match subsystem {
+                            Some(id) => self.find_subsystem(id, spec)?,
+                            None => match single {
+                                Some(k) => k,
+                                None => {
+                                    self.push(
+                                        e("hac::ambiguous", *span, "which subsystem does this uncertainty act on?")
+                                            .label("no subsystem named")
+                                            .help(format!("write `uncertainty NAME {{ ... }}` with one of: {}", list(&spec.subsystems.iter().map(|s| s.name.as_str()).collect::<Vec<_>>()))),
+                                    );
+                                    return None;
+                                }
+                            },
+                        };
+                        let sub = &spec.subsystems[k];
+                        let (n_p, m) = (sub.plant.b_p.nrows(), sub.plant.b_p.ncols());
+                        let gs = self.keyed(settings, &["Lambda", "Psi_p"], "a linear-model `uncertainty`");
+                        let (mut lambda, mut psi) = (Some(DMatrix::identity(m, m)), Some(DMatrix::zeros(n_p, m)));
+                        for g in &gs {
+                            let Some(x) = self.expr_of(g.setting) else { continue };
+                            if g.key == "Lambda" {
+                                lambda = self.sized(x, "Lambda", m, m, "one row and column per input", true);
+                            } else {
+                                psi = self.sized(x, "Psi_p", n_p, m, "inner states by inputs, (1.6)", false);
+                            }
+                        }
+                        Some(EventAction::LinearUncertainty { subsystem: k, lambda: lambda?, psi_p: psi? })
+                    }
+                }
+            }
+        }
+    }
+
+    fn generator(&mut self, x: &Expr, span: Span) -> Option<SignalGen> {
+        let ExprKind::Call(name, args) = &x.kind else {
+            self.push(
+                e("hac::command", x.span, "a command must be a generator such as `step(1 deg)`")
+                    .label("not a generator")
+                    .help("generators are: step, doublet, square, ramp, table"),
+            );
+            return None;
+        };
+        let known: &[(&str, &[&str])] = &[
+            ("step", &["at"]),
+            ("doublet", &["at", "width"]),
+            ("square", &["period", "at", "offset"]),
+            ("ramp", &["at", "until"]),
+            ("table", &["times", "values"]),
+        ];
+        let Some((gname, named)) = known.iter().find(|(n, _)| *n == name.name) else {
+            let mut err = e("hac::command", name.span, format!("unknown command generator `{}`", name.name)).label("not a generator");
+            err = err.help(suggest(&name.name, known.iter().map(|k| k.0)).unwrap_or_else(|| "generators are: step, doublet, square, ramp, table".into()));
+            self.push(err);
+            return None;
+        };
+        let positional: Vec<&ast::Arg> = args.iter().filter(|a| a.name.is_none()).collect();
+        let mut named_args: HashMap<&str, &Expr> = HashMap::new();
+        for a in args.iter().filter(|a| a.name.is_some()) {
+            let n = a.name.as_ref().expect("filtered");
+            if !named.contains(&n.name.as_str()) {
+                let mut err = e("hac::command", n.span, format!("`{gname}` has no argument `{}`", n.name)).label("unknown argument");
+                err = err.help(suggest(&n.name, named.iter().copied()).unwrap_or_else(|| format!("its named arguments are: {}", list(named))));
+                self.push(err);
+                return None;
+            }
+            if named_args.insert(n.name.as_str(), &a.value).is_some() {
+                self.push(e("hac::duplicate", n.span, format!("argument `{}` is given twice", n.name)).label("again"));
+                return None;
+            }
+        }
+        let want_pos = if *gname == "table" { 0 } else { 1 };
+        if positional.len() != want_pos {
+            let msg = if want_pos == 1 {
+                format!("`{gname}` takes one unnamed argument (the amplitude), found {}", positional.len())
+            } else {
+                format!("`table` takes only named arguments (`times = [...]`, `values = [...]`), found {} unnamed", positional.len())
+            };
+            self.push(e("hac::command", x.span, msg).label("arguments"));
+            return None;
+        }
+        let time = |l: &mut Self, k: &str, default: Option<f64>| -> Option<Option<f64>> {
+            match named_args.get(k) {
+                Some(ex) => l.scalar_of(ex, &format!("`{k}`"), Some(Dim::TIME)).map(Some),
+                None => Some(default),
+            }
+        };
+        let _ = span;
+        match *gname {
+            "table" => {
+                let (Some(tx), Some(vx)) = (named_args.get("times"), named_args.get("values")) else {
+                    self.push(e("hac::command", x.span, "`table` needs `times = [...]` and `values = [...]`").label("incomplete table"));
+                    return None;
+                };
+                let (tv, vv) = (self.eval(tx)?, self.eval(vx)?);
+                let (times, values): (Vec<f64>, Vec<f64>) = (tv.m.iter().copied().collect(), vv.m.iter().copied().collect());
+                if times.len() != values.len() || times.is_empty() {
+                    self.push(e("hac::command", x.span, format!("`table` has {} times and {} values", times.len(), values.len())).label("lengths differ"));
+                    return None;
+                }
+                if times.windows(2).any(|w| w[1] <= w[0]) {
+                    self.push(e("hac::command", tx.span, "`times` must be strictly increasing").label("not increasing"));
+                    return None;
+                }
+                if tv.dim.is_some_and(|d| d != Dim::TIME) {
+                    self.push(e("hac::unit", tx.span, "`times` must be times").label("wrong unit"));
+                    return None;
+                }
+                Some(SignalGen::Table { times, values })
+            }
+            g => {
+                let amp = self.scalar_of(&positional[0].value, "the amplitude", None)?;
+                let at = time(self, "at", Some(0.0))?.unwrap_or(0.0);
+                match g {
+                    "step" => Some(SignalGen::Step { amplitude: amp, at }),
+                    "doublet" => {
+                        let width = time(self, "width", Some(1.0))?.unwrap_or(1.0);
+                        if width <= 0.0 {
+                            self.push(e("hac::range", x.span, "`width` must be positive").label("width"));
+                            return None;
+                        }
+                        Some(SignalGen::Doublet { amplitude: amp, at, width })
+                    }
+                    "square" => {
+                        let Some(period) = time(self, "period", None)? else {
+                            self.push(e("hac::command", x.span, "`square` needs `period = ...`").label("no period"));
+                            return None;
+                        };
+                        if period <= 0.0 {
+                            self.push(e("hac::range", x.span, "`period` must be positive").label("period"));
+                            return None;
+                        }
+                        let offset = match named_args.get("offset") {
+                            Some(ex) => self.scalar_of(ex, "`offset`", None)?,
+                            None => 0.0,
+                        };
+                        Some(SignalGen::Square { amplitude: amp, period, at, offset })
+                    }
+                    _ => {
+                        let until = time(self, "until", None)?;
+                        if until.is_some_and(|u| u <= at) {
+                            self.push(e("hac::range", x.span, "`until` must be after `at`").label("empty ramp"));
+                            return None;
+                        }
+                        Some(SignalGen::Ramp { slope: amp, at, until })
+                    }
+                }
+            }
+        }
+    }
+}
+
+fn list(items: &[&str]) -> String {
+    items.iter().map(|s| format!("`{s}`")).collect::<Vec<_>>().join(", ")
+}
+
+fn dim_name(d: Dim) -> String {
+    match d {
+        Dim::TIME => "a time".into(),
+        Dim::FREQUENCY => "a frequency".into(),
+        Dim::LENGTH => "a length".into(),
+        Dim::NONE => "dimensionless".into(),
+        other => format!("of dimension {other}"),
+    }
+}

@@ -1,0 +1,466 @@
+//! The validated spec: what lowering produces and everything downstream reads. Every name is
+//! resolved, every number is in base units, and every matrix has the shape its role demands.
+
+use nalgebra::DMatrix;
+
+use crate::ast::Span;
+use crate::units::UnitSystem;
+
+pub type Mat = DMatrix<f64>;
+
+#[derive(Debug, Clone)]
+pub struct Spec {
+    pub title: Option<String>,
+    pub units: UnitSystem,
+    /// `param` values at top level, in order (`const`s are left out: they are intermediates).
+    pub params: Vec<(String, Mat)>,
+    pub subsystems: Vec<Subsystem>,
+    pub scenarios: Vec<Scenario>,
+    pub vehicle: Option<Vehicle>,
+}
+
+impl Spec {
+    pub fn subsystem(&self, name: &str) -> Option<&Subsystem> {
+        self.subsystems.iter().find(|s| s.name == name)
+    }
+    pub fn scenario(&self, name: &str) -> Option<&Scenario> {
+        self.scenarios.iter().find(|s| s.name == name)
+    }
+}
+
+/// A named signal (state, input or output) with the unit it is displayed in.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Signal {
+    pub name: String,
+    pub display: Option<DisplayUnit>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct DisplayUnit {
+    /// As written, e.g. `deg/s`.
+    pub text: String,
+    /// Base value times `per_base` is the displayed value.
+    pub per_base: f64,
+}
+
+/// How the plant was written, kept for the summary.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PlantForm {
+    Partition,
+    Whole,
+}
+
+#[derive(Debug, Clone)]
+pub struct Subsystem {
+    pub name: String,
+    pub span: Span,
+    pub inner_states: Vec<Signal>,
+    pub outer_states: Vec<Signal>,
+    pub inputs: Vec<Signal>,
+    /// Names of y_p, z_p, y_g, z_g in order.
+    pub measured: Vec<String>,
+    pub regulated: Vec<String>,
+    pub outer_measured: Vec<String>,
+    pub outer_regulated: Vec<String>,
+    pub form: PlantForm,
+    pub plant: Plant,
+    pub design: Design,
+    pub limiters: Vec<Limiter>,
+    /// Which matrices and knobs were written (as opposed to defaulted or `auto`), for `hac check`.
+    pub given: Vec<String>,
+}
+
+/// The partition (1.2): inner dynamics, and kinematics when there is an outer loop.
+#[derive(Debug, Clone)]
+pub struct Plant {
+    pub a_p: Mat,
+    pub b_p: Mat,
+    pub c_p: Mat,
+    pub c_pz: Mat,
+    pub d_pz: Mat,
+    pub outer: Option<OuterPlant>,
+}
+
+#[derive(Debug, Clone)]
+pub struct OuterPlant {
+    pub a_g: Mat,
+    pub b_gp: Mat,
+    pub b_gd: Mat,
+    pub c_g: Mat,
+    pub c_gz: Mat,
+}
+
+/// Dimensions in the thesis's symbols: (1.2) and the integral augmentation (2.4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Dims {
+    pub n_p: usize,
+    pub m: usize,
+    pub l: usize,
+    pub n_e: usize,
+    pub n: usize,
+    pub p: usize,
+    pub n_g: Option<usize>,
+    pub p_g: Option<usize>,
+    pub n_eg: Option<usize>,
+}
+
+impl Subsystem {
+    pub fn dims(&self) -> Dims {
+        let pl = &self.plant;
+        let (n_p, m) = (pl.b_p.nrows(), pl.b_p.ncols());
+        let (l, n_e) = (pl.c_p.nrows(), pl.c_pz.nrows());
+        let o = pl.outer.as_ref();
+        Dims {
+            n_p,
+            m,
+            l,
+            n_e,
+            n: n_p + n_e,
+            p: l + n_e,
+            n_g: o.map(|o| o.a_g.nrows()),
+            p_g: o.map(|o| o.c_g.nrows()),
+            n_eg: o.map(|o| o.c_gz.nrows()),
+        }
+    }
+
+    /// Index of a state by name: inner states first, then outer.
+    pub fn state_index(&self, name: &str) -> Option<StateRef> {
+        if let Some(i) = self.inner_states.iter().position(|s| s.name == name) {
+            return Some(StateRef::Inner(i));
+        }
+        self.outer_states
+            .iter()
+            .position(|s| s.name == name)
+            .map(StateRef::Outer)
+    }
+
+    pub fn limiter(&self, name: &str) -> Option<&Limiter> {
+        self.limiters.iter().find(|l| l.name == name)
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StateRef {
+    Inner(usize),
+    Outer(usize),
+}
+
+/// A knob the user may leave to the synthesis.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Choice<T> {
+    Auto,
+    Given(T),
+}
+
+impl<T> Choice<T> {
+    pub fn given(&self) -> Option<&T> {
+        match self {
+            Choice::Given(t) => Some(t),
+            Choice::Auto => None,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Objective {
+    /// Minimise the norm of the CRM gain subject to the LMI.
+    MinNorm,
+}
+
+#[derive(Debug, Clone)]
+pub struct Design {
+    pub rate_hz: f64,
+    /// Signs of the diagonal of Lambda (Assumption 1E), each +1 or -1.
+    pub sign_lambda: Vec<f64>,
+    pub psi_max: f64,
+    pub inner: InnerDesign,
+    pub outer: Option<OuterDesign>,
+}
+
+/// (2.40): X whole, by blocks (X22 possibly from (2.44)), or chosen by synthesis.
+#[derive(Debug, Clone, PartialEq)]
+pub enum XChoice {
+    Auto,
+    Full(Mat),
+    Blocks {
+        x11: Mat,
+        x12: Mat,
+        x22: Choice<Mat>,
+    },
+}
+
+#[derive(Debug, Clone)]
+pub struct InnerDesign {
+    pub q: Mat,
+    pub r: Mat,
+    pub x: XChoice,
+    pub objective: Objective,
+    /// n x n.
+    pub gamma: Mat,
+}
+
+#[derive(Debug, Clone)]
+pub struct OuterDesign {
+    /// Forward-loop LQR weights (3.16): (n + n_g + n_eg) square and n_e x n_e.
+    pub q: Mat,
+    pub r: Mat,
+    pub x_d: Choice<Mat>,
+    pub p_lambda: Choice<Mat>,
+    pub q_g: Choice<Mat>,
+    pub objective: Objective,
+}
+
+#[derive(Debug, Clone)]
+pub struct Limiter {
+    /// `default` when the spec did not name it.
+    pub name: String,
+    pub q_bar: Choice<Mat>,
+    pub k_r: Mat,
+    pub r_lim: Mat,
+    pub limits: Vec<LimitSet>,
+}
+
+/// gamma = 0 while |state| <= inside, 1 beyond outside, linear between.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LimitSet {
+    pub state: String,
+    pub index: StateRef,
+    pub inside: f64,
+    pub outside: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Model {
+    Linear,
+    Nonlinear,
+}
+
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    pub name: String,
+    pub description: Option<String>,
+    pub span: Span,
+    pub duration: f64,
+    pub model: Model,
+    pub substeps: usize,
+    pub adaptation: bool,
+    /// (subsystem index, limiter name) active at t = 0.
+    pub limiter: Option<(usize, String)>,
+    pub commands: Vec<Command>,
+    pub events: Vec<Event>,
+    pub expect: Expect,
+    pub bounds: Vec<(Target, f64)>,
+    pub initial: Vec<(Target, f64)>,
+}
+
+/// A state of one subsystem, addressed by name in a scenario.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Target {
+    pub subsystem: usize,
+    pub name: String,
+    pub index: StateRef,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Loop {
+    Inner,
+    Outer,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Command {
+    pub subsystem: usize,
+    pub loop_: Loop,
+    /// Index among the regulated outputs of that loop.
+    pub output: usize,
+    pub name: String,
+    pub signal: SignalGen,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum SignalGen {
+    Step {
+        amplitude: f64,
+        at: f64,
+    },
+    Doublet {
+        amplitude: f64,
+        at: f64,
+        width: f64,
+    },
+    Square {
+        amplitude: f64,
+        period: f64,
+        at: f64,
+        offset: f64,
+    },
+    Ramp {
+        slope: f64,
+        at: f64,
+        until: Option<f64>,
+    },
+    Table {
+        times: Vec<f64>,
+        values: Vec<f64>,
+    },
+}
+
+impl SignalGen {
+    /// The command at time `t`.
+    pub fn value(&self, t: f64) -> f64 {
+        match *self {
+            SignalGen::Step { amplitude, at } => {
+                if t >= at {
+                    amplitude
+                } else {
+                    0.0
+                }
+            }
+            SignalGen::Doublet {
+                amplitude,
+                at,
+                width,
+            } => {
+                if t < at || t >= at + 2.0 * width {
+                    0.0
+                } else if t < at + width {
+                    amplitude
+                } else {
+                    -amplitude
+                }
+            }
+            SignalGen::Square {
+                amplitude,
+                period,
+                at,
+                offset,
+            } => {
+                if t < at {
+                    return 0.0;
+                }
+                let phase = ((t - at) / period).fract();
+                if phase < 0.5 {
+                    offset + amplitude
+                } else {
+                    offset - amplitude
+                }
+            }
+            SignalGen::Ramp { slope, at, until } => {
+                let end = until.unwrap_or(f64::INFINITY);
+                if t < at {
+                    0.0
+                } else {
+                    slope * (t.min(end) - at)
+                }
+            }
+            SignalGen::Table {
+                ref times,
+                ref values,
+            } => {
+                let n = times.len();
+                if n == 0 {
+                    return 0.0;
+                }
+                if t <= times[0] {
+                    return values[0];
+                }
+                if t >= times[n - 1] {
+                    return values[n - 1];
+                }
+                let k = times.partition_point(|&x| x <= t);
+                let (t0, t1) = (times[k - 1], times[k]);
+                let (v0, v1) = (values[k - 1], values[k]);
+                v0 + (v1 - v0) * (t - t0) / (t1 - t0)
+            }
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Event {
+    pub time: f64,
+    pub action: EventAction,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum EventAction {
+    /// Linear model: (1.6) uncertainty of one subsystem.
+    LinearUncertainty {
+        subsystem: usize,
+        lambda: Mat,
+        psi_p: Mat,
+    },
+    /// Nonlinear model: the physical cases of thesis Sec. 4.6 (None: unchanged).
+    PhysicalUncertainty(PhysicalUncertainty),
+    Adaptation {
+        on: bool,
+        subsystem: Option<usize>,
+    },
+    Limiter {
+        on: bool,
+        subsystem: Option<usize>,
+    },
+}
+
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PhysicalUncertainty {
+    pub surface_effectiveness: Option<f64>,
+    pub cg_shift_aft: Option<f64>,
+    pub roll_moment_scale: Option<f64>,
+    pub cl_beta_scale: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Expect {
+    Completes,
+    Diverges { before: Option<f64> },
+}
+
+/// Data of a nonlinear evaluation model, by dotted key (`inertia.Ixx`), in base units.
+#[derive(Debug, Clone)]
+pub struct Vehicle {
+    pub name: String,
+    pub values: Vec<(String, Mat)>,
+}
+
+impl Vehicle {
+    pub fn get(&self, key: &str) -> Option<&Mat> {
+        self.values.iter().find(|(k, _)| k == key).map(|(_, v)| v)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn generators() {
+        let d = SignalGen::Doublet {
+            amplitude: 2.0,
+            at: 1.0,
+            width: 2.0,
+        };
+        assert_eq!(
+            [0.5, 1.0, 2.9, 3.0, 4.9, 5.0].map(|t| d.value(t)),
+            [0.0, 2.0, 2.0, -2.0, -2.0, 0.0]
+        );
+        let s = SignalGen::Square {
+            amplitude: 1.0,
+            period: 20.0,
+            at: 0.0,
+            offset: 0.0,
+        };
+        assert_eq!([0.0, 9.9, 10.0, 19.9, 20.0].map(|t| s.value(t)), [1.0, 1.0, -1.0, -1.0, 1.0]);
+        let r = SignalGen::Ramp {
+            slope: 2.0,
+            at: 1.0,
+            until: Some(3.0),
+        };
+        assert_eq!([0.0, 2.0, 5.0].map(|t| r.value(t)), [0.0, 2.0, 4.0]);
+        let tb = SignalGen::Table {
+            times: vec![0.0, 10.0],
+            values: vec![0.0, 5.0],
+        };
+        assert_eq!([-1.0, 5.0, 11.0].map(|t| tb.value(t)), [0.0, 2.5, 5.0]);
+    }
+}

@@ -1,0 +1,158 @@
+//! `hac check`: what the tool understood of a spec, as a one-screen summary or as JSON.
+
+use std::fmt::Write as _;
+
+use hac_dsl::spec::{Choice, EventAction, Expect, Model, PlantForm, Scenario, Spec, Subsystem, XChoice};
+use serde_json::{json, Value};
+
+/// JSON summary of a spec: `subsystems[].dims` has the keys `n_p, m, l, n_e, n, p, n_g, p_g`
+/// (and `n_eg`), null where the subsystem has no outer loop.
+pub fn summary_json(path: &str, spec: &Spec) -> Value {
+    json!({
+        "spec": path,
+        "ok": true,
+        "title": spec.title,
+        "units": spec.units,
+        "params": spec.params.iter().map(|(n, v)| json!({"name": n, "value": matrix_json(v)})).collect::<Vec<_>>(),
+        "subsystems": spec.subsystems.iter().map(subsystem_json).collect::<Vec<_>>(),
+        "scenarios": spec.scenarios.iter().map(|s| scenario_json(spec, s)).collect::<Vec<_>>(),
+        "vehicle": spec.vehicle.as_ref().map(|v| json!({
+            "name": v.name,
+            "keys": v.values.iter().map(|(k, _)| k.clone()).collect::<Vec<_>>(),
+        })),
+    })
+}
+
+/// A matrix as an array of rows; a scalar as a number.
+pub fn matrix_json(m: &hac_dsl::spec::Mat) -> Value {
+    if m.nrows() == 1 && m.ncols() == 1 {
+        return json!(m[(0, 0)]);
+    }
+    Value::Array((0..m.nrows()).map(|i| json!(m.row(i).iter().copied().collect::<Vec<_>>())).collect())
+}
+
+fn names(v: &[hac_dsl::spec::Signal]) -> Vec<&str> {
+    v.iter().map(|s| s.name.as_str()).collect()
+}
+
+fn subsystem_json(s: &Subsystem) -> Value {
+    let d = s.dims();
+    let pl = &s.plant;
+    let mut plant = json!({
+        "form": match s.form { PlantForm::Whole => "whole", PlantForm::Partition => "partition" },
+        "A_p": matrix_json(&pl.a_p), "B_p": matrix_json(&pl.b_p), "C_p": matrix_json(&pl.c_p),
+        "C_pz": matrix_json(&pl.c_pz), "D_pz": matrix_json(&pl.d_pz),
+    });
+    if let Some(o) = &pl.outer {
+        for (k, m) in [("A_g", &o.a_g), ("B_gp", &o.b_gp), ("B_gd", &o.b_gd), ("C_g", &o.c_g), ("C_gz", &o.c_gz)] {
+            plant[k] = matrix_json(m);
+        }
+    }
+    json!({
+        "name": s.name,
+        "dims": {
+            "n_p": d.n_p, "m": d.m, "l": d.l, "n_e": d.n_e, "n": d.n, "p": d.p,
+            "n_g": d.n_g, "p_g": d.p_g, "n_eg": d.n_eg,
+        },
+        "states": {"inner": names(&s.inner_states), "outer": names(&s.outer_states)},
+        "inputs": names(&s.inputs),
+        "measured": {"inner": s.measured, "outer": s.outer_measured},
+        "regulated": {"inner": s.regulated, "outer": s.outer_regulated},
+        "plant": plant,
+        "rate_hz": s.design.rate_hz,
+        "given": s.given,
+        "limiters": s.limiters.iter().map(|l| json!({
+            "name": l.name,
+            "limits": l.limits.iter().map(|x| json!({"state": x.state, "inside": x.inside, "outside": x.outside})).collect::<Vec<_>>(),
+        })).collect::<Vec<_>>(),
+    })
+}
+
+fn scenario_json(spec: &Spec, s: &Scenario) -> Value {
+    json!({
+        "name": s.name,
+        "description": s.description,
+        "duration": s.duration,
+        "model": match s.model { Model::Linear => "linear", Model::Nonlinear => "nonlinear" },
+        "commands": s.commands.iter().map(|c| json!({
+            "output": c.name, "subsystem": spec.subsystems[c.subsystem].name,
+            "loop": match c.loop_ { hac_dsl::spec::Loop::Inner => "inner", hac_dsl::spec::Loop::Outer => "outer" },
+        })).collect::<Vec<_>>(),
+        "events": s.events.len(),
+        "expect": match s.expect { Expect::Completes => json!("completes"), Expect::Diverges { before } => json!({"diverges_before": before}) },
+    })
+}
+
+fn fmt_choice(c: &Choice<hac_dsl::spec::Mat>) -> &'static str {
+    match c {
+        Choice::Auto => "auto",
+        Choice::Given(_) => "given",
+    }
+}
+
+/// The human-readable summary.
+pub fn summary_text(path: &str, spec: &Spec) -> String {
+    let mut o = String::new();
+    let _ = writeln!(o, "{path}: ok{}", spec.title.as_ref().map(|t| format!(" — {t}")).unwrap_or_default());
+    let _ = writeln!(o, "  units {}", spec.units.describe());
+    for s in &spec.subsystems {
+        let d = s.dims();
+        let opt = |v: Option<usize>| v.map_or("-".to_string(), |x| x.to_string());
+        let _ = writeln!(o, "\n  subsystem {} ({} plant)", s.name, match s.form { PlantForm::Whole => "whole", PlantForm::Partition => "partitioned" });
+        let _ = writeln!(
+            o,
+            "    dims      n_p {}  m {}  l {}  n_e {}  n {}  p {}  n_g {}  p_g {}",
+            d.n_p, d.m, d.l, d.n_e, d.n, d.p, opt(d.n_g), opt(d.p_g)
+        );
+        let _ = writeln!(o, "    states    inner [{}]  outer [{}]", names(&s.inner_states).join(", "), names(&s.outer_states).join(", "));
+        let _ = writeln!(o, "    inputs    [{}]", names(&s.inputs).join(", "));
+        let _ = writeln!(o, "    measured  inner [{}]  outer [{}]", s.measured.join(", "), s.outer_measured.join(", "));
+        let _ = writeln!(o, "    regulated inner [{}]  outer [{}]", s.regulated.join(", "), s.outer_regulated.join(", "));
+        let ds = &s.design;
+        let x = match &ds.inner.x {
+            XChoice::Auto => "auto".to_string(),
+            XChoice::Full(_) => "given".to_string(),
+            XChoice::Blocks { x22, .. } => format!("by blocks, X22 {}", fmt_choice(x22)),
+        };
+        let _ = writeln!(
+            o,
+            "    design    rate {} Hz, sign(Lambda) {:?}, Psi_max {}, X {}",
+            ds.rate_hz, ds.sign_lambda, ds.psi_max, x
+        );
+        if let Some(od) = &ds.outer {
+            let _ = writeln!(
+                o,
+                "    outer     X_D {}, P_Lambda {}, Q_g {}",
+                fmt_choice(&od.x_d),
+                fmt_choice(&od.p_lambda),
+                fmt_choice(&od.q_g)
+            );
+        }
+        let _ = writeln!(o, "    given     {}", s.given.join(", "));
+        for l in &s.limiters {
+            let sets: Vec<String> = l.limits.iter().map(|x| format!("{} in [{:.4}, {:.4}]", x.state, x.inside, x.outside)).collect();
+            let _ = writeln!(o, "    limiter   {}: {}", l.name, sets.join(", "));
+        }
+    }
+    if let Some(v) = &spec.vehicle {
+        let _ = writeln!(o, "\n  vehicle {} ({} values)", v.name, v.values.len());
+    }
+    if !spec.scenarios.is_empty() {
+        let _ = writeln!(o, "\n  scenarios");
+    }
+    for s in &spec.scenarios {
+        let cmds: Vec<&str> = s.commands.iter().map(|c| c.name.as_str()).collect();
+        let uncertain = s.events.iter().any(|e| matches!(e.action, EventAction::LinearUncertainty { .. } | EventAction::PhysicalUncertainty(_)));
+        let _ = writeln!(
+            o,
+            "    {:<26} {:>6} s  {:<9} commands [{}]{}{}",
+            s.name,
+            s.duration,
+            match s.model { Model::Linear => "linear", Model::Nonlinear => "nonlinear" },
+            cmds.join(", "),
+            if uncertain { ", uncertainty" } else { "" },
+            match s.expect { Expect::Completes => "", Expect::Diverges { .. } => ", expected to diverge" },
+        );
+    }
+    o
+}

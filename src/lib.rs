@@ -1,0 +1,10 @@
+//! hac: hierarchical adaptive flight controllers from a declarative spec.
+//!
+//! This crate is the `hac` command-line tool; it re-exports the libraries it is built on so a
+//! user can depend on one crate.
+
+pub use hac_codegen as codegen;
+pub use hac_dsl as dsl;
+pub use hac_runtime as runtime;
+
+pub mod check;
