@@ -2,7 +2,9 @@
 
 use std::fmt::Write as _;
 
-use hac_dsl::spec::{Choice, EventAction, Expect, Model, PlantForm, Scenario, Spec, Subsystem, XChoice};
+use hac_dsl::spec::{
+    Choice, EventAction, Expect, Model, PlantForm, Scenario, Spec, Subsystem, XChoice,
+};
 use serde_json::{json, Value};
 
 /// JSON summary of a spec: `subsystems[].dims` has the keys `n_p, m, l, n_e, n, p, n_g, p_g`
@@ -28,7 +30,11 @@ pub fn matrix_json(m: &hac_dsl::spec::Mat) -> Value {
     if m.nrows() == 1 && m.ncols() == 1 {
         return json!(m[(0, 0)]);
     }
-    Value::Array((0..m.nrows()).map(|i| json!(m.row(i).iter().copied().collect::<Vec<_>>())).collect())
+    Value::Array(
+        (0..m.nrows())
+            .map(|i| json!(m.row(i).iter().copied().collect::<Vec<_>>()))
+            .collect(),
+    )
 }
 
 fn names(v: &[hac_dsl::spec::Signal]) -> Vec<&str> {
@@ -44,7 +50,13 @@ fn subsystem_json(s: &Subsystem) -> Value {
         "C_pz": matrix_json(&pl.c_pz), "D_pz": matrix_json(&pl.d_pz),
     });
     if let Some(o) = &pl.outer {
-        for (k, m) in [("A_g", &o.a_g), ("B_gp", &o.b_gp), ("B_gd", &o.b_gd), ("C_g", &o.c_g), ("C_gz", &o.c_gz)] {
+        for (k, m) in [
+            ("A_g", &o.a_g),
+            ("B_gp", &o.b_gp),
+            ("B_gd", &o.b_gd),
+            ("C_g", &o.c_g),
+            ("C_gz", &o.c_gz),
+        ] {
             plant[k] = matrix_json(m);
         }
     }
@@ -93,21 +105,58 @@ fn fmt_choice(c: &Choice<hac_dsl::spec::Mat>) -> &'static str {
 /// The human-readable summary.
 pub fn summary_text(path: &str, spec: &Spec) -> String {
     let mut o = String::new();
-    let _ = writeln!(o, "{path}: ok{}", spec.title.as_ref().map(|t| format!(" — {t}")).unwrap_or_default());
+    let _ = writeln!(
+        o,
+        "{path}: ok{}",
+        spec.title
+            .as_ref()
+            .map(|t| format!(" — {t}"))
+            .unwrap_or_default()
+    );
     let _ = writeln!(o, "  units {}", spec.units.describe());
     for s in &spec.subsystems {
         let d = s.dims();
         let opt = |v: Option<usize>| v.map_or("-".to_string(), |x| x.to_string());
-        let _ = writeln!(o, "\n  subsystem {} ({} plant)", s.name, match s.form { PlantForm::Whole => "whole", PlantForm::Partition => "partitioned" });
+        let _ = writeln!(
+            o,
+            "\n  subsystem {} ({} plant)",
+            s.name,
+            match s.form {
+                PlantForm::Whole => "whole",
+                PlantForm::Partition => "partitioned",
+            }
+        );
         let _ = writeln!(
             o,
             "    dims      n_p {}  m {}  l {}  n_e {}  n {}  p {}  n_g {}  p_g {}",
-            d.n_p, d.m, d.l, d.n_e, d.n, d.p, opt(d.n_g), opt(d.p_g)
+            d.n_p,
+            d.m,
+            d.l,
+            d.n_e,
+            d.n,
+            d.p,
+            opt(d.n_g),
+            opt(d.p_g)
         );
-        let _ = writeln!(o, "    states    inner [{}]  outer [{}]", names(&s.inner_states).join(", "), names(&s.outer_states).join(", "));
+        let _ = writeln!(
+            o,
+            "    states    inner [{}]  outer [{}]",
+            names(&s.inner_states).join(", "),
+            names(&s.outer_states).join(", ")
+        );
         let _ = writeln!(o, "    inputs    [{}]", names(&s.inputs).join(", "));
-        let _ = writeln!(o, "    measured  inner [{}]  outer [{}]", s.measured.join(", "), s.outer_measured.join(", "));
-        let _ = writeln!(o, "    regulated inner [{}]  outer [{}]", s.regulated.join(", "), s.outer_regulated.join(", "));
+        let _ = writeln!(
+            o,
+            "    measured  inner [{}]  outer [{}]",
+            s.measured.join(", "),
+            s.outer_measured.join(", ")
+        );
+        let _ = writeln!(
+            o,
+            "    regulated inner [{}]  outer [{}]",
+            s.regulated.join(", "),
+            s.outer_regulated.join(", ")
+        );
         let ds = &s.design;
         let x = match &ds.inner.x {
             XChoice::Auto => "auto".to_string(),
@@ -130,7 +179,11 @@ pub fn summary_text(path: &str, spec: &Spec) -> String {
         }
         let _ = writeln!(o, "    given     {}", s.given.join(", "));
         for l in &s.limiters {
-            let sets: Vec<String> = l.limits.iter().map(|x| format!("{} in [{:.4}, {:.4}]", x.state, x.inside, x.outside)).collect();
+            let sets: Vec<String> = l
+                .limits
+                .iter()
+                .map(|x| format!("{} in [{:.4}, {:.4}]", x.state, x.inside, x.outside))
+                .collect();
             let _ = writeln!(o, "    limiter   {}: {}", l.name, sets.join(", "));
         }
     }
@@ -142,16 +195,27 @@ pub fn summary_text(path: &str, spec: &Spec) -> String {
     }
     for s in &spec.scenarios {
         let cmds: Vec<&str> = s.commands.iter().map(|c| c.name.as_str()).collect();
-        let uncertain = s.events.iter().any(|e| matches!(e.action, EventAction::LinearUncertainty { .. } | EventAction::PhysicalUncertainty(_)));
+        let uncertain = s.events.iter().any(|e| {
+            matches!(
+                e.action,
+                EventAction::LinearUncertainty { .. } | EventAction::PhysicalUncertainty(_)
+            )
+        });
         let _ = writeln!(
             o,
             "    {:<26} {:>6} s  {:<9} commands [{}]{}{}",
             s.name,
             s.duration,
-            match s.model { Model::Linear => "linear", Model::Nonlinear => "nonlinear" },
+            match s.model {
+                Model::Linear => "linear",
+                Model::Nonlinear => "nonlinear",
+            },
             cmds.join(", "),
             if uncertain { ", uncertainty" } else { "" },
-            match s.expect { Expect::Completes => "", Expect::Diverges { .. } => ", expected to diverge" },
+            match s.expect {
+                Expect::Completes => "",
+                Expect::Diverges { .. } => ", expected to diverge",
+            },
         );
     }
     o

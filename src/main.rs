@@ -5,7 +5,11 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
-#[command(name = "hac", version, about = "Hierarchical adaptive flight controllers from a declarative spec")]
+#[command(
+    name = "hac",
+    version,
+    about = "Hierarchical adaptive flight controllers from a declarative spec"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -55,7 +59,11 @@ fn check(paths: &[std::path::PathBuf], json: bool) -> ExitCode {
         }
     }
     if json {
-        let v = if out.len() == 1 { out.pop().unwrap_or_default() } else { serde_json::Value::Array(out) };
+        let v = if out.len() == 1 {
+            out.pop().unwrap_or_default()
+        } else {
+            serde_json::Value::Array(out)
+        };
         println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default());
     }
     if ok {
@@ -68,7 +76,9 @@ fn check(paths: &[std::path::PathBuf], json: bool) -> ExitCode {
 fn error_json(path: &str, e: &hac_dsl::LoadError) -> serde_json::Value {
     use serde_json::json;
     match e {
-        hac_dsl::LoadError::Io { .. } => json!({"spec": path, "ok": false, "errors": [{"message": e.to_string()}]}),
+        hac_dsl::LoadError::Io { .. } => {
+            json!({"spec": path, "ok": false, "errors": [{"message": e.to_string()}]})
+        }
         hac_dsl::LoadError::Spec(se) => {
             let errors: Vec<_> = se
                 .errors

@@ -79,12 +79,15 @@ const FUNCTIONS: &[&str] = &[
     "zeros", "ones",
 ];
 
+/// Explains why a name is unbound in a given context ("`theta` is an outer state").
+pub type NameHint<'a> = &'a dyn Fn(&str) -> Option<String>;
+
 pub struct Evaluator<'a> {
     pub env: &'a Env,
     pub units: UnitSystem,
     /// Why a name may be missing here, for a better message (e.g. "states are only names inside
     /// `output`").
-    pub unbound_hint: Option<&'a dyn Fn(&str) -> Option<String>>,
+    pub unbound_hint: Option<NameHint<'a>>,
 }
 
 type R<T> = Result<T, SpecError>;
@@ -123,7 +126,9 @@ impl Evaluator<'_> {
                 let mut e = err(e.span, format!("unknown name `{n}`")).label("not defined");
                 e.code = "hac::unknown-name";
                 let hint = self.unbound_hint.and_then(|h| h(n));
-                if let Some(h) = hint.or_else(|| suggest(n, self.env.names().iter().map(|s| s.as_str()))) {
+                if let Some(h) =
+                    hint.or_else(|| suggest(n, self.env.names().iter().map(|s| s.as_str())))
+                {
                     e = e.help(h);
                 } else {
                     e = e.help("define it with `param` (before its first use)");
@@ -132,7 +137,10 @@ impl Evaluator<'_> {
             }
             ExprKind::Neg(x) => {
                 let v = self.eval_inner(x)?;
-                Ok(Val { m: -v.m, dim: v.dim })
+                Ok(Val {
+                    m: -v.m,
+                    dim: v.dim,
+                })
             }
             ExprKind::Transpose(x) => {
                 let v = self.eval_inner(x)?;
@@ -158,7 +166,9 @@ impl Evaluator<'_> {
                     (Some(a), Some(b)) if a != b => {
                         return Err(err(
                             span,
-                            format!("cannot add a quantity of dimension {a} to one of dimension {b}"),
+                            format!(
+                                "cannot add a quantity of dimension {a} to one of dimension {b}"
+                            ),
                         )
                         .label("mismatched units"))
                     }
@@ -217,8 +227,13 @@ impl Evaluator<'_> {
             }
             BinOp::Pow => {
                 if !x.is_scalar() || !y.is_scalar() {
-                    return Err(err(span, "`^` takes a scalar base and exponent")
-                        .label(format!("{} ^ {}", shape(&x.m), shape(&y.m))));
+                    return Err(
+                        err(span, "`^` takes a scalar base and exponent").label(format!(
+                            "{} ^ {}",
+                            shape(&x.m),
+                            shape(&y.m)
+                        )),
+                    );
                 }
                 if y.dim.is_some_and(|d| d != Dim::NONE) {
                     return Err(err(sb, "an exponent must be dimensionless").label("has a unit"));
@@ -250,11 +265,8 @@ impl Evaluator<'_> {
         args.iter()
             .map(|a| {
                 if let Some(n) = &a.name {
-                    return Err(err(
-                        n.span,
-                        format!("`{name}` takes no named arguments"),
-                    )
-                    .label("remove `name =`"));
+                    return Err(err(n.span, format!("`{name}` takes no named arguments"))
+                        .label("remove `name =`"));
                 }
                 Ok((self.eval_inner(&a.value)?, a.value.span))
             })
@@ -283,7 +295,8 @@ impl Evaluator<'_> {
             if v.is_scalar() {
                 Ok(v.m[(0, 0)])
             } else {
-                Err(err(*s, format!("`{name}` needs a scalar here")).label(format!("this is {}", v.shape())))
+                Err(err(*s, format!("`{name}` needs a scalar here"))
+                    .label(format!("this is {}", v.shape())))
             }
         };
         let size_arg = |i: usize| -> R<usize> {
@@ -291,8 +304,11 @@ impl Evaluator<'_> {
             if v >= 0.0 && v.fract() == 0.0 && v <= 1000.0 {
                 Ok(v as usize)
             } else {
-                Err(err(a[i].1, format!("`{name}` needs a whole number from 0 to 1000"))
-                    .label(format!("this is {v}")))
+                Err(err(
+                    a[i].1,
+                    format!("`{name}` needs a whole number from 0 to 1000"),
+                )
+                .label(format!("this is {v}")))
             }
         };
         let elementwise = |f: fn(f64) -> f64, keeps_dim: bool| -> R<Val> {
@@ -317,15 +333,19 @@ impl Evaluator<'_> {
                 want(1)?;
                 let v = &a[0].0;
                 if let Some(x) = v.m.iter().find(|x| **x < 0.0) {
-                    return Err(err(a[0].1, format!("square root of a negative number ({x})"))
-                        .label("negative"));
+                    return Err(
+                        err(a[0].1, format!("square root of a negative number ({x})"))
+                            .label("negative"),
+                    );
                 }
                 let dim = match v.dim {
-                    Some(d) if d.length % 2 == 0 && d.mass % 2 == 0 && d.time % 2 == 0 => Some(Dim {
-                        length: d.length / 2,
-                        mass: d.mass / 2,
-                        time: d.time / 2,
-                    }),
+                    Some(d) if d.length % 2 == 0 && d.mass % 2 == 0 && d.time % 2 == 0 => {
+                        Some(Dim {
+                            length: d.length / 2,
+                            mass: d.mass / 2,
+                            time: d.time / 2,
+                        })
+                    }
                     _ => None,
                 };
                 Ok(Val {
@@ -369,10 +389,10 @@ impl Evaluator<'_> {
                 })
             }
             _ => {
-                let mut e = err(nspan, format!("unknown function `{name}`")).label("not a function");
-                let h = suggest(name, FUNCTIONS.iter().copied()).unwrap_or_else(|| {
-                    format!("functions are: {}", FUNCTIONS.join(", "))
-                });
+                let mut e =
+                    err(nspan, format!("unknown function `{name}`")).label("not a function");
+                let h = suggest(name, FUNCTIONS.iter().copied())
+                    .unwrap_or_else(|| format!("functions are: {}", FUNCTIONS.join(", ")));
                 e = e.help(h);
                 Err(e)
             }
@@ -407,8 +427,11 @@ impl Evaluator<'_> {
             // Horizontal concatenation: every block in a row has the same number of rows.
             let h = blocks[0].0.nrows();
             if let Some((m, s)) = blocks.iter().find(|(m, _)| m.nrows() != h) {
-                return Err(err(*s, "blocks in one matrix row must have the same number of rows")
-                    .label(format!("{} rows, where the first block has {h}", m.nrows())));
+                return Err(err(
+                    *s,
+                    "blocks in one matrix row must have the same number of rows",
+                )
+                .label(format!("{} rows, where the first block has {h}", m.nrows())));
             }
             let w: usize = blocks.iter().map(|(m, _)| m.ncols()).sum();
             let mut rm = DMatrix::zeros(h, w);
@@ -447,7 +470,7 @@ fn mul_dim(a: Option<Dim>, b: Option<Dim>, divide: bool) -> Option<Dim> {
     let b = b.map(|d| if divide { d.inv() } else { d });
     match (a, b) {
         (None, None) => None,
-        (x, y) => Some(x.unwrap_or(Dim::NONE).mul(y.unwrap_or(Dim::NONE))),
+        (x, y) => Some(x.unwrap_or(Dim::NONE).times(y.unwrap_or(Dim::NONE))),
     }
 }
 
@@ -490,7 +513,10 @@ mod tests {
         assert_eq!(eval("1 + 2*3 - 4/2").unwrap().m[(0, 0)], 5.0);
         assert_eq!(eval("-2^2").unwrap().m[(0, 0)], -4.0);
         assert_eq!(eval("2^3^2").unwrap().m[(0, 0)], 512.0);
-        assert!((eval("sin(pi/2) + sqrt(16) + exp(0) + abs(-1)").unwrap().m[(0, 0)] - 7.0).abs() < 1e-15);
+        assert!(
+            (eval("sin(pi/2) + sqrt(16) + exp(0) + abs(-1)").unwrap().m[(0, 0)] - 7.0).abs()
+                < 1e-15
+        );
         assert!((eval("1.5e-3").unwrap().m[(0, 0)] - 1.5e-3).abs() < 1e-18);
     }
 
@@ -514,10 +540,22 @@ mod tests {
 
     #[test]
     fn shape_errors_are_reported() {
-        assert!(eval("[1, 2; 3]").unwrap_err().message.contains("different lengths"));
-        assert!(eval("[1, 2] * [3, 4]").unwrap_err().message.contains("multiply"));
-        assert!(eval("1/0").unwrap_err().message.contains("division by zero"));
-        assert!(eval("foo(1)").unwrap_err().message.contains("unknown function"));
+        assert!(eval("[1, 2; 3]")
+            .unwrap_err()
+            .message
+            .contains("different lengths"));
+        assert!(eval("[1, 2] * [3, 4]")
+            .unwrap_err()
+            .message
+            .contains("multiply"));
+        assert!(eval("1/0")
+            .unwrap_err()
+            .message
+            .contains("division by zero"));
+        assert!(eval("foo(1)")
+            .unwrap_err()
+            .message
+            .contains("unknown function"));
         assert!(eval("y").unwrap_err().message.contains("unknown name"));
     }
 }

@@ -8,7 +8,7 @@ use nalgebra::DMatrix;
 
 use crate::ast::{self, Expr, ExprKind, Setting, Span, Value};
 use crate::diag::{suggest, SpecError};
-use crate::eval::{shape, Env, Evaluator, Val};
+use crate::eval::{shape, Env, Evaluator, NameHint, Val};
 use crate::spec::*;
 use crate::units::{Dim, UnitSystem};
 
@@ -30,6 +30,7 @@ pub fn lower(file: &ast::File, src: &str) -> Result<Spec, Errs> {
     let mut l = Lowerer {
         errors: Vec::new(),
         given_keys: Vec::new(),
+        misspelt_key: false,
         units: UnitSystem::Si,
         env: Env::new(),
         src,
@@ -48,6 +49,7 @@ struct Lowerer<'s> {
     /// Plant keys written in the subsystem being lowered, so that a matrix that failed to
     /// evaluate is not also reported missing.
     given_keys: Vec<&'static str>,
+    misspelt_key: bool,
     units: UnitSystem,
     env: Env,
     src: &'s str,
@@ -68,7 +70,7 @@ impl<'s> Lowerer<'s> {
         self.src.get(span.start..span.end).unwrap_or("")
     }
 
-    fn eval_with(&mut self, x: &Expr, env: &Env, hint: Option<&dyn Fn(&str) -> Option<String>>) -> Option<Val> {
+    fn eval_with(&mut self, x: &Expr, env: &Env, hint: Option<NameHint<'_>>) -> Option<Val> {
         let ev = Evaluator {
             env,
             units: self.units,
@@ -95,8 +97,12 @@ impl<'s> Lowerer<'s> {
         let m = v.m.clone();
         if !self.env.bind(&p.name.name, v) {
             self.push(
-                e("hac::duplicate", p.name.span, format!("`{}` is defined twice in this scope", p.name.name))
-                    .label("second definition"),
+                e(
+                    "hac::duplicate",
+                    p.name.span,
+                    format!("`{}` is defined twice in this scope", p.name.name),
+                )
+                .label("second definition"),
             );
             return None;
         }
@@ -109,9 +115,13 @@ impl<'s> Lowerer<'s> {
             Value::Expr(x) => Some(x),
             Value::Auto(sp) => {
                 self.push(
-                    e("hac::auto", *sp, format!("`{}` cannot be `auto`", s.key.name))
-                        .label("give a value")
-                        .help("only design knobs that synthesis can choose accept `auto`"),
+                    e(
+                        "hac::auto",
+                        *sp,
+                        format!("`{}` cannot be `auto`", s.key.name),
+                    )
+                    .label("give a value")
+                    .help("only design knobs that synthesis can choose accept `auto`"),
                 );
                 None
             }
@@ -124,7 +134,11 @@ impl<'s> Lowerer<'s> {
             let mut err = e(
                 "hac::word",
                 span,
-                format!("`{}` must be one of {}, found `{found}`", s.key.name, list(allowed)),
+                format!(
+                    "`{}` must be one of {}, found `{found}`",
+                    s.key.name,
+                    list(allowed)
+                ),
             )
             .label("not allowed here");
             if let Some(h) = suggest(found, allowed.iter().copied()) {
@@ -157,8 +171,12 @@ impl<'s> Lowerer<'s> {
         let v = self.eval(x)?;
         if !v.is_scalar() {
             self.push(
-                e("hac::shape", x.span, format!("{what} must be a scalar, found a {} matrix", v.shape()))
-                    .label("not a scalar"),
+                e(
+                    "hac::shape",
+                    x.span,
+                    format!("{what} must be a scalar, found a {} matrix", v.shape()),
+                )
+                .label("not a scalar"),
             );
             return None;
         }
@@ -168,7 +186,10 @@ impl<'s> Lowerer<'s> {
                     e(
                         "hac::unit",
                         x.span,
-                        format!("{what} must be {}, found a quantity of dimension {d}", dim_name(w)),
+                        format!(
+                            "{what} must be {}, found a quantity of dimension {d}",
+                            dim_name(w)
+                        ),
                     )
                     .label("wrong unit"),
                 );
@@ -183,14 +204,29 @@ impl<'s> Lowerer<'s> {
         if v > 0.0 {
             Some(v)
         } else {
-            self.push(e("hac::range", x.span, format!("{what} must be positive, found {v}")).label("not > 0"));
+            self.push(
+                e(
+                    "hac::range",
+                    x.span,
+                    format!("{what} must be positive, found {v}"),
+                )
+                .label("not > 0"),
+            );
             None
         }
     }
 
     /// A matrix of a fixed shape. A scalar stands for a multiple of the identity and a vector for
     /// a diagonal matrix where `square_sugar` is set.
-    fn sized(&mut self, x: &Expr, key: &str, rows: usize, cols: usize, role: &str, square_sugar: bool) -> Option<Mat> {
+    fn sized(
+        &mut self,
+        x: &Expr,
+        key: &str,
+        rows: usize,
+        cols: usize,
+        role: &str,
+        square_sugar: bool,
+    ) -> Option<Mat> {
         let v = self.eval(x)?;
         let m = v.m;
         if m.nrows() == rows && m.ncols() == cols {
@@ -211,7 +247,10 @@ impl<'s> Lowerer<'s> {
             e(
                 "hac::shape",
                 x.span,
-                format!("`{key}` must be {rows}x{cols} ({role}), found {}", shape(&m)),
+                format!(
+                    "`{key}` must be {rows}x{cols} ({role}), found {}",
+                    shape(&m)
+                ),
             )
             .label(format!("this is {}", shape(&m))),
         );
@@ -219,14 +258,23 @@ impl<'s> Lowerer<'s> {
     }
 
     /// Settings of one block, each key once and known.
-    fn keyed<'a>(&mut self, settings: &'a [Setting], known: &[&'static str], place: &str) -> Vec<Given<'a>> {
+    fn keyed<'a>(
+        &mut self,
+        settings: &'a [Setting],
+        known: &[&'static str],
+        place: &str,
+    ) -> Vec<Given<'a>> {
         let mut seen: HashMap<&'static str, Span> = HashMap::new();
         let mut out = Vec::new();
         for s in settings {
             let k = s.key.name.as_str();
             let Some(&kk) = known.iter().find(|x| **x == k) else {
-                let mut err = e("hac::unknown-key", s.key.span, format!("unknown setting `{k}` in {place}"))
-                    .label("not a setting here");
+                let mut err = e(
+                    "hac::unknown-key",
+                    s.key.span,
+                    format!("unknown setting `{k}` in {place}"),
+                )
+                .label("not a setting here");
                 err = err.help(
                     suggest(k, known.iter().copied())
                         .unwrap_or_else(|| format!("settings here are: {}", list(known))),
@@ -237,13 +285,20 @@ impl<'s> Lowerer<'s> {
             if let Some(first) = seen.get(kk) {
                 let (line, _) = crate::diag::line_col(self.src, first.start);
                 self.push(
-                    e("hac::duplicate", s.key.span, format!("`{k}` is set twice in {place}"))
-                        .label(format!("first set on line {line}")),
+                    e(
+                        "hac::duplicate",
+                        s.key.span,
+                        format!("`{k}` is set twice in {place}"),
+                    )
+                    .label(format!("first set on line {line}")),
                 );
                 continue;
             }
             seen.insert(kk, s.key.span);
-            out.push(Given { key: kk, setting: s });
+            out.push(Given {
+                key: kk,
+                setting: s,
+            });
         }
         out
     }
@@ -254,16 +309,23 @@ impl<'s> Lowerer<'s> {
         for it in &f.items {
             if let ast::TopItem::Units(id) = it {
                 if units_seen.is_some() {
-                    self.push(e("hac::duplicate", id.span, "`units` is declared twice").label("second declaration"));
+                    self.push(
+                        e("hac::duplicate", id.span, "`units` is declared twice")
+                            .label("second declaration"),
+                    );
                     continue;
                 }
                 units_seen = Some(id.span);
                 match UnitSystem::parse(&id.name) {
                     Some(u) => self.units = u,
                     None => self.push(
-                        e("hac::word", id.span, format!("unknown unit system `{}`", id.name))
-                            .label("expected `si` or `us`")
-                            .help("`units si` is metre-kilogram-second, `units us` foot-slug-second"),
+                        e(
+                            "hac::word",
+                            id.span,
+                            format!("unknown unit system `{}`", id.name),
+                        )
+                        .label("expected `si` or `us`")
+                        .help("`units si` is metre-kilogram-second, `units us` foot-slug-second"),
                     ),
                 }
             }
@@ -284,7 +346,10 @@ impl<'s> Lowerer<'s> {
             match it {
                 ast::TopItem::Title(t, sp) => {
                     if spec.title.is_some() {
-                        self.push(e("hac::duplicate", *sp, "`title` is given twice").label("second title"));
+                        self.push(
+                            e("hac::duplicate", *sp, "`title` is given twice")
+                                .label("second title"),
+                        );
                     }
                     spec.title = Some(t.clone());
                 }
@@ -300,8 +365,12 @@ impl<'s> Lowerer<'s> {
                     if let Some(prev) = subsystem_spans.insert(s.name.name.clone(), s.name.span) {
                         let (line, _) = crate::diag::line_col(self.src, prev.start);
                         self.push(
-                            e("hac::duplicate", s.name.span, format!("subsystem `{}` is defined twice", s.name.name))
-                                .label(format!("first defined on line {line}")),
+                            e(
+                                "hac::duplicate",
+                                s.name.span,
+                                format!("subsystem `{}` is defined twice", s.name.name),
+                            )
+                            .label(format!("first defined on line {line}")),
                         );
                         continue;
                     }
@@ -313,8 +382,12 @@ impl<'s> Lowerer<'s> {
                 ast::TopItem::Vehicle(v) => {
                     if vehicle_span.is_some() {
                         self.push(
-                            e("hac::duplicate", v.name.span, "a spec may describe one vehicle")
-                                .label("second `vehicle` block"),
+                            e(
+                                "hac::duplicate",
+                                v.name.span,
+                                "a spec may describe one vehicle",
+                            )
+                            .label("second `vehicle` block"),
                         );
                         continue;
                     }
@@ -323,16 +396,27 @@ impl<'s> Lowerer<'s> {
                 }
             }
         }
-        if f.items.iter().all(|i| !matches!(i, ast::TopItem::Subsystem(_))) {
+        if f.items
+            .iter()
+            .all(|i| !matches!(i, ast::TopItem::Subsystem(_)))
+        {
             self.push(
-                e("hac::missing", Span::new(0, 0), "the spec has no `subsystem`")
-                    .label("expected a subsystem")
-                    .help("a spec needs at least one `subsystem NAME { states ... inputs ... }`"),
+                e(
+                    "hac::missing",
+                    Span::new(0, 0),
+                    "the spec has no `subsystem`",
+                )
+                .label("expected a subsystem")
+                .help("a spec needs at least one `subsystem NAME { states ... inputs ... }`"),
             );
         }
         // Scenarios refer to subsystems by their outputs, states and limiters; checking them
         // against a subsystem that failed to lower would only report consequences.
-        let declared = f.items.iter().filter(|i| matches!(i, ast::TopItem::Subsystem(_))).count();
+        let declared = f
+            .items
+            .iter()
+            .filter(|i| matches!(i, ast::TopItem::Subsystem(_)))
+            .count();
         if spec.subsystems.len() < declared {
             return spec;
         }
@@ -341,8 +425,12 @@ impl<'s> Lowerer<'s> {
             if let Some(prev) = names.insert(s.name.name.clone(), s.name.span) {
                 let (line, _) = crate::diag::line_col(self.src, prev.start);
                 self.push(
-                    e("hac::duplicate", s.name.span, format!("scenario `{}` is defined twice", s.name.name))
-                        .label(format!("first defined on line {line}")),
+                    e(
+                        "hac::duplicate",
+                        s.name.span,
+                        format!("scenario `{}` is defined twice", s.name.name),
+                    )
+                    .label(format!("first defined on line {line}")),
                 );
                 continue;
             }
@@ -361,8 +449,12 @@ impl<'s> Lowerer<'s> {
             if let Some(prev) = seen.insert(s.name.name.clone(), s.name.span) {
                 let (line, _) = crate::diag::line_col(self.src, prev.start);
                 self.push(
-                    e("hac::duplicate", s.name.span, format!("`{}` is declared twice", s.name.name))
-                        .label(format!("first declared on line {line}")),
+                    e(
+                        "hac::duplicate",
+                        s.name.span,
+                        format!("`{}` is declared twice", s.name.name),
+                    )
+                    .label(format!("first declared on line {line}")),
                 );
             }
             let display = s.display_unit.map(|(u, sp)| DisplayUnit {
@@ -377,7 +469,11 @@ impl<'s> Lowerer<'s> {
         out
     }
 
-    fn subsystem(&mut self, s: &ast::Subsystem, state_owner: &mut HashMap<String, String>) -> Option<Subsystem> {
+    fn subsystem(
+        &mut self,
+        s: &ast::Subsystem,
+        state_owner: &mut HashMap<String, String>,
+    ) -> Option<Subsystem> {
         let before = self.errors.len();
         self.env.push();
         let r = self.subsystem_inner(s, state_owner);
@@ -388,7 +484,11 @@ impl<'s> Lowerer<'s> {
         r
     }
 
-    fn subsystem_inner(&mut self, s: &ast::Subsystem, state_owner: &mut HashMap<String, String>) -> Option<Subsystem> {
+    fn subsystem_inner(
+        &mut self,
+        s: &ast::Subsystem,
+        state_owner: &mut HashMap<String, String>,
+    ) -> Option<Subsystem> {
         use ast::SubItem as I;
         let name = s.name.name.clone();
         let here = format!("subsystem `{name}`");
@@ -398,48 +498,102 @@ impl<'s> Lowerer<'s> {
             }
         }
         // States and inputs.
-        let states: Vec<&ast::StatesDecl> = s.items.iter().filter_map(|i| if let I::States(d) = i { Some(d) } else { None }).collect();
-        let inputs: Vec<(&Vec<ast::Signal>, Span)> = s.items.iter().filter_map(|i| if let I::Inputs(v, sp) = i { Some((v, *sp)) } else { None }).collect();
+        let states: Vec<&ast::StatesDecl> = s
+            .items
+            .iter()
+            .filter_map(|i| if let I::States(d) = i { Some(d) } else { None })
+            .collect();
+        let inputs: Vec<(&Vec<ast::Signal>, Span)> = s
+            .items
+            .iter()
+            .filter_map(|i| {
+                if let I::Inputs(v, sp) = i {
+                    Some((v, *sp))
+                } else {
+                    None
+                }
+            })
+            .collect();
         for extra in states.iter().skip(1) {
-            self.push(e("hac::duplicate", extra.span, format!("{here} declares its states twice")).label("second `states`"));
+            self.push(
+                e(
+                    "hac::duplicate",
+                    extra.span,
+                    format!("{here} declares its states twice"),
+                )
+                .label("second `states`"),
+            );
         }
         for extra in inputs.iter().skip(1) {
-            self.push(e("hac::duplicate", extra.1, format!("{here} declares its inputs twice")).label("second `inputs`"));
+            self.push(
+                e(
+                    "hac::duplicate",
+                    extra.1,
+                    format!("{here} declares its inputs twice"),
+                )
+                .label("second `inputs`"),
+            );
         }
         let Some(st) = states.first() else {
             self.push(
-                e("hac::missing", s.name.span, format!("{here} declares no states"))
-                    .label("no `states` in this subsystem")
-                    .help("add `states inner [x1, x2] outer [x3]` (outer is optional)"),
+                e(
+                    "hac::missing",
+                    s.name.span,
+                    format!("{here} declares no states"),
+                )
+                .label("no `states` in this subsystem")
+                .help("add `states inner [x1, x2] outer [x3]` (outer is optional)"),
             );
             return None;
         };
         let Some((inp, inp_span)) = inputs.first().copied() else {
             self.push(
-                e("hac::missing", s.name.span, format!("{here} declares no inputs"))
-                    .label("no `inputs` in this subsystem")
-                    .help("add `inputs [u1, u2]`"),
+                e(
+                    "hac::missing",
+                    s.name.span,
+                    format!("{here} declares no inputs"),
+                )
+                .label("no `inputs` in this subsystem")
+                .help("add `inputs [u1, u2]`"),
             );
             return None;
         };
         let mut seen = HashMap::new();
         let inner = self.signals(&st.inner, &mut seen);
-        let outer = st.outer.as_deref().map(|o| self.signals(o, &mut seen)).unwrap_or_default();
+        let outer = st
+            .outer
+            .as_deref()
+            .map(|o| self.signals(o, &mut seen))
+            .unwrap_or_default();
         let mut in_seen = HashMap::new();
         let inputs = self.signals(inp, &mut in_seen);
         if inner.is_empty() {
-            self.push(e("hac::missing", st.span, format!("{here} has no inner states")).label("`inner [...]` is empty"));
+            self.push(
+                e(
+                    "hac::missing",
+                    st.span,
+                    format!("{here} has no inner states"),
+                )
+                .label("`inner [...]` is empty"),
+            );
             return None;
         }
         if inputs.is_empty() {
-            self.push(e("hac::missing", inp_span, format!("{here} has no inputs")).label("`inputs [...]` is empty"));
+            self.push(
+                e("hac::missing", inp_span, format!("{here} has no inputs"))
+                    .label("`inputs [...]` is empty"),
+            );
             return None;
         }
         if st.outer.as_ref().is_some_and(|o| o.is_empty()) {
             self.push(
-                e("hac::missing", st.span, format!("{here} has an empty `outer [...]`"))
-                    .label("no outer states")
-                    .help("leave `outer` out for an inner-loop-only subsystem"),
+                e(
+                    "hac::missing",
+                    st.span,
+                    format!("{here} has an empty `outer [...]`"),
+                )
+                .label("no outer states")
+                .help("leave `outer` out for an inner-loop-only subsystem"),
             );
         }
         for sig in st.inner.iter().chain(st.outer.iter().flatten()) {
@@ -457,15 +611,35 @@ impl<'s> Lowerer<'s> {
         }
         if let Some(u) = inputs.iter().find(|u| seen.contains_key(&u.name)) {
             let sp = in_seen[&u.name];
-            self.push(e("hac::duplicate", sp, format!("input `{}` has the name of a state", u.name)).label("also a state"));
+            self.push(
+                e(
+                    "hac::duplicate",
+                    sp,
+                    format!("input `{}` has the name of a state", u.name),
+                )
+                .label("also a state"),
+            );
         }
         let (n_p, n_g, m) = (inner.len(), outer.len(), inputs.len());
         let has_outer = n_g > 0;
 
         // Plant settings.
-        let settings: Vec<Setting> = s.items.iter().filter_map(|i| if let I::Setting(x) = i { Some(x.clone()) } else { None }).collect();
+        let settings: Vec<Setting> = s
+            .items
+            .iter()
+            .filter_map(|i| {
+                if let I::Setting(x) = i {
+                    Some(x.clone())
+                } else {
+                    None
+                }
+            })
+            .collect();
+        let before_keys = self.errors.len();
         let given = self.keyed(&settings, PLANT_KEYS, &here);
         self.given_keys = given.iter().map(|g| g.key).collect();
+        // After a misspelt key, "missing A_p" would only repeat the same mistake.
+        self.misspelt_key = self.errors.len() > before_keys;
         let mut mats: HashMap<&str, (Mat, Span)> = HashMap::new();
         for g in &given {
             if let Some(x) = self.expr_of(g.setting) {
@@ -474,18 +648,40 @@ impl<'s> Lowerer<'s> {
                 }
             }
         }
-        let whole_given: Vec<&Given> = given.iter().filter(|g| WHOLE_KEYS.contains(&g.key)).collect();
-        let part_given: Vec<&Given> = given.iter().filter(|g| PARTITION_KEYS.contains(&g.key)).collect();
+        let whole_given: Vec<&Given> = given
+            .iter()
+            .filter(|g| WHOLE_KEYS.contains(&g.key))
+            .collect();
+        let part_given: Vec<&Given> = given
+            .iter()
+            .filter(|g| PARTITION_KEYS.contains(&g.key))
+            .collect();
         if let (Some(w), Some(p)) = (whole_given.first(), part_given.first()) {
             self.push(
-                e("hac::plant-form", p.setting.key.span, format!("{here} mixes the whole plant (`{}`) with the partition (`{}`)", w.key, p.key))
-                    .label("partition matrix")
-                    .help("give either A_w, B_w, C_w or the partition matrices A_p, B_p, ..."),
+                e(
+                    "hac::plant-form",
+                    p.setting.key.span,
+                    format!(
+                        "{here} mixes the whole plant (`{}`) with the partition (`{}`)",
+                        w.key, p.key
+                    ),
+                )
+                .label("partition matrix")
+                .help("give either A_w, B_w, C_w or the partition matrices A_p, B_p, ..."),
             );
             return None;
         }
-        let form = if whole_given.is_empty() { PlantForm::Partition } else { PlantForm::Whole };
-        let state_list = |v: &[Signal]| v.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", ");
+        let form = if whole_given.is_empty() {
+            PlantForm::Partition
+        } else {
+            PlantForm::Whole
+        };
+        let state_list = |v: &[Signal]| {
+            v.iter()
+                .map(|s| s.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
         let inner_desc = format!("inner states {}", state_list(&inner));
         let outer_desc = format!("outer states {}", state_list(&outer));
         let input_desc = format!("inputs {}", state_list(&inputs));
@@ -506,17 +702,36 @@ impl<'s> Lowerer<'s> {
         for it in &s.items {
             let I::Output(o) = it else { continue };
             if seen.contains_key(&o.name.name) {
-                self.push(e("hac::duplicate", o.name.span, format!("output `{}` has the name of a state", o.name.name)).label("also a state"));
+                self.push(
+                    e(
+                        "hac::duplicate",
+                        o.name.span,
+                        format!("output `{}` has the name of a state", o.name.name),
+                    )
+                    .label("also a state"),
+                );
                 continue;
             }
             if out_rows.contains_key(&o.name.name) {
-                self.push(e("hac::duplicate", o.name.span, format!("output `{}` is defined twice", o.name.name)).label("second definition"));
+                self.push(
+                    e(
+                        "hac::duplicate",
+                        o.name.span,
+                        format!("output `{}` is defined twice", o.name.name),
+                    )
+                    .label("second definition"),
+                );
                 continue;
             }
             let row = match o.side {
                 None => {
-                    let hint = |n: &str| -> Option<String> { let _ = n; None };
-                    let Some(v) = self.eval_with(&o.value, &full_env, Some(&hint)) else { continue };
+                    let hint = |n: &str| -> Option<String> {
+                        let _ = n;
+                        None
+                    };
+                    let Some(v) = self.eval_with(&o.value, &full_env, Some(&hint)) else {
+                        continue;
+                    };
                     if v.m.shape() != (1, nw) {
                         self.push(
                             e("hac::shape", o.value.span, format!("output `{}` must be a row over the states ({} entries), found {}", o.name.name, nw, shape(&v.m)))
@@ -543,11 +758,17 @@ impl<'s> Lowerer<'s> {
                         ast::Side::Inner => outer.iter().map(|s| s.name.clone()).collect(),
                         ast::Side::Outer => inner.iter().map(|s| s.name.clone()).collect(),
                     };
-                    let sidew = if side == ast::Side::Inner { "inner" } else { "outer" };
+                    let sidew = if side == ast::Side::Inner {
+                        "inner"
+                    } else {
+                        "outer"
+                    };
                     let hint = move |n: &str| -> Option<String> {
                         other.iter().any(|o| o == n).then(|| format!("`{n}` is not an {sidew} state; an `output {sidew}` uses only {sidew} states"))
                     };
-                    let Some(v) = self.eval_with(&o.value, &env, Some(&hint)) else { continue };
+                    let Some(v) = self.eval_with(&o.value, &env, Some(&hint)) else {
+                        continue;
+                    };
                     if v.m.shape() != (1, len) {
                         self.push(
                             e("hac::shape", o.value.span, format!("output `{}` must be a 1x{len} row over the {sidew} states, found {}", o.name.name, shape(&v.m)))
@@ -574,6 +795,7 @@ impl<'s> Lowerer<'s> {
         };
         // (names, rows) per loop for measure and regulate.
         let mut lists: [[Vec<(String, Mat, Span)>; 2]; 2] = Default::default(); // [measure|regulate][inner|outer]
+        let before_outputs = self.errors.len();
         for it in &s.items {
             let (which, names) = match it {
                 I::Measure(v, _) => (0, v),
@@ -581,16 +803,32 @@ impl<'s> Lowerer<'s> {
                 _ => continue,
             };
             for id in names {
-                let row = if let Some(i) = inner.iter().chain(outer.iter()).position(|x| x.name == id.name) {
+                let row = if let Some(i) = inner
+                    .iter()
+                    .chain(outer.iter())
+                    .position(|x| x.name == id.name)
+                {
                     let mut r = DMatrix::zeros(1, nw);
                     r[(0, i)] = 1.0;
                     r
                 } else if let Some((r, _)) = out_rows.get(&id.name) {
                     r.clone()
                 } else {
-                    let cands: Vec<&str> = inner.iter().chain(outer.iter()).map(|x| x.name.as_str()).chain(out_rows.keys().map(|k| k.as_str())).collect();
-                    let mut err = e("hac::unknown-name", id.span, format!("`{}` is neither a state nor an output of {here}", id.name)).label("unknown output");
-                    err = err.help(suggest(&id.name, cands.iter().copied()).unwrap_or_else(|| "define it with `output NAME = ...` or name a state".into()));
+                    let cands: Vec<&str> = inner
+                        .iter()
+                        .chain(outer.iter())
+                        .map(|x| x.name.as_str())
+                        .chain(out_rows.keys().map(|k| k.as_str()))
+                        .collect();
+                    let mut err = e(
+                        "hac::unknown-name",
+                        id.span,
+                        format!("`{}` is neither a state nor an output of {here}", id.name),
+                    )
+                    .label("unknown output");
+                    err = err.help(suggest(&id.name, cands.iter().copied()).unwrap_or_else(|| {
+                        "define it with `output NAME = ...` or name a state".into()
+                    }));
                     self.push(err);
                     continue;
                 };
@@ -623,8 +861,13 @@ impl<'s> Lowerer<'s> {
                 let perm: Vec<usize> = match &st.order {
                     None => (0..nw).collect(),
                     Some(order) => {
-                        let names: Vec<&str> = inner.iter().chain(outer.iter()).map(|s| s.name.as_str()).collect();
-                        let written: Vec<&str> = order.iter().map(|s| s.name.name.as_str()).collect();
+                        let names: Vec<&str> = inner
+                            .iter()
+                            .chain(outer.iter())
+                            .map(|s| s.name.as_str())
+                            .collect();
+                        let written: Vec<&str> =
+                            order.iter().map(|s| s.name.name.as_str()).collect();
                         let mut ok = written.len() == names.len();
                         let mut perm = Vec::new();
                         for n in &names {
@@ -635,18 +878,41 @@ impl<'s> Lowerer<'s> {
                         }
                         if !ok {
                             self.push(
-                                e("hac::partition", st.span, "the state order must list exactly the inner and outer states")
-                                    .label("not a permutation of inner ++ outer"),
+                                e(
+                                    "hac::partition",
+                                    st.span,
+                                    "the state order must list exactly the inner and outer states",
+                                )
+                                .label("not a permutation of inner ++ outer"),
                             );
                             return None;
                         }
                         perm
                     }
                 };
-                let whole_desc = format!("all states {}", state_list(&inner.iter().chain(outer.iter()).cloned().collect::<Vec<_>>()));
+                let whole_desc = format!(
+                    "all states {}",
+                    state_list(
+                        &inner
+                            .iter()
+                            .chain(outer.iter())
+                            .cloned()
+                            .collect::<Vec<_>>()
+                    )
+                );
                 let aw = self.take_sized(&mats, "A_w", nw, nw, &whole_desc, &here, s.name.span);
-                let bw = self.take_sized(&mats, "B_w", nw, m, &format!("all states by {input_desc}"), &here, s.name.span);
-                let (Some(aw), Some(bw)) = (aw, bw) else { return None };
+                let bw = self.take_sized(
+                    &mats,
+                    "B_w",
+                    nw,
+                    m,
+                    &format!("all states by {input_desc}"),
+                    &here,
+                    s.name.span,
+                );
+                let (Some(aw), Some(bw)) = (aw, bw) else {
+                    return None;
+                };
                 let aw = DMatrix::from_fn(nw, nw, |i, j| aw[(perm[i], perm[j])]);
                 let bw = DMatrix::from_fn(nw, m, |i, j| bw[(perm[i], j)]);
                 let span_b = mats["B_w"].1;
@@ -654,9 +920,18 @@ impl<'s> Lowerer<'s> {
                     for j in 0..m {
                         if bw[(i, j)] != 0.0 {
                             self.push(
-                                e("hac::partition", span_b, format!("`B_w` drives outer state `{}` from input `{}` ({})", outer[i - n_p].name, inputs[j].name, bw[(i, j)]))
-                                    .label("must be zero in the outer rows")
-                                    .help("in (1.2) inputs enter only the inner-loop dynamics"),
+                                e(
+                                    "hac::partition",
+                                    span_b,
+                                    format!(
+                                        "`B_w` drives outer state `{}` from input `{}` ({})",
+                                        outer[i - n_p].name,
+                                        inputs[j].name,
+                                        bw[(i, j)]
+                                    ),
+                                )
+                                .label("must be zero in the outer rows")
+                                .help("in (1.2) inputs enter only the inner-loop dynamics"),
                             );
                         }
                     }
@@ -670,43 +945,92 @@ impl<'s> Lowerer<'s> {
                 }
                 if let Some((cw, sp)) = mats.get("C_w") {
                     if cw.ncols() != nw {
-                        self.push(e("hac::shape", *sp, format!("`C_w` must have {nw} columns ({whole_desc}), found {}", shape(cw))).label(format!("this is {}", shape(cw))));
+                        self.push(
+                            e(
+                                "hac::shape",
+                                *sp,
+                                format!(
+                                    "`C_w` must have {nw} columns ({whole_desc}), found {}",
+                                    shape(cw)
+                                ),
+                            )
+                            .label(format!("this is {}", shape(cw))),
+                        );
                         return None;
                     }
                     for r in 0..cw.nrows() {
                         let row = DMatrix::from_fn(1, nw, |_, j| cw[(r, perm[j])]);
                         match side_of(&row) {
                             Some(Some(lp)) => c_w_rows.push((row, lp)),
-                            Some(None) => self.push(e("hac::shape", *sp, format!("row {} of `C_w` is zero", r + 1)).label("zero row")),
+                            Some(None) => self.push(
+                                e("hac::shape", *sp, format!("row {} of `C_w` is zero", r + 1))
+                                    .label("zero row"),
+                            ),
                             None => self.push(
-                                e("hac::partition", *sp, format!("row {} of `C_w` mixes inner and outer states", r + 1))
-                                    .label("not of the form (1.2)"),
+                                e(
+                                    "hac::partition",
+                                    *sp,
+                                    format!("row {} of `C_w` mixes inner and outer states", r + 1),
+                                )
+                                .label("not of the form (1.2)"),
                             ),
                         }
                     }
                     if !lists[0][0].is_empty() || !lists[0][1].is_empty() {
                         self.push(
-                            e("hac::duplicate", *sp, "measured outputs are given twice: by `C_w` and by `measure`")
-                                .label("C_w")
-                                .help("keep one of them"),
+                            e(
+                                "hac::duplicate",
+                                *sp,
+                                "measured outputs are given twice: by `C_w` and by `measure`",
+                            )
+                            .label("C_w")
+                            .help("keep one of them"),
                         );
                     }
                 }
             }
             PlantForm::Partition => {
                 a_p = self.take_sized(&mats, "A_p", n_p, n_p, &inner_desc, &here, s.name.span);
-                b_p = self.take_sized(&mats, "B_p", n_p, m, &format!("{inner_desc} by {input_desc}"), &here, s.name.span);
+                b_p = self.take_sized(
+                    &mats,
+                    "B_p",
+                    n_p,
+                    m,
+                    &format!("{inner_desc} by {input_desc}"),
+                    &here,
+                    s.name.span,
+                );
                 if has_outer {
                     a_g = self.take_sized(&mats, "A_g", n_g, n_g, &outer_desc, &here, s.name.span);
-                    b_gp = self.take_sized(&mats, "B_gp", n_g, n_p, &format!("{outer_desc} by {inner_desc}"), &here, s.name.span);
-                    b_gd = self.take_sized(&mats, "B_gd", n_p, n_g, &format!("{inner_desc} by {outer_desc}"), &here, s.name.span);
+                    b_gp = self.take_sized(
+                        &mats,
+                        "B_gp",
+                        n_g,
+                        n_p,
+                        &format!("{outer_desc} by {inner_desc}"),
+                        &here,
+                        s.name.span,
+                    );
+                    b_gd = self.take_sized(
+                        &mats,
+                        "B_gd",
+                        n_p,
+                        n_g,
+                        &format!("{inner_desc} by {outer_desc}"),
+                        &here,
+                        s.name.span,
+                    );
                 } else {
                     for k in ["A_g", "B_gp", "B_gd", "C_g", "C_gz"] {
                         if let Some((_, sp)) = mats.get(k) {
                             self.push(
-                                e("hac::partition", *sp, format!("`{k}` is given but {here} has no outer states"))
-                                    .label("outer-loop matrix")
-                                    .help("declare them with `states inner [...] outer [...]`"),
+                                e(
+                                    "hac::partition",
+                                    *sp,
+                                    format!("`{k}` is given but {here} has no outer states"),
+                                )
+                                .label("outer-loop matrix")
+                                .help("declare them with `states inner [...] outer [...]`"),
                             );
                         }
                     }
@@ -715,8 +1039,21 @@ impl<'s> Lowerer<'s> {
         }
 
         // Output matrices per loop: names and rows.
-        let outputs = |lp: Loop, which: usize, key: &str, prefix: &str, l: &mut Self| -> Option<(Vec<String>, Mat)> {
-            let (k, off, len) = if lp == Loop::Inner { (0, 0, n_p) } else { (1, n_p, n_g) };
+        let states_of = |lp: Loop| -> Vec<String> {
+            let v = if lp == Loop::Inner { &inner } else { &outer };
+            v.iter().map(|s| s.name.clone()).collect()
+        };
+        let outputs = |lp: Loop,
+                       which: usize,
+                       key: &str,
+                       prefix: &str,
+                       l: &mut Self|
+         -> Option<(Vec<String>, Mat)> {
+            let (k, off, len) = if lp == Loop::Inner {
+                (0, 0, n_p)
+            } else {
+                (1, n_p, n_g)
+            };
             let mut names = Vec::new();
             let mut rows: Vec<Mat> = Vec::new();
             for (n, r, _) in &lists[which][k] {
@@ -726,29 +1063,50 @@ impl<'s> Lowerer<'s> {
             if which == 0 {
                 for (r, rl) in &c_w_rows {
                     if *rl == lp {
-                        names.push(format!("{prefix}{}", names.len() + 1));
-                        rows.push(r.view((0, off), (1, len)).into_owned());
+                        let row = r.view((0, off), (1, len)).into_owned();
+                        names.push(row_name(&row, states_of(lp), prefix, names.len() + 1));
+                        rows.push(row);
                     }
                 }
             }
             if let Some((mat, sp)) = mats.get(key) {
                 if !names.is_empty() {
                     l.push(
-                        e("hac::duplicate", *sp, format!("`{key}` repeats outputs already given by `{}`", if which == 0 { "measure" } else { "regulate" }))
-                            .label("given twice")
-                            .help("keep the matrix or the names, not both"),
+                        e(
+                            "hac::duplicate",
+                            *sp,
+                            format!(
+                                "`{key}` repeats outputs already given by `{}`",
+                                if which == 0 { "measure" } else { "regulate" }
+                            ),
+                        )
+                        .label("given twice")
+                        .help("keep the matrix or the names, not both"),
                     );
                     return None;
                 }
                 if mat.ncols() != len || mat.nrows() == 0 {
-                    let desc = if lp == Loop::Inner { &inner_desc } else { &outer_desc };
+                    let desc = if lp == Loop::Inner {
+                        &inner_desc
+                    } else {
+                        &outer_desc
+                    };
                     l.push(
-                        e("hac::shape", *sp, format!("`{key}` must have {len} columns ({desc}), found {}", shape(mat)))
-                            .label(format!("this is {}", shape(mat))),
+                        e(
+                            "hac::shape",
+                            *sp,
+                            format!(
+                                "`{key}` must have {len} columns ({desc}), found {}",
+                                shape(mat)
+                            ),
+                        )
+                        .label(format!("this is {}", shape(mat))),
                     );
                     return None;
                 }
-                let names = (1..=mat.nrows()).map(|i| format!("{prefix}{i}")).collect();
+                let names = (0..mat.nrows())
+                    .map(|i| row_name(&mat.rows(i, 1).into_owned(), states_of(lp), prefix, i + 1))
+                    .collect();
                 return Some((names, mat.clone()));
             }
             let mut mat = DMatrix::zeros(rows.len(), len);
@@ -760,41 +1118,81 @@ impl<'s> Lowerer<'s> {
         let yp = outputs(Loop::Inner, 0, "C_p", "y", self);
         let zp = outputs(Loop::Inner, 1, "C_pz", "z", self);
         let (yg, zg) = if has_outer {
-            (outputs(Loop::Outer, 0, "C_g", "yg", self), outputs(Loop::Outer, 1, "C_gz", "zg", self))
+            (
+                outputs(Loop::Outer, 0, "C_g", "yg", self),
+                outputs(Loop::Outer, 1, "C_gz", "zg", self),
+            )
         } else {
-            for which in 0..2 {
-                if let Some((n, _, sp)) = lists[which][1].first() {
-                    self.push(e("hac::partition", *sp, format!("`{n}` is an outer output but {here} has no outer states")).label("outer output"));
+            for list in &lists {
+                if let Some((n, _, sp)) = list[1].first() {
+                    self.push(
+                        e(
+                            "hac::partition",
+                            *sp,
+                            format!("`{n}` is an outer output but {here} has no outer states"),
+                        )
+                        .label("outer output"),
+                    );
                 }
             }
-            (Some((vec![], DMatrix::zeros(0, 0))), Some((vec![], DMatrix::zeros(0, 0))))
+            (
+                Some((vec![], DMatrix::zeros(0, 0))),
+                Some((vec![], DMatrix::zeros(0, 0))),
+            )
         };
-        let (Some((y_names, c_p)), Some((z_names, c_pz)), Some((yg_names, c_g)), Some((zg_names, c_gz))) = (yp, zp, yg, zg) else {
+        let (
+            Some((y_names, c_p)),
+            Some((z_names, c_pz)),
+            Some((yg_names, c_g)),
+            Some((zg_names, c_gz)),
+        ) = (yp, zp, yg, zg)
+        else {
             return None;
         };
+        // A misspelt output name would otherwise also be reported as a missing output.
+        let output_failed = self.errors.len() > before_outputs;
         let what_missing = |what: &str, how: &str| {
             e("hac::missing", s.name.span, format!("{here} has no {what}"))
                 .label(format!("no {what}"))
                 .help(how.to_string())
         };
-        if c_p.nrows() == 0 {
-            self.push(what_missing("inner measured output", "add `measure NAME` with an inner state or output, or `C_p`"));
-        }
-        if c_pz.nrows() == 0 {
-            self.push(what_missing("inner regulated output", "add `regulate NAME` with an inner state or output, or `C_pz`"));
-        }
-        if has_outer && c_g.nrows() == 0 {
-            self.push(what_missing("outer measured output", "add `measure NAME` with an outer state or output, or `C_g`"));
-        }
-        if has_outer && c_gz.nrows() == 0 {
-            self.push(what_missing("outer regulated output", "add `regulate NAME` with an outer state or output, or `C_gz`"));
+        let missing = [
+            (
+                c_p.nrows() == 0,
+                "inner measured output",
+                "add `measure NAME` with an inner state or output, or `C_p`",
+            ),
+            (
+                c_pz.nrows() == 0,
+                "inner regulated output",
+                "add `regulate NAME` with an inner state or output, or `C_pz`",
+            ),
+            (
+                has_outer && c_g.nrows() == 0,
+                "outer measured output",
+                "add `measure NAME` with an outer state or output, or `C_g`",
+            ),
+            (
+                has_outer && c_gz.nrows() == 0,
+                "outer regulated output",
+                "add `regulate NAME` with an outer state or output, or `C_gz`",
+            ),
+        ];
+        for (absent, what, how) in missing {
+            if absent && !output_failed {
+                self.push(what_missing(what, how));
+            }
         }
         let n_e = c_pz.nrows();
         if n_e > m {
             self.push(
-                e("hac::shape", s.name.span, format!("{here} regulates {n_e} inner outputs with {m} inputs"))
-                    .label("too many regulated outputs")
-                    .help("(1.2) requires n_ep <= m: no more regulated outputs than inputs"),
+                e(
+                    "hac::shape",
+                    s.name.span,
+                    format!("{here} regulates {n_e} inner outputs with {m} inputs"),
+                )
+                .label("too many regulated outputs")
+                .help("(1.2) requires n_ep <= m: no more regulated outputs than inputs"),
             );
         }
         let d_pz = match mats.get("D_pz") {
@@ -803,18 +1201,39 @@ impl<'s> Lowerer<'s> {
                     self.push(e("hac::shape", *sp, format!("`D_pz` must be {n_e}x{m} (regulated inner outputs by {input_desc}), found {}", shape(mat))).label(format!("this is {}", shape(mat))));
                     return None;
                 }
-                if mat.shape() == (n_e, m) { mat.clone() } else { DMatrix::zeros(n_e, m) }
+                if mat.shape() == (n_e, m) {
+                    mat.clone()
+                } else {
+                    DMatrix::zeros(n_e, m)
+                }
             }
             None => DMatrix::zeros(n_e, m),
         };
-        let (Some(a_p), Some(b_p)) = (a_p, b_p) else { return None };
+        let (Some(a_p), Some(b_p)) = (a_p, b_p) else {
+            return None;
+        };
         let outer_plant = if has_outer {
-            let (Some(a_g), Some(b_gp), Some(b_gd)) = (a_g, b_gp, b_gd) else { return None };
-            Some(OuterPlant { a_g, b_gp, b_gd, c_g, c_gz })
+            let (Some(a_g), Some(b_gp), Some(b_gd)) = (a_g, b_gp, b_gd) else {
+                return None;
+            };
+            Some(OuterPlant {
+                a_g,
+                b_gp,
+                b_gd,
+                c_g,
+                c_gz,
+            })
         } else {
             None
         };
-        let plant = Plant { a_p, b_p, c_p, c_pz, d_pz, outer: outer_plant };
+        let plant = Plant {
+            a_p,
+            b_p,
+            c_p,
+            c_pz,
+            d_pz,
+            outer: outer_plant,
+        };
         let mut sub = Subsystem {
             name: name.clone(),
             span: s.span,
@@ -843,9 +1262,20 @@ impl<'s> Lowerer<'s> {
             limiters: Vec::new(),
             given: given.iter().map(|g| g.key.to_string()).collect(),
         };
-        let designs: Vec<&ast::DesignBlock> = s.items.iter().filter_map(|i| if let I::Design(d) = i { Some(d) } else { None }).collect();
+        let designs: Vec<&ast::DesignBlock> = s
+            .items
+            .iter()
+            .filter_map(|i| if let I::Design(d) = i { Some(d) } else { None })
+            .collect();
         for extra in designs.iter().skip(1) {
-            self.push(e("hac::duplicate", extra.span, format!("{here} has two `design` blocks")).label("second design block"));
+            self.push(
+                e(
+                    "hac::duplicate",
+                    extra.span,
+                    format!("{here} has two `design` blocks"),
+                )
+                .label("second design block"),
+            );
         }
         match designs.first() {
             Some(d) => {
@@ -868,9 +1298,13 @@ impl<'s> Lowerer<'s> {
                     if sub.limiters.iter().any(|x| x.name == lim.name) {
                         let sp = lb.name.as_ref().map_or(lb.span, |n| n.span);
                         self.push(
-                            e("hac::duplicate", sp, format!("{here} has two limiters named `{}`", lim.name))
-                                .label("same name")
-                                .help("name each limiter: `limiter beta { ... }`"),
+                            e(
+                                "hac::duplicate",
+                                sp,
+                                format!("{here} has two limiters named `{}`", lim.name),
+                            )
+                            .label("same name")
+                            .help("name each limiter: `limiter beta { ... }`"),
                         );
                         continue;
                     }
@@ -882,20 +1316,33 @@ impl<'s> Lowerer<'s> {
     }
 
     #[allow(clippy::too_many_arguments)]
-    fn take_sized(&mut self, mats: &HashMap<&str, (Mat, Span)>, key: &str, r: usize, c: usize, role: &str, here: &str, at: Span) -> Option<Mat> {
+    fn take_sized(
+        &mut self,
+        mats: &HashMap<&str, (Mat, Span)>,
+        key: &str,
+        r: usize,
+        c: usize,
+        role: &str,
+        here: &str,
+        at: Span,
+    ) -> Option<Mat> {
         match mats.get(key) {
             Some((m, sp)) => {
                 if m.shape() == (r, c) {
                     Some(m.clone())
                 } else {
                     self.push(
-                        e("hac::shape", *sp, format!("`{key}` must be {r}x{c} ({role}), found {}", shape(m)))
-                            .label(format!("this is {}", shape(m))),
+                        e(
+                            "hac::shape",
+                            *sp,
+                            format!("`{key}` must be {r}x{c} ({role}), found {}", shape(m)),
+                        )
+                        .label(format!("this is {}", shape(m))),
                     );
                     None
                 }
             }
-            None if self.given_keys.contains(&key) => None,
+            None if self.given_keys.contains(&key) || self.misspelt_key => None,
             None => {
                 {
                     let help = if key == "B_gd" {
@@ -904,9 +1351,13 @@ impl<'s> Lowerer<'s> {
                         format!("add `{key} = [...]` ({r}x{c})")
                     };
                     self.push(
-                        e("hac::missing", at, format!("{here} is missing `{key}` ({r}x{c}, {role})"))
-                            .label("required")
-                            .help(help),
+                        e(
+                            "hac::missing",
+                            at,
+                            format!("{here} is missing `{key}` ({r}x{c}, {role})"),
+                        )
+                        .label("required")
+                        .help(help),
                     );
                 }
                 None
@@ -914,7 +1365,12 @@ impl<'s> Lowerer<'s> {
         }
     }
 
-    fn design(&mut self, d: &ast::DesignBlock, sub: &Subsystem, here: &str) -> Option<(Design, Vec<String>)> {
+    fn design(
+        &mut self,
+        d: &ast::DesignBlock,
+        sub: &Subsystem,
+        here: &str,
+    ) -> Option<(Design, Vec<String>)> {
         let dims = sub.dims();
         let (n, m, p) = (dims.n, dims.m, dims.p);
         let mut given = Vec::new();
@@ -929,55 +1385,94 @@ impl<'s> Lowerer<'s> {
             (Some(r), _) => Some(r),
             (None, true) => {
                 self.push(
-                    e("hac::missing", d.span, format!("the design of {here} has no sample `rate`"))
-                        .label("design block")
-                        .help("add `rate = 1 kHz`"),
+                    e(
+                        "hac::missing",
+                        d.span,
+                        format!("the design of {here} has no sample `rate`"),
+                    )
+                    .label("design block")
+                    .help("add `rate = 1 kHz`"),
                 );
                 None
             }
             (None, false) => None,
         };
         let mut blocks: HashMap<&str, &ast::Block> = HashMap::new();
-        let known = if sub.plant.outer.is_some() { vec!["uncertainty", "inner", "outer"] } else { vec!["uncertainty", "inner"] };
+        let known = if sub.plant.outer.is_some() {
+            vec!["uncertainty", "inner", "outer"]
+        } else {
+            vec!["uncertainty", "inner"]
+        };
         for b in &d.blocks {
             let k = b.name.name.as_str();
             if k == "outer" && sub.plant.outer.is_none() {
                 self.push(
-                    e("hac::partition", b.name.span, format!("`outer` design knobs are given but {here} has no outer loop"))
-                        .label("no outer states"),
+                    e(
+                        "hac::partition",
+                        b.name.span,
+                        format!("`outer` design knobs are given but {here} has no outer loop"),
+                    )
+                    .label("no outer states"),
                 );
                 continue;
             }
             if !known.contains(&k) {
-                let mut err = e("hac::unknown-key", b.name.span, format!("unknown design block `{k}`")).label("not a design block");
-                err = err.help(suggest(k, known.iter().copied()).unwrap_or_else(|| format!("design blocks are: {}", list(&known))));
+                let mut err = e(
+                    "hac::unknown-key",
+                    b.name.span,
+                    format!("unknown design block `{k}`"),
+                )
+                .label("not a design block");
+                err = err.help(
+                    suggest(k, known.iter().copied())
+                        .unwrap_or_else(|| format!("design blocks are: {}", list(&known))),
+                );
                 self.push(err);
                 continue;
             }
             if blocks.insert(k, b).is_some() {
-                self.push(e("hac::duplicate", b.name.span, format!("design block `{k}` appears twice")).label("second block"));
+                self.push(
+                    e(
+                        "hac::duplicate",
+                        b.name.span,
+                        format!("design block `{k}` appears twice"),
+                    )
+                    .label("second block"),
+                );
             }
         }
         let need = |l: &mut Self, k: &str, help: &str| {
             l.push(
-                e("hac::missing", d.span, format!("the design of {here} has no `{k}` block"))
-                    .label("design block")
-                    .help(help.to_string()),
+                e(
+                    "hac::missing",
+                    d.span,
+                    format!("the design of {here} has no `{k}` block"),
+                )
+                .label("design block")
+                .help(help.to_string()),
             );
         };
         // Uncertainty bounds (Assumption 1E).
         let (mut sign_lambda, mut psi_max) = (None, None);
         match blocks.get("uncertainty") {
             Some(b) => {
-                let gs = self.keyed(&b.settings, &["sign_Lambda", "Psi_max"], "the `uncertainty` block");
+                let gs = self.keyed(
+                    &b.settings,
+                    &["sign_Lambda", "Psi_max"],
+                    "the `uncertainty` block",
+                );
                 for g in &gs {
-                    let Some(x) = self.expr_of(g.setting) else { continue };
+                    let Some(x) = self.expr_of(g.setting) else {
+                        continue;
+                    };
                     match g.key {
                         "sign_Lambda" => {
                             if let Some(v) = self.eval(x) {
                                 if v.m.len() != m || (v.m.nrows() != 1 && v.m.ncols() != 1) {
                                     self.push(e("hac::shape", x.span, format!("`sign_Lambda` needs {m} entries (one per input), found {}", shape(&v.m))).label(format!("this is {}", shape(&v.m))));
-                                } else if let Some(bad) = v.m.iter().find(|s| **s != 1.0 && **s != -1.0) {
+                                } else if let Some(bad) =
+                                    v.m.iter().find(|s| **s != 1.0 && **s != -1.0)
+                                {
                                     self.push(e("hac::range", x.span, format!("`sign_Lambda` entries must be 1 or -1, found {bad}")).label("not a sign"));
                                 } else {
                                     sign_lambda = Some(v.m.iter().copied().collect::<Vec<_>>());
@@ -987,40 +1482,114 @@ impl<'s> Lowerer<'s> {
                         _ => psi_max = self.positive(x, "`Psi_max`", Some(Dim::NONE)),
                     }
                 }
-                for (k, v) in [("sign_Lambda", sign_lambda.is_some()), ("Psi_max", psi_max.is_some())] {
+                for (k, v) in [
+                    ("sign_Lambda", sign_lambda.is_some()),
+                    ("Psi_max", psi_max.is_some()),
+                ] {
                     if !v && !gs.iter().any(|g| g.key == k) {
-                        self.push(e("hac::missing", b.span, format!("the `uncertainty` block of {here} has no `{k}`")).label("uncertainty bounds").help("both `sign_Lambda` and `Psi_max` are required (Assumption 1E)"));
+                        self.push(
+                            e(
+                                "hac::missing",
+                                b.span,
+                                format!("the `uncertainty` block of {here} has no `{k}`"),
+                            )
+                            .label("uncertainty bounds")
+                            .help("both `sign_Lambda` and `Psi_max` are required (Assumption 1E)"),
+                        );
                     }
                 }
             }
-            None => need(self, "uncertainty", "add `uncertainty { sign_Lambda = [1]  Psi_max = 10 }` (Assumption 1E)"),
+            None => need(
+                self,
+                "uncertainty",
+                "add `uncertainty { sign_Lambda = [1]  Psi_max = 10 }` (Assumption 1E)",
+            ),
         }
         // Inner loop.
-        let aug = format!("the integral-augmented state of {n}: inner states and {} integrator(s)", dims.n_e);
+        let aug = format!(
+            "the integral-augmented state of {n}: inner states and {} integrator(s)",
+            dims.n_e
+        );
         let mut inner = None;
         match blocks.get("inner") {
             Some(b) => {
-                let gs = self.keyed(&b.settings, &["Q", "R", "X", "X11", "X12", "X22", "objective", "Gamma"], "the `inner` design block");
-                let (mut q, mut r, mut gamma, mut objective) = (None, None, None, Some(Objective::MinNorm));
-                let (mut x, mut x11, mut x12, mut x22): (Option<XChoice>, Option<Mat>, Option<Mat>, Option<Choice<Mat>>) = (None, None, None, None);
+                let gs = self.keyed(
+                    &b.settings,
+                    &["Q", "R", "X", "X11", "X12", "X22", "objective", "Gamma"],
+                    "the `inner` design block",
+                );
+                let (mut q, mut r, mut gamma, mut objective) =
+                    (None, None, None, Some(Objective::MinNorm));
+                let (mut x, mut x11, mut x12, mut x22): (
+                    Option<XChoice>,
+                    Option<Mat>,
+                    Option<Mat>,
+                    Option<Choice<Mat>>,
+                ) = (None, None, None, None);
                 let (pm, np) = (p.saturating_sub(m), n.saturating_sub(p));
                 for g in &gs {
-                    given.push(format!("inner.{}{}", g.key, if matches!(g.setting.value, Value::Auto(_)) { " (auto)" } else { "" }));
+                    given.push(format!(
+                        "inner.{}{}",
+                        g.key,
+                        if matches!(g.setting.value, Value::Auto(_)) {
+                            " (auto)"
+                        } else {
+                            ""
+                        }
+                    ));
                     match g.key {
-                        "objective" => objective = self.word(g.setting, &["min_norm"]).map(|_| Objective::MinNorm),
+                        "objective" => {
+                            objective = self
+                                .word(g.setting, &["min_norm"])
+                                .map(|_| Objective::MinNorm)
+                        }
                         "X" | "X22" if matches!(g.setting.value, Value::Auto(_)) => {
-                            if g.key == "X" { x = Some(XChoice::Auto) } else { x22 = Some(Choice::Auto) }
+                            if g.key == "X" {
+                                x = Some(XChoice::Auto)
+                            } else {
+                                x22 = Some(Choice::Auto)
+                            }
                         }
                         _ => {
-                            let Some(ex) = self.expr_of(g.setting) else { continue };
+                            let Some(ex) = self.expr_of(g.setting) else {
+                                continue;
+                            };
                             match g.key {
                                 "Q" => q = self.sized(ex, "Q", n, n, &aug, true),
-                                "R" => r = self.sized(ex, "R", m, m, "one row and column per input", true),
+                                "R" => {
+                                    r = self.sized(
+                                        ex,
+                                        "R",
+                                        m,
+                                        m,
+                                        "one row and column per input",
+                                        true,
+                                    )
+                                }
                                 "Gamma" => gamma = self.sized(ex, "Gamma", n, n, &aug, true),
-                                "X" => x = self.sized(ex, "X", n - m, n - m, "(2.40): (n-m) square, X11 of p-m and X22 of n-p", true).map(XChoice::Full),
-                                "X11" => x11 = self.sized(ex, "X11", pm, pm, "(2.40): p-m square", true),
-                                "X12" => x12 = self.sized(ex, "X12", pm, np, "(2.40): p-m by n-p", false),
-                                _ => x22 = self.sized(ex, "X22", np, np, "(2.40): n-p square", true).map(Choice::Given),
+                                "X" => {
+                                    x = self
+                                        .sized(
+                                            ex,
+                                            "X",
+                                            n - m,
+                                            n - m,
+                                            "(2.40): (n-m) square, X11 of p-m and X22 of n-p",
+                                            true,
+                                        )
+                                        .map(XChoice::Full)
+                                }
+                                "X11" => {
+                                    x11 = self.sized(ex, "X11", pm, pm, "(2.40): p-m square", true)
+                                }
+                                "X12" => {
+                                    x12 = self.sized(ex, "X12", pm, np, "(2.40): p-m by n-p", false)
+                                }
+                                _ => {
+                                    x22 = self
+                                        .sized(ex, "X22", np, np, "(2.40): n-p square", true)
+                                        .map(Choice::Given)
+                                }
                             }
                         }
                     }
@@ -1028,14 +1597,30 @@ impl<'s> Lowerer<'s> {
                 let has_blocks = gs.iter().any(|g| matches!(g.key, "X11" | "X12" | "X22"));
                 let has_x = gs.iter().any(|g| g.key == "X");
                 if has_x && has_blocks {
-                    let sp = gs.iter().find(|g| matches!(g.key, "X11" | "X12" | "X22")).map_or(b.span, |g| g.setting.span);
-                    self.push(e("hac::duplicate", sp, "give `X` whole or by its blocks, not both").label("X block"));
+                    let sp = gs
+                        .iter()
+                        .find(|g| matches!(g.key, "X11" | "X12" | "X22"))
+                        .map_or(b.span, |g| g.setting.span);
+                    self.push(
+                        e(
+                            "hac::duplicate",
+                            sp,
+                            "give `X` whole or by its blocks, not both",
+                        )
+                        .label("X block"),
+                    );
                 }
                 let x = if has_blocks {
                     match (x11, x12, x22) {
-                        (Some(a), Some(b2), Some(c)) => Some(XChoice::Blocks { x11: a, x12: b2, x22: c }),
+                        (Some(a), Some(b2), Some(c)) => Some(XChoice::Blocks {
+                            x11: a,
+                            x12: b2,
+                            x22: c,
+                        }),
                         _ => {
-                            if !self.errors.iter().any(|er| er.span.start >= b.span.start && er.span.end <= b.span.end) {
+                            if !self.errors.iter().any(|er| {
+                                er.span.start >= b.span.start && er.span.end <= b.span.end
+                            }) {
                                 self.push(e("hac::missing", b.span, "`X` by blocks needs `X11`, `X12` and `X22` (which may be `auto`)").label("incomplete X"));
                             }
                             None
@@ -1044,20 +1629,44 @@ impl<'s> Lowerer<'s> {
                 } else {
                     Some(x.unwrap_or(XChoice::Auto))
                 };
-                for (k, present) in [("Q", q.is_some()), ("R", r.is_some()), ("Gamma", gamma.is_some())] {
+                for (k, present) in [
+                    ("Q", q.is_some()),
+                    ("R", r.is_some()),
+                    ("Gamma", gamma.is_some()),
+                ] {
                     if !present && !gs.iter().any(|g| g.key == k) {
                         let help = match k {
                             "Gamma" => "add `Gamma = ...`: the adaptation gain of (2.57), a scalar or n x n".to_string(),
                             _ => format!("add `{k} = ...`: the LQR weight of (2.7)"),
                         };
-                        self.push(e("hac::missing", b.span, format!("the `inner` design block of {here} has no `{k}`")).label("inner design").help(help));
+                        self.push(
+                            e(
+                                "hac::missing",
+                                b.span,
+                                format!("the `inner` design block of {here} has no `{k}`"),
+                            )
+                            .label("inner design")
+                            .help(help),
+                        );
                     }
                 }
-                if let (Some(q), Some(r), Some(x), Some(gamma), Some(objective)) = (q, r, x, gamma, objective) {
-                    inner = Some(InnerDesign { q, r, x, objective, gamma });
+                if let (Some(q), Some(r), Some(x), Some(gamma), Some(objective)) =
+                    (q, r, x, gamma, objective)
+                {
+                    inner = Some(InnerDesign {
+                        q,
+                        r,
+                        x,
+                        objective,
+                        gamma,
+                    });
                 }
             }
-            None => need(self, "inner", "add `inner { Q = ...  R = ...  Gamma = ... }`"),
+            None => need(
+                self,
+                "inner",
+                "add `inner { Q = ...  R = ...  Gamma = ... }`",
+            ),
         }
         // Outer loop.
         let mut outer = None;
@@ -1106,66 +1715,164 @@ impl<'s> Lowerer<'s> {
             sign_lambda: sign_lambda?,
             psi_max: psi_max?,
             inner: inner?,
-            outer: if sub.plant.outer.is_some() { Some(outer?) } else { None },
+            outer: if sub.plant.outer.is_some() {
+                Some(outer?)
+            } else {
+                None
+            },
         };
         Some((design, given))
     }
 
     fn limiter(&mut self, lb: &ast::LimiterBlock, sub: &Subsystem, here: &str) -> Option<Limiter> {
-        let name = lb.name.as_ref().map_or("default".to_string(), |n| n.name.clone());
+        let name = lb
+            .name
+            .as_ref()
+            .map_or("default".to_string(), |n| n.name.clone());
         let dims = sub.dims();
         let (Some(n_g), Some(n_eg)) = (dims.n_g, dims.n_eg) else {
             self.push(
-                e("hac::partition", lb.span, format!("{here} has a limiter but no outer loop"))
-                    .label("limiter")
-                    .help("the state limiter of Sec. 3.6 acts through the outer-loop reference model"),
+                e(
+                    "hac::partition",
+                    lb.span,
+                    format!("{here} has a limiter but no outer loop"),
+                )
+                .label("limiter")
+                .help("the state limiter of Sec. 3.6 acts through the outer-loop reference model"),
             );
             return None;
         };
         let nbar = dims.n + n_g + n_eg;
-        let gs = self.keyed(&lb.settings, &["Q_bar", "k_r", "R_lim"], "a `limiter` block");
+        let gs = self.keyed(
+            &lb.settings,
+            &["Q_bar", "k_r", "R_lim"],
+            "a `limiter` block",
+        );
         let (mut q_bar, mut k_r, mut r_lim) = (Some(Choice::Auto), None, None);
         for g in &gs {
             if g.key == "Q_bar" && matches!(g.setting.value, Value::Auto(_)) {
                 continue;
             }
-            let Some(x) = self.expr_of(g.setting) else { continue };
+            let Some(x) = self.expr_of(g.setting) else {
+                continue;
+            };
             let ne = dims.n_e;
             match g.key {
-                "Q_bar" => q_bar = self.sized(x, "Q_bar", nbar, nbar, "the reference-model state of (3.13)", true).map(Choice::Given),
-                "k_r" => k_r = self.sized(x, "k_r", ne, ne, "one row and column per inner regulated output", true),
-                _ => r_lim = self.sized(x, "R_lim", ne, ne, "one row and column per inner regulated output", true),
+                "Q_bar" => {
+                    q_bar = self
+                        .sized(
+                            x,
+                            "Q_bar",
+                            nbar,
+                            nbar,
+                            "the reference-model state of (3.13)",
+                            true,
+                        )
+                        .map(Choice::Given)
+                }
+                "k_r" => {
+                    k_r = self.sized(
+                        x,
+                        "k_r",
+                        ne,
+                        ne,
+                        "one row and column per inner regulated output",
+                        true,
+                    )
+                }
+                _ => {
+                    r_lim = self.sized(
+                        x,
+                        "R_lim",
+                        ne,
+                        ne,
+                        "one row and column per inner regulated output",
+                        true,
+                    )
+                }
             }
         }
         for (k, present) in [("k_r", k_r.is_some()), ("R_lim", r_lim.is_some())] {
             if !present && !gs.iter().any(|g| g.key == k) {
-                self.push(e("hac::missing", lb.span, format!("limiter `{name}` of {here} has no `{k}`")).label("limiter").help(format!("add `{k} = ...` ((3.91)-(3.92))")));
+                self.push(
+                    e(
+                        "hac::missing",
+                        lb.span,
+                        format!("limiter `{name}` of {here} has no `{k}`"),
+                    )
+                    .label("limiter")
+                    .help(format!("add `{k} = ...` ((3.91)-(3.92))")),
+                );
             }
         }
         let mut limits = Vec::new();
         for lm in &lb.limits {
             let Some(index) = sub.state_index(&lm.state.name) else {
-                let cands: Vec<&str> = sub.inner_states.iter().chain(sub.outer_states.iter()).map(|s| s.name.as_str()).collect();
-                let mut err = e("hac::unknown-name", lm.state.span, format!("`{}` is not a state of {here}", lm.state.name)).label("unknown state");
-                err = err.help(suggest(&lm.state.name, cands.iter().copied()).unwrap_or_else(|| format!("states are: {}", list(&cands))));
+                let cands: Vec<&str> = sub
+                    .inner_states
+                    .iter()
+                    .chain(sub.outer_states.iter())
+                    .map(|s| s.name.as_str())
+                    .collect();
+                let mut err = e(
+                    "hac::unknown-name",
+                    lm.state.span,
+                    format!("`{}` is not a state of {here}", lm.state.name),
+                )
+                .label("unknown state");
+                err = err.help(
+                    suggest(&lm.state.name, cands.iter().copied())
+                        .unwrap_or_else(|| format!("states are: {}", list(&cands))),
+                );
                 self.push(err);
                 continue;
             };
-            let (Some(a), Some(b)) = (self.positive(&lm.inside, "`inside`", None), self.positive(&lm.outside, "`outside`", None)) else { continue };
+            let (Some(a), Some(b)) = (
+                self.positive(&lm.inside, "`inside`", None),
+                self.positive(&lm.outside, "`outside`", None),
+            ) else {
+                continue;
+            };
             if a >= b {
                 self.push(
-                    e("hac::range", lm.span, format!("limit on `{}`: `inside` ({a}) must be smaller than `outside` ({b})", lm.state.name))
-                        .label("empty annulus")
-                        .help("gamma ramps from 0 at `inside` to 1 at `outside`"),
+                    e(
+                        "hac::range",
+                        lm.span,
+                        format!(
+                            "limit on `{}`: `inside` ({a}) must be smaller than `outside` ({b})",
+                            lm.state.name
+                        ),
+                    )
+                    .label("empty annulus")
+                    .help("gamma ramps from 0 at `inside` to 1 at `outside`"),
                 );
                 continue;
             }
-            limits.push(LimitSet { state: lm.state.name.clone(), index, inside: a, outside: b });
+            limits.push(LimitSet {
+                state: lm.state.name.clone(),
+                index,
+                inside: a,
+                outside: b,
+            });
         }
         if lb.limits.is_empty() {
-            self.push(e("hac::missing", lb.span, format!("limiter `{name}` of {here} limits nothing")).label("no `limit`").help("add `limit STATE: inside A, outside B`"));
+            self.push(
+                e(
+                    "hac::missing",
+                    lb.span,
+                    format!("limiter `{name}` of {here} limits nothing"),
+                )
+                .label("no `limit`")
+                .help("add `limit STATE: inside A, outside B`"),
+            );
         }
-        Some(Limiter { name, q_bar: q_bar?, k_r: k_r?, r_lim: r_lim?, limits })
+        Some(Limiter {
+            name,
+            q_bar: q_bar?,
+            k_r: k_r?,
+            r_lim: r_lim?,
+            limits,
+        })
     }
 
     fn vehicle(&mut self, v: &ast::Vehicle) -> Vehicle {
@@ -1175,7 +1882,14 @@ impl<'s> Lowerer<'s> {
         let mut put = |l: &mut Self, key: String, s: &Setting| {
             if let Some(prev) = seen.get(&key) {
                 let (line, _) = crate::diag::line_col(l.src, prev.start);
-                l.push(e("hac::duplicate", s.key.span, format!("`{key}` is set twice")).label(format!("first set on line {line}")));
+                l.push(
+                    e(
+                        "hac::duplicate",
+                        s.key.span,
+                        format!("`{key}` is set twice"),
+                    )
+                    .label(format!("first set on line {line}")),
+                );
                 return;
             }
             seen.insert(key.clone(), s.key.span);
@@ -1199,7 +1913,10 @@ impl<'s> Lowerer<'s> {
             }
         }
         self.env.pop();
-        Vehicle { name: v.name.name.clone(), values }
+        Vehicle {
+            name: v.name.name.clone(),
+            values,
+        }
     }
 
     fn scenario(&mut self, s: &ast::Scenario, spec: &Spec) -> Option<Scenario> {
@@ -1212,12 +1929,29 @@ impl<'s> Lowerer<'s> {
     fn find_state(&mut self, id: &ast::Ident, spec: &Spec) -> Option<Target> {
         for (k, sub) in spec.subsystems.iter().enumerate() {
             if let Some(index) = sub.state_index(&id.name) {
-                return Some(Target { subsystem: k, name: id.name.clone(), index });
+                return Some(Target {
+                    subsystem: k,
+                    name: id.name.clone(),
+                    index,
+                });
             }
         }
-        let cands: Vec<&str> = spec.subsystems.iter().flat_map(|s| s.inner_states.iter().chain(s.outer_states.iter())).map(|s| s.name.as_str()).collect();
-        let mut err = e("hac::unknown-name", id.span, format!("`{}` is not a state of any subsystem", id.name)).label("unknown state");
-        err = err.help(suggest(&id.name, cands.iter().copied()).unwrap_or_else(|| format!("states are: {}", list(&cands))));
+        let cands: Vec<&str> = spec
+            .subsystems
+            .iter()
+            .flat_map(|s| s.inner_states.iter().chain(s.outer_states.iter()))
+            .map(|s| s.name.as_str())
+            .collect();
+        let mut err = e(
+            "hac::unknown-name",
+            id.span,
+            format!("`{}` is not a state of any subsystem", id.name),
+        )
+        .label("unknown state");
+        err = err.help(
+            suggest(&id.name, cands.iter().copied())
+                .unwrap_or_else(|| format!("states are: {}", list(&cands))),
+        );
         self.push(err);
         None
     }
@@ -1227,8 +1961,16 @@ impl<'s> Lowerer<'s> {
             return Some(k);
         }
         let cands: Vec<&str> = spec.subsystems.iter().map(|s| s.name.as_str()).collect();
-        let mut err = e("hac::unknown-name", id.span, format!("no subsystem named `{}`", id.name)).label("unknown subsystem");
-        err = err.help(suggest(&id.name, cands.iter().copied()).unwrap_or_else(|| format!("subsystems are: {}", list(&cands))));
+        let mut err = e(
+            "hac::unknown-name",
+            id.span,
+            format!("no subsystem named `{}`", id.name),
+        )
+        .label("unknown subsystem");
+        err = err.help(
+            suggest(&id.name, cands.iter().copied())
+                .unwrap_or_else(|| format!("subsystems are: {}", list(&cands))),
+        );
         self.push(err);
         None
     }
@@ -1242,9 +1984,31 @@ impl<'s> Lowerer<'s> {
                 self.param(p);
             }
         }
-        let settings: Vec<Setting> = s.items.iter().filter_map(|i| if let I::Setting(x) = i { Some(x.clone()) } else { None }).collect();
-        let gs = self.keyed(&settings, &["duration", "model", "integrator", "substeps", "adaptation", "limiter"], &here);
-        let (mut duration, mut model, mut substeps, mut adaptation) = (None, Model::Linear, 1usize, false);
+        let settings: Vec<Setting> = s
+            .items
+            .iter()
+            .filter_map(|i| {
+                if let I::Setting(x) = i {
+                    Some(x.clone())
+                } else {
+                    None
+                }
+            })
+            .collect();
+        let gs = self.keyed(
+            &settings,
+            &[
+                "duration",
+                "model",
+                "integrator",
+                "substeps",
+                "adaptation",
+                "limiter",
+            ],
+            &here,
+        );
+        let (mut duration, mut model, mut substeps, mut adaptation) =
+            (None, Model::Linear, 1usize, false);
         let mut limiter_setting: Option<&Setting> = None;
         for g in &gs {
             match g.key {
@@ -1255,7 +2019,11 @@ impl<'s> Lowerer<'s> {
                 }
                 "model" => {
                     if let Some(w) = self.word(g.setting, &["linear", "nonlinear"]) {
-                        model = if w == "linear" { Model::Linear } else { Model::Nonlinear };
+                        model = if w == "linear" {
+                            Model::Linear
+                        } else {
+                            Model::Nonlinear
+                        };
                         if model == Model::Nonlinear && spec.vehicle.is_none() {
                             self.push(
                                 e("hac::missing", g.setting.value.span(), format!("{here} uses the nonlinear model but the spec has no `vehicle` block"))
@@ -1284,7 +2052,15 @@ impl<'s> Lowerer<'s> {
             }
         }
         if duration.is_none() && !gs.iter().any(|g| g.key == "duration") {
-            self.push(e("hac::missing", s.name.span, format!("{here} has no `duration`")).label("scenario").help("add `duration = 30 s`"));
+            self.push(
+                e(
+                    "hac::missing",
+                    s.name.span,
+                    format!("{here} has no `duration`"),
+                )
+                .label("scenario")
+                .help("add `duration = 30 s`"),
+            );
         }
         let duration_v = duration.unwrap_or(f64::INFINITY);
         let single = (spec.subsystems.len() == 1).then_some(0usize);
@@ -1293,31 +2069,85 @@ impl<'s> Lowerer<'s> {
         let mut limiter: Option<(usize, String)> = None;
         if let Some(ls) = limiter_setting {
             let word = match &ls.value {
-                Value::Expr(Expr { kind: ExprKind::Name(n), span }) => Some((n.clone(), *span)),
+                Value::Expr(Expr {
+                    kind: ExprKind::Name(n),
+                    span,
+                }) => Some((n.clone(), *span)),
                 v => {
-                    self.push(e("hac::word", v.span(), "`limiter` must be `off`, `on` or a limiter's name").label("not a limiter"));
+                    self.push(
+                        e(
+                            "hac::word",
+                            v.span(),
+                            "`limiter` must be `off`, `on` or a limiter's name",
+                        )
+                        .label("not a limiter"),
+                    );
                     None
                 }
             };
             if let Some((w, sp)) = word {
-                let all: Vec<(usize, &str)> = spec.subsystems.iter().enumerate().flat_map(|(k, s)| s.limiters.iter().map(move |l| (k, l.name.as_str()))).collect();
+                let all: Vec<(usize, &str)> = spec
+                    .subsystems
+                    .iter()
+                    .enumerate()
+                    .flat_map(|(k, s)| s.limiters.iter().map(move |l| (k, l.name.as_str())))
+                    .collect();
                 match w.as_str() {
                     "off" => {}
                     "on" => match all.as_slice() {
                         [(k, n)] => limiter = Some((*k, n.to_string())),
-                        [] => self.push(e("hac::missing", sp, format!("{here} turns a limiter on but no subsystem has one")).label("no limiter").help("add `limiter { ... }` to a subsystem")),
-                        _ => self.push(e("hac::ambiguous", sp, "`limiter = on` is ambiguous: the spec has several limiters").label("which one?").help(format!("name one: {}", list(&all.iter().map(|x| x.1).collect::<Vec<_>>())))),
+                        [] => self.push(
+                            e(
+                                "hac::missing",
+                                sp,
+                                format!("{here} turns a limiter on but no subsystem has one"),
+                            )
+                            .label("no limiter")
+                            .help("add `limiter { ... }` to a subsystem"),
+                        ),
+                        _ => self.push(
+                            e(
+                                "hac::ambiguous",
+                                sp,
+                                "`limiter = on` is ambiguous: the spec has several limiters",
+                            )
+                            .label("which one?")
+                            .help(format!(
+                                "name one: {}",
+                                list(&all.iter().map(|x| x.1).collect::<Vec<_>>())
+                            )),
+                        ),
                     },
-                    name => match all.iter().filter(|x| x.1 == name).collect::<Vec<_>>().as_slice() {
+                    name => match all
+                        .iter()
+                        .filter(|x| x.1 == name)
+                        .collect::<Vec<_>>()
+                        .as_slice()
+                    {
                         [(k, n)] => limiter = Some((*k, n.to_string())),
                         [] => {
                             let mut names: Vec<&str> = all.iter().map(|x| x.1).collect();
                             names.extend(["on", "off"]);
-                            let mut err = e("hac::unknown-name", sp, format!("no limiter named `{name}`")).label("unknown limiter");
-                            err = err.help(suggest(name, names.iter().copied()).unwrap_or_else(|| format!("use one of: {}", list(&names))));
+                            let mut err = e(
+                                "hac::unknown-name",
+                                sp,
+                                format!("no limiter named `{name}`"),
+                            )
+                            .label("unknown limiter");
+                            err = err.help(
+                                suggest(name, names.iter().copied())
+                                    .unwrap_or_else(|| format!("use one of: {}", list(&names))),
+                            );
                             self.push(err);
                         }
-                        _ => self.push(e("hac::ambiguous", sp, format!("two subsystems have a limiter named `{name}`")).label("ambiguous")),
+                        _ => self.push(
+                            e(
+                                "hac::ambiguous",
+                                sp,
+                                format!("two subsystems have a limiter named `{name}`"),
+                            )
+                            .label("ambiguous"),
+                        ),
                     },
                 }
             }
@@ -1326,7 +2156,14 @@ impl<'s> Lowerer<'s> {
         // Commands.
         let mut commands: Vec<Command> = Vec::new();
         for it in &s.items {
-            let I::Command { target, value, span } = it else { continue };
+            let I::Command {
+                target,
+                value,
+                span,
+            } = it
+            else {
+                continue;
+            };
             let mut found = Vec::new();
             for (k, sub) in spec.subsystems.iter().enumerate() {
                 if let Some(i) = sub.regulated.iter().position(|n| *n == target.name) {
@@ -1339,19 +2176,49 @@ impl<'s> Lowerer<'s> {
             let (k, lp, i) = match found.as_slice() {
                 [one] => *one,
                 [] => {
-                    let cands: Vec<&str> = spec.subsystems.iter().flat_map(|s| s.regulated.iter().chain(s.outer_regulated.iter())).map(|s| s.as_str()).collect();
-                    let mut err = e("hac::unknown-name", target.span, format!("`{}` is not a regulated output", target.name)).label("cannot be commanded");
-                    err = err.help(suggest(&target.name, cands.iter().copied()).unwrap_or_else(|| format!("regulated outputs are: {}", list(&cands))));
+                    let cands: Vec<&str> = spec
+                        .subsystems
+                        .iter()
+                        .flat_map(|s| s.regulated.iter().chain(s.outer_regulated.iter()))
+                        .map(|s| s.as_str())
+                        .collect();
+                    let mut err = e(
+                        "hac::unknown-name",
+                        target.span,
+                        format!("`{}` is not a regulated output", target.name),
+                    )
+                    .label("cannot be commanded");
+                    err = err.help(
+                        suggest(&target.name, cands.iter().copied())
+                            .unwrap_or_else(|| format!("regulated outputs are: {}", list(&cands))),
+                    );
                     self.push(err);
                     continue;
                 }
                 _ => {
-                    self.push(e("hac::ambiguous", target.span, format!("`{}` is a regulated output of several subsystems", target.name)).label("ambiguous"));
+                    self.push(
+                        e(
+                            "hac::ambiguous",
+                            target.span,
+                            format!(
+                                "`{}` is a regulated output of several subsystems",
+                                target.name
+                            ),
+                        )
+                        .label("ambiguous"),
+                    );
                     continue;
                 }
             };
             if commands.iter().any(|c| c.name == target.name) {
-                self.push(e("hac::duplicate", *span, format!("`{}` is commanded twice", target.name)).label("second command"));
+                self.push(
+                    e(
+                        "hac::duplicate",
+                        *span,
+                        format!("`{}` is commanded twice", target.name),
+                    )
+                    .label("second command"),
+                );
                 continue;
             }
             if let Some(c) = commands.iter().find(|c| c.subsystem == k && c.loop_ != lp) {
@@ -1363,22 +2230,42 @@ impl<'s> Lowerer<'s> {
                 continue;
             }
             if let Some(signal) = self.generator(value, *span) {
-                commands.push(Command { subsystem: k, loop_: lp, output: i, name: target.name.clone(), signal });
+                commands.push(Command {
+                    subsystem: k,
+                    loop_: lp,
+                    output: i,
+                    name: target.name.clone(),
+                    signal,
+                });
             }
         }
 
         // Events.
         let mut events = Vec::new();
         for it in &s.items {
-            let I::Event { time, actions, .. } = it else { continue };
-            let Some(t) = self.scalar_of(time, "an event time", Some(Dim::TIME)) else { continue };
+            let I::Event { time, actions, .. } = it else {
+                continue;
+            };
+            let Some(t) = self.scalar_of(time, "an event time", Some(Dim::TIME)) else {
+                continue;
+            };
             if t < 0.0 || t > duration_v {
-                self.push(e("hac::range", time.span, format!("event at {t} s lies outside the scenario (0 to {duration_v} s)")).label("outside the run"));
+                self.push(
+                    e(
+                        "hac::range",
+                        time.span,
+                        format!("event at {t} s lies outside the scenario (0 to {duration_v} s)"),
+                    )
+                    .label("outside the run"),
+                );
                 continue;
             }
             for a in actions {
                 if let Some(act) = self.action(a, spec, model, single, &here) {
-                    events.push(Event { time: t, action: act });
+                    events.push(Event {
+                        time: t,
+                        action: act,
+                    });
                 }
             }
         }
@@ -1392,7 +2279,14 @@ impl<'s> Lowerer<'s> {
         for it in &s.items {
             match it {
                 I::ExpectDiverges { span, .. } | I::ExpectCompletes(span) if expect_seen => {
-                    self.push(e("hac::duplicate", *span, format!("{here} states its expectation twice")).label("second `expect`"));
+                    self.push(
+                        e(
+                            "hac::duplicate",
+                            *span,
+                            format!("{here} states its expectation twice"),
+                        )
+                        .label("second `expect`"),
+                    );
                 }
                 I::ExpectDiverges { before, .. } => {
                     expect_seen = true;
@@ -1411,18 +2305,44 @@ impl<'s> Lowerer<'s> {
                 }
                 I::ExpectCompletes(_) => expect_seen = true,
                 I::Bound { state, value, .. } => {
-                    if let (Some(tg), Some(v)) = (self.find_state(state, spec), self.positive(value, "a bound", None)) {
-                        if bounds.iter().any(|(t, _): &(Target, f64)| t.name == tg.name) {
-                            self.push(e("hac::duplicate", state.span, format!("`{}` is bounded twice", state.name)).label("second bound"));
+                    if let (Some(tg), Some(v)) = (
+                        self.find_state(state, spec),
+                        self.positive(value, "a bound", None),
+                    ) {
+                        if bounds
+                            .iter()
+                            .any(|(t, _): &(Target, f64)| t.name == tg.name)
+                        {
+                            self.push(
+                                e(
+                                    "hac::duplicate",
+                                    state.span,
+                                    format!("`{}` is bounded twice", state.name),
+                                )
+                                .label("second bound"),
+                            );
                         } else {
                             bounds.push((tg, v));
                         }
                     }
                 }
                 I::Initial { state, value, .. } => {
-                    if let (Some(tg), Some(v)) = (self.find_state(state, spec), self.scalar_of(value, "an initial value", None)) {
-                        if initial.iter().any(|(t, _): &(Target, f64)| t.name == tg.name) {
-                            self.push(e("hac::duplicate", state.span, format!("`{}` is initialised twice", state.name)).label("second initial value"));
+                    if let (Some(tg), Some(v)) = (
+                        self.find_state(state, spec),
+                        self.scalar_of(value, "an initial value", None),
+                    ) {
+                        if initial
+                            .iter()
+                            .any(|(t, _): &(Target, f64)| t.name == tg.name)
+                        {
+                            self.push(
+                                e(
+                                    "hac::duplicate",
+                                    state.span,
+                                    format!("`{}` is initialised twice", state.name),
+                                )
+                                .label("second initial value"),
+                            );
                         } else {
                             initial.push((tg, v));
                         }
@@ -1451,15 +2371,30 @@ impl<'s> Lowerer<'s> {
         })
     }
 
-    fn action(&mut self, a: &ast::Action, spec: &Spec, model: Model, single: Option<usize>, here: &str) -> Option<EventAction> {
+    fn action(
+        &mut self,
+        a: &ast::Action,
+        spec: &Spec,
+        model: Model,
+        single: Option<usize>,
+        here: &str,
+    ) -> Option<EventAction> {
         match a {
-            ast::Action::Switch { what, on, subsystem, span } => {
+            ast::Action::Switch {
+                what,
+                on,
+                subsystem,
+                span,
+            } => {
                 let k = match subsystem {
                     Some(id) => Some(self.find_subsystem(id, spec)?),
                     None => None,
                 };
                 match what {
-                    ast::SwitchKind::Adaptation => Some(EventAction::Adaptation { on: *on, subsystem: k }),
+                    ast::SwitchKind::Adaptation => Some(EventAction::Adaptation {
+                        on: *on,
+                        subsystem: k,
+                    }),
                     ast::SwitchKind::Limiter => {
                         let has = |i: usize| !spec.subsystems[i].limiters.is_empty();
                         let ok = match k {
@@ -1467,16 +2402,40 @@ impl<'s> Lowerer<'s> {
                             None => (0..spec.subsystems.len()).any(has),
                         };
                         if !ok {
-                            self.push(e("hac::missing", *span, format!("{here} switches a limiter but {} no limiter", if k.is_some() { "that subsystem has" } else { "the spec has" })).label("no limiter"));
+                            self.push(
+                                e(
+                                    "hac::missing",
+                                    *span,
+                                    format!(
+                                        "{here} switches a limiter but {} no limiter",
+                                        if k.is_some() {
+                                            "that subsystem has"
+                                        } else {
+                                            "the spec has"
+                                        }
+                                    ),
+                                )
+                                .label("no limiter"),
+                            );
                             return None;
                         }
-                        Some(EventAction::Limiter { on: *on, subsystem: k })
+                        Some(EventAction::Limiter {
+                            on: *on,
+                            subsystem: k,
+                        })
                     }
                 }
             }
-            ast::Action::Uncertainty { subsystem, settings, span } => {
+            ast::Action::Uncertainty {
+                subsystem,
+                settings,
+                span,
+            } => {
                 if settings.is_empty() {
-                    self.push(e("hac::missing", *span, "this `uncertainty` sets nothing").label("empty block"));
+                    self.push(
+                        e("hac::missing", *span, "this `uncertainty` sets nothing")
+                            .label("empty block"),
+                    );
                     return None;
                 }
                 match model {
@@ -1488,12 +2447,26 @@ impl<'s> Lowerer<'s> {
                             );
                             return None;
                         }
-                        let gs = self.keyed(settings, &["surface_effectiveness", "cg_shift_aft", "roll_moment_scale", "cl_beta_scale"], "a nonlinear-model `uncertainty`");
+                        let gs = self.keyed(
+                            settings,
+                            &[
+                                "surface_effectiveness",
+                                "cg_shift_aft",
+                                "roll_moment_scale",
+                                "cl_beta_scale",
+                            ],
+                            "a nonlinear-model `uncertainty`",
+                        );
                         let mut u = PhysicalUncertainty::default();
                         for g in &gs {
-                            let Some(x) = self.expr_of(g.setting) else { continue };
+                            let Some(x) = self.expr_of(g.setting) else {
+                                continue;
+                            };
                             match g.key {
-                                "cg_shift_aft" => u.cg_shift_aft = self.scalar_of(x, "`cg_shift_aft`", Some(Dim::LENGTH)),
+                                "cg_shift_aft" => {
+                                    u.cg_shift_aft =
+                                        self.scalar_of(x, "`cg_shift_aft`", Some(Dim::LENGTH))
+                                }
                                 k => {
                                     let v = self.positive(x, &format!("`{k}`"), Some(Dim::NONE));
                                     match k {
@@ -1509,31 +2482,58 @@ impl<'s> Lowerer<'s> {
                     Model::Linear => {
                         let k = match subsystem {
                             Some(id) => self.find_subsystem(id, spec)?,
-                            None => match single {
-                                Some(k) => k,
-                                None => {
-                                    self.push(
+                            None => {
+                                match single {
+                                    Some(k) => k,
+                                    None => {
+                                        self.push(
                                         e("hac::ambiguous", *span, "which subsystem does this uncertainty act on?")
                                             .label("no subsystem named")
                                             .help(format!("write `uncertainty NAME {{ ... }}` with one of: {}", list(&spec.subsystems.iter().map(|s| s.name.as_str()).collect::<Vec<_>>()))),
                                     );
-                                    return None;
+                                        return None;
+                                    }
                                 }
-                            },
+                            }
                         };
                         let sub = &spec.subsystems[k];
                         let (n_p, m) = (sub.plant.b_p.nrows(), sub.plant.b_p.ncols());
-                        let gs = self.keyed(settings, &["Lambda", "Psi_p"], "a linear-model `uncertainty`");
-                        let (mut lambda, mut psi) = (Some(DMatrix::identity(m, m)), Some(DMatrix::zeros(n_p, m)));
+                        let gs = self.keyed(
+                            settings,
+                            &["Lambda", "Psi_p"],
+                            "a linear-model `uncertainty`",
+                        );
+                        let (mut lambda, mut psi) =
+                            (Some(DMatrix::identity(m, m)), Some(DMatrix::zeros(n_p, m)));
                         for g in &gs {
-                            let Some(x) = self.expr_of(g.setting) else { continue };
+                            let Some(x) = self.expr_of(g.setting) else {
+                                continue;
+                            };
                             if g.key == "Lambda" {
-                                lambda = self.sized(x, "Lambda", m, m, "one row and column per input", true);
+                                lambda = self.sized(
+                                    x,
+                                    "Lambda",
+                                    m,
+                                    m,
+                                    "one row and column per input",
+                                    true,
+                                );
                             } else {
-                                psi = self.sized(x, "Psi_p", n_p, m, "inner states by inputs, (1.6)", false);
+                                psi = self.sized(
+                                    x,
+                                    "Psi_p",
+                                    n_p,
+                                    m,
+                                    "inner states by inputs, (1.6)",
+                                    false,
+                                );
                             }
                         }
-                        Some(EventAction::LinearUncertainty { subsystem: k, lambda: lambda?, psi_p: psi? })
+                        Some(EventAction::LinearUncertainty {
+                            subsystem: k,
+                            lambda: lambda?,
+                            psi_p: psi?,
+                        })
                     }
                 }
             }
@@ -1543,9 +2543,13 @@ impl<'s> Lowerer<'s> {
     fn generator(&mut self, x: &Expr, span: Span) -> Option<SignalGen> {
         let ExprKind::Call(name, args) = &x.kind else {
             self.push(
-                e("hac::command", x.span, "a command must be a generator such as `step(1 deg)`")
-                    .label("not a generator")
-                    .help("generators are: step, doublet, square, ramp, table"),
+                e(
+                    "hac::command",
+                    x.span,
+                    "a command must be a generator such as `step(1 deg)`",
+                )
+                .label("not a generator")
+                .help("generators are: step, doublet, square, ramp, table"),
             );
             return None;
         };
@@ -1557,8 +2561,16 @@ impl<'s> Lowerer<'s> {
             ("table", &["times", "values"]),
         ];
         let Some((gname, named)) = known.iter().find(|(n, _)| *n == name.name) else {
-            let mut err = e("hac::command", name.span, format!("unknown command generator `{}`", name.name)).label("not a generator");
-            err = err.help(suggest(&name.name, known.iter().map(|k| k.0)).unwrap_or_else(|| "generators are: step, doublet, square, ramp, table".into()));
+            let mut err = e(
+                "hac::command",
+                name.span,
+                format!("unknown command generator `{}`", name.name),
+            )
+            .label("not a generator");
+            err = err.help(
+                suggest(&name.name, known.iter().map(|k| k.0))
+                    .unwrap_or_else(|| "generators are: step, doublet, square, ramp, table".into()),
+            );
             self.push(err);
             return None;
         };
@@ -1567,20 +2579,38 @@ impl<'s> Lowerer<'s> {
         for a in args.iter().filter(|a| a.name.is_some()) {
             let n = a.name.as_ref().expect("filtered");
             if !named.contains(&n.name.as_str()) {
-                let mut err = e("hac::command", n.span, format!("`{gname}` has no argument `{}`", n.name)).label("unknown argument");
-                err = err.help(suggest(&n.name, named.iter().copied()).unwrap_or_else(|| format!("its named arguments are: {}", list(named))));
+                let mut err = e(
+                    "hac::command",
+                    n.span,
+                    format!("`{gname}` has no argument `{}`", n.name),
+                )
+                .label("unknown argument");
+                err = err.help(
+                    suggest(&n.name, named.iter().copied())
+                        .unwrap_or_else(|| format!("its named arguments are: {}", list(named))),
+                );
                 self.push(err);
                 return None;
             }
             if named_args.insert(n.name.as_str(), &a.value).is_some() {
-                self.push(e("hac::duplicate", n.span, format!("argument `{}` is given twice", n.name)).label("again"));
+                self.push(
+                    e(
+                        "hac::duplicate",
+                        n.span,
+                        format!("argument `{}` is given twice", n.name),
+                    )
+                    .label("again"),
+                );
                 return None;
             }
         }
         let want_pos = if *gname == "table" { 0 } else { 1 };
         if positional.len() != want_pos {
             let msg = if want_pos == 1 {
-                format!("`{gname}` takes one unnamed argument (the amplitude), found {}", positional.len())
+                format!(
+                    "`{gname}` takes one unnamed argument (the amplitude), found {}",
+                    positional.len()
+                )
             } else {
                 format!("`table` takes only named arguments (`times = [...]`, `values = [...]`), found {} unnamed", positional.len())
             };
@@ -1589,25 +2619,56 @@ impl<'s> Lowerer<'s> {
         }
         let time = |l: &mut Self, k: &str, default: Option<f64>| -> Option<Option<f64>> {
             match named_args.get(k) {
-                Some(ex) => l.scalar_of(ex, &format!("`{k}`"), Some(Dim::TIME)).map(Some),
+                Some(ex) => l
+                    .scalar_of(ex, &format!("`{k}`"), Some(Dim::TIME))
+                    .map(Some),
                 None => Some(default),
             }
         };
         let _ = span;
         match *gname {
             "table" => {
-                let (Some(tx), Some(vx)) = (named_args.get("times"), named_args.get("values")) else {
-                    self.push(e("hac::command", x.span, "`table` needs `times = [...]` and `values = [...]`").label("incomplete table"));
+                let (Some(tx), Some(vx)) = (named_args.get("times"), named_args.get("values"))
+                else {
+                    self.push(
+                        e(
+                            "hac::command",
+                            x.span,
+                            "`table` needs `times = [...]` and `values = [...]`",
+                        )
+                        .label("incomplete table"),
+                    );
                     return None;
                 };
                 let (tv, vv) = (self.eval(tx)?, self.eval(vx)?);
-                let (times, values): (Vec<f64>, Vec<f64>) = (tv.m.iter().copied().collect(), vv.m.iter().copied().collect());
+                let (times, values): (Vec<f64>, Vec<f64>) = (
+                    tv.m.iter().copied().collect(),
+                    vv.m.iter().copied().collect(),
+                );
                 if times.len() != values.len() || times.is_empty() {
-                    self.push(e("hac::command", x.span, format!("`table` has {} times and {} values", times.len(), values.len())).label("lengths differ"));
+                    self.push(
+                        e(
+                            "hac::command",
+                            x.span,
+                            format!(
+                                "`table` has {} times and {} values",
+                                times.len(),
+                                values.len()
+                            ),
+                        )
+                        .label("lengths differ"),
+                    );
                     return None;
                 }
                 if times.windows(2).any(|w| w[1] <= w[0]) {
-                    self.push(e("hac::command", tx.span, "`times` must be strictly increasing").label("not increasing"));
+                    self.push(
+                        e(
+                            "hac::command",
+                            tx.span,
+                            "`times` must be strictly increasing",
+                        )
+                        .label("not increasing"),
+                    );
                     return None;
                 }
                 if tv.dim.is_some_and(|d| d != Dim::TIME) {
@@ -1624,33 +2685,57 @@ impl<'s> Lowerer<'s> {
                     "doublet" => {
                         let width = time(self, "width", Some(1.0))?.unwrap_or(1.0);
                         if width <= 0.0 {
-                            self.push(e("hac::range", x.span, "`width` must be positive").label("width"));
+                            self.push(
+                                e("hac::range", x.span, "`width` must be positive").label("width"),
+                            );
                             return None;
                         }
-                        Some(SignalGen::Doublet { amplitude: amp, at, width })
+                        Some(SignalGen::Doublet {
+                            amplitude: amp,
+                            at,
+                            width,
+                        })
                     }
                     "square" => {
                         let Some(period) = time(self, "period", None)? else {
-                            self.push(e("hac::command", x.span, "`square` needs `period = ...`").label("no period"));
+                            self.push(
+                                e("hac::command", x.span, "`square` needs `period = ...`")
+                                    .label("no period"),
+                            );
                             return None;
                         };
                         if period <= 0.0 {
-                            self.push(e("hac::range", x.span, "`period` must be positive").label("period"));
+                            self.push(
+                                e("hac::range", x.span, "`period` must be positive")
+                                    .label("period"),
+                            );
                             return None;
                         }
                         let offset = match named_args.get("offset") {
                             Some(ex) => self.scalar_of(ex, "`offset`", None)?,
                             None => 0.0,
                         };
-                        Some(SignalGen::Square { amplitude: amp, period, at, offset })
+                        Some(SignalGen::Square {
+                            amplitude: amp,
+                            period,
+                            at,
+                            offset,
+                        })
                     }
                     _ => {
                         let until = time(self, "until", None)?;
                         if until.is_some_and(|u| u <= at) {
-                            self.push(e("hac::range", x.span, "`until` must be after `at`").label("empty ramp"));
+                            self.push(
+                                e("hac::range", x.span, "`until` must be after `at`")
+                                    .label("empty ramp"),
+                            );
                             return None;
                         }
-                        Some(SignalGen::Ramp { slope: amp, at, until })
+                        Some(SignalGen::Ramp {
+                            slope: amp,
+                            at,
+                            until,
+                        })
                     }
                 }
             }
@@ -1658,8 +2743,21 @@ impl<'s> Lowerer<'s> {
     }
 }
 
+/// A matrix-given output that picks out one state is named after it; others are numbered.
+fn row_name(row: &Mat, states: Vec<String>, prefix: &str, k: usize) -> String {
+    let nz: Vec<usize> = (0..row.ncols()).filter(|&j| row[(0, j)] != 0.0).collect();
+    match nz.as_slice() {
+        [j] if row[(0, *j)] == 1.0 => states[*j].clone(),
+        _ => format!("{prefix}{k}"),
+    }
+}
+
 fn list(items: &[&str]) -> String {
-    items.iter().map(|s| format!("`{s}`")).collect::<Vec<_>>().join(", ")
+    items
+        .iter()
+        .map(|s| format!("`{s}`"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 fn dim_name(d: Dim) -> String {

@@ -27,6 +27,9 @@ static PRATT: LazyLock<PrattParser<Rule>> = LazyLock::new(|| {
 /// Parses a whole spec. On a syntax error, returns that one error (pest stops at the first);
 /// problems inside well-formed syntax (a literal too large for f64) are all collected.
 pub fn parse(src: &str) -> Result<File, Vec<SpecError>> {
+    // Record the literal tokens (`]`, `=`, ...) pest tried at the failure point, so a syntax error
+    // can say "expected `]`" rather than only naming grammar rules.
+    pest::set_error_detail(true);
     let mut pairs = Grammar::parse(Rule::file, src).map_err(|e| vec![syntax_error(src, e)])?;
     let mut b = Builder { errors: Vec::new() };
     let file = pairs.next().map(|p| b.file(p)).unwrap_or_default();
@@ -50,8 +53,10 @@ fn rule_name(r: &Rule) -> String {
         Rule::signal => "a name",
         Rule::unit | Rule::unit_name | Rule::unit_atom => "a unit",
         Rule::setting => "a setting `name = value`",
-        Rule::top_item => "`title`, `units`, `param`, `const`, `subsystem`, `scenario` or `vehicle`",
-        Rule::param_decl => "`param` or `const`",
+        Rule::top_item => {
+            "`title`, `units`, `param`, `const`, `subsystem`, `scenario` or `vehicle`"
+        }
+        Rule::param_decl | Rule::param_kw => "`param` or `const`",
         Rule::subsystem => "`subsystem`",
         Rule::scenario => "`scenario`",
         Rule::vehicle => "`vehicle`",
@@ -118,6 +123,27 @@ fn syntax_error(src: &str, e: pest::error::Error<Rule>) -> SpecError {
     let (message, label) = match &e.variant {
         ErrorVariant::ParsingError { positives, .. } => {
             let mut names: Vec<String> = positives.iter().map(rule_name).collect();
+            if let Some(att) = e.parse_attempts() {
+                for t in att.expected_tokens() {
+                    // `ParsingToken` is not exported; its Display is the literal token.
+                    let token = t.to_string();
+                    if !token.trim().is_empty()
+                        && token != "#"
+                        && token.chars().all(|c| !c.is_alphanumeric())
+                    {
+                        names.push(format!("`{token}`"));
+                    }
+                }
+            }
+            // Spell the operators once, and leave out tokens that only add noise (`_` starts a
+            // name, `'` and `(` can follow almost anything).
+            let ops = ["`*`", "`+`", "`-`", "`/`", "`^`"];
+            if names.iter().any(|n| ops.contains(&n.as_str())) {
+                names.push("an operator".into());
+            }
+            names.retain(|n| {
+                !ops.contains(&n.as_str()) && !["`_`", "`'`", "`(`"].contains(&n.as_str())
+            });
             names.sort();
             names.dedup();
             let expected = match names.len() {
@@ -135,11 +161,92 @@ fn syntax_error(src: &str, e: pest::error::Error<Rule>) -> SpecError {
         }
         ErrorVariant::CustomError { message } => (message.clone(), String::new()),
     };
+    let word = &src[pos..end.min(src.len())];
+    let reserved = [
+        "title",
+        "units",
+        "param",
+        "const",
+        "subsystem",
+        "states",
+        "inner",
+        "outer",
+        "inputs",
+        "output",
+        "measure",
+        "regulate",
+        "design",
+        "limiter",
+        "limit",
+        "inside",
+        "outside",
+        "scenario",
+        "command",
+        "at",
+        "uncertainty",
+        "adaptation",
+        "for",
+        "expect",
+        "bound",
+        "initial",
+        "vehicle",
+        "auto",
+    ];
+    let expects_name = message.contains("a name");
     let mut err = SpecError::new("hac::syntax", Span::new(pos, end), message).label(label);
-    if src[pos..].starts_with('}') || pos >= src.len() {
+    if expects_name && reserved.contains(&word) {
+        return err.help(format!("`{word}` is a reserved word; choose another name"));
+    }
+    if let Some((open, close)) = unclosed_before(src, pos) {
+        if err.message.contains(&format!("`{close}`")) {
+            let (l, c) = crate::diag::line_col(src, open);
+            return err.help(format!(
+                "the `{}` at line {l}, column {c} is not closed",
+                &src[open..open + 1]
+            ));
+        }
+    }
+    let top_level = ["subsystem", "scenario", "vehicle", "title", "units"];
+    if src[pos..].starts_with('}')
+        || pos >= src.len()
+        || top_level.iter().any(|k| src[pos..end].starts_with(k))
+    {
         err = err.help("check that every `{` and `[` above is closed exactly once");
     }
     err
+}
+
+/// The innermost bracket still open at `pos` (byte offset, expected closer), skipping comments
+/// and strings.
+fn unclosed_before(src: &str, pos: usize) -> Option<(usize, char)> {
+    let mut stack: Vec<(usize, char)> = Vec::new();
+    let mut it = src[..pos.min(src.len())].char_indices();
+    while let Some((i, ch)) = it.next() {
+        match ch {
+            '#' => {
+                for (_, c) in it.by_ref() {
+                    if c == '\n' {
+                        break;
+                    }
+                }
+            }
+            '"' => {
+                for (_, c) in it.by_ref() {
+                    if c == '"' || c == '\n' {
+                        break;
+                    }
+                }
+            }
+            '[' => stack.push((i, ']')),
+            '(' => stack.push((i, ')')),
+            '{' => stack.push((i, '}')),
+            ']' | ')' | '}' => {
+                stack.pop();
+            }
+            _ => {}
+        }
+    }
+    stack.pop()
 }
 
 struct Builder {
@@ -178,7 +285,10 @@ impl Builder {
     fn param(&mut self, p: Pair<Rule>) -> Param {
         let span = p.as_span().into();
         let mut it = p.into_inner();
-        let kw = it.next().map(|k| k.as_str().to_string()).unwrap_or_default();
+        let kw = it
+            .next()
+            .map(|k| k.as_str().to_string())
+            .unwrap_or_default();
         let name = ident(it.next().expect("grammar: param name"));
         let value = self.expr(it.next().expect("grammar: param value"));
         Param {
@@ -458,11 +568,7 @@ impl Builder {
                 let mut subsystem = None;
                 for x in p.into_inner() {
                     match x.as_rule() {
-                        Rule::switch_kw => {
-                            if x.as_str() == "limiter" {
-                                what = SwitchKind::Limiter
-                            }
-                        }
+                        Rule::switch_kw if x.as_str() == "limiter" => what = SwitchKind::Limiter,
                         Rule::on_off => on = x.as_str() == "on",
                         Rule::ident => subsystem = Some(ident(x)),
                         _ => {}
@@ -521,7 +627,7 @@ impl Builder {
                             ),
                         }
                     }
-                    acc = acc.mul(if divide { u.powi(-1) } else { u });
+                    acc = acc.times(if divide { u.powi(-1) } else { u });
                 }
                 _ => {}
             }
@@ -547,7 +653,10 @@ impl Builder {
                         kind: ExprKind::Neg(Box::new(rhs)),
                         span,
                     },
-                    _ => Expr { kind: rhs.kind, span },
+                    _ => Expr {
+                        kind: rhs.kind,
+                        span,
+                    },
                 }
             })
             .map_postfix(|lhs, op| {
@@ -727,6 +836,31 @@ mod shipped {
                     let (l, c) = crate::diag::line_col(&src, e[0].span.start);
                     panic!("{}:{l}:{c}: {}", path.display(), e[0].message);
                 }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod unit_names {
+    /// Every unit the evaluator knows parses as a unit, including those that share a prefix with
+    /// a shorter one (`slug`/`s`, `min`/`m`).
+    #[test]
+    fn every_unit_name_parses() {
+        for u in [
+            "slug", "kHz", "deg", "rad", "min", "lbm", "lbf", "psf", "Hz", "ms", "km", "ft", "in",
+            "mm", "cm", "kg", "Pa", "s", "m", "N",
+        ] {
+            let f = super::parse(&format!("param x = 2 {u}"))
+                .unwrap_or_else(|e| panic!("{u}: {}", e[0].message));
+            let crate::ast::TopItem::Param(p) = &f.items[0] else {
+                unreachable!()
+            };
+            match &p.value.kind {
+                crate::ast::ExprKind::Number(_, Some(unit)) => {
+                    assert_eq!(Some(*unit), crate::units::lookup(u), "{u}")
+                }
+                k => panic!("{u}: {k:?}"),
             }
         }
     }

@@ -450,7 +450,10 @@ mod tests {
             at: 0.0,
             offset: 0.0,
         };
-        assert_eq!([0.0, 9.9, 10.0, 19.9, 20.0].map(|t| s.value(t)), [1.0, 1.0, -1.0, -1.0, 1.0]);
+        assert_eq!(
+            [0.0, 9.9, 10.0, 19.9, 20.0].map(|t| s.value(t)),
+            [1.0, 1.0, -1.0, -1.0, 1.0]
+        );
         let r = SignalGen::Ramp {
             slope: 2.0,
             at: 1.0,

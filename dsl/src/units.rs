@@ -40,7 +40,7 @@ impl Dim {
         time: 0,
     };
 
-    pub fn mul(self, o: Dim) -> Dim {
+    pub fn times(self, o: Dim) -> Dim {
         Dim {
             length: self.length.saturating_add(o.length),
             mass: self.mass.saturating_add(o.mass),
@@ -88,10 +88,10 @@ pub struct Unit {
 }
 
 impl Unit {
-    pub fn mul(self, o: Unit) -> Unit {
+    pub fn times(self, o: Unit) -> Unit {
         Unit {
             to_si: self.to_si * o.to_si,
-            dim: self.dim.mul(o.dim),
+            dim: self.dim.times(o.dim),
         }
     }
     pub fn powi(self, k: i8) -> Unit {
@@ -183,7 +183,7 @@ mod tests {
         // 1 lbf is 1 slug ft / s^2 by definition of the slug.
         let lbf = lookup("lbf").unwrap();
         assert!((lbf.to_base(UnitSystem::Us) - 1.0).abs() < 1e-12);
-        let deg_s = lookup("deg").unwrap().mul(lookup("s").unwrap().powi(-1));
+        let deg_s = lookup("deg").unwrap().times(lookup("s").unwrap().powi(-1));
         assert!((deg_s.to_base(UnitSystem::Us) - std::f64::consts::PI / 180.0).abs() < 1e-15);
         assert_eq!(deg_s.dim, Dim::FREQUENCY);
     }

@@ -1,0 +1,345 @@
+# Generic Hypersonic Vehicle: thesis Ch. 4 (Sec. 4.2-4.6) and Appendix A.
+#
+# Three subsystems, designed independently on the linear design model of Appendix A (Sec. 4.4.2):
+# velocity (A.1, inner loop only, state feedback), longitudinal (A.2, given as the whole plant
+# (1.1)) and lateral-directional (A.3, given as the partition (1.2)). The matrices of Appendix A
+# are copied as printed (in base units: rad, rad/s, ft, s). The scenarios fly the "GHV-like"
+# nonlinear evaluation model of `hac-runtime` with the vehicle data at the end of this file
+# (DESIGN.md 4): the AFRL tables are not public, so that model is our own.
+#
+# Flight condition: V = 5866 ft/s at 80,000 ft, q_bar = 1474 psf. Table 4.5's caption and
+# Sec. 4.1 say Mach 5; this is Mach 6.0 (Sec. 4.3 says M = 6; THESIS-NOTES D).
+#
+# The printed controller data of A.2.2 and A.3.2 (K_x, S_1, L, S_g, P_g, L_g, L_y) do not
+# reproduce from the printed plant data (THESIS-NOTES D): they were probably designed at another
+# flight condition. We design from the printed plant with the printed knobs; only the velocity
+# K_x is expected to match.
+
+title "Generic Hypersonic Vehicle (Wiese 2016, Ch. 4 and Appendix A)"
+units us
+
+# ------------------------------------------------------------------------------------ velocity
+subsystem velocity {
+  # A.1 and Sec. 4.4.2: x_p = V_T, u = throttle, y_p = z_p = V_T; (1.8), no outer loop.
+  states inner [V: ft/s]
+  inputs [throttle]                    # u_th of (4.9), dimensionless (its physical meaning is not given)
+
+  A_p = -0.0058                        # A.1.1 (X_V)
+  B_p = 16.7465                        # A.1.1 (X_uth cos(alpha_eq)), ft/s^2 per unit throttle
+  measure  V                           # A.1.1: C_p = 1
+  regulate V                           # A.1.1: C_pz = 1, D_pz = 0
+
+  design {
+    rate = 1 kHz                                       # ours
+    uncertainty { sign_Lambda = [1]  Psi_max = 10 }    # not printed: ours (the Sec. 4.6 cases do not touch the throttle)
+    inner {
+      # A.1.2. On [V, x_e] with x_e' = V_cmd - V (2.1) these give K_x = [-1.0184, 0.3162]^T
+      # (checked: reproduces, THESIS-NOTES D).
+      Q = diag(10, 1)  R = 10
+      X = auto                                         # state feedback (p = n): no X22 block; X11 (1x1) left to synthesis
+      objective = min_norm
+      Gamma = 0.1                                      # not printed (THESIS-NOTES C): ours, for a regressor in ft/s and ft
+    }
+  }
+}
+
+# -------------------------------------------------------------------------------- longitudinal
+subsystem longitudinal {
+  # A.2 and Sec. 4.4.2: x_p = [alpha, q] (short period), x_g = [theta, h] (phugoid kinematics).
+  # Given whole, in the form (1.1), in the order of A.2.1: [alpha, q, theta, h].
+  states inner [alpha: deg, q: deg/s] outer [theta: deg, h: ft]
+  inputs [elevator: deg]
+
+  A_w = [ -0.2398,  1,       0,    0;
+           4.5689, -0.1189,  0,    0;
+           0,       1,       0,    0;
+       -5866,       0,    5866,    0]                  # A.2.1 as printed; B_gd (inner rows, outer columns) is zero
+  B_w = [-0.0001; -0.1856; 0; 0]                       # A.2.1 (Z_de/V printed to one significant digit: THESIS-NOTES D)
+  # A.2.1 prints C_w = [0 1 0 0] (q only). Rows of C_w are the measured outputs, and the outer
+  # loop needs h measured (Sec. 4.4.2: y_g = h, "the altitude is measurable but the pitch angle is
+  # not"), so the h row is added: row 1 measures q (inner loop), row 2 h (outer loop).
+  C_w = [0, 1, 0, 0;
+         0, 0, 0, 1]
+  regulate q, h                                        # A.2.1: C_pz = [0 1], C_gz = [0 1]; D_pz = 0
+
+  design {
+    rate = 1 kHz                                       # ours
+    # Not printed: ours. Psi_max = 1000 covers a rough estimate of the Sec. 4.6 cases (the 0.7 ft
+    # CG shift alone changes M_alpha by ~ 0.7 m Z_alpha / Iyy ~ 68 1/s^2 with the assumed Iyy,
+    # i.e. ||Psi|| of a few hundred per rad against B_q = -0.1856). By the rule of THESIS-NOTES B,
+    # (2.43) holds for X22 >= Psi_max ||S_1 C|| / |A32| = Psi_max * 5.388 / 0.24226, so the
+    # printed X22 = 318660 is admissible (strictly) for Psi_max up to about 1.4e4.
+    uncertainty { sign_Lambda = [1]  Psi_max = 1000 }
+    inner {
+      Q = diag(0, 10, 170)  R = 0.001                  # A.2.2, on [alpha, q, x_e]
+      X = [1, 1; 1, 318660]                            # A.2.2
+      objective = min_norm
+      Gamma = 1e5                                      # not printed (THESIS-NOTES C): ours, regressor in rad; to be tuned
+      # A.2.2 prints K_x = [-3.3559 118.5 -412.31], S_1 = [-5.0525 0] and L; from the printed
+      # plant K_x comes out [25.276 120.67 -412.31] and S_1 = [-5.388 0] (THESIS-NOTES D).
+    }
+    outer {
+      # Forward-loop state [x_m (alpha, q, x_e); x_gm (theta, h); x_fm (1)]: 6 weights as printed.
+      Q = diag(1, 1, 1, 1, 1, 1000)  R = 1e6           # A.2.2
+      X_D = [1, 3.6957e-13; 3.6957e-13, 10]            # A.2.2; B_d = 0, so the user's X_D is kept (THESIS-NOTES A)
+      P_Lambda = diag(0.01, 1)                         # A.2.2
+      Q_g = auto                                       # not printed (THESIS-NOTES C)
+      objective = min_norm
+      # A.2.2 prints S_g = 2.0319, P_g, L_g, L_y: not reproducible from the printed plant either
+      # (THESIS-NOTES D: S_g's ratio is exactly 5866/4921.4, another sign of a different condition).
+    }
+  }
+}
+
+# ------------------------------------------------------------------------------------- lateral
+subsystem lateral {
+  # A.3 and Sec. 4.4.2: x_p = [beta, p, r], x_g = [phi, psi], u = [aileron, rudder].
+  states inner [beta: deg, p: deg/s, r: deg/s] outer [phi: deg, psi: deg]
+  inputs [aileron: deg, rudder: deg]
+
+  A_p  = [  -0.0697,  -0.0104, -1.0000;
+          -1336.7,    -2.026,  -0.0075;
+              2.0689, -0.0015, -0.0531]                # A.3.1
+  B_p  = [ 0,       0.0002;
+          -8.0424, 10.325;
+           0.0317, -0.2848]                            # A.3.1 (Y_dr/V printed to one significant digit: THESIS-NOTES D)
+  # A.3.1 prints no B_gd: read off the printed A_w (inner rows, outer columns). The 0.0053512 is
+  # g cos(gamma_eq)/V of (4.18); L_phi = N_phi = 0; the 1e-12 is kept as printed.
+  B_gd = [0.0053512, 1e-12;
+          0,         0;
+          0,         0]
+  A_g  = [-3.0021e-06, 6.2245e-05;
+           2.9365e-08, -8.6563e-07]                    # A.3.1
+  # A.3.1 (its "B_g"). The phi row [-0.0002 0.8535 -0.0088] is as printed, where body-axis
+  # kinematics give [0 1 tan(theta)] (THESIS-NOTES D); the nonlinear model uses first principles.
+  B_gp = [-0.0002,    0.8535, -0.0088;
+           2.8915e-06, 0,      1.0001]
+
+  # A.3.1: C_p = [0 1 0; 0 0 1] (p and r measured; beta is not), C_g = [0 1] (psi measured; phi is
+  # not), C_pz = [0 0 1], C_gz = [0 1], D_pz = 0. Sec. 4.4.2 lists y_p = [p r phi] and says the
+  # inner loop tracks roll rate, but the printed C_pz selects the yaw rate r: we follow the
+  # matrices and regulate r (THESIS-NOTES D, DESIGN.md 4). The printed C_w's last row is garbled
+  # (four entries); read as psi, consistent with C_g.
+  measure  p, r, psi
+  regulate r, psi
+
+  design {
+    rate = 1 kHz                                       # ours
+    # Not printed: ours. Both control effectivenesses stay positive (Sec. 4.6: reduced to 20 %).
+    # Psi_max = 1000 as for the longitudinal loop (C_l to 10 % changes L_beta by ~1200 1/s^2, i.e.
+    # ||Psi|| of order 100 per rad). By the rule of THESIS-NOTES B the printed X22 = 2.5426e5 is
+    # admissible for Psi_max up to about X22 |A32| / ||S_1 C|| = 2.5426e5 * 0.07232 / 6.67 ~ 2.8e3.
+    uncertainty { sign_Lambda = [1, 1]  Psi_max = 1000 }
+    inner {
+      Q = diag(1000, 0, 0, 1000)  R = diag(0.01, 0.01) # A.3.2, on [beta, p, r, x_e]
+      X = [1, 1; 1, 2.5426e5]                          # A.3.2
+      objective = min_norm
+      Gamma = 1e5                                      # not printed (THESIS-NOTES C): ours, regressor in rad; to be tuned
+      # A.3.2 prints K_x, S_1, L; they do not reproduce from the printed plant (THESIS-NOTES D).
+    }
+    outer {
+      # Forward-loop state [x_m (beta, p, r, x_e); x_gm (phi, psi); x_fm (1)] is 7-dim; A.3.2
+      # prints 6 weights [20 1 0 0 0 1000]: read as a zero lost before the integrator weight
+      # (THESIS-NOTES D).
+      Q = diag(20, 1, 0, 0, 0, 0, 1000)  R = 0.1       # A.3.2
+      # A.3.2 prints X_D = [10.408 -6.3861; -6.3861 100]; with B_d != 0 and the corrected formula
+      # it gives cond(P_g) ~ 1e22 (THESIS-NOTES A), so the synthesis chooses X_D.
+      X_D = auto
+      P_Lambda = diag(1000, 1)                         # A.3.2
+      Q_g = auto                                       # not printed (THESIS-NOTES C)
+      objective = min_norm
+    }
+  }
+
+  # Sec. 4.6.3, Figs. 4-27 to 4-29: coordinated flight, gamma = 0 for |beta| <= 0.1 deg and
+  # gamma = 1 for |beta| > 0.2 deg.
+  limiter beta {
+    Q_bar = auto   k_r = 1   R_lim = 1                 # not printed: knobs of ours
+    limit beta: inside 0.1 deg, outside 0.2 deg
+  }
+  # Sec. 4.6.3, Figs. 4-30 and 4-31: bank angle kept within 20 deg (to limit the load factor in a
+  # turn); the inner edge of the annulus (18 deg) is ours.
+  limiter roll {
+    Q_bar = auto   k_r = 1   R_lim = 1                 # not printed: knobs of ours
+    limit phi: inside 18 deg, outside 20 deg
+  }
+}
+
+# ------------------------------------------------------------------------------------ scenarios
+# All fly the nonlinear evaluation model from the Table 4.5 trim. Regulated outputs without a
+# command hold their trim value. The uncertainty of Sec. 4.6 is introduced in flight from the
+# nominal trim (THESIS-NOTES D: re-trimming with 20 % elevator may exceed the 30 deg limit):
+#   surface_effectiveness = 0.2     all four surfaces to 20 %
+#   cg_shift_aft = 0.7 ft           M' = M - 0.7 Z, N' = N + 0.7 Y (body axes)
+#   roll_moment_scale = 0.1         "C_l to 10 %" read as the whole rolling moment scaled
+#                                   (not only C_l_beta: the other reading, THESIS-NOTES D)
+# Command amplitudes and the 5 s / 10 s timing are the thesis's where it gives them (amplitudes)
+# and ours otherwise (the text gives no times). The thresholds used by `bound` and the `before`
+# times of `expect diverges` are ours, to be confirmed by the GHV issue.
+
+# Fig. 4-11/4-12: baseline, nominal plant, 2 deg/s pitch-rate doublet (Sec. 4.6.1). Commanding the
+# inner regulated output q runs the longitudinal subsystem with its outer loop open.
+scenario pitch_doublet "Fig. 4-11: 2 deg/s pitch-rate doublet, baseline, nominal" {
+  duration = 20 s
+  model = nonlinear
+  command q = doublet(2 deg/s, at = 1 s, width = 1 s)
+}
+
+# Fig. 4-13/4-14: baseline, nominal plant, 5 deg/s doublet on the lateral inner regulated rate. The
+# thesis says a roll-rate doublet; the printed C_pz regulates r, so the doublet is on r (THESIS-NOTES
+# D). A 5 deg/s yaw rate is a harsh command at Mach 6 (beta' ~ -r: a few deg of sideslip per second
+# of doublet); reduce it if it leaves the evaluation model's validity.
+scenario lateral_doublet "Fig. 4-13: 5 deg/s doublet on the lateral inner rate r, baseline, nominal" {
+  duration = 20 s
+  model = nonlinear
+  command r = doublet(5 deg/s, at = 1 s, width = 1 s)
+}
+
+# Fig. 4-15/4-16: baseline, nominal plant, 1000 ft climb (Sec. 4.6.2).
+scenario climb_nominal "Fig. 4-15: 1000 ft climb, baseline, nominal" {
+  duration = 60 s
+  model = nonlinear
+  command h = step(1000 ft, at = 10 s)
+}
+
+# Fig. 4-17/4-18: baseline with the uncertainty: "destabilizes the GHV within a matter of seconds".
+scenario climb_uncertain_baseline "Fig. 4-17: 1000 ft climb, baseline, uncertain (diverges)" {
+  duration = 30 s
+  model = nonlinear
+  adaptation = off
+  command h = step(1000 ft, at = 10 s)
+  at 5 s: uncertainty { surface_effectiveness = 0.2  cg_shift_aft = 0.7 ft  roll_moment_scale = 0.1 }
+  bound alpha = 20 deg                 # ours: beyond these the run counts as diverged
+  bound beta = 20 deg
+  bound phi = 90 deg
+  expect diverges before 20 s          # ours, to be confirmed by the GHV issue
+}
+
+# Fig. 4-19/4-20: adaptive controller, uncertain plant: stable and tracks, with large oscillations.
+scenario climb_adaptive "Fig. 4-19: 1000 ft climb, adaptive, uncertain" {
+  duration = 60 s
+  model = nonlinear
+  adaptation = on
+  command h = step(1000 ft, at = 10 s)
+  at 5 s: uncertainty { surface_effectiveness = 0.2  cg_shift_aft = 0.7 ft  roll_moment_scale = 0.1 }
+}
+
+# Fig. 4-21/4-22: baseline, nominal plant, 5 deg right turn (Sec. 4.6.2). At this speed a
+# coordinated turn has r = (g/V) phi (A.3.1: beta' = -r + 0.0053512 phi), i.e. 0.107 deg/s per 20 deg
+# of bank: heading changes are slow, hence the 90 s.
+scenario turn_nominal "Fig. 4-21: 5 deg heading turn, baseline, nominal" {
+  duration = 90 s
+  model = nonlinear
+  command psi = step(5 deg, at = 10 s)
+}
+
+# Fig. 4-23/4-24: baseline with the uncertainty: diverges within seconds.
+scenario turn_uncertain_baseline "Fig. 4-23: 5 deg heading turn, baseline, uncertain (diverges)" {
+  duration = 30 s
+  model = nonlinear
+  adaptation = off
+  command psi = step(5 deg, at = 10 s)
+  at 5 s: uncertainty { surface_effectiveness = 0.2  cg_shift_aft = 0.7 ft  roll_moment_scale = 0.1 }
+  bound alpha = 20 deg                 # ours: beyond these the run counts as diverged
+  bound beta = 20 deg
+  bound phi = 90 deg
+  expect diverges before 20 s          # ours, to be confirmed by the GHV issue
+}
+
+# Fig. 4-25/4-26: adaptive controller, uncertain plant: tracks, with large sideslip oscillations.
+scenario turn_adaptive "Fig. 4-25: 5 deg heading turn, adaptive, uncertain" {
+  duration = 90 s
+  model = nonlinear
+  adaptation = on
+  command psi = step(5 deg, at = 10 s)
+  at 5 s: uncertainty { surface_effectiveness = 0.2  cg_shift_aft = 0.7 ft  roll_moment_scale = 0.1 }
+}
+
+# Fig. 4-27 to 4-29: as turn_adaptive with the sideslip limiter (Sec. 4.6.3); Corollary 3 holds for
+# this command, so the heading is reached.
+scenario turn_beta_limited "Fig. 4-27: 5 deg heading turn, adaptive, uncertain, sideslip limiter" {
+  duration = 90 s
+  model = nonlinear
+  adaptation = on
+  limiter = beta
+  command psi = step(5 deg, at = 10 s)
+  at 5 s: uncertainty { surface_effectiveness = 0.2  cg_shift_aft = 0.7 ft  roll_moment_scale = 0.1 }
+}
+
+# Fig. 4-30/4-31: adaptive with the roll-angle limiter (Sec. 4.6.3). The thesis's caption says a
+# 5 deg turn; we command 30 deg so that the command surely asks for more than 20 deg of bank, i.e.
+# exceeds z'_g,cmd,max of Corollary 3 (3.108), so asymptotic tracking is not guaranteed and the
+# command is not reached: with |phi| <= 20 deg the turn rate is at most ~0.107 deg/s, so in the
+# 80 s after the step the heading can change by under ~9 deg.
+scenario turn_roll_limited "Fig. 4-30: 30 deg heading command, adaptive, uncertain, roll limiter" {
+  duration = 90 s
+  model = nonlinear
+  adaptation = on
+  limiter = roll
+  command psi = step(30 deg, at = 10 s)
+  at 5 s: uncertainty { surface_effectiveness = 0.2  cg_shift_aft = 0.7 ft  roll_moment_scale = 0.1 }
+}
+
+# --------------------------------------------------------------------------------- vehicle data
+# What the thesis gives for the nonlinear evaluation model. No aerodynamic/propulsion deck here:
+# the AFRL tables are not public, and a later issue adds a dimensional-derivative deck anchored to
+# Appendix A (DESIGN.md 4); this block does not invent one.
+vehicle ghv {
+  mass = 1220.3 lbm                    # Table 4.1, gross weight (= 37.93 slug)
+  empty_mass = 993.3 lbm               # Table 4.1, empty weight (not used by the design)
+  geometry {
+    length = 175.9 in                  # Table 4.1
+    span = 58.6 in                     # Table 4.1
+    nose_diameter = 11.0 in            # Table 4.1
+    tail_diameter = 18.8 in            # Table 4.1
+  }
+  # Not public (THESIS-NOTES D): slender-body estimates, our ASSUMPTIONS (DESIGN.md 4). The CG case's
+  # severity scales with 1/Iyy and 1/Izz. J_xy = J_yz = 0 by symmetry (Sec. 4.2.1).
+  inertia {
+    Ixx = 20 slug*ft^2
+    Iyy = 550 slug*ft^2
+    Izz = 570 slug*ft^2
+    Ixz = 0 slug*ft^2
+  }
+  # Table 4.5: steady level cruise (gamma = theta - alpha = 0). Heading, latitude and longitude are
+  # not given ("insignificant", Sec. 4.3): 0 is ours.
+  trim {
+    V = 5866 ft/s
+    alpha = -0.59 deg
+    q = 0 deg/s
+    theta = -0.59 deg
+    h = 80000 ft
+    beta = 0 deg
+    p = 0 deg/s
+    r = 0 deg/s
+    phi = 0 deg
+    psi = 0 deg
+    latitude = 0 deg
+    longitude = 0 deg
+  }
+  # Sec. 4.1 and 4.3: the flight condition, for the model to check its atmosphere and trim against
+  # (Mach 6, not the caption's 5: THESIS-NOTES D).
+  condition {
+    mach = 6.0
+    dynamic_pressure = 1474 psf
+  }
+  # Table 4.4: second-order actuators with rate and deflection limits on all four surfaces
+  # (Fig. 4-10): G_cs(s) = omega_n^2 / (s^2 + 2 zeta omega_n s + omega_n^2).
+  actuators {
+    deflection_limit = 30 deg          # -30 to 30 deg
+    rate_limit = 100 deg/s             # -100 to 100 deg/s
+    zeta = 0.7
+    omega_n = 150 rad/s
+  }
+  # Sec. 4.5.1: G_th(s) = omega_th / (s + omega_th).
+  throttle {
+    omega = 10 rad/s
+  }
+  # Sec. 4.2.2: U = M U_5, U = [u_th, u_elv, u_ail, u_rud], U_5 = [u_th, u_r_elv, u_l_elv, u_r_rud,
+  # u_l_rud]. The surfaces are driven by the right inverse M'(MM')^-1: u_r_elv = u_elv + u_ail,
+  # u_l_elv = u_elv - u_ail, u_r_rud = u_l_rud = u_rud.
+  allocation = [1, 0,   0,    0,   0;
+                0, 1/2, 1/2,  0,   0;
+                0, 1/2, -1/2, 0,   0;
+                0, 0,   0,    1/2, 1/2]
+}

@@ -1,0 +1,118 @@
+//! `hac check` as a user runs it: exit codes, JSON, and located errors after breaking edits of the
+//! shipped specs (a deleted bracket, an unknown name, a matrix with a row removed).
+
+use std::process::Command;
+
+fn hac(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_hac"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn check_json_reports_the_ghv_dimensions() {
+    let (code, out, err) = hac(&["check", "--json", "specs/ghv.spec"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let subs = v["subsystems"].as_array().unwrap();
+    let dims = |name: &str| subs.iter().find(|s| s["name"] == name).unwrap()["dims"].clone();
+    assert_eq!(
+        dims("velocity"),
+        serde_json::json!({"n_p": 1, "m": 1, "l": 1, "n_e": 1, "n": 2, "p": 2, "n_g": null, "p_g": null, "n_eg": null})
+    );
+    assert_eq!(
+        dims("longitudinal"),
+        serde_json::json!({"n_p": 2, "m": 1, "l": 1, "n_e": 1, "n": 3, "p": 2, "n_g": 2, "p_g": 1, "n_eg": 1})
+    );
+    assert_eq!(
+        dims("lateral"),
+        serde_json::json!({"n_p": 3, "m": 2, "l": 2, "n_e": 1, "n": 4, "p": 3, "n_g": 2, "p_g": 1, "n_eg": 1})
+    );
+}
+
+#[test]
+fn check_text_for_all_shipped_specs() {
+    let (code, out, err) = hac(&[
+        "check",
+        "specs/pendulum.spec",
+        "specs/b747.spec",
+        "specs/ghv.spec",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    for s in ["pendulum", "b747", "ghv"] {
+        assert!(out.contains(&format!("specs/{s}.spec: ok")), "{out}");
+    }
+    assert!(
+        out.contains("n_p 2  m 1  l 1  n_e 1  n 3  p 2  n_g 2  p_g 1"),
+        "{out}"
+    );
+}
+
+/// Breaks a copy of a shipped spec by replacing the first `needle` with `with`; returns the
+/// 1-based line of the edit and hac's exit code and stderr.
+fn broken(spec: &str, needle: &str, with: &str) -> (usize, i32, String) {
+    let src = std::fs::read_to_string(format!("{}/specs/{spec}.spec", env!("CARGO_MANIFEST_DIR")))
+        .unwrap();
+    let at = src
+        .find(needle)
+        .unwrap_or_else(|| panic!("`{needle}` not in {spec}"));
+    let line = src[..at].matches('\n').count() + 1;
+    let dir = std::env::temp_dir().join(format!("hac-cli-{}-{spec}-{}", std::process::id(), line));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(format!("{spec}.spec"));
+    std::fs::write(&path, src.replacen(needle, with, 1)).unwrap();
+    let (code, _, err) = hac(&["check", path.to_str().unwrap()]);
+    (line, code, err)
+}
+
+#[test]
+fn broken_edits_give_exit_1_and_a_location() {
+    let cases = [
+        // A deleted closing bracket: reported where the matrix runs into the next statement, one
+        // line further down (the help names the unclosed `[`).
+        (
+            "pendulum",
+            "B_p  = [l*m/mu; J_t/mu]",
+            "B_p  = [l*m/mu; J_t/mu",
+            1,
+        ),
+        // An unknown name: reported on its own line.
+        ("b747", "Z_alpha/v_eq", "Z_alfa/v_eq", 0),
+        // A row removed from a matrix: the shape error points at the matrix.
+        (
+            "pendulum",
+            "B_gd = [M_t*m*g*l/mu, 0;\n          m^2*g*l^2/mu, 0]",
+            "B_gd = [M_t*m*g*l/mu, 0]",
+            0,
+        ),
+    ];
+    for (spec, needle, with, line_offset) in cases {
+        let (line, code, err) = broken(spec, needle, with);
+        assert_eq!(code, 1, "{spec}: {needle} -> {with}: {err}");
+        let want = format!("{spec}.spec:{}:", line + line_offset);
+        assert!(
+            err.contains(&want),
+            "expected a location `{want}` in:\n{err}"
+        );
+        if line_offset == 1 {
+            assert!(
+                err.contains(&format!("line {line}, column")),
+                "no pointer to the open bracket:\n{err}"
+            );
+        }
+    }
+}
+
+#[test]
+fn missing_file_is_an_error_not_a_panic() {
+    let (code, _, err) = hac(&["check", "specs/does-not-exist.spec"]);
+    assert_eq!(code, 1);
+    assert!(err.contains("cannot read spec"), "{err}");
+}

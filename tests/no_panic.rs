@@ -1,0 +1,93 @@
+//! No input may panic the front end: random bytes, and random edits of the shipped specs (which
+//! stay close to valid and so reach deep into lowering).
+
+use proptest::prelude::*;
+
+fn shipped() -> Vec<String> {
+    ["pendulum", "b747", "ghv"]
+        .iter()
+        .map(|n| {
+            std::fs::read_to_string(format!("{}/specs/{n}.spec", env!("CARGO_MANIFEST_DIR")))
+                .unwrap()
+        })
+        .collect()
+}
+
+/// Replace `len` bytes at `at` with `with`, keeping the text valid UTF-8.
+fn splice(src: &str, at: usize, len: usize, with: &str) -> String {
+    let mut a = at.min(src.len());
+    while !src.is_char_boundary(a) {
+        a -= 1;
+    }
+    let mut b = (a + len).min(src.len());
+    while !src.is_char_boundary(b) {
+        b += 1;
+    }
+    format!("{}{}{}", &src[..a], with, &src[b..])
+}
+
+const TOKENS: &[&str] = &[
+    "",
+    "[",
+    "]",
+    "{",
+    "}",
+    "(",
+    ")",
+    ",",
+    ";",
+    "=",
+    "-",
+    "*",
+    "/",
+    "^",
+    "'",
+    "0",
+    "1e308",
+    "1e999",
+    "0.0",
+    " deg",
+    " ft",
+    " s",
+    "x",
+    "inner",
+    "outer",
+    "auto",
+    "at 1 s:",
+    "limit",
+    "\"",
+    "#",
+    "\n",
+    "eye(0)",
+    "zeros(1000, 1000)",
+    "diag()",
+    "[;]",
+    "1/0",
+    "sqrt(-1)",
+];
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(400))]
+
+    #[test]
+    fn random_bytes_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..400)) {
+        let src = String::from_utf8_lossy(&bytes);
+        let _ = hac_dsl::compile("random.spec", &src);
+    }
+
+    #[test]
+    fn mutated_shipped_specs_never_panic(which in 0usize..3, edits in proptest::collection::vec((any::<usize>(), 0usize..8, 0usize..TOKENS.len()), 1..4)) {
+        let mut src = shipped()[which].clone();
+        for (at, len, tok) in edits {
+            let at = if src.is_empty() { 0 } else { at % src.len() };
+            src = splice(&src, at, len, TOKENS[tok]);
+        }
+        match hac_dsl::compile("mutated.spec", &src) {
+            Ok(_) => {}
+            // Errors must carry a location inside the text.
+            Err(e) => for err in &e.errors {
+                prop_assert!(err.span.start <= src.len() && err.span.end <= src.len());
+            },
+        }
+    }
+}

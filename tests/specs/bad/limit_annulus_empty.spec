@@ -1,0 +1,19 @@
+# a limiter whose inner set is larger than its outer
+# expect: 11:33 limit on `v`: `inside` (3) must be smaller than `outside` (2)
+units si
+subsystem s {
+  states inner [v] outer [x]
+  inputs [u]
+  A_p = -1  B_p = 1
+  A_g = 0  B_gp = 1  B_gd = 0
+  measure v, x
+  regulate v, x
+  limiter { k_r = 1  R_lim = 1  limit v: inside 3, outside 2 }
+  design {
+    rate = 100 Hz
+    uncertainty { sign_Lambda = [1]  Psi_max = 1 }
+    inner { Q = diag(1, 1)  R = 1  Gamma = 1 }
+    outer { Q = eye(4)  R = 1 }
+  }
+}
+scenario a { duration = 10 s  command x = step(1 m) }
