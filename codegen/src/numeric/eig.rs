@@ -6,7 +6,9 @@
 //! *balanced* norm, which is what keeps small eigenvalues (slow modes, zeros near the origin)
 //! accurate.
 
-use nalgebra::{linalg::balancing::balance_parlett_reinsch, Complex, DMatrix, DVector, Schur, SymmetricEigen};
+use nalgebra::{
+    linalg::balancing::balance_parlett_reinsch, Complex, DMatrix, DVector, Schur, SymmetricEigen,
+};
 
 use super::error::{NumResult, NumericError};
 use super::validate;
@@ -146,7 +148,8 @@ mod tests {
             4,
             4,
             &[
-                -1.0, 5.0, 7.0, 1e3, 0.0, -2.0, 3.0, 4.0, 0.0, 0.0, -3.0, 1e-3, 0.0, 0.0, 0.0, -4e-4,
+                -1.0, 5.0, 7.0, 1e3, 0.0, -2.0, 3.0, 4.0, 0.0, 0.0, -3.0, 1e-3, 0.0, 0.0, 0.0,
+                -4e-4,
             ],
         );
         let ev = eigenvalues(&a).unwrap();
@@ -168,7 +171,9 @@ mod tests {
         let a = DMatrix::from_row_slice(
             3,
             3,
-            &[-0.0697, -0.0104, -1.0, -1336.7, -2.026, -0.0075, 2.0689, -0.0015, -0.0531],
+            &[
+                -0.0697, -0.0104, -1.0, -1336.7, -2.026, -0.0075, 2.0689, -0.0015, -0.0531,
+            ],
         );
         let ev = eigenvalues(&a).unwrap();
         let tr = a.trace();
@@ -179,8 +184,51 @@ mod tests {
             - a[(1, 2)] * a[(2, 1)];
         for z in &ev {
             let p = z * z * z - z * z * tr + z * m2 - Complex::new(det, 0.0);
-            let scale = z.norm().powi(3) + z.norm().powi(2) * tr.abs() + z.norm() * m2.abs() + det.abs();
+            let scale =
+                z.norm().powi(3) + z.norm().powi(2) * tr.abs() + z.norm() * m2.abs() + det.abs();
             assert!(p.norm() <= 1e-12 * scale, "residual {} at {z}", p.norm());
+        }
+    }
+
+    #[test]
+    fn random_eigenvalues_are_eigenvalues() {
+        // Independent of the Schur code: A - lambda I must be singular (smallest singular value
+        // ~ eps ||A|| times the eigenvalue's condition number, 1e-10 leaves room for the latter),
+        // and the eigenvalues must sum to the trace.
+        let mut rng = crate::numeric::test_util::Rng::new(17);
+        for _ in 0..100 {
+            let n = rng.int(1, 12);
+            let a = rng.matrix(n, n) * 3.0;
+            let ev = eigenvalues(&a).unwrap();
+            assert_eq!(ev.len(), n);
+            let sum: Complex<f64> = ev.iter().sum();
+            assert!(
+                (sum.re - a.trace()).abs() < 1e-12 * (1.0 + a.norm())
+                    && sum.im.abs() < 1e-12 * (1.0 + a.norm())
+            );
+            for l in &ev {
+                let m = DMatrix::from_fn(n, n, |i, j| {
+                    Complex::new(a[(i, j)], 0.0) - if i == j { *l } else { Complex::new(0.0, 0.0) }
+                });
+                let s = crate::numeric::svd::complex_singular_values(&m).unwrap();
+                assert!(
+                    s[n - 1] <= 1e-10 * a.norm(),
+                    "sigma_min {} at {l}",
+                    s[n - 1]
+                );
+            }
+            let sym = &a + a.transpose();
+            let sev = symmetric_eigenvalues(&sym).unwrap();
+            assert!((sev.sum() - sym.trace()).abs() < 1e-12 * (1.0 + sym.norm()));
+            for &l in sev.iter() {
+                let m = &sym - DMatrix::identity(n, n) * l;
+                let s = crate::numeric::subspace::singular_values(&m).unwrap();
+                assert!(
+                    s[n - 1] <= 1e-12 * sym.norm(),
+                    "symmetric sigma_min {}",
+                    s[n - 1]
+                );
+            }
         }
     }
 
@@ -194,15 +242,23 @@ mod tests {
     #[test]
     fn bad_inputs_are_errors() {
         let ns = DMatrix::<f64>::zeros(2, 3);
-        assert!(matches!(eigenvalues(&ns), Err(NumericError::NotSquare { .. })));
+        assert!(matches!(
+            eigenvalues(&ns),
+            Err(NumericError::NotSquare { .. })
+        ));
         let mut nan = DMatrix::<f64>::identity(2, 2);
         nan[(1, 0)] = f64::NAN;
-        assert!(matches!(eigenvalues(&nan), Err(NumericError::NonFinite { row: 1, col: 0, .. })));
+        assert!(matches!(
+            eigenvalues(&nan),
+            Err(NumericError::NonFinite { row: 1, col: 0, .. })
+        ));
         let asym = DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 0.0, 1.0]);
         assert!(matches!(
             symmetric_eigenvalues(&asym),
             Err(NumericError::NotSymmetric { .. })
         ));
-        assert!(eigenvalues(&DMatrix::<f64>::zeros(0, 0)).unwrap().is_empty());
+        assert!(eigenvalues(&DMatrix::<f64>::zeros(0, 0))
+            .unwrap()
+            .is_empty());
     }
 }

@@ -109,7 +109,9 @@ pub enum NumericError {
     },
 
     /// An iteration did not converge.
-    #[error("{what} did not converge in {iterations} iterations (last relative change {change:e})")]
+    #[error(
+        "{what} did not converge in {iterations} iterations (last relative change {change:e})"
+    )]
     NoConvergence {
         what: &'static str,
         iterations: usize,

@@ -14,7 +14,7 @@ use super::validate;
 
 const THETA: [(usize, f64); 4] = [
     (3, 1.495_585_217_958_292e-2),
-    (5, 2.539_398_330_063_230e-1),
+    (5, 2.539_398_330_063_23e-1),
     (7, 9.504_178_996_162_932e-1),
     (9, 2.097_847_961_257_068e0),
 ];
@@ -22,7 +22,9 @@ const THETA_13: f64 = 5.371_920_351_148_152e0;
 
 const B3: [f64; 4] = [120.0, 60.0, 12.0, 1.0];
 const B5: [f64; 6] = [30240.0, 15120.0, 3360.0, 420.0, 30.0, 1.0];
-const B7: [f64; 8] = [17297280.0, 8648640.0, 1995840.0, 277200.0, 25200.0, 1512.0, 56.0, 1.0];
+const B7: [f64; 8] = [
+    17297280.0, 8648640.0, 1995840.0, 277200.0, 25200.0, 1512.0, 56.0, 1.0,
+];
 const B9: [f64; 10] = [
     17643225600.0,
     8821612800.0,
@@ -82,12 +84,17 @@ fn pade13(a: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
     let a2 = a * a;
     let a4 = &a2 * &a2;
     let a6 = &a4 * &a2;
-    let u = a * (&a6 * (&a6 * b[13] + &a4 * b[11] + &a2 * b[9])
-        + &a6 * b[7]
-        + &a4 * b[5]
-        + &a2 * b[3]
-        + &i * b[1]);
-    let v = &a6 * (&a6 * b[12] + &a4 * b[10] + &a2 * b[8]) + &a6 * b[6] + &a4 * b[4] + &a2 * b[2] + &i * b[0];
+    let u = a
+        * (&a6 * (&a6 * b[13] + &a4 * b[11] + &a2 * b[9])
+            + &a6 * b[7]
+            + &a4 * b[5]
+            + &a2 * b[3]
+            + &i * b[1]);
+    let v = &a6 * (&a6 * b[12] + &a4 * b[10] + &a2 * b[8])
+        + &a6 * b[6]
+        + &a4 * b[4]
+        + &a2 * b[2]
+        + &i * b[0];
     (u, v)
 }
 
@@ -185,7 +192,10 @@ mod tests {
         for &a in &[0.0, 1e-8, 0.01, 0.2, 0.9, 2.0, 5.0, -7.5, 30.0, -50.0] {
             let got = expm(&DMatrix::from_element(1, 1, a)).unwrap()[(0, 0)];
             let want = f64::exp(a);
-            assert!((got - want).abs() <= 10.0 * (1.0 + a.abs()) * f64::EPSILON * want, "{a}: {got} vs {want}");
+            assert!(
+                (got - want).abs() <= 10.0 * (1.0 + a.abs()) * f64::EPSILON * want,
+                "{a}: {got} vs {want}"
+            );
         }
     }
 
@@ -196,7 +206,11 @@ mod tests {
             let want = DMatrix::from_row_slice(2, 2, &[t.cos(), -t.sin(), t.sin(), t.cos()]);
             let got = expm(&a).unwrap();
             // Condition ~ t: each squaring doubles the rounding, log2(t / theta13) of them.
-            assert!(rel(&got, &want) <= 1e-15 * (1.0 + t) * 10.0, "t = {t}: {}", rel(&got, &want));
+            assert!(
+                rel(&got, &want) <= 1e-15 * (1.0 + t) * 10.0,
+                "t = {t}: {}",
+                rel(&got, &want)
+            );
         }
     }
 
@@ -226,7 +240,10 @@ mod tests {
         let a = &s * DMatrix::from_diagonal(&nalgebra::DVector::from_vec(lam.to_vec())) * &si;
         let b = rng.matrix(4, 2) * 5e4;
         let dt = 1e-3;
-        let ed = DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(4, lam.iter().map(|l| (l * dt).exp())));
+        let ed = DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(
+            4,
+            lam.iter().map(|l| (l * dt).exp()),
+        ));
         let phi = DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(
             4,
             lam.iter().map(|l| (l * dt).exp_m1() / l),
@@ -245,7 +262,12 @@ mod tests {
     #[test]
     fn scalar_zoh_and_integrator() {
         let (a, b, dt) = (-3.0, 2.0, 0.01);
-        let (ad, bd) = zoh(&DMatrix::from_element(1, 1, a), &DMatrix::from_element(1, 1, b), dt).unwrap();
+        let (ad, bd) = zoh(
+            &DMatrix::from_element(1, 1, a),
+            &DMatrix::from_element(1, 1, b),
+            dt,
+        )
+        .unwrap();
         assert!((ad[(0, 0)] - (a * dt).exp()).abs() < 1e-16);
         assert!((bd[(0, 0)] - (a * dt).exp_m1() / a * b).abs() < 1e-17);
         // Double integrator: Ad = [1 dt; 0 1], Bd = [dt^2/2; dt].
@@ -268,7 +290,11 @@ mod tests {
             // Both are backward stable to ~eps ||A||; the forward difference is bounded by the
             // condition number, ~||A|| here: allow 1e-13 (1 + ||A||).
             let tol = 1e-13 * (1.0 + a.norm());
-            assert!(rel(&ours, &theirs) < tol, "n={n} scale={scale}: {}", rel(&ours, &theirs));
+            assert!(
+                rel(&ours, &theirs) < tol,
+                "n={n} scale={scale}: {}",
+                rel(&ours, &theirs)
+            );
             // e^A e^-A = I.
             let inv = expm(&(-&a)).unwrap();
             let prod = &ours * inv;
@@ -282,12 +308,18 @@ mod tests {
         let mut a = DMatrix::<f64>::identity(2, 2);
         a[(0, 1)] = f64::NAN;
         assert!(matches!(expm(&a), Err(NumericError::NonFinite { .. })));
-        assert!(matches!(expm(&DMatrix::zeros(2, 3)), Err(NumericError::NotSquare { .. })));
+        assert!(matches!(
+            expm(&DMatrix::zeros(2, 3)),
+            Err(NumericError::NotSquare { .. })
+        ));
         let b = DMatrix::zeros(2, 1);
         let i = DMatrix::<f64>::identity(2, 2);
         assert!(zoh(&i, &b, -1.0).is_err());
         assert!(zoh(&i, &b, f64::NAN).is_err());
-        assert!(matches!(zoh(&i, &DMatrix::zeros(3, 1), 0.1), Err(NumericError::DimensionMismatch { .. })));
+        assert!(matches!(
+            zoh(&i, &DMatrix::zeros(3, 1), 0.1),
+            Err(NumericError::DimensionMismatch { .. })
+        ));
         // Overflow is reported, not returned as inf.
         assert!(expm(&DMatrix::from_element(1, 1, 1000.0)).is_err());
         assert!(expm(&DMatrix::from_element(2, 2, 1e300)).is_err());

@@ -77,7 +77,11 @@ mod tests {
     }
 
     /// Integral augmentation of (2.4) for a plant with D_pz = 0.
-    fn augment(ap: &DMatrix<f64>, bp: &DMatrix<f64>, cpz: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
+    fn augment(
+        ap: &DMatrix<f64>,
+        bp: &DMatrix<f64>,
+        cpz: &DMatrix<f64>,
+    ) -> (DMatrix<f64>, DMatrix<f64>) {
         let (np, ne, mm) = (ap.nrows(), cpz.nrows(), bp.ncols());
         let n = np + ne;
         let mut a = DMatrix::zeros(n, n);
@@ -110,7 +114,13 @@ mod tests {
     fn sign_convention_is_the_thesis_one() {
         // Scalar unstable plant: MATLAB's K is positive, so K_x is negative, and a + b K_x < 0.
         let (a, b, q, r) = (2.0, 1.0, 1.0, 1.0);
-        let sol = lqr(&m(1, 1, &[a]), &m(1, 1, &[b]), &m(1, 1, &[q]), &m(1, 1, &[r])).unwrap();
+        let sol = lqr(
+            &m(1, 1, &[a]),
+            &m(1, 1, &[b]),
+            &m(1, 1, &[q]),
+            &m(1, 1, &[r]),
+        )
+        .unwrap();
         let p = a + (a * a + 1.0f64).sqrt();
         assert!((sol.k_x[(0, 0)] + p).abs() < 1e-12);
         assert!((sol.closed_loop_eigenvalues[0].re + (a * a + 1.0f64).sqrt()).abs() < 1e-12);
@@ -119,7 +129,11 @@ mod tests {
         let b = m(3, 2, &[1.0, 0.0, 0.0, 1.0, 1.0, 1.0]);
         let sol = lqr(&a, &b, &DMatrix::identity(3, 3), &DMatrix::identity(2, 2)).unwrap();
         assert_eq!(sol.k_x.shape(), (3, 2));
-        assert!(eig::is_hurwitz(&(&a + &b * sol.k_x.transpose())).unwrap().hurwitz);
+        assert!(
+            eig::is_hurwitz(&(&a + &b * sol.k_x.transpose()))
+                .unwrap()
+                .hurwitz
+        );
     }
 
     #[test]
@@ -129,7 +143,15 @@ mod tests {
         // all integral-augmented per (2.4). Q is only PSD in every case.
         let v = 871.0;
         let (za, ma, mad, mq, mde, zde) = (-349.0, -1.65, -0.139, -0.401, -1.22, -18.6);
-        let cases: Vec<(&str, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>)> = vec![
+        type Case = (
+            &'static str,
+            DMatrix<f64>,
+            DMatrix<f64>,
+            DMatrix<f64>,
+            DMatrix<f64>,
+            DMatrix<f64>,
+        );
+        let cases: Vec<Case> = vec![
             (
                 "pendulum",
                 m(2, 2, &[-2.0, -1.0, -1.0, -1.0]),
@@ -159,11 +181,15 @@ mod tests {
                 m(
                     3,
                     3,
-                    &[-0.0697, -0.0104, -1.0, -1336.7, -2.026, -0.0075, 2.0689, -0.0015, -0.0531],
+                    &[
+                        -0.0697, -0.0104, -1.0, -1336.7, -2.026, -0.0075, 2.0689, -0.0015, -0.0531,
+                    ],
                 ),
                 m(3, 2, &[0.0, 0.0002, -8.0424, 10.325, 0.0317, -0.2848]),
                 m(1, 3, &[0.0, 0.0, 1.0]),
-                DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![1000.0, 0.0, 0.0, 1000.0])),
+                DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![
+                    1000.0, 0.0, 0.0, 1000.0,
+                ])),
                 DMatrix::identity(2, 2) * 0.01,
             ),
         ];

@@ -54,7 +54,12 @@ fn rel(num: f64, den: f64) -> f64 {
 }
 
 /// Relative residual of `A X + X B = C`.
-pub fn sylvester_residual(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>, x: &DMatrix<f64>) -> f64 {
+pub fn sylvester_residual(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    c: &DMatrix<f64>,
+    x: &DMatrix<f64>,
+) -> f64 {
     let ax = a * x;
     let xb = x * b;
     rel((&ax + &xb - c).norm(), ax.norm() + xb.norm() + c.norm())
@@ -68,7 +73,11 @@ pub fn lyapunov_residual(a: &DMatrix<f64>, q: &DMatrix<f64>, p: &DMatrix<f64>) -
 }
 
 /// Solve `A X + X B = C` (`A` n x n, `B` m x m, `C` n x m).
-pub fn sylvester(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>) -> NumResult<SylvesterSolution> {
+pub fn sylvester(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    c: &DMatrix<f64>,
+) -> NumResult<SylvesterSolution> {
     let n = validate::square("A (Sylvester)", a)?;
     let m = validate::square("B (Sylvester)", b)?;
     validate::shape("C (Sylvester)", c, n, m)?;
@@ -84,7 +93,12 @@ pub fn lyapunov(a: &DMatrix<f64>, q: &DMatrix<f64>) -> NumResult<LyapunovSolutio
     validate::shape("Q (Lyapunov)", q, n, n)?;
     validate::symmetric("Q (Lyapunov)", q, 1e-8)?;
     let q = validate::symmetrise(q);
-    let x = kronecker_solve("Lyapunov equation A^T P + P A + Q = 0", &a.transpose(), a, &(-&q))?;
+    let x = kronecker_solve(
+        "Lyapunov equation A^T P + P A + Q = 0",
+        &a.transpose(),
+        a,
+        &(-&q),
+    )?;
     let p = validate::symmetrise(&x);
     let residual = lyapunov_residual(a, &q, &p);
     Ok(LyapunovSolution { p, residual })
@@ -250,25 +264,40 @@ mod tests {
         // A = diag(1, -1): lambda = 1 and mu = -1 sum to zero.
         let a = DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, -1.0]);
         let q = DMatrix::identity(2, 2);
-        assert!(matches!(lyapunov(&a, &q), Err(NumericError::SingularOperator { .. })));
+        assert!(matches!(
+            lyapunov(&a, &q),
+            Err(NumericError::SingularOperator { .. })
+        ));
         // Integrator: A = 0 has lambda + lambda = 0.
         let z = DMatrix::zeros(1, 1);
-        assert!(matches!(lyapunov(&z, &DMatrix::identity(1, 1)), Err(NumericError::SingularOperator { .. })));
+        assert!(matches!(
+            lyapunov(&z, &DMatrix::identity(1, 1)),
+            Err(NumericError::SingularOperator { .. })
+        ));
     }
 
     #[test]
     fn bad_inputs_are_errors() {
         let a = DMatrix::<f64>::identity(2, 2) * -1.0;
-        assert!(matches!(lyapunov(&DMatrix::zeros(2, 3), &a), Err(NumericError::NotSquare { .. })));
+        assert!(matches!(
+            lyapunov(&DMatrix::zeros(2, 3), &a),
+            Err(NumericError::NotSquare { .. })
+        ));
         assert!(matches!(
             lyapunov(&a, &DMatrix::identity(3, 3)),
             Err(NumericError::DimensionMismatch { .. })
         ));
         let mut q = DMatrix::identity(2, 2);
         q[(0, 0)] = f64::NAN;
-        assert!(matches!(lyapunov(&a, &q), Err(NumericError::NonFinite { .. })));
+        assert!(matches!(
+            lyapunov(&a, &q),
+            Err(NumericError::NonFinite { .. })
+        ));
         let asym = DMatrix::from_row_slice(2, 2, &[1.0, 1.0, 0.0, 1.0]);
-        assert!(matches!(lyapunov(&a, &asym), Err(NumericError::NotSymmetric { .. })));
+        assert!(matches!(
+            lyapunov(&a, &asym),
+            Err(NumericError::NotSymmetric { .. })
+        ));
         assert!(matches!(
             sylvester(&a, &a, &DMatrix::zeros(3, 2)),
             Err(NumericError::DimensionMismatch { .. })

@@ -48,4 +48,6 @@ pub use subspace::{
     range_basis_with_tol, rank, rank_report, rank_with_tol, right_annihilator,
     right_annihilator_with_tol, singular_values, RankReport,
 };
-pub use zeros::{rosenbrock_rank_gap, transmission_zeros, transmission_zeros_with_tol, ZerosReport};
+pub use zeros::{
+    rosenbrock_rank_gap, transmission_zeros, transmission_zeros_with_tol, ZerosReport,
+};

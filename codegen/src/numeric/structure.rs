@@ -130,7 +130,11 @@ pub fn controllability_pbh(a: &DMatrix<f64>, b: &DMatrix<f64>) -> NumResult<PbhR
 }
 
 /// PBH controllability with an explicit relative tolerance.
-pub fn controllability_pbh_with_tol(a: &DMatrix<f64>, b: &DMatrix<f64>, tol: f64) -> NumResult<PbhReport> {
+pub fn controllability_pbh_with_tol(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    tol: f64,
+) -> NumResult<PbhReport> {
     pbh(a, b, tol, Modes::All)
 }
 
@@ -140,7 +144,11 @@ pub fn stabilisability_pbh(a: &DMatrix<f64>, b: &DMatrix<f64>) -> NumResult<PbhR
 }
 
 /// PBH stabilisability with an explicit relative tolerance.
-pub fn stabilisability_pbh_with_tol(a: &DMatrix<f64>, b: &DMatrix<f64>, tol: f64) -> NumResult<PbhReport> {
+pub fn stabilisability_pbh_with_tol(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    tol: f64,
+) -> NumResult<PbhReport> {
     pbh(a, b, tol, Modes::Unstable)
 }
 
@@ -150,7 +158,11 @@ pub fn observability_pbh(a: &DMatrix<f64>, c: &DMatrix<f64>) -> NumResult<PbhRep
 }
 
 /// PBH observability with an explicit relative tolerance.
-pub fn observability_pbh_with_tol(a: &DMatrix<f64>, c: &DMatrix<f64>, tol: f64) -> NumResult<PbhReport> {
+pub fn observability_pbh_with_tol(
+    a: &DMatrix<f64>,
+    c: &DMatrix<f64>,
+    tol: f64,
+) -> NumResult<PbhReport> {
     let n = validate::square("A (PBH)", a)?;
     validate::cols("C (PBH)", c, n)?;
     pbh(&a.transpose(), &c.transpose(), tol, Modes::All)
@@ -162,7 +174,11 @@ pub fn detectability_pbh(a: &DMatrix<f64>, c: &DMatrix<f64>) -> NumResult<PbhRep
 }
 
 /// PBH detectability with an explicit relative tolerance.
-pub fn detectability_pbh_with_tol(a: &DMatrix<f64>, c: &DMatrix<f64>, tol: f64) -> NumResult<PbhReport> {
+pub fn detectability_pbh_with_tol(
+    a: &DMatrix<f64>,
+    c: &DMatrix<f64>,
+    tol: f64,
+) -> NumResult<PbhReport> {
     let n = validate::square("A (PBH)", a)?;
     validate::cols("C (PBH)", c, n)?;
     pbh(&a.transpose(), &c.transpose(), tol, Modes::Unstable)
@@ -179,7 +195,11 @@ pub fn controllability_rank(a: &DMatrix<f64>, b: &DMatrix<f64>) -> NumResult<usi
 
 /// [`controllability_rank`] with an explicit relative tolerance: a new direction counts when its
 /// singular value exceeds `tol * ||A||_2` (and `tol * ||B||_2` for the directions of `im B`).
-pub fn controllability_rank_with_tol(a: &DMatrix<f64>, b: &DMatrix<f64>, tol: f64) -> NumResult<usize> {
+pub fn controllability_rank_with_tol(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    tol: f64,
+) -> NumResult<usize> {
     let n = validate::square("A (controllability)", a)?;
     validate::rows("B (controllability)", b, n)?;
     let tol = check_tol(tol)?;
@@ -222,7 +242,11 @@ pub fn observability_rank(a: &DMatrix<f64>, c: &DMatrix<f64>) -> NumResult<usize
 }
 
 /// [`observability_rank`] with an explicit relative tolerance.
-pub fn observability_rank_with_tol(a: &DMatrix<f64>, c: &DMatrix<f64>, tol: f64) -> NumResult<usize> {
+pub fn observability_rank_with_tol(
+    a: &DMatrix<f64>,
+    c: &DMatrix<f64>,
+    tol: f64,
+) -> NumResult<usize> {
     let n = validate::square("A (observability)", a)?;
     validate::cols("C (observability)", c, n)?;
     controllability_rank_with_tol(&a.transpose(), &c.transpose(), tol)
@@ -284,8 +308,15 @@ mod tests {
             assert_eq!(r.holds, nu == 0);
             assert!(stabilisability_pbh(&at, &bt).unwrap().holds);
             // Duality.
-            assert_eq!(observability_rank(&at.transpose(), &bt.transpose()).unwrap(), nc);
-            assert_eq!(detectability_pbh(&at.transpose(), &bt.transpose()).unwrap().holds, true);
+            assert_eq!(
+                observability_rank(&at.transpose(), &bt.transpose()).unwrap(),
+                nc
+            );
+            assert!(
+                detectability_pbh(&at.transpose(), &bt.transpose())
+                    .unwrap()
+                    .holds
+            );
         }
     }
 
@@ -294,7 +325,9 @@ mod tests {
         let a = m(
             3,
             3,
-            &[-0.0697, -0.0104, -1.0, -1336.7, -2.026, -0.0075, 2.0689, -0.0015, -0.0531],
+            &[
+                -0.0697, -0.0104, -1.0, -1336.7, -2.026, -0.0075, 2.0689, -0.0015, -0.0531,
+            ],
         );
         let b = m(3, 2, &[0.0, 0.0002, -8.0424, 10.325, 0.0317, -0.2848]);
         let r = controllability_pbh(&a, &b).unwrap();
@@ -331,7 +364,10 @@ mod tests {
         ));
         let mut b = DMatrix::zeros(2, 1);
         b[(1, 0)] = f64::NAN;
-        assert!(matches!(controllability_rank(&a, &b), Err(NumericError::NonFinite { .. })));
+        assert!(matches!(
+            controllability_rank(&a, &b),
+            Err(NumericError::NonFinite { .. })
+        ));
         assert!(controllability_pbh_with_tol(&a, &DMatrix::zeros(2, 1), -1.0).is_err());
     }
 }

@@ -235,7 +235,10 @@ mod tests {
         let mut m = DMatrix::<f64>::identity(2, 2);
         m[(0, 1)] = f64::INFINITY;
         assert!(matches!(rank(&m), Err(NumericError::NonFinite { .. })));
-        assert!(matches!(right_annihilator(&m), Err(NumericError::NonFinite { .. })));
+        assert!(matches!(
+            right_annihilator(&m),
+            Err(NumericError::NonFinite { .. })
+        ));
         assert!(rank_with_tol(&DMatrix::identity(2, 2), f64::NAN).is_err());
     }
 }

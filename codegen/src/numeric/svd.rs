@@ -186,8 +186,12 @@ mod tests {
             for i in 1..d.s.len() {
                 assert!(d.s[i] <= d.s[i - 1]);
             }
-            let kk = d.s.len();
-            assert!((d.v.transpose() * &d.v - DMatrix::identity(kk, kk)).norm() < 1e-14);
+            // Singular vectors of nonzero singular values are orthonormal (those of exact zeros
+            // are returned as zero columns on the thin side).
+            let kk = d.s.iter().filter(|&&x| x > 1e-13 * d.s[0]).count();
+            let (uk, vk) = (d.u.columns(0, kk), d.v.columns(0, kk));
+            assert!((uk.transpose() * uk - DMatrix::identity(kk, kk)).norm() < 1e-14);
+            assert!((vk.transpose() * vk - DMatrix::identity(kk, kk)).norm() < 1e-14);
             let (_, v) = full_v(&m).unwrap();
             assert!((v.transpose() * &v - DMatrix::identity(c, c)).norm() < 1e-14);
         }
@@ -198,7 +202,8 @@ mod tests {
         // diag(3, 2, 1e-12) rotated on both sides: relative accuracy even for the tiny one.
         let mut rng = Rng::new(2);
         let (u, v) = (rng.orthogonal(3), rng.orthogonal(3));
-        let m = &u * DMatrix::from_diagonal(&DVector::from_vec(vec![3.0, 2.0, 1e-12])) * v.transpose();
+        let m =
+            &u * DMatrix::from_diagonal(&DVector::from_vec(vec![3.0, 2.0, 1e-12])) * v.transpose();
         let s = svd(&m).unwrap().s;
         assert!((s[0] - 3.0).abs() < 1e-14 && (s[1] - 2.0).abs() < 1e-14);
         assert!((s[2] - 1e-12).abs() < 1e-14, "{}", s[2]);
@@ -210,7 +215,12 @@ mod tests {
         let m = DMatrix::from_row_slice(
             2,
             2,
-            &[Complex::new(1.0, 0.0), Complex::new(0.0, 1.0), Complex::new(0.0, 0.0), Complex::new(1.0, 0.0)],
+            &[
+                Complex::new(1.0, 0.0),
+                Complex::new(0.0, 1.0),
+                Complex::new(0.0, 0.0),
+                Complex::new(1.0, 0.0),
+            ],
         );
         let s = complex_singular_values(&m).unwrap();
         let r5 = 5f64.sqrt();

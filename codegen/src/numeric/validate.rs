@@ -51,7 +51,12 @@ pub(crate) fn square_nonempty(what: &'static str, m: &DMatrix<f64>) -> NumResult
 }
 
 /// Exact shape check.
-pub(crate) fn shape(what: &'static str, m: &DMatrix<f64>, rows: usize, cols: usize) -> NumResult<()> {
+pub(crate) fn shape(
+    what: &'static str,
+    m: &DMatrix<f64>,
+    rows: usize,
+    cols: usize,
+) -> NumResult<()> {
     if m.nrows() != rows || m.ncols() != cols {
         return Err(NumericError::DimensionMismatch {
             what,

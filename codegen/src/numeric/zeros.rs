@@ -40,7 +40,11 @@ pub struct ZerosReport {
 }
 
 /// Transmission zeros with [`DEFAULT_ZERO_TOL`].
-pub fn transmission_zeros(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>) -> NumResult<ZerosReport> {
+pub fn transmission_zeros(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    c: &DMatrix<f64>,
+) -> NumResult<ZerosReport> {
     transmission_zeros_with_tol(a, b, c, DEFAULT_ZERO_TOL)
 }
 
@@ -98,6 +102,7 @@ pub fn transmission_zeros_with_tol(
     let a_norm = subspace::singular_values(a)?[0];
     let c_norm = subspace::singular_values(c)?[0];
     let a_tol = tol * a_norm.max(f64::MIN_POSITIVE);
+    let b_norm = subspace::singular_values(b)?[0];
 
     // V_0 = ker C.
     let mut v = subspace::right_annihilator_with_tol(c, tol * c_norm)?;
@@ -109,7 +114,6 @@ pub fn transmission_zeros_with_tol(
         let mut vb = DMatrix::zeros(n, v.ncols() + m);
         vb.columns_mut(0, v.ncols()).copy_from(&v);
         vb.columns_mut(v.ncols(), m).copy_from(b);
-        let b_norm = subspace::singular_values(b)?[0];
         // [V, B] mixes an orthonormal block and B: decide its rank relative to B's own scale so
         // that a small but genuine input direction is not discarded.
         let w = subspace::range_basis_with_tol(&vb, tol * b_norm.min(1.0))?;
@@ -219,15 +223,25 @@ mod tests {
         b.view_mut((0, 0), (np, mm)).copy_from(bp);
         let mut c = DMatrix::zeros(l + ne, n);
         c.view_mut((0, 0), (l, np)).copy_from(cp);
-        c.view_mut((l, np), (ne, ne)).copy_from(&DMatrix::identity(ne, ne));
+        c.view_mut((l, np), (ne, ne))
+            .copy_from(&DMatrix::identity(ne, ne));
         (a, b, c)
     }
 
-    fn check(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>, want: &[f64], rel: f64) -> Vec<Complex<f64>> {
+    fn check(
+        a: &DMatrix<f64>,
+        b: &DMatrix<f64>,
+        c: &DMatrix<f64>,
+        want: &[f64],
+        rel: f64,
+    ) -> Vec<Complex<f64>> {
         let rep = transmission_zeros(a, b, c).unwrap();
         assert_eq!(rep.zeros.len(), want.len(), "zeros {:?}", rep.zeros);
         for (z, w) in rep.zeros.iter().zip(want) {
-            assert!((z.re - w).abs() <= rel * w.abs() && z.im.abs() <= rel * w.abs(), "{z} vs {w}");
+            assert!(
+                (z.re - w).abs() <= rel * w.abs() && z.im.abs() <= rel * w.abs(),
+                "{z} vs {w}"
+            );
             // Independent check: the Rosenbrock matrix loses rank there.
             assert!(rosenbrock_rank_gap(a, b, c, *z).unwrap() < 1e-12);
         }
@@ -278,7 +292,13 @@ mod tests {
 
     #[test]
     fn ghv_lateral_zero() {
-        let ap = m(3, 3, &[-0.0697, -0.0104, -1.0, -1336.7, -2.026, -0.0075, 2.0689, -0.0015, -0.0531]);
+        let ap = m(
+            3,
+            3,
+            &[
+                -0.0697, -0.0104, -1.0, -1336.7, -2.026, -0.0075, 2.0689, -0.0015, -0.0531,
+            ],
+        );
         let bp = m(3, 2, &[0.0, 0.0002, -8.0424, 10.325, 0.0317, -0.2848]);
         let cp = m(2, 3, &[0.0, 1.0, 0.0, 0.0, 0.0, 1.0]);
         let cpz = m(1, 3, &[0.0, 0.0, 1.0]);
@@ -306,7 +326,11 @@ mod tests {
         let b3 = m(3, 1, &[0.0, 0.0, 1.0]);
         let rep = transmission_zeros(&a3, &b3, &m(1, 3, &[5.0, 2.0, 1.0])).unwrap();
         assert_eq!(rep.zeros.len(), 2);
-        for (z, w) in rep.zeros.iter().zip([Complex::new(-1.0, -2.0), Complex::new(-1.0, 2.0)]) {
+        for (z, w) in rep
+            .zeros
+            .iter()
+            .zip([Complex::new(-1.0, -2.0), Complex::new(-1.0, 2.0)])
+        {
             assert!((z - w).norm() < 1e-13, "{z} vs {w}");
         }
     }
@@ -325,9 +349,16 @@ mod tests {
             let b = rng.matrix(n, mm);
             let c = rng.matrix(mm, n);
             let sq = transmission_zeros(&a, &b, &c).unwrap();
-            assert_eq!(sq.zeros.len(), n - mm, "square generic system has n - m zeros");
+            assert_eq!(
+                sq.zeros.len(),
+                n - mm,
+                "square generic system has n - m zeros"
+            );
             for z in &sq.zeros {
-                assert!(rosenbrock_rank_gap(&a, &b, &c, *z).unwrap() < 1e-9, "zero {z}");
+                assert!(
+                    rosenbrock_rank_gap(&a, &b, &c, *z).unwrap() < 1e-9,
+                    "zero {z}"
+                );
             }
             // Redundant output: same zeros.
             let mix = rng.matrix(1, mm);
@@ -356,14 +387,24 @@ mod tests {
         let c = m(1, 2, &[1.0, 0.0]);
         assert!(matches!(
             transmission_zeros(&a, &b, &c),
-            Err(NumericError::RankDeficient { rank: 0, required: 1, .. })
+            Err(NumericError::RankDeficient {
+                rank: 0,
+                required: 1,
+                ..
+            })
         ));
         // Wide system.
         let b2 = m(2, 2, &[1.0, 0.0, 0.0, 1.0]);
-        assert!(matches!(transmission_zeros(&a, &b2, &c), Err(NumericError::RankDeficient { .. })));
+        assert!(matches!(
+            transmission_zeros(&a, &b2, &c),
+            Err(NumericError::RankDeficient { .. })
+        ));
         let mut an = a.clone();
         an[(0, 0)] = f64::NAN;
-        assert!(matches!(transmission_zeros(&an, &b, &c), Err(NumericError::NonFinite { .. })));
+        assert!(matches!(
+            transmission_zeros(&an, &b, &c),
+            Err(NumericError::NonFinite { .. })
+        ));
         assert!(matches!(
             transmission_zeros(&a, &b, &m(1, 3, &[1.0, 0.0, 0.0])),
             Err(NumericError::DimensionMismatch { .. })

@@ -1,0 +1,44 @@
+#!/usr/bin/env bash
+# One entry point for a fresh Debian/Ubuntu machine with a Rust toolchain:
+#   ./hac.sh ghv    set up, then run the main job on specs/ghv.spec
+#   ./hac.sh test   set up, then run the test suite (what CI runs)
+set -euo pipefail
+cd "$(dirname "$0")"
+
+# System packages later stages need: clarabel's SDP path links a system BLAS/LAPACK (OpenBLAS).
+setup() {
+    if ! command -v cargo >/dev/null 2>&1; then
+        echo "hac.sh: cargo not found; install Rust (https://rustup.rs) and retry" >&2
+        exit 1
+    fi
+    local missing=()
+    dpkg -s libopenblas-dev >/dev/null 2>&1 || missing+=(libopenblas-dev)
+    if ! ls /usr/lib/gcc/*/*/libgfortran.so >/dev/null 2>&1; then
+        # The versioned libgfortran-N-dev that matches the installed compiler, whatever N is.
+        local gf
+        gf=$(apt-cache search --names-only '^libgfortran-[0-9]+-dev$' 2>/dev/null | awk '{print $1}' | sort -V | tail -n 1)
+        [ -n "$gf" ] && missing+=("$gf")
+    fi
+    if [ ${#missing[@]} -gt 0 ]; then
+        echo "hac.sh: installing ${missing[*]}" >&2
+        local sudo=""
+        [ "$(id -u)" -ne 0 ] && sudo="sudo"
+        $sudo apt-get update -qq
+        DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq "${missing[@]}" >/dev/null
+    fi
+}
+
+case "${1:-}" in
+    ghv)
+        setup
+        cargo run --release --quiet -- check specs/ghv.spec
+        ;;
+    test)
+        setup
+        cargo test --workspace --release
+        ;;
+    *)
+        echo "usage: ./hac.sh ghv | test" >&2
+        exit 2
+        ;;
+esac
