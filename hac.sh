@@ -13,6 +13,7 @@ setup() {
     fi
     local missing=()
     dpkg -s libopenblas-dev >/dev/null 2>&1 || missing+=(libopenblas-dev)
+    command -v pkg-config >/dev/null 2>&1 || missing+=(pkg-config)
     if ! ls /usr/lib/gcc/*/*/libgfortran.so >/dev/null 2>&1; then
         # The versioned libgfortran-N-dev that matches the installed compiler, whatever N is.
         local gf
@@ -28,10 +29,14 @@ setup() {
     fi
 }
 
+# The SDPs are tiny: OpenBLAS's threads only contend with the test harness's.
+export OPENBLAS_NUM_THREADS="${OPENBLAS_NUM_THREADS:-1}"
+
 case "${1:-}" in
     ghv)
         setup
         cargo run --release --quiet -- check specs/ghv.spec
+        cargo run --release --quiet -- synth specs/ghv.spec
         ;;
     test)
         setup

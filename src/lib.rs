@@ -8,3 +8,4 @@ pub use hac_dsl as dsl;
 pub use hac_runtime as runtime;
 
 pub mod check;
+pub mod synth_report;

@@ -116,3 +116,52 @@ fn missing_file_is_an_error_not_a_panic() {
     assert_eq!(code, 1);
     assert!(err.contains("cannot read spec"), "{err}");
 }
+
+#[test]
+fn synth_json_gives_the_ghv_velocity_gain_and_holding_certificates() {
+    let (code, out, err) = hac(&["synth", "--json", "specs/ghv.spec"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let subs = v["subsystems"].as_array().unwrap();
+    assert_eq!(subs.len(), 3);
+    let vel = subs.iter().find(|s| s["name"] == "velocity").unwrap();
+    // Appendix A.1.2: K_x = [-1.0184, 0.3162]^T (printed to 4-5 digits).
+    let kx = &vel["inner"]["Kx"];
+    assert!(
+        (kx[0][0].as_f64().unwrap() + 1.0184).abs() < 1e-3 * 1.0184,
+        "{kx}"
+    );
+    assert!(
+        (kx[1][0].as_f64().unwrap() - 0.3162).abs() < 1e-3 * 0.3162,
+        "{kx}"
+    );
+    for s in subs {
+        assert_eq!(s["certificate"]["holds"], true, "{}", s["name"]);
+        assert!(s["certificate"]["checks"].as_array().unwrap().len() > 10);
+        assert!(
+            s["margins"]["state_feedback"][0]["pm_deg"]
+                .as_f64()
+                .unwrap()
+                > 30.0
+        );
+    }
+}
+
+#[test]
+fn synth_rejects_an_unstable_zero_by_name_at_the_subsystem() {
+    let dir = std::env::temp_dir().join(format!("hac-cli-synth-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("nmp.spec");
+    std::fs::write(
+        &path,
+        "# G(s) = (s - 1)/((s + 1)(s + 2))\nsubsystem nmp {\n  states inner [x1, x2]  inputs [u]\n  A_p = [0, 1; -2, -3]  B_p = [0; 1]  C_p = [-1, 1]  C_pz = [-1, 1]\n  design { rate = 100 Hz  uncertainty { sign_Lambda = [1]  Psi_max = 1 }  inner { Q = 1  R = 1  Gamma = 1 } }\n}\n",
+    )
+    .unwrap();
+    let (code, _, err) = hac(&["synth", path.to_str().unwrap()]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("nmp.spec:2:11"), "{err}");
+    assert!(
+        err.contains("Assumption 1'D: transmission zero at +1.0"),
+        "{err}"
+    );
+}

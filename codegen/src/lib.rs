@@ -2,3 +2,4 @@
 //!
 //! `numeric` is the dense linear-algebra core every synthesis step is built on.
 pub mod numeric;
+pub mod synth;

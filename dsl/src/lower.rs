@@ -1237,6 +1237,7 @@ impl<'s> Lowerer<'s> {
         let mut sub = Subsystem {
             name: name.clone(),
             span: s.span,
+            name_span: s.name.span,
             inner_states: inner,
             outer_states: outer,
             inputs,

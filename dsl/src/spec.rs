@@ -53,7 +53,9 @@ pub enum PlantForm {
 #[derive(Debug, Clone)]
 pub struct Subsystem {
     pub name: String,
+    /// The whole block, and its name (where errors about the subsystem as a whole point).
     pub span: Span,
+    pub name_span: Span,
     pub inner_states: Vec<Signal>,
     pub outer_states: Vec<Signal>,
     pub inputs: Vec<Signal>,

@@ -31,6 +31,11 @@ fn jacobi_tall(m: &DMatrix<f64>) -> NumResult<(DMatrix<f64>, DMatrix<f64>)> {
     let mut w = m.clone();
     let mut v = DMatrix::<f64>::identity(c, c);
     let tiny = f64::MIN_POSITIVE / f64::EPSILON;
+    // Convergence threshold on the cosine of the angle between two columns. Rounding in the dot
+    // products leaves cosines of a few eps, so a threshold of exactly eps can be unreachable
+    // (one 4x4 matrix stalled at 2.7e-16 for 80 sweeps); sqrt(rows) eps, as LAPACK's dgesvj
+    // uses, converges in a handful of sweeps with the same accuracy.
+    let threshold = (r as f64).sqrt().max(2.0) * f64::EPSILON;
     for _sweep in 0..MAX_SWEEPS {
         let mut rotated = false;
         for p in 0..c {
@@ -45,7 +50,7 @@ fn jacobi_tall(m: &DMatrix<f64>) -> NumResult<(DMatrix<f64>, DMatrix<f64>)> {
                 if alpha <= tiny || beta <= tiny {
                     continue;
                 }
-                if gamma.abs() <= f64::EPSILON * (alpha * beta).sqrt() {
+                if gamma.abs() <= threshold * (alpha * beta).sqrt() {
                     continue;
                 }
                 rotated = true;
@@ -226,5 +231,43 @@ mod tests {
         let r5 = 5f64.sqrt();
         assert!((s[0] - (r5 + 1.0) / 2.0).abs() < 1e-15);
         assert!((s[1] - (r5 - 1.0) / 2.0).abs() < 1e-15);
+    }
+}
+
+#[cfg(test)]
+mod convergence {
+    use nalgebra::DMatrix;
+
+    /// A symmetric negative definite 4x4 matrix on which the threshold `eps` never converged.
+    #[test]
+    fn stalled_matrix_converges() {
+        let m = DMatrix::from_column_slice(
+            4,
+            4,
+            &[
+                -0.09225085636453917,
+                -0.05844293326338035,
+                0.002791987186171195,
+                0.0011506318160511386,
+                -0.05844293326338035,
+                -0.10810311425500264,
+                -0.007640494215369269,
+                0.0012393055683959293,
+                0.002791987186171195,
+                -0.007640494215369269,
+                -0.05296510426932062,
+                -0.022087242744159772,
+                0.0011506318160511386,
+                0.0012393055683959293,
+                -0.022087242744159772,
+                -0.045033116152288714,
+            ],
+        );
+        let s = crate::numeric::singular_values(&m).expect("converges");
+        // Symmetric: singular values are |eigenvalues|, their sum of squares is ||M||_F^2.
+        let ss: f64 = s.iter().map(|x| x * x).sum();
+        assert!((ss - m.norm_squared()).abs() < 1e-14 * m.norm_squared());
+        let inv = crate::numeric::inverse(&m).expect("invertible");
+        assert!((&m * inv - DMatrix::identity(4, 4)).norm() < 1e-12);
     }
 }

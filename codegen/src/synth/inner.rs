@@ -1,0 +1,497 @@
+//! The inner-loop adaptive output-feedback design of thesis Sec. 2.2: the LQR baseline, S_1, the
+//! annihilator construction of the 10-step procedure (Sec. 2.2.2), X, P_x, Q_x and the CRM gain L
+//! from the LMI (2.20).
+
+use nalgebra::DMatrix;
+
+use hac_dsl::spec::{Choice, Subsystem, XChoice};
+
+use crate::numeric::{self, NumericError};
+use crate::synth::assumptions::Augmented;
+use crate::synth::error::{fmt_num, SynthError};
+use crate::synth::lmi::{self, CrmLmi, LmiOptions};
+
+type Mat = DMatrix<f64>;
+
+/// How X was obtained, for the report.
+#[derive(Debug, Clone, PartialEq)]
+pub enum XSource {
+    /// Given whole in the spec.
+    Given,
+    /// X11 and X12 given, X22 from (2.44).
+    Blocks { x22_from_lyapunov: bool },
+    /// Chosen by hac: X12 along N_1 B_cmd, X22 from (2.44), X11 = I + X12 X22^-1 X12^T.
+    Auto,
+}
+
+/// Every intermediate of the procedure, kept so the report and the tests can show each step.
+#[derive(Debug, Clone)]
+pub struct InnerSteps {
+    /// Step 1: S_1 = ((CB)^T CB)^-1 (CB)^T (2.17), m x p.
+    pub s1: Mat,
+    /// Step 2: B^{perp T} ((n-m) x n, orthonormal rows) and M = C^{T perp} (n x (n-p)).
+    pub b_perp_t: Mat,
+    pub m: Mat,
+    /// Step 3: G (2.53), H (2.54), U with A32 = G + U H Hurwitz.
+    pub g: Mat,
+    pub h: Mat,
+    pub u: Mat,
+    /// Why U was chosen as it was.
+    pub u_note: String,
+    /// Step 4: K (2.50), F (2.47), N_2 (2.46).
+    pub k: Mat,
+    pub f: Mat,
+    pub n2: Mat,
+    /// Step 5: Xi (2.26) and N = N_0 Xi^-1 (2.36); N_1 its first p - m rows.
+    pub xi: Mat,
+    pub n: Mat,
+    pub n1: Mat,
+    /// Blocks of Xi^-1 A Xi used by (2.43): A22 = N_1 A M, A32 = N_2 A M.
+    pub a22: Mat,
+    pub a32: Mat,
+    /// Steps 6-8.
+    pub x12: Mat,
+    pub x22: Mat,
+    pub x11: Mat,
+    /// Qbar_x of (2.44)-(2.45), when X22 was computed.
+    pub qbar_x: Option<Mat>,
+}
+
+/// A certified-to-be inner-loop design (the certificate is built by the caller).
+#[derive(Debug, Clone)]
+pub struct InnerDesign {
+    /// LQR baseline (2.7): u = K_x^T x, n x m.
+    pub k_x: Mat,
+    /// Its Riccati solution and relative residual.
+    pub p_lqr: Mat,
+    pub lqr_residual: f64,
+    /// A_m = A + B K_x^T.
+    pub a_m: Mat,
+    pub s1: Mat,
+    pub x: Mat,
+    pub x_source: XSource,
+    pub p_x: Mat,
+    /// Q_x of (2.55) with the requested Psi_max.
+    pub q_x: Mat,
+    /// The Q_x the LMI was solved with: `q_x_scale * q_x` (below 1 only when a given X lies on
+    /// the boundary of (2.43); THESIS-NOTES B).
+    pub q_x_scale: f64,
+    /// The uncertainty bound the design certifies: `q_x_scale * Psi_max`.
+    pub psi_max_certified: f64,
+    /// Max eigenvalue of the left side of (2.43) with the Q_x used (negative: X admissible).
+    pub x_condition: f64,
+    /// CRM gain, n x p.
+    pub l: Mat,
+    pub lmi: lmi::CrmGain,
+    /// Adaptation gain, n x n.
+    pub gamma: Mat,
+    pub steps: InnerSteps,
+}
+
+struct Ctx<'a> {
+    name: &'a str,
+    span: hac_dsl::ast::Span,
+}
+
+impl Ctx<'_> {
+    fn num(&self, step: &'static str) -> impl Fn(NumericError) -> SynthError + '_ {
+        move |source| SynthError::Numeric {
+            subsystem: self.name.to_string(),
+            span: self.span,
+            step,
+            source: Box::new(source),
+        }
+    }
+    fn knob(&self, message: String) -> SynthError {
+        SynthError::Knob {
+            subsystem: self.name.to_string(),
+            span: self.span,
+            message,
+        }
+    }
+}
+
+/// Spectral norm.
+fn norm2(m: &Mat) -> f64 {
+    if m.is_empty() {
+        return 0.0;
+    }
+    numeric::singular_values(m)
+        .map(|s| s.iter().copied().fold(0.0, f64::max))
+        .unwrap_or(f64::NAN)
+}
+
+fn sym(m: &Mat) -> Mat {
+    (m + m.transpose()) * 0.5
+}
+
+fn max_eig_sym(m: &Mat) -> f64 {
+    if m.is_empty() {
+        return f64::NEG_INFINITY;
+    }
+    numeric::symmetric_max_eigenvalue(&sym(m)).unwrap_or(f64::NAN)
+}
+
+/// Runs the 10-step procedure of Sec. 2.2.2 on the augmented plant.
+pub fn design(sub: &Subsystem, aug: &Augmented) -> Result<InnerDesign, SynthError> {
+    let cx = Ctx {
+        name: &sub.name,
+        span: sub.name_span,
+    };
+    let d = sub.dims();
+    let (n, m, p) = (d.n, d.m, d.p);
+    let (a, b, c, b_cmd) = (&aug.a, &aug.b, &aug.c, &aug.b_cmd);
+    let kn = &sub.design.inner;
+
+    // Baseline LQR (2.7).
+    let lq = numeric::lqr(a, b, &kn.q, &kn.r).map_err(cx.num("LQR baseline (2.7)"))?;
+    let a_m = a + b * lq.k_x.transpose();
+
+    // Step 1: S_1 (2.17).
+    let cb = c * b;
+    let s1 = numeric::left_inverse(&cb).map_err(cx.num("S_1 (2.17)"))?;
+
+    // Step 2: annihilators.
+    let b_perp_t = numeric::left_annihilator(b).map_err(cx.num("B annihilator"))?; // (n-m) x n
+    let mm = if p == n {
+        Mat::zeros(n, 0)
+    } else {
+        numeric::right_annihilator(c).map_err(cx.num("C annihilator"))? // n x (n-p)
+    };
+    let (nm, np_) = (n - m, n - p);
+    let pm = p - m;
+
+    // Step 3: G, H and U.
+    let (g, h, u, u_note, k) = if np_ == 0 {
+        (
+            Mat::zeros(0, 0),
+            Mat::zeros(nm, 0),
+            Mat::zeros(0, nm),
+            "n = p (state feedback): no A32 block".to_string(),
+            Mat::zeros(0, nm),
+        )
+    } else {
+        let t = &b_perp_t * &mm; // (n-m) x (n-p), full column rank by 1'C
+        let t_pinv = numeric::pseudo_inverse(&t).map_err(cx.num("(B^perp^T C^T^perp)^+ (2.50)"))?;
+        let j = &t * &t_pinv;
+        let bam = &b_perp_t * a * &mm;
+        let g = &t_pinv * &bam;
+        let i_j = Mat::identity(nm, nm) - &j;
+        let h = &i_j * &bam;
+        let g_check = numeric::is_hurwitz(&g).map_err(cx.num("eigenvalues of G"))?;
+        let h_norm = norm2(&h);
+        let scale = norm2(&bam).max(f64::MIN_POSITIVE);
+        let (u, note) = if g_check.hurwitz {
+            // THESIS-NOTES B: U = 0 keeps F = [0; F_1] (2.28) and N_2 B_cmd = 0 (Lemma 1).
+            (
+                Mat::zeros(np_, nm),
+                format!(
+                    "U = 0: G is Hurwitz (spectral abscissa {}), ||H|| = {}",
+                    fmt_num(g_check.spectral_abscissa),
+                    fmt_num(h_norm)
+                ),
+            )
+        } else if h_norm <= 1e-12 * scale {
+            return Err(SynthError::Assumption {
+                subsystem: sub.name.clone(),
+                span: sub.name_span,
+                id: "1'D",
+                message: format!(
+                    "A32 = G cannot be made Hurwitz (H = 0, eigenvalues of G: {}): the plant has an unstable transmission zero",
+                    g_check.eigenvalues.iter().map(|z| format!("{:.6}{:+.6}j", z.re, z.im)).collect::<Vec<_>>().join(", ")
+                ),
+            });
+        } else {
+            // (G^T, H^T) is stabilisable by Assumption 1'D: LQR on the dual gives U.
+            let sol = numeric::lqr(
+                &g.transpose(),
+                &h.transpose(),
+                &Mat::identity(np_, np_),
+                &Mat::identity(nm, nm),
+            )
+            .map_err(cx.num("U from (G^T, H^T) (2.52)"))?;
+            (
+                sol.k_x.clone(),
+                format!(
+                    "U by LQR on (G^T, H^T): G has spectral abscissa {}; U(I - J) != 0, so (2.28) and Lemma 1 need not hold (THESIS-NOTES B)",
+                    fmt_num(g_check.spectral_abscissa)
+                ),
+            )
+        };
+        // Step 4 (first part): K (2.50).
+        let k = &t_pinv + &u * &i_j;
+        (g, h, u, note, k)
+    };
+
+    // Step 4: F (2.47) and N_2 (2.46).
+    let k_perp = if k.nrows() == 0 {
+        Mat::identity(nm, nm)
+    } else {
+        numeric::right_annihilator(&k).map_err(cx.num("K annihilator (2.47)"))?
+    };
+    let f = b_perp_t.transpose() * &k_perp; // n x (p-m)
+    if f.ncols() != pm {
+        return Err(cx.knob(format!(
+            "F of (2.47) has {} columns where p - m = {pm}: K has rank {} instead of n - p = {np_}",
+            f.ncols(),
+            nm - f.ncols()
+        )));
+    }
+    let n2_formula = &k * &b_perp_t;
+
+    // Step 5: Xi (2.26), N = N_0 Xi^-1 (2.36), M = C^{T perp}.
+    let mut xi = Mat::zeros(n, n);
+    xi.view_mut((0, 0), (n, m)).copy_from(b);
+    xi.view_mut((0, m), (n, pm)).copy_from(&f);
+    xi.view_mut((0, p), (n, np_)).copy_from(&mm);
+    let xi_inv = numeric::inverse(&xi).map_err(cx.num("Xi of (2.26) is singular"))?;
+    let nmat = xi_inv.rows(m, nm).into_owned();
+    let n1 = xi_inv.rows(m, pm).into_owned();
+    let n2 = xi_inv.rows(p, np_).into_owned();
+    // N_2 from Xi^-1 must be the K B^{perp T} of (2.46): (2.30) says so.
+    if np_ > 0 {
+        let dn = norm2(&(&n2 - &n2_formula)) / norm2(&n2).max(f64::MIN_POSITIVE);
+        if dn > 1e-8 {
+            return Err(cx.knob(format!(
+                "N_2 from Xi^-1 differs from K B^perp^T (2.46) by {} relative",
+                fmt_num(dn)
+            )));
+        }
+    }
+    let a22 = &n1 * a * &mm;
+    let a32 = &n2 * a * &mm;
+
+    // Step 7's Q_x (2.55).
+    let cs = &s1 * c;
+    let cs_norm = norm2(&cs);
+    let psi = sub.design.psi_max;
+    let q_x = Mat::identity(n, n) * (2.0 * psi * cs_norm);
+    let mtqm = mm.transpose() * &q_x * &mm; // (2.55) in the M basis: q I
+
+    // Steps 6-8: X.
+    let (x11, x12, x22, qbar_x, x_source) =
+        choose_x(&cx, sub, &kn.x, &n1, b_cmd, &a22, &a32, &mtqm, pm, np_)?;
+
+    // (2.43) with the full Q_x, and the back-off of THESIS-NOTES B when X is on its boundary.
+    let z = if np_ > 0 {
+        a32.transpose() * &x22 + &x22 * &a32 + a22.transpose() * &x12 + x12.transpose() * &a22
+    } else {
+        Mat::zeros(0, 0)
+    };
+    let q_scalar = 2.0 * psi * cs_norm;
+    let (q_x_scale, x_condition) = if np_ == 0 {
+        (1.0, f64::NEG_INFINITY)
+    } else {
+        let lz = max_eig_sym(&z);
+        let full = max_eig_sym(&(&z + &mtqm));
+        if full < -1e-9 * q_scalar.max(f64::MIN_POSITIVE) {
+            (1.0, full)
+        } else if lz < 0.0 && q_scalar > 0.0 {
+            // Largest s with lambda_max(Z + s q I) < 0 is -lz / q; stay 0.1 % inside it.
+            let s = ((-lz / q_scalar) * (1.0 - 1e-3)).min(1.0);
+            if s < 0.99 {
+                return Err(cx.knob(format!(
+                    "the given X satisfies (2.43) only for Psi_max < {} (requested {}): the LMI (2.20) with Q_x of (2.55) is infeasible; use `X = auto`, a larger X22, or a smaller Psi_max",
+                    fmt_num(psi * (-lz / q_scalar)),
+                    fmt_num(psi)
+                )));
+            }
+            (s, lz + s * q_scalar)
+        } else {
+            return Err(cx.knob(format!(
+                "X is not admissible: the left side of (2.43) has eigenvalue {} >= 0 even without Q_x (A32^T X22 + X22 A32 + A22^T X12 + X12^T A22 must be negative definite); use `X = auto` or a larger X22",
+                fmt_num(lz)
+            )));
+        }
+    };
+    let x = assemble_x(&x11, &x12, &x22);
+
+    // Step 9: P_x (2.24).
+    let scb = &s1 * &cb;
+    let scb_inv_t = numeric::inverse(&scb.transpose()).map_err(cx.num("(S_1 C B)^-T in (2.24)"))?;
+    let p_x = sym(&(cs.transpose() * scb_inv_t * &cs + nmat.transpose() * &x * &nmat));
+
+    // Step 10: L from the LMI (2.20) with the Q_x the design certifies.
+    let q_used = &q_x * q_x_scale;
+    let problem = CrmLmi {
+        a,
+        c,
+        p: &p_x,
+        q: &q_used,
+    };
+    let gain = solve_with_achievable_margin(&problem).map_err(|source| SynthError::Lmi {
+        subsystem: sub.name.clone(),
+        span: sub.name_span,
+        step: "CRM gain L from the LMI (2.20)",
+        source: Box::new(source),
+    })?;
+
+    Ok(InnerDesign {
+        k_x: lq.k_x.clone(),
+        p_lqr: lq.p.clone(),
+        lqr_residual: lq.residual,
+        a_m,
+        s1: s1.clone(),
+        x,
+        x_source,
+        p_x,
+        q_x,
+        q_x_scale,
+        psi_max_certified: psi * q_x_scale,
+        x_condition,
+        l: gain.l.clone(),
+        lmi: gain,
+        gamma: kn.gamma.clone(),
+        steps: InnerSteps {
+            s1,
+            b_perp_t,
+            m: mm,
+            g,
+            h,
+            u,
+            u_note,
+            k,
+            f,
+            n2,
+            xi,
+            n: nmat,
+            n1,
+            a22,
+            a32,
+            x12,
+            x22,
+            x11,
+            qbar_x,
+        },
+    })
+}
+
+/// The LMI's default decay margin is relative to the whole problem's scale; when X sits close to
+/// the boundary of (2.43) (a printed X backed off by 0.1 %) the elimination condition itself is
+/// smaller than that margin. Then the margin is lowered to a quarter of what the elimination
+/// condition allows, once: the result is still verified strictly by the solver's recomputation.
+pub fn solve_with_achievable_margin(problem: &CrmLmi) -> Result<lmi::CrmGain, lmi::LmiError> {
+    let opts = LmiOptions::default();
+    match lmi::solve_crm_gain(problem, &opts) {
+        Err(lmi::LmiError::Infeasible {
+            balanced_max_eig,
+            required_below,
+            ..
+        }) if balanced_max_eig < 0.0 && required_below < 0.0 => {
+            let margin = opts.margin * 0.25 * (balanced_max_eig / required_below);
+            lmi::solve_crm_gain(problem, &LmiOptions { margin, ..opts })
+        }
+        other => other,
+    }
+}
+
+fn assemble_x(x11: &Mat, x12: &Mat, x22: &Mat) -> Mat {
+    let (pm, np_) = (x11.nrows(), x22.nrows());
+    let mut x = Mat::zeros(pm + np_, pm + np_);
+    x.view_mut((0, 0), (pm, pm)).copy_from(x11);
+    x.view_mut((0, pm), (pm, np_)).copy_from(x12);
+    x.view_mut((pm, 0), (np_, pm)).copy_from(&x12.transpose());
+    x.view_mut((pm, pm), (np_, np_)).copy_from(x22);
+    x
+}
+
+/// X22 from the Lyapunov equation (2.44) with Qbar_x 10 % above the bound (2.45) needs: this keeps
+/// (2.43) strictly inside its set, by a tenth of Q_x, rather than on its boundary.
+fn x22_from_lyapunov(
+    cx: &Ctx,
+    a22: &Mat,
+    a32: &Mat,
+    x12: &Mat,
+    mtqm: &Mat,
+) -> Result<(Mat, Mat), SynthError> {
+    let np_ = a32.nrows();
+    let w = mtqm + a22.transpose() * x12 + x12.transpose() * a22;
+    let w = sym(&w);
+    let (wmin, wmax) = numeric::symmetric_min_max(&w).map_err(cx.num("(2.45)"))?;
+    let delta = 0.1 * wmax.abs().max(wmin.abs()).max(f64::MIN_POSITIVE);
+    // Qbar_x > W and Qbar_x > 0.
+    let shift = if wmin + delta > 0.0 {
+        delta
+    } else {
+        delta - wmin
+    };
+    let qbar = &w + Mat::identity(np_, np_) * shift;
+    let sol =
+        numeric::lyapunov(a32, &qbar).map_err(cx.num("X22 from the Lyapunov equation (2.44)"))?;
+    Ok((sym(&sol.p), qbar))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn choose_x(
+    cx: &Ctx,
+    sub: &Subsystem,
+    xc: &XChoice,
+    n1: &Mat,
+    b_cmd: &Mat,
+    a22: &Mat,
+    a32: &Mat,
+    mtqm: &Mat,
+    pm: usize,
+    np_: usize,
+) -> Result<(Mat, Mat, Mat, Option<Mat>, XSource), SynthError> {
+    let _ = sub;
+    match xc {
+        XChoice::Full(x) => {
+            let x = sym(x);
+            Ok((
+                x.view((0, 0), (pm, pm)).into_owned(),
+                x.view((0, pm), (pm, np_)).into_owned(),
+                x.view((pm, pm), (np_, np_)).into_owned(),
+                None,
+                XSource::Given,
+            ))
+        }
+        XChoice::Blocks { x11, x12, x22 } => {
+            let (x22, qbar, from) = match x22 {
+                Choice::Given(v) => (sym(v), None, false),
+                Choice::Auto => {
+                    let (v, q) = x22_from_lyapunov(cx, a22, a32, x12, mtqm)?;
+                    (v, Some(q), true)
+                }
+            };
+            Ok((
+                sym(x11),
+                x12.clone(),
+                x22,
+                qbar,
+                XSource::Blocks {
+                    x22_from_lyapunov: from,
+                },
+            ))
+        }
+        XChoice::Auto => {
+            // X12 along N_1 B_cmd so that X12^T N_1 B_cmd has full rank (step 6, Remark 4);
+            // unit norm, as the thesis's X12 = 1.
+            let nb = n1 * b_cmd; // (p-m) x n_e
+            let mut x12 = Mat::zeros(pm, np_);
+            for j in 0..np_.min(nb.ncols()) {
+                x12.column_mut(j).copy_from(&nb.column(j));
+            }
+            let nrm = norm2(&x12);
+            if nrm > 0.0 {
+                x12 /= nrm;
+            } else if pm > 0 && np_ > 0 {
+                x12[(0, 0)] = 1.0;
+            }
+            let (x22, qbar) = if np_ > 0 {
+                let (v, q) = x22_from_lyapunov(cx, a22, a32, &x12, mtqm)?;
+                (v, Some(q))
+            } else {
+                (Mat::zeros(0, 0), None)
+            };
+            // X11 = I + X12 X22^-1 X12^T: Schur complement I (Proposition 1), as the thesis's rule.
+            let x11 = if np_ > 0 {
+                let x22_inv = numeric::inverse(&x22).map_err(cx.num("X22^-1"))?;
+                Mat::identity(pm, pm) + &x12 * x22_inv * x12.transpose()
+            } else {
+                Mat::identity(pm, pm)
+            };
+            Ok((x11, x12, x22, qbar, XSource::Auto))
+        }
+    }
+}

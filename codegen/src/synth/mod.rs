@@ -1,0 +1,342 @@
+//! Synthesis: from a validated spec to a certified design (thesis ch. 2-3).
+//!
+//! Per subsystem: the integral-augmented plant (2.4), the checks of Assumption 1' (a failure is
+//! an error naming the assumption), the inner-loop procedure of Sec. 2.2.2, and the certificate
+//! that re-checks every condition of Theorem 2 on the final matrices. A design whose hard checks
+//! fail is an error, never a design.
+
+pub mod assumptions;
+pub mod certificate;
+pub mod error;
+pub mod inner;
+pub mod lmi;
+pub mod margins;
+
+use nalgebra::{Complex, DMatrix};
+
+use hac_dsl::spec::{Dims, Spec, Subsystem};
+
+use crate::numeric;
+pub use assumptions::{AssumptionReport, Augmented};
+pub use certificate::{Certificate, Check};
+pub use error::SynthError;
+pub use inner::InnerDesign;
+
+type Mat = DMatrix<f64>;
+
+/// Proof that a design went through certification: only this module can make one, so a
+/// [`SubsystemDesign`] cannot be assembled by hand with uncertified gains.
+#[derive(Debug, Clone)]
+pub struct Certified(());
+
+#[derive(Debug, Clone)]
+pub struct SubsystemDesign {
+    pub name: String,
+    pub dims: Dims,
+    pub plant: Augmented,
+    pub assumptions: AssumptionReport,
+    pub inner: InnerDesign,
+    pub margins: Margins,
+    /// Eigenvalues of the nominal loops, for the report.
+    pub modes: Modes,
+    pub certificate: Certificate,
+    pub certified: Certified,
+}
+
+/// Loop-at-input margins (THESIS-NOTES E) of the baseline: the state-feedback loop
+/// u = K_x^T x, and the output-feedback compensator formed by the CRM as an observer.
+#[derive(Debug, Clone)]
+pub struct Margins {
+    pub state_feedback: Vec<margins::InputMargin>,
+    pub output_feedback: Vec<margins::InputMargin>,
+}
+
+impl Margins {
+    pub fn compute(pl: &Augmented, d: &InnerDesign) -> Result<Margins, margins::MarginError> {
+        let sf = margins::state_feedback_loop(&pl.a, &pl.b, &d.k_x);
+        let of = margins::output_feedback_loop(&pl.a, &pl.b, &pl.c, &d.k_x, &d.l)?;
+        Ok(Margins {
+            state_feedback: margins::input_margins(&sf)?,
+            output_feedback: margins::input_margins(&of)?,
+        })
+    }
+}
+
+#[derive(Debug, Clone, Default)]
+pub struct Modes {
+    /// A_m = A + B K_x^T.
+    pub reference_model: Vec<Complex<f64>>,
+    /// A + L C (the error dynamics (2.12) with no uncertainty).
+    pub error_dynamics: Vec<Complex<f64>>,
+    /// A + L C + B K_x^T (Remark 6).
+    pub remark6: Vec<Complex<f64>>,
+    /// Plant with B_gd and the kinematics, inner loop and its reference model closed.
+    pub coupled: Option<Vec<Complex<f64>>>,
+}
+
+#[derive(Debug, Clone)]
+pub struct Design {
+    pub subsystems: Vec<SubsystemDesign>,
+}
+
+/// Synthesises and certifies every subsystem; returns all failures, not just the first.
+pub fn synthesize(spec: &Spec) -> Result<Design, Vec<SynthError>> {
+    let mut out = Vec::new();
+    let mut errs = Vec::new();
+    for sub in &spec.subsystems {
+        match synthesize_subsystem(sub) {
+            Ok(d) => out.push(d),
+            Err(e) => errs.push(e),
+        }
+    }
+    if errs.is_empty() {
+        Ok(Design { subsystems: out })
+    } else {
+        Err(errs)
+    }
+}
+
+pub fn synthesize_subsystem(sub: &Subsystem) -> Result<SubsystemDesign, SynthError> {
+    let plant = assumptions::augment(sub);
+    let report = assumptions::check(sub, &plant)?;
+    let inner = inner::design(sub, &plant)?;
+    let (certificate, modes) = certify_inner(sub, &plant, &inner);
+    let failed = certificate.failed_hard();
+    if !failed.is_empty() {
+        return Err(SynthError::Certificate {
+            subsystem: sub.name.clone(),
+            span: sub.name_span,
+            failed,
+        });
+    }
+    let margins = Margins::compute(&plant, &inner).map_err(|source| SynthError::Knob {
+        subsystem: sub.name.clone(),
+        span: sub.name_span,
+        message: format!("stability margins: {source}"),
+    })?;
+    Ok(SubsystemDesign {
+        name: sub.name.clone(),
+        dims: sub.dims(),
+        plant,
+        assumptions: report,
+        inner,
+        margins,
+        modes,
+        certificate,
+        certified: Certified(()),
+    })
+}
+
+fn eigs(m: &Mat) -> Vec<Complex<f64>> {
+    numeric::eigenvalues(m).unwrap_or_default()
+}
+
+fn abscissa(e: &[Complex<f64>]) -> f64 {
+    e.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max)
+}
+
+fn fro(m: &Mat) -> f64 {
+    m.norm()
+}
+
+fn sym(m: &Mat) -> Mat {
+    (m + m.transpose()) * 0.5
+}
+
+fn max_eig(m: &Mat) -> f64 {
+    if m.is_empty() {
+        return f64::NEG_INFINITY;
+    }
+    numeric::symmetric_max_eigenvalue(&sym(m)).unwrap_or(f64::NAN)
+}
+
+fn min_eig(m: &Mat) -> f64 {
+    if m.is_empty() {
+        return f64::INFINITY;
+    }
+    numeric::symmetric_min_eigenvalue(&sym(m)).unwrap_or(f64::NAN)
+}
+
+/// The inner-loop certificate: every hypothesis of Theorem 2 and every identity the procedure
+/// relies on, recomputed from the final matrices (not taken from the steps that produced them).
+pub fn certify_inner(sub: &Subsystem, pl: &Augmented, d: &InnerDesign) -> (Certificate, Modes) {
+    let mut c = Certificate::default();
+    let (a, b, cm) = (&pl.a, &pl.b, &pl.c);
+    let n = a.nrows();
+    let st = &d.steps;
+
+    // Baseline.
+    let lqr_res = numeric::care_residual(a, b, &sub.design.inner.q, &sub.design.inner.r, &d.p_lqr)
+        .unwrap_or(f64::NAN);
+    c.at_most(
+        "LQR Riccati relative residual",
+        "(2.7)",
+        lqr_res,
+        1e-9,
+        true,
+    );
+    let am = eigs(&(a + b * d.k_x.transpose()));
+    c.less(
+        "A_m = A + B K_x^T Hurwitz (spectral abscissa)",
+        "(2.7)",
+        abscissa(&am),
+        0.0,
+        true,
+    );
+
+    // Annihilators and the similarity transform.
+    let nb = fro(&(&st.n * b)) / fro(b).max(f64::MIN_POSITIVE);
+    c.at_most("N B = 0 (relative)", "(2.19)", nb, 1e-10, true);
+    if st.m.ncols() > 0 {
+        let cmm = fro(&(cm * &st.m)) / fro(cm).max(f64::MIN_POSITIVE);
+        c.at_most("C M = 0 (relative)", "(2.19)", cmm, 1e-10, true);
+        let nm = &st.n * &st.m;
+        let (pm, np_) = (st.x11.nrows(), st.x22.nrows());
+        let mut want = Mat::zeros(pm + np_, np_);
+        want.view_mut((pm, 0), (np_, np_))
+            .copy_from(&Mat::identity(np_, np_));
+        c.at_most("N M = [0; I]", "(2.38)", fro(&(nm - want)), 1e-9, true);
+        let a32 = eigs(&st.a32);
+        c.less(
+            "A32 Hurwitz (spectral abscissa)",
+            "(2.49)",
+            abscissa(&a32),
+            0.0,
+            true,
+        );
+    }
+
+    // X and P_x.
+    if !d.x.is_empty() {
+        c.greater("X > 0 (min eigenvalue)", "(2.40)", min_eig(&d.x), 0.0, true);
+    }
+    if st.m.ncols() > 0 {
+        c.less(
+            "(2.43) with the certified Q_x (max eigenvalue)",
+            "(2.43)",
+            d.x_condition,
+            0.0,
+            true,
+        );
+    }
+    let (pmin, pmax) = (min_eig(&d.p_x), max_eig(&d.p_x));
+    c.greater("P_x > 0 (min eigenvalue)", "(2.24)", pmin, 0.0, true);
+    c.note(format!(
+        "max eigenvalue {pmax:.4e}, condition number {:.3e}",
+        pmax / pmin
+    ));
+    let cs = &d.s1 * cm;
+    let kyp = fro(&(&d.p_x * b - cs.transpose())) / fro(&cs).max(f64::MIN_POSITIVE);
+    c.at_most("P_x B = (S_1 C)^T (relative)", "(2.16)", kyp, 1e-9, true);
+    let scb = &d.s1 * cm * b;
+    c.at_most(
+        "S_1 C B symmetric (relative)",
+        "(2.16) corollary",
+        fro(&(&scb - scb.transpose())) / fro(&scb).max(f64::MIN_POSITIVE),
+        1e-9,
+        true,
+    );
+
+    // The LMI (2.20), recomputed with the returned L.
+    let acl = a + &d.l * cm;
+    let he = &d.p_x * &acl + acl.transpose() * &d.p_x;
+    let full = max_eig(&(&he + &d.q_x));
+    let used = max_eig(&(&he + &d.q_x * d.q_x_scale));
+    if d.q_x_scale < 1.0 {
+        c.less(
+            "LMI (2.20) with the requested Q_x (max eigenvalue)",
+            "(2.20)",
+            full,
+            0.0,
+            false,
+        );
+        c.note("X lies on the boundary of (2.43): the LMI is solved with Q_x backed off (THESIS-NOTES B)");
+    }
+    c.less(
+        "LMI (2.20) with the certified Q_x (max eigenvalue)",
+        "(2.20)",
+        used,
+        0.0,
+        true,
+    );
+    c.note(format!("Q_x = {:.6} * 2 Psi_max ||S_1 C|| I", d.q_x_scale));
+    c.at_least(
+        "certified Psi_max / requested Psi_max",
+        "Theorem 1 (2.55)",
+        d.q_x_scale,
+        0.99,
+        true,
+    );
+    c.note(format!(
+        "certifies ||Psi||_2 < {:.6} (requested {})",
+        d.psi_max_certified, sub.design.psi_max
+    ));
+
+    // Loops.
+    let err = eigs(&acl);
+    c.less(
+        "A + L C Hurwitz (spectral abscissa)",
+        "(2.12)",
+        abscissa(&err),
+        0.0,
+        true,
+    );
+    let r6 = eigs(&(&acl + b * d.k_x.transpose()));
+    c.less(
+        "A + L C + B K_x^T Hurwitz (spectral abscissa)",
+        "Remark 6",
+        abscissa(&r6),
+        0.0,
+        false,
+    );
+    c.note("recommended, not required; may conflict with the coupled loop (THESIS-NOTES B)");
+    let coupled = pl.outer.as_ref().map(|o| {
+        let ng = o.a_g.nrows();
+        let mut m = Mat::zeros(2 * n + ng, 2 * n + ng);
+        m.view_mut((0, 0), (n, n)).copy_from(a);
+        m.view_mut((0, n), (n, ng)).copy_from(&o.b_d);
+        m.view_mut((0, n + ng), (n, n))
+            .copy_from(&(b * d.k_x.transpose()));
+        m.view_mut((n, 0), (ng, n)).copy_from(&o.b_g);
+        m.view_mut((n, n), (ng, ng)).copy_from(&o.a_g);
+        m.view_mut((n + ng, 0), (n, n)).copy_from(&(-(&d.l * cm)));
+        m.view_mut((n + ng, n + ng), (n, n))
+            .copy_from(&(&d.a_m + &d.l * cm));
+        let e = eigs(&m);
+        // Pure kinematic integrators (x_g with no feedback yet) sit at 0: marginal, not unstable.
+        let scale = m.norm().max(1.0);
+        c.at_most(
+            "nominal loop with B_gd and kinematics, outer loop open (spectral abscissa)",
+            "THESIS-NOTES B",
+            abscissa(&e),
+            1e-9 * scale,
+            false,
+        );
+        c.note("the inner-loop theorem neglects B_gd; the outer-loop design closes this loop");
+        e
+    });
+
+    // Remark 4: needed by the outer loop.
+    if pl.outer.is_some() && st.x12.nrows() > 0 && st.x12.ncols() > 0 {
+        let t = st.x12.transpose() * &st.n1 * &pl.b_cmd;
+        let smin = numeric::singular_values(&t)
+            .map(|s| s.iter().copied().fold(f64::INFINITY, f64::min))
+            .unwrap_or(f64::NAN);
+        c.greater(
+            "X12^T N_1 B_cmd full rank (smallest singular value)",
+            "Remark 4, Lemma 1",
+            smin,
+            0.0,
+            true,
+        );
+        let n2b = fro(&(&st.n2 * &pl.b_cmd));
+        c.at_most("N_2 B_cmd = 0", "Lemma 1", n2b, 1e-9, false);
+    }
+    let modes = Modes {
+        reference_model: am,
+        error_dynamics: err,
+        remark6: r6,
+        coupled,
+    };
+    (c, modes)
+}

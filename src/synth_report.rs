@@ -1,0 +1,263 @@
+//! `hac synth`: the design as a readable report or as JSON (documented in docs/design-json.md).
+
+use std::fmt::Write as _;
+
+use hac_codegen::synth::margins::InputMargin;
+use hac_codegen::synth::{Check, Design, SubsystemDesign};
+use nalgebra::Complex;
+use serde_json::{json, Value};
+
+use crate::check::matrix_json;
+
+fn complex_json(z: &[Complex<f64>]) -> Value {
+    Value::Array(z.iter().map(|c| json!([c.re, c.im])).collect())
+}
+
+/// JSON numbers cannot be infinite: an unbounded margin is `null`.
+fn finite(v: f64) -> Value {
+    if v.is_finite() {
+        json!(v)
+    } else {
+        Value::Null
+    }
+}
+
+fn margins_json(ms: &[InputMargin], inputs: &[String]) -> Value {
+    Value::Array(
+        ms.iter()
+            .map(|m| {
+                json!({
+                    "input": inputs.get(m.input).cloned().unwrap_or_else(|| m.input.to_string()),
+                    "gm_db": [finite(m.gm_db.0), finite(m.gm_db.1)],
+                    "pm_deg": finite(m.pm_deg),
+                    "crossover_rad_s": m.crossover_rad_s,
+                })
+            })
+            .collect(),
+    )
+}
+
+fn check_json(c: &Check) -> Value {
+    json!({
+        "name": c.name,
+        "source": c.source,
+        "value": finite(c.value),
+        "relation": c.relation,
+        "bound": c.bound,
+        "holds": c.holds,
+        "hard": c.hard,
+        "note": c.note,
+    })
+}
+
+pub fn subsystem_json(d: &SubsystemDesign, inputs: &[String]) -> Value {
+    let i = &d.inner;
+    let st = &i.steps;
+    let dm = d.dims;
+    json!({
+        "name": d.name,
+        "dims": {
+            "n_p": dm.n_p, "m": dm.m, "l": dm.l, "n_e": dm.n_e, "n": dm.n, "p": dm.p,
+            "n_g": dm.n_g, "p_g": dm.p_g, "n_eg": dm.n_eg,
+        },
+        "assumptions": d.assumptions.items.iter().map(|a| json!({"id": a.id, "statement": a.statement, "detail": a.detail})).collect::<Vec<_>>(),
+        "transmission_zeros": complex_json(&d.assumptions.zeros),
+        "inner": {
+            "A": matrix_json(&d.plant.a), "B": matrix_json(&d.plant.b), "C": matrix_json(&d.plant.c),
+            "B_cmd": matrix_json(&d.plant.b_cmd),
+            "Kx": matrix_json(&i.k_x), "Am": matrix_json(&i.a_m),
+            "S1": matrix_json(&i.s1), "X": matrix_json(&i.x), "Px": matrix_json(&i.p_x),
+            "Qx": matrix_json(&i.q_x), "Qx_scale": i.q_x_scale, "Psi_max_certified": i.psi_max_certified,
+            "L": matrix_json(&i.l), "Gamma": matrix_json(&i.gamma),
+            "x_source": format!("{:?}", i.x_source),
+            "lmi": {
+                "max_eig": i.lmi.max_eig, "norm": i.lmi.norm, "margin": i.lmi.margin_used,
+                "solver": format!("{:?}", i.lmi.solver),
+            },
+            "steps": {
+                "B_perp_T": matrix_json(&st.b_perp_t), "M": matrix_json(&st.m),
+                "G": matrix_json(&st.g), "H": matrix_json(&st.h), "U": matrix_json(&st.u), "U_note": st.u_note,
+                "K": matrix_json(&st.k), "F": matrix_json(&st.f), "N2": matrix_json(&st.n2),
+                "Xi": matrix_json(&st.xi), "N": matrix_json(&st.n),
+                "A22": matrix_json(&st.a22), "A32": matrix_json(&st.a32),
+                "X11": matrix_json(&st.x11), "X12": matrix_json(&st.x12), "X22": matrix_json(&st.x22),
+                "Qbar_x": st.qbar_x.as_ref().map(matrix_json),
+            },
+        },
+        "modes": {
+            "reference_model": complex_json(&d.modes.reference_model),
+            "error_dynamics": complex_json(&d.modes.error_dynamics),
+            "remark6": complex_json(&d.modes.remark6),
+            "coupled": d.modes.coupled.as_deref().map(complex_json),
+        },
+        "margins": {
+            "state_feedback": margins_json(&d.margins.state_feedback, inputs),
+            "output_feedback": margins_json(&d.margins.output_feedback, inputs),
+        },
+        "certificate": {
+            "holds": d.certificate.holds(),
+            "checks": d.certificate.checks.iter().map(check_json).collect::<Vec<_>>(),
+        },
+    })
+}
+
+pub fn design_json(path: &str, spec: &hac_dsl::Spec, design: &Design) -> Value {
+    json!({
+        "spec": path,
+        "subsystems": design.subsystems.iter().map(|d| {
+            let inputs: Vec<String> = spec.subsystem(&d.name).map(|s| s.inputs.iter().map(|x| x.name.clone()).collect()).unwrap_or_default();
+            subsystem_json(d, &inputs)
+        }).collect::<Vec<_>>(),
+    })
+}
+
+fn fmt(v: f64) -> String {
+    hac_codegen::synth::error::fmt_num(v)
+}
+
+fn mat_text(name: &str, m: &nalgebra::DMatrix<f64>, out: &mut String) {
+    let rows: Vec<String> = (0..m.nrows())
+        .map(|i| {
+            m.row(i)
+                .iter()
+                .map(|v| format!("{:>12}", fmt(*v)))
+                .collect::<Vec<_>>()
+                .join(" ")
+        })
+        .collect();
+    for (k, r) in rows.iter().enumerate() {
+        let label = if k == 0 { name } else { "" };
+        let _ = writeln!(out, "    {label:<6}[{r} ]");
+    }
+}
+
+fn eig_text(z: &[Complex<f64>]) -> String {
+    z.iter()
+        .map(|c| {
+            if c.im.abs() < 1e-12 * c.re.abs().max(1.0) {
+                fmt(c.re)
+            } else {
+                format!(
+                    "{}{}{}j",
+                    fmt(c.re),
+                    if c.im < 0.0 { "-" } else { "+" },
+                    fmt(c.im.abs())
+                )
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn db(v: f64) -> String {
+    if v.is_infinite() {
+        if v > 0.0 {
+            "+inf".into()
+        } else {
+            "-inf".into()
+        }
+    } else {
+        format!("{v:.1}")
+    }
+}
+
+pub fn design_text(path: &str, spec: &hac_dsl::Spec, design: &Design) -> String {
+    let mut o = String::new();
+    let _ = writeln!(o, "{path}: design certified");
+    for d in &design.subsystems {
+        let sub = spec.subsystem(&d.name);
+        let inputs: Vec<String> = sub
+            .map(|s| s.inputs.iter().map(|x| x.name.clone()).collect())
+            .unwrap_or_default();
+        let dm = d.dims;
+        let _ = writeln!(
+            o,
+            "\nsubsystem {}  (n_p {} m {} l {} n_e {} n {} p {})",
+            d.name, dm.n_p, dm.m, dm.l, dm.n_e, dm.n, dm.p
+        );
+        let _ = writeln!(o, "  assumptions");
+        for a in &d.assumptions.items {
+            let _ = writeln!(o, "    {:<4} {}: {}", a.id, a.statement, a.detail);
+        }
+        let i = &d.inner;
+        let _ = writeln!(o, "  inner loop");
+        mat_text("K_x", &i.k_x, &mut o);
+        mat_text("S_1", &i.s1, &mut o);
+        mat_text("X", &i.x, &mut o);
+        mat_text("L", &i.l, &mut o);
+        let _ = writeln!(o, "    X from {:?}; {}", i.x_source, i.steps.u_note);
+        let _ = writeln!(
+            o,
+            "    Q_x = {} * 2 Psi_max ||S_1 C|| I; certifies ||Psi|| < {} (requested {})",
+            fmt(i.q_x_scale),
+            fmt(i.psi_max_certified),
+            sub.map_or(f64::NAN, |s| s.design.psi_max)
+        );
+        let _ = writeln!(o, "  eigenvalues");
+        let _ = writeln!(
+            o,
+            "    A_m           {}",
+            eig_text(&d.modes.reference_model)
+        );
+        let _ = writeln!(o, "    A + LC        {}", eig_text(&d.modes.error_dynamics));
+        let _ = writeln!(o, "    A + LC + BK^T {}", eig_text(&d.modes.remark6));
+        if let Some(c) = &d.modes.coupled {
+            let _ = writeln!(o, "    with B_gd     {}", eig_text(c));
+        }
+        let _ = writeln!(o, "  margins (loop broken at one input, others closed)");
+        let _ = writeln!(
+            o,
+            "    {:<16} {:<10} {:>18} {:>10}",
+            "loop", "input", "gain margin dB", "PM deg"
+        );
+        for (label, ms) in [
+            ("state feedback", &d.margins.state_feedback),
+            ("output feedback", &d.margins.output_feedback),
+        ] {
+            for m in ms {
+                let _ = writeln!(
+                    o,
+                    "    {:<16} {:<10} {:>8} .. {:<7} {:>10}",
+                    label,
+                    inputs.get(m.input).map_or("?", |s| s.as_str()),
+                    db(m.gm_db.0),
+                    db(m.gm_db.1),
+                    if m.pm_deg.is_finite() {
+                        format!("{:.1}", m.pm_deg)
+                    } else {
+                        "inf".into()
+                    }
+                );
+            }
+        }
+        let _ = writeln!(
+            o,
+            "  certificate ({})",
+            if d.certificate.holds() {
+                "holds"
+            } else {
+                "FAILS"
+            }
+        );
+        for c in &d.certificate.checks {
+            let mark = match (c.holds, c.hard) {
+                (true, _) => "ok  ",
+                (false, true) => "FAIL",
+                (false, false) => "warn",
+            };
+            let _ = writeln!(
+                o,
+                "    {mark} {:<68} {:>12} {} {:<10} {}",
+                c.name,
+                fmt(c.value),
+                c.relation,
+                fmt(c.bound),
+                c.source
+            );
+            if let Some(n) = &c.note {
+                let _ = writeln!(o, "         {n}");
+            }
+        }
+    }
+    o
+}
