@@ -534,9 +534,14 @@ impl<'s> Prepared<'s> {
         // Phase crossovers: roots of Im H (w > 0), plus w = 0 and w = inf.
         let mut cands: Vec<Candidate> = Vec::new();
         let mut phase_crossovers = Vec::new();
+        // `H = 0` is `k = inf`; `H = -1` is `k = 0`, a pole of `l` on the axis (an integrator at
+        // w = 0, an undamped open-loop mode otherwise), where `k` is rounding: skip both.
+        let significant = |e: &Eval| {
+            e.h.re.abs() > NOISE_REL * e.scale && (1.0 + e.h.re).abs() > 1e-9 * e.scale.max(1.0)
+        };
         for w in roots(&siso, &evals, Part::Imag) {
             if let Some(e) = siso.eval(w) {
-                if e.h.re.abs() > NOISE_REL * e.scale {
+                if significant(&e) {
                     let k = 1.0 + 1.0 / e.h.re;
                     if (GAIN_FLOOR..=GAIN_CEIL).contains(&k) {
                         phase_crossovers.push(w);
@@ -546,7 +551,7 @@ impl<'s> Prepared<'s> {
             }
         }
         if let Some(e) = siso.eval(0.0) {
-            if e.h.re.abs() > NOISE_REL * e.scale {
+            if significant(&e) {
                 let k = 1.0 + 1.0 / e.h.re;
                 if (GAIN_FLOOR..=GAIN_CEIL).contains(&k) {
                     phase_crossovers.push(0.0);
@@ -610,8 +615,11 @@ impl<'s> Prepared<'s> {
             Direction::Up => x.k.total_cmp(&y.k),
             Direction::Down => y.k.total_cmp(&x.k),
         });
+        // The sweep and the algebraic step usually find the same critical gain to ~1e-14: merge
+        // candidates within 1e-9 relative (keeping the one nearer the nominal), otherwise the
+        // verification step would have to shrink to the rounding level between them.
         list.dedup_by(|a, b| {
-            if a.k == b.k {
+            if (a.k - b.k).abs() <= 1e-9 * b.k.abs() {
                 b.ill_posed |= a.ill_posed;
                 true
             } else {
@@ -668,8 +676,8 @@ impl<'s> Prepared<'s> {
         if bound.is_none() {
             // Beyond the last candidate: one sample decides the rest of the range.
             let last = match dir {
-                Direction::Up => (p * 2.0).max(2.0).min(GAIN_CEIL),
-                Direction::Down => (p / 2.0).min(0.5).max(GAIN_FLOOR),
+                Direction::Up => (p * 2.0).clamp(2.0, GAIN_CEIL),
+                Direction::Down => (p / 2.0).clamp(GAIN_FLOOR, 0.5),
             };
             if !self.stable_gain(i, last)?.hurwitz {
                 bound = Some(self.bisect_gain(i, p, last)?);
@@ -918,16 +926,26 @@ enum Part {
 impl Part {
     /// Sign of the function with rounding-level values counted as zero.
     fn sign(self, e: &Eval) -> i8 {
-        let (v, tol) = match self {
-            Part::Imag => (e.h.im, NOISE_REL * e.scale),
-            Part::GainCrossover => (e.h.re + 0.5, NOISE_REL * e.scale.max(0.5)),
+        let tol = match self {
+            Part::Imag => NOISE_REL * e.scale,
+            Part::GainCrossover => NOISE_REL * e.scale.max(0.5),
         };
+        let v = self.value(e);
         if v > tol {
             1
         } else if v < -tol {
             -1
         } else {
             0
+        }
+    }
+}
+
+impl Part {
+    fn value(self, e: &Eval) -> f64 {
+        match self {
+            Part::Imag => e.h.im,
+            Part::GainCrossover => e.h.re + 0.5,
         }
     }
 }
@@ -989,10 +1007,13 @@ fn bisect_frequency(
         if mid <= lo || mid >= hi {
             break;
         }
-        let s = part.sign(&siso.eval(mid)?);
-        if s == 0 {
+        // The bracket ends are significant; inside it the raw sign is used, so that the root
+        // is refined to rounding level and not only to the significance threshold.
+        let v = part.value(&siso.eval(mid)?);
+        if v == 0.0 {
             return Some(mid);
         }
+        let s = if v > 0.0 { 1 } else { -1 };
         if s == s_lo {
             lo = mid;
         } else {
@@ -1006,15 +1027,17 @@ fn bisect_frequency(
 /// eigenvalues, and tight neighbourhoods of the exact candidate frequencies.
 fn frequency_grid(spectrum: &[Complex<f64>], seeds: &[f64]) -> Vec<f64> {
     let (mut lo, mut hi) = (1e-4f64, 1e5f64);
+    // Magnitudes are clamped so that absurd spectra cannot overflow the grid bounds.
     for z in spectrum {
-        let r = z.norm();
-        if r.is_finite() && r > 0.0 {
+        let r = z.norm().min(1e250);
+        if r > 0.0 {
             lo = lo.min(1e-2 * r);
             hi = hi.max(1e2 * r);
         }
     }
     for &s in seeds {
         if s.is_finite() && s > 0.0 {
+            let s = s.min(1e250);
             lo = lo.min(0.5 * s);
             hi = hi.max(2.0 * s);
         }
@@ -1518,6 +1541,47 @@ mod tests {
         assert!(r.pm_deg.is_finite());
         assert!((r.crossover_rad_s.unwrap() - 1.0).abs() < 5.0 * zeta);
         check_against_scan(&sys, &r);
+    }
+
+    #[test]
+    fn algebraic_candidates_are_exact() {
+        // The guardian-map gains and the Hamiltonian crossover frequencies on their own (the
+        // sweep alone also finds these loops' margins, so this is what pins the exact step).
+        let gains = |sys: &LoopSystem| {
+            let prep = Prepared::new(sys).unwrap();
+            let siso = prep.siso(0);
+            let nus = prep.lyap.critical_nus(&siso).unwrap();
+            let ks: Vec<f64> = nus
+                .iter()
+                .map(|nu| 1.0 + nu / (1.0 + nu * siso.d0))
+                .collect();
+            (ks, siso.hamiltonian_seeds(prep.n).unwrap())
+        };
+        let has = |v: &[f64], x: f64, rel: f64| v.iter().any(|y| (y - x).abs() <= rel * x.abs());
+        // l = 2 / (s+1)^3: critical gains 4 (at w = sqrt 3) and -1/2 (w = 0, l(0) = 2); the
+        // crossover w_c = sqrt(2^(2/3) - 1). Simple, well-separated eigenvalues of small
+        // matrices: 1e-10 relative.
+        let (a, b, c) = triple_lag();
+        let (ks, ws) = gains(&siso_loop(a, b, c, 0.0, 2.0));
+        assert!(has(&ks, 4.0, 1e-10) && has(&ks, -0.5, 1e-10), "{ks:?}");
+        assert!(
+            has(&ws, (2f64.powf(2.0 / 3.0) - 1.0).sqrt(), 1e-10),
+            "{ws:?}"
+        );
+        // The 2e-4-wide resonance: k_hi = (4 z + 4 z^2) / g exactly; the two crossovers inside
+        // the resonance are within 3 z of w = 1. The critical gain sits next to a closed-loop
+        // pole pair with real part ~ -1e-5, so 1e-8 relative allows for its conditioning.
+        let (zeta, g) = (1e-4, 3.5e-4);
+        let (ks, ws) = gains(&resonant(zeta, g));
+        assert!(
+            has(&ks, (4.0 * zeta + 4.0 * zeta * zeta) / g, 1e-8),
+            "{ks:?}"
+        );
+        assert_eq!(
+            ws.iter().filter(|w| (*w - 1.0).abs() < 3.0 * zeta).count(),
+            2,
+            "{ws:?}"
+        );
     }
 
     // --- LQR loops ----------------------------------------------------------------------------
