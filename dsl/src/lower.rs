@@ -1957,6 +1957,32 @@ impl<'s> Lowerer<'s> {
         None
     }
 
+    /// Records a per-state scenario value (`bound`, `initial`), once per state.
+    fn per_state(
+        &mut self,
+        list: &mut Vec<(Target, f64)>,
+        state: &ast::Ident,
+        value: Option<f64>,
+        spec: &Spec,
+        verb: &str,
+    ) {
+        let (Some(tg), Some(v)) = (self.find_state(state, spec), value) else {
+            return;
+        };
+        if list.iter().any(|(t, _)| t.name == tg.name) {
+            self.push(
+                e(
+                    "hac::duplicate",
+                    state.span,
+                    format!("`{}` is {verb} twice", state.name),
+                )
+                .label("given again"),
+            );
+        } else {
+            list.push((tg, v));
+        }
+    }
+
     fn find_subsystem(&mut self, id: &ast::Ident, spec: &Spec) -> Option<usize> {
         if let Some(k) = spec.subsystems.iter().position(|s| s.name == id.name) {
             return Some(k);
@@ -2306,48 +2332,12 @@ impl<'s> Lowerer<'s> {
                 }
                 I::ExpectCompletes(_) => expect_seen = true,
                 I::Bound { state, value, .. } => {
-                    if let (Some(tg), Some(v)) = (
-                        self.find_state(state, spec),
-                        self.positive(value, "a bound", None),
-                    ) {
-                        if bounds
-                            .iter()
-                            .any(|(t, _): &(Target, f64)| t.name == tg.name)
-                        {
-                            self.push(
-                                e(
-                                    "hac::duplicate",
-                                    state.span,
-                                    format!("`{}` is bounded twice", state.name),
-                                )
-                                .label("second bound"),
-                            );
-                        } else {
-                            bounds.push((tg, v));
-                        }
-                    }
+                    let v = self.positive(value, "a bound", None);
+                    self.per_state(&mut bounds, state, v, spec, "bounded");
                 }
                 I::Initial { state, value, .. } => {
-                    if let (Some(tg), Some(v)) = (
-                        self.find_state(state, spec),
-                        self.scalar_of(value, "an initial value", None),
-                    ) {
-                        if initial
-                            .iter()
-                            .any(|(t, _): &(Target, f64)| t.name == tg.name)
-                        {
-                            self.push(
-                                e(
-                                    "hac::duplicate",
-                                    state.span,
-                                    format!("`{}` is initialised twice", state.name),
-                                )
-                                .label("second initial value"),
-                            );
-                        } else {
-                            initial.push((tg, v));
-                        }
-                    }
+                    let v = self.scalar_of(value, "an initial value", None);
+                    self.per_state(&mut initial, state, v, spec, "initialised");
                 }
                 _ => {}
             }

@@ -46,7 +46,35 @@ impl Certificate {
         self.checks.push(c);
     }
 
-    /// `value < bound` (hard unless stated).
+    fn compare(
+        &mut self,
+        name: String,
+        source: &'static str,
+        value: f64,
+        relation: &'static str,
+        bound: f64,
+        hard: bool,
+    ) {
+        let holds = value.is_finite()
+            && match relation {
+                "<" => value < bound,
+                "<=" => value <= bound,
+                ">" => value > bound,
+                _ => value >= bound,
+            };
+        self.push(Check {
+            name,
+            source,
+            value,
+            relation,
+            bound,
+            holds,
+            hard,
+            note: None,
+        });
+    }
+
+    /// `value < bound`; a non-finite value never holds.
     pub fn less(
         &mut self,
         name: impl Into<String>,
@@ -55,16 +83,7 @@ impl Certificate {
         bound: f64,
         hard: bool,
     ) {
-        self.push(Check {
-            name: name.into(),
-            source,
-            value,
-            relation: "<",
-            bound,
-            holds: value.is_finite() && value < bound,
-            hard,
-            note: None,
-        });
+        self.compare(name.into(), source, value, "<", bound, hard);
     }
 
     pub fn at_most(
@@ -75,16 +94,7 @@ impl Certificate {
         bound: f64,
         hard: bool,
     ) {
-        self.push(Check {
-            name: name.into(),
-            source,
-            value,
-            relation: "<=",
-            bound,
-            holds: value.is_finite() && value <= bound,
-            hard,
-            note: None,
-        });
+        self.compare(name.into(), source, value, "<=", bound, hard);
     }
 
     pub fn greater(
@@ -95,16 +105,7 @@ impl Certificate {
         bound: f64,
         hard: bool,
     ) {
-        self.push(Check {
-            name: name.into(),
-            source,
-            value,
-            relation: ">",
-            bound,
-            holds: value.is_finite() && value > bound,
-            hard,
-            note: None,
-        });
+        self.compare(name.into(), source, value, ">", bound, hard);
     }
 
     pub fn at_least(
@@ -115,16 +116,7 @@ impl Certificate {
         bound: f64,
         hard: bool,
     ) {
-        self.push(Check {
-            name: name.into(),
-            source,
-            value,
-            relation: ">=",
-            bound,
-            holds: value.is_finite() && value >= bound,
-            hard,
-            note: None,
-        });
+        self.compare(name.into(), source, value, ">=", bound, hard);
     }
 
     /// Attach an explanation to the last check.
