@@ -90,6 +90,8 @@ pub fn subsystem_json(d: &SubsystemDesign, inputs: &[String]) -> Value {
             "remark6": complex_json(&d.modes.remark6),
             "coupled": d.modes.coupled.as_deref().map(complex_json),
         },
+        "outer": d.outer.as_ref().map(outer_json),
+        "limiter": d.limiters.iter().map(|(name, l)| limiter_json(name, l)).collect::<Vec<_>>(),
         "margins": {
             "state_feedback": margins_json(&d.margins.state_feedback, inputs),
             "output_feedback": margins_json(&d.margins.output_feedback, inputs),
@@ -98,6 +100,46 @@ pub fn subsystem_json(d: &SubsystemDesign, inputs: &[String]) -> Value {
             "holds": d.certificate.holds(),
             "checks": d.certificate.checks.iter().map(check_json).collect::<Vec<_>>(),
         },
+    })
+}
+
+fn outer_json(o: &hac_codegen::synth::outer::OuterDesign) -> Value {
+    json!({
+        "case": format!("{:?}", o.case),
+        "strict": o.theorem5.strictness == hac_codegen::synth::outer::Strictness::Strict,
+        "theorem5": {
+            "strictness": format!("{:?}", o.theorem5.strictness), "route": format!("{:?}", o.theorem5.route),
+            "rank_344": o.theorem5.rank_344, "cond_376": finite(o.theorem5.cond_376), "cond_381": finite(o.theorem5.cond_381),
+        },
+        "Kbar": matrix_json(&o.forward.k_bar), "Abar_m": matrix_json(&o.forward.a_bar_m),
+        "Abar_m_eigenvalues": complex_json(&o.forward.eigenvalues),
+        "Pi_A": matrix_json(&o.pi_a), "Pi_B": matrix_json(&o.pi_b), "Pi_C": matrix_json(&o.pi_c),
+        "P": matrix_json(&o.p), "P_A": matrix_json(&o.p_a), "P_B": matrix_json(&o.p_b), "P_N": matrix_json(&o.p_n),
+        "XD": matrix_json(&o.x_d), "XD_source": format!("{:?}", o.x_d_source),
+        "Pg": matrix_json(&o.p_g), "Pg_cond": o.p_g_cond, "Qg": matrix_json(&o.q_g),
+        "Sg": matrix_json(&o.s_g), "Lg": matrix_json(&o.l_g), "Ly": matrix_json(&o.l_y),
+        "Ag_LgCg_eigenvalues": complex_json(&o.a_g_lg_eigenvalues),
+        "Bd": matrix_json(&o.b_d), "Bg": matrix_json(&o.b_g), "Ag": matrix_json(&o.a_g),
+        "Cg": matrix_json(&o.c_g), "Cgz": matrix_json(&o.c_gz),
+        "cross_term_residual": o.cross_term_residual,
+        "closed_loop": {
+            "layout": o.closed_loop.layout.iter().map(|(n, k)| json!([n, k])).collect::<Vec<_>>(),
+            "eigenvalues": complex_json(&o.closed_loop.eigenvalues),
+            "spectral_abscissa": o.closed_loop.spectral_abscissa,
+        },
+        "notes": o.notes,
+    })
+}
+
+fn limiter_json(name: &str, l: &hac_codegen::synth::limiter::LimiterDesign) -> Value {
+    json!({
+        "name": name,
+        "Pbar": matrix_json(&l.p_bar), "Qbar": matrix_json(&l.q_bar),
+        "Klim": matrix_json(&l.k_lim), "kr": matrix_json(&l.k_r), "Rlim": matrix_json(&l.r_lim),
+        "sets": l.limits.iter().map(|x| format!("{x:?}")).collect::<Vec<_>>(),
+        "limited_eigenvalues": complex_json(&l.limited_eigenvalues),
+        "zg_cmd_max": finite(l.zg_cmd_max),
+        "zg_cmd_max_by_limit": l.zg_cmd_max_by_limit.iter().map(|v| finite(*v)).collect::<Vec<_>>(),
     })
 }
 
@@ -203,6 +245,50 @@ pub fn design_text(path: &str, spec: &hac_dsl::Spec, design: &Design) -> String 
         let _ = writeln!(o, "    A + LC + BK^T {}", eig_text(&d.modes.remark6));
         if let Some(c) = &d.modes.coupled {
             let _ = writeln!(o, "    with B_gd     {}", eig_text(c));
+        }
+        if let Some(od) = &d.outer {
+            let _ = writeln!(
+                o,
+                "  outer loop: case {:?}, Theorem 5 {:?} ({:?}), X_D {}",
+                od.case,
+                od.theorem5.strictness,
+                od.theorem5.route,
+                match &od.x_d_source {
+                    hac_codegen::synth::outer::XdSource::Given { .. } =>
+                        "given (X_D12 from (3.53))",
+                    _ => "chosen by hac",
+                }
+            );
+            mat_text("Kbar", &od.forward.k_bar.transpose(), &mut o);
+            mat_text("X_D", &od.x_d, &mut o);
+            mat_text("P_g", &od.p_g, &mut o);
+            mat_text("S_g", &od.s_g, &mut o);
+            mat_text("L_g", &od.l_g, &mut o);
+            mat_text("L_y", &od.l_y, &mut o);
+            let _ = writeln!(
+                o,
+                "    cond(P_g) {}, cross-term residual {}, Abar_m {}",
+                fmt(od.p_g_cond),
+                fmt(od.cross_term_residual),
+                eig_text(&od.forward.eigenvalues)
+            );
+            let _ = writeln!(
+                o,
+                "    full closed loop {}",
+                eig_text(&od.closed_loop.eigenvalues)
+            );
+            for note in &od.notes {
+                let _ = writeln!(o, "    note: {note}");
+            }
+        }
+        for (name, l) in &d.limiters {
+            let _ = writeln!(
+                o,
+                "  limiter {name}: z'_g,cmd,max = {} (Corollary 3), gamma = 1 model {}",
+                fmt(l.zg_cmd_max),
+                eig_text(&l.limited_eigenvalues)
+            );
+            mat_text("K_lim", &l.k_lim, &mut o);
         }
         let _ = writeln!(o, "  margins (loop broken at one input, others closed)");
         let _ = writeln!(

@@ -180,9 +180,7 @@ fn too_large_psi_max_makes_the_lmi_infeasible() {
         .unwrap()
         .replace("Psi_max = 10 }", "Psi_max = 1000 }");
     let spec = hac_dsl::compile("pendulum.spec", &src).unwrap();
-    let e = synth::synthesize_subsystem(&spec.subsystems[0])
-        .err()
-        .expect("must be rejected");
+    let e = synth::synthesize_subsystem(&spec.subsystems[0]).expect_err("must be rejected");
     let msg = e.to_string();
     assert!(msg.contains("Psi_max") && msg.contains("(2.43)"), "{msg}");
 }
@@ -192,7 +190,12 @@ fn too_large_psi_max_makes_the_lmi_infeasible() {
 #[test]
 fn every_step_of_the_procedure_on_the_thesis_examples() {
     let close = |x: f64, what: &str, case: &str| assert!(x < 1e-9, "{case}: {what} = {x:e}");
-    for (spec, sub) in [("pendulum", "cart"), ("b747", "longitudinal"), ("ghv", "longitudinal"), ("ghv", "lateral")] {
+    for (spec, sub) in [
+        ("pendulum", "cart"),
+        ("b747", "longitudinal"),
+        ("ghv", "longitudinal"),
+        ("ghv", "lateral"),
+    ] {
         let case = format!("{spec}/{sub}");
         let s = load(spec);
         let d = synth::synthesize_subsystem(s.subsystem(sub).unwrap()).unwrap();
@@ -206,36 +209,79 @@ fn every_step_of_the_procedure_on_the_thesis_examples() {
         // 2. Annihilators: B^perp^T B = 0, C M = 0, both orthonormal.
         close(r(&st.b_perp_t * b, b.norm()), "B^perp^T B", &case);
         close(r(c * &st.m, c.norm()), "C M", &case);
-        close(r(&st.b_perp_t * st.b_perp_t.transpose() - eye(n - m), 1.0), "B^perp^T orthonormal", &case);
-        close(r(st.m.transpose() * &st.m - eye(n - p), 1.0), "M orthonormal", &case);
+        close(
+            r(&st.b_perp_t * st.b_perp_t.transpose() - eye(n - m), 1.0),
+            "B^perp^T orthonormal",
+            &case,
+        );
+        close(
+            r(st.m.transpose() * &st.m - eye(n - p), 1.0),
+            "M orthonormal",
+            &case,
+        );
         // 3. G and H (2.53)-(2.54), A32 = G + U H Hurwitz.
         let t = &st.b_perp_t * &st.m;
         let bam = &st.b_perp_t * a * &st.m;
         let tp = t.clone().pseudo_inverse(1e-12).unwrap();
-        close(r(&st.g - &tp * &bam, st.g.norm()), "G - T^+ B^perp^T A M", &case);
-        close(r(&st.h - (eye(n - m) - &t * &tp) * &bam, bam.norm()), "H - (I - J) B^perp^T A M", &case);
-        close(r(&st.a32 - (&st.g + &st.u * &st.h), st.a32.norm()), "A32 - (G + U H)", &case);
+        close(
+            r(&st.g - &tp * &bam, st.g.norm()),
+            "G - T^+ B^perp^T A M",
+            &case,
+        );
+        close(
+            r(&st.h - (eye(n - m) - &t * &tp) * &bam, bam.norm()),
+            "H - (I - J) B^perp^T A M",
+            &case,
+        );
+        close(
+            r(&st.a32 - (&st.g + &st.u * &st.h), st.a32.norm()),
+            "A32 - (G + U H)",
+            &case,
+        );
         // 4. K is a left inverse of T (2.48); F lies in null(B^T) and range(C^T); N_2 = K B^perp^T.
         close(r(&st.k * &t - eye(n - p), 1.0), "K T - I", &case);
-        close(r(b.transpose() * &st.f, b.norm() * st.f.norm()), "B^T F", &case);
-        close(r(st.m.transpose() * &st.f, st.f.norm()), "M^T F (F in range(C^T))", &case);
-        close(r(&st.n2 - &st.k * &st.b_perp_t, st.n2.norm()), "N_2 - K B^perp^T", &case);
+        close(
+            r(b.transpose() * &st.f, b.norm() * st.f.norm()),
+            "B^T F",
+            &case,
+        );
+        close(
+            r(st.m.transpose() * &st.f, st.f.norm()),
+            "M^T F (F in range(C^T))",
+            &case,
+        );
+        close(
+            r(&st.n2 - &st.k * &st.b_perp_t, st.n2.norm()),
+            "N_2 - K B^perp^T",
+            &case,
+        );
         // 5. Xi^-1 B = [I; 0] and C Xi = [Cbar 0] (2.27); N = N_0 Xi^-1 annihilates B.
         let xi_inv = st.xi.clone().try_inverse().unwrap();
         let mut ib = nalgebra::DMatrix::zeros(n, m);
         ib.view_mut((0, 0), (m, m)).copy_from(&eye(m));
         close(r(&xi_inv * b - ib, 1.0), "Xi^-1 B - [I; 0]", &case);
-        close(r((c * &st.xi).columns(p, n - p).into_owned(), c.norm()), "C Xi right block", &case);
+        close(
+            r((c * &st.xi).columns(p, n - p).into_owned(), c.norm()),
+            "C Xi right block",
+            &case,
+        );
         close(r(&st.n * b, b.norm()), "N B", &case);
         // 6. X12^T N_1 B_cmd has full rank (Remark 4).
         let t6 = st.x12.transpose() * &st.n1 * bc;
-        assert!(t6.clone().svd(false, false).singular_values.min() > 1e-12, "{case}: X12^T N_1 B_cmd = {t6}");
+        assert!(
+            t6.clone().svd(false, false).singular_values.min() > 1e-12,
+            "{case}: X12^T N_1 B_cmd = {t6}"
+        );
         // 7-8. X > 0 and (2.43) holds strictly with the certified Q_x.
         assert!(d.inner.x.symmetric_eigenvalues().min() > 0.0, "{case}");
         assert!(d.inner.x_condition < 0.0, "{case}: {}", d.inner.x_condition);
         // 9. P_x of (2.24) is positive definite and satisfies (2.16).
         let cs = &d.inner.s1 * c;
-        close(r(&d.inner.p_x * b - cs.transpose(), cs.norm()), "P_x B - (S_1 C)^T", &case);
+        close(
+            r(&d.inner.p_x * b - cs.transpose(), cs.norm()),
+            "P_x B - (S_1 C)^T",
+            &case,
+        );
         // 10. The LMI holds (checked in `inner_certificates_hold_for_all_thesis_examples`).
         assert!(d.inner.lmi.max_eig < 0.0, "{case}");
     }

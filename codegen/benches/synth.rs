@@ -1,5 +1,6 @@
-//! Inner-loop synthesis time per subsystem of the shipped specs: assumptions, LQR, the 10-step
-//! procedure, the LMI, the certificate and the margins (`synthesize_subsystem` end to end).
+//! Synthesis time per subsystem of the shipped specs, `synthesize_subsystem` end to end:
+//! assumptions, LQR, the 10-step procedure and its LMI, margins, and where the subsystem has them
+//! the outer loop (forward-loop LQR, X_D SDPs, L_g LMI) and the limiters, and the certificate.
 //! Run with `cargo bench -p hac-codegen --bench synth`; set OPENBLAS_NUM_THREADS=1 (hac.sh does)
 //! so that the tiny SDPs are not timed against OpenBLAS's thread start-up.
 

@@ -1772,22 +1772,24 @@ impl<'s> Lowerer<'s> {
                         .map(Choice::Given)
                 }
                 "k_r" => {
+                    // (3.91)-(3.92): B_bar k_r adds to B_bar_m, so k_r maps outer commands
+                    // to inner ones (n_e x n_eg), and R_lim weights K_lim's n_eg rows.
                     k_r = self.sized(
                         x,
                         "k_r",
                         ne,
-                        ne,
-                        "one row and column per inner regulated output",
-                        true,
+                        n_eg,
+                        "inner regulated outputs by outer regulated outputs",
+                        ne == n_eg,
                     )
                 }
                 _ => {
                     r_lim = self.sized(
                         x,
                         "R_lim",
-                        ne,
-                        ne,
-                        "one row and column per inner regulated output",
+                        n_eg,
+                        n_eg,
+                        "one row and column per outer regulated output",
                         true,
                     )
                 }

@@ -19,6 +19,42 @@ pub struct Check {
     pub note: Option<String>,
 }
 
+impl Check {
+    /// NaN never holds; an infinite value holds when the comparison does (the spectral abscissa
+    /// of an empty matrix is -inf < 0).
+    pub(crate) fn new(
+        name: impl Into<String>,
+        source: &'static str,
+        value: f64,
+        relation: &'static str,
+        bound: f64,
+        hard: bool,
+    ) -> Check {
+        let holds = !value.is_nan()
+            && match relation {
+                "<" => value < bound,
+                "<=" => value <= bound,
+                ">" => value > bound,
+                _ => value >= bound,
+            };
+        Check {
+            name: name.into(),
+            source,
+            value,
+            relation,
+            bound,
+            holds,
+            hard,
+            note: None,
+        }
+    }
+
+    pub(crate) fn with_note(mut self, note: impl Into<String>) -> Check {
+        self.note = Some(note.into());
+        self
+    }
+}
+
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Certificate {
     pub checks: Vec<Check>,
@@ -42,7 +78,7 @@ impl Certificate {
         self.checks.iter().filter(|c| !c.hard && !c.holds)
     }
 
-    fn push(&mut self, c: Check) {
+    pub fn push(&mut self, c: Check) {
         self.checks.push(c);
     }
 
@@ -55,26 +91,10 @@ impl Certificate {
         bound: f64,
         hard: bool,
     ) {
-        let holds = value.is_finite()
-            && match relation {
-                "<" => value < bound,
-                "<=" => value <= bound,
-                ">" => value > bound,
-                _ => value >= bound,
-            };
-        self.push(Check {
-            name,
-            source,
-            value,
-            relation,
-            bound,
-            holds,
-            hard,
-            note: None,
-        });
+        self.push(Check::new(name, source, value, relation, bound, hard));
     }
 
-    /// `value < bound`; a non-finite value never holds.
+    /// `value < bound`.
     pub fn less(
         &mut self,
         name: impl Into<String>,

@@ -49,6 +49,22 @@ pub enum SynthError {
         #[source]
         source: Box<LmiError>,
     },
+    /// The outer-loop design of chapter 3 failed (a case or condition of Theorem 5, an LMI, ...).
+    #[error("subsystem `{subsystem}`: outer loop: {source}")]
+    Outer {
+        subsystem: String,
+        span: Span,
+        #[source]
+        source: Box<crate::synth::outer::OuterError>,
+    },
+    #[error("subsystem `{subsystem}`: limiter `{limiter}`: {source}")]
+    Limiter {
+        subsystem: String,
+        span: Span,
+        limiter: String,
+        #[source]
+        source: Box<crate::synth::limiter::LimiterError>,
+    },
     /// The final matrices fail a hard condition of the theorem: no design is produced.
     #[error("subsystem `{subsystem}`: the certificate fails: {}", failed.iter().map(|c| format!("{} ({} {} {})", c.name, fmt_num(c.value), c.relation, fmt_num(c.bound))).collect::<Vec<_>>().join("; "))]
     Certificate {
@@ -66,6 +82,8 @@ impl SynthError {
             | SynthError::Knob { span, .. }
             | SynthError::Numeric { span, .. }
             | SynthError::Lmi { span, .. }
+            | SynthError::Outer { span, .. }
+            | SynthError::Limiter { span, .. }
             | SynthError::Certificate { span, .. } => *span,
         }
     }
@@ -78,6 +96,8 @@ impl SynthError {
             SynthError::Knob { .. } => "hac::knob",
             SynthError::Numeric { .. } => "hac::numeric",
             SynthError::Lmi { .. } => "hac::lmi",
+            SynthError::Outer { .. } => "hac::outer",
+            SynthError::Limiter { .. } => "hac::limiter",
             SynthError::Certificate { .. } => "hac::certificate",
         }
     }

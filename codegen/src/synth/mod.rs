@@ -9,8 +9,10 @@ pub mod assumptions;
 pub mod certificate;
 pub mod error;
 pub mod inner;
+pub mod limiter;
 pub mod lmi;
 pub mod margins;
+pub mod outer;
 
 use nalgebra::{Complex, DMatrix};
 
@@ -37,6 +39,10 @@ pub struct SubsystemDesign {
     pub assumptions: AssumptionReport,
     pub inner: InnerDesign,
     pub margins: Margins,
+    /// The outer loop (thesis ch. 3), when the subsystem has one.
+    pub outer: Option<outer::OuterDesign>,
+    /// Each limiter of the spec, by name (Sec. 3.6).
+    pub limiters: Vec<(String, limiter::LimiterDesign)>,
     /// Eigenvalues of the nominal loops, for the report.
     pub modes: Modes,
     pub certificate: Certificate,
@@ -100,20 +106,85 @@ pub fn synthesize_subsystem(sub: &Subsystem) -> Result<SubsystemDesign, SynthErr
     let plant = assumptions::augment(sub);
     let report = assumptions::check(sub, &plant)?;
     let inner = inner::design(sub, &plant)?;
-    let (certificate, modes) = certify_inner(sub, &plant, &inner);
+    let (mut certificate, modes) = certify_inner(sub, &plant, &inner);
+    let fail = |failed: Vec<Check>| SynthError::Certificate {
+        subsystem: sub.name.clone(),
+        span: sub.name_span,
+        failed,
+    };
     let failed = certificate.failed_hard();
     if !failed.is_empty() {
-        return Err(SynthError::Certificate {
-            subsystem: sub.name.clone(),
-            span: sub.name_span,
-            failed,
-        });
+        return Err(fail(failed));
     }
     let margins = Margins::compute(&plant, &inner).map_err(|source| SynthError::Knob {
         subsystem: sub.name.clone(),
         span: sub.name_span,
         message: format!("stability margins: {source}"),
     })?;
+    let outer = match outer_input(sub, &plant, &inner) {
+        Some(input) => {
+            let o = outer::design_outer(&input).map_err(|source| SynthError::Outer {
+                subsystem: sub.name.clone(),
+                span: sub.name_span,
+                source: Box::new(source),
+            })?;
+            for c in &o.checks {
+                certificate.push(Check {
+                    name: format!("outer: {}", c.name),
+                    ..c.clone()
+                });
+            }
+            Some(o)
+        }
+        None => None,
+    };
+    let mut limiters = Vec::new();
+    if let Some(o) = &outer {
+        let n = plant.a.nrows();
+        let n_bar = o.dims.n_bar();
+        for lim in &sub.limiters {
+            let err = |source: limiter::LimiterError| SynthError::Limiter {
+                subsystem: sub.name.clone(),
+                span: sub.name_span,
+                limiter: lim.name.clone(),
+                source: Box::new(source),
+            };
+            let mut limits = Vec::new();
+            for ls in &lim.limits {
+                // Reference-model state xbar_m = [x_m; x_gm; x_fm]; x_m starts with the inner states.
+                let index = match ls.index {
+                    hac_dsl::spec::StateRef::Inner(i) => i,
+                    hac_dsl::spec::StateRef::Outer(i) => n + i,
+                };
+                limits.push(
+                    limiter::Limit::state(&ls.state, index, n_bar, ls.inside, ls.outside)
+                        .map_err(err)?,
+                );
+            }
+            let d = limiter::design_limiter_for(
+                o,
+                &inner.l,
+                &plant.c,
+                &inner.p_x,
+                lim.q_bar.given(),
+                &lim.k_r,
+                &lim.r_lim,
+                &limits,
+            )
+            .map_err(err)?;
+            for c in &d.checks {
+                certificate.push(Check {
+                    name: format!("limiter {}: {}", lim.name, c.name),
+                    ..c.clone()
+                });
+            }
+            limiters.push((lim.name.clone(), d));
+        }
+    }
+    let failed = certificate.failed_hard();
+    if !failed.is_empty() {
+        return Err(fail(failed));
+    }
     Ok(SubsystemDesign {
         name: sub.name.clone(),
         dims: sub.dims(),
@@ -121,9 +192,43 @@ pub fn synthesize_subsystem(sub: &Subsystem) -> Result<SubsystemDesign, SynthErr
         assumptions: report,
         inner,
         margins,
+        outer,
+        limiters,
         modes,
         certificate,
         certified: Certified(()),
+    })
+}
+
+/// The outer-loop problem of a subsystem with its inner design, when it has an outer loop.
+pub fn outer_input<'a>(
+    sub: &'a Subsystem,
+    plant: &'a Augmented,
+    inner: &'a InnerDesign,
+) -> Option<outer::OuterInput<'a>> {
+    let (po, od) = (plant.outer.as_ref()?, sub.design.outer.as_ref()?);
+    Some(outer::OuterInput {
+        a: &plant.a,
+        b: &plant.b,
+        b_cmd: &plant.b_cmd,
+        c: &plant.c,
+        k_x: &inner.k_x,
+        s1: &inner.s1,
+        p_x: &inner.p_x,
+        l: &inner.l,
+        n: &inner.steps.n,
+        m: &inner.steps.m,
+        x: &inner.x,
+        b_d: &po.b_d,
+        b_g: &po.b_g,
+        a_g: &po.a_g,
+        c_g: &po.c_g,
+        c_gz: &po.c_gz,
+        q_f: &od.q,
+        r_f: &od.r,
+        x_d: od.x_d.given(),
+        p_lambda: od.p_lambda.given(),
+        q_g: od.q_g.given(),
     })
 }
 

@@ -1,0 +1,1650 @@
+//! The outer loop of thesis ch. 3: the forward-loop reference model (3.16)-(3.18), the assembled
+//! reference model (3.13)-(3.14), and the outer-loop gains `S_g`, `L_g`, `L_y` of Sec. 3.1-3.5,
+//! with a certificate that re-checks the stability argument (3.83)-(3.88) on the final matrices.
+//!
+//! The entry points take plain matrices ([`OuterInput`]): the augmented inner plant (2.4), the
+//! inner design (`K_x`, `S_1`, `P_x`, `L` and the `N`, `M`, `X` of Sec. 2.2.2) and the
+//! kinematics (1.4) with the coupling `B_d = [B_gd; 0]` of (3.1).
+//!
+//! # Corrected formulas (THESIS-NOTES A)
+//! The proof needs the cross term of (3.87) to vanish:
+//!
+//! ```text
+//!     (B_g + L_y C)^T P_g + P_x (B_cmd S_g C_g + B_d) = 0.
+//! ```
+//!
+//! The printed (3.23)/(3.25), (3.27), (3.34)/(3.40), (3.35) and (3.82) drop the `P_x` in front of
+//! `B_d`. Left-multiplying the equation by `M^T` (`C M = 0`, `M^T P_x = M^T N^T X N` by (2.24))
+//! and right-multiplying by `Pi_B = C_g^{T perp}` gives what is implemented:
+//!
+//! ```text
+//!   Pi_A = M^T B_g^T,  Pi_B = C_g^{T perp},  Pi_C = -M^T P_x B_d Pi_B                 (3.40)
+//!   S_g  = -(M^T P_x B_cmd)^{-1 | -1 right} M^T (B_g^T P_g + P_x B_d) C_g^{-1 right}  (3.35), (3.38)
+//!   L_y  = -(B_g + P_g^{-1} (B_cmd S_g C_g + B_d)^T P_x) C^{-1 right}                  (3.82)
+//! ```
+//!
+//! (`M^T P_x B_cmd` is the thesis's `M^T N^T X N B_cmd` when `P_x` is (2.24); the certificate
+//! reports the difference.) [`Formulas::Printed`] gives the printed forms, so that a test can show
+//! that they fail the cross-term certificate when `B_d != 0` (pendulum).
+//!
+//! # The non-strict case (Remarks 12, 13, 16; THESIS-NOTES C)
+//! When (3.76)/(3.81) hold only with equality (pendulum, 747, GHV longitudinal), some directions
+//! of `ker C_g` have `e^T He(P_g A_g) e = 0` whatever `L_g` is. There `Q_g` must vanish too, and
+//! `L_g` is found by the partial LMI (`synth::lmi::solve_crm_gain_partial`): `W T_2 = 0` on those
+//! directions `T_2`, `W < 0` on their complement, with `W = He(P_g (A_g + L_g C_g)) + Q_g`. The
+//! Lyapunov argument then gives `e_gy -> 0`, not `e_g -> 0` (Remark 16); the design says so in its
+//! notes.
+//!
+//! # `X_D` chosen automatically
+//! `X_D12 = P_A Pi_C P_B^T` (3.53) is fixed; a user's `X_D` is kept with that block replaced.
+//! Otherwise, with `B_d != 0`, the free blocks of (3.72) come from two small SDPs on
+//! `P_g = P^{-1} X_D P^{-T}` (clarabel): stage 1 finds the smallest condition number `kappa*` any
+//! admissible `P_g` has (homogenised, so the limit `X_D -> infinity` is included), stage 2 the
+//! smallest `P_g` (in `lambda_max`) with `cond(P_g) <= 2 kappa*`, both subject to (3.71) (Case i
+//! with a decay rate of half the spectral abscissa of `Pbar_22`; Case ii with half the margin of
+//! (3.81)). The scale matters because `S_g` grows with `P_g`. With `B_d = 0`:
+//! `blockdiag(I, X22, I)`, `X22` from the Lyapunov form of (3.71) in Case i.
+//!
+//! # `Q_g` chosen automatically
+//! The directions are classified by the generalised eigenvalues `rho_i` of
+//! `(Pi_B^T He(P_g A_g) Pi_B, Pi_B^T P_g Pi_B)` (decay rates of `e_g^T P_g e_g` on `ker C_g`, in
+//! 1/s, independent of the units of the states): `rho_i >= -tol` vanish, and `T_2` is their span.
+//! With `G = Pi_B^T P_g Pi_B`, `V` the `G`-orthonormal eigenvectors and
+//! `D = G V diag(w_i) V^T G`,
+//!
+//! ```text
+//!     Q_g = w P_g - P_g Pi_B G^{-1} (w G - D) G^{-1} Pi_B^T P_g,
+//!     w = |alpha(Abar_m)|,   w_i = 0 (vanishing),  min(w, |rho_i| / 2) (strict).
+//! ```
+//!
+//! So `Pi_B^T Q_g Pi_B = D`: on `ker C_g` the required decay is at most half of what `A_g` offers
+//! there (and zero on `T_2`, so `Q_g T_2 = 0`), off it the slowest reference-model rate `w`, which
+//! `L_g` provides. `Q_g >= 0` (a `P_g`-weighted projection plus `D`); with no vanishing direction
+//! and `w_i = w` it is `w P_g`.
+//!
+//! # The nominal closed loop
+//! State `[x; x_g; x_m; x_gm; x_fm]` (plant (3.1) with `Lambda = I`, `Psi = 0`, kinematics (1.4),
+//! inner reference model (3.2), outer reference model (3.4), forward loop (3.16)), with
+//! `u = K_x^T x_m`, `z_p,cmd = r + S_g e_gy` (3.19), `r = Kbar^T xbar_m` (3.16) and the command
+//! `z_g,cmd` as input. In the error coordinates `(e_x, e_g)` it is block triangular with
+//! (3.83) and `Abar_m`, so its spectrum is theirs together; the matrix is assembled in plant
+//! coordinates and its eigenvalues taken directly.
+
+mod sdp;
+mod xd;
+
+#[cfg(test)]
+pub(crate) mod fixture;
+#[cfg(test)]
+mod tests;
+
+use nalgebra::{Complex, DMatrix};
+use thiserror::Error;
+
+use crate::numeric::{self, NumericError};
+use crate::synth::lmi::{self, CrmGain, CrmLmi, LmiError, LmiOptions, PartialCrmGain};
+
+pub use xd::XdSource;
+use xd::{abscissa, he, norm2, sym, F371};
+
+/// Dense matrix type of the synthesis.
+pub type Mat = DMatrix<f64>;
+
+/// Everything the outer-loop design needs, as plain matrices. Shapes (thesis symbols): `A` n x n,
+/// `B` n x m, `B_cmd` n x n_ep, `C` p x n, `K_x` n x m, `S_1` m x p, `P_x` n x n, `L` n x p,
+/// `N` (n - m) x n, `M` n x (n - p), `X` (n - m) x (n - m), `B_d` n x n_g, `B_g` n_g x n,
+/// `A_g` n_g x n_g, `C_g` p_g x n_g, `C_gz` n_eg x n_g, `Q_f` (n + n_g + n_eg) square,
+/// `R_f` n_ep x n_ep, `X_D`, `P_Lambda`, `Q_g` n_g x n_g.
+#[derive(Debug, Clone, Copy)]
+pub struct OuterInput<'a> {
+    pub a: &'a Mat,
+    pub b: &'a Mat,
+    pub b_cmd: &'a Mat,
+    pub c: &'a Mat,
+    pub k_x: &'a Mat,
+    pub s1: &'a Mat,
+    pub p_x: &'a Mat,
+    pub l: &'a Mat,
+    pub n: &'a Mat,
+    pub m: &'a Mat,
+    pub x: &'a Mat,
+    pub b_d: &'a Mat,
+    pub b_g: &'a Mat,
+    pub a_g: &'a Mat,
+    pub c_g: &'a Mat,
+    pub c_gz: &'a Mat,
+    pub q_f: &'a Mat,
+    pub r_f: &'a Mat,
+    /// `None`: see "`X_D` chosen automatically" above.
+    pub x_d: Option<&'a Mat>,
+    /// `None`: `P_A = (Pi_A Pi_A^T)^{-1/2}`, `P_B = I`, `P_N = I`.
+    pub p_lambda: Option<&'a Mat>,
+    /// `None`: see "`Q_g` chosen automatically" above.
+    pub q_g: Option<&'a Mat>,
+}
+
+/// Which formulas for `Pi_C`, `S_g`, `L_y`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Formulas {
+    /// With the `P_x` in front of `B_d` (THESIS-NOTES A). The default.
+    #[default]
+    Corrected,
+    /// As printed: (3.40) `Pi_C = -M^T B_d Pi_B`, (3.35) with `M^T N^T X N B_cmd` and
+    /// `M^T (B_g^T P_g + B_d)`, (3.82) with `P_g^{-1} B_d^T`. Coincides with the corrected forms
+    /// when `B_d = 0`.
+    Printed,
+}
+
+/// Options of the outer-loop design.
+#[derive(Debug, Clone)]
+pub struct OuterOptions {
+    pub formulas: Formulas,
+    /// Options of the `L_g` LMI (3.26).
+    pub lmi: LmiOptions,
+    /// A user-given forward-loop gain `Kbar` ((n + n_g + n_eg) x n_ep, (3.17)) instead of the LQR.
+    pub forward_gain: Option<Mat>,
+    /// Relative tolerance of the strict / non-strict decisions (Theorem 5, the vanishing
+    /// directions of (3.42)). Default 1e-9.
+    pub strict_tol: f64,
+    /// Bound of the relative cross-term residual. Default 1e-9.
+    pub cross_term_tol: f64,
+    /// Largest accepted `cond(P_g)` (the LMI solver refuses worse). Default 1e12.
+    pub max_cond_p_g: f64,
+}
+
+impl Default for OuterOptions {
+    fn default() -> Self {
+        OuterOptions {
+            formulas: Formulas::Corrected,
+            lmi: LmiOptions::default(),
+            forward_gain: None,
+            strict_tol: 1e-9,
+            cross_term_tol: 1e-9,
+            max_cond_p_g: 1e12,
+        }
+    }
+}
+
+/// Dimensions in the thesis's symbols.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct OuterDims {
+    pub n: usize,
+    pub m: usize,
+    pub p: usize,
+    pub n_ep: usize,
+    pub n_g: usize,
+    pub p_g: usize,
+    pub n_eg: usize,
+    /// `n_f = n_eg` (3.16).
+    pub n_f: usize,
+}
+
+impl OuterDims {
+    /// Size of the reference-model state `xbar_m = [x_m; x_gm; x_fm]`.
+    pub fn n_bar(&self) -> usize {
+        self.n + self.n_g + self.n_f
+    }
+}
+
+/// The size cases of Sec. 3.1.3.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OuterCase {
+    /// `n - p = n_ep`: `M^T P_x B_cmd` square, (3.35).
+    I,
+    /// `n - p < n_ep`: `M^T P_x B_cmd` wide, right inverse, (3.38).
+    II,
+}
+
+/// Strictness of a condition.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Strictness {
+    Strict,
+    NonStrict,
+    Failing,
+}
+
+/// Which route of Sec. 3.2.4 makes (3.42) hold.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Theorem5Route {
+    /// `n_g = p_g`: `C_g` has full column rank, (3.42) is empty.
+    Vacuous,
+    /// Case i: `Pbar_22` Hurwitz, (3.76) strict.
+    StablePbar22,
+    /// Case ii: `Pbar_22` not Hurwitz, (3.81) strict.
+    CrossTerm381,
+    /// (3.76) and (3.81) hold with equality (Remarks 12, 13, 16).
+    NonStrict,
+}
+
+/// Theorem 5's conditions with the numbers that decided them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Theorem5 {
+    pub n_minus_p: usize,
+    pub n_ep: usize,
+    pub n_g: usize,
+    pub p_g: usize,
+    /// Rank of `[Pi_A; Pi_B^T]` (3.44) and its shape; full means `rank = rows <= cols`.
+    pub rank_344: usize,
+    pub shape_344: (usize, usize),
+    /// Smallest singular value of (3.44) relative to the largest.
+    pub sigma_344: f64,
+    /// (3.76): spectral abscissa of `Pbar_22` (3.74) (1/s; `Pbar` is similar to `A_g^T`), and
+    /// the eigenvalues.
+    pub cond_376: f64,
+    pub eig_376: Vec<Complex<f64>>,
+    /// (3.81): `lambda_max(He(Pbar_21 X_D12))` (3.77) with this design's `P_A`, `P_B` (its sign is
+    /// independent of them, Lemma 7).
+    pub cond_381: f64,
+    /// Tolerances the two were compared with.
+    pub tol_376: f64,
+    pub tol_381: f64,
+    pub strictness: Strictness,
+    pub route: Theorem5Route,
+}
+
+/// The forward loop (3.16)-(3.18) and the assembled reference model (3.13)-(3.14).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ForwardLoop {
+    /// `Kbar = [D_f3 D_f2 C_fm]^T` (3.17), `(n + n_g + n_f) x n_ep`.
+    pub k_bar: Mat,
+    /// `Abar` of (3.11) with `A_fm = 0`, `B_f2 = -C_gz`, `B_f3 = 0` (THESIS-NOTES C).
+    pub a_bar: Mat,
+    /// `Bbar = [B_cmd; 0; 0]`.
+    pub b_bar: Mat,
+    /// `Bbar_m = Bbar_cmd = [0; 0; I]` (`B_f1 = I`, `D_f1 = 0`).
+    pub b_bar_m: Mat,
+    /// `Abar_m = Abar + Bbar Kbar^T` (3.14).
+    pub a_bar_m: Mat,
+    pub eigenvalues: Vec<Complex<f64>>,
+    pub spectral_abscissa: f64,
+    /// Relative Riccati residual of the LQR; `None` for a user-given `Kbar`.
+    pub lqr_residual: Option<f64>,
+}
+
+impl ForwardLoop {
+    /// `D_f3` (n_ep x n), `D_f2` (n_ep x n_g), `C_fm` (n_ep x n_f) of (3.17).
+    pub fn blocks(&self, d: &OuterDims) -> (Mat, Mat, Mat) {
+        let kt = self.k_bar.transpose();
+        (
+            kt.columns(0, d.n).into_owned(),
+            kt.columns(d.n, d.n_g).into_owned(),
+            kt.columns(d.n + d.n_g, d.n_f).into_owned(),
+        )
+    }
+}
+
+/// How `L_g` was obtained.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LgSolve {
+    /// The strict LMI (3.26).
+    Strict(CrmGain),
+    /// The partial LMI of the non-strict case.
+    Partial(PartialCrmGain),
+}
+
+/// The nominal closed loop (see the module docs for the state).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ClosedLoop {
+    /// Blocks of the state vector in order, with their sizes.
+    pub layout: Vec<(&'static str, usize)>,
+    pub a: Mat,
+    /// Input matrix of `z_g,cmd`.
+    pub b: Mat,
+    pub eigenvalues: Vec<Complex<f64>>,
+    pub spectral_abscissa: f64,
+    /// The error dynamics (3.83) with `Psi = 0`.
+    pub error_eigenvalues: Vec<Complex<f64>>,
+    pub error_spectral_abscissa: f64,
+}
+
+/// One certificate entry: a condition with its measured value and bound.
+pub use crate::synth::certificate::Check;
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct OuterDesign {
+    pub dims: OuterDims,
+    pub formulas: Formulas,
+    pub forward: ForwardLoop,
+    pub case: OuterCase,
+    pub theorem5: Theorem5,
+    /// (3.40) (`Pi_C` as selected by [`Formulas`]).
+    pub pi_a: Mat,
+    pub pi_b: Mat,
+    pub pi_c: Mat,
+    /// Blocks of `P_Lambda` (3.47) and whether they were given.
+    pub p_a: Mat,
+    pub p_b: Mat,
+    pub p_n: Mat,
+    pub p_lambda_given: bool,
+    /// `P` (3.48) and `Pbar = P A_g^T P^{-1}` (3.60).
+    pub p: Mat,
+    pub p_bar: Mat,
+    /// `X_D` (3.72) with `X_D12` from (3.53).
+    pub x_d: Mat,
+    pub x_d_source: XdSource,
+    /// `P_g` (3.50) and its condition number.
+    pub p_g: Mat,
+    pub p_g_cond: f64,
+    /// Generalised eigenvalues of `(Pi_B^T He(P_g A_g) Pi_B, Pi_B^T P_g Pi_B)`, ascending (1/s).
+    pub outer_rates: Vec<f64>,
+    /// `T_2` (n_g x k): directions of `ker C_g` where (3.42) is not strict; empty when strict.
+    pub vanishing: Mat,
+    pub q_g: Mat,
+    pub q_g_given: bool,
+    /// (3.35)/(3.38).
+    pub s_g: Mat,
+    /// From (3.26).
+    pub l_g: Mat,
+    pub l_g_solve: LgSolve,
+    /// (3.82).
+    pub l_y: Mat,
+    pub a_g_lg_eigenvalues: Vec<Complex<f64>>,
+    /// The plant matrices of the outer loop, kept for the report and the runtime.
+    pub b_d: Mat,
+    pub b_g: Mat,
+    pub a_g: Mat,
+    pub c_g: Mat,
+    pub c_gz: Mat,
+    pub closed_loop: ClosedLoop,
+    /// Relative cross-term residual (the number behind the certificate's first check).
+    pub cross_term_residual: f64,
+    pub checks: Vec<Check>,
+    pub notes: Vec<String>,
+}
+
+impl OuterDesign {
+    /// `Lbar_y = [L; L_y; 0]` of (3.11), for the limiter's bound (3.107).
+    pub fn l_bar_y(&self, l: &Mat) -> Mat {
+        let d = &self.dims;
+        let mut out = Mat::zeros(d.n_bar(), l.ncols());
+        if l.nrows() == d.n && self.l_y.ncols() == l.ncols() {
+            out.view_mut((0, 0), (d.n, l.ncols())).copy_from(l);
+            out.view_mut((d.n, 0), (d.n_g, l.ncols()))
+                .copy_from(&self.l_y);
+        }
+        out
+    }
+
+    /// `Lbar_g = [0; L_g; 0]` of (3.11).
+    pub fn l_bar_g(&self) -> Mat {
+        let d = &self.dims;
+        let mut out = Mat::zeros(d.n_bar(), d.p_g);
+        out.view_mut((d.n, 0), (d.n_g, d.p_g)).copy_from(&self.l_g);
+        out
+    }
+
+    /// The failing hard checks.
+    pub fn failed_hard(&self) -> Vec<Check> {
+        self.checks
+            .iter()
+            .filter(|c| c.hard && !c.holds)
+            .cloned()
+            .collect()
+    }
+}
+
+/// Why no certified outer loop could be designed. Every variant carries the numbers.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum OuterError {
+    #[error("{what}: expected {}x{}, found {}x{}", expected.0, expected.1, found.0, found.1)]
+    DimensionMismatch {
+        what: &'static str,
+        expected: (usize, usize),
+        found: (usize, usize),
+    },
+
+    #[error("{what} has a non-finite entry {value} at ({row}, {col})")]
+    NonFinite {
+        what: &'static str,
+        row: usize,
+        col: usize,
+        value: f64,
+    },
+
+    #[error("{what} must be symmetric; relative asymmetry {asymmetry:e}")]
+    NotSymmetric { what: &'static str, asymmetry: f64 },
+
+    #[error(
+        "M must be an orthonormal basis of ker C (M = C^T perp of Sec. 2.2.1): relative ||C M|| \
+         = {c_m:e}, ||M^T M - I|| = {orthonormality:e}"
+    )]
+    NotAnnihilator { c_m: f64, orthonormality: f64 },
+
+    #[error("{what} ({rows}x{cols}) must have full row rank, its rank is {rank}")]
+    RankDeficient {
+        what: &'static str,
+        rows: usize,
+        cols: usize,
+        rank: usize,
+    },
+
+    #[error(
+        "Case III of Sec. 3.1.3 (n - p = {n_minus_p} > n_ep = {n_ep}): M^T N^T X N B_cmd is tall, \
+         S_g has not the degrees of freedom to satisfy (3.30); Theorem 5 needs n - p <= n_ep \
+         (regulate more inner outputs or measure more inner states)"
+    )]
+    CaseIII { n_minus_p: usize, n_ep: usize },
+
+    #[error(
+        "n - p = {n_minus_p} >= n_g = {n_g}: this is the case of Appendix C (Lemma 5, Remark 14), \
+         which is not implemented; Theorem 5 as implemented needs n - p < n_g"
+    )]
+    AppendixC { n_minus_p: usize, n_g: usize },
+
+    #[error(
+        "the rank condition (3.44) fails: [Pi_A; Pi_B^T] = [M^T B_g^T; C_g^T perp T] is \
+         {rows}x{cols} with rank {rank} (needs full row rank {rows} <= n_g = {cols}); relative \
+         smallest singular value {sigma:e}. The outer measurements must carry information beyond \
+         integrals of the inner ones (Sec. 3.2.1)"
+    )]
+    RankCondition344 {
+        rows: usize,
+        cols: usize,
+        rank: usize,
+        sigma: f64,
+    },
+
+    #[error(
+        "M^T P_x B_cmd ({rows}x{cols}, = M^T N^T X N B_cmd) must have full row rank (Lemma 1, \
+         Remark 4: X12^T N_1 B_cmd full rank); its rank is {rank}, relative smallest singular \
+         value {sigma:e}"
+    )]
+    Lemma1 {
+        rows: usize,
+        cols: usize,
+        rank: usize,
+        sigma: f64,
+    },
+
+    #[error(
+        "Theorem 5 fails: (3.76) the spectral abscissa of Pbar_22 is {cond_376:e} (must be < 0, \
+         or = 0 within {tol_376:e} for the non-strict case), and (3.81) lambda_max(He(Pbar_21 \
+         X_D12)) is {cond_381:e} (must be < 0 when Pbar_22 is not Hurwitz, tolerance \
+         {tol_381:e}): no P_g satisfies (3.41)-(3.42)"
+    )]
+    Theorem5 {
+        cond_376: f64,
+        cond_381: f64,
+        tol_376: f64,
+        tol_381: f64,
+    },
+
+    #[error("P_Lambda (3.47): {reason}")]
+    PLambda { reason: String },
+
+    #[error(
+        "X_D with X_D12 from (3.53) is not positive definite: lambda_min(X_D) = {min_eig:e} \
+         (user X_D12 {user_x12:e} replaced by {x12:e}); enlarge X_D11/X_D22 or use X_D = auto"
+    )]
+    XdNotPositiveDefinite {
+        min_eig: f64,
+        user_x12: f64,
+        x12: f64,
+    },
+
+    #[error(
+        "the automatic choice of X_D (SDP, lower bound {lower_bound:e} on lambda_min(P_g)) \
+         failed: solver status {status} after {iterations} iterations"
+    )]
+    XdAuto {
+        status: String,
+        iterations: u32,
+        lower_bound: f64,
+    },
+
+    #[error(
+        "P_g (3.50) is not usable: lambda_min = {min_eig:e}, cond = {cond:e} (must be > 0 and \
+         <= {max_cond:e})"
+    )]
+    PgConditioning {
+        min_eig: f64,
+        cond: f64,
+        max_cond: f64,
+    },
+
+    #[error(
+        "(3.42) fails for the chosen P_g: the largest rate of Pi_B^T He(P_g A_g) Pi_B relative to \
+         P_g is {rate:e} 1/s (must be <= {tol:e})"
+    )]
+    Condition342 { rate: f64, tol: f64 },
+
+    #[error("{step}: {source}")]
+    Lmi {
+        step: &'static str,
+        #[source]
+        source: LmiError,
+    },
+
+    #[error("{step}: {source}")]
+    Numeric {
+        step: &'static str,
+        #[source]
+        source: NumericError,
+    },
+
+    #[error(
+        "the outer-loop certificate fails: {}",
+        failed.iter().map(|c| format!("{} = {:e} (needs {} {:e})", c.name, c.value, c.relation, c.bound)).collect::<Vec<_>>().join("; ")
+    )]
+    CertificateFailed {
+        failed: Vec<Check>,
+        /// The uncertified design, for inspection.
+        design: Box<OuterDesign>,
+    },
+}
+
+pub(crate) fn num(step: &'static str) -> impl Fn(NumericError) -> OuterError {
+    move |source| OuterError::Numeric { step, source }
+}
+
+fn shape(what: &'static str, m: &Mat, r: usize, c: usize) -> Result<(), OuterError> {
+    if m.shape() != (r, c) {
+        return Err(OuterError::DimensionMismatch {
+            what,
+            expected: (r, c),
+            found: m.shape(),
+        });
+    }
+    for j in 0..m.ncols() {
+        for i in 0..m.nrows() {
+            let v = m[(i, j)];
+            if !v.is_finite() {
+                return Err(OuterError::NonFinite {
+                    what,
+                    row: i,
+                    col: j,
+                    value: v,
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+fn symmetric(what: &'static str, m: &Mat) -> Result<Mat, OuterError> {
+    let nrm = m.norm();
+    if nrm > 0.0 {
+        let asymmetry = (m - m.transpose()).norm() / nrm;
+        if asymmetry > 1e-8 {
+            return Err(OuterError::NotSymmetric { what, asymmetry });
+        }
+    }
+    Ok(sym(m))
+}
+
+fn rel(num: f64, den: f64) -> f64 {
+    if den > 0.0 {
+        num / den
+    } else if num == 0.0 {
+        0.0
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// `(lambda_min, lambda_max)`; `(inf, -inf)` for an empty matrix.
+fn sym_min_max(m: &Mat) -> Result<(f64, f64), OuterError> {
+    if m.nrows() == 0 {
+        return Ok((f64::INFINITY, f64::NEG_INFINITY));
+    }
+    numeric::symmetric_min_max(&sym(m)).map_err(num("symmetric eigenvalues"))
+}
+
+fn validate(inp: &OuterInput) -> Result<OuterDims, OuterError> {
+    let n = inp.a.nrows();
+    let m = inp.b.ncols();
+    let n_ep = inp.b_cmd.ncols();
+    let p = inp.c.nrows();
+    let n_g = inp.a_g.nrows();
+    let p_g = inp.c_g.nrows();
+    let n_eg = inp.c_gz.nrows();
+    let d = OuterDims {
+        n,
+        m,
+        p,
+        n_ep,
+        n_g,
+        p_g,
+        n_eg,
+        n_f: n_eg,
+    };
+    shape("A", inp.a, n, n)?;
+    shape("B", inp.b, n, m)?;
+    shape("B_cmd", inp.b_cmd, n, n_ep)?;
+    shape("C", inp.c, p, n)?;
+    if p > n || m > n {
+        return Err(OuterError::DimensionMismatch {
+            what: "C and B (p <= n and m <= n are needed)",
+            expected: (n, n),
+            found: (p, m),
+        });
+    }
+    shape("K_x", inp.k_x, n, m)?;
+    shape("S_1", inp.s1, m, p)?;
+    shape("P_x", inp.p_x, n, n)?;
+    shape("L", inp.l, n, p)?;
+    shape("N", inp.n, n - m, n)?;
+    shape("M", inp.m, n, n - p)?;
+    shape("X", inp.x, n - m, n - m)?;
+    shape("B_d", inp.b_d, n, n_g)?;
+    shape("B_g", inp.b_g, n_g, n)?;
+    shape("A_g", inp.a_g, n_g, n_g)?;
+    shape("C_g", inp.c_g, p_g, n_g)?;
+    shape("C_gz", inp.c_gz, n_eg, n_g)?;
+    let nb = n + n_g + n_eg;
+    shape("Q_f (forward-loop LQR weight)", inp.q_f, nb, nb)?;
+    shape("R_f (forward-loop LQR weight)", inp.r_f, n_ep, n_ep)?;
+    if let Some(x) = inp.x_d {
+        shape("X_D", x, n_g, n_g)?;
+    }
+    if let Some(x) = inp.p_lambda {
+        shape("P_Lambda", x, n_g, n_g)?;
+    }
+    if let Some(x) = inp.q_g {
+        shape("Q_g", x, n_g, n_g)?;
+    }
+    if n_g == 0 || n_eg == 0 {
+        return Err(OuterError::DimensionMismatch {
+            what:
+                "the outer loop needs n_g >= 1 states and n_eg >= 1 regulated outputs (A_g, C_gz)",
+            expected: (1, 1),
+            found: (n_g, n_eg),
+        });
+    }
+    Ok(d)
+}
+
+/// Design with the default options (corrected formulas).
+pub fn design_outer(inp: &OuterInput) -> Result<OuterDesign, OuterError> {
+    design_outer_with(inp, &OuterOptions::default())
+}
+
+/// The printed formulas (THESIS-NOTES A), for comparison: the same as [`design_outer_with`] with
+/// [`Formulas::Printed`]. With `B_d != 0` this is expected to fail the cross-term certificate
+/// ([`OuterError::CertificateFailed`] carries the design).
+pub fn design_outer_printed(inp: &OuterInput) -> Result<OuterDesign, OuterError> {
+    design_outer_with(
+        inp,
+        &OuterOptions {
+            formulas: Formulas::Printed,
+            ..OuterOptions::default()
+        },
+    )
+}
+
+/// The forward loop (3.16)-(3.18) and `Abar_m` (3.14). Shapes as validated by [`design_outer`].
+pub(crate) fn forward_loop(
+    inp: &OuterInput,
+    d: &OuterDims,
+    given: Option<&Mat>,
+) -> Result<ForwardLoop, OuterError> {
+    let (n, ng, nf) = (d.n, d.n_g, d.n_f);
+    let nb = d.n_bar();
+    let a_m = inp.a + inp.b * inp.k_x.transpose();
+    let mut a_bar = Mat::zeros(nb, nb);
+    a_bar.view_mut((0, 0), (n, n)).copy_from(&a_m);
+    a_bar.view_mut((0, n), (n, ng)).copy_from(inp.b_d);
+    a_bar.view_mut((n, 0), (ng, n)).copy_from(inp.b_g);
+    a_bar.view_mut((n, n), (ng, ng)).copy_from(inp.a_g);
+    // x_fm' = z_g,cmd - z_gm: B_f2 = -C_gz (THESIS-NOTES C), B_f3 = 0, A_fm = 0.
+    a_bar
+        .view_mut((n + ng, n), (nf, ng))
+        .copy_from(&(-inp.c_gz));
+    let mut b_bar = Mat::zeros(nb, d.n_ep);
+    b_bar.view_mut((0, 0), (n, d.n_ep)).copy_from(inp.b_cmd);
+    let mut b_bar_m = Mat::zeros(nb, nf);
+    b_bar_m
+        .view_mut((n + ng, 0), (nf, nf))
+        .copy_from(&Mat::identity(nf, nf));
+    let (k_bar, lqr_residual) = match given {
+        Some(k) => {
+            shape("Kbar (user-given forward-loop gain)", k, nb, d.n_ep)?;
+            (k.clone(), None)
+        }
+        None => {
+            let q = symmetric("Q_f", inp.q_f)?;
+            let r = symmetric("R_f", inp.r_f)?;
+            let s = numeric::lqr(&a_bar, &b_bar, &q, &r)
+                .map_err(num("forward-loop LQR (3.16)-(3.18)"))?;
+            (s.k_x, Some(s.residual))
+        }
+    };
+    let a_bar_m = &a_bar + &b_bar * k_bar.transpose();
+    let (spectral_abscissa, eigenvalues) = abscissa(&a_bar_m)?;
+    Ok(ForwardLoop {
+        k_bar,
+        a_bar,
+        b_bar,
+        b_bar_m,
+        a_bar_m,
+        eigenvalues,
+        spectral_abscissa,
+        lqr_residual,
+    })
+}
+
+struct Classified {
+    strictness: Strictness,
+    route: Theorem5Route,
+    cond_376: f64,
+    eig_376: Vec<Complex<f64>>,
+    cond_381: f64,
+    tol_376: f64,
+    tol_381: f64,
+    hurwitz22: bool,
+    f371: F371,
+}
+
+fn classify(
+    p_bar22: &Mat,
+    p_bar21: &Mat,
+    x12: &Mat,
+    rate_scale: f64,
+    rel_tol: f64,
+) -> Result<Classified, OuterError> {
+    let b = p_bar22.nrows();
+    let tol_376 = rel_tol * rate_scale;
+    if b == 0 {
+        return Ok(Classified {
+            strictness: Strictness::Strict,
+            route: Theorem5Route::Vacuous,
+            cond_376: f64::NEG_INFINITY,
+            eig_376: Vec::new(),
+            cond_381: f64::NEG_INFINITY,
+            tol_376,
+            tol_381: 0.0,
+            hurwitz22: true,
+            f371: F371::None,
+        });
+    }
+    let (cond_376, eig_376) = abscissa(p_bar22)?;
+    let c381 = he(&(p_bar21 * x12));
+    let cond_381 = sym_min_max(&c381)?.1;
+    let tol_381 = rel_tol * (2.0 * norm2(p_bar21) * norm2(x12)).max(f64::MIN_POSITIVE);
+    let hurwitz22 = cond_376 < -tol_376;
+    let zero_f = norm2(p_bar22) <= tol_376 && cond_381.abs() <= tol_381 && norm2(&c381) <= tol_381;
+    let (strictness, route, f371) = if hurwitz22 {
+        (
+            Strictness::Strict,
+            Theorem5Route::StablePbar22,
+            F371::Shifted {
+                w: 0.5 * cond_376.abs(),
+            },
+        )
+    } else if cond_381 < -tol_381 {
+        (
+            Strictness::Strict,
+            Theorem5Route::CrossTerm381,
+            F371::Margin {
+                d: 0.5 * cond_381.abs(),
+            },
+        )
+    } else if cond_376 <= tol_376 && cond_381 <= tol_381 {
+        (
+            Strictness::NonStrict,
+            Theorem5Route::NonStrict,
+            if zero_f { F371::None } else { F371::NonStrict },
+        )
+    } else {
+        (Strictness::Failing, Theorem5Route::NonStrict, F371::None)
+    };
+    Ok(Classified {
+        strictness,
+        route,
+        cond_376,
+        eig_376,
+        cond_381,
+        tol_376,
+        tol_381,
+        hurwitz22,
+        f371,
+    })
+}
+
+/// Generalised eigen-decomposition of `(E, G)` with `G > 0`: ascending rates and the
+/// `G`-orthonormal eigenvectors as columns.
+fn generalised_rates(e: &Mat, g: &Mat) -> Result<(Vec<f64>, Mat), OuterError> {
+    let k = g.nrows();
+    if k == 0 {
+        return Ok((Vec::new(), Mat::zeros(0, 0)));
+    }
+    let chol = nalgebra::Cholesky::new(sym(g)).ok_or(OuterError::PgConditioning {
+        min_eig: sym_min_max(g)?.0,
+        cond: f64::INFINITY,
+        max_cond: f64::INFINITY,
+    })?;
+    let l = chol.l();
+    let linv = l
+        .clone()
+        .solve_lower_triangular(&Mat::identity(k, k))
+        .ok_or(OuterError::PgConditioning {
+            min_eig: 0.0,
+            cond: f64::INFINITY,
+            max_cond: f64::INFINITY,
+        })?;
+    let h = sym(&(&linv * e * linv.transpose()));
+    let eig = nalgebra::SymmetricEigen::try_new(h, f64::EPSILON, 1000 + 100 * k).ok_or(
+        OuterError::Numeric {
+            step: "generalised eigenvalues of (3.42)",
+            source: NumericError::DecompositionFailed {
+                what: "symmetric eigen",
+                rows: k,
+                cols: k,
+            },
+        },
+    )?;
+    let mut idx: Vec<usize> = (0..k).collect();
+    idx.sort_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]));
+    let rates: Vec<f64> = idx.iter().map(|&i| eig.eigenvalues[i]).collect();
+    let mut v = Mat::zeros(k, k);
+    for (c, &i) in idx.iter().enumerate() {
+        v.set_column(c, &(linv.transpose() * eig.eigenvectors.column(i)));
+    }
+    Ok((rates, v))
+}
+
+/// The full design.
+pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterDesign, OuterError> {
+    let d = validate(inp)?;
+    let (n, p, n_ep, n_g, p_g) = (d.n, d.p, d.n_ep, d.n_g, d.p_g);
+    let a = n - p;
+    let mut notes = Vec::new();
+
+    // The annihilator M of the inner procedure must span ker C.
+    let cm = rel((inp.c * inp.m).norm(), inp.c.norm() * inp.m.norm().max(1.0));
+    let orth = (inp.m.transpose() * inp.m - Mat::identity(a, a)).norm();
+    if cm > 1e-9 || orth > 1e-9 {
+        return Err(OuterError::NotAnnihilator {
+            c_m: cm,
+            orthonormality: orth,
+        });
+    }
+    let p_x = symmetric("P_x", inp.p_x)?;
+
+    // Sizes: Case I/II/III and Appendix C.
+    if a > n_ep {
+        return Err(OuterError::CaseIII { n_minus_p: a, n_ep });
+    }
+    let case = if a == n_ep {
+        OuterCase::I
+    } else {
+        OuterCase::II
+    };
+    if a >= n_g {
+        return Err(OuterError::AppendixC { n_minus_p: a, n_g });
+    }
+    let rank_cg = numeric::rank(inp.c_g).map_err(num("rank of C_g"))?;
+    if rank_cg < p_g {
+        return Err(OuterError::RankDeficient {
+            what: "C_g",
+            rows: p_g,
+            cols: n_g,
+            rank: rank_cg,
+        });
+    }
+    let rank_c = numeric::rank(inp.c).map_err(num("rank of C"))?;
+    if rank_c < p {
+        return Err(OuterError::RankDeficient {
+            what: "C",
+            rows: p,
+            cols: n,
+            rank: rank_c,
+        });
+    }
+
+    // (3.40).
+    let mt = inp.m.transpose();
+    let pi_a = &mt * inp.b_g.transpose();
+    let pi_b = numeric::right_annihilator(inp.c_g).map_err(num("C_g^T perp"))?;
+    let b = pi_b.ncols();
+    let pi_c = match opts.formulas {
+        Formulas::Corrected => -(&mt * &p_x * inp.b_d * &pi_b),
+        Formulas::Printed => -(&mt * inp.b_d * &pi_b),
+    };
+
+    // (3.44).
+    let mut stack = Mat::zeros(a + b, n_g);
+    stack.view_mut((0, 0), (a, n_g)).copy_from(&pi_a);
+    stack
+        .view_mut((a, 0), (b, n_g))
+        .copy_from(&pi_b.transpose());
+    let rr = numeric::rank_report(&stack, None).map_err(num("rank of (3.44)"))?;
+    let smax = rr.singular_values.get(0).copied().unwrap_or(0.0);
+    let smin = rr
+        .singular_values
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min);
+    let sigma_344 = if a + b == 0 { 1.0 } else { rel(smin, smax) };
+    if a + b > n_g || rr.rank < a + b {
+        return Err(OuterError::RankCondition344 {
+            rows: a + b,
+            cols: n_g,
+            rank: rr.rank,
+            sigma: sigma_344,
+        });
+    }
+    let c_blk = n_g - a - b;
+
+    // (3.46)-(3.48).
+    let n_perp_t = if c_blk > 0 {
+        numeric::left_annihilator(&stack.transpose()).map_err(num("[Pi_A^T Pi_B]^perp"))?
+    } else {
+        Mat::zeros(0, n_g)
+    };
+    let pl = xd::p_lambda(inp.p_lambda, &pi_a, a, b, c_blk)?;
+    let p_mat = xd::assemble_p(&pl, &pi_a, &pi_b, &n_perp_t);
+    let pinv = numeric::inverse(&p_mat).map_err(num("P of (3.48)"))?;
+    let p_bar = &p_mat * inp.a_g.transpose() * &pinv;
+
+    // Forward loop and Abar_m.
+    let forward = forward_loop(inp, &d, opts.forward_gain.as_ref())?;
+    let p_bar22 = p_bar.view((a, a), (b, b)).into_owned();
+    let p_bar21 = p_bar.view((a, 0), (b, a)).into_owned();
+    // (3.53).
+    let x12 = &pl.p_a * &pi_c * pl.p_b.transpose();
+
+    // Theorem 5's (3.76)/(3.81).
+    let rate_scale = norm2(inp.a_g)
+        .max(
+            forward
+                .eigenvalues
+                .iter()
+                .map(|z| z.norm())
+                .fold(0.0, f64::max),
+        )
+        .max(f64::MIN_POSITIVE);
+    let cl = classify(&p_bar22, &p_bar21, &x12, rate_scale, opts.strict_tol)?;
+    if cl.strictness == Strictness::Failing {
+        return Err(OuterError::Theorem5 {
+            cond_376: cl.cond_376,
+            cond_381: cl.cond_381,
+            tol_376: cl.tol_376,
+            tol_381: cl.tol_381,
+        });
+    }
+    let theorem5 = Theorem5 {
+        n_minus_p: a,
+        n_ep,
+        n_g,
+        p_g,
+        rank_344: rr.rank,
+        shape_344: (a + b, n_g),
+        sigma_344,
+        cond_376: cl.cond_376,
+        eig_376: cl.eig_376.clone(),
+        cond_381: cl.cond_381,
+        tol_376: cl.tol_376,
+        tol_381: cl.tol_381,
+        strictness: cl.strictness,
+        route: cl.route,
+    };
+
+    // X_D (3.72).
+    let bd_zero = inp.b_d.iter().all(|&v| v == 0.0);
+    let (x_d, x_d_source) = match inp.x_d {
+        Some(user) => {
+            let user = symmetric("X_D", user)?;
+            let user_x12 = user.view((0, a), (a, b)).into_owned();
+            let mut xd_m = user.clone();
+            xd_m.view_mut((0, a), (a, b)).copy_from(&x12);
+            xd_m.view_mut((a, 0), (b, a)).copy_from(&x12.transpose());
+            let dx = norm2(&(&user_x12 - &x12));
+            if dx > 1e-12 * norm2(&x12).max(norm2(&user_x12)).max(f64::MIN_POSITIVE) {
+                notes.push(format!(
+                    "X_D12 = {} of the given X_D replaced by (3.53): {}",
+                    fmt_mat(&user_x12),
+                    fmt_mat(&x12)
+                ));
+            }
+            let min_eig = sym_min_max(&xd_m)?.0;
+            if min_eig <= 0.0 {
+                return Err(OuterError::XdNotPositiveDefinite {
+                    min_eig,
+                    user_x12: norm2(&user_x12),
+                    x12: norm2(&x12),
+                });
+            }
+            (xd_m, XdSource::Given { user_x12 })
+        }
+        None if bd_zero => {
+            let r = xd::auto_xd_block_diagonal(a, b, c_blk, &p_bar22, cl.strictness, cl.hurwitz22)?;
+            (r.x_d, r.source)
+        }
+        None => {
+            let r = xd::auto_xd_sdp(
+                &pinv, &x12, a, b, c_blk, &p_bar22, &p_bar21, cl.f371, 1e-9, 200,
+            )?;
+            (r.x_d, r.source)
+        }
+    };
+
+    // P_g (3.50).
+    let p_g = sym(&(&pinv * &x_d * pinv.transpose()));
+    let (pg_min, pg_max) = sym_min_max(&p_g)?;
+    let p_g_cond = if pg_min > 0.0 {
+        pg_max / pg_min
+    } else {
+        f64::INFINITY
+    };
+    if pg_min <= 0.0 || p_g_cond > opts.max_cond_p_g {
+        return Err(OuterError::PgConditioning {
+            min_eig: pg_min,
+            cond: p_g_cond,
+            max_cond: opts.max_cond_p_g,
+        });
+    }
+
+    // (3.42): rates of e^T P_g e on ker C_g.
+    let e342 = sym(&(pi_b.transpose() * he(&(&p_g * inp.a_g)) * &pi_b));
+    let g342 = sym(&(pi_b.transpose() * &p_g * &pi_b));
+    let (rates, gvec) = generalised_rates(&e342, &g342)?;
+    let rate_tol = opts.strict_tol * rate_scale;
+    if let Some(&worst) = rates.last() {
+        if worst > rate_tol {
+            return Err(OuterError::Condition342 {
+                rate: worst,
+                tol: rate_tol,
+            });
+        }
+    }
+    let vanish_idx: Vec<usize> = (0..rates.len())
+        .filter(|&i| rates[i] >= -rate_tol)
+        .collect();
+
+    // Q_g and the vanishing directions.
+    let alpha_m = forward.spectral_abscissa;
+    let (q_g, vanishing) = match inp.q_g {
+        None => {
+            let t2_raw = if vanish_idx.is_empty() {
+                Mat::zeros(n_g, 0)
+            } else {
+                let mut v = Mat::zeros(b, vanish_idx.len());
+                for (c, &i) in vanish_idx.iter().enumerate() {
+                    v.set_column(c, &gvec.column(i));
+                }
+                &pi_b * v
+            };
+            let t2 = if t2_raw.ncols() > 0 {
+                numeric::range_basis(&t2_raw).map_err(num("basis of the vanishing directions"))?
+            } else {
+                t2_raw
+            };
+            let mut w_ref = alpha_m.abs();
+            if !(w_ref.is_finite() && w_ref > 0.0) {
+                w_ref = rate_scale * 1e-3;
+            }
+            // Rates on ker C_g: 0 on the vanishing directions, min(w_ref, |rho_i| / 2) else.
+            let w_ker: Vec<f64> = rates
+                .iter()
+                .map(|&r| {
+                    if r >= -rate_tol {
+                        0.0
+                    } else {
+                        w_ref.min(0.5 * r.abs())
+                    }
+                })
+                .collect();
+            let q_g = if b == 0 {
+                &p_g * w_ref
+            } else {
+                // D = G V diag(w_ker) V^T G (V^T G V = I): the ker C_g block of Q_g.
+                let gv = &g342 * &gvec;
+                let dm = &gv
+                    * Mat::from_diagonal(&nalgebra::DVector::from_vec(w_ker.clone()))
+                    * gv.transpose();
+                let g_inv = numeric::inverse(&g342).map_err(num("Pi_B^T P_g Pi_B"))?;
+                let pb = &p_g * &pi_b;
+                let inner_blk = &g_inv * (&g342 * w_ref - &dm) * &g_inv;
+                sym(&(&p_g * w_ref - &pb * inner_blk * pb.transpose()))
+            };
+            notes.push(format!(
+                "Q_g auto: w_ref = {} 1/s (|spectral abscissa of Abar_m|) off ker C_g; on ker C_g \
+                 rates {:?} 1/s ({} vanishing direction(s))",
+                fmt_num(w_ref),
+                w_ker.iter().map(|w| fmt_num(*w)).collect::<Vec<_>>(),
+                t2.ncols()
+            ));
+            (q_g, t2)
+        }
+        Some(q) => {
+            let q = symmetric("Q_g", q)?;
+            let lmi_data = CrmLmi {
+                a: inp.a_g,
+                c: inp.c_g,
+                p: &p_g,
+                q: &q,
+            };
+            let t2 = lmi::vanishing_directions(&lmi_data, opts.strict_tol).map_err(|source| {
+                OuterError::Lmi {
+                    step: "vanishing directions of (3.26) with the given Q_g",
+                    source,
+                }
+            })?;
+            (q, t2)
+        }
+    };
+    if vanishing.ncols() > 0 {
+        notes.push(format!(
+            "non-strict case (Remarks 12, 13, 16): (3.26) holds with equality on {} direction(s) \
+             of ker C_g, so e_gy -> 0 is guaranteed but e_g -> 0 is not",
+            vanishing.ncols()
+        ));
+    }
+
+    // S_g (3.35)/(3.38).
+    let mx = match opts.formulas {
+        Formulas::Corrected => &mt * &p_x * inp.b_cmd,
+        Formulas::Printed => &mt * inp.n.transpose() * inp.x * inp.n * inp.b_cmd,
+    };
+    let mx_rep = numeric::rank_report(&mx, None).map_err(num("M^T P_x B_cmd"))?;
+    let mx_sigma = if a == 0 {
+        1.0
+    } else {
+        let smax = mx_rep.singular_values.get(0).copied().unwrap_or(0.0);
+        let smin = mx_rep
+            .singular_values
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min);
+        rel(smin, smax)
+    };
+    if mx_rep.rank < a {
+        return Err(OuterError::Lemma1 {
+            rows: a,
+            cols: n_ep,
+            rank: mx_rep.rank,
+            sigma: mx_sigma,
+        });
+    }
+    let mx_inv = match case {
+        OuterCase::I => numeric::inverse(&mx),
+        OuterCase::II => numeric::right_inverse(&mx),
+    }
+    .map_err(num("(M^T N^T X N B_cmd)^-1 of (3.35)/(3.38)"))?;
+    let cg_r = numeric::right_inverse(inp.c_g).map_err(num("C_g right inverse"))?;
+    let inner_term = match opts.formulas {
+        Formulas::Corrected => inp.b_g.transpose() * &p_g + &p_x * inp.b_d,
+        Formulas::Printed => inp.b_g.transpose() * &p_g + inp.b_d,
+    };
+    let s_g = -(&mx_inv * &mt * inner_term * &cg_r);
+
+    // L_g from (3.26).
+    let lmi_data = CrmLmi {
+        a: inp.a_g,
+        c: inp.c_g,
+        p: &p_g,
+        q: &q_g,
+    };
+    let l_g_solve = if vanishing.ncols() == 0 {
+        LgSolve::Strict(lmi::solve_crm_gain(&lmi_data, &opts.lmi).map_err(|source| {
+            OuterError::Lmi {
+                step: "L_g from the LMI (3.26)",
+                source,
+            }
+        })?)
+    } else {
+        LgSolve::Partial(
+            lmi::solve_crm_gain_partial(&lmi_data, &vanishing, &opts.lmi).map_err(|source| {
+                OuterError::Lmi {
+                    step: "L_g from the non-strict LMI (3.26) (Remarks 12, 13, 16)",
+                    source,
+                }
+            })?,
+        )
+    };
+    let l_g = match &l_g_solve {
+        LgSolve::Strict(g) => g.l.clone(),
+        LgSolve::Partial(g) => g.l.clone(),
+    };
+
+    // L_y (3.82).
+    let pg_chol = nalgebra::Cholesky::new(p_g.clone()).ok_or(OuterError::PgConditioning {
+        min_eig: pg_min,
+        cond: p_g_cond,
+        max_cond: opts.max_cond_p_g,
+    })?;
+    let c_r = numeric::right_inverse(inp.c).map_err(num("C right inverse"))?;
+    let coupling = inp.b_cmd * &s_g * inp.c_g + inp.b_d; // n x n_g
+    let l_y_c = match opts.formulas {
+        Formulas::Corrected => -(inp.b_g + pg_chol.solve(&(coupling.transpose() * &p_x))),
+        Formulas::Printed => {
+            -(pg_chol
+                .solve(&(inp.c_g.transpose() * s_g.transpose() * inp.b_cmd.transpose() * &p_x))
+                + inp.b_g
+                + pg_chol.solve(&inp.b_d.transpose()))
+        }
+    };
+    let l_y = &l_y_c * &c_r;
+
+    // The nominal closed loop.
+    let closed_loop = closed_loop(inp, &d, &forward, &s_g, &l_g, &l_y)?;
+    let (ag_abs, a_g_lg_eigenvalues) = abscissa(&(inp.a_g + &l_g * inp.c_g))?;
+
+    // Certificate.
+    let mut checks = vec![
+        Check::new(
+            "Theorem 5: (n - p) - n_ep",
+            "Theorem 5, Sec. 3.1.3",
+            a as f64 - n_ep as f64,
+            "<=",
+            0.0,
+            true,
+        )
+        .with_note(format!("{case:?}")),
+        Check::new(
+            "Theorem 5: (n - p) - n_g",
+            "Theorem 5, Remark 14",
+            a as f64 - n_g as f64,
+            "<",
+            0.0,
+            true,
+        ),
+        Check::new(
+            "rank (3.44): relative smallest singular value of [Pi_A; Pi_B^T]",
+            "(3.44)",
+            sigma_344,
+            ">",
+            1e-12,
+            true,
+        )
+        .with_note(format!("rank {} of {}x{}", rr.rank, a + b, n_g)),
+    ];
+    let t1 = inp.b_g.transpose() * &p_g;
+    let t2 = inp.c.transpose() * l_y.transpose() * &p_g;
+    let t3 = &p_x * inp.b_cmd * &s_g * inp.c_g;
+    let t4 = &p_x * inp.b_d;
+    let resid = (&t1 + &t2 + &t3 + &t4).norm();
+    let cross_term_residual = rel(resid, t1.norm() + t2.norm() + t3.norm() + t4.norm());
+    checks.push(
+        Check::new(
+            "cross-term residual ||(B_g + L_y C)^T P_g + P_x (B_cmd S_g C_g + B_d)|| (relative)",
+            "(3.87), THESIS-NOTES A",
+            cross_term_residual,
+            "<=",
+            opts.cross_term_tol,
+            true,
+        )
+        .with_note("relative to the sum of the norms of the four terms"),
+    );
+    let lhs = &pi_a * &p_g * &pi_b;
+    checks.push(Check::new(
+        "Pi_A P_g Pi_B = Pi_C (relative residual)",
+        "(3.41)",
+        rel(
+            (&lhs - &pi_c).norm(),
+            norm2(&pi_a) * norm2(&p_g) * norm2(&pi_b) + pi_c.norm(),
+        ),
+        "<=",
+        1e-9,
+        true,
+    ));
+    checks.push(Check::new(
+        "lambda_min(P_g)",
+        "(3.50)",
+        pg_min,
+        ">",
+        0.0,
+        true,
+    ));
+    checks.push(Check::new(
+        "cond(P_g)",
+        "(3.50)",
+        p_g_cond,
+        "<=",
+        opts.max_cond_p_g,
+        true,
+    ));
+    let worst_rate = rates.last().copied().unwrap_or(f64::NEG_INFINITY);
+    if vanishing.ncols() == 0 {
+        checks.push(
+            Check::new(
+                "largest rate of Pi_B^T He(P_g A_g) Pi_B relative to P_g",
+                "(3.42)",
+                worst_rate,
+                "<",
+                0.0,
+                true,
+            )
+            .with_note("generalised eigenvalue, 1/s"),
+        );
+    } else {
+        checks.push(
+            Check::new(
+                "largest rate of Pi_B^T He(P_g A_g) Pi_B relative to P_g (non-strict)",
+                "(3.42), Remark 12",
+                worst_rate,
+                "<=",
+                rate_tol,
+                true,
+            )
+            .with_note("generalised eigenvalue, 1/s; zero on the vanishing directions"),
+        );
+    }
+    match &l_g_solve {
+        LgSolve::Strict(g) => {
+            checks.push(
+                Check::new(
+                    "lambda_max(He(P_g (A_g + L_g C_g)) + Q_g)",
+                    "(3.26)",
+                    g.max_eig,
+                    "<",
+                    0.0,
+                    true,
+                )
+                .with_note(format!(
+                    "balanced: {:e} (margin {:e})",
+                    g.balanced_max_eig, g.margin_used
+                )),
+            );
+        }
+        LgSolve::Partial(g) => {
+            checks.push(
+                Check::new(
+                    "lambda_max of (3.26) on the complement of the vanishing directions (balanced)",
+                    "(3.26), Remark 16",
+                    g.strict_max_eig,
+                    "<",
+                    0.0,
+                    true,
+                )
+                .with_note(format!("margin {:e}", g.margin_used)),
+            );
+            checks.push(Check::new(
+                "(3.26) W T_2 = 0 on the vanishing directions (relative)",
+                "(3.26), Remark 16",
+                g.equality_residual,
+                "<=",
+                opts.lmi.equality_tol,
+                true,
+            ));
+            checks.push(
+                Check::new(
+                    "lambda_max(He(P_g (A_g + L_g C_g)) + Q_g), whole matrix",
+                    "(3.26), Remark 12",
+                    g.full_max_eig,
+                    "<=",
+                    opts.lmi.equality_tol * g.scale,
+                    false,
+                )
+                .with_note("zero up to rounding in the non-strict case"),
+            );
+        }
+    }
+    if vanishing.ncols() == 0 {
+        checks.push(Check::new(
+            "spectral abscissa of A_g + L_g C_g",
+            "(3.26)",
+            ag_abs,
+            "<",
+            0.0,
+            true,
+        ));
+    } else {
+        checks.push(
+            Check::new(
+                "spectral abscissa of A_g + L_g C_g",
+                "(3.26), Remark 16",
+                ag_abs,
+                "<=",
+                rate_tol,
+                false,
+            )
+            .with_note("non-strict case: only e_gy -> 0 is guaranteed (Remark 16)"),
+        );
+    }
+    checks.push(Check::new(
+        "spectral abscissa of Abar_m",
+        "(3.14)",
+        forward.spectral_abscissa,
+        "<",
+        0.0,
+        true,
+    ));
+    checks.push(
+        Check::new(
+            "spectral abscissa of the nominal closed loop [x; x_g; x_m; x_gm; x_fm]",
+            "(3.15), (3.83)",
+            closed_loop.spectral_abscissa,
+            "<",
+            0.0,
+            true,
+        )
+        .with_note("plant with B_d, inner and outer loops, reference models; Lambda = I, Psi = 0"),
+    );
+    checks.push(Check::new(
+        "spectral abscissa of the error dynamics (3.83), Psi = 0",
+        "(3.83)",
+        closed_loop.error_spectral_abscissa,
+        "<",
+        0.0,
+        false,
+    ));
+    checks.push(
+        Check::new(
+            "Theorem 5 (3.76): spectral abscissa of Pbar_22",
+            "(3.76)",
+            cl.cond_376,
+            match cl.route {
+                Theorem5Route::StablePbar22 | Theorem5Route::Vacuous => "<",
+                _ => "<=",
+            },
+            match cl.route {
+                Theorem5Route::StablePbar22 | Theorem5Route::Vacuous => 0.0,
+                _ => cl.tol_376,
+            },
+            cl.route != Theorem5Route::CrossTerm381,
+        )
+        .with_note(match cl.route {
+            Theorem5Route::Vacuous => "C_g has full column rank: (3.42) is empty".to_string(),
+            Theorem5Route::StablePbar22 => "Case i: Pbar_22 Hurwitz, strict".to_string(),
+            Theorem5Route::CrossTerm381 => {
+                "Case ii: Pbar_22 not Hurwitz, so (3.81) decides (informative)".to_string()
+            }
+            Theorem5Route::NonStrict => {
+                "non-strict (Remarks 12, 13): e_gy -> 0 only (Remark 16)".to_string()
+            }
+        }),
+    );
+    match cl.route {
+        Theorem5Route::CrossTerm381 => checks.push(
+            Check::new(
+                "Theorem 5 (3.81): lambda_max(He(Pbar_21 X_D12))",
+                "(3.81)",
+                cl.cond_381,
+                "<",
+                0.0,
+                true,
+            )
+            .with_note("Case ii: Pbar_22 is not Hurwitz"),
+        ),
+        Theorem5Route::NonStrict => checks.push(
+            Check::new(
+                "Theorem 5 (3.81): lambda_max(He(Pbar_21 X_D12)) (non-strict)",
+                "(3.81), Remark 13",
+                cl.cond_381,
+                "<=",
+                cl.tol_381,
+                true,
+            )
+            .with_note("Pbar_22 has an eigenvalue on the axis"),
+        ),
+        _ => {}
+    }
+    checks.push(Check::new(
+        "M^T P_x B_cmd full row rank (relative smallest singular value)",
+        "Lemma 1, Remark 4",
+        mx_sigma,
+        ">",
+        1e-12,
+        true,
+    ));
+    if a > 0 {
+        let mxn = &mt * inp.n.transpose() * inp.x * inp.n;
+        let mpx = &mt * &p_x;
+        checks.push(
+            Check::new(
+                "P_x of the form (2.24) on ker C: ||M^T (P_x - N^T X N)|| (relative)",
+                "(2.24), (3.28)",
+                rel((&mpx - &mxn).norm(), mpx.norm()),
+                "<=",
+                1e-9,
+                false,
+            )
+            .with_note("the corrected S_g uses M^T P_x, which is what the cross term needs"),
+        );
+    }
+    if let Some(res) = forward.lqr_residual {
+        checks.push(Check::new(
+            "forward-loop LQR Riccati residual (relative)",
+            "(3.16)",
+            res,
+            "<=",
+            1e-9,
+            false,
+        ));
+    }
+
+    let design = OuterDesign {
+        dims: d,
+        formulas: opts.formulas,
+        forward,
+        case,
+        theorem5,
+        pi_a,
+        pi_b,
+        pi_c,
+        p_a: pl.p_a,
+        p_b: pl.p_b,
+        p_n: pl.p_n,
+        p_lambda_given: inp.p_lambda.is_some(),
+        p: p_mat,
+        p_bar,
+        x_d,
+        x_d_source,
+        p_g,
+        p_g_cond,
+        outer_rates: rates,
+        vanishing,
+        q_g,
+        q_g_given: inp.q_g.is_some(),
+        s_g,
+        l_g,
+        l_g_solve,
+        l_y,
+        a_g_lg_eigenvalues,
+        b_d: inp.b_d.clone(),
+        b_g: inp.b_g.clone(),
+        a_g: inp.a_g.clone(),
+        c_g: inp.c_g.clone(),
+        c_gz: inp.c_gz.clone(),
+        closed_loop,
+        cross_term_residual,
+        checks,
+        notes,
+    };
+    let failed = design.failed_hard();
+    if failed.is_empty() {
+        Ok(design)
+    } else {
+        Err(OuterError::CertificateFailed {
+            failed,
+            design: Box::new(design),
+        })
+    }
+}
+
+/// The nominal closed loop in the state `[x; x_g; x_m; x_gm; x_fm]` (module docs). Shapes as
+/// validated by [`design_outer`].
+pub(crate) fn closed_loop(
+    inp: &OuterInput,
+    d: &OuterDims,
+    fw: &ForwardLoop,
+    s_g: &Mat,
+    l_g: &Mat,
+    l_y: &Mat,
+) -> Result<ClosedLoop, OuterError> {
+    let (n, ng, nf) = (d.n, d.n_g, d.n_f);
+    let nb = d.n_bar();
+    let tot = n + ng + nb;
+    let (ix, ig, im, igm, ifm) = (0, n, n + ng, 2 * n + ng, 2 * n + 2 * ng);
+    let kt = fw.k_bar.transpose(); // n_ep x nb: r = Kbar^T xbar_m
+    let bkt = inp.b_cmd * &kt; // n x nb
+    let sgc = inp.b_cmd * s_g * inp.c_g; // n x ng
+    let lc = inp.l * inp.c; // n x n
+    let lyc = l_y * inp.c; // ng x n
+    let lgc = l_g * inp.c_g; // ng x ng
+    let a_m = inp.a + inp.b * inp.k_x.transpose();
+    let mut a = Mat::zeros(tot, tot);
+    // x' = A x + B K_x^T x_m + B_cmd (Kbar^T xbar_m + S_g C_g (x_g - x_gm)) + B_d x_g
+    a.view_mut((ix, ix), (n, n)).copy_from(inp.a);
+    a.view_mut((ix, ig), (n, ng)).copy_from(&(&sgc + inp.b_d));
+    let mut xm_block = inp.b * inp.k_x.transpose();
+    xm_block += bkt.columns(0, n);
+    a.view_mut((ix, im), (n, n)).copy_from(&xm_block);
+    a.view_mut((ix, igm), (n, ng))
+        .copy_from(&(bkt.columns(n, ng) - &sgc));
+    a.view_mut((ix, ifm), (n, nf))
+        .copy_from(&bkt.columns(n + ng, nf));
+    // x_g' = A_g x_g + B_g x
+    a.view_mut((ig, ix), (ng, n)).copy_from(inp.b_g);
+    a.view_mut((ig, ig), (ng, ng)).copy_from(inp.a_g);
+    // x_m' = A_m x_m + B_cmd r - L C (x - x_m) + B_d x_gm
+    a.view_mut((im, ix), (n, n)).copy_from(&(-&lc));
+    a.view_mut((im, im), (n, n))
+        .copy_from(&(&a_m + &lc + bkt.columns(0, n)));
+    a.view_mut((im, igm), (n, ng))
+        .copy_from(&(inp.b_d + bkt.columns(n, ng)));
+    a.view_mut((im, ifm), (n, nf))
+        .copy_from(&bkt.columns(n + ng, nf));
+    // x_gm' = A_g x_gm + B_g x_m - L_y C (x - x_m) - L_g C_g (x_g - x_gm)
+    a.view_mut((igm, ix), (ng, n)).copy_from(&(-&lyc));
+    a.view_mut((igm, ig), (ng, ng)).copy_from(&(-&lgc));
+    a.view_mut((igm, im), (ng, n)).copy_from(&(inp.b_g + &lyc));
+    a.view_mut((igm, igm), (ng, ng))
+        .copy_from(&(inp.a_g + &lgc));
+    // x_fm' = z_g,cmd - C_gz x_gm
+    a.view_mut((ifm, igm), (nf, ng)).copy_from(&(-inp.c_gz));
+    let mut bz = Mat::zeros(tot, nf);
+    bz.view_mut((ifm, 0), (nf, nf))
+        .copy_from(&Mat::identity(nf, nf));
+    let (spectral_abscissa, eigenvalues) = abscissa(&a)?;
+    // (3.83) with Psi = 0.
+    let mut ae = Mat::zeros(n + ng, n + ng);
+    ae.view_mut((0, 0), (n, n)).copy_from(&(inp.a + &lc));
+    ae.view_mut((0, n), (n, ng)).copy_from(&(&sgc + inp.b_d));
+    ae.view_mut((n, 0), (ng, n)).copy_from(&(inp.b_g + &lyc));
+    ae.view_mut((n, n), (ng, ng)).copy_from(&(inp.a_g + &lgc));
+    let (error_spectral_abscissa, error_eigenvalues) = abscissa(&ae)?;
+    Ok(ClosedLoop {
+        layout: vec![
+            ("x", n),
+            ("x_g", ng),
+            ("x_m", n),
+            ("x_gm", ng),
+            ("x_fm", nf),
+        ],
+        a,
+        b: bz,
+        eigenvalues,
+        spectral_abscissa,
+        error_eigenvalues,
+        error_spectral_abscissa,
+    })
+}
+
+fn fmt_num(v: f64) -> String {
+    if v == 0.0 || (1e-3..1e5).contains(&v.abs()) {
+        format!("{v:.6}")
+    } else {
+        format!("{v:.6e}")
+    }
+}
+
+fn fmt_mat(m: &Mat) -> String {
+    let rows: Vec<String> = m
+        .row_iter()
+        .map(|r| r.iter().map(|v| fmt_num(*v)).collect::<Vec<_>>().join(", "))
+        .collect();
+    format!("[{}]", rows.join("; "))
+}
