@@ -82,3 +82,35 @@ fn the_printed_formula_fails_the_cross_term_check_on_the_pendulum() {
         printed.cross_term_residual
     );
 }
+
+/// A forward loop given in the spec (`Kbar`) replaces the LQR of (3.16): giving the LQR's own gain
+/// reproduces the same design.
+#[test]
+fn a_forward_gain_given_in_the_spec_replaces_the_lqr() {
+    let path = format!("{}/specs/pendulum.spec", env!("CARGO_MANIFEST_DIR"));
+    let src = std::fs::read_to_string(path).unwrap();
+    let spec = hac_dsl::compile("pendulum.spec", &src).unwrap();
+    let lqr = synth::synthesize_subsystem(&spec.subsystems[0]).unwrap();
+    let k = &lqr.outer.as_ref().unwrap().forward.k_bar;
+    let rows: Vec<String> = (0..k.nrows()).map(|i| format!("{:e}", k[(i, 0)])).collect();
+    let given = src.replacen(
+        "Q = diag(0, 0, 0, 0, 0, 1)  R = 0.01",
+        &format!("Kbar = [{}]", rows.join("; ")),
+        1,
+    );
+    assert_ne!(given, src);
+    let spec = hac_dsl::compile("pendulum.spec", &given).unwrap();
+    let d = synth::synthesize_subsystem(&spec.subsystems[0]).unwrap();
+    let o = d.outer.as_ref().unwrap();
+    assert!(o.forward.lqr_residual.is_none(), "the LQR ran");
+    assert!((&o.forward.k_bar - k).norm() <= 1e-12 * k.norm());
+    assert!(d.certificate.holds());
+    // Kbar together with Q and R is refused: one of them would be ignored.
+    let both = src.replacen(
+        "R = 0.01",
+        &format!("R = 0.01  Kbar = [{}]", rows.join("; ")),
+        1,
+    );
+    let err = hac_dsl::compile("pendulum.spec", &both).unwrap_err();
+    assert!(err.plain().contains("would be ignored"), "{}", err.plain());
+}

@@ -1676,7 +1676,8 @@ impl<'s> Lowerer<'s> {
             let nbar = n + n_g + n_eg;
             match blocks.get("outer") {
                 Some(b) => {
-                    let gs = self.keyed(&b.settings, &["Q", "R", "X_D", "P_Lambda", "Q_g", "objective"], "the `outer` design block");
+                    let gs = self.keyed(&b.settings, &["Q", "R", "Kbar", "X_D", "P_Lambda", "Q_g", "objective"], "the `outer` design block");
+                    let mut k_bar: Option<Mat> = None;
                     let (mut q, mut r, mut objective) = (None, None, Some(Objective::MinNorm));
                     let (mut x_d, mut p_l, mut q_g) = (Some(Choice::Auto), Some(Choice::Auto), Some(Choice::Auto));
                     let fwd = format!("the reference-model state of (3.13): {n} inner, {n_g} outer, {n_eg} forward-loop integrator(s)");
@@ -1693,19 +1694,33 @@ impl<'s> Lowerer<'s> {
                         let outer_sq = format!("{n_g} outer states");
                         match g.key {
                             "Q" => q = self.sized(ex, "Q", nbar, nbar, &fwd, true),
+                            "Kbar" => k_bar = self.sized(ex, "Kbar", nbar, dims.n_e, "(3.17): the reference-model state by the inner regulated outputs", false),
                             "R" => r = self.sized(ex, "R", dims.n_e, dims.n_e, "one row and column per inner regulated output", true),
                             "X_D" => x_d = self.sized(ex, "X_D", n_g, n_g, &outer_sq, true).map(Choice::Given),
                             "P_Lambda" => p_l = self.sized(ex, "P_Lambda", n_g, n_g, &outer_sq, true).map(Choice::Given),
                             _ => q_g = self.sized(ex, "Q_g", n_g, n_g, &outer_sq, true).map(Choice::Given),
                         }
                     }
+                    let has_kbar = gs.iter().any(|g| g.key == "Kbar");
+                    if has_kbar {
+                        if let Some(g) = gs.iter().find(|g| g.key == "Q" || g.key == "R") {
+                            self.push(
+                                e("hac::conflict", g.setting.key.span, "`Kbar` gives the forward loop: its LQR weights `Q` and `R` would be ignored")
+                                    .label("not used with Kbar")
+                                    .help("give either `Kbar` or `Q` and `R`"),
+                            );
+                        }
+                        q = q.or_else(|| Some(DMatrix::zeros(nbar, nbar)));
+                        r = r.or_else(|| Some(DMatrix::identity(dims.n_e, dims.n_e)));
+                    }
                     for (k, present) in [("Q", q.is_some()), ("R", r.is_some())] {
                         if !present && !gs.iter().any(|g| g.key == k) {
-                            self.push(e("hac::missing", b.span, format!("the `outer` design block of {here} has no `{k}`")).label("outer design").help(format!("add `{k} = ...`: the forward-loop LQR weight of (3.16)")));
+                            self.push(e("hac::missing", b.span, format!("the `outer` design block of {here} has no `{k}`")).label("outer design").help(format!("add `{k} = ...`: the forward-loop LQR weight of (3.16), or give the forward-loop gain `Kbar` (3.17)")));
                         }
                     }
-                    if let (Some(q), Some(r), Some(x_d), Some(p_lambda), Some(q_g), Some(objective)) = (q, r, x_d, p_l, q_g, objective) {
-                        outer = Some(OuterDesign { q, r, x_d, p_lambda, q_g, objective });
+                    let kbar_ok = !has_kbar || k_bar.is_some();
+                    if let (Some(q), Some(r), Some(x_d), Some(p_lambda), Some(q_g), Some(objective), true) = (q, r, x_d, p_l, q_g, objective, kbar_ok) {
+                        outer = Some(OuterDesign { q, r, forward_gain: k_bar, x_d, p_lambda, q_g, objective });
                     }
                 }
                 None => need(self, "outer", "the subsystem has outer states: add `outer { Q = ...  R = ... }` (forward-loop LQR of (3.16))"),

@@ -203,9 +203,12 @@ pub struct InnerDesign {
 
 #[derive(Debug, Clone)]
 pub struct OuterDesign {
-    /// Forward-loop LQR weights (3.16): (n + n_g + n_eg) square and n_e x n_e.
+    /// Forward-loop LQR weights (3.16): (n + n_g + n_eg) square and n_e x n_e. When
+    /// `forward_gain` is given they are not used (and are 0 and I when the spec omits them).
     pub q: Mat,
     pub r: Mat,
+    /// A user-given forward-loop gain Kbar of (3.17), (n + n_g + n_eg) x n_e, instead of the LQR.
+    pub forward_gain: Option<Mat>,
     pub x_d: Choice<Mat>,
     pub p_lambda: Choice<Mat>,
     pub q_g: Choice<Mat>,

@@ -123,11 +123,20 @@ pub fn synthesize_subsystem(sub: &Subsystem) -> Result<SubsystemDesign, SynthErr
     })?;
     let outer = match outer_input(sub, &plant, &inner) {
         Some(input) => {
-            let o = outer::design_outer(&input).map_err(|source| SynthError::Outer {
-                subsystem: sub.name.clone(),
-                span: sub.name_span,
-                source: Box::new(source),
-            })?;
+            let opts = outer::OuterOptions {
+                forward_gain: sub
+                    .design
+                    .outer
+                    .as_ref()
+                    .and_then(|od| od.forward_gain.clone()),
+                ..Default::default()
+            };
+            let o =
+                outer::design_outer_with(&input, &opts).map_err(|source| SynthError::Outer {
+                    subsystem: sub.name.clone(),
+                    span: sub.name_span,
+                    source: Box::new(source),
+                })?;
             for c in &o.checks {
                 certificate.push(Check {
                     name: format!("outer: {}", c.name),
