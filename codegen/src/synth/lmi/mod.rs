@@ -64,7 +64,7 @@
 //! [`vanishing_directions`] finds `T_2` from the data.
 
 mod problem;
-mod sdp;
+pub(crate) mod sdp;
 
 #[cfg(test)]
 mod tests;

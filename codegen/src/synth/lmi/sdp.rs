@@ -43,12 +43,14 @@ pub(super) struct SdpInput<'a> {
     pub opts: &'a LmiOptions,
 }
 
-const fn tri(m: usize) -> usize {
+/// Length of the packed upper triangle of an m x m matrix (clarabel's PSD cone dimension).
+pub(crate) const fn tri(m: usize) -> usize {
     m * (m + 1) / 2
 }
 
-/// `svec` of the symmetric part of `s` into `out` (length `tri(m)`).
-fn svec_into(s: &DMatrix<f64>, out: &mut [f64]) {
+/// `svec` of the symmetric part of `s` into `out` (length `tri(m)`): packs it the way clarabel's `PSDTriangleConeT` reads it: upper triangle,
+/// column-major, off-diagonals scaled by sqrt(2).
+pub(crate) fn svec_into(s: &DMatrix<f64>, out: &mut [f64]) {
     let m = s.nrows();
     let r2 = std::f64::consts::SQRT_2;
     let mut k = 0;
@@ -65,7 +67,7 @@ fn svec_into(s: &DMatrix<f64>, out: &mut [f64]) {
 }
 
 /// Column-major dense to CSC, dropping exact zeros.
-fn to_csc(a: &DMatrix<f64>) -> CscMatrix<f64> {
+pub(crate) fn to_csc(a: &DMatrix<f64>) -> CscMatrix<f64> {
     let (m, n) = a.shape();
     let mut colptr = Vec::with_capacity(n + 1);
     let mut rowval = Vec::new();

@@ -49,47 +49,8 @@ pub(crate) struct SdpFailure {
     pub iterations: u32,
 }
 
-const fn tri(m: usize) -> usize {
-    m * (m + 1) / 2
-}
+use crate::synth::lmi::sdp::{svec_into, to_csc, tri};
 
-fn svec_into(s: &DMatrix<f64>, out: &mut [f64]) {
-    let m = s.nrows();
-    let r2 = std::f64::consts::SQRT_2;
-    let mut k = 0;
-    for j in 0..m {
-        for i in 0..=j {
-            out[k] = if i == j {
-                s[(i, i)]
-            } else {
-                0.5 * (s[(i, j)] + s[(j, i)]) * r2
-            };
-            k += 1;
-        }
-    }
-}
-
-fn to_csc(a: &DMatrix<f64>) -> CscMatrix<f64> {
-    let (m, n) = a.shape();
-    let mut colptr = Vec::with_capacity(n + 1);
-    let mut rowval = Vec::new();
-    let mut nzval = Vec::new();
-    colptr.push(0);
-    for j in 0..n {
-        for i in 0..m {
-            let v = a[(i, j)];
-            if v != 0.0 {
-                rowval.push(i);
-                nzval.push(v);
-            }
-        }
-        colptr.push(rowval.len());
-    }
-    CscMatrix::new(m, n, colptr, rowval, nzval)
-}
-
-/// Solve the problem to the given gap/feasibility tolerance. Shapes are the caller's
-/// responsibility (checked here and reported as a failure, never a panic).
 pub(crate) fn solve(p: &Sdp, tol: f64, max_iter: u32) -> Result<SdpSolution, SdpFailure> {
     let fail = |s: &str| SdpFailure {
         status: s.to_string(),
