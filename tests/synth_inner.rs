@@ -286,3 +286,15 @@ fn every_step_of_the_procedure_on_the_thesis_examples() {
         assert!(d.inner.lmi.max_eig < 0.0, "{case}");
     }
 }
+
+/// A square plant (p = m; possible only with feedthrough D_pz, since C B = [C_p B_p; -D_pz]) takes
+/// Reference [50]'s route: no X11 block, and the design certifies.
+#[test]
+fn square_plant_is_designed_and_certified() {
+    let src = "subsystem sq {\n  states inner [x1]  inputs [u1, u2]\n  A_p = -1  B_p = [1, 0]  C_p = 1  C_pz = 1  D_pz = [0, 1]\n  design { rate = 100 Hz  uncertainty { sign_Lambda = [1, 1]  Psi_max = 1 }  inner { Q = 1  R = 1  Gamma = 1 } }\n}\n";
+    let spec = hac_dsl::compile("square.spec", src).unwrap();
+    let d = synth::synthesize_subsystem(&spec.subsystems[0]).unwrap();
+    assert!(d.assumptions.square);
+    assert_eq!(d.inner.x.nrows(), 0);
+    assert!(d.certificate.holds(), "{:?}", d.certificate.failed_hard());
+}

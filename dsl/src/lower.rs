@@ -725,11 +725,7 @@ impl<'s> Lowerer<'s> {
             }
             let row = match o.side {
                 None => {
-                    let hint = |n: &str| -> Option<String> {
-                        let _ = n;
-                        None
-                    };
-                    let Some(v) = self.eval_with(&o.value, &full_env, Some(&hint)) else {
+                    let Some(v) = self.eval_with(&o.value, &full_env, None) else {
                         continue;
                     };
                     if v.m.shape() != (1, nw) {
@@ -1671,8 +1667,7 @@ impl<'s> Lowerer<'s> {
         }
         // Outer loop.
         let mut outer = None;
-        if let (Some(op), Some(n_g), Some(n_eg)) = (&sub.plant.outer, dims.n_g, dims.n_eg) {
-            let _ = op;
+        if let (Some(_), Some(n_g), Some(n_eg)) = (&sub.plant.outer, dims.n_g, dims.n_eg) {
             let nbar = n + n_g + n_eg;
             match blocks.get("outer") {
                 Some(b) => {
@@ -2273,7 +2268,7 @@ impl<'s> Lowerer<'s> {
                 );
                 continue;
             }
-            if let Some(signal) = self.generator(value, *span) {
+            if let Some(signal) = self.generator(value) {
                 commands.push(Command {
                     subsystem: k,
                     loop_: lp,
@@ -2548,7 +2543,7 @@ impl<'s> Lowerer<'s> {
         }
     }
 
-    fn generator(&mut self, x: &Expr, span: Span) -> Option<SignalGen> {
+    fn generator(&mut self, x: &Expr) -> Option<SignalGen> {
         let ExprKind::Call(name, args) = &x.kind else {
             self.push(
                 e(
@@ -2633,7 +2628,6 @@ impl<'s> Lowerer<'s> {
                 None => Some(default),
             }
         };
-        let _ = span;
         match *gname {
             "table" => {
                 let (Some(tx), Some(vx)) = (named_args.get("times"), named_args.get("values"))

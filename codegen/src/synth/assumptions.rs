@@ -112,7 +112,7 @@ pub fn check(sub: &Subsystem, aug: &Augmented) -> Result<AssumptionReport, Synth
     let name = sub.name.clone();
     let span = sub.name_span;
     let d = sub.dims();
-    let (m, p, n) = (d.m, d.p, d.n);
+    let (m, p) = (d.m, d.p);
     let fail = |id: &'static str, message: String| SynthError::Assumption {
         subsystem: name.clone(),
         span,
@@ -288,7 +288,6 @@ pub fn check(sub: &Subsystem, aug: &Augmented) -> Result<AssumptionReport, Synth
             fmt_num(sub.design.psi_max)
         ),
     });
-    let _ = n;
     Ok(AssumptionReport {
         items,
         zeros: zr.zeros,

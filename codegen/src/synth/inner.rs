@@ -270,7 +270,7 @@ pub fn design(sub: &Subsystem, aug: &Augmented) -> Result<InnerDesign, SynthErro
 
     // Steps 6-8: X.
     let (x11, x12, x22, qbar_x, x_source) =
-        choose_x(&cx, sub, &kn.x, &n1, b_cmd, &a22, &a32, &mtqm, pm, np_)?;
+        choose_x(&cx, &kn.x, &n1, b_cmd, &a22, &a32, &mtqm, pm, np_)?;
 
     // (2.43) with the full Q_x, and the back-off of THESIS-NOTES B when X is on its boundary.
     let z = if np_ > 0 {
@@ -424,7 +424,6 @@ fn x22_from_lyapunov(
 #[allow(clippy::too_many_arguments)]
 fn choose_x(
     cx: &Ctx,
-    sub: &Subsystem,
     xc: &XChoice,
     n1: &Mat,
     b_cmd: &Mat,
@@ -434,7 +433,6 @@ fn choose_x(
     pm: usize,
     np_: usize,
 ) -> Result<(Mat, Mat, Mat, Option<Mat>, XSource), SynthError> {
-    let _ = sub;
     match xc {
         XChoice::Full(x) => {
             let x = sym(x);
