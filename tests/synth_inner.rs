@@ -298,3 +298,26 @@ fn square_plant_is_designed_and_certified() {
     assert_eq!(d.inner.x.nrows(), 0);
     assert!(d.certificate.holds(), "{:?}", d.certificate.failed_hard());
 }
+
+/// `objective = min_spectral_norm` minimises the largest singular value of L instead of its
+/// Frobenius norm: its L has a spectral norm no larger than the `min_norm` design's.
+#[test]
+fn spectral_norm_objective_gives_a_smaller_spectral_norm() {
+    let path = format!("{}/specs/pendulum.spec", env!("CARGO_MANIFEST_DIR"));
+    let src = std::fs::read_to_string(path).unwrap();
+    let spec_n = |s: &str| hac_dsl::compile("pendulum.spec", s).unwrap();
+    let fro = synth::synthesize_subsystem(&spec_n(&src).subsystems[0]).unwrap();
+    let alt = src.replacen("objective = min_norm", "objective = min_spectral_norm", 1);
+    assert_ne!(alt, src);
+    let spe = synth::synthesize_subsystem(&spec_n(&alt).subsystems[0]).unwrap();
+    assert!(spe.certificate.holds());
+    let s2 = |m: &nalgebra::DMatrix<f64>| m.clone().svd(false, false).singular_values.max();
+    // The solver's tolerance is 1e-9 relative; 1e-6 leaves room for it.
+    assert!(
+        s2(&spe.inner.l) <= s2(&fro.inner.l) * (1.0 + 1e-6),
+        "{} vs {}",
+        s2(&spe.inner.l),
+        s2(&fro.inner.l)
+    );
+    assert!(fro.inner.l.norm() <= spe.inner.l.norm() * (1.0 + 1e-6));
+}

@@ -1537,8 +1537,8 @@ impl<'s> Lowerer<'s> {
                     match g.key {
                         "objective" => {
                             objective = self
-                                .word(g.setting, &["min_norm"])
-                                .map(|_| Objective::MinNorm)
+                                .word(g.setting, Objective::WORDS)
+                                .map(Objective::from_word)
                         }
                         "X" | "X22" if matches!(g.setting.value, Value::Auto(_)) => {
                             if g.key == "X" {
@@ -1679,7 +1679,7 @@ impl<'s> Lowerer<'s> {
                     for g in &gs {
                         given.push(format!("outer.{}{}", g.key, if matches!(g.setting.value, Value::Auto(_)) { " (auto)" } else { "" }));
                         if g.key == "objective" {
-                            objective = self.word(g.setting, &["min_norm"]).map(|_| Objective::MinNorm);
+                            objective = self.word(g.setting, Objective::WORDS).map(Objective::from_word);
                             continue;
                         }
                         if matches!(g.setting.value, Value::Auto(_)) && matches!(g.key, "X_D" | "P_Lambda" | "Q_g") {

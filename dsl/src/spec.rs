@@ -165,8 +165,22 @@ impl<T> Choice<T> {
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Objective {
-    /// Minimise the norm of the CRM gain subject to the LMI.
+    /// `min_norm`: minimise the Frobenius norm of the CRM gain subject to the LMI.
     MinNorm,
+    /// `min_spectral_norm`: minimise its largest singular value instead.
+    MinSpectralNorm,
+}
+
+impl Objective {
+    pub const WORDS: &'static [&'static str] = &["min_norm", "min_spectral_norm"];
+
+    pub fn from_word(w: &str) -> Objective {
+        if w == "min_spectral_norm" {
+            Objective::MinSpectralNorm
+        } else {
+            Objective::MinNorm
+        }
+    }
 }
 
 #[derive(Debug, Clone)]

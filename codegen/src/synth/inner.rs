@@ -319,12 +319,15 @@ pub fn design(sub: &Subsystem, aug: &Augmented) -> Result<InnerDesign, SynthErro
         p: &p_x,
         q: &q_used,
     };
-    let gain = solve_with_achievable_margin(&problem).map_err(|source| SynthError::Lmi {
-        subsystem: sub.name.clone(),
-        span: sub.name_span,
-        step: "CRM gain L from the LMI (2.20)",
-        source: Box::new(source),
-    })?;
+    let gain =
+        solve_with_achievable_margin(&problem, lmi_objective(kn.objective)).map_err(|source| {
+            SynthError::Lmi {
+                subsystem: sub.name.clone(),
+                span: sub.name_span,
+                step: "CRM gain L from the LMI (2.20)",
+                source: Box::new(source),
+            }
+        })?;
 
     Ok(InnerDesign {
         k_x: lq.k_x.clone(),
@@ -370,8 +373,14 @@ pub fn design(sub: &Subsystem, aug: &Augmented) -> Result<InnerDesign, SynthErro
 /// the boundary of (2.43) (a printed X backed off by 0.1 %) the elimination condition itself is
 /// smaller than that margin. Then the margin is lowered to a quarter of what the elimination
 /// condition allows, once: the result is still verified strictly by the solver's recomputation.
-pub fn solve_with_achievable_margin(problem: &CrmLmi) -> Result<lmi::CrmGain, lmi::LmiError> {
-    let opts = LmiOptions::default();
+pub fn solve_with_achievable_margin(
+    problem: &CrmLmi,
+    objective: lmi::Objective,
+) -> Result<lmi::CrmGain, lmi::LmiError> {
+    let opts = LmiOptions {
+        objective,
+        ..LmiOptions::default()
+    };
     match lmi::solve_crm_gain(problem, &opts) {
         Err(lmi::LmiError::Infeasible {
             balanced_max_eig,
@@ -382,6 +391,14 @@ pub fn solve_with_achievable_margin(problem: &CrmLmi) -> Result<lmi::CrmGain, lm
             lmi::solve_crm_gain(problem, &LmiOptions { margin, ..opts })
         }
         other => other,
+    }
+}
+
+/// The spec's objective word to the LMI module's objective.
+pub fn lmi_objective(o: hac_dsl::spec::Objective) -> lmi::Objective {
+    match o {
+        hac_dsl::spec::Objective::MinNorm => lmi::Objective::MinFrobenius,
+        hac_dsl::spec::Objective::MinSpectralNorm => lmi::Objective::MinSpectral,
     }
 }
 
