@@ -1,6 +1,19 @@
 //! Generic (dynamic-size) runtime for hac controllers and simulations.
 //!
-//! The controller, plants, scenario engine and traces land with the runtime issue; until then this
-//! crate only fixes the `no_std` / `std` split that generated code will depend on, so downstream
-//! crates can already name it with `default-features = false`.
+//! With the `std` feature (default) this crate provides [`controller`]: the reference
+//! implementation of the hierarchical adaptive control law (thesis Sec. 3.5.3 / 3.6.3) as a
+//! sampled-data controller with dynamic sizes. Plants, scenarios and traces land with the rest of
+//! the runtime issue. Without `std` the crate is empty for now; it fixes the `no_std` / `std`
+//! split that generated code will depend on, so downstream crates can already name it with
+//! `default-features = false`.
 #![cfg_attr(not(feature = "std"), no_std)]
+#![warn(missing_docs)]
+
+#[cfg(feature = "std")]
+pub mod controller;
+
+#[cfg(feature = "std")]
+pub use controller::{
+    Controller, ControllerData, DataError, Dims, InnerLoop, Limit, Limiter, OuterLoop, Output,
+    StepError,
+};

@@ -1,0 +1,880 @@
+//! The generic (dynamic-size) sampled-data controller: the complete law of thesis Sec. 3.5.3 and
+//! 3.6.3, the reference implementation that generated code is tested against.
+//!
+//! # Signals and conventions
+//! Integral-augmented inner loop (2.4): `x = [x_p; x_e]` (n), `u` (m), `y = C x = [y_p; x_e]`
+//! (p = l + n_e), `B_cmd = [0; I]`. `C` must have the (2.4) structure (its last `n_e` rows are
+//! `[0 I]`, selecting the last `n_e` states) and so must `B_cmd`; [`ControllerData::new`] checks it.
+//! The integrator `x_e' = z_p,cmd - z_p` is a controller state (it is software, not plant):
+//! [`Controller::step`] takes the measured `y_p` (l) and the regulated `z_p` (n_e) separately and
+//! integrates `x_e` itself, exactly over the hold, together with the reference models.
+//! Outer loop (optional): `x_gm` (n_g), `y_g` (p_g), `z_g` (n_eg), forward-loop integrator
+//! `x_fm` (n_f = n_eg). `xbar_m = [x_m; x_gm; x_fm]`.
+//!
+//! # Continuous law (with outer loop closed)
+//! ```text
+//! e_y     = y - C x_m = [y_p; x_e] - C x_m          e_gy = y_g - C_g x_gm
+//! r       = Kbar^T xbar_m - r_lim,   r_lim = -k_r gamma K_lim xbar_m        (3.16), (3.90)-(3.91)
+//! z_g,cmd = (1 - gamma) z'_g,cmd + gamma K_lim xbar_m                       (3.94)-(3.96)
+//! z_p,cmd = r + S_g e_gy                                                    (3.19)-(3.20)
+//! x_m'    = A_m x_m + B_cmd r - L e_y + B_d x_gm,   A_m = A + B K_x^T       (3.2)
+//! x_gm'   = B_g x_m + A_g x_gm - L_y e_y - L_g e_gy                         (3.4)
+//! x_fm'   = z_g,cmd - C_gz x_gm        (3.7) with B_f1 = I, B_f2 = -C_gz (THESIS-NOTES C)
+//! x_e'    = z_p,cmd - z_p                                                   (2.1)
+//! u       = (K_x + Theta)^T x_m                                             (2.9)
+//! Theta'  = -Gamma x_m (S_1 e_y)^T sgn(Lambda)                              (2.57)
+//! ```
+//! Inner loop only, or outer loop switched open ([`Controller::set_outer_loop`]): `r = z_p,cmd =
+//! command`, `x_fm' = 0` (frozen, no wind-up), `x_gm` keeps its dynamics, no limiter.
+//! `gamma = max_i ramp(|xbar_m[idx_i]|)`, ramp 0 for `|x| <= inside`, 1 for `|x| >= outside`,
+//! linear between; `gamma = 0` when the limiter is absent or switched off.
+//!
+//! # Sampled data (DESIGN.md section 3)
+//! Over each sample `[t_k, t_k + dt)` the inputs are held. Write the controller state
+//! `z = [x_m; x_gm; x_fm; x_e]` (N) and the held input
+//! `w = [y_p; z_p; y_g; c_g; c_r]` with `c_g` (n_f) and `c_r` (n_e):
+//! closed outer loop: `c_g = (1 - gamma_k) z'_g,cmd + v_k`, `c_r = k_r v_k`, `v_k = gamma_k K_lim
+//! xbar_m(t_k)`, so `r = Kbar^T xbar_m + c_r` and `x_fm' = c_g - C_gz x_gm`; open / inner only:
+//! `c_g = 0`, `c_r = command`, `r = c_r`. Then the law above is exactly one linear system
+//! ```text
+//! z' = A_ref z + B_ref w        (one (A_ref, B_ref) per mode: outer loop closed / open)
+//! ```
+//! whose rows are those of the continuous law with `e_y`, `e_gy`, `r`, `z_p,cmd` substituted.
+//! The limiter's gamma-dependent terms are the only nonlinearity: gamma and `v_k` are evaluated at
+//! `t_k` and held over the sample like the measurements (a zero-order hold on the limiter's
+//! contribution), which keeps `A_ref` constant. At construction, for each mode,
+//! ```text
+//! expm([[F, I], [0, 0]] dt) = [[e^{F dt}, int_0^dt e^{F s} ds], [0, I]],  F = [[A_ref, B_ref], [0, 0]]
+//! z_{k+1}           = Phi z_k + G w_k                  (Phi, G: blocks of e^{F dt}; exact ZOH)
+//! int_0^dt z(s) ds  = W_z z_k + W_w w_k                (blocks of the integral; exact)
+//! ```
+//! computed by a Padé(13) scaling-and-squaring exponential (`expm.rs`), accurate for the stiff CRM
+//! gains (eigenvalues near -5e4 at dt = 1e-3; tested against a fine RK4).
+//! The adaptive law is integrated with the same hold: the integral of `e_y` over the sample is
+//! exact for the held model (`int e_y = [y_p dt; int x_e] - C int x_m`), and `x_m` is taken at the
+//! trapezoid mean of its two ends:
+//! ```text
+//! Theta_{k+1} = Theta_k - Gamma (x_m,k + x_m,k+1)/2 (S_1 int_0^dt e_y ds)^T sgn(Lambda)
+//! ```
+//! (with stiff L, `e_y` decays within the sample in the model, so a trapezoid on `e_y` itself
+//! would over-weight `e_y(t_k)` by a large factor; the error of the form above is of second order
+//! in the change of `x_m` over a sample). `u_k = (K_x + Theta_k)^T x_m,k` is applied over the
+//! sample. All outputs are those at `t_k`.
+
+mod expm;
+
+#[cfg(test)]
+mod tests;
+
+use nalgebra::{DMatrix, DVector};
+
+/// Inner-loop data (2.4), (2.8), (2.9), (2.57).
+#[derive(Clone, Debug, PartialEq)]
+pub struct InnerLoop {
+    /// Augmented A (n x n).
+    pub a: DMatrix<f64>,
+    /// Augmented B (n x m).
+    pub b: DMatrix<f64>,
+    /// Augmented C (p x n), last n_e rows `[0 I]`.
+    pub c: DMatrix<f64>,
+    /// B_cmd (n x n_e) = `[0; I]`.
+    pub b_cmd: DMatrix<f64>,
+    /// Baseline gain K_x (n x m), `u = K_x^T x`.
+    pub k_x: DMatrix<f64>,
+    /// CRM gain L (n x p).
+    pub l: DMatrix<f64>,
+    /// S_1 (m x p).
+    pub s1: DMatrix<f64>,
+    /// Adaptation rate Gamma (n x n).
+    pub gamma: DMatrix<f64>,
+    /// Diagonal of sgn(Lambda) (m), entries +1 or -1.
+    pub sign_lambda: DVector<f64>,
+}
+
+/// Outer-loop data (3.2), (3.4), (3.16)-(3.20).
+#[derive(Clone, Debug, PartialEq)]
+pub struct OuterLoop {
+    /// B_d = [B_gd; 0] (n x n_g).
+    pub b_d: DMatrix<f64>,
+    /// B_g (n_g x n).
+    pub b_g: DMatrix<f64>,
+    /// A_g (n_g x n_g).
+    pub a_g: DMatrix<f64>,
+    /// C_g (p_g x n_g).
+    pub c_g: DMatrix<f64>,
+    /// C_gz (n_eg x n_g).
+    pub c_gz: DMatrix<f64>,
+    /// L_g (n_g x p_g).
+    pub l_g: DMatrix<f64>,
+    /// L_y (n_g x p).
+    pub l_y: DMatrix<f64>,
+    /// S_g (n_e x p_g).
+    pub s_g: DMatrix<f64>,
+    /// Forward-loop gain Kbar (3.17) ((n + n_g + n_eg) x n_e), `r_cmd = Kbar^T xbar_m`.
+    pub k_bar: DMatrix<f64>,
+}
+
+/// One limit of the modulation function.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Limit {
+    /// Index into `xbar_m = [x_m; x_gm; x_fm]`.
+    pub index: usize,
+    /// `|x| <= inside`: this limit contributes 0.
+    pub inside: f64,
+    /// `|x| >= outside`: this limit contributes 1.
+    pub outside: f64,
+}
+
+impl Limit {
+    /// Linear ramp from 0 at `|x| <= inside` to 1 at `|x| >= outside`.
+    pub fn ramp(&self, x: f64) -> f64 {
+        let a = x.abs();
+        if a <= self.inside {
+            0.0
+        } else if a >= self.outside {
+            1.0
+        } else {
+            (a - self.inside) / (self.outside - self.inside)
+        }
+    }
+}
+
+/// State limiter data (3.90)-(3.96). Requires an outer loop with n_eg = n_e.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Limiter {
+    /// K_lim (n_e x (n + n_g + n_f)).
+    pub k_lim: DMatrix<f64>,
+    /// k_r (n_e x n_e).
+    pub k_r: DMatrix<f64>,
+    /// Limits; gamma is the maximum of their ramps.
+    pub limits: Vec<Limit>,
+}
+
+/// Dimensions of a validated [`ControllerData`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Dims {
+    /// Augmented inner state.
+    pub n: usize,
+    /// Inputs.
+    pub m: usize,
+    /// Inner measured outputs incl. x_e.
+    pub p: usize,
+    /// Measured plant outputs y_p (p - n_e).
+    pub l: usize,
+    /// Inner regulated outputs (integrators).
+    pub n_e: usize,
+    /// Outer states (0 without outer loop).
+    pub n_g: usize,
+    /// Outer measured outputs.
+    pub p_g: usize,
+    /// Outer regulated outputs = forward-loop integrators.
+    pub n_f: usize,
+}
+
+impl Dims {
+    /// Length of `xbar_m = [x_m; x_gm; x_fm]`.
+    pub fn n_bar(&self) -> usize {
+        self.n + self.n_g + self.n_f
+    }
+    fn n_state(&self) -> usize {
+        self.n_bar() + self.n_e
+    }
+    fn n_input(&self) -> usize {
+        self.l + self.n_e + self.p_g + self.n_f + self.n_e
+    }
+}
+
+/// Why controller data was rejected.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum DataError {
+    /// A matrix has the wrong shape.
+    #[error("`{name}` is {got_rows}x{got_cols}, expected {want_rows}x{want_cols}")]
+    Shape {
+        /// Field name.
+        name: &'static str,
+        /// Actual rows.
+        got_rows: usize,
+        /// Actual columns.
+        got_cols: usize,
+        /// Expected rows.
+        want_rows: usize,
+        /// Expected columns.
+        want_cols: usize,
+    },
+    /// A matrix has a NaN or infinite entry.
+    #[error("`{name}` has a non-finite entry at ({row}, {col})")]
+    NonFinite {
+        /// Field name.
+        name: &'static str,
+        /// Row.
+        row: usize,
+        /// Column.
+        col: usize,
+    },
+    /// The sample period is not finite and positive.
+    #[error("sample period dt = {0} must be finite and positive")]
+    SamplePeriod(f64),
+    /// A sign(Lambda) entry is not +-1.
+    #[error("sign(Lambda) entry {index} is {value}, expected +1 or -1")]
+    Sign {
+        /// Entry.
+        index: usize,
+        /// Value.
+        value: f64,
+    },
+    /// A structural requirement fails.
+    #[error("{0}")]
+    Structure(&'static str),
+    /// A limit is malformed.
+    #[error("limit {which}: index {index} (xbar_m has {n_bar} entries), inside {inside}, outside {outside}: need index < n_bar and 0 <= inside < outside, finite")]
+    Limit {
+        /// Position in the list.
+        which: usize,
+        /// Its index.
+        index: usize,
+        /// Length of xbar_m.
+        n_bar: usize,
+        /// Inside bound.
+        inside: f64,
+        /// Outside bound.
+        outside: f64,
+    },
+    /// The matrix exponential failed (non-finite result).
+    #[error(
+        "discretisation failed: matrix exponential of the reference-model dynamics is not finite"
+    )]
+    Discretisation,
+}
+
+/// Why a step was rejected (the controller state is left untouched).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum StepError {
+    /// An input slice has the wrong length.
+    #[error("input `{name}` has {got} entries, expected {want}")]
+    Length {
+        /// Input name.
+        name: &'static str,
+        /// Actual length.
+        got: usize,
+        /// Expected length.
+        want: usize,
+    },
+    /// An input entry is NaN or infinite.
+    #[error("input `{name}`[{index}] is not finite")]
+    NonFinite {
+        /// Input name.
+        name: &'static str,
+        /// Entry.
+        index: usize,
+    },
+    /// The updated state would not be finite (e.g. Theta overflow).
+    #[error("controller state would become non-finite")]
+    StateNonFinite,
+}
+
+fn check(name: &'static str, m: &DMatrix<f64>, rows: usize, cols: usize) -> Result<(), DataError> {
+    if m.nrows() != rows || m.ncols() != cols {
+        return Err(DataError::Shape {
+            name,
+            got_rows: m.nrows(),
+            got_cols: m.ncols(),
+            want_rows: rows,
+            want_cols: cols,
+        });
+    }
+    for j in 0..cols {
+        for i in 0..rows {
+            if !m[(i, j)].is_finite() {
+                return Err(DataError::NonFinite {
+                    name,
+                    row: i,
+                    col: j,
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Everything the law needs for one subsystem. Construct with [`ControllerData::new`], which
+/// validates shapes, finiteness and structure.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ControllerData {
+    dt: f64,
+    inner: InnerLoop,
+    outer: Option<OuterLoop>,
+    limiter: Option<Limiter>,
+    dims: Dims,
+}
+
+impl ControllerData {
+    /// Validate and bundle. Never panics.
+    pub fn new(
+        dt: f64,
+        inner: InnerLoop,
+        outer: Option<OuterLoop>,
+        limiter: Option<Limiter>,
+    ) -> Result<Self, DataError> {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(DataError::SamplePeriod(dt));
+        }
+        let n = inner.a.nrows();
+        let m = inner.b.ncols();
+        let p = inner.c.nrows();
+        let n_e = inner.b_cmd.ncols();
+        if n == 0 || m == 0 || n_e == 0 {
+            return Err(DataError::Structure(
+                "A, B and B_cmd must be non-empty (n, m, n_e >= 1)",
+            ));
+        }
+        if n_e > p || n_e > n {
+            return Err(DataError::Structure(
+                "n_e (columns of B_cmd) exceeds the outputs p or the states n",
+            ));
+        }
+        check("A", &inner.a, n, n)?;
+        check("B", &inner.b, n, m)?;
+        check("C", &inner.c, p, n)?;
+        check("B_cmd", &inner.b_cmd, n, n_e)?;
+        check("K_x", &inner.k_x, n, m)?;
+        check("L", &inner.l, n, p)?;
+        check("S_1", &inner.s1, m, p)?;
+        check("Gamma", &inner.gamma, n, n)?;
+        if inner.sign_lambda.len() != m {
+            return Err(DataError::Shape {
+                name: "sign_lambda",
+                got_rows: inner.sign_lambda.len(),
+                got_cols: 1,
+                want_rows: m,
+                want_cols: 1,
+            });
+        }
+        for (i, &s) in inner.sign_lambda.iter().enumerate() {
+            if s != 1.0 && s != -1.0 {
+                return Err(DataError::Sign { index: i, value: s });
+            }
+        }
+        let l = p - n_e;
+        let np = n - n_e;
+        for i in 0..n {
+            for j in 0..n_e {
+                let want = if i == np + j { 1.0 } else { 0.0 };
+                if inner.b_cmd[(i, j)] != want {
+                    return Err(DataError::Structure("B_cmd must be [0; I] as in (2.4)"));
+                }
+            }
+        }
+        for i in 0..n_e {
+            for j in 0..n {
+                let want = if j == np + i { 1.0 } else { 0.0 };
+                if inner.c[(l + i, j)] != want {
+                    return Err(DataError::Structure(
+                        "the last n_e rows of C must be [0 I] (y = [y_p; x_e], (2.4))",
+                    ));
+                }
+            }
+        }
+        let (n_g, p_g, n_f) = match &outer {
+            None => (0, 0, 0),
+            Some(o) => {
+                let n_g = o.a_g.nrows();
+                let p_g = o.c_g.nrows();
+                let n_f = o.c_gz.nrows();
+                if n_g == 0 || n_f == 0 {
+                    return Err(DataError::Structure(
+                        "outer loop needs n_g >= 1 and n_eg >= 1",
+                    ));
+                }
+                check("B_d", &o.b_d, n, n_g)?;
+                check("B_g", &o.b_g, n_g, n)?;
+                check("A_g", &o.a_g, n_g, n_g)?;
+                check("C_g", &o.c_g, p_g, n_g)?;
+                check("C_gz", &o.c_gz, n_f, n_g)?;
+                check("L_g", &o.l_g, n_g, p_g)?;
+                check("L_y", &o.l_y, n_g, p)?;
+                check("S_g", &o.s_g, n_e, p_g)?;
+                check("Kbar", &o.k_bar, n + n_g + n_f, n_e)?;
+                (n_g, p_g, n_f)
+            }
+        };
+        let dims = Dims {
+            n,
+            m,
+            p,
+            l,
+            n_e,
+            n_g,
+            p_g,
+            n_f,
+        };
+        if let Some(lim) = &limiter {
+            if outer.is_none() {
+                return Err(DataError::Structure("the limiter needs an outer loop"));
+            }
+            if n_f != n_e {
+                return Err(DataError::Structure(
+                    "the limiter (3.92) needs n_eg = n_ep (K_lim serves r_lim and z_g,lim)",
+                ));
+            }
+            check("K_lim", &lim.k_lim, n_e, dims.n_bar())?;
+            check("k_r", &lim.k_r, n_e, n_e)?;
+            if lim.limits.is_empty() {
+                return Err(DataError::Structure("the limiter needs at least one limit"));
+            }
+            for (which, lm) in lim.limits.iter().enumerate() {
+                let ok = lm.index < dims.n_bar()
+                    && lm.inside.is_finite()
+                    && lm.outside.is_finite()
+                    && lm.inside >= 0.0
+                    && lm.inside < lm.outside;
+                if !ok {
+                    return Err(DataError::Limit {
+                        which,
+                        index: lm.index,
+                        n_bar: dims.n_bar(),
+                        inside: lm.inside,
+                        outside: lm.outside,
+                    });
+                }
+            }
+        }
+        Ok(Self {
+            dt,
+            inner,
+            outer,
+            limiter,
+            dims,
+        })
+    }
+
+    /// Sample period.
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+    /// Inner-loop data.
+    pub fn inner(&self) -> &InnerLoop {
+        &self.inner
+    }
+    /// Outer-loop data, if any.
+    pub fn outer(&self) -> Option<&OuterLoop> {
+        self.outer.as_ref()
+    }
+    /// Limiter data, if any.
+    pub fn limiter(&self) -> Option<&Limiter> {
+        self.limiter.as_ref()
+    }
+    /// Dimensions.
+    pub fn dims(&self) -> Dims {
+        self.dims
+    }
+}
+
+/// Offsets of the blocks of `zeta = [z; w]`.
+#[derive(Clone, Copy, Debug)]
+struct Layout {
+    xm: usize,
+    xgm: usize,
+    xfm: usize,
+    xe: usize,
+    yp: usize,
+    zp: usize,
+    yg: usize,
+    cg: usize,
+    cr: usize,
+    total: usize,
+}
+
+impl Layout {
+    fn new(d: &Dims) -> Self {
+        let xm = 0;
+        let xgm = xm + d.n;
+        let xfm = xgm + d.n_g;
+        let xe = xfm + d.n_f;
+        let yp = xe + d.n_e;
+        let zp = yp + d.l;
+        let yg = zp + d.n_e;
+        let cg = yg + d.p_g;
+        let cr = cg + d.n_f;
+        let total = cr + d.n_e;
+        Self {
+            xm,
+            xgm,
+            xfm,
+            xe,
+            yp,
+            zp,
+            yg,
+            cg,
+            cr,
+            total,
+        }
+    }
+}
+
+/// One mode's continuous and discrete model.
+#[derive(Clone, Debug)]
+struct Mode {
+    /// `[A_ref | B_ref]`, N x (N + q).
+    cont: DMatrix<f64>,
+    phi: DMatrix<f64>,
+    g: DMatrix<f64>,
+    wz: DMatrix<f64>,
+    ww: DMatrix<f64>,
+    /// r as a row map on zeta (n_e x (N + q)).
+    r: DMatrix<f64>,
+    /// z_p,cmd as a row map on zeta.
+    zc: DMatrix<f64>,
+}
+
+fn set_block(dst: &mut DMatrix<f64>, r0: usize, c0: usize, src: &DMatrix<f64>, scale: f64) {
+    for j in 0..src.ncols() {
+        for i in 0..src.nrows() {
+            dst[(r0 + i, c0 + j)] += scale * src[(i, j)];
+        }
+    }
+}
+
+fn build_mode(
+    data: &ControllerData,
+    lay: &Layout,
+    ey: &DMatrix<f64>,
+    eg: &DMatrix<f64>,
+    closed: bool,
+) -> Result<Mode, DataError> {
+    let d = &data.dims;
+    let inn = &data.inner;
+    let nn = d.n_state();
+    let q = d.n_input();
+    let t = lay.total;
+    let id_e = DMatrix::<f64>::identity(d.n_e, d.n_e);
+    // r and z_p,cmd as maps on zeta
+    let mut r = DMatrix::<f64>::zeros(d.n_e, t);
+    set_block(&mut r, 0, lay.cr, &id_e, 1.0);
+    let mut zc;
+    if closed {
+        let o = data
+            .outer
+            .as_ref()
+            .ok_or(DataError::Structure("no outer loop"))?;
+        set_block(&mut r, 0, 0, &o.k_bar.transpose(), 1.0);
+        zc = r.clone();
+        zc += &o.s_g * eg;
+    } else {
+        zc = r.clone();
+    }
+    let mut m = DMatrix::<f64>::zeros(nn, t);
+    // x_m' = A_m x_m + B_cmd r - L e_y + B_d x_gm
+    let a_m = &inn.a + &inn.b * inn.k_x.transpose();
+    set_block(&mut m, lay.xm, lay.xm, &a_m, 1.0);
+    set_block(&mut m, lay.xm, 0, &(&inn.b_cmd * &r), 1.0);
+    set_block(&mut m, lay.xm, 0, &(&inn.l * ey), -1.0);
+    if let Some(o) = &data.outer {
+        set_block(&mut m, lay.xm, lay.xgm, &o.b_d, 1.0);
+        // x_gm' = B_g x_m + A_g x_gm - L_y e_y - L_g e_gy
+        set_block(&mut m, lay.xgm, lay.xm, &o.b_g, 1.0);
+        set_block(&mut m, lay.xgm, lay.xgm, &o.a_g, 1.0);
+        set_block(&mut m, lay.xgm, 0, &(&o.l_y * ey), -1.0);
+        set_block(&mut m, lay.xgm, 0, &(&o.l_g * eg), -1.0);
+        if closed {
+            // x_fm' = c_g - C_gz x_gm
+            set_block(&mut m, lay.xfm, lay.xgm, &o.c_gz, -1.0);
+            set_block(
+                &mut m,
+                lay.xfm,
+                lay.cg,
+                &DMatrix::identity(d.n_f, d.n_f),
+                1.0,
+            );
+        }
+    }
+    // x_e' = z_p,cmd - z_p
+    set_block(&mut m, lay.xe, 0, &zc, 1.0);
+    set_block(&mut m, lay.xe, lay.zp, &id_e, -1.0);
+
+    // Van Loan: expm([[F, I], [0, 0]] dt), F = [[A_ref, B_ref], [0, 0]]
+    let h = data.dt;
+    let mut big = DMatrix::<f64>::zeros(2 * t, 2 * t);
+    set_block(&mut big, 0, 0, &m, h);
+    set_block(&mut big, 0, t, &DMatrix::identity(t, t), h);
+    let e = expm::expm(&big).ok_or(DataError::Discretisation)?;
+    let phi = e.view((0, 0), (nn, nn)).into_owned();
+    let g = e.view((0, nn), (nn, q)).into_owned();
+    let wz = e.view((0, t), (nn, nn)).into_owned();
+    let ww = e.view((0, t + nn), (nn, q)).into_owned();
+    Ok(Mode {
+        cont: m,
+        phi,
+        g,
+        wz,
+        ww,
+        r,
+        zc,
+    })
+}
+
+/// Signals at the sample instant, for actuation and logging.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Output {
+    /// Control `u = (K_x + Theta)^T x_m` (m), to hold over the sample.
+    pub u: DVector<f64>,
+    /// Inner reference-model command r (n_e).
+    pub r: DVector<f64>,
+    /// Plant command z_p,cmd = r + S_g e_gy (n_e).
+    pub z_p_cmd: DVector<f64>,
+    /// Outer command z_g,cmd after the limiter (n_eg; empty when the outer loop is absent/open).
+    pub z_g_cmd: DVector<f64>,
+    /// Limiter modulation gamma in [0, 1] (0 when inactive).
+    pub gamma: f64,
+    /// Inner measured error e_y = y - C x_m (p).
+    pub e_y: DVector<f64>,
+}
+
+/// The sampled-data hierarchical adaptive controller.
+#[derive(Clone, Debug)]
+pub struct Controller {
+    data: ControllerData,
+    lay: Layout,
+    ey: DMatrix<f64>,
+    closed: Option<Mode>,
+    open: Mode,
+    z: DVector<f64>,
+    theta: DMatrix<f64>,
+    adaptation: bool,
+    limiter_on: bool,
+    outer_on: bool,
+}
+
+impl Controller {
+    /// Discretise and initialise (all states and Theta zero; adaptation, limiter and outer loop on
+    /// where present).
+    pub fn new(data: ControllerData) -> Result<Self, DataError> {
+        let d = data.dims;
+        let lay = Layout::new(&d);
+        let t = lay.total;
+        let mut ey = DMatrix::<f64>::zeros(d.p, t);
+        set_block(&mut ey, 0, lay.xm, &data.inner.c, -1.0);
+        set_block(&mut ey, 0, lay.yp, &DMatrix::identity(d.l, d.l), 1.0);
+        set_block(&mut ey, d.l, lay.xe, &DMatrix::identity(d.n_e, d.n_e), 1.0);
+        let mut eg = DMatrix::<f64>::zeros(d.p_g, t);
+        if let Some(o) = &data.outer {
+            set_block(&mut eg, 0, lay.xgm, &o.c_g, -1.0);
+            set_block(&mut eg, 0, lay.yg, &DMatrix::identity(d.p_g, d.p_g), 1.0);
+        }
+        let open = build_mode(&data, &lay, &ey, &eg, false)?;
+        let closed = if data.outer.is_some() {
+            Some(build_mode(&data, &lay, &ey, &eg, true)?)
+        } else {
+            None
+        };
+        Ok(Self {
+            lay,
+            ey,
+            closed,
+            open,
+            z: DVector::zeros(d.n_state()),
+            theta: DMatrix::zeros(d.n, d.m),
+            adaptation: true,
+            limiter_on: data.limiter.is_some(),
+            outer_on: data.outer.is_some(),
+            data,
+        })
+    }
+
+    /// The data this controller was built from.
+    pub fn data(&self) -> &ControllerData {
+        &self.data
+    }
+    /// Adaptation on (Theta integrated) or off (Theta frozen: the baseline controller when zero).
+    pub fn set_adaptation(&mut self, on: bool) {
+        self.adaptation = on;
+    }
+    /// Limiter on/off (no effect without limiter data or with the outer loop open).
+    pub fn set_limiter(&mut self, on: bool) {
+        self.limiter_on = on;
+    }
+    /// Outer loop closed/open (no effect without outer-loop data). Open: `r = z_p,cmd = command`.
+    pub fn set_outer_loop(&mut self, closed: bool) {
+        self.outer_on = closed;
+    }
+    /// Is the outer loop closed (present and switched on)?
+    pub fn outer_loop_closed(&self) -> bool {
+        self.outer_on && self.closed.is_some()
+    }
+    /// Expected length of the `command` argument of [`Controller::step`] in the current mode.
+    pub fn command_len(&self) -> usize {
+        if self.outer_loop_closed() {
+            self.data.dims.n_f
+        } else {
+            self.data.dims.n_e
+        }
+    }
+    /// Zero all states and Theta.
+    pub fn reset(&mut self) {
+        self.z.fill(0.0);
+        self.theta.fill(0.0);
+    }
+    /// Inner reference-model state x_m.
+    pub fn x_m(&self) -> DVector<f64> {
+        self.z.rows(self.lay.xm, self.data.dims.n).into_owned()
+    }
+    /// Outer reference-model state x_gm.
+    pub fn x_gm(&self) -> DVector<f64> {
+        self.z.rows(self.lay.xgm, self.data.dims.n_g).into_owned()
+    }
+    /// Forward-loop state x_fm.
+    pub fn x_fm(&self) -> DVector<f64> {
+        self.z.rows(self.lay.xfm, self.data.dims.n_f).into_owned()
+    }
+    /// The controller's integrator x_e (of z_p,cmd - z_p).
+    pub fn x_e(&self) -> DVector<f64> {
+        self.z.rows(self.lay.xe, self.data.dims.n_e).into_owned()
+    }
+    /// Adaptive parameter Theta (n x m).
+    pub fn theta(&self) -> &DMatrix<f64> {
+        &self.theta
+    }
+    /// Whole state `z = [x_m; x_gm; x_fm; x_e]`.
+    pub fn state(&self) -> &DVector<f64> {
+        &self.z
+    }
+
+    /// Continuous `[A_ref | B_ref]` of the current mode (see the module docs for the layout).
+    pub fn continuous_model(&self) -> &DMatrix<f64> {
+        &self.mode().cont
+    }
+    /// Discrete `(Phi, G)` of the current mode.
+    pub fn discrete_model(&self) -> (&DMatrix<f64>, &DMatrix<f64>) {
+        let md = self.mode();
+        (&md.phi, &md.g)
+    }
+
+    fn mode(&self) -> &Mode {
+        match (&self.closed, self.outer_on) {
+            (Some(c), true) => c,
+            _ => &self.open,
+        }
+    }
+
+    /// Limiter modulation for a given `xbar_m`.
+    fn gamma_of(&self, xbar: &[f64]) -> f64 {
+        match &self.data.limiter {
+            Some(lim) => lim
+                .limits
+                .iter()
+                .map(|lm| lm.ramp(xbar[lm.index]))
+                .fold(0.0, f64::max),
+            None => 0.0,
+        }
+    }
+
+    /// One controller sample. `y_p`: measured inner outputs (l), `z_p`: regulated inner outputs
+    /// (n_e), `y_g`: outer measured outputs (p_g; empty without outer loop), `command`:
+    /// z'_g,cmd (n_eg) with the outer loop closed, z_p,cmd (n_e) otherwise. Returns the signals at
+    /// this instant (apply `u` over the sample) and advances the state by `dt`. On error the state
+    /// is untouched.
+    pub fn step(
+        &mut self,
+        y_p: &[f64],
+        z_p: &[f64],
+        y_g: &[f64],
+        command: &[f64],
+    ) -> Result<Output, StepError> {
+        let d = self.data.dims;
+        let closed = self.outer_loop_closed();
+        let want_cmd = self.command_len();
+        for (name, v, want) in [
+            ("y_p", y_p, d.l),
+            ("z_p", z_p, d.n_e),
+            ("y_g", y_g, d.p_g),
+            ("command", command, want_cmd),
+        ] {
+            if v.len() != want {
+                return Err(StepError::Length {
+                    name,
+                    got: v.len(),
+                    want,
+                });
+            }
+            if let Some(index) = v.iter().position(|x| !x.is_finite()) {
+                return Err(StepError::NonFinite { name, index });
+            }
+        }
+        let lay = self.lay;
+        let nn = d.n_state();
+        let nbar = d.n_bar();
+        let mut zeta = DVector::<f64>::zeros(lay.total);
+        zeta.rows_mut(0, nn).copy_from(&self.z);
+        zeta.rows_mut(lay.yp, d.l).copy_from_slice(y_p);
+        zeta.rows_mut(lay.zp, d.n_e).copy_from_slice(z_p);
+        zeta.rows_mut(lay.yg, d.p_g).copy_from_slice(y_g);
+        let mut gamma = 0.0;
+        if closed {
+            let mut v = DVector::<f64>::zeros(d.n_e);
+            let mut kr = None;
+            if let (Some(lim), true) = (&self.data.limiter, self.limiter_on) {
+                gamma = self.gamma_of(&self.z.as_slice()[..nbar]);
+                v = &lim.k_lim * self.z.rows(0, nbar) * gamma;
+                kr = Some(&lim.k_r);
+            }
+            for i in 0..d.n_f {
+                let vi = if kr.is_some() { v[i] } else { 0.0 };
+                zeta[lay.cg + i] = (1.0 - gamma) * command[i] + vi;
+            }
+            if let Some(k_r) = kr {
+                let c_r = k_r * &v;
+                zeta.rows_mut(lay.cr, d.n_e).copy_from(&c_r);
+            }
+        } else {
+            zeta.rows_mut(lay.cr, d.n_e).copy_from_slice(command);
+        }
+        let md = self.mode();
+        let x_m = self.z.rows(lay.xm, d.n).into_owned();
+        let e_y = &self.ey * &zeta;
+        let r = &md.r * &zeta;
+        let z_p_cmd = &md.zc * &zeta;
+        let z_g_cmd = if closed {
+            zeta.rows(lay.cg, d.n_f).into_owned()
+        } else {
+            DVector::zeros(0)
+        };
+        let u = (&self.data.inner.k_x + &self.theta).transpose() * &x_m;
+
+        let w = zeta.rows(nn, lay.total - nn).into_owned();
+        let z_next = &md.phi * &self.z + &md.g * &w;
+        let theta_next = if self.adaptation {
+            let int_z = &md.wz * &self.z + &md.ww * &w;
+            let mut int_zeta = DVector::<f64>::zeros(lay.total);
+            int_zeta.rows_mut(0, nn).copy_from(&int_z);
+            int_zeta
+                .rows_mut(nn, lay.total - nn)
+                .copy_from(&(&w * self.data.dt));
+            let int_ey = &self.ey * int_zeta;
+            let x_avg = (&x_m + z_next.rows(lay.xm, d.n)) * 0.5;
+            let mut s = &self.data.inner.s1 * int_ey;
+            for (si, sg) in s.iter_mut().zip(self.data.inner.sign_lambda.iter()) {
+                *si *= sg;
+            }
+            &self.theta - &self.data.inner.gamma * x_avg * s.transpose()
+        } else {
+            self.theta.clone()
+        };
+        if z_next
+            .iter()
+            .chain(theta_next.iter())
+            .any(|v| !v.is_finite())
+            || u.iter().any(|v| !v.is_finite())
+        {
+            return Err(StepError::StateNonFinite);
+        }
+        self.z = z_next;
+        self.theta = theta_next;
+        Ok(Output {
+            u,
+            r,
+            z_p_cmd,
+            z_g_cmd,
+            gamma,
+            e_y,
+        })
+    }
+}
