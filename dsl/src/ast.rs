@@ -175,6 +175,15 @@ pub enum SubItem {
     Setting(Setting),
 }
 
+impl SubItem {
+    pub fn setting(&self) -> Option<&Setting> {
+        match self {
+            SubItem::Setting(s) => Some(s),
+            _ => None,
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct Subsystem {
     pub name: Ident,
@@ -232,6 +241,15 @@ pub enum ScenItem {
         span: Span,
     },
     Setting(Setting),
+}
+
+impl ScenItem {
+    pub fn setting(&self) -> Option<&Setting> {
+        match self {
+            ScenItem::Setting(s) => Some(s),
+            _ => None,
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq)]

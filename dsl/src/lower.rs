@@ -624,17 +624,7 @@ impl<'s> Lowerer<'s> {
         let has_outer = n_g > 0;
 
         // Plant settings.
-        let settings: Vec<Setting> = s
-            .items
-            .iter()
-            .filter_map(|i| {
-                if let I::Setting(x) = i {
-                    Some(x.clone())
-                } else {
-                    None
-                }
-            })
-            .collect();
+        let settings: Vec<Setting> = s.items.iter().filter_map(I::setting).cloned().collect();
         let before_keys = self.errors.len();
         let given = self.keyed(&settings, PLANT_KEYS, &here);
         self.given_keys = given.iter().map(|g| g.key).collect();
@@ -2023,17 +2013,7 @@ impl<'s> Lowerer<'s> {
                 self.param(p);
             }
         }
-        let settings: Vec<Setting> = s
-            .items
-            .iter()
-            .filter_map(|i| {
-                if let I::Setting(x) = i {
-                    Some(x.clone())
-                } else {
-                    None
-                }
-            })
-            .collect();
+        let settings: Vec<Setting> = s.items.iter().filter_map(I::setting).cloned().collect();
         let gs = self.keyed(
             &settings,
             &[

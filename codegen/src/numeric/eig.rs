@@ -126,6 +126,21 @@ pub fn symmetric_max_eigenvalue(a: &DMatrix<f64>) -> NumResult<f64> {
     Ok(symmetric_min_max(a)?.1)
 }
 
+/// `(M + M^T) / 2`: the symmetric part, which the symmetric eigen-solvers expect.
+pub fn symmetric_part(m: &DMatrix<f64>) -> DMatrix<f64> {
+    (m + m.transpose()) * 0.5
+}
+
+/// Spectral norm (largest singular value); 0 for an empty matrix, NaN if the SVD fails.
+pub fn spectral_norm(m: &DMatrix<f64>) -> f64 {
+    if m.is_empty() {
+        return 0.0;
+    }
+    super::subspace::singular_values(m)
+        .map(|s| s.iter().copied().fold(0.0, f64::max))
+        .unwrap_or(f64::NAN)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

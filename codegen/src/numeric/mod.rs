@@ -26,8 +26,9 @@ mod test_util;
 
 pub use care::{care, care_residual, care_with, CareOptions, CareSolution};
 pub use eig::{
-    eigenvalues, is_hurwitz, spectral_abscissa, symmetric_eigenvalues, symmetric_max_eigenvalue,
-    symmetric_min_eigenvalue, symmetric_min_max, HurwitzCheck,
+    eigenvalues, is_hurwitz, spectral_abscissa, spectral_norm, symmetric_eigenvalues,
+    symmetric_max_eigenvalue, symmetric_min_eigenvalue, symmetric_min_max, symmetric_part,
+    HurwitzCheck,
 };
 pub use error::{NumResult, NumericError};
 pub use expm::{expm, zoh};

@@ -7,9 +7,11 @@ use nalgebra::DMatrix;
 use hac_dsl::spec::{Choice, Subsystem, XChoice};
 
 use crate::numeric::{self, NumericError};
+use crate::numeric::{spectral_norm as norm2, symmetric_part as sym};
 use crate::synth::assumptions::Augmented;
 use crate::synth::error::{fmt_num, SynthError};
 use crate::synth::lmi::{self, CrmLmi, LmiOptions};
+use crate::synth::max_eig;
 
 type Mat = DMatrix<f64>;
 
@@ -109,27 +111,6 @@ impl Ctx<'_> {
             message,
         }
     }
-}
-
-/// Spectral norm.
-fn norm2(m: &Mat) -> f64 {
-    if m.is_empty() {
-        return 0.0;
-    }
-    numeric::singular_values(m)
-        .map(|s| s.iter().copied().fold(0.0, f64::max))
-        .unwrap_or(f64::NAN)
-}
-
-fn sym(m: &Mat) -> Mat {
-    (m + m.transpose()) * 0.5
-}
-
-fn max_eig_sym(m: &Mat) -> f64 {
-    if m.is_empty() {
-        return f64::NEG_INFINITY;
-    }
-    numeric::symmetric_max_eigenvalue(&sym(m)).unwrap_or(f64::NAN)
 }
 
 /// Runs the 10-step procedure of Sec. 2.2.2 on the augmented plant.
@@ -282,8 +263,8 @@ pub fn design(sub: &Subsystem, aug: &Augmented) -> Result<InnerDesign, SynthErro
     let (q_x_scale, x_condition) = if np_ == 0 {
         (1.0, f64::NEG_INFINITY)
     } else {
-        let lz = max_eig_sym(&z);
-        let full = max_eig_sym(&(&z + &mtqm));
+        let lz = max_eig(&z);
+        let full = max_eig(&(&z + &mtqm));
         if full < -1e-9 * q_scalar.max(f64::MIN_POSITIVE) {
             (1.0, full)
         } else if lz < 0.0 && q_scalar > 0.0 {

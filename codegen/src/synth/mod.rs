@@ -18,7 +18,7 @@ use nalgebra::{Complex, DMatrix};
 
 use hac_dsl::spec::{Dims, Spec, Subsystem};
 
-use crate::numeric;
+use crate::numeric::{self, symmetric_part as sym};
 pub use assumptions::{AssumptionReport, Augmented};
 pub use certificate::{Certificate, Check};
 pub use error::SynthError;
@@ -253,11 +253,8 @@ fn fro(m: &Mat) -> f64 {
     m.norm()
 }
 
-fn sym(m: &Mat) -> Mat {
-    (m + m.transpose()) * 0.5
-}
-
-fn max_eig(m: &Mat) -> f64 {
+/// Largest eigenvalue of the symmetric part; -inf for an empty matrix.
+pub(crate) fn max_eig(m: &Mat) -> f64 {
     if m.is_empty() {
         return f64::NEG_INFINITY;
     }

@@ -52,7 +52,7 @@ mod tests;
 use nalgebra::{Complex, DMatrix};
 use thiserror::Error;
 
-use crate::numeric::{self, NumericError};
+use crate::numeric::{self, spectral_norm as norm2, symmetric_part as sym, NumericError};
 use crate::synth::outer::{Check, OuterDesign};
 
 type Mat = DMatrix<f64>;
@@ -364,10 +364,6 @@ fn shape(what: &'static str, m: &Mat, r: usize, c: usize) -> Result<(), LimiterE
     Ok(())
 }
 
-fn sym(m: &Mat) -> Mat {
-    (m + m.transpose()) * 0.5
-}
-
 fn symmetric(what: &'static str, m: &Mat) -> Result<Mat, LimiterError> {
     let nrm = m.norm();
     if nrm > 0.0 {
@@ -377,15 +373,6 @@ fn symmetric(what: &'static str, m: &Mat) -> Result<Mat, LimiterError> {
         }
     }
     Ok(sym(m))
-}
-
-fn norm2(m: &Mat) -> f64 {
-    if m.is_empty() {
-        return 0.0;
-    }
-    numeric::singular_values(m)
-        .map(|s| s.iter().copied().fold(0.0, f64::max))
-        .unwrap_or(f64::NAN)
 }
 
 fn min_max(m: &Mat) -> Result<(f64, f64), LimiterError> {

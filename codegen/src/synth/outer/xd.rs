@@ -42,19 +42,7 @@ pub(super) fn he(z: &Mat) -> Mat {
     z + z.transpose()
 }
 
-pub(super) fn sym(m: &Mat) -> Mat {
-    (m + m.transpose()) * 0.5
-}
-
-/// Spectral norm (0 for an empty matrix).
-pub(super) fn norm2(m: &Mat) -> f64 {
-    if m.is_empty() {
-        return 0.0;
-    }
-    numeric::singular_values(m)
-        .map(|s| s.iter().copied().fold(0.0, f64::max))
-        .unwrap_or(f64::NAN)
-}
+pub(super) use crate::numeric::{spectral_norm as norm2, symmetric_part as sym};
 
 /// `S^{-1/2}` of a symmetric positive definite matrix.
 pub(super) fn inv_sqrt_spd(s: &Mat) -> Option<Mat> {
