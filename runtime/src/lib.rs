@@ -17,3 +17,6 @@ pub use controller::{
     Controller, ControllerData, DataError, Dims, InnerLoop, Limit, Limiter, OuterLoop, Output,
     StepError,
 };
+
+#[cfg(feature = "std")]
+pub mod sim;

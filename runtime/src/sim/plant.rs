@@ -1,0 +1,61 @@
+//! The plant a scenario flies: anything that integrates `x' = f(x, u)` and can report, for each
+//! controlled subsystem, the perturbation of that subsystem's design states about its operating
+//! point. The linear design model (1.6) and the nonlinear GHV both implement [`Plant`]; the
+//! scenario engine knows neither.
+
+use nalgebra::DMatrix;
+
+/// A change of the plant switched on in flight by a scenario event.
+#[derive(Clone, Debug, PartialEq)]
+pub enum PlantEvent {
+    /// Linear model (1.6): `Lambda` (m x m) and `Psi_p` (n_p x m) of one subsystem.
+    LinearUncertainty {
+        /// Subsystem index (spec order).
+        subsystem: usize,
+        /// Control effectiveness Lambda.
+        lambda: DMatrix<f64>,
+        /// Matched uncertainty Psi_p.
+        psi_p: DMatrix<f64>,
+    },
+    /// Nonlinear model: the physical cases of thesis Sec. 4.6 (`None`: unchanged).
+    Physical {
+        /// Effectiveness of every control surface (1 nominal, 0.2 in Sec. 4.6).
+        surface_effectiveness: Option<f64>,
+        /// CG moved aft by this distance (ft in `units us`, m in `units si`).
+        cg_shift_aft: Option<f64>,
+        /// Whole rolling moment scaled by this factor.
+        roll_moment_scale: Option<f64>,
+        /// Only the sideslip derivative of the rolling moment scaled by this factor.
+        cl_beta_scale: Option<f64>,
+    },
+}
+
+/// Why a plant refused an event or a configuration.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct PlantError(pub String);
+
+/// A plant flown by the scenario engine.
+///
+/// Inputs: the concatenation of every subsystem's `u` in spec order (the plant does the
+/// allocation, if any). States: whatever the plant integrates (physical states, actuator states);
+/// the engine integrates them by RK4 with `u` held over a controller sample.
+pub trait Plant {
+    /// Number of integrated states.
+    fn state_len(&self) -> usize;
+    /// Names of the integrated states (for traces), `state_len()` of them.
+    fn state_names(&self) -> Vec<String>;
+    /// The state at t = 0 (the trim, for a nonlinear plant; zero for the linear model).
+    fn initial_state(&self) -> Vec<f64>;
+    /// Number of inputs (sum of the subsystems' m).
+    fn input_len(&self) -> usize;
+    /// `dx = f(x, u)`.
+    fn derivative(&self, x: &[f64], u: &[f64], dx: &mut [f64]);
+    /// Design-state perturbations of subsystem `sub` at `x`: `x_p` (inner states, spec order) and
+    /// `x_g` (outer states), in the spec's base units, from which the engine forms
+    /// `y_p = C_p x_p`, `z_p = C_pz x_p + D_pz u`, `y_g = C_g x_g`.
+    fn design_states(&self, x: &[f64], sub: usize, x_p: &mut [f64], x_g: &mut [f64]);
+    /// Apply an event. A plant that cannot represent it (a physical case on the linear model)
+    /// returns an error naming it.
+    fn apply(&mut self, event: &PlantEvent) -> Result<(), PlantError>;
+}
