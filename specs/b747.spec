@@ -73,11 +73,13 @@ scenario inner "Fig. 2-7: pitch-rate tracking, uncertainty at 10 s, adaptation a
 }
 
 # Fig. 3-12: the outer loop tracks altitude; baseline on the nominal plant until 90 s, the same
-# uncertainty at 90 s, adaptation on at 110 s. The square wave (100 ft, 60 s period) is ours.
+# uncertainty at 90 s, adaptation on at 110 s. The square wave (1000 ft, 60 s period) is ours: the
+# text gives no amplitude; with 1000 ft the nominal pitch-rate transients (~19 deg/s) exceed the
+# 15 deg/s of Fig. 3-13, so the limiter has something to do.
 scenario outer "Fig. 3-12: altitude tracking with the outer loop" {
   duration = 200 s
   model = linear
-  command h = square(100 ft, period = 60 s)
+  command h = square(1000 ft, period = 60 s)
   at 90 s: uncertainty { Lambda = 0.5  Psi_p = [4; -4] }
   at 110 s: adaptation on
 }
@@ -88,7 +90,7 @@ scenario outer_limited "Fig. 3-13: as outer, pitch rate limited to 15 deg/s" {
   duration = 200 s
   model = linear
   limiter = on
-  command h = square(100 ft, period = 60 s)
+  command h = square(1000 ft, period = 60 s)
   at 90 s: uncertainty { Lambda = 0.5  Psi_p = [4; -4] }
   at 110 s: adaptation on
 }

@@ -45,7 +45,7 @@ subsystem cart {
       Q = diag(0, 0, 1)  R = 1e-6                      # Sec. 2.4.1
       X = [1.1, 1; 1, 10]                              # Sec. 2.4.1 (lies on the boundary of (2.43): THESIS-NOTES B)
       objective = min_norm
-      Gamma = 1e4                                      # not printed (THESIS-NOTES C): a knob of ours
+      Gamma = 100                                      # not printed (THESIS-NOTES C): ours; 1e3 and more excite the pendulum after adaptation starts (1e5 diverges at 30.2 s)
     }
     outer {
       # Sec. 3.7.1 prints 5 weights for the 6-dim forward-loop state [x_m (3); x_gm (2); x_fm (1)];
@@ -64,12 +64,27 @@ subsystem cart {
 
 # Fig. 2-5: inner loop tracks a piecewise-constant cart-velocity command; uncertainty (c = 0 and 65 %
 # force) on at 10 s, adaptation on at 30 s.
+# Fig. 2-5 is flown on the inner-loop design model (2.1), i.e. (1.6) without B_gd x_g
+# (`model = uncoupled`). The thesis flew it with the coupling, where its nominal oscillations are
+# damped; with our certified design the coupled loop with only the cart-velocity loop closed has
+# an eigenvalue at +2.67 (the pendulum falls: `hac synth` warns, scenario `inner_coupled` shows it).
+# The printed L (which would be needed to retry the thesis's run) is not given.
 scenario inner "Fig. 2-5: cart-velocity tracking, uncertainty at 10 s, adaptation at 30 s" {
   duration = 50 s
-  model = linear
+  model = uncoupled
   command x_dot = square(0.5 m/s, period = 20 s)
   at 10 s: uncertainty { Lambda = 0.65  Psi_p = [0; 1] }    # Sec. 2.4.1
   at 30 s: adaptation on
+}
+
+# The same run on the coupled plant (1.6): the pendulum angle, which the cart-velocity loop does
+# not see, feeds back through B_gd and the loop diverges (nominal closed-loop eigenvalue +2.67).
+scenario inner_coupled "Fig. 2-5 on the coupled plant: the pendulum falls without the outer loop" {
+  duration = 50 s
+  model = linear
+  command x_dot = square(0.5 m/s, period = 20 s)
+  bound theta = 90 deg                 # the linearisation means nothing beyond this
+  expect diverges before 5 s
 }
 
 # Fig. 3-9: the outer loop tracks pendulum position; same uncertainty and timing.

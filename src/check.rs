@@ -85,7 +85,7 @@ fn scenario_json(spec: &Spec, s: &Scenario) -> Value {
         "name": s.name,
         "description": s.description,
         "duration": s.duration,
-        "model": match s.model { Model::Linear => "linear", Model::Nonlinear => "nonlinear" },
+        "model": match s.model { Model::Linear => "linear", Model::Uncoupled => "uncoupled", Model::Nonlinear => "nonlinear" },
         "commands": s.commands.iter().map(|c| json!({
             "output": c.name, "subsystem": spec.subsystems[c.subsystem].name,
             "loop": match c.loop_ { hac_dsl::spec::Loop::Inner => "inner", hac_dsl::spec::Loop::Outer => "outer" },
@@ -208,6 +208,7 @@ pub fn summary_text(path: &str, spec: &Spec) -> String {
             s.duration,
             match s.model {
                 Model::Linear => "linear",
+                Model::Uncoupled => "uncoupled",
                 Model::Nonlinear => "nonlinear",
             },
             cmds.join(", "),

@@ -8,4 +8,5 @@ pub use hac_dsl as dsl;
 pub use hac_runtime as runtime;
 
 pub mod check;
+pub mod sim;
 pub mod synth_report;

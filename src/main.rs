@@ -33,6 +33,26 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Fly scenarios: write `DIR/NAME.csv` per scenario (exit 1 when one does not behave as the
+    /// spec expects).
+    Sim {
+        spec: std::path::PathBuf,
+        /// Scenario to fly (repeatable).
+        #[arg(long = "scenario", short = 's')]
+        scenarios: Vec<String>,
+        /// Fly every scenario of the spec.
+        #[arg(long, conflicts_with = "scenarios")]
+        all: bool,
+        /// Output directory (default `out/<spec-stem>/`).
+        #[arg(long)]
+        out: Option<std::path::PathBuf>,
+        /// Keep every k-th controller sample in the CSV.
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+        every: u32,
+        /// Print one JSON summary per scenario instead of text.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 fn main() -> ExitCode {
@@ -40,6 +60,14 @@ fn main() -> ExitCode {
     match cli.command {
         Command::Check { specs, json } => check(&specs, json),
         Command::Synth { spec, json } => synth(&spec, json),
+        Command::Sim {
+            spec,
+            scenarios,
+            all,
+            out,
+            every,
+            json,
+        } => sim(&spec, &scenarios, all, out.as_deref(), every as usize, json),
     }
 }
 
@@ -123,25 +151,28 @@ fn report_spec_errors(se: &hac_dsl::SpecErrors) {
     eprintln!("{}: {n} error{}", se.path, if n == 1 { "" } else { "s" });
 }
 
-fn synth(path: &std::path::Path, json: bool) -> ExitCode {
+/// Load and synthesise; on failure, report (as text or JSON) and give the exit code.
+fn designed(
+    path: &std::path::Path,
+    json: bool,
+) -> Result<(hac_dsl::spec::Spec, hac_codegen::synth::Design), ExitCode> {
     let shown = path.display().to_string();
     let spec = match hac_dsl::load(path) {
         Ok(s) => s,
         Err(e) => {
-            report(&e);
-            return ExitCode::FAILURE;
+            if json {
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&error_json(&shown, &e)).unwrap_or_default()
+                );
+            } else {
+                report(&e);
+            }
+            return Err(ExitCode::FAILURE);
         }
     };
     match hac_codegen::synth::synthesize(&spec) {
-        Ok(design) => {
-            if json {
-                let v = hac::synth_report::design_json(&shown, &spec, &design);
-                println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default());
-            } else {
-                print!("{}", hac::synth_report::design_text(&shown, &spec, &design));
-            }
-            ExitCode::SUCCESS
-        }
+        Ok(design) => Ok((spec, design)),
         Err(errors) => {
             let src = std::fs::read_to_string(path).unwrap_or_default();
             let located: Vec<hac_dsl::SpecError> = errors
@@ -169,7 +200,116 @@ fn synth(path: &std::path::Path, json: bool) -> ExitCode {
                     if n == 1 { "" } else { "s" }
                 );
             }
-            ExitCode::FAILURE
+            Err(ExitCode::FAILURE)
         }
     }
+}
+
+fn synth(path: &std::path::Path, json: bool) -> ExitCode {
+    let shown = path.display().to_string();
+    let (spec, design) = match designed(path, json) {
+        Ok(x) => x,
+        Err(code) => return code,
+    };
+    if json {
+        let v = hac::synth_report::design_json(&shown, &spec, &design);
+        println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default());
+    } else {
+        print!("{}", hac::synth_report::design_text(&shown, &spec, &design));
+    }
+    ExitCode::SUCCESS
+}
+
+fn sim(
+    path: &std::path::Path,
+    names: &[String],
+    all: bool,
+    out: Option<&std::path::Path>,
+    every: usize,
+    json: bool,
+) -> ExitCode {
+    use serde_json::json;
+    let (spec, design) = match designed(path, json) {
+        Ok(x) => x,
+        Err(code) => return code,
+    };
+    let picked: Vec<&hac_dsl::spec::Scenario> = if all {
+        spec.scenarios.iter().collect()
+    } else if names.is_empty() {
+        eprintln!("error: name a scenario with `--scenario NAME`, or fly them all with `--all`");
+        list_scenarios(&spec);
+        return ExitCode::from(2);
+    } else {
+        let mut v = Vec::new();
+        for n in names {
+            match spec.scenario(n) {
+                Some(s) => v.push(s),
+                None => {
+                    let known: Vec<&str> = spec.scenarios.iter().map(|s| s.name.as_str()).collect();
+                    eprintln!(
+                        "error: {} has no scenario `{n}`{}",
+                        path.display(),
+                        hac_dsl::diag::suggest(n, known.iter().copied())
+                            .map(|s| format!(" (did you mean `{s}`?)"))
+                            .unwrap_or_default()
+                    );
+                    list_scenarios(&spec);
+                    return ExitCode::from(2);
+                }
+            }
+        }
+        v
+    };
+    let dir = hac::sim::out_dir(path, out);
+    let mut ok = true;
+    for sc in picked {
+        match hac::sim::fly(&spec, &design, sc, every) {
+            Ok(flight) => {
+                let csv = match hac::sim::write_csv(&dir, &flight) {
+                    Ok(p) => p,
+                    Err(e) => {
+                        eprintln!(
+                            "error: cannot write the trace of `{}` to {}: {e}",
+                            sc.name,
+                            dir.display()
+                        );
+                        return ExitCode::FAILURE;
+                    }
+                };
+                ok &= flight.as_expected();
+                if json {
+                    let v = json!({
+                        "scenario": flight.name,
+                        "completed": flight.outcome.completed,
+                        "diverged_at": flight.outcome.diverged_at,
+                        "reason": flight.outcome.reason,
+                        "as_expected": flight.as_expected(),
+                        "csv": csv.display().to_string(),
+                    });
+                    println!("{}", serde_json::to_string(&v).unwrap_or_default());
+                } else {
+                    println!("{}: {} -> {}", flight.name, flight.verdict(), csv.display());
+                }
+            }
+            Err(e) => {
+                ok = false;
+                if json {
+                    let v = json!({"scenario": sc.name, "error": e.to_string()});
+                    println!("{}", serde_json::to_string(&v).unwrap_or_default());
+                } else {
+                    eprintln!("error: {e}");
+                }
+            }
+        }
+    }
+    if ok {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    }
+}
+
+fn list_scenarios(spec: &hac_dsl::spec::Spec) {
+    let names: Vec<&str> = spec.scenarios.iter().map(|s| s.name.as_str()).collect();
+    eprintln!("scenarios: {}", names.join(", "));
 }

@@ -60,7 +60,7 @@ fn pendulum() {
     assert_eq!(c.limiters[0].limits[0].state, "theta_dot");
     assert!((c.limiters[0].limits[0].outside - 80f64.to_radians()).abs() < 1e-12);
     let names: Vec<&str> = s.scenarios.iter().map(|s| s.name.as_str()).collect();
-    assert_eq!(names, ["inner", "outer", "outer_limited"]);
+    assert_eq!(names, ["inner", "inner_coupled", "outer", "outer_limited"]);
 }
 
 #[test]

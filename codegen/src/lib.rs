@@ -3,4 +3,5 @@
 //! `numeric` is the dense linear-algebra core every synthesis step is built on.
 pub mod numeric;
 pub mod runtime_data;
+pub mod scenario_data;
 pub mod synth;

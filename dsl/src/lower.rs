@@ -2037,11 +2037,11 @@ impl<'s> Lowerer<'s> {
                     }
                 }
                 "model" => {
-                    if let Some(w) = self.word(g.setting, &["linear", "nonlinear"]) {
-                        model = if w == "linear" {
-                            Model::Linear
-                        } else {
-                            Model::Nonlinear
+                    if let Some(w) = self.word(g.setting, &["linear", "uncoupled", "nonlinear"]) {
+                        model = match w {
+                            "linear" => Model::Linear,
+                            "uncoupled" => Model::Uncoupled,
+                            _ => Model::Nonlinear,
                         };
                         if model == Model::Nonlinear && spec.vehicle.is_none() {
                             self.push(
@@ -2462,7 +2462,7 @@ impl<'s> Lowerer<'s> {
                         }
                         Some(EventAction::PhysicalUncertainty(u))
                     }
-                    Model::Linear => {
+                    Model::Linear | Model::Uncoupled => {
                         let k = match subsystem {
                             Some(id) => self.find_subsystem(id, spec)?,
                             None => {

@@ -250,7 +250,11 @@ pub struct LimitSet {
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Model {
+    /// The linear design model (1.6), B_gd coupling included.
     Linear,
+    /// (1.6) without the coupling B_gd x_g: the inner-loop design model (2.1), on which the
+    /// inner-loop theorem is stated.
+    Uncoupled,
     Nonlinear,
 }
 
@@ -296,104 +300,8 @@ pub struct Command {
     pub signal: SignalGen,
 }
 
-#[derive(Debug, Clone, PartialEq)]
-pub enum SignalGen {
-    Step {
-        amplitude: f64,
-        at: f64,
-    },
-    Doublet {
-        amplitude: f64,
-        at: f64,
-        width: f64,
-    },
-    Square {
-        amplitude: f64,
-        period: f64,
-        at: f64,
-        offset: f64,
-    },
-    Ramp {
-        slope: f64,
-        at: f64,
-        until: Option<f64>,
-    },
-    Table {
-        times: Vec<f64>,
-        values: Vec<f64>,
-    },
-}
-
-impl SignalGen {
-    /// The command at time `t`.
-    pub fn value(&self, t: f64) -> f64 {
-        match *self {
-            SignalGen::Step { amplitude, at } => {
-                if t >= at {
-                    amplitude
-                } else {
-                    0.0
-                }
-            }
-            SignalGen::Doublet {
-                amplitude,
-                at,
-                width,
-            } => {
-                if t < at || t >= at + 2.0 * width {
-                    0.0
-                } else if t < at + width {
-                    amplitude
-                } else {
-                    -amplitude
-                }
-            }
-            SignalGen::Square {
-                amplitude,
-                period,
-                at,
-                offset,
-            } => {
-                if t < at {
-                    return 0.0;
-                }
-                let phase = ((t - at) / period).fract();
-                if phase < 0.5 {
-                    offset + amplitude
-                } else {
-                    offset - amplitude
-                }
-            }
-            SignalGen::Ramp { slope, at, until } => {
-                let end = until.unwrap_or(f64::INFINITY);
-                if t < at {
-                    0.0
-                } else {
-                    slope * (t.min(end) - at)
-                }
-            }
-            SignalGen::Table {
-                ref times,
-                ref values,
-            } => {
-                let n = times.len();
-                if n == 0 {
-                    return 0.0;
-                }
-                if t <= times[0] {
-                    return values[0];
-                }
-                if t >= times[n - 1] {
-                    return values[n - 1];
-                }
-                let k = times.partition_point(|&x| x <= t);
-                let (t0, t1) = (times[k - 1], times[k]);
-                let (v0, v1) = (values[k - 1], values[k]);
-                v0 + (v1 - v0) * (t - t0) / (t1 - t0)
-            }
-        }
-    }
-}
+/// Command generators live in the runtime (the simulation evaluates them); the spec names them.
+pub use hac_runtime::sim::Signal as SignalGen;
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct Event {

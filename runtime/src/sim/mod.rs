@@ -3,3 +3,11 @@
 pub mod plant;
 
 pub use plant::{Plant, PlantError, PlantEvent};
+pub mod signal;
+pub use signal::Signal;
+pub mod linear;
+pub use linear::{LinearPlant, LinearSubsystem};
+pub mod scenario;
+pub use scenario::{Action, Bound, Event, Loop, Outcome, Sample, Scenario, SimError};
+pub mod trace;
+pub use trace::{Band, Column, LoopNames, Trace};

@@ -55,6 +55,22 @@ pub trait Plant {
     /// `x_g` (outer states), in the spec's base units, from which the engine forms
     /// `y_p = C_p x_p`, `z_p = C_pz x_p + D_pz u`, `y_g = C_g x_g`.
     fn design_states(&self, x: &[f64], sub: usize, x_p: &mut [f64], x_g: &mut [f64]);
+    /// Set one design-state perturbation in the state `x` (a scenario's `initial` values). The
+    /// default refuses: a plant supports it only where a design state maps to one of its states.
+    fn set_design_state(
+        &self,
+        x: &mut [f64],
+        sub: usize,
+        outer: bool,
+        index: usize,
+        value: f64,
+    ) -> Result<(), PlantError> {
+        let _ = (x, value);
+        Err(PlantError(format!(
+            "this plant cannot set {} state {index} of subsystem {sub} initially",
+            if outer { "outer" } else { "inner" }
+        )))
+    }
     /// Apply an event. A plant that cannot represent it (a physical case on the linear model)
     /// returns an error naming it.
     fn apply(&mut self, event: &PlantEvent) -> Result<(), PlantError>;

@@ -1,0 +1,329 @@
+//! A spec's scenario as the runtime's scenario engine flies it: one-way bridge from the spec and
+//! its certified designs to `hac_runtime::sim` (the runtime knows nothing of specs).
+//!
+//! Which loops are closed follows the spec language: commanding an inner regulated output of a
+//! subsystem that has an outer loop runs it with the outer loop open; otherwise the outer loop is
+//! closed and its regulated outputs are the command slots. Uncommanded slots hold zero (trim).
+
+use std::collections::HashMap;
+
+use hac_dsl::spec::{EventAction, Loop as SpecLoop, Model, Scenario, Spec, StateRef, Subsystem};
+use hac_runtime::controller::{Controller, ControllerData};
+use hac_runtime::sim::{
+    Action, Band, Bound, Event, LinearPlant, LinearSubsystem, Loop, LoopNames, PlantError,
+    PlantEvent, Scenario as SimScenario,
+};
+use nalgebra::DMatrix;
+
+use crate::runtime_data::{controller_data, BridgeError};
+use crate::synth::SubsystemDesign;
+
+/// Why a scenario cannot be set up.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    /// The controller data of a subsystem was refused.
+    #[error("scenario `{scenario}`, subsystem `{subsystem}`: {source}")]
+    Controller {
+        /// Scenario.
+        scenario: String,
+        /// Subsystem.
+        subsystem: String,
+        /// Cause.
+        source: BridgeError,
+    },
+    /// A limiter event names a subsystem whose limiter is ambiguous.
+    #[error("scenario `{scenario}`: `limiter on` for subsystem `{subsystem}`, which has {count} limiters: name one with `limiter = NAME`")]
+    AmbiguousLimiter {
+        /// Scenario.
+        scenario: String,
+        /// Subsystem.
+        subsystem: String,
+        /// How many it has.
+        count: usize,
+    },
+    /// The plant could not be built.
+    #[error("{0}")]
+    Plant(#[from] PlantError),
+}
+
+/// The linear design model (1.6) of every subsystem; `coupled = false` drops B_gd x_g.
+pub fn linear_plant(spec: &Spec, coupled: bool) -> Result<LinearPlant, PlantError> {
+    let subs = spec
+        .subsystems
+        .iter()
+        .map(|s| {
+            let np = s.plant.b_p.nrows();
+            let names = |v: &[hac_dsl::spec::Signal]| v.iter().map(|x| x.name.clone()).collect();
+            let (a_g, b_gp, b_gd) = match &s.plant.outer {
+                Some(o) if coupled => (o.a_g.clone(), o.b_gp.clone(), o.b_gd.clone()),
+                Some(o) => (
+                    o.a_g.clone(),
+                    o.b_gp.clone(),
+                    DMatrix::zeros(np, o.a_g.nrows()),
+                ),
+                None => (
+                    DMatrix::zeros(0, 0),
+                    DMatrix::zeros(0, np),
+                    DMatrix::zeros(np, 0),
+                ),
+            };
+            LinearSubsystem {
+                name: s.name.clone(),
+                inner_states: names(&s.inner_states),
+                outer_states: names(&s.outer_states),
+                a_p: s.plant.a_p.clone(),
+                b_p: s.plant.b_p.clone(),
+                a_g,
+                b_gp,
+                b_gd,
+            }
+        })
+        .collect();
+    LinearPlant::new(subs)
+}
+
+/// Display units of every named state and input of the spec: name -> (unit text, per base).
+pub fn display_units(spec: &Spec) -> HashMap<String, (String, f64)> {
+    let mut out = HashMap::new();
+    for s in &spec.subsystems {
+        for sig in s
+            .inner_states
+            .iter()
+            .chain(&s.outer_states)
+            .chain(&s.inputs)
+        {
+            if let Some(d) = &sig.display {
+                out.insert(sig.name.clone(), (d.text.clone(), d.per_base));
+            }
+        }
+    }
+    out
+}
+
+/// Does a limiter event switch a limiter on for subsystem `i`?
+fn limiter_switched_on(sc: &Scenario, i: usize) -> bool {
+    sc.events.iter().any(|e| {
+        matches!(e.action, EventAction::Limiter { on: true, subsystem } if subsystem.is_none_or(|s| s == i))
+    })
+}
+
+/// The scenario's loops, events, bounds and initial values, and the trace names of each loop.
+/// `designs` are the certified designs of `spec.subsystems`, in order.
+pub fn scenario(
+    spec: &Spec,
+    designs: &[SubsystemDesign],
+    sc: &Scenario,
+) -> Result<(SimScenario, Vec<LoopNames>), ScenarioError> {
+    let mut loops = Vec::new();
+    let mut names = Vec::new();
+    for (i, (sub, d)) in spec.subsystems.iter().zip(designs).enumerate() {
+        let (lp, ln) = one_loop(sc, i, sub, d)?;
+        loops.push(lp);
+        names.push(ln);
+    }
+    let events = sc
+        .events
+        .iter()
+        .map(|e| {
+            let (action, label) = match &e.action {
+                EventAction::LinearUncertainty {
+                    subsystem,
+                    lambda,
+                    psi_p,
+                } => (
+                    Action::Plant(PlantEvent::LinearUncertainty {
+                        subsystem: *subsystem,
+                        lambda: lambda.clone(),
+                        psi_p: psi_p.clone(),
+                    }),
+                    "uncertainty".to_string(),
+                ),
+                EventAction::PhysicalUncertainty(p) => (
+                    Action::Plant(PlantEvent::Physical {
+                        surface_effectiveness: p.surface_effectiveness,
+                        cg_shift_aft: p.cg_shift_aft,
+                        roll_moment_scale: p.roll_moment_scale,
+                        cl_beta_scale: p.cl_beta_scale,
+                    }),
+                    "uncertainty".to_string(),
+                ),
+                EventAction::Adaptation { on, subsystem } => (
+                    Action::Adaptation {
+                        target: *subsystem,
+                        on: *on,
+                    },
+                    label_switch("adaptation", *on, *subsystem, spec),
+                ),
+                EventAction::Limiter { on, subsystem } => (
+                    Action::Limiter {
+                        target: *subsystem,
+                        on: *on,
+                    },
+                    label_switch("limiter", *on, *subsystem, spec),
+                ),
+            };
+            Event {
+                time: e.time,
+                action,
+                label,
+            }
+        })
+        .collect();
+    let target = |t: &hac_dsl::spec::Target| match t.index {
+        StateRef::Inner(k) => (t.subsystem, false, k),
+        StateRef::Outer(k) => (t.subsystem, true, k),
+    };
+    let bounds = sc
+        .bounds
+        .iter()
+        .map(|(t, limit)| {
+            let (subsystem, outer, index) = target(t);
+            Bound {
+                subsystem,
+                outer,
+                index,
+                limit: *limit,
+                name: t.name.clone(),
+            }
+        })
+        .collect();
+    let initial = sc
+        .initial
+        .iter()
+        .map(|(t, v)| {
+            let (s, o, k) = target(t);
+            (s, o, k, *v)
+        })
+        .collect();
+    Ok((
+        SimScenario {
+            name: sc.name.clone(),
+            duration: sc.duration,
+            substeps: sc.substeps,
+            loops,
+            events,
+            bounds,
+            initial,
+        },
+        names,
+    ))
+}
+
+fn label_switch(what: &str, on: bool, sub: Option<usize>, spec: &Spec) -> String {
+    let state = if on { "on" } else { "off" };
+    match sub.and_then(|i| spec.subsystems.get(i)) {
+        Some(s) if spec.subsystems.len() > 1 => format!("{what} {state} ({})", s.name),
+        _ => format!("{what} {state}"),
+    }
+}
+
+fn one_loop(
+    sc: &Scenario,
+    i: usize,
+    sub: &Subsystem,
+    d: &SubsystemDesign,
+) -> Result<(Loop, LoopNames), ScenarioError> {
+    let mine: Vec<_> = sc.commands.iter().filter(|c| c.subsystem == i).collect();
+    let has_outer = d.outer.is_some();
+    let outer_closed = has_outer && !mine.iter().any(|c| c.loop_ == SpecLoop::Inner);
+    // The limiter's data: the one the scenario names, or the subsystem's only limiter when an
+    // event switches a limiter on later.
+    let named = sc
+        .limiter
+        .as_ref()
+        .filter(|(s, _)| *s == i)
+        .map(|(_, n)| n.clone());
+    let limiter_name = match named {
+        Some(n) => Some(n),
+        None if limiter_switched_on(sc, i) => match sub.limiters.as_slice() {
+            [] => None,
+            [one] => Some(one.name.clone()),
+            many => {
+                return Err(ScenarioError::AmbiguousLimiter {
+                    scenario: sc.name.clone(),
+                    subsystem: sub.name.clone(),
+                    count: many.len(),
+                })
+            }
+        },
+        None => None,
+    };
+    let limiter_at_start = sc.limiter.as_ref().is_some_and(|(s, _)| *s == i);
+    let err = |source| ScenarioError::Controller {
+        scenario: sc.name.clone(),
+        subsystem: sub.name.clone(),
+        source,
+    };
+    let mut data = controller_data(sub, d, limiter_name.as_deref()).map_err(err)?;
+    if !outer_closed {
+        // Outer loop open for the whole run: the inner-loop law of Sec. 2 alone (2.8), (2.9),
+        // (2.57), as in the thesis's inner-loop examples. Keeping the outer reference model
+        // would feed B_d x_gm into x_m, a coupling the Sec. 2 controller does not have.
+        data = ControllerData::new(data.dt(), data.inner().clone(), None, None)
+            .map_err(|e| err(BridgeError::Data(e)))?;
+    }
+    let controller = Controller::new(data).map_err(|e| err(BridgeError::Data(e)))?;
+    let (slot_loop, n_slots) = if outer_closed {
+        (SpecLoop::Outer, sub.outer_regulated.len())
+    } else {
+        (SpecLoop::Inner, sub.regulated.len())
+    };
+    let mut commands = vec![None; n_slots];
+    let mut command_names = vec![None; n_slots];
+    for c in mine.iter().filter(|c| c.loop_ == slot_loop) {
+        commands[c.output] = Some(c.signal.clone());
+        command_names[c.output] = Some(c.name.clone());
+    }
+    // Without the outer loop nothing is measured of x_g (0 rows), but x_g is still the plant's
+    // and bounded like any state (n_g columns).
+    let c_g = match &sub.plant.outer {
+        Some(o) if outer_closed => o.c_g.clone(),
+        Some(o) => DMatrix::zeros(0, o.a_g.nrows()),
+        None => DMatrix::zeros(0, 0),
+    };
+    let lp = Loop {
+        name: sub.name.clone(),
+        controller,
+        c_p: sub.plant.c_p.clone(),
+        c_pz: sub.plant.c_pz.clone(),
+        d_pz: sub.plant.d_pz.clone(),
+        c_g,
+        outer_closed,
+        commands,
+        adaptation: sc.adaptation,
+        limiter: limiter_at_start && outer_closed,
+    };
+    let ln = LoopNames {
+        inputs: sub.inputs.iter().map(|s| s.name.clone()).collect(),
+        regulated: sub.regulated.clone(),
+        commands: command_names,
+        limiter: limiter_name.is_some() && outer_closed,
+    };
+    Ok((lp, ln))
+}
+
+/// Is the scenario flown on the linear design model?
+pub fn is_linear(sc: &Scenario) -> bool {
+    matches!(sc.model, Model::Linear | Model::Uncoupled)
+}
+
+/// The limiter sets to shade in this scenario's plots: those of the limiter it flies with.
+pub fn bands(spec: &Spec, sc: &Scenario) -> Vec<Band> {
+    let Some((i, name)) = &sc.limiter else {
+        return Vec::new();
+    };
+    spec.subsystems
+        .get(*i)
+        .and_then(|s| s.limiter(name))
+        .map(|l| {
+            l.limits
+                .iter()
+                .map(|ls| Band {
+                    column: ls.state.clone(),
+                    inside: ls.inside,
+                    outside: ls.outside,
+                })
+                .collect()
+        })
+        .unwrap_or_default()
+}

@@ -1,0 +1,451 @@
+//! The scenario engine: certified controllers flying a [`Plant`] at their sample rate.
+//!
+//! Each controller sample `t_k = k dt`: apply the events due (time within half a sample), form
+//! every subsystem's measurements from the plant's design states, step every controller, log,
+//! then integrate the plant over the sample by RK4 (`substeps` steps) with every `u` held
+//! (zero-order hold, as the controller's own discretisation assumes). A run stops as diverged,
+//! with its time and reason, when a bounded design state leaves its bound, when any state or
+//! input is no longer finite, or when a controller's state would overflow: never a NaN flood.
+
+use nalgebra::{DMatrix, DVector};
+
+use super::plant::{Plant, PlantError, PlantEvent};
+use super::signal::Signal;
+use crate::controller::{Controller, Output, StepError};
+
+/// Without a bound of its own, a design state beyond this magnitude (base units) counts as
+/// diverged: far beyond any linear model's validity, far below overflow.
+pub const DEFAULT_BOUND: f64 = 1e6;
+
+/// One subsystem's controller and its measurement map, as a scenario flies it.
+#[derive(Clone, Debug)]
+pub struct Loop {
+    /// Subsystem name.
+    pub name: String,
+    /// The certified controller (its adaptation / limiter / outer-loop switches are set from the
+    /// fields below at the start of the run).
+    pub controller: Controller,
+    /// y_p = C_p x_p (l x n_p).
+    pub c_p: DMatrix<f64>,
+    /// z_p = C_pz x_p + D_pz u (n_e x n_p, n_e x m).
+    pub c_pz: DMatrix<f64>,
+    /// Feedthrough of the regulated output.
+    pub d_pz: DMatrix<f64>,
+    /// y_g = C_g x_g (p_g x n_g; 0 rows when the controller has no outer loop, still n_g
+    /// columns so that x_g is read and bounded).
+    pub c_g: DMatrix<f64>,
+    /// Outer loop closed (commands are z'_g,cmd) or open (commands are z_p,cmd).
+    pub outer_closed: bool,
+    /// The command of each slot (`Controller::command_len()` of them); `None` holds zero (trim).
+    pub commands: Vec<Option<Signal>>,
+    /// Adaptation at t = 0.
+    pub adaptation: bool,
+    /// Limiter at t = 0.
+    pub limiter: bool,
+}
+
+/// What an event does.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Action {
+    /// Adaptation on/off for one loop (`Some(index)`) or all.
+    Adaptation {
+        /// Loop index, or every loop.
+        target: Option<usize>,
+        /// On or off.
+        on: bool,
+    },
+    /// Limiter on/off for one loop or all.
+    Limiter {
+        /// Loop index, or every loop.
+        target: Option<usize>,
+        /// On or off.
+        on: bool,
+    },
+    /// A change of the plant.
+    Plant(PlantEvent),
+}
+
+/// An action at a time.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Event {
+    /// When (s).
+    pub time: f64,
+    /// What.
+    pub action: Action,
+    /// How to mark it in traces and plots.
+    pub label: String,
+}
+
+/// A bound on one design state: beyond it the run stops as diverged.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Bound {
+    /// Loop index.
+    pub subsystem: usize,
+    /// Outer state (x_g) or inner (x_p).
+    pub outer: bool,
+    /// Index in x_p or x_g.
+    pub index: usize,
+    /// Bound on the magnitude (base units).
+    pub limit: f64,
+    /// State name, for the report.
+    pub name: String,
+}
+
+/// A scenario ready to fly.
+#[derive(Clone, Debug)]
+pub struct Scenario {
+    /// Name.
+    pub name: String,
+    /// Length of the run (s).
+    pub duration: f64,
+    /// RK4 steps per controller sample.
+    pub substeps: usize,
+    /// The controllers, in spec order (their inputs are concatenated in this order).
+    pub loops: Vec<Loop>,
+    /// Events (any order).
+    pub events: Vec<Event>,
+    /// Explicit bounds; every other design state has [`DEFAULT_BOUND`].
+    pub bounds: Vec<Bound>,
+    /// Initial design-state perturbations: (loop, outer, index, value).
+    pub initial: Vec<(usize, bool, usize, f64)>,
+}
+
+/// Everything at one controller sample, handed to the logger.
+#[derive(Debug)]
+pub struct Sample<'a> {
+    /// Time (s).
+    pub t: f64,
+    /// Plant state.
+    pub x: &'a [f64],
+    /// All inputs, concatenated (held until the next sample).
+    pub u: &'a [f64],
+    /// Per loop: the external commands at this sample.
+    pub commands: &'a [Vec<f64>],
+    /// Per loop: the controller's signals.
+    pub outputs: &'a [Output],
+}
+
+/// How a run ended.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Outcome {
+    /// Ran for the whole duration.
+    pub completed: bool,
+    /// Time of divergence, if any.
+    pub diverged_at: Option<f64>,
+    /// Why it was declared diverged.
+    pub reason: Option<String>,
+    /// Controller samples taken.
+    pub samples: usize,
+}
+
+/// A scenario that cannot be flown (set-up errors, not divergence).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum SimError {
+    /// The plant refused an event or an initial value.
+    #[error("scenario `{scenario}`: {source}")]
+    Plant {
+        /// Scenario.
+        scenario: String,
+        /// Cause.
+        source: PlantError,
+    },
+    /// Sizes of the loops and the plant disagree.
+    #[error("scenario `{scenario}`: {message}")]
+    Setup {
+        /// Scenario.
+        scenario: String,
+        /// What disagrees.
+        message: String,
+    },
+    /// A controller refused its inputs (sizes): a set-up error.
+    #[error("scenario `{scenario}`, subsystem `{subsystem}`: {source}")]
+    Step {
+        /// Scenario.
+        scenario: String,
+        /// Subsystem.
+        subsystem: String,
+        /// Cause.
+        source: StepError,
+    },
+}
+
+impl Scenario {
+    fn setup_err(&self, message: String) -> SimError {
+        SimError::Setup {
+            scenario: self.name.clone(),
+            message,
+        }
+    }
+
+    /// Controller sample period (all loops must share it).
+    pub fn dt(&self) -> Result<f64, SimError> {
+        let dt = self
+            .loops
+            .first()
+            .map(|l| l.controller.data().dt())
+            .ok_or_else(|| self.setup_err("no subsystem to fly".into()))?;
+        for l in &self.loops {
+            let d = l.controller.data().dt();
+            if ((d - dt) / dt).abs() > 1e-12 {
+                return Err(self.setup_err(format!(
+                    "subsystems sampled at different rates ({} Hz and {} Hz) are not supported: \
+                     give every subsystem the same `rate`",
+                    1.0 / dt,
+                    1.0 / d
+                )));
+            }
+        }
+        Ok(dt)
+    }
+
+    /// Fly the scenario on `plant`, calling `log` at every controller sample.
+    pub fn run(
+        &mut self,
+        plant: &mut dyn Plant,
+        log: &mut dyn FnMut(&Sample),
+    ) -> Result<Outcome, SimError> {
+        let dt = self.dt()?;
+        if self.substeps == 0 {
+            return Err(self.setup_err("substeps must be at least 1".into()));
+        }
+        let m_total: usize = self
+            .loops
+            .iter()
+            .map(|l| l.controller.data().dims().m)
+            .sum();
+        if m_total != plant.input_len() {
+            return Err(self.setup_err(format!(
+                "the controllers have {m_total} inputs in all, the plant takes {}",
+                plant.input_len()
+            )));
+        }
+        for l in &mut self.loops {
+            l.controller.reset();
+            l.controller.set_outer_loop(l.outer_closed);
+            l.controller.set_adaptation(l.adaptation);
+            l.controller.set_limiter(l.limiter);
+            if l.commands.len() != l.controller.command_len() {
+                return Err(SimError::Setup {
+                    scenario: self.name.clone(),
+                    message: format!(
+                        "subsystem `{}` has {} command slots, its controller takes {}",
+                        l.name,
+                        l.commands.len(),
+                        l.controller.command_len()
+                    ),
+                });
+            }
+        }
+        let mut x = plant.initial_state();
+        for &(sub, outer, index, value) in &self.initial {
+            plant
+                .set_design_state(&mut x, sub, outer, index, value)
+                .map_err(|source| SimError::Plant {
+                    scenario: self.name.clone(),
+                    source,
+                })?;
+        }
+        let mut events: Vec<(f64, Action)> = self
+            .events
+            .iter()
+            .map(|e| (e.time, e.action.clone()))
+            .collect();
+        events.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut next_event = 0;
+        let steps = (self.duration / dt).round() as usize;
+        let mut u = vec![0.0; m_total];
+        let mut u_prev = vec![0.0; m_total];
+        let mut commands: Vec<Vec<f64>> = self.loops.iter().map(|_| Vec::new()).collect();
+        let mut outputs = Vec::with_capacity(self.loops.len());
+        let mut rk = Rk4::new(plant.state_len());
+        let diverged = |t: f64, reason: String, k: usize| Outcome {
+            completed: false,
+            diverged_at: Some(t),
+            reason: Some(reason),
+            samples: k,
+        };
+        for k in 0..=steps {
+            let t = k as f64 * dt;
+            while next_event < events.len() && events[next_event].0 <= t + dt / 2.0 {
+                self.apply(plant, &events[next_event].1)?;
+                next_event += 1;
+            }
+            if let Some(reason) = self.check_bounds(plant, &x) {
+                return Ok(diverged(t, reason, k));
+            }
+            outputs.clear();
+            let mut u0 = 0;
+            for (li, l) in self.loops.iter_mut().enumerate() {
+                let d = l.controller.data().dims();
+                let (np, ng) = (l.c_p.ncols(), l.c_g.ncols());
+                let mut xp = vec![0.0; np];
+                let mut xg = vec![0.0; ng];
+                plant.design_states(&x, li, &mut xp, &mut xg);
+                let xp = DVector::from_vec(xp);
+                let y_p = &l.c_p * &xp;
+                // D_pz u: the u of this sample is not known before the step, so the feedthrough
+                // uses the held u of the previous sample (D_pz = 0 in every shipped spec).
+                let up = DVector::from_column_slice(&u_prev[u0..u0 + d.m]);
+                let z_p = &l.c_pz * &xp + &l.d_pz * up;
+                let y_g = &l.c_g * DVector::from_vec(xg);
+                let cmd: Vec<f64> = l
+                    .commands
+                    .iter()
+                    .map(|c| c.as_ref().map_or(0.0, |s| s.value(t)))
+                    .collect();
+                match l
+                    .controller
+                    .step(y_p.as_slice(), z_p.as_slice(), y_g.as_slice(), &cmd)
+                {
+                    Ok(out) => {
+                        u[u0..u0 + d.m].copy_from_slice(out.u.as_slice());
+                        outputs.push(out);
+                    }
+                    Err(StepError::StateNonFinite) => {
+                        return Ok(diverged(
+                            t,
+                            format!("controller `{}`: state would overflow", l.name),
+                            k,
+                        ));
+                    }
+                    Err(StepError::NonFinite { name, index }) => {
+                        return Ok(diverged(
+                            t,
+                            format!("subsystem `{}`: {name}[{index}] is not finite", l.name),
+                            k,
+                        ));
+                    }
+                    Err(source) => {
+                        return Err(SimError::Step {
+                            scenario: self.name.clone(),
+                            subsystem: l.name.clone(),
+                            source,
+                        })
+                    }
+                }
+                commands[li] = cmd;
+                u0 += d.m;
+            }
+            log(&Sample {
+                t,
+                x: &x,
+                u: &u,
+                commands: &commands,
+                outputs: &outputs,
+            });
+            if k == steps {
+                break;
+            }
+            rk.advance(plant, &mut x, &u, dt, self.substeps);
+            u_prev.copy_from_slice(&u);
+            if let Some(i) = x.iter().position(|v| !v.is_finite()) {
+                let names = plant.state_names();
+                return Ok(diverged(
+                    t + dt,
+                    format!("plant state `{}` is not finite", names[i]),
+                    k + 1,
+                ));
+            }
+        }
+        Ok(Outcome {
+            completed: true,
+            diverged_at: None,
+            reason: None,
+            samples: steps + 1,
+        })
+    }
+
+    fn apply(&mut self, plant: &mut dyn Plant, action: &Action) -> Result<(), SimError> {
+        let pick = |target: &Option<usize>, i: usize| target.is_none_or(|t| t == i);
+        match action {
+            Action::Adaptation { target, on } => {
+                for (i, l) in self.loops.iter_mut().enumerate() {
+                    if pick(target, i) {
+                        l.controller.set_adaptation(*on);
+                    }
+                }
+            }
+            Action::Limiter { target, on } => {
+                for (i, l) in self.loops.iter_mut().enumerate() {
+                    if pick(target, i) {
+                        l.controller.set_limiter(*on);
+                    }
+                }
+            }
+            Action::Plant(ev) => plant.apply(ev).map_err(|source| SimError::Plant {
+                scenario: self.name.clone(),
+                source,
+            })?,
+        }
+        Ok(())
+    }
+
+    /// The first design state beyond its bound, as a message.
+    fn check_bounds(&self, plant: &dyn Plant, x: &[f64]) -> Option<String> {
+        for (li, l) in self.loops.iter().enumerate() {
+            let (np, ng) = (l.c_p.ncols(), l.c_g.ncols());
+            let mut xp = vec![0.0; np];
+            let mut xg = vec![0.0; ng];
+            plant.design_states(x, li, &mut xp, &mut xg);
+            for (outer, v) in [(false, &xp), (true, &xg)] {
+                for (i, &xi) in v.iter().enumerate() {
+                    let own = self
+                        .bounds
+                        .iter()
+                        .find(|b| b.subsystem == li && b.outer == outer && b.index == i);
+                    let limit = own.map_or(DEFAULT_BOUND, |b| b.limit);
+                    if xi.is_nan() || xi.abs() > limit {
+                        let name = own.map_or_else(
+                            || format!("{} state {i}", if outer { "outer" } else { "inner" }),
+                            |b| b.name.clone(),
+                        );
+                        return Some(format!(
+                            "subsystem `{}`: |{name}| = {:.6e} exceeds its bound {limit:.6e}",
+                            l.name,
+                            xi.abs()
+                        ));
+                    }
+                }
+            }
+        }
+        None
+    }
+}
+
+/// Classical RK4 with scratch buffers, so a run allocates once.
+struct Rk4 {
+    k: [Vec<f64>; 4],
+    tmp: Vec<f64>,
+}
+
+impl Rk4 {
+    fn new(n: usize) -> Self {
+        Self {
+            k: std::array::from_fn(|_| vec![0.0; n]),
+            tmp: vec![0.0; n],
+        }
+    }
+
+    fn advance(&mut self, plant: &dyn Plant, x: &mut [f64], u: &[f64], dt: f64, substeps: usize) {
+        let h = dt / substeps as f64;
+        for _ in 0..substeps {
+            let [k1, k2, k3, k4] = &mut self.k;
+            plant.derivative(x, u, k1);
+            for (t, (xi, ki)) in self.tmp.iter_mut().zip(x.iter().zip(k1.iter())) {
+                *t = xi + 0.5 * h * ki;
+            }
+            plant.derivative(&self.tmp, u, k2);
+            for (t, (xi, ki)) in self.tmp.iter_mut().zip(x.iter().zip(k2.iter())) {
+                *t = xi + 0.5 * h * ki;
+            }
+            plant.derivative(&self.tmp, u, k3);
+            for (t, (xi, ki)) in self.tmp.iter_mut().zip(x.iter().zip(k3.iter())) {
+                *t = xi + h * ki;
+            }
+            plant.derivative(&self.tmp, u, k4);
+            for i in 0..x.len() {
+                x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+            }
+        }
+    }
+}

@@ -1,0 +1,222 @@
+//! Traces: one row per controller sample (or every k-th), in display units, written as CSV with
+//! the columns users look for: `t`, every plant state by name, `u_<input>`, `cmd_<name>` for each
+//! external command, `r_<name>` and `zpcmd_<name>` for the inner-loop command signals and
+//! `gamma` for a limiter. The values are recorded in base units and scaled on output, so the
+//! trace also serves numeric checks.
+
+use std::io::{self, Write};
+
+use super::scenario::Sample;
+
+/// A column and how it is displayed.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Column {
+    /// Header name.
+    pub name: String,
+    /// Display unit, as the spec wrote it (e.g. `deg/s`); `None`: base unit.
+    pub unit: Option<String>,
+    /// Display value = base value * `per_base`.
+    pub per_base: f64,
+}
+
+/// A limiter set to shade in plots: the state's column and its annulus (base units).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Band {
+    /// Column of the limited state.
+    pub column: String,
+    /// gamma = 0 inside.
+    pub inside: f64,
+    /// gamma = 1 outside.
+    pub outside: f64,
+}
+
+/// The names a trace needs for one loop.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LoopNames {
+    /// Inputs u, in order.
+    pub inputs: Vec<String>,
+    /// Inner regulated outputs z_p, in order (for `r_` and `zpcmd_`).
+    pub regulated: Vec<String>,
+    /// Per command slot: the commanded output's name when the scenario commands it.
+    pub commands: Vec<Option<String>>,
+    /// Log gamma (the scenario flies this loop with a limiter).
+    pub limiter: bool,
+}
+
+/// What is recorded where, derived once from the names.
+#[derive(Clone, Debug)]
+struct Layout {
+    /// Per loop: (command slots to log, log gamma).
+    loops: Vec<(Vec<usize>, bool)>,
+}
+
+/// A recorded run.
+#[derive(Clone, Debug)]
+pub struct Trace {
+    /// Columns, `t` first.
+    pub columns: Vec<Column>,
+    /// Row-major values in base units.
+    pub data: Vec<f64>,
+    /// Events to mark: (time, label).
+    pub events: Vec<(f64, String)>,
+    /// Limiter sets to shade.
+    pub bands: Vec<Band>,
+    /// (command column, column of the output it commands) pairs, for dashed overlays.
+    pub tracks: Vec<(String, String)>,
+    every: usize,
+    seen: usize,
+    layout: Layout,
+}
+
+/// Two columns with the same name.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("two trace columns are named `{0}`: rename a state, input or output in the spec")]
+pub struct DuplicateColumn(pub String);
+
+impl Trace {
+    /// An empty trace for a plant with `states` and loops named by `loops`, recording every
+    /// `every`-th sample (at least 1). `unit` gives the display unit of a state or output name.
+    pub fn new(
+        states: &[String],
+        loops: &[LoopNames],
+        every: usize,
+        unit: &dyn Fn(&str) -> Option<(String, f64)>,
+    ) -> Result<Self, DuplicateColumn> {
+        let col = |name: String, of: &str| {
+            let (unit, per_base) = unit(of).map_or((None, 1.0), |(u, s)| (Some(u), s));
+            Column {
+                name,
+                unit,
+                per_base,
+            }
+        };
+        let mut columns = vec![Column {
+            name: "t".into(),
+            unit: Some("s".into()),
+            per_base: 1.0,
+        }];
+        columns.extend(states.iter().map(|s| col(s.clone(), s)));
+        for l in loops {
+            columns.extend(l.inputs.iter().map(|i| col(format!("u_{i}"), i)));
+        }
+        let mut tracks = Vec::new();
+        let mut layout = Layout { loops: Vec::new() };
+        let with_limiter = loops.iter().filter(|l| l.limiter).count();
+        for (li, l) in loops.iter().enumerate() {
+            let mut slots = Vec::new();
+            for (k, c) in l.commands.iter().enumerate() {
+                if let Some(name) = c {
+                    columns.push(col(format!("cmd_{name}"), name));
+                    tracks.push((format!("cmd_{name}"), name.clone()));
+                    slots.push(k);
+                }
+            }
+            for z in &l.regulated {
+                columns.push(col(format!("r_{z}"), z));
+            }
+            for z in &l.regulated {
+                columns.push(col(format!("zpcmd_{z}"), z));
+            }
+            if l.limiter {
+                let name = if with_limiter > 1 {
+                    format!("gamma_{li}")
+                } else {
+                    "gamma".into()
+                };
+                columns.push(col(name, ""));
+            }
+            layout.loops.push((slots, l.limiter));
+        }
+        for (i, c) in columns.iter().enumerate() {
+            if columns[..i].iter().any(|d| d.name == c.name) {
+                return Err(DuplicateColumn(c.name.clone()));
+            }
+        }
+        // A command of an output that is not a plant state has nothing to overlay.
+        tracks.retain(|(_, s)| columns.iter().any(|c| &c.name == s));
+        Ok(Self {
+            columns,
+            data: Vec::new(),
+            events: Vec::new(),
+            bands: Vec::new(),
+            tracks,
+            every: every.max(1),
+            seen: 0,
+            layout,
+        })
+    }
+
+    /// Record a sample (every `every`-th one).
+    pub fn record(&mut self, s: &Sample) {
+        let keep = self.seen % self.every == 0;
+        self.seen += 1;
+        if !keep {
+            return;
+        }
+        self.data.push(s.t);
+        self.data.extend_from_slice(s.x);
+        self.data.extend_from_slice(s.u);
+        for (li, (slots, gamma)) in self.layout.loops.iter().enumerate() {
+            let (cmd, out) = (&s.commands[li], &s.outputs[li]);
+            self.data.extend(slots.iter().map(|&k| cmd[k]));
+            self.data.extend(out.r.iter());
+            self.data.extend(out.z_p_cmd.iter());
+            if *gamma {
+                self.data.push(out.gamma);
+            }
+        }
+    }
+
+    /// Every `k`-th row of this trace (for golden files and plots of long runs).
+    pub fn decimated(&self, k: usize) -> Trace {
+        let w = self.columns.len();
+        let mut t = self.clone();
+        t.data = self
+            .data
+            .chunks_exact(w)
+            .step_by(k.max(1))
+            .flatten()
+            .copied()
+            .collect();
+        t
+    }
+
+    /// Number of rows.
+    pub fn rows(&self) -> usize {
+        self.data.len() / self.columns.len()
+    }
+
+    /// Index of a column.
+    pub fn index(&self, name: &str) -> Option<usize> {
+        self.columns.iter().position(|c| c.name == name)
+    }
+
+    /// A column in base units.
+    pub fn column(&self, name: &str) -> Option<Vec<f64>> {
+        let j = self.index(name)?;
+        let w = self.columns.len();
+        Some(self.data.chunks_exact(w).map(|r| r[j]).collect())
+    }
+
+    /// CSV in display units (the spec's, e.g. deg where a state is declared in deg): a header of
+    /// plain names, so that pandas/MATLAB read it as is, then one row per recorded sample.
+    /// Numbers are printed in the shortest form that reads back to the same f64, which keeps
+    /// golden files exact.
+    pub fn write_csv(&self, w: &mut dyn Write) -> io::Result<()> {
+        let names: Vec<&str> = self.columns.iter().map(|c| c.name.as_str()).collect();
+        writeln!(w, "{}", names.join(","))?;
+        let mut line = String::new();
+        for row in self.data.chunks_exact(self.columns.len()) {
+            line.clear();
+            for (j, (v, c)) in row.iter().zip(&self.columns).enumerate() {
+                if j > 0 {
+                    line.push(',');
+                }
+                let d = v * c.per_base;
+                line.push_str(&format!("{d:?}"));
+            }
+            writeln!(w, "{line}")?;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,129 @@
+//! Flying a spec's scenarios: plant selection, the scenario engine, traces and CSV files.
+
+use std::path::{Path, PathBuf};
+
+use hac_codegen::scenario_data::{self, ScenarioError};
+use hac_codegen::synth::Design;
+use hac_dsl::spec::{Expect, Model, Scenario, Spec};
+use hac_runtime::sim::{Outcome, Plant, SimError, Trace};
+
+/// A flown scenario.
+#[derive(Debug)]
+pub struct Flight {
+    /// Scenario name.
+    pub name: String,
+    /// How the run ended.
+    pub outcome: Outcome,
+    /// What the spec expects.
+    pub expect: Expect,
+    /// The recorded signals.
+    pub trace: Trace,
+}
+
+impl Flight {
+    /// Did the run do what the spec says it should (complete, or diverge in time)?
+    pub fn as_expected(&self) -> bool {
+        match (self.expect, self.outcome.diverged_at) {
+            (Expect::Completes, None) => true,
+            (Expect::Completes, Some(_)) => false,
+            (Expect::Diverges { .. }, None) => false,
+            (Expect::Diverges { before }, Some(t)) => before.is_none_or(|b| t <= b),
+        }
+    }
+
+    /// One line for people: completed, or diverged at t and why.
+    pub fn verdict(&self) -> String {
+        let what = match (&self.outcome.diverged_at, &self.outcome.reason) {
+            (None, _) => "completed".to_string(),
+            (Some(t), Some(r)) => format!("diverged at t = {t:.3} s ({r})"),
+            (Some(t), None) => format!("diverged at t = {t:.3} s"),
+        };
+        let expected = match self.expect {
+            Expect::Completes => "expected to complete".to_string(),
+            Expect::Diverges { before: None } => "expected to diverge".to_string(),
+            Expect::Diverges { before: Some(b) } => format!("expected to diverge before {b} s"),
+        };
+        let ok = if self.as_expected() {
+            "as expected"
+        } else {
+            "NOT as expected"
+        };
+        format!("{what}; {expected}: {ok}")
+    }
+}
+
+/// Why a scenario could not be flown (as opposed to diverging, which is an outcome).
+#[derive(Debug, thiserror::Error)]
+pub enum FlyError {
+    /// Set-up from the spec.
+    #[error(transparent)]
+    Setup(#[from] ScenarioError),
+    /// The engine refused the scenario.
+    #[error(transparent)]
+    Sim(#[from] SimError),
+    /// The nonlinear model is not available for this spec.
+    #[error("scenario `{0}`: `model = nonlinear` needs a vehicle model: {1}")]
+    Nonlinear(String, String),
+    /// Trace columns collide.
+    #[error("scenario `{0}`: {1}")]
+    Trace(String, hac_runtime::sim::trace::DuplicateColumn),
+}
+
+/// The plant a scenario flies.
+fn plant_for(spec: &Spec, sc: &Scenario) -> Result<Box<dyn Plant>, FlyError> {
+    match sc.model {
+        Model::Linear | Model::Uncoupled => Ok(Box::new(
+            scenario_data::linear_plant(spec, sc.model == Model::Linear)
+                .map_err(ScenarioError::Plant)?,
+        )),
+        Model::Nonlinear => Err(FlyError::Nonlinear(
+            sc.name.clone(),
+            "the nonlinear evaluation model is not built into this version".into(),
+        )),
+    }
+}
+
+/// Fly one scenario, recording every `every`-th controller sample.
+pub fn fly(spec: &Spec, design: &Design, sc: &Scenario, every: usize) -> Result<Flight, FlyError> {
+    let (mut sim, names) = scenario_data::scenario(spec, &design.subsystems, sc)?;
+    let mut plant = plant_for(spec, sc)?;
+    let units = scenario_data::display_units(spec);
+    let lookup = |n: &str| units.get(n).cloned();
+    let mut trace = Trace::new(&plant.state_names(), &names, every, &lookup)
+        .map_err(|e| FlyError::Trace(sc.name.clone(), e))?;
+    trace.events = sim
+        .events
+        .iter()
+        .map(|e| (e.time, e.label.clone()))
+        .collect();
+    trace.bands = scenario_data::bands(spec, sc);
+    let outcome = sim.run(plant.as_mut(), &mut |s| trace.record(s))?;
+    Ok(Flight {
+        name: sc.name.clone(),
+        outcome,
+        expect: sc.expect,
+        trace,
+    })
+}
+
+/// `out/<spec-stem>` unless a directory is given.
+pub fn out_dir(spec_path: &Path, given: Option<&Path>) -> PathBuf {
+    given.map(Path::to_path_buf).unwrap_or_else(|| {
+        let stem = spec_path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "spec".into());
+        Path::new("out").join(stem)
+    })
+}
+
+/// Write `dir/<name>.csv` and return its path.
+pub fn write_csv(dir: &Path, flight: &Flight) -> std::io::Result<PathBuf> {
+    std::fs::create_dir_all(dir)?;
+    let path = dir.join(format!("{}.csv", flight.name));
+    let mut f = std::io::BufWriter::new(std::fs::File::create(&path)?);
+    flight.trace.write_csv(&mut f)?;
+    use std::io::Write;
+    f.flush()?;
+    Ok(path)
+}
