@@ -8,5 +8,6 @@ pub use hac_dsl as dsl;
 pub use hac_runtime as runtime;
 
 pub mod check;
+pub mod plot;
 pub mod sim;
 pub mod synth_report;

@@ -52,6 +52,9 @@ enum Command {
         /// Print one JSON summary per scenario instead of text.
         #[arg(long)]
         json: bool,
+        /// Also draw each scenario as `DIR/NAME.png` and `DIR/NAME.svg`.
+        #[arg(long)]
+        plot: bool,
     },
 }
 
@@ -67,7 +70,16 @@ fn main() -> ExitCode {
             out,
             every,
             json,
-        } => sim(&spec, &scenarios, all, out.as_deref(), every as usize, json),
+            plot,
+        } => sim(
+            &spec,
+            &scenarios,
+            all,
+            out.as_deref(),
+            every as usize,
+            json,
+            plot,
+        ),
     }
 }
 
@@ -227,6 +239,7 @@ fn sim(
     out: Option<&std::path::Path>,
     every: usize,
     json: bool,
+    plot: bool,
 ) -> ExitCode {
     use serde_json::json;
     let (spec, design) = match designed(path, json) {
@@ -277,6 +290,18 @@ fn sim(
                     }
                 };
                 ok &= flight.as_expected();
+                let mut figure = None;
+                if plot {
+                    let stem = dir.join(&flight.name);
+                    let title = sc.description.as_deref().unwrap_or(&sc.name);
+                    match hac::plot::write(&hac::plot::thinned(&flight.trace), title, &[], &stem) {
+                        Ok(()) => figure = Some(stem.with_extension("png").display().to_string()),
+                        Err(e) => {
+                            eprintln!("error: cannot draw `{}`: {e}", sc.name);
+                            ok = false;
+                        }
+                    }
+                }
                 if json {
                     let v = json!({
                         "scenario": flight.name,
@@ -285,6 +310,7 @@ fn sim(
                         "reason": flight.outcome.reason,
                         "as_expected": flight.as_expected(),
                         "csv": csv.display().to_string(),
+                        "figure": figure,
                     });
                     println!("{}", serde_json::to_string(&v).unwrap_or_default());
                 } else {

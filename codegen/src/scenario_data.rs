@@ -281,6 +281,11 @@ fn one_loop(
         Some(o) => DMatrix::zeros(0, o.a_g.nrows()),
         None => DMatrix::zeros(0, 0),
     };
+    let c_gz = match &sub.plant.outer {
+        Some(o) if outer_closed => o.c_gz.clone(),
+        Some(o) => DMatrix::zeros(0, o.a_g.nrows()),
+        None => DMatrix::zeros(0, 0),
+    };
     let lp = Loop {
         name: sub.name.clone(),
         controller,
@@ -288,6 +293,7 @@ fn one_loop(
         c_pz: sub.plant.c_pz.clone(),
         d_pz: sub.plant.d_pz.clone(),
         c_g,
+        c_gz,
         outer_closed,
         commands,
         adaptation: sc.adaptation,
@@ -297,6 +303,7 @@ fn one_loop(
         inputs: sub.inputs.iter().map(|s| s.name.clone()).collect(),
         regulated: sub.regulated.clone(),
         commands: command_names,
+        slot_offset: if outer_closed { sub.regulated.len() } else { 0 },
         limiter: limiter_name.is_some() && outer_closed,
     };
     Ok((lp, ln))

@@ -2,10 +2,10 @@
 //!
 //! With the `std` feature (default) this crate provides [`controller`]: the reference
 //! implementation of the hierarchical adaptive control law (thesis Sec. 3.5.3 / 3.6.3) as a
-//! sampled-data controller with dynamic sizes. Plants, scenarios and traces land with the rest of
-//! the runtime issue. Without `std` the crate is empty for now; it fixes the `no_std` / `std`
-//! split that generated code will depend on, so downstream crates can already name it with
-//! `default-features = false`.
+//! sampled-data controller with dynamic sizes, and [`sim`]: plants (the linear design model and
+//! the [`sim::Plant`] interface a nonlinear model implements), the scenario engine and traces.
+//! Without `std` the crate holds only what generated `no_std` code names, so downstream crates
+//! can depend on it with `default-features = false`.
 #![cfg_attr(not(feature = "std"), no_std)]
 #![warn(missing_docs)]
 

@@ -34,6 +34,8 @@ pub struct Loop {
     /// y_g = C_g x_g (p_g x n_g; 0 rows when the controller has no outer loop, still n_g
     /// columns so that x_g is read and bounded).
     pub c_g: DMatrix<f64>,
+    /// z_g = C_gz x_g (n_eg x n_g; 0 rows without the outer loop): logged, not fed back.
+    pub c_gz: DMatrix<f64>,
     /// Outer loop closed (commands are z'_g,cmd) or open (commands are z_p,cmd).
     pub outer_closed: bool,
     /// The command of each slot (`Controller::command_len()` of them); `None` holds zero (trim).
@@ -123,6 +125,9 @@ pub struct Sample<'a> {
     pub commands: &'a [Vec<f64>],
     /// Per loop: the controller's signals.
     pub outputs: &'a [Output],
+    /// Per loop: the regulated outputs `[z_p; z_g]` at this sample (z_g empty without the
+    /// outer loop).
+    pub regulated: &'a [Vec<f64>],
 }
 
 /// How a run ended.
@@ -256,6 +261,7 @@ impl Scenario {
         let mut u = vec![0.0; m_total];
         let mut u_prev = vec![0.0; m_total];
         let mut commands: Vec<Vec<f64>> = self.loops.iter().map(|_| Vec::new()).collect();
+        let mut regulated: Vec<Vec<f64>> = self.loops.iter().map(|_| Vec::new()).collect();
         let mut outputs = Vec::with_capacity(self.loops.len());
         let mut rk = Rk4::new(plant.state_len());
         let diverged = |t: f64, reason: String, k: usize| Outcome {
@@ -287,7 +293,9 @@ impl Scenario {
                 // uses the held u of the previous sample (D_pz = 0 in every shipped spec).
                 let up = DVector::from_column_slice(&u_prev[u0..u0 + d.m]);
                 let z_p = &l.c_pz * &xp + &l.d_pz * up;
-                let y_g = &l.c_g * DVector::from_vec(xg);
+                let xg = DVector::from_vec(xg);
+                let y_g = &l.c_g * &xg;
+                let z_g = &l.c_gz * &xg;
                 let cmd: Vec<f64> = l
                     .commands
                     .iter()
@@ -324,6 +332,8 @@ impl Scenario {
                     }
                 }
                 commands[li] = cmd;
+                regulated[li].clear();
+                regulated[li].extend(z_p.iter().chain(z_g.iter()));
                 u0 += d.m;
             }
             log(&Sample {
@@ -332,6 +342,7 @@ impl Scenario {
                 u: &u,
                 commands: &commands,
                 outputs: &outputs,
+                regulated: &regulated,
             });
             if k == steps {
                 break;

@@ -39,6 +39,9 @@ pub struct LoopNames {
     pub regulated: Vec<String>,
     /// Per command slot: the commanded output's name when the scenario commands it.
     pub commands: Vec<Option<String>>,
+    /// Offset of the command slots in the loop's `[z_p; z_g]`: 0 when the slots are z_p (outer
+    /// loop open or absent), n_e when they are z_g.
+    pub slot_offset: usize,
     /// Log gamma (the scenario flies this loop with a limiter).
     pub limiter: bool,
 }
@@ -48,6 +51,9 @@ pub struct LoopNames {
 struct Layout {
     /// Per loop: (command slots to log, log gamma).
     loops: Vec<(Vec<usize>, bool)>,
+    /// Commanded outputs that are not plant states, logged under their own name:
+    /// (loop, index in `[z_p; z_g]`).
+    outputs: Vec<(usize, usize)>,
 }
 
 /// A recorded run.
@@ -100,7 +106,20 @@ impl Trace {
             columns.extend(l.inputs.iter().map(|i| col(format!("u_{i}"), i)));
         }
         let mut tracks = Vec::new();
-        let mut layout = Layout { loops: Vec::new() };
+        let mut layout = Layout {
+            loops: Vec::new(),
+            outputs: Vec::new(),
+        };
+        for (li, l) in loops.iter().enumerate() {
+            for (k, c) in l.commands.iter().enumerate() {
+                if let Some(name) = c {
+                    if !states.contains(name) {
+                        columns.push(col(name.clone(), name));
+                        layout.outputs.push((li, l.slot_offset + k));
+                    }
+                }
+            }
+        }
         let with_limiter = loops.iter().filter(|l| l.limiter).count();
         for (li, l) in loops.iter().enumerate() {
             let mut slots = Vec::new();
@@ -156,6 +175,9 @@ impl Trace {
         self.data.push(s.t);
         self.data.extend_from_slice(s.x);
         self.data.extend_from_slice(s.u);
+        for &(li, k) in &self.layout.outputs {
+            self.data.push(s.regulated[li][k]);
+        }
         for (li, (slots, gamma)) in self.layout.loops.iter().enumerate() {
             let (cmd, out) = (&s.commands[li], &s.outputs[li]);
             self.data.extend(slots.iter().map(|&k| cmd[k]));

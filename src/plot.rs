@@ -1,0 +1,219 @@
+//! Figures of a flown scenario in the thesis's style: one panel per state and input against
+//! time, commands dashed over the output they command, limiter sets shaded, events marked.
+//! PNG and SVG files, or an SVG string to inline in the HTML report. The font is embedded
+//! (DejaVu Sans Condensed, assets/fonts) so rendering needs no system font library.
+
+use std::path::Path;
+use std::sync::OnceLock;
+
+use hac_runtime::sim::Trace;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+const FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSansCondensed.ttf");
+const FAMILY: &str = "sans-serif";
+const PANEL_H: u32 = 190;
+const WIDTH: u32 = 1200;
+
+fn register_font() -> Result<(), String> {
+    static DONE: OnceLock<Result<(), String>> = OnceLock::new();
+    DONE.get_or_init(|| {
+        plotters::style::register_font(FAMILY, FontStyle::Normal, FONT)
+            .map_err(|_| "the embedded font is not a valid TrueType font".to_string())
+    })
+    .clone()
+}
+
+/// At most this many points per curve: beyond it a figure only grows, it does not sharpen.
+const MAX_POINTS: usize = 4000;
+
+/// The trace thinned to [`MAX_POINTS`] rows for drawing.
+pub fn thinned(trace: &Trace) -> Trace {
+    trace.decimated(trace.rows().div_ceil(MAX_POINTS).max(1))
+}
+
+/// One panel: a signal (and the command dashed over it), in display units.
+struct Panel {
+    label: String,
+    main: Vec<f64>,
+    command: Option<Vec<f64>>,
+    /// Limiter annulus (inside, outside) in display units.
+    band: Option<(f64, f64)>,
+}
+
+/// The panels of a trace: every plant state (or those in `trace_plot`), every input, gamma.
+fn panels(trace: &Trace, only: &[String]) -> Vec<Panel> {
+    let w = trace.columns.len();
+    let col = |j: usize| -> Vec<f64> {
+        let s = trace.columns[j].per_base;
+        trace.data.chunks_exact(w).map(|r| r[j] * s).collect()
+    };
+    let mut out = Vec::new();
+    for (j, c) in trace.columns.iter().enumerate().skip(1) {
+        let n = c.name.as_str();
+        let derived = ["cmd_", "r_", "zpcmd_"].iter().any(|p| n.starts_with(p));
+        if derived || (!only.is_empty() && !only.iter().any(|o| o == n)) {
+            continue;
+        }
+        let command = trace
+            .tracks
+            .iter()
+            .find(|(_, s)| s == n)
+            .and_then(|(cmd, _)| trace.index(cmd))
+            .map(col);
+        let band = trace
+            .bands
+            .iter()
+            .find(|b| b.column == n)
+            .map(|b| (b.inside * c.per_base, b.outside * c.per_base));
+        let label = match &c.unit {
+            Some(u) if !u.is_empty() => format!("{n} [{u}]"),
+            _ => n.to_string(),
+        };
+        out.push(Panel {
+            label,
+            main: col(j),
+            command,
+            band,
+        });
+    }
+    out
+}
+
+fn draw<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    trace: &Trace,
+    title: &str,
+    only: &[String],
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
+    root.fill(&WHITE).map_err(e)?;
+    let t: Vec<f64> = trace.column("t").unwrap_or_default();
+    let (t0, t1) = (
+        t.first().copied().unwrap_or(0.0),
+        t.last().copied().unwrap_or(1.0).max(1e-9),
+    );
+    let ps = panels(trace, only);
+    let root = root.titled(title, (FAMILY, 22)).map_err(e)?;
+    let root = if trace.events.is_empty() {
+        root
+    } else {
+        let events: Vec<String> = trace
+            .events
+            .iter()
+            .map(|(t, l)| format!("{t} s: {l}"))
+            .collect();
+        let text = format!("events (dashed grey lines): {}", events.join(";  "));
+        root.titled(&text, (FAMILY, 14)).map_err(e)?
+    };
+    let cols = if ps.len() > 4 { 2 } else { 1 };
+    let rows = ps.len().div_ceil(cols).max(1);
+    let areas = root.split_evenly((rows, cols));
+    for (p, area) in ps.iter().zip(areas.iter()) {
+        let finite = p
+            .main
+            .iter()
+            .chain(p.command.iter().flatten())
+            .copied()
+            .filter(|v| v.is_finite());
+        let (mut lo, mut hi) = finite.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
+        if let Some((_, out)) = p.band {
+            lo = lo.min(-out);
+            hi = hi.max(out);
+        }
+        if !lo.is_finite() || !hi.is_finite() {
+            (lo, hi) = (-1.0, 1.0);
+        }
+        let pad = ((hi - lo) * 0.08).max(1e-9 * hi.abs().max(1.0)).max(1e-12);
+        let mut chart = ChartBuilder::on(area)
+            .margin(6)
+            .x_label_area_size(36)
+            .y_label_area_size(64)
+            .caption(&p.label, (FAMILY, 16))
+            .build_cartesian_2d(t0..t1, (lo - pad)..(hi + pad))
+            .map_err(e)?;
+        chart
+            .configure_mesh()
+            .x_desc("t [s]")
+            .label_style((FAMILY, 12))
+            .axis_desc_style((FAMILY, 12))
+            .x_labels(12)
+            .y_labels(6)
+            .light_line_style(WHITE)
+            .bold_line_style(RGBColor(225, 225, 225))
+            .draw()
+            .map_err(e)?;
+        if let Some((inside, outside)) = p.band {
+            let shade = RGBColor(255, 200, 120).mix(0.35);
+            for s in [1.0, -1.0] {
+                chart
+                    .draw_series(std::iter::once(Rectangle::new(
+                        [(t0, s * inside), (t1, s * outside)],
+                        shade.filled(),
+                    )))
+                    .map_err(e)?;
+            }
+        }
+        for &(te, _) in &trace.events {
+            chart
+                .draw_series(DashedLineSeries::new(
+                    [(te, lo - pad), (te, hi + pad)],
+                    4,
+                    4,
+                    RGBColor(120, 120, 120).stroke_width(1),
+                ))
+                .map_err(e)?;
+        }
+        chart
+            .draw_series(LineSeries::new(
+                t.iter().copied().zip(p.main.iter().copied()),
+                BLUE.stroke_width(2),
+            ))
+            .map_err(e)?;
+        if let Some(c) = &p.command {
+            chart
+                .draw_series(DashedLineSeries::new(
+                    t.iter().copied().zip(c.iter().copied()),
+                    8,
+                    5,
+                    RED.stroke_width(2),
+                ))
+                .map_err(e)?;
+        }
+    }
+    root.present().map_err(e)
+}
+
+/// The figure as an SVG document.
+pub fn svg(trace: &Trace, title: &str, only: &[String]) -> Result<String, String> {
+    register_font()?;
+    let mut s = String::new();
+    {
+        let h = height(trace, only);
+        let root = SVGBackend::with_string(&mut s, (WIDTH, h)).into_drawing_area();
+        draw(root, trace, title, only)?;
+    }
+    Ok(s)
+}
+
+fn height(trace: &Trace, only: &[String]) -> u32 {
+    let n = panels(trace, only).len();
+    let rows = n.div_ceil(if n > 4 { 2 } else { 1 }).max(1) as u32;
+    70 + rows * PANEL_H
+}
+
+/// Write `stem.png` and `stem.svg`.
+pub fn write(trace: &Trace, title: &str, only: &[String], stem: &Path) -> Result<(), String> {
+    register_font()?;
+    let svg_text = svg(trace, title, only)?;
+    std::fs::write(stem.with_extension("svg"), svg_text).map_err(|e| e.to_string())?;
+    let h = height(trace, only);
+    let png = stem.with_extension("png");
+    let root = BitMapBackend::new(&png, (WIDTH, h)).into_drawing_area();
+    draw(root, trace, title, only)
+}
