@@ -9,5 +9,7 @@ pub use hac_runtime as runtime;
 
 pub mod check;
 pub mod plot;
+pub mod report;
+pub mod run;
 pub mod sim;
 pub mod synth_report;

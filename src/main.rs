@@ -33,6 +33,18 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Spec to verdict: check, synthesise and certify, fly every scenario, and write the design
+    /// JSON, CSVs, figures and `report.html` (exit 1 when a certificate fails or a scenario does
+    /// not behave as the spec expects).
+    Run {
+        spec: std::path::PathBuf,
+        /// Output directory (default `out/<spec-stem>/`).
+        #[arg(long)]
+        out: Option<std::path::PathBuf>,
+        /// Keep every k-th controller sample in the CSV files (figures use all).
+        #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..))]
+        every: u32,
+    },
     /// Fly scenarios: write `DIR/NAME.csv` per scenario (exit 1 when one does not behave as the
     /// spec expects).
     Sim {
@@ -63,6 +75,7 @@ fn main() -> ExitCode {
     match cli.command {
         Command::Check { specs, json } => check(&specs, json),
         Command::Synth { spec, json } => synth(&spec, json),
+        Command::Run { spec, out, every } => run(&spec, out.as_deref(), every as usize),
         Command::Sim {
             spec,
             scenarios,
@@ -338,4 +351,38 @@ fn sim(
 fn list_scenarios(spec: &hac_dsl::spec::Spec) {
     let names: Vec<&str> = spec.scenarios.iter().map(|s| s.name.as_str()).collect();
     eprintln!("scenarios: {}", names.join(", "));
+}
+
+fn run(path: &std::path::Path, out: Option<&std::path::Path>, every: usize) -> ExitCode {
+    let (spec, design) = match designed(path, false) {
+        Ok(x) => x,
+        Err(code) => {
+            eprintln!("hac run: no design, so nothing was flown");
+            return code;
+        }
+    };
+    let dir = hac::sim::out_dir(path, out);
+    match hac::run::run(path, &spec, &design, &dir, every) {
+        Ok(o) => {
+            let good = o.scenarios.iter().filter(|(_, ok)| *ok).count();
+            println!(
+                "{}: design certified; {good}/{} scenarios as expected; report {}",
+                path.display(),
+                o.scenarios.len(),
+                o.dir.join("report.html").display()
+            );
+            if o.reasons.is_empty() {
+                ExitCode::SUCCESS
+            } else {
+                for r in &o.reasons {
+                    eprintln!("hac run: {r}");
+                }
+                ExitCode::FAILURE
+            }
+        }
+        Err(e) => {
+            eprintln!("error: cannot write to {}: {e}", dir.display());
+            ExitCode::FAILURE
+        }
+    }
 }

@@ -1,0 +1,500 @@
+//! The self-contained HTML report of `hac run`: per subsystem the dimensions, gains, eigenvalues,
+//! margins, assumptions and certificate; per scenario its figure (inline SVG) and metrics. No
+//! scripts, no external resources: it opens offline and can be mailed as one file. The markup is
+//! well-formed XML (every element closed, attributes quoted), so tests parse it.
+
+use std::fmt::Write;
+
+use hac_runtime::sim::Trace;
+use serde_json::Value;
+
+use crate::sim::Flight;
+
+/// Escape text for HTML/XML.
+pub fn esc(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+/// Summary numbers of one flown scenario, in display units.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Metrics {
+    /// Per commanded output: (name, unit, rms error over the run, rms error over its last 20 %).
+    pub tracking: Vec<(String, String, f64, f64)>,
+    /// Per plotted signal: (name, unit, peak |value|).
+    pub peaks: Vec<(String, String, f64)>,
+    /// Limiter: (fraction of samples with gamma > 0, max gamma), when logged.
+    pub limiter: Option<(f64, f64)>,
+}
+
+/// The metrics of a trace.
+pub fn metrics(trace: &Trace) -> Metrics {
+    let w = trace.columns.len();
+    let rows = trace.rows();
+    let t = trace.column("t").unwrap_or_default();
+    let t_end = t.last().copied().unwrap_or(0.0);
+    let t_late =
+        t.first().copied().unwrap_or(0.0) + 0.8 * (t_end - t.first().copied().unwrap_or(0.0));
+    let unit = |j: usize| trace.columns[j].unit.clone().unwrap_or_default();
+    let mut tracking = Vec::new();
+    for (cmd, out) in &trace.tracks {
+        let (Some(jc), Some(jo)) = (trace.index(cmd), trace.index(out)) else {
+            continue;
+        };
+        let s = trace.columns[jo].per_base;
+        let (mut all, mut n_all, mut late, mut n_late) = (0.0, 0usize, 0.0, 0usize);
+        for (i, r) in trace.data.chunks_exact(w).enumerate() {
+            let e = (r[jo] - r[jc]) * s;
+            all += e * e;
+            n_all += 1;
+            if t[i] >= t_late {
+                late += e * e;
+                n_late += 1;
+            }
+        }
+        let rms = |s: f64, n: usize| {
+            if n == 0 {
+                f64::NAN
+            } else {
+                (s / n as f64).sqrt()
+            }
+        };
+        tracking.push((out.clone(), unit(jo), rms(all, n_all), rms(late, n_late)));
+    }
+    let mut peaks = Vec::new();
+    for (j, c) in trace.columns.iter().enumerate().skip(1) {
+        if ["cmd_", "r_", "zpcmd_", "gamma"]
+            .iter()
+            .any(|p| c.name.starts_with(p))
+        {
+            continue;
+        }
+        let p = trace
+            .data
+            .chunks_exact(w)
+            .map(|r| (r[j] * c.per_base).abs())
+            .fold(0.0, f64::max);
+        peaks.push((c.name.clone(), unit(j), p));
+    }
+    let limiter = trace
+        .columns
+        .iter()
+        .position(|c| c.name.starts_with("gamma"))
+        .map(|j| {
+            let g: Vec<f64> = trace.data.chunks_exact(w).map(|r| r[j]).collect();
+            let active = g.iter().filter(|&&x| x > 0.0).count();
+            (
+                active as f64 / rows.max(1) as f64,
+                g.iter().copied().fold(0.0, f64::max),
+            )
+        });
+    Metrics {
+        tracking,
+        peaks,
+        limiter,
+    }
+}
+
+/// A flown scenario as the report shows it.
+pub struct ScenarioEntry<'a> {
+    /// The flight (None: it could not be set up; `error` says why).
+    pub flight: Option<&'a Flight>,
+    /// Scenario name and description.
+    pub name: String,
+    /// Description from the spec.
+    pub description: Option<String>,
+    /// Inline SVG figure.
+    pub svg: Option<String>,
+    /// Set-up error.
+    pub error: Option<String>,
+    /// CSV and figure file names (relative to the report).
+    pub files: Vec<String>,
+}
+
+fn fmt_num(x: f64) -> String {
+    if x == 0.0 {
+        "0".into()
+    } else if x.abs() >= 1e-3 && x.abs() < 1e5 {
+        format!("{x:.4}")
+    } else {
+        format!("{x:.3e}")
+    }
+}
+
+fn matrix(v: &Value) -> String {
+    let rows: Vec<Vec<f64>> = match v {
+        Value::Number(n) => vec![vec![n.as_f64().unwrap_or(f64::NAN)]],
+        Value::Array(a) => a
+            .iter()
+            .map(|r| match r {
+                Value::Array(c) => c.iter().map(|x| x.as_f64().unwrap_or(f64::NAN)).collect(),
+                x => vec![x.as_f64().unwrap_or(f64::NAN)],
+            })
+            .collect(),
+        _ => return String::new(),
+    };
+    let mut s = String::from("<table class=\"mat\">");
+    for r in rows {
+        s.push_str("<tr>");
+        for x in r {
+            let _ = write!(s, "<td>{}</td>", fmt_num(x));
+        }
+        s.push_str("</tr>");
+    }
+    s.push_str("</table>");
+    s
+}
+
+/// Eigenvalues as a scatter on a signed-log real axis (they span -1e5 to +1): one colour per set.
+fn eig_plot(sets: &[(&str, &Value, &str)]) -> String {
+    let (w, h, pad) = (560.0, 240.0, 36.0);
+    let slog = |x: f64| x.signum() * (1.0 + x.abs()).log10();
+    let pts: Vec<(usize, f64, f64)> = sets
+        .iter()
+        .enumerate()
+        .flat_map(|(k, (_, v, _))| {
+            v.as_array().into_iter().flatten().filter_map(move |p| {
+                let a = p.as_array()?;
+                Some((k, a.first()?.as_f64()?, a.get(1)?.as_f64()?))
+            })
+        })
+        .collect();
+    if pts.is_empty() {
+        return String::new();
+    }
+    let xmin = pts.iter().map(|p| slog(p.1)).fold(-1.0, f64::min);
+    let xmax = pts.iter().map(|p| slog(p.1)).fold(0.5, f64::max);
+    let ymax = pts.iter().map(|p| slog(p.2).abs()).fold(0.5, f64::max);
+    let sx = |x: f64| pad + (slog(x) - xmin) / (xmax - xmin) * (w - 2.0 * pad);
+    let sy = |y: f64| h / 2.0 - slog(y) / ymax * (h / 2.0 - pad);
+    let mut s = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" viewBox=\"0 0 {w} {h}\" font-family=\"sans-serif\" font-size=\"11\">"
+    );
+    let _ = write!(
+        s,
+        "<rect x=\"0\" y=\"0\" width=\"{w}\" height=\"{h}\" fill=\"white\" stroke=\"#ccc\"/>\
+         <line x1=\"{pad}\" y1=\"{0}\" x2=\"{1}\" y2=\"{0}\" stroke=\"#999\"/>\
+         <line x1=\"{2}\" y1=\"{pad}\" x2=\"{2}\" y2=\"{3}\" stroke=\"#c00\" stroke-dasharray=\"3,3\"/>",
+        h / 2.0,
+        w - pad,
+        sx(0.0),
+        h - pad
+    );
+    let mut tick = 1.0;
+    while slog(tick) <= xmax.max(-xmin) + 1e-9 {
+        for x in [tick, -tick] {
+            if slog(x) >= xmin && slog(x) <= xmax {
+                let _ = write!(
+                    s,
+                    "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{}</text>",
+                    sx(x),
+                    h - 12.0,
+                    if x > 0.0 {
+                        format!("{tick:e}")
+                    } else {
+                        format!("-{tick:e}")
+                    }
+                );
+            }
+        }
+        tick *= 10.0;
+    }
+    let colours = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd"];
+    for (k, re, im) in &pts {
+        let _ = write!(
+            s,
+            "<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"3.5\" fill=\"none\" stroke=\"{}\" stroke-width=\"1.5\"><title>{}: {} {:+}j</title></circle>",
+            sx(*re),
+            sy(*im),
+            colours[k % colours.len()],
+            esc(sets[*k].0),
+            fmt_num(*re),
+            fmt_num(*im)
+        );
+    }
+    for (k, (name, _, note)) in sets.iter().enumerate() {
+        let _ = write!(
+            s,
+            "<text x=\"{}\" y=\"{}\" fill=\"{}\">{} {}</text>",
+            pad + 4.0,
+            pad - 20.0 + 13.0 * k as f64,
+            colours[k % colours.len()],
+            esc(name),
+            esc(note)
+        );
+    }
+    s.push_str("<text x=\"4\" y=\"12\">Im (signed log)</text></svg>");
+    s
+}
+
+const STYLE: &str = "body{font-family:sans-serif;max-width:1250px;margin:auto;padding:1em;color:#222}\
+table{border-collapse:collapse;margin:0.4em 0}td,th{border:1px solid #ccc;padding:2px 6px;font-size:13px;text-align:left}\
+table.mat td{border:none;border-left:1px solid #eee;text-align:right;font-family:monospace}\
+.pass{color:#060;font-weight:bold}.fail{color:#b00;font-weight:bold}.warn{color:#a60;font-weight:bold}\
+h2{border-bottom:2px solid #444;margin-top:2em}h3{margin-top:1.4em}.small{font-size:12px;color:#555}\
+svg{max-width:100%;height:auto}";
+
+/// The whole report.
+pub fn html(
+    spec_path: &str,
+    title: Option<&str>,
+    design: &Value,
+    scenarios: &[ScenarioEntry],
+) -> String {
+    let mut s = String::new();
+    let heading = title.unwrap_or(spec_path);
+    let certified = design["subsystems"].as_array().is_some_and(|a| {
+        a.iter()
+            .all(|d| d["certificate"]["holds"].as_bool() == Some(true))
+    });
+    let behaved = scenarios
+        .iter()
+        .all(|e| e.flight.is_some_and(|f| f.as_expected()));
+    let _ = write!(
+        s,
+        "<!DOCTYPE html>\n<html xmlns=\"http://www.w3.org/1999/xhtml\"><head><meta charset=\"utf-8\"/><title>{}</title><style>{STYLE}</style></head><body>",
+        esc(heading)
+    );
+    let _ = write!(
+        s,
+        "<h1>{}</h1><p class=\"small\">hac {} report for <code>{}</code></p>",
+        esc(heading),
+        env!("CARGO_PKG_VERSION"),
+        esc(spec_path)
+    );
+    let verdict = |ok: bool, yes: &str, no: &str| {
+        if ok {
+            format!("<span class=\"pass\">{}</span>", esc(yes))
+        } else {
+            format!("<span class=\"fail\">{}</span>", esc(no))
+        }
+    };
+    let _ = write!(
+        s,
+        "<p>Certificates: {}. Scenarios: {}.</p>",
+        verdict(
+            certified,
+            "every subsystem certified",
+            "a certificate fails"
+        ),
+        verdict(
+            behaved,
+            "every scenario behaves as the spec expects",
+            "a scenario does not behave as expected"
+        )
+    );
+    // Contents.
+    s.push_str("<ul>");
+    for d in design["subsystems"].as_array().into_iter().flatten() {
+        let n = d["name"].as_str().unwrap_or("?");
+        let _ = write!(s, "<li><a href=\"#sub-{0}\">subsystem {0}</a></li>", esc(n));
+    }
+    for e in scenarios {
+        let _ = write!(
+            s,
+            "<li><a href=\"#sc-{0}\">scenario {0}</a></li>",
+            esc(&e.name)
+        );
+    }
+    s.push_str("</ul>");
+    for d in design["subsystems"].as_array().into_iter().flatten() {
+        subsystem(&mut s, d);
+    }
+    s.push_str("<h2>Scenarios</h2>");
+    for e in scenarios {
+        scenario(&mut s, e);
+    }
+    s.push_str("</body></html>\n");
+    s
+}
+
+fn subsystem(s: &mut String, d: &Value) {
+    let name = d["name"].as_str().unwrap_or("?");
+    let _ = write!(s, "<h2 id=\"sub-{0}\">Subsystem {0}</h2>", esc(name));
+    // Dimensions.
+    s.push_str("<table><tr>");
+    if let Some(o) = d["dims"].as_object() {
+        for (k, v) in o {
+            let _ = write!(s, "<th>{}</th><td>{}</td>", esc(k), v);
+        }
+    }
+    s.push_str("</tr></table>");
+    // Assumptions.
+    s.push_str("<h3>Assumptions</h3><table><tr><th>id</th><th>statement</th><th>numbers</th></tr>");
+    for a in d["assumptions"].as_array().into_iter().flatten() {
+        let _ = write!(
+            s,
+            "<tr><td>{}</td><td>{}</td><td>{}</td></tr>",
+            esc(a["id"].as_str().unwrap_or("")),
+            esc(a["statement"].as_str().unwrap_or("")),
+            esc(a["detail"].as_str().unwrap_or(""))
+        );
+    }
+    s.push_str("</table>");
+    // Gains.
+    s.push_str("<h3>Gains</h3><table>");
+    let inner = &d["inner"];
+    for k in ["Kx", "S1", "L", "X", "Gamma"] {
+        if !inner[k].is_null() {
+            let _ = write!(s, "<tr><th>{k}</th><td>{}</td></tr>", matrix(&inner[k]));
+        }
+    }
+    let outer = &d["outer"];
+    if !outer.is_null() {
+        for k in ["Kbar", "XD", "Pg", "Sg", "Lg", "Ly"] {
+            if !outer[k].is_null() {
+                let _ = write!(s, "<tr><th>{k}</th><td>{}</td></tr>", matrix(&outer[k]));
+            }
+        }
+    }
+    for l in d["limiter"].as_array().into_iter().flatten() {
+        let n = l["name"].as_str().unwrap_or("");
+        let _ = write!(
+            s,
+            "<tr><th>K_lim ({})</th><td>{}</td></tr>",
+            esc(n),
+            matrix(&l["Klim"])
+        );
+    }
+    s.push_str("</table>");
+    // Eigenvalues.
+    let m = &d["modes"];
+    let mut sets: Vec<(&str, &Value, &str)> = vec![
+        ("reference model A_m", &m["reference_model"], ""),
+        ("error dynamics A + LC", &m["error_dynamics"], ""),
+        ("nominal loop with B_gd, outer open", &m["coupled"], ""),
+    ];
+    if !outer.is_null() {
+        sets.push((
+            "outer forward loop Abar_m",
+            &outer["Abar_m_eigenvalues"],
+            "",
+        ));
+        sets.push(("A_g + L_g C_g", &outer["Ag_LgCg_eigenvalues"], ""));
+    }
+    s.push_str("<h3>Eigenvalues</h3>");
+    s.push_str(&eig_plot(&sets));
+    // Margins.
+    s.push_str("<h3>Loop-at-input margins</h3><table><tr><th>loop</th><th>input</th><th>gain margin [dB] (down, up)</th><th>phase margin [deg]</th><th>crossover [rad/s]</th></tr>");
+    for (what, key) in [
+        ("state feedback", "state_feedback"),
+        ("output feedback", "output_feedback"),
+    ] {
+        for mg in d["margins"][key].as_array().into_iter().flatten() {
+            let gm: Vec<String> = mg["gm_db"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .map(|x| x.as_f64().map_or("inf".into(), |v| format!("{v:.2}")))
+                .collect();
+            let _ = write!(
+                s,
+                "<tr><td>{what}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+                esc(mg["input"].as_str().unwrap_or("")),
+                esc(&gm.join(", ")),
+                mg["pm_deg"]
+                    .as_f64()
+                    .map_or("inf".into(), |v| format!("{v:.2}")),
+                mg["crossover_rad_s"]
+                    .as_f64()
+                    .map_or("-".into(), |v| format!("{v:.3}"))
+            );
+        }
+    }
+    s.push_str("</table>");
+    // Certificate.
+    let holds = d["certificate"]["holds"].as_bool() == Some(true);
+    let _ = write!(
+        s,
+        "<h3>Certificate: {}</h3><table><tr><th></th><th>check</th><th>value</th><th>needs</th><th>source</th><th>note</th></tr>",
+        if holds { "<span class=\"pass\">holds</span>" } else { "<span class=\"fail\">fails</span>" }
+    );
+    for c in d["certificate"]["checks"].as_array().into_iter().flatten() {
+        let ok = c["holds"].as_bool() == Some(true);
+        let hard = c["hard"].as_bool() == Some(true);
+        let mark = match (ok, hard) {
+            (true, _) => "<span class=\"pass\">pass</span>",
+            (false, true) => "<span class=\"fail\">FAIL</span>",
+            (false, false) => "<span class=\"warn\">warn</span>",
+        };
+        let num = |v: &Value| v.as_f64().map_or_else(|| v.to_string(), fmt_num);
+        let _ = write!(
+            s,
+            "<tr><td>{mark}</td><td>{}</td><td>{}</td><td>{} {}</td><td>{}</td><td>{}</td></tr>",
+            esc(c["name"].as_str().unwrap_or("")),
+            num(&c["value"]),
+            esc(c["relation"].as_str().unwrap_or("")),
+            num(&c["bound"]),
+            esc(c["source"].as_str().unwrap_or("")),
+            esc(c["note"].as_str().unwrap_or(""))
+        );
+    }
+    s.push_str("</table>");
+}
+
+fn scenario(s: &mut String, e: &ScenarioEntry) {
+    let _ = write!(s, "<h3 id=\"sc-{0}\">{0}</h3>", esc(&e.name));
+    if let Some(d) = &e.description {
+        let _ = write!(s, "<p>{}</p>", esc(d));
+    }
+    let Some(f) = e.flight else {
+        let _ = write!(
+            s,
+            "<p class=\"fail\">not flown: {}</p>",
+            esc(e.error.as_deref().unwrap_or("unknown error"))
+        );
+        return;
+    };
+    let class = if f.as_expected() { "pass" } else { "fail" };
+    let _ = write!(s, "<p class=\"{class}\">{}</p>", esc(&f.verdict()));
+    if let Some(svg) = &e.svg {
+        s.push_str("<div class=\"figure\">");
+        s.push_str(svg);
+        s.push_str("</div>");
+    }
+    let m = metrics(&f.trace);
+    if !m.tracking.is_empty() {
+        s.push_str("<table><tr><th>commanded output</th><th>rms error</th><th>rms error, last 20 %</th></tr>");
+        for (n, u, all, late) in &m.tracking {
+            let _ = write!(
+                s,
+                "<tr><td>{}</td><td>{} {}</td><td>{} {}</td></tr>",
+                esc(n),
+                fmt_num(*all),
+                esc(u),
+                fmt_num(*late),
+                esc(u)
+            );
+        }
+        s.push_str("</table>");
+    }
+    if let Some((frac, max)) = m.limiter {
+        let _ = write!(
+            s,
+            "<p>Limiter active (gamma &gt; 0) {:.1} % of the time, max gamma {:.3}.</p>",
+            100.0 * frac,
+            max
+        );
+    }
+    s.push_str("<table><tr><th>signal</th><th>peak |value|</th></tr>");
+    for (n, u, p) in &m.peaks {
+        let _ = write!(
+            s,
+            "<tr><td>{}</td><td>{} {}</td></tr>",
+            esc(n),
+            fmt_num(*p),
+            esc(u)
+        );
+    }
+    s.push_str("</table>");
+    if !e.files.is_empty() {
+        let links: Vec<String> = e
+            .files
+            .iter()
+            .map(|f| format!("<a href=\"{0}\">{0}</a>", esc(f)))
+            .collect();
+        let _ = write!(s, "<p class=\"small\">files: {}</p>", links.join(", "));
+    }
+}

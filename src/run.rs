@@ -1,0 +1,167 @@
+//! `hac run`: spec to verdict. Check, synthesise and certify, fly every scenario, and write the
+//! design JSON, every CSV and figure, and `report.html` to one directory.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+
+use hac_codegen::synth::Design;
+use hac_dsl::spec::Spec;
+
+use crate::report::{self, ScenarioEntry};
+use crate::sim::{self, Flight};
+
+/// What a run produced.
+#[derive(Debug)]
+pub struct RunOutcome {
+    /// Where everything was written.
+    pub dir: PathBuf,
+    /// Every certificate holds (always true here: a failing one stops before flying).
+    pub certified: bool,
+    /// Per scenario: name and whether it behaved as the spec expects (false when not flown).
+    pub scenarios: Vec<(String, bool)>,
+    /// Why the run counts as failed, one line each (empty: exit 0).
+    pub reasons: Vec<String>,
+}
+
+/// Progress to a terminal bar, or plain lines for logs.
+enum Progress {
+    Bar(indicatif::ProgressBar),
+    Lines { total: usize, done: usize },
+}
+
+impl Progress {
+    fn new(total: usize) -> Self {
+        if std::io::stderr().is_terminal() {
+            let bar = indicatif::ProgressBar::new(total as u64);
+            if let Ok(style) = indicatif::ProgressStyle::with_template(
+                "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} {msg}",
+            ) {
+                bar.set_style(style);
+            }
+            Progress::Bar(bar)
+        } else {
+            Progress::Lines { total, done: 0 }
+        }
+    }
+    fn start(&mut self, what: &str) {
+        if let Progress::Bar(b) = self {
+            b.set_message(what.to_string());
+        }
+    }
+    fn done(&mut self, line: &str) {
+        match self {
+            Progress::Bar(b) => {
+                b.println(line);
+                b.inc(1);
+            }
+            Progress::Lines { total, done } => {
+                *done += 1;
+                eprintln!("[{done}/{total}] {line}");
+            }
+        }
+    }
+    fn finish(&self) {
+        if let Progress::Bar(b) = self {
+            b.finish_and_clear();
+        }
+    }
+}
+
+/// Fly every scenario of a certified design and write the outputs. `every` decimates the CSV
+/// files (the figures and metrics use every sample).
+pub fn run(
+    spec_path: &Path,
+    spec: &Spec,
+    design: &Design,
+    dir: &Path,
+    every: usize,
+) -> std::io::Result<RunOutcome> {
+    std::fs::create_dir_all(dir)?;
+    let shown = spec_path.display().to_string();
+    let design_json = crate::synth_report::design_json(&shown, spec, design);
+    std::fs::write(
+        dir.join("design.json"),
+        serde_json::to_string_pretty(&design_json).unwrap_or_default(),
+    )?;
+    let mut progress = Progress::new(spec.scenarios.len());
+    let mut flights: Vec<(usize, Result<Flight, String>)> = Vec::new();
+    let mut svgs = Vec::new();
+    let mut reasons = Vec::new();
+    for (i, sc) in spec.scenarios.iter().enumerate() {
+        progress.start(&sc.name);
+        let res = sim::fly(spec, design, sc, 1).map_err(|e| e.to_string());
+        let line = match &res {
+            Ok(f) => {
+                let csv = sim::write_csv(
+                    dir,
+                    &Flight {
+                        name: f.name.clone(),
+                        outcome: f.outcome.clone(),
+                        expect: f.expect,
+                        trace: f.trace.decimated(every),
+                    },
+                )?;
+                let title = sc.description.as_deref().unwrap_or(&sc.name);
+                let thin = crate::plot::thinned(&f.trace);
+                let stem = dir.join(&sc.name);
+                match crate::plot::write(&thin, title, &[], &stem) {
+                    Ok(()) => svgs.push(std::fs::read_to_string(stem.with_extension("svg")).ok()),
+                    Err(e) => {
+                        reasons.push(format!("scenario `{}`: figure: {e}", sc.name));
+                        svgs.push(None);
+                    }
+                }
+                if !f.as_expected() {
+                    reasons.push(format!("scenario `{}`: {}", sc.name, f.verdict()));
+                }
+                format!("{}: {} ({})", sc.name, f.verdict(), csv.display())
+            }
+            Err(e) => {
+                reasons.push(format!("scenario `{}` not flown: {e}", sc.name));
+                svgs.push(None);
+                format!("{}: not flown: {e}", sc.name)
+            }
+        };
+        progress.done(&line);
+        flights.push((i, res));
+    }
+    progress.finish();
+    let entries: Vec<ScenarioEntry> = flights
+        .iter()
+        .zip(svgs)
+        .map(|((i, res), svg)| {
+            let sc = &spec.scenarios[*i];
+            let files = match res {
+                Ok(_) => ["csv", "png", "svg"]
+                    .iter()
+                    .map(|ext| format!("{}.{ext}", sc.name))
+                    .collect(),
+                Err(_) => Vec::new(),
+            };
+            ScenarioEntry {
+                flight: res.as_ref().ok(),
+                name: sc.name.clone(),
+                description: sc.description.clone(),
+                svg,
+                error: res.as_ref().err().cloned(),
+                files,
+            }
+        })
+        .collect();
+    let html = report::html(&shown, spec.title.as_deref(), &design_json, &entries);
+    std::fs::write(dir.join("report.html"), html)?;
+    Ok(RunOutcome {
+        dir: dir.to_path_buf(),
+        certified: true,
+        scenarios: flights
+            .iter()
+            .map(|(i, r)| {
+                (
+                    spec.scenarios[*i].name.clone(),
+                    r.as_ref().is_ok_and(|f| f.as_expected()),
+                )
+            })
+            .collect(),
+        reasons,
+    })
+}

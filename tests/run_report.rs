@@ -1,0 +1,147 @@
+//! `hac run` and `hac sim` as a user runs them: the outputs exist, the JSON parses, the HTML is
+//! well-formed XML with one figure per scenario, and the exit code follows the spec's
+//! expectations (a scenario that does not do what its `expect` says makes the run fail).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn hac(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_hac"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// Everything `hac run` promises for `spec` in `dir`.
+fn check_outputs(spec: &str, dir: &Path) {
+    let parsed = hac::dsl::load(Path::new(env!("CARGO_MANIFEST_DIR")).join(spec)).unwrap();
+    let design: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("design.json")).unwrap()).unwrap();
+    assert_eq!(
+        design["subsystems"].as_array().unwrap().len(),
+        parsed.subsystems.len()
+    );
+    let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
+    let doc = roxmltree::Document::parse_with_options(
+        &html,
+        roxmltree::ParsingOptions {
+            allow_dtd: true,
+            ..Default::default()
+        },
+    )
+    .unwrap_or_else(|e| panic!("report.html is not well-formed: {e}"));
+    for sc in &parsed.scenarios {
+        for ext in ["csv", "png", "svg"] {
+            let f = dir.join(format!("{}.{ext}", sc.name));
+            assert!(f.is_file(), "{} missing", f.display());
+        }
+        // The scenario's section holds its figure: the first <svg> after its heading.
+        let head = doc
+            .descendants()
+            .find(|n| n.attribute("id") == Some(&format!("sc-{}", sc.name)))
+            .unwrap_or_else(|| panic!("no section for {}", sc.name));
+        let fig = head
+            .next_siblings()
+            .skip(1) // the heading itself
+            .take_while(|n| n.tag_name().name() != "h3")
+            .any(|n| n.descendants().any(|d| d.tag_name().name() == "svg"));
+        assert!(fig, "no figure for scenario {}", sc.name);
+        let csv = std::fs::read_to_string(dir.join(format!("{}.csv", sc.name))).unwrap();
+        let header = csv.lines().next().unwrap();
+        assert!(header.starts_with("t,"), "{header}");
+    }
+    for sub in &parsed.subsystems {
+        assert!(html.contains(&format!("id=\"sub-{}\"", sub.name)));
+    }
+}
+
+#[test]
+fn run_on_the_pendulum_and_the_747_writes_everything_and_exits_0() {
+    for spec in ["specs/pendulum.spec", "specs/b747.spec"] {
+        let dir = scratch(Path::new(spec).file_stem().unwrap().to_str().unwrap());
+        let (code, out, err) = hac(&["run", spec, "--out", dir.to_str().unwrap()]);
+        assert_eq!(code, 0, "{spec}: {out}\n{err}");
+        assert!(out.contains("scenarios as expected"), "{out}");
+        check_outputs(spec, &dir);
+    }
+}
+
+#[test]
+fn a_scenario_that_does_not_behave_as_expected_fails_the_run() {
+    // The pendulum's `inner_coupled` diverges; say it should complete.
+    let src =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("specs/pendulum.spec"))
+            .unwrap();
+    let edited = src.replace("expect diverges before 5 s", "expect completes");
+    assert_ne!(src, edited);
+    let dir = scratch("pendulum-bad");
+    std::fs::create_dir_all(&dir).unwrap();
+    let spec = dir.join("pendulum.spec");
+    std::fs::write(&spec, edited).unwrap();
+    let out_dir = dir.join("out");
+    let (code, _, err) = hac(&[
+        "run",
+        spec.to_str().unwrap(),
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("inner_coupled") && err.contains("diverged at t ="),
+        "{err}"
+    );
+    // The report is still written, and says so.
+    let html = std::fs::read_to_string(out_dir.join("report.html")).unwrap();
+    assert!(html.contains("NOT as expected"));
+}
+
+#[test]
+fn sim_json_summaries_and_unknown_scenarios() {
+    let dir = scratch("sim-json");
+    let (code, out, err) = hac(&[
+        "sim",
+        "specs/pendulum.spec",
+        "--all",
+        "--json",
+        "--every",
+        "50",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let lines: Vec<serde_json::Value> = out
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 4);
+    let coupled = lines
+        .iter()
+        .find(|v| v["scenario"] == "inner_coupled")
+        .unwrap();
+    assert_eq!(coupled["completed"], false);
+    assert!(coupled["diverged_at"].as_f64().unwrap() > 0.5);
+    let inner = lines.iter().find(|v| v["scenario"] == "inner").unwrap();
+    assert_eq!(inner["completed"], true);
+    assert!(inner["diverged_at"].is_null());
+    // 50 s at 1 kHz, every 50th sample: 1001 rows and a header.
+    let csv = std::fs::read_to_string(inner["csv"].as_str().unwrap()).unwrap();
+    assert_eq!(csv.lines().count(), 1002);
+    let (code, _, err) = hac(&["sim", "specs/pendulum.spec", "-s", "iner"]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("no scenario `iner`") && err.contains("did you mean `inner`"),
+        "{err}"
+    );
+}
