@@ -149,7 +149,10 @@ fn matrix(v: &Value) -> String {
 
 /// Eigenvalues as a scatter on a signed-log real axis (they span -1e5 to +1): one colour per set.
 fn eig_plot(sets: &[(&str, &Value, &str)]) -> String {
-    let (w, h, pad) = (560.0, 240.0, 36.0);
+    let (w, pad) = (640.0, 36.0);
+    // Legend rows on top, the plane below them.
+    let top = 14.0 + 13.0 * sets.len() as f64 + 8.0;
+    let h = top + 200.0 + pad;
     let slog = |x: f64| x.signum() * (1.0 + x.abs()).log10();
     let pts: Vec<(usize, f64, f64)> = sets
         .iter()
@@ -168,7 +171,8 @@ fn eig_plot(sets: &[(&str, &Value, &str)]) -> String {
     let xmax = pts.iter().map(|p| slog(p.1)).fold(0.5, f64::max);
     let ymax = pts.iter().map(|p| slog(p.2).abs()).fold(0.5, f64::max);
     let sx = |x: f64| pad + (slog(x) - xmin) / (xmax - xmin) * (w - 2.0 * pad);
-    let sy = |y: f64| h / 2.0 - slog(y) / ymax * (h / 2.0 - pad);
+    let mid = (top + h - pad) / 2.0;
+    let sy = |y: f64| mid - slog(y) / ymax * ((h - pad - top) / 2.0);
     let mut s = format!(
         "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" viewBox=\"0 0 {w} {h}\" font-family=\"sans-serif\" font-size=\"11\">"
     );
@@ -176,8 +180,8 @@ fn eig_plot(sets: &[(&str, &Value, &str)]) -> String {
         s,
         "<rect x=\"0\" y=\"0\" width=\"{w}\" height=\"{h}\" fill=\"white\" stroke=\"#ccc\"/>\
          <line x1=\"{pad}\" y1=\"{0}\" x2=\"{1}\" y2=\"{0}\" stroke=\"#999\"/>\
-         <line x1=\"{2}\" y1=\"{pad}\" x2=\"{2}\" y2=\"{3}\" stroke=\"#c00\" stroke-dasharray=\"3,3\"/>",
-        h / 2.0,
+         <line x1=\"{2}\" y1=\"{top}\" x2=\"{2}\" y2=\"{3}\" stroke=\"#c00\" stroke-dasharray=\"3,3\"/>",
+        mid,
         w - pad,
         sx(0.0),
         h - pad
@@ -219,13 +223,19 @@ fn eig_plot(sets: &[(&str, &Value, &str)]) -> String {
             s,
             "<text x=\"{}\" y=\"{}\" fill=\"{}\">{} {}</text>",
             pad + 4.0,
-            pad - 20.0 + 13.0 * k as f64,
+            14.0 + 13.0 * k as f64,
             colours[k % colours.len()],
             esc(name),
             esc(note)
         );
     }
-    s.push_str("<text x=\"4\" y=\"12\">Im (signed log)</text></svg>");
+    let _ = write!(
+        s,
+        "<text x=\"4\" y=\"{:.1}\">Im</text><text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"end\">Re; both axes signed log10(1 + |x|); dashed: the imaginary axis</text></svg>",
+        top + 10.0,
+        w - pad,
+        h - 1.0
+    );
     s
 }
 
