@@ -2,12 +2,13 @@
 //!
 //! With the `std` feature (default) this crate provides [`controller`]: the reference
 //! implementation of the hierarchical adaptive control law (thesis Sec. 3.5.3 / 3.6.3) as a
-//! sampled-data controller with dynamic sizes. Plants, scenarios and traces land with the rest of
-//! the runtime issue. Without `std` the crate is empty for now; it fixes the `no_std` / `std`
-//! split that generated code will depend on, so downstream crates can already name it with
-//! `default-features = false`.
+//! sampled-data controller with dynamic sizes. [`fixed`] is always compiled, `no_std`: the types and
+//! helpers that generated fixed-size controllers name as `::hac_runtime::fixed::...`, so a
+//! `#![no_std]` crate depending on `hac-runtime` with `default-features = false` can use them.
 #![cfg_attr(not(feature = "std"), no_std)]
 #![warn(missing_docs)]
+
+pub mod fixed;
 
 #[cfg(feature = "std")]
 pub mod controller;

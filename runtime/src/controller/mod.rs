@@ -748,6 +748,23 @@ impl Controller {
         (&md.phi, &md.g)
     }
 
+    /// `e_y` as a row map on `zeta = [z; w]` (p x (N + q)), the same in both modes (read-only,
+    /// for code generation, which must use the very matrices the runtime uses).
+    pub fn error_map(&self) -> &DMatrix<f64> {
+        &self.ey
+    }
+    /// Integral blocks `(W_z, W_w)` of the current mode (read-only, for code generation).
+    pub fn integral_model(&self) -> (&DMatrix<f64>, &DMatrix<f64>) {
+        let md = self.mode();
+        (&md.wz, &md.ww)
+    }
+    /// `r` and `z_p,cmd` as row maps on `zeta` of the current mode (read-only, for code
+    /// generation).
+    pub fn command_maps(&self) -> (&DMatrix<f64>, &DMatrix<f64>) {
+        let md = self.mode();
+        (&md.r, &md.zc)
+    }
+
     fn mode(&self) -> &Mode {
         match (&self.closed, self.outer_on) {
             (Some(c), true) => c,

@@ -1,0 +1,94 @@
+//! The `build.rs` entry point, in the manner of `prost-build`:
+//!
+//! ```no_run
+//! // build.rs
+//! fn main() -> Result<(), Box<dyn std::error::Error>> {
+//!     hac_codegen::Builder::new().spec("specs/ghv.spec").generate()?;
+//!     Ok(())
+//! }
+//! // src/lib.rs:  include!(concat!(env!("OUT_DIR"), "/ghv.rs"));
+//! ```
+//! Each spec becomes `<out_dir>/<spec file stem>.rs`, the formatted output of
+//! [`super::formatted`], and cargo is told to rerun the build script when a spec changes.
+
+use std::path::{Path, PathBuf};
+
+use super::{EmitError, Options, Precision};
+
+/// Generates controller source files from specs at build time.
+#[derive(Clone, Debug, Default)]
+pub struct Builder {
+    specs: Vec<PathBuf>,
+    out_dir: Option<PathBuf>,
+    opts: Options,
+    cargo_directives: bool,
+}
+
+impl Builder {
+    /// No specs yet; output to `$OUT_DIR`; `cargo::rerun-if-changed` lines printed.
+    pub fn new() -> Self {
+        Builder {
+            cargo_directives: true,
+            ..Builder::default()
+        }
+    }
+    /// Add a spec (relative paths are relative to the build script's working directory, the
+    /// package root).
+    pub fn spec(mut self, path: impl AsRef<Path>) -> Self {
+        self.specs.push(path.as_ref().to_path_buf());
+        self
+    }
+    /// Write here instead of `$OUT_DIR`.
+    pub fn out_dir(mut self, dir: impl AsRef<Path>) -> Self {
+        self.out_dir = Some(dir.as_ref().to_path_buf());
+        self
+    }
+    /// Scalar of the generated controllers (default `f64`).
+    pub fn precision(mut self, p: Precision) -> Self {
+        self.opts.precision = p;
+        self
+    }
+    /// Print `cargo::rerun-if-changed=` lines (default on; off outside build scripts).
+    pub fn cargo_directives(mut self, on: bool) -> Self {
+        self.cargo_directives = on;
+        self
+    }
+
+    /// Emit every spec; returns the files written. Nothing is written for a spec that fails,
+    /// and a file whose content is unchanged is not rewritten (its mtime stays, so cargo does not
+    /// rebuild the includer needlessly).
+    pub fn generate(&self) -> Result<Vec<PathBuf>, EmitError> {
+        if self.specs.is_empty() {
+            return Err(EmitError::Builder("no spec given (call `.spec(path)`)"));
+        }
+        let out = match &self.out_dir {
+            Some(d) => d.clone(),
+            None => std::env::var_os("OUT_DIR")
+                .map(PathBuf::from)
+                .ok_or(EmitError::Builder(
+                    "OUT_DIR is not set: call `.out_dir(dir)` outside a build script",
+                ))?,
+        };
+        let mut written = Vec::new();
+        for spec in &self.specs {
+            if self.cargo_directives {
+                println!("cargo::rerun-if-changed={}", spec.display());
+            }
+            let text = super::formatted_with(spec, self.opts)?;
+            let stem = spec
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .ok_or(EmitError::Builder("a spec path has no file name"))?;
+            let path = out.join(format!("{stem}.rs"));
+            let same = std::fs::read_to_string(&path).is_ok_and(|old| old == text);
+            if !same {
+                std::fs::write(&path, text).map_err(|source| EmitError::Write {
+                    path: path.display().to_string(),
+                    source,
+                })?;
+            }
+            written.push(path);
+        }
+        Ok(written)
+    }
+}

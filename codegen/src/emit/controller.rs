@@ -1,0 +1,700 @@
+//! One subsystem's module: constants read from the runtime controller, and a `step` that repeats
+//! `hac_runtime::controller::Controller::step` operation for operation (see that function; each
+//! block below names the runtime line it mirrors).
+
+use nalgebra::DMatrix;
+use proc_macro2::{Ident, Literal, Span, TokenStream};
+use quote::{format_ident, quote};
+
+use hac_dsl::spec::Subsystem;
+use hac_runtime::controller::{Controller, Dims, Limit};
+
+use super::{EmitError, Options, Precision};
+use crate::runtime_data::controller_data;
+use crate::synth::SubsystemDesign;
+
+/// A float literal that parses back to the same `f64` (`{:?}` is the shortest round-trip form),
+/// or, in `f32` mode, to the nearest `f32`.
+fn lit(v: f64, p: Precision) -> TokenStream {
+    let text = match p {
+        Precision::F64 => format!("{:?}", v.abs()),
+        Precision::F32 => format!("{:?}", (v as f32).abs()),
+    };
+    // `{:?}` of a finite float always has a `.` or an exponent, so it is a float literal; the
+    // data were checked finite by `ControllerData::new` and the discretisation.
+    let l: Literal = text.parse().unwrap_or_else(|_| Literal::f64_unsuffixed(v.abs()));
+    if v.is_sign_negative() {
+        quote!(-#l)
+    } else {
+        quote!(#l)
+    }
+}
+
+/// The text of [`lit`] for `f64` (for the round-trip test).
+#[cfg(test)]
+pub(super) fn lit_text(v: f64) -> String {
+    lit(v, Precision::F64).to_string()
+}
+
+fn idx(i: usize) -> Literal {
+    Literal::usize_unsuffixed(i)
+}
+
+/// A row-major nested array literal.
+fn mat(m: &DMatrix<f64>, p: Precision) -> TokenStream {
+    let rows = (0..m.nrows()).map(|i| {
+        let row = (0..m.ncols()).map(|j| lit(m[(i, j)], p));
+        quote!([#(#row),*])
+    });
+    quote!([#(#rows),*])
+}
+
+/// A Rust identifier for a spec name, raw when it is a keyword.
+fn ident(what: &'static str, name: &str) -> Result<Ident, EmitError> {
+    if syn::parse_str::<Ident>(name).is_ok() {
+        return Ok(Ident::new(name, Span::call_site()));
+    }
+    let raw = format!("r#{name}");
+    if syn::parse_str::<Ident>(&raw).is_ok() {
+        return Ok(Ident::new_raw(name, Span::call_site()));
+    }
+    Err(EmitError::Name {
+        what,
+        name: name.to_string(),
+        reason: "it is not a Rust identifier and cannot be a raw one".into(),
+    })
+}
+
+/// `roll` -> `Roll`, `max_beta` -> `MaxBeta`.
+fn camel(name: &str) -> String {
+    let mut out = String::new();
+    let mut up = true;
+    for ch in name.chars() {
+        if ch == '_' {
+            up = true;
+        } else if up {
+            out.extend(ch.to_uppercase());
+            up = false;
+        } else {
+            out.push(ch);
+        }
+    }
+    out
+}
+
+/// Matrices of one mode, as the runtime holds them.
+struct ModeMats {
+    phi: DMatrix<f64>,
+    g: DMatrix<f64>,
+    wz: DMatrix<f64>,
+    ww: DMatrix<f64>,
+    r: DMatrix<f64>,
+    zc: DMatrix<f64>,
+}
+
+fn mode_mats(c: &mut Controller, closed: bool) -> ModeMats {
+    c.set_outer_loop(closed);
+    let (phi, g) = c.discrete_model();
+    let (wz, ww) = c.integral_model();
+    let (r, zc) = c.command_maps();
+    ModeMats {
+        phi: phi.clone(),
+        g: g.clone(),
+        wz: wz.clone(),
+        ww: ww.clone(),
+        r: r.clone(),
+        zc: zc.clone(),
+    }
+}
+
+struct LimiterData {
+    variant: Ident,
+    name: String,
+    k_lim: DMatrix<f64>,
+    k_r: DMatrix<f64>,
+    limits: Vec<Limit>,
+}
+
+pub(super) fn module(
+    sub: &Subsystem,
+    d: &SubsystemDesign,
+    opts: Options,
+    doc: &str,
+    shown: &str,
+    hash: u64,
+) -> Result<TokenStream, EmitError> {
+    let p = opts.precision;
+    let bridge = |limiter: Option<&str>| {
+        controller_data(sub, d, limiter).map_err(|source| EmitError::Bridge {
+            subsystem: sub.name.clone(),
+            source,
+        })
+    };
+    let data = bridge(None)?;
+    let mut ctl = Controller::new(data).map_err(|source| EmitError::Data {
+        subsystem: sub.name.clone(),
+        source,
+    })?;
+    let dims: Dims = ctl.data().dims();
+    let has_outer = ctl.data().outer().is_some();
+    let open = mode_mats(&mut ctl, false);
+    let closed = if has_outer {
+        Some(mode_mats(&mut ctl, true))
+    } else {
+        None
+    };
+    let ey = ctl.error_map().clone();
+    let inner = ctl.data().inner().clone();
+    let dt = ctl.data().dt();
+
+    let mut limiters: Vec<LimiterData> = Vec::new();
+    for l in &sub.limiters {
+        let ld = bridge(Some(&l.name))?;
+        let Some(lim) = ld.limiter().cloned() else {
+            return Err(EmitError::Internal {
+                message: format!("limiter `{}` missing from its controller data", l.name),
+            });
+        };
+        let variant = ident("limiter", &camel(&l.name))?;
+        if limiters.iter().any(|x| x.variant == variant) {
+            return Err(EmitError::Name {
+                what: "limiter",
+                name: l.name.clone(),
+                reason: format!("another limiter is also `{variant}` in CamelCase"),
+            });
+        }
+        // The limiter enters the step only through K_lim, k_r and the ramps; the modes'
+        // matrices must not depend on which limiter the data carry (the runtime builds them
+        // without it). Checked rather than assumed.
+        let mut lc = Controller::new(ld).map_err(|source| EmitError::Data {
+            subsystem: sub.name.clone(),
+            source,
+        })?;
+        let same = |a: &ModeMats, b: &ModeMats| {
+            a.phi == b.phi
+                && a.g == b.g
+                && a.wz == b.wz
+                && a.ww == b.ww
+                && a.r == b.r
+                && a.zc == b.zc
+        };
+        let lo = mode_mats(&mut lc, false);
+        let lcl = closed.as_ref().map(|_| mode_mats(&mut lc, true));
+        if !same(&lo, &open) || lcl.zip(closed.as_ref()).is_some_and(|(a, b)| !same(&a, b)) {
+            return Err(EmitError::Internal {
+                message: format!(
+                    "subsystem `{}`: the discretisation differs with limiter `{}`",
+                    sub.name, l.name
+                ),
+            });
+        }
+        limiters.push(LimiterData {
+            variant,
+            name: l.name.clone(),
+            k_lim: lim.k_lim,
+            k_r: lim.k_r,
+            limits: lim.limits,
+        });
+    }
+
+    let modname = ident("subsystem", &sub.name)?;
+    let real = match p {
+        Precision::F64 => quote!(f64),
+        Precision::F32 => quote!(f32),
+    };
+
+    // Dimensions and offsets (runtime `Layout`).
+    let Dims {
+        n,
+        m,
+        p: pp,
+        l,
+        n_e,
+        n_g,
+        p_g,
+        n_f,
+    } = dims;
+    let nbar = n + n_g + n_f;
+    let ns = nbar + n_e;
+    let nq = l + n_e + p_g + n_f + n_e;
+    let nt = ns + nq;
+    let nc = n_f.max(n_e);
+    let (xm, xgm, xfm, xe) = (0, n, n + n_g, n + n_g + n_f);
+
+    let shape = |name: &str, mtx: &DMatrix<f64>, r: usize, c: usize| {
+        if mtx.nrows() == r && mtx.ncols() == c {
+            Ok(())
+        } else {
+            Err(EmitError::Internal {
+                message: format!(
+                    "`{name}` is {}x{}, expected {r}x{c}",
+                    mtx.nrows(),
+                    mtx.ncols()
+                ),
+            })
+        }
+    };
+    shape("e_y map", &ey, pp, nt)?;
+    for md in std::iter::once(&open).chain(closed.as_ref()) {
+        shape("Phi", &md.phi, ns, ns)?;
+        shape("G", &md.g, ns, nq)?;
+        shape("W_z", &md.wz, ns, ns)?;
+        shape("W_w", &md.ww, ns, nq)?;
+        shape("r map", &md.r, n_e, nt)?;
+        shape("z_p,cmd map", &md.zc, n_e, nt)?;
+    }
+
+    let dims_tokens = {
+        let v = [n, m, pp, l, n_e, n_g, p_g, n_f, nbar, ns, nq, nt, nc].map(idx);
+        let [vn, vm, vp, vl, vne, vng, vpg, vnf, vnbar, vns, vnq, vnt, vnc] = v;
+        quote! {
+            /// Augmented inner state x = [x_p; x_e].
+            pub const N: usize = #vn;
+            /// Inputs u.
+            pub const M: usize = #vm;
+            /// Inner measured outputs incl. the integrators, y = [y_p; x_e].
+            pub const P: usize = #vp;
+            /// Measured plant outputs y_p.
+            pub const L: usize = #vl;
+            /// Inner regulated outputs z_p (integrators x_e).
+            pub const NE: usize = #vne;
+            /// Outer states x_g (0 without outer loop).
+            pub const NG: usize = #vng;
+            /// Outer measured outputs y_g.
+            pub const PG: usize = #vpg;
+            /// Outer regulated outputs = forward-loop integrators x_fm.
+            pub const NF: usize = #vnf;
+            /// Length of xbar_m = [x_m; x_gm; x_fm].
+            pub const NBAR: usize = #vnbar;
+            /// Controller state z = [x_m; x_gm; x_fm; x_e].
+            pub const NS: usize = #vns;
+            /// Held input w = [y_p; z_p; y_g; c_g; c_r].
+            pub const NQ: usize = #vnq;
+            /// zeta = [z; w].
+            pub const NT: usize = #vnt;
+            /// Length of the `command` argument of `step`: max(NF, NE).
+            pub const NC: usize = #vnc;
+        }
+    };
+
+    let dt_l = lit(dt, p);
+    let kx = mat(&inner.k_x, p);
+    let s1 = mat(&inner.s1, p);
+    let gam = mat(&inner.gamma, p);
+    let sgn = {
+        let v = inner.sign_lambda.iter().map(|&s| lit(s, p));
+        quote!([#(#v),*])
+    };
+    let ey_t = mat(&ey, p);
+    let mode_consts = |md: &ModeMats, suffix: &str| {
+        let id = |base: &str| format_ident!("{}_{}", base, suffix);
+        let (iphi, ig, iwz, iww, ir, izc) =
+            (id("PHI"), id("G"), id("W_Z"), id("W_W"), id("R_MAP"), id("ZC_MAP"));
+        let (phi, g, wz, ww, r, zc) = (
+            mat(&md.phi, p),
+            mat(&md.g, p),
+            mat(&md.wz, p),
+            mat(&md.ww, p),
+            mat(&md.r, p),
+            mat(&md.zc, p),
+        );
+        let which = suffix.to_lowercase();
+        let d_phi = format!(" Phi = e^(A_ref dt), outer loop {which}.");
+        let d_g = format!(" G = int_0^dt e^(A_ref s) ds B_ref, outer loop {which}.");
+        let d_wz = format!(" W_z: int_0^dt z ds = W_z z_k + W_w w_k, outer loop {which}.");
+        let d_ww = format!(" W_w, outer loop {which}.");
+        let d_r = format!(" r as a row map on zeta, outer loop {which}.");
+        let d_zc = format!(" z_p,cmd as a row map on zeta, outer loop {which}.");
+        quote! {
+            #[doc = #d_phi] pub const #iphi: [[Real; NS]; NS] = #phi;
+            #[doc = #d_g] pub const #ig: [[Real; NQ]; NS] = #g;
+            #[doc = #d_wz] pub const #iwz: [[Real; NS]; NS] = #wz;
+            #[doc = #d_ww] pub const #iww: [[Real; NQ]; NS] = #ww;
+            #[doc = #d_r] pub const #ir: [[Real; NT]; NE] = #r;
+            #[doc = #d_zc] pub const #izc: [[Real; NT]; NE] = #zc;
+        }
+    };
+    let open_consts = mode_consts(&open, "OPEN");
+    let closed_consts = closed
+        .as_ref()
+        .map(|md| mode_consts(md, "CLOSED"))
+        .unwrap_or_default();
+
+    // Limiters: constants, the enum, and one arm per limiter computing gamma, v and c_r.
+    let mut lim_consts = TokenStream::new();
+    let mut lim_arms = TokenStream::new();
+    let mut variants = TokenStream::new();
+    for ld in &limiters {
+        let up = ld.name.to_uppercase();
+        let ik = format_ident!("K_LIM_{}", up);
+        let ikr = format_ident!("K_R_{}", up);
+        let (k, kr) = (mat(&ld.k_lim, p), mat(&ld.k_r, p));
+        let ramps = ld.limits.iter().map(|lm| {
+            let (i, a, b) = (idx(lm.index), lit(lm.inside, p), lit(lm.outside, p));
+            quote! { gamma = hf::max(gamma, hf::ramp(self.z[#i], #a, #b)); }
+        });
+        let v = &ld.variant;
+        let doc = format!(" Limiter `{}` of the spec.", ld.name);
+        let dk = format!(" K_lim of limiter `{}` (3.92).", ld.name);
+        let dkr = format!(" k_r of limiter `{}` (3.91).", ld.name);
+        variants.extend(quote! { #[doc = #doc] #v, });
+        lim_consts.extend(quote! {
+            #[doc = #dk] pub const #ik: [[Real; NBAR]; NE] = #k;
+            #[doc = #dkr] pub const #ikr: [[Real; NE]; NE] = #kr;
+        });
+        let scale = (0..n_e).map(|i| {
+            let i = idx(i);
+            quote!(kx[#i] * gamma)
+        });
+        lim_arms.extend(quote! {
+            Some(Limiter::#v) => {
+                // gamma = max_i ramp(|xbar_m[idx_i]|), folded from 0 in the limits' order.
+                #(#ramps)*
+                // v = (K_lim xbar_m) gamma;  c_r = k_r v
+                let kx = hf::mat_vec(&#ik, &xbar);
+                let v: [Real; NE] = [#(#scale),*];
+                c_r = hf::mat_vec(&#ikr, &v);
+                vlim = Some(v);
+            }
+        });
+    }
+
+    let z_at = |r: std::ops::Range<usize>| {
+        let e = r.map(|i| {
+            let i = idx(i);
+            quote!(self.z[#i])
+        });
+        quote!([#(#e),*])
+    };
+    let (get_xm, get_xgm, get_xfm, get_xe) = (
+        z_at(xm..xm + n),
+        z_at(xgm..xgm + n_g),
+        z_at(xfm..xfm + n_f),
+        z_at(xe..xe + n_e),
+    );
+    let xbar = z_at(0..nbar);
+    let pick = |arr: &str, r: std::ops::Range<usize>| {
+        let a = format_ident!("{}", arr);
+        let e = r.map(|i| {
+            let i = idx(i);
+            quote!(#a[#i])
+        });
+        quote!(#(#e),*)
+    };
+    // zeta = [z; y_p; z_p; y_g; c_g; c_r]
+    let zeta = {
+        let parts = [
+            pick("z0", 0..ns),
+            pick("y_p", 0..l),
+            pick("z_p", 0..n_e),
+            pick("y_g", 0..p_g),
+            pick("c_g", 0..n_f),
+            pick("c_r", 0..n_e),
+        ]
+        .into_iter()
+        .filter(|t| !t.is_empty());
+        quote!([#(#parts),*])
+    };
+    let w = {
+        let e = pick("zeta", ns..nt);
+        quote!([#e])
+    };
+    let int_zeta = {
+        let a = pick("int_z", 0..ns);
+        let b = (0..nq).map(|i| {
+            let i = idx(i);
+            quote!(w[#i] * DT)
+        });
+        let b = quote!(#(#b),*);
+        let parts = [a, b].into_iter().filter(|t| !t.is_empty());
+        quote!([#(#parts),*])
+    };
+    let x_avg = (0..n).map(|i| {
+        let (a, b) = (idx(i), idx(xm + i));
+        quote!((x_m[#a] + z_next[#b]) * 0.5)
+    });
+    let s_sign = (0..m).map(|i| {
+        let i = idx(i);
+        quote!(s[#i] * SIGN_LAMBDA[#i])
+    });
+    let open_cr = pick("command", 0..n_e);
+
+    // The closed-loop command block (runtime: `if closed { ... }`), only with an outer loop.
+    let closed_block = if has_outer {
+        let cg = (0..n_f).map(|i| {
+            let i = idx(i);
+            quote!((1.0 - gamma) * command[#i] + match vlim { Some(v) => v[#i], None => 0.0 })
+        });
+        let lim_match = if limiters.is_empty() {
+            quote! { let _ = xbar; }
+        } else {
+            quote! {
+                match self.limiter {
+                    #lim_arms
+                    None => {}
+                }
+            }
+        };
+        quote! {
+            if closed {
+                let xbar: [Real; NBAR] = #xbar;
+                let mut vlim: Option<[Real; NE]> = None;
+                #lim_match
+                c_g = [#(#cg),*];
+            } else {
+                c_r = [#open_cr];
+            }
+        }
+    } else {
+        quote! { c_r = [#open_cr]; }
+    };
+    let mode_select = if has_outer {
+        quote! {
+            let (phi, g, wz, ww, rmap, zcmap) = if closed {
+                (&PHI_CLOSED, &G_CLOSED, &W_Z_CLOSED, &W_W_CLOSED, &R_MAP_CLOSED, &ZC_MAP_CLOSED)
+            } else {
+                (&PHI_OPEN, &G_OPEN, &W_Z_OPEN, &W_W_OPEN, &R_MAP_OPEN, &ZC_MAP_OPEN)
+            };
+        }
+    } else {
+        quote! {
+            let (phi, g, wz, ww, rmap, zcmap) =
+                (&PHI_OPEN, &G_OPEN, &W_Z_OPEN, &W_W_OPEN, &R_MAP_OPEN, &ZC_MAP_OPEN);
+        }
+    };
+    let has_outer_l = has_outer;
+    let hash_l = Literal::u64_suffixed(hash);
+    let real_name = real.to_string();
+    let real_doc = format!(" The scalar of this controller (`{real_name}`).");
+    let limiter_doc = if limiters.is_empty() {
+        " This subsystem has no limiter (the enum has no variant).".to_string()
+    } else {
+        " The subsystem's limiters; `Controller::set_limiter` selects one.".to_string()
+    };
+    let limiter_derive = if limiters.is_empty() {
+        quote!(#[derive(Clone, Copy, Debug, PartialEq, Eq)])
+    } else {
+        quote!(#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)])
+    };
+    let u_cmd_doc = format!(
+        " `command`: z'_g,cmd in its first {n_f} entries with the outer loop closed, z_p,cmd in \
+         its first {n_e} entries otherwise (NC = {nc})."
+    );
+
+    Ok(quote! {
+        #[doc = #doc]
+        #[allow(
+            clippy::approx_constant,
+            clippy::excessive_precision,
+            clippy::unreadable_literal,
+            clippy::too_many_lines,
+            clippy::needless_late_init,
+            clippy::type_complexity,
+            clippy::let_unit_value,
+            clippy::match_single_binding,
+            non_snake_case,
+            unused_mut,
+            dead_code
+        )]
+        pub mod #modname {
+            use ::hac_runtime::fixed as hf;
+
+            #[doc = #real_doc]
+            pub type Real = #real;
+            /// Signals at the sample instant.
+            pub type Output = hf::Output<Real, M, NE, NF, P>;
+            /// Why a step was rejected.
+            pub type StepError = hf::StepError;
+
+            /// The spec path as written where the code was generated.
+            pub const SPEC_PATH: &str = #shown;
+            /// FNV-1a 64 of the spec's bytes (`::hac_runtime::fixed::fnv1a64`).
+            pub const SPEC_HASH: u64 = #hash_l;
+            /// Whether the subsystem has an outer loop.
+            pub const HAS_OUTER_LOOP: bool = #has_outer_l;
+            /// Sample period (s).
+            pub const DT: Real = #dt_l;
+            #dims_tokens
+            /// Baseline gain K_x (N x M), u = K_x^T x.
+            pub const K_X: [[Real; M]; N] = #kx;
+            /// S_1 (M x P).
+            pub const S_1: [[Real; P]; M] = #s1;
+            /// Adaptation rate Gamma (N x N).
+            pub const GAMMA: [[Real; N]; N] = #gam;
+            /// Diagonal of sgn(Lambda).
+            pub const SIGN_LAMBDA: [Real; M] = #sgn;
+            /// e_y = y - C x_m as a row map on zeta = [z; w].
+            pub const E_Y_MAP: [[Real; NT]; P] = #ey_t;
+            #open_consts
+            #closed_consts
+            #lim_consts
+
+            #[doc = #limiter_doc]
+            #limiter_derive
+            pub enum Limiter { #variants }
+
+            /// The sampled-data hierarchical adaptive controller: fixed-size state, no heap.
+            #[derive(Clone, Debug, PartialEq)]
+            pub struct Controller {
+                z: [Real; NS],
+                theta: [[Real; M]; N],
+                adaptation: bool,
+                limiter: Option<Limiter>,
+                outer_on: bool,
+            }
+
+            impl Default for Controller {
+                fn default() -> Self {
+                    Self::new()
+                }
+            }
+
+            impl Controller {
+                /// All states and Theta zero; adaptation on, outer loop closed (where present),
+                /// no limiter selected.
+                pub const fn new() -> Self {
+                    Controller {
+                        z: [0.0; NS],
+                        theta: [[0.0; M]; N],
+                        adaptation: true,
+                        limiter: None,
+                        outer_on: HAS_OUTER_LOOP,
+                    }
+                }
+                /// Adaptation on (Theta integrated) or off (Theta frozen).
+                pub fn set_adaptation(&mut self, on: bool) {
+                    self.adaptation = on;
+                }
+                /// Is adaptation on?
+                pub fn adaptation(&self) -> bool {
+                    self.adaptation
+                }
+                /// Select a limiter, or none (no effect with the outer loop open).
+                pub fn set_limiter(&mut self, limiter: Option<Limiter>) {
+                    self.limiter = limiter;
+                }
+                /// The selected limiter.
+                pub fn limiter(&self) -> Option<Limiter> {
+                    self.limiter
+                }
+                /// Outer loop closed/open (no effect without an outer loop). Open: r =
+                /// z_p,cmd = command.
+                pub fn set_outer_loop(&mut self, closed: bool) {
+                    self.outer_on = closed;
+                }
+                /// Is the outer loop closed (present and switched on)?
+                pub fn outer_loop_closed(&self) -> bool {
+                    HAS_OUTER_LOOP && self.outer_on
+                }
+                /// Entries of `command` that `step` reads in the current mode.
+                pub fn command_len(&self) -> usize {
+                    if self.outer_loop_closed() { NF } else { NE }
+                }
+                /// Zero all states and Theta.
+                pub fn reset(&mut self) {
+                    self.z = [0.0; NS];
+                    self.theta = [[0.0; M]; N];
+                }
+                /// Whole state z = [x_m; x_gm; x_fm; x_e].
+                pub fn state(&self) -> &[Real; NS] {
+                    &self.z
+                }
+                /// Adaptive parameter Theta (N x M), row-major.
+                pub fn theta(&self) -> &[[Real; M]; N] {
+                    &self.theta
+                }
+                /// Inner reference-model state x_m.
+                pub fn x_m(&self) -> [Real; N] {
+                    #get_xm
+                }
+                /// Outer reference-model state x_gm.
+                pub fn x_gm(&self) -> [Real; NG] {
+                    #get_xgm
+                }
+                /// Forward-loop state x_fm.
+                pub fn x_fm(&self) -> [Real; NF] {
+                    #get_xfm
+                }
+                /// The controller's integrator x_e (of z_p,cmd - z_p).
+                pub fn x_e(&self) -> [Real; NE] {
+                    #get_xe
+                }
+
+                /// One controller sample (the runtime's `Controller::step`): `y_p` measured inner
+                /// outputs, `z_p` regulated inner outputs, `y_g` outer measured outputs.
+                #[doc = #u_cmd_doc]
+                /// Returns the signals at this instant (apply `u` over the sample) and advances the
+                /// state by DT. Non-finite inputs, or a state that would become non-finite, are
+                /// reported and leave the state untouched.
+                pub fn step(
+                    &mut self,
+                    y_p: &[Real; L],
+                    z_p: &[Real; NE],
+                    y_g: &[Real; PG],
+                    command: &[Real; NC],
+                ) -> Result<Output, StepError> {
+                    let closed = self.outer_loop_closed();
+                    let used = self.command_len();
+                    if let Some(index) = hf::first_non_finite(y_p) {
+                        return Err(hf::StepError::NonFinite { name: "y_p", index });
+                    }
+                    if let Some(index) = hf::first_non_finite(z_p) {
+                        return Err(hf::StepError::NonFinite { name: "z_p", index });
+                    }
+                    if let Some(index) = hf::first_non_finite(y_g) {
+                        return Err(hf::StepError::NonFinite { name: "y_g", index });
+                    }
+                    if let Some(index) = command.iter().take(used).position(|x| !x.is_finite()) {
+                        return Err(hf::StepError::NonFinite { name: "command", index });
+                    }
+                    let mut gamma: Real = 0.0;
+                    let mut c_g: [Real; NF] = [0.0; NF];
+                    let mut c_r: [Real; NE] = [0.0; NE];
+                    #closed_block
+                    let z0 = &self.z;
+                    let zeta: [Real; NT] = #zeta;
+                    #mode_select
+                    let x_m: [Real; N] = self.x_m();
+                    let e_y = hf::mat_vec(&E_Y_MAP, &zeta);
+                    let r = hf::mat_vec(rmap, &zeta);
+                    let z_p_cmd = hf::mat_vec(zcmap, &zeta);
+                    let z_g_cmd = if closed { Some(c_g) } else { None };
+                    // u = (K_x + Theta)^T x_m
+                    let mut u: [Real; M] = [0.0; M];
+                    for ((krow, trow), xj) in K_X.iter().zip(self.theta.iter()).zip(x_m.iter()) {
+                        for ((ui, kij), tij) in u.iter_mut().zip(krow.iter()).zip(trow.iter()) {
+                            *ui = (*kij + *tij) * *xj + *ui;
+                        }
+                    }
+                    let w: [Real; NQ] = #w;
+                    // z_{k+1} = Phi z_k + G w_k
+                    let z_next = hf::mat_vec2(phi, &self.z, g, &w);
+                    let mut theta_next = self.theta;
+                    if self.adaptation {
+                        // int e_y = E_Y [W_z z + W_w w; w dt]
+                        let int_z = hf::mat_vec2(wz, &self.z, ww, &w);
+                        let int_zeta: [Real; NT] = #int_zeta;
+                        let int_ey = hf::mat_vec(&E_Y_MAP, &int_zeta);
+                        let x_avg: [Real; N] = [#(#x_avg),*];
+                        let s = hf::mat_vec(&S_1, &int_ey);
+                        let s: [Real; M] = [#(#s_sign),*];
+                        // Theta - (Gamma x_avg) s^T
+                        let gx = hf::mat_vec(&GAMMA, &x_avg);
+                        for (trow, gi) in theta_next.iter_mut().zip(gx.iter()) {
+                            for (tij, sj) in trow.iter_mut().zip(s.iter()) {
+                                *tij = *tij - *gi * *sj;
+                            }
+                        }
+                    }
+                    let theta_finite = theta_next.iter().all(hf::all_finite);
+                    if !hf::all_finite(&z_next) || !theta_finite || !hf::all_finite(&u) {
+                        return Err(hf::StepError::StateNonFinite);
+                    }
+                    self.z = z_next;
+                    self.theta = theta_next;
+                    Ok(hf::Output { u, r, z_p_cmd, z_g_cmd, gamma, e_y })
+                }
+            }
+        }
+    })
+}

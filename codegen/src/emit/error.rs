@@ -1,0 +1,52 @@
+//! Why no code was emitted. Spec and synthesis errors keep their location, so the proc macro's
+//! `compile_error!` and `hac gen` both name `file:line:col` and the cause.
+
+use crate::runtime_data::BridgeError;
+use hac_runtime::controller::DataError;
+
+#[derive(Debug, thiserror::Error)]
+pub enum EmitError {
+    #[error("cannot read spec `{path}`: {source}")]
+    Io {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+    /// The spec does not parse or lower: one `file:line:col: error: ...` line per problem.
+    #[error("{0}")]
+    Spec(hac_dsl::SpecErrors),
+    /// A subsystem could not be designed or certified, located at the subsystem's name.
+    #[error("{0}")]
+    Synth(hac_dsl::SpecErrors),
+    #[error("subsystem `{subsystem}`: {source}")]
+    Bridge {
+        subsystem: String,
+        #[source]
+        source: BridgeError,
+    },
+    #[error("subsystem `{subsystem}`: runtime controller: {source}")]
+    Data {
+        subsystem: String,
+        #[source]
+        source: DataError,
+    },
+    /// A spec name cannot become a Rust identifier (e.g. `self`), or two become the same one.
+    #[error("{what} `{name}` cannot be used in generated code: {reason}")]
+    Name {
+        what: &'static str,
+        name: String,
+        reason: String,
+    },
+    #[error("cannot write `{path}`: {source}")]
+    Write {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+    /// A builder with no spec, or no `OUT_DIR` and no `out_dir`.
+    #[error("builder: {0}")]
+    Builder(&'static str),
+    /// A bug in the emitter (the emitted tokens do not parse, the modes' matrices differ, ...).
+    #[error("internal error in the emitter: {message}")]
+    Internal { message: String },
+}

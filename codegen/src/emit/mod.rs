@@ -1,0 +1,267 @@
+//! Code emission: a certified design as fixed-size, allocation-free, `no_std` Rust.
+//!
+//! For every subsystem of a spec, [`spec_tokens`] emits one module named after the subsystem
+//! (`pub mod cart { ... }`; a name that is a Rust keyword becomes a raw identifier, `r#type`)
+//! holding
+//! - every dimension, gain and discretised matrix as a `pub const` (row-major nested arrays,
+//!   literals printed with `{:?}`, which round-trips an `f64` exactly),
+//! - `pub enum Limiter` with one variant per limiter of the subsystem (its name in CamelCase),
+//! - `pub struct Controller` with plain-array state and the runtime's API: `step`,
+//!   `set_adaptation`, `set_limiter`, `set_outer_loop`, `reset` and read-only accessors.
+//!
+//! The matrices are not recomputed here: they are read from the generic runtime controller
+//! ([`hac_runtime::controller::Controller`]) built from the same certified design, both of its
+//! modes (outer loop closed and open), and `step` performs the runtime's operations in the
+//! runtime's order through `::hac_runtime::fixed`, so a generated `f64` controller computes the
+//! runtime's numbers bit for bit (up to the sign of a zero; see that module). An `f32` variant
+//! ([`Precision::F32`]) rounds the same constants to `f32` and runs the same operations in `f32`.
+//!
+//! Differences from the runtime API, all forced by fixed sizes: inputs are arrays (so there is no
+//! length error); `command` has `max(n_f, n_e)` entries (`NC`), of which the active mode reads
+//! the first `n_f` (closed) or `n_e` (open), identical to the runtime whenever `n_f = n_e`; the
+//! subsystem's limiters are all present and `set_limiter(Some(Limiter::X))` selects one (the
+//! runtime is built with one limiter and switched with a bool); a new controller starts with no
+//! limiter selected. Adaptation starts on and the outer loop closed, as in the runtime.
+//!
+//! Output is deterministic: no hash maps, fixed formatting, and the header's numbers come from
+//! the synthesis, which is deterministic for a given spec on a given machine.
+
+mod builder;
+mod controller;
+mod error;
+
+pub use builder::Builder;
+pub use error::EmitError;
+
+use std::path::{Path, PathBuf};
+
+use proc_macro2::TokenStream;
+use quote::quote;
+
+use hac_dsl::spec::{Spec, Subsystem};
+
+use crate::synth::{self, SubsystemDesign};
+
+/// The scalar type of the generated controllers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Precision {
+    /// `f64`: the runtime's numbers, bit for bit.
+    #[default]
+    F64,
+    /// `f32`: constants rounded to `f32`, all arithmetic in `f32`.
+    F32,
+}
+
+/// Emission options.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct Options {
+    pub precision: Precision,
+}
+
+/// The emitted code of one spec.
+#[derive(Clone, Debug)]
+pub struct Emitted {
+    /// One module per subsystem.
+    pub tokens: TokenStream,
+    /// The header as comment lines (`// ...\n`), for files.
+    pub header: String,
+    /// FNV-1a 64 of the spec's bytes.
+    pub spec_hash: u64,
+}
+
+/// FNV-1a (64 bit) of the spec text, as in the header and `SPEC_HASH` (the same function as
+/// `hac_runtime::fixed::fnv1a64`, so generated code can recompute it).
+pub fn spec_hash(bytes: &[u8]) -> u64 {
+    hac_runtime::fixed::fnv1a64(bytes)
+}
+
+/// Emits the controllers of a spec given as text. `shown` is the path as the user wrote it (for
+/// errors and the header; it does not affect the numbers).
+pub fn spec_tokens(shown: &str, src: &str, opts: Options) -> Result<Emitted, EmitError> {
+    let spec = hac_dsl::compile(shown, src).map_err(EmitError::Spec)?;
+    let designs = synthesize_located(shown, src, &spec)?;
+    let hash = spec_hash(src.as_bytes());
+    let mut modules = Vec::new();
+    let mut summaries = Vec::new();
+    for (sub, d) in spec.subsystems.iter().zip(&designs) {
+        let summary = certificate_summary(d);
+        let doc = module_doc(shown, hash, sub, &summary);
+        modules.push(controller::module(sub, d, opts, &doc, shown, hash)?);
+        summaries.push(summary);
+    }
+    Ok(Emitted {
+        tokens: quote! { #(#modules)* },
+        header: header(shown, src.len(), hash, opts, &summaries),
+        spec_hash: hash,
+    })
+}
+
+/// Reads and emits a spec file.
+pub fn file_tokens(path: &Path, shown: &str, opts: Options) -> Result<Emitted, EmitError> {
+    let src = std::fs::read_to_string(path).map_err(|source| EmitError::Io {
+        path: path.display().to_string(),
+        source,
+    })?;
+    spec_tokens(shown, &src, opts)
+}
+
+/// The controllers of a spec file as formatted Rust source (prettyplease) behind the header
+/// comment: what `hac gen SPEC` prints and what [`Builder`] writes.
+pub fn formatted(spec_path: impl AsRef<Path>) -> Result<String, EmitError> {
+    formatted_with(spec_path, Options::default())
+}
+
+/// [`formatted`] with options.
+pub fn formatted_with(spec_path: impl AsRef<Path>, opts: Options) -> Result<String, EmitError> {
+    let p = spec_path.as_ref();
+    let e = file_tokens(p, &p.display().to_string(), opts)?;
+    let file: syn::File = syn::parse2(e.tokens).map_err(|err| EmitError::Internal {
+        message: format!("emitted code does not parse: {err}"),
+    })?;
+    Ok(format!("{}\n{}", e.header, prettyplease::unparse(&file)))
+}
+
+/// Arguments of the `controller!` macro: `"path/to.spec"` and optionally `, f32` or `, f64`.
+pub struct MacroArgs {
+    pub path: syn::LitStr,
+    pub opts: Options,
+}
+
+impl syn::parse::Parse for MacroArgs {
+    fn parse(input: syn::parse::ParseStream) -> syn::Result<Self> {
+        let path: syn::LitStr = input.parse()?;
+        let mut opts = Options::default();
+        if input.parse::<Option<syn::Token![,]>>()?.is_some() && !input.is_empty() {
+            let id: syn::Ident = input.parse()?;
+            opts.precision = match id.to_string().as_str() {
+                "f64" => Precision::F64,
+                "f32" => Precision::F32,
+                _ => return Err(syn::Error::new(id.span(), "expected `f64` or `f32`")),
+            };
+            let _ = input.parse::<Option<syn::Token![,]>>()?;
+        }
+        if !input.is_empty() {
+            return Err(input.error("expected `\"path/to.spec\"` or `\"path/to.spec\", f32`"));
+        }
+        Ok(MacroArgs { path, opts })
+    }
+}
+
+/// The expansion of `hac_macros::controller!`: the spec path is relative to the calling crate's
+/// `CARGO_MANIFEST_DIR`; the expansion is the modules plus a `const _: &[u8] = include_bytes!`
+/// of the spec, so that cargo rebuilds the caller when the spec changes. Errors come back as a
+/// `compile_error!` at the path literal naming `file:line:col` and the cause.
+pub fn expand_macro(args: &MacroArgs) -> TokenStream {
+    let shown = args.path.value();
+    let abs = match std::env::var_os("CARGO_MANIFEST_DIR") {
+        Some(dir) => PathBuf::from(dir).join(&shown),
+        None => PathBuf::from(&shown),
+    };
+    match file_tokens(&abs, &shown, args.opts) {
+        Ok(e) => {
+            let abs_s = abs.display().to_string();
+            let tokens = e.tokens;
+            quote! {
+                const _: &[u8] = include_bytes!(#abs_s);
+                #tokens
+            }
+        }
+        Err(err) => syn::Error::new(args.path.span(), err.to_string()).to_compile_error(),
+    }
+}
+
+/// Synthesis of every subsystem; failures located at the subsystem in the spec (as `hac synth`
+/// reports them).
+fn synthesize_located(
+    shown: &str,
+    src: &str,
+    spec: &Spec,
+) -> Result<Vec<SubsystemDesign>, EmitError> {
+    match synth::synthesize(spec) {
+        Ok(d) => Ok(d.subsystems),
+        Err(errors) => {
+            let located = errors
+                .iter()
+                .map(|e| hac_dsl::SpecError::new(e.code(), e.span(), e.to_string()))
+                .collect();
+            Err(EmitError::Synth(hac_dsl::SpecErrors::new(
+                shown, src, located,
+            )))
+        }
+    }
+}
+
+/// One line per certificate check, and a first line saying whether it holds.
+fn certificate_summary(d: &SubsystemDesign) -> Vec<String> {
+    let c = &d.certificate;
+    let hard = c.checks.iter().filter(|k| k.hard).count();
+    let warn = c.warnings().count();
+    let mut out = vec![format!(
+        "subsystem `{}`: certificate {} ({} hard checks hold, {} of {} soft checks fail)",
+        d.name,
+        if c.holds() { "holds" } else { "FAILS" },
+        hard,
+        warn,
+        c.checks.len() - hard
+    )];
+    for k in &c.checks {
+        out.push(format!(
+            "  [{}] {} {}: {:.6e} {} {:.6e}{}",
+            if k.holds { "ok" } else { "--" },
+            if k.hard { "hard" } else { "soft" },
+            k.name,
+            k.value,
+            k.relation,
+            k.bound,
+            if k.source.is_empty() {
+                String::new()
+            } else {
+                format!(" {}", k.source)
+            }
+        ));
+    }
+    out
+}
+
+fn header(shown: &str, len: usize, hash: u64, opts: Options, summaries: &[Vec<String>]) -> String {
+    let mut h = format!(
+        "// @generated by hac-codegen {} from `{}`: do not edit; regenerate from the spec.\n\
+         // spec: {} bytes, FNV-1a 64 = {:#018x}; scalar {}\n",
+        env!("CARGO_PKG_VERSION"),
+        shown,
+        len,
+        hash,
+        match opts.precision {
+            Precision::F64 => "f64",
+            Precision::F32 => "f32",
+        }
+    );
+    for s in summaries {
+        for line in s {
+            h.push_str("// ");
+            h.push_str(line);
+            h.push('\n');
+        }
+    }
+    h
+}
+
+fn module_doc(shown: &str, hash: u64, sub: &Subsystem, summary: &[String]) -> String {
+    let mut doc = format!(
+        " Controller of subsystem `{}`, generated by hac-codegen {} from `{}` (FNV-1a 64 \
+         {:#018x}).\n\n```text\n",
+        sub.name,
+        env!("CARGO_PKG_VERSION"),
+        shown,
+        hash
+    );
+    for line in summary {
+        doc.push_str(line);
+        doc.push('\n');
+    }
+    doc.push_str("```");
+    doc
+}
+
+#[cfg(test)]
+mod tests;

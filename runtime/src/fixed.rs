@@ -1,0 +1,233 @@
+//! The `no_std` support that generated (fixed-size) controllers name as `::hac_runtime::fixed`.
+//!
+//! Always compiled, with or without `std`: a downstream `#![no_std]` crate depending on
+//! `hac-runtime` with `default-features = false` gets exactly this module. Nothing here
+//! allocates, panics or uses `unsafe`; every loop runs over fixed-size arrays through iterators,
+//! so there is no index that could be out of bounds.
+//!
+//! The arithmetic helpers reproduce the operation order of the generic runtime controller
+//! (nalgebra's dynamic `gemv`: `y_i = ((a_i0 x_0 + a_i1 x_1) + a_i2 x_2) + ...`, column after
+//! column, no fused multiply-add), so generated code fed the runtime's matrices computes the same
+//! numbers. The only difference is the start of each sum: nalgebra starts from `a_i0 x_0`, these
+//! from `0 + a_i0 x_0`, which is the same value except that a sum of `-0.0` terms becomes `+0.0`.
+
+use core::fmt;
+use core::ops::{Add, Div, Mul, Neg, Sub};
+
+mod sealed {
+    pub trait Sealed {}
+    impl Sealed for f32 {}
+    impl Sealed for f64 {}
+}
+
+/// The scalar of a generated controller: `f64` (bit-for-bit the runtime) or `f32` (for targets
+/// without a double-precision FPU). Sealed: only these two.
+pub trait Real:
+    sealed::Sealed
+    + Copy
+    + PartialOrd
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+    + fmt::Debug
+{
+    /// 0.
+    const ZERO: Self;
+    /// 1.
+    const ONE: Self;
+    /// Neither NaN nor infinite (`core`'s inherent method, reachable generically).
+    fn finite(self) -> bool;
+}
+
+impl Real for f64 {
+    const ZERO: Self = 0.0;
+    const ONE: Self = 1.0;
+    #[inline(always)]
+    fn finite(self) -> bool {
+        self.is_finite()
+    }
+}
+
+impl Real for f32 {
+    const ZERO: Self = 0.0;
+    const ONE: Self = 1.0;
+    #[inline(always)]
+    fn finite(self) -> bool {
+        self.is_finite()
+    }
+}
+
+/// `|x|`, written out because `f64::abs` is not in `core` on every supported toolchain.
+/// (`-0.0` stays `-0.0`; only comparisons follow, for which the sign of zero does not matter.)
+#[inline(always)]
+pub fn abs<T: Real>(x: T) -> T {
+    if x < T::ZERO {
+        -x
+    } else {
+        x
+    }
+}
+
+/// The larger of two numbers that are not NaN (the runtime's `fold(0.0, f64::max)`).
+#[inline(always)]
+pub fn max<T: Real>(a: T, b: T) -> T {
+    if b > a {
+        b
+    } else {
+        a
+    }
+}
+
+/// The limiter's ramp (runtime `Limit::ramp`): 0 for `|x| <= inside`, 1 for `|x| >= outside`,
+/// linear between, in the same operations.
+#[inline(always)]
+pub fn ramp<T: Real>(x: T, inside: T, outside: T) -> T {
+    let a = abs(x);
+    if a <= inside {
+        T::ZERO
+    } else if a >= outside {
+        T::ONE
+    } else {
+        (a - inside) / (outside - inside)
+    }
+}
+
+/// `y = A x` for a row-major `A` (R x C), each entry summed over `j = 0..C` in order.
+#[inline(always)]
+pub fn mat_vec<T: Real, const R: usize, const C: usize>(a: &[[T; C]; R], x: &[T; C]) -> [T; R] {
+    let mut y = [T::ZERO; R];
+    for (yi, row) in y.iter_mut().zip(a.iter()) {
+        let mut acc = T::ZERO;
+        for (aij, xj) in row.iter().zip(x.iter()) {
+            acc = *aij * *xj + acc;
+        }
+        *yi = acc;
+    }
+    y
+}
+
+/// `A x + B w` (the runtime's `&phi * &z + &g * &w`: two products, then the sum).
+#[inline(always)]
+pub fn mat_vec2<T: Real, const R: usize, const C: usize, const D: usize>(
+    a: &[[T; C]; R],
+    x: &[T; C],
+    b: &[[T; D]; R],
+    w: &[T; D],
+) -> [T; R] {
+    let mut y = mat_vec(a, x);
+    let bw = mat_vec(b, w);
+    for (yi, bi) in y.iter_mut().zip(bw.iter()) {
+        *yi = *yi + *bi;
+    }
+    y
+}
+
+/// Position of the first NaN or infinite entry.
+#[inline(always)]
+pub fn first_non_finite<T: Real, const N: usize>(v: &[T; N]) -> Option<usize> {
+    v.iter().position(|x| !x.finite())
+}
+
+/// Are all entries finite?
+#[inline(always)]
+pub fn all_finite<T: Real, const N: usize>(v: &[T; N]) -> bool {
+    v.iter().all(|x| x.finite())
+}
+
+/// Why a step of a generated controller was rejected; its state is left untouched.
+/// (The runtime's `StepError` without the length variant: sizes are fixed at compile time.)
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StepError {
+    /// An input entry is NaN or infinite.
+    NonFinite {
+        /// Input name (`y_p`, `z_p`, `y_g`, `command`).
+        name: &'static str,
+        /// Entry.
+        index: usize,
+    },
+    /// The updated state would not be finite (e.g. Theta overflow).
+    StateNonFinite,
+}
+
+impl fmt::Display for StepError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            StepError::NonFinite { name, index } => {
+                write!(f, "input `{name}`[{index}] is not finite")
+            }
+            StepError::StateNonFinite => f.write_str("controller state would become non-finite"),
+        }
+    }
+}
+
+/// Signals at the sample instant of a generated controller (the runtime's `Output` with fixed
+/// sizes): `M` inputs, `NE` inner regulated outputs, `NF` outer regulated outputs, `P` inner
+/// measured outputs incl. the integrators.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Output<T, const M: usize, const NE: usize, const NF: usize, const P: usize> {
+    /// Control `u = (K_x + Theta)^T x_m`, to hold over the sample.
+    pub u: [T; M],
+    /// Inner reference-model command r.
+    pub r: [T; NE],
+    /// Plant command z_p,cmd = r + S_g e_gy.
+    pub z_p_cmd: [T; NE],
+    /// Outer command z_g,cmd after the limiter; `None` when the outer loop is absent or open
+    /// (the runtime's empty vector).
+    pub z_g_cmd: Option<[T; NF]>,
+    /// Limiter modulation gamma in [0, 1] (0 when inactive).
+    pub gamma: T,
+    /// Inner measured error e_y = y - C x_m.
+    pub e_y: [T; P],
+}
+
+/// FNV-1a (64 bit) of a byte string: the spec hash in a generated file's header, and the
+/// `SPEC_HASH` constant of generated code, so a binary can say which spec it was built from.
+pub const fn fnv1a64(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut i = 0;
+    while i < bytes.len() {
+        h ^= bytes[i] as u64;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        i += 1;
+    }
+    h
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fnv1a64_matches_the_reference_vectors() {
+        // Published FNV-1a 64 test vectors.
+        assert_eq!(fnv1a64(b""), 0xcbf2_9ce4_8422_2325);
+        assert_eq!(fnv1a64(b"a"), 0xaf63_dc4c_8601_ec8c);
+        assert_eq!(fnv1a64(b"foobar"), 0x8594_4171_f739_67e8);
+    }
+
+    #[cfg(feature = "std")]
+    #[test]
+    fn ramp_matches_the_runtime_limit() {
+        let lm = crate::controller::Limit {
+            index: 0,
+            inside: 1.0,
+            outside: 2.0,
+        };
+        for &x in &[-3.0, -1.5, -1.0, -0.2, 0.0, 0.5, 1.0, 1.2, 1.99, 2.0, 7.0] {
+            assert_eq!(ramp(x, 1.0, 2.0), lm.ramp(x), "x = {x}");
+        }
+    }
+
+    #[test]
+    fn mat_vec_sums_in_column_order() {
+        // 1e16 + 1 - 1e16 is 0 in this order and 1 in another: the order is the contract.
+        let a = [[1e16, 1.0, -1e16]];
+        assert_eq!(mat_vec(&a, &[1.0, 1.0, 1.0]), [0.0]);
+        let b = [[1.0, 2.0], [3.0, 4.0]];
+        assert_eq!(mat_vec2(&b, &[1.0, 1.0], &b, &[0.5, 0.0]), [3.5, 8.5]);
+        assert_eq!(first_non_finite(&[1.0, f64::NAN, f64::INFINITY]), Some(1));
+        assert!(all_finite(&[1.0f32, 2.0]));
+    }
+}
