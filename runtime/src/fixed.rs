@@ -12,58 +12,12 @@
 //! from `0 + a_i0 x_0`, which is the same value except that a sum of `-0.0` terms becomes `+0.0`.
 
 use core::fmt;
-use core::ops::{Add, Div, Mul, Neg, Sub};
-
-mod sealed {
-    pub trait Sealed {}
-    impl Sealed for f32 {}
-    impl Sealed for f64 {}
-}
-
-/// The scalar of a generated controller: `f64` (bit-for-bit the runtime) or `f32` (for targets
-/// without a double-precision FPU). Sealed: only these two.
-pub trait Real:
-    sealed::Sealed
-    + Copy
-    + PartialOrd
-    + Add<Output = Self>
-    + Sub<Output = Self>
-    + Mul<Output = Self>
-    + Div<Output = Self>
-    + Neg<Output = Self>
-    + fmt::Debug
-{
-    /// 0.
-    const ZERO: Self;
-    /// 1.
-    const ONE: Self;
-    /// Neither NaN nor infinite (`core`'s inherent method, reachable generically).
-    fn finite(self) -> bool;
-}
-
-impl Real for f64 {
-    const ZERO: Self = 0.0;
-    const ONE: Self = 1.0;
-    #[inline(always)]
-    fn finite(self) -> bool {
-        self.is_finite()
-    }
-}
-
-impl Real for f32 {
-    const ZERO: Self = 0.0;
-    const ONE: Self = 1.0;
-    #[inline(always)]
-    fn finite(self) -> bool {
-        self.is_finite()
-    }
-}
 
 /// `|x|`, written out because `f64::abs` is not in `core` on every supported toolchain.
 /// (`-0.0` stays `-0.0`; only comparisons follow, for which the sign of zero does not matter.)
 #[inline(always)]
-pub fn abs<T: Real>(x: T) -> T {
-    if x < T::ZERO {
+pub fn abs(x: f64) -> f64 {
+    if x < 0.0 {
         -x
     } else {
         x
@@ -72,7 +26,7 @@ pub fn abs<T: Real>(x: T) -> T {
 
 /// The larger of two numbers that are not NaN (the runtime's `fold(0.0, f64::max)`).
 #[inline(always)]
-pub fn max<T: Real>(a: T, b: T) -> T {
+pub fn max(a: f64, b: f64) -> f64 {
     if b > a {
         b
     } else {
@@ -83,12 +37,12 @@ pub fn max<T: Real>(a: T, b: T) -> T {
 /// The limiter's ramp (runtime `Limit::ramp`): 0 for `|x| <= inside`, 1 for `|x| >= outside`,
 /// linear between, in the same operations.
 #[inline(always)]
-pub fn ramp<T: Real>(x: T, inside: T, outside: T) -> T {
+pub fn ramp(x: f64, inside: f64, outside: f64) -> f64 {
     let a = abs(x);
     if a <= inside {
-        T::ZERO
+        0.0
     } else if a >= outside {
-        T::ONE
+        1.0
     } else {
         (a - inside) / (outside - inside)
     }
@@ -96,10 +50,10 @@ pub fn ramp<T: Real>(x: T, inside: T, outside: T) -> T {
 
 /// `y = A x` for a row-major `A` (R x C), each entry summed over `j = 0..C` in order.
 #[inline(always)]
-pub fn mat_vec<T: Real, const R: usize, const C: usize>(a: &[[T; C]; R], x: &[T; C]) -> [T; R] {
-    let mut y = [T::ZERO; R];
+pub fn mat_vec<const R: usize, const C: usize>(a: &[[f64; C]; R], x: &[f64; C]) -> [f64; R] {
+    let mut y = [0.0; R];
     for (yi, row) in y.iter_mut().zip(a.iter()) {
-        let mut acc = T::ZERO;
+        let mut acc = 0.0;
         for (aij, xj) in row.iter().zip(x.iter()) {
             acc = *aij * *xj + acc;
         }
@@ -110,12 +64,12 @@ pub fn mat_vec<T: Real, const R: usize, const C: usize>(a: &[[T; C]; R], x: &[T;
 
 /// `A x + B w` (the runtime's `&phi * &z + &g * &w`: two products, then the sum).
 #[inline(always)]
-pub fn mat_vec2<T: Real, const R: usize, const C: usize, const D: usize>(
-    a: &[[T; C]; R],
-    x: &[T; C],
-    b: &[[T; D]; R],
-    w: &[T; D],
-) -> [T; R] {
+pub fn mat_vec2<const R: usize, const C: usize, const D: usize>(
+    a: &[[f64; C]; R],
+    x: &[f64; C],
+    b: &[[f64; D]; R],
+    w: &[f64; D],
+) -> [f64; R] {
     let mut y = mat_vec(a, x);
     let bw = mat_vec(b, w);
     for (yi, bi) in y.iter_mut().zip(bw.iter()) {
@@ -126,14 +80,14 @@ pub fn mat_vec2<T: Real, const R: usize, const C: usize, const D: usize>(
 
 /// Position of the first NaN or infinite entry.
 #[inline(always)]
-pub fn first_non_finite<T: Real, const N: usize>(v: &[T; N]) -> Option<usize> {
-    v.iter().position(|x| !x.finite())
+pub fn first_non_finite<const N: usize>(v: &[f64; N]) -> Option<usize> {
+    v.iter().position(|x| !x.is_finite())
 }
 
 /// Are all entries finite?
 #[inline(always)]
-pub fn all_finite<T: Real, const N: usize>(v: &[T; N]) -> bool {
-    v.iter().all(|x| x.finite())
+pub fn all_finite<const N: usize>(v: &[f64; N]) -> bool {
+    v.iter().all(|x| x.is_finite())
 }
 
 /// Why a step of a generated controller was rejected; its state is left untouched.
@@ -166,20 +120,20 @@ impl fmt::Display for StepError {
 /// sizes): `M` inputs, `NE` inner regulated outputs, `NF` outer regulated outputs, `P` inner
 /// measured outputs incl. the integrators.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Output<T, const M: usize, const NE: usize, const NF: usize, const P: usize> {
+pub struct Output<const M: usize, const NE: usize, const NF: usize, const P: usize> {
     /// Control `u = (K_x + Theta)^T x_m`, to hold over the sample.
-    pub u: [T; M],
+    pub u: [f64; M],
     /// Inner reference-model command r.
-    pub r: [T; NE],
+    pub r: [f64; NE],
     /// Plant command z_p,cmd = r + S_g e_gy.
-    pub z_p_cmd: [T; NE],
+    pub z_p_cmd: [f64; NE],
     /// Outer command z_g,cmd after the limiter; `None` when the outer loop is absent or open
     /// (the runtime's empty vector).
-    pub z_g_cmd: Option<[T; NF]>,
+    pub z_g_cmd: Option<[f64; NF]>,
     /// Limiter modulation gamma in [0, 1] (0 when inactive).
-    pub gamma: T,
+    pub gamma: f64,
     /// Inner measured error e_y = y - C x_m.
-    pub e_y: [T; P],
+    pub e_y: [f64; P],
 }
 
 /// FNV-1a (64 bit) of a byte string: the spec hash in a generated file's header, and the
@@ -228,6 +182,6 @@ mod tests {
         let b = [[1.0, 2.0], [3.0, 4.0]];
         assert_eq!(mat_vec2(&b, &[1.0, 1.0], &b, &[0.5, 0.0]), [3.5, 8.5]);
         assert_eq!(first_non_finite(&[1.0, f64::NAN, f64::INFINITY]), Some(1));
-        assert!(all_finite(&[1.0f32, 2.0]));
+        assert!(all_finite(&[1.0, 2.0]));
     }
 }

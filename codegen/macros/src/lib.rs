@@ -4,7 +4,7 @@
 //! subsystem of the spec (`pub mod cart { pub struct Controller ... }`), fixed-size, no heap, no
 //! `unsafe`, `#![no_std]`-compatible; the path is relative to the calling crate's
 //! `CARGO_MANIFEST_DIR`, and the expansion `include_bytes!`s the spec so that cargo rebuilds when
-//! it changes. `controller!("x.spec", f32)` emits `f32` controllers. A spec error or a failing
+//! it changes. A spec error or a failing
 //! certificate becomes a `compile_error!` naming `file:line:col` and the cause. The generated code
 //! names only `::hac_runtime::fixed`, which `hac-runtime` provides with `default-features = false`.
 //! See `hac_codegen::emit` for what is generated.
@@ -14,6 +14,6 @@ use proc_macro::TokenStream;
 /// Expands a spec into its subsystems' controllers; see the crate docs.
 #[proc_macro]
 pub fn controller(input: TokenStream) -> TokenStream {
-    let args = syn::parse_macro_input!(input as hac_codegen::emit::MacroArgs);
-    hac_codegen::emit::expand_macro(&args).into()
+    let path = syn::parse_macro_input!(input as syn::LitStr);
+    hac_codegen::emit::expand_macro(&path).into()
 }

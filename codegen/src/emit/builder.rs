@@ -13,14 +13,13 @@
 
 use std::path::{Path, PathBuf};
 
-use super::{EmitError, Options, Precision};
+use super::EmitError;
 
 /// Generates controller source files from specs at build time.
 #[derive(Clone, Debug, Default)]
 pub struct Builder {
     specs: Vec<PathBuf>,
     out_dir: Option<PathBuf>,
-    opts: Options,
     cargo_directives: bool,
 }
 
@@ -41,11 +40,6 @@ impl Builder {
     /// Write here instead of `$OUT_DIR`.
     pub fn out_dir(mut self, dir: impl AsRef<Path>) -> Self {
         self.out_dir = Some(dir.as_ref().to_path_buf());
-        self
-    }
-    /// Scalar of the generated controllers (default `f64`).
-    pub fn precision(mut self, p: Precision) -> Self {
-        self.opts.precision = p;
         self
     }
     /// Print `cargo::rerun-if-changed=` lines (default on; off outside build scripts).
@@ -74,7 +68,7 @@ impl Builder {
             if self.cargo_directives {
                 println!("cargo::rerun-if-changed={}", spec.display());
             }
-            let text = super::formatted_with(spec, self.opts)?;
+            let text = super::formatted(spec)?;
             let stem = spec
                 .file_stem()
                 .map(|s| s.to_string_lossy().into_owned())

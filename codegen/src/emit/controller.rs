@@ -9,20 +9,18 @@ use quote::{format_ident, quote};
 use hac_dsl::spec::Subsystem;
 use hac_runtime::controller::{Controller, Dims, Limit};
 
-use super::{EmitError, Options, Precision};
+use super::EmitError;
 use crate::runtime_data::controller_data;
 use crate::synth::SubsystemDesign;
 
-/// A float literal that parses back to the same `f64` (`{:?}` is the shortest round-trip form),
-/// or, in `f32` mode, to the nearest `f32`.
-fn lit(v: f64, p: Precision) -> TokenStream {
-    let text = match p {
-        Precision::F64 => format!("{:?}", v.abs()),
-        Precision::F32 => format!("{:?}", (v as f32).abs()),
-    };
+/// A float literal that parses back to the same `f64` (`{:?}` is the shortest round-trip form).
+fn lit(v: f64) -> TokenStream {
+    let text = format!("{:?}", v.abs());
     // `{:?}` of a finite float always has a `.` or an exponent, so it is a float literal; the
     // data were checked finite by `ControllerData::new` and the discretisation.
-    let l: Literal = text.parse().unwrap_or_else(|_| Literal::f64_unsuffixed(v.abs()));
+    let l: Literal = text
+        .parse()
+        .unwrap_or_else(|_| Literal::f64_unsuffixed(v.abs()));
     if v.is_sign_negative() {
         quote!(-#l)
     } else {
@@ -33,7 +31,7 @@ fn lit(v: f64, p: Precision) -> TokenStream {
 /// The text of [`lit`] for `f64` (for the round-trip test).
 #[cfg(test)]
 pub(super) fn lit_text(v: f64) -> String {
-    lit(v, Precision::F64).to_string()
+    lit(v).to_string()
 }
 
 fn idx(i: usize) -> Literal {
@@ -41,9 +39,9 @@ fn idx(i: usize) -> Literal {
 }
 
 /// A row-major nested array literal.
-fn mat(m: &DMatrix<f64>, p: Precision) -> TokenStream {
+fn mat(m: &DMatrix<f64>) -> TokenStream {
     let rows = (0..m.nrows()).map(|i| {
-        let row = (0..m.ncols()).map(|j| lit(m[(i, j)], p));
+        let row = (0..m.ncols()).map(|j| lit(m[(i, j)]));
         quote!([#(#row),*])
     });
     quote!([#(#rows),*])
@@ -118,12 +116,10 @@ struct LimiterData {
 pub(super) fn module(
     sub: &Subsystem,
     d: &SubsystemDesign,
-    opts: Options,
     doc: &str,
     shown: &str,
     hash: u64,
 ) -> Result<TokenStream, EmitError> {
-    let p = opts.precision;
     let bridge = |limiter: Option<&str>| {
         controller_data(sub, d, limiter).map_err(|source| EmitError::Bridge {
             subsystem: sub.name.clone(),
@@ -198,10 +194,7 @@ pub(super) fn module(
     }
 
     let modname = ident("subsystem", &sub.name)?;
-    let real = match p {
-        Precision::F64 => quote!(f64),
-        Precision::F32 => quote!(f32),
-    };
+    let real = quote!(f64);
 
     // Dimensions and offsets (runtime `Layout`).
     let Dims {
@@ -277,26 +270,32 @@ pub(super) fn module(
         }
     };
 
-    let dt_l = lit(dt, p);
-    let kx = mat(&inner.k_x, p);
-    let s1 = mat(&inner.s1, p);
-    let gam = mat(&inner.gamma, p);
+    let dt_l = lit(dt);
+    let kx = mat(&inner.k_x);
+    let s1 = mat(&inner.s1);
+    let gam = mat(&inner.gamma);
     let sgn = {
-        let v = inner.sign_lambda.iter().map(|&s| lit(s, p));
+        let v = inner.sign_lambda.iter().map(|&s| lit(s));
         quote!([#(#v),*])
     };
-    let ey_t = mat(&ey, p);
+    let ey_t = mat(&ey);
     let mode_consts = |md: &ModeMats, suffix: &str| {
         let id = |base: &str| format_ident!("{}_{}", base, suffix);
-        let (iphi, ig, iwz, iww, ir, izc) =
-            (id("PHI"), id("G"), id("W_Z"), id("W_W"), id("R_MAP"), id("ZC_MAP"));
+        let (iphi, ig, iwz, iww, ir, izc) = (
+            id("PHI"),
+            id("G"),
+            id("W_Z"),
+            id("W_W"),
+            id("R_MAP"),
+            id("ZC_MAP"),
+        );
         let (phi, g, wz, ww, r, zc) = (
-            mat(&md.phi, p),
-            mat(&md.g, p),
-            mat(&md.wz, p),
-            mat(&md.ww, p),
-            mat(&md.r, p),
-            mat(&md.zc, p),
+            mat(&md.phi),
+            mat(&md.g),
+            mat(&md.wz),
+            mat(&md.ww),
+            mat(&md.r),
+            mat(&md.zc),
         );
         let which = suffix.to_lowercase();
         let d_phi = format!(" Phi = e^(A_ref dt), outer loop {which}.");
@@ -328,9 +327,9 @@ pub(super) fn module(
         let up = ld.name.to_uppercase();
         let ik = format_ident!("K_LIM_{}", up);
         let ikr = format_ident!("K_R_{}", up);
-        let (k, kr) = (mat(&ld.k_lim, p), mat(&ld.k_r, p));
+        let (k, kr) = (mat(&ld.k_lim), mat(&ld.k_r));
         let ramps = ld.limits.iter().map(|lm| {
-            let (i, a, b) = (idx(lm.index), lit(lm.inside, p), lit(lm.outside, p));
+            let (i, a, b) = (idx(lm.index), lit(lm.inside), lit(lm.outside));
             quote! { gamma = hf::max(gamma, hf::ramp(self.z[#i], #a, #b)); }
         });
         let v = &ld.variant;
@@ -502,7 +501,7 @@ pub(super) fn module(
             #[doc = #real_doc]
             pub type Real = #real;
             /// Signals at the sample instant.
-            pub type Output = hf::Output<Real, M, NE, NF, P>;
+            pub type Output = hf::Output<M, NE, NF, P>;
             /// Why a step was rejected.
             pub type StepError = hf::StepError;
 

@@ -13,8 +13,15 @@
 //! ([`hac_runtime::controller::Controller`]) built from the same certified design, both of its
 //! modes (outer loop closed and open), and `step` performs the runtime's operations in the
 //! runtime's order through `::hac_runtime::fixed`, so a generated `f64` controller computes the
-//! runtime's numbers bit for bit (up to the sign of a zero; see that module). An `f32` variant
-//! ([`Precision::F32`]) rounds the same constants to `f32` and runs the same operations in `f32`.
+//! runtime's numbers bit for bit (up to the sign of a zero; see that module).
+//!
+//! There is no `f32` variant. It was built and measured (same operations in `f32`, constants
+//! rounded): flying its own closed loop on the linear plant, it deviated from the `f64` runtime
+//! by O(1) for the pendulum (and diverged with the limiter), by 1.5e-2 relative for the 747 outer
+//! loop and 3e-2 for the GHV lateral loop. The causes are intrinsic to the design, not to the
+//! code: the adaptive law needs `int e_y = [y_p dt; int x_e] - C int x_m`, a difference of nearly
+//! equal terms, and the controller alone (measurements to u) is unstable for the pendulum
+//! (|eig Phi| up to 1.011 per sample), so single-precision rounding is amplified.
 //!
 //! Differences from the runtime API, all forced by fixed sizes: inputs are arrays (so there is no
 //! length error); `command` has `max(n_f, n_e)` entries (`NC`), of which the active mode reads
@@ -42,22 +49,6 @@ use hac_dsl::spec::{Spec, Subsystem};
 
 use crate::synth::{self, SubsystemDesign};
 
-/// The scalar type of the generated controllers.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub enum Precision {
-    /// `f64`: the runtime's numbers, bit for bit.
-    #[default]
-    F64,
-    /// `f32`: constants rounded to `f32`, all arithmetic in `f32`.
-    F32,
-}
-
-/// Emission options.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub struct Options {
-    pub precision: Precision,
-}
-
 /// The emitted code of one spec.
 #[derive(Clone, Debug)]
 pub struct Emitted {
@@ -77,7 +68,7 @@ pub fn spec_hash(bytes: &[u8]) -> u64 {
 
 /// Emits the controllers of a spec given as text. `shown` is the path as the user wrote it (for
 /// errors and the header; it does not affect the numbers).
-pub fn spec_tokens(shown: &str, src: &str, opts: Options) -> Result<Emitted, EmitError> {
+pub fn spec_tokens(shown: &str, src: &str) -> Result<Emitted, EmitError> {
     let spec = hac_dsl::compile(shown, src).map_err(EmitError::Spec)?;
     let designs = synthesize_located(shown, src, &spec)?;
     let hash = spec_hash(src.as_bytes());
@@ -86,78 +77,47 @@ pub fn spec_tokens(shown: &str, src: &str, opts: Options) -> Result<Emitted, Emi
     for (sub, d) in spec.subsystems.iter().zip(&designs) {
         let summary = certificate_summary(d);
         let doc = module_doc(shown, hash, sub, &summary);
-        modules.push(controller::module(sub, d, opts, &doc, shown, hash)?);
+        modules.push(controller::module(sub, d, &doc, shown, hash)?);
         summaries.push(summary);
     }
     Ok(Emitted {
         tokens: quote! { #(#modules)* },
-        header: header(shown, src.len(), hash, opts, &summaries),
+        header: header(shown, src.len(), hash, &summaries),
         spec_hash: hash,
     })
 }
 
 /// Reads and emits a spec file.
-pub fn file_tokens(path: &Path, shown: &str, opts: Options) -> Result<Emitted, EmitError> {
+pub fn file_tokens(path: &Path, shown: &str) -> Result<Emitted, EmitError> {
     let src = std::fs::read_to_string(path).map_err(|source| EmitError::Io {
         path: path.display().to_string(),
         source,
     })?;
-    spec_tokens(shown, &src, opts)
+    spec_tokens(shown, &src)
 }
 
 /// The controllers of a spec file as formatted Rust source (prettyplease) behind the header
 /// comment: what `hac gen SPEC` prints and what [`Builder`] writes.
 pub fn formatted(spec_path: impl AsRef<Path>) -> Result<String, EmitError> {
-    formatted_with(spec_path, Options::default())
-}
-
-/// [`formatted`] with options.
-pub fn formatted_with(spec_path: impl AsRef<Path>, opts: Options) -> Result<String, EmitError> {
     let p = spec_path.as_ref();
-    let e = file_tokens(p, &p.display().to_string(), opts)?;
+    let e = file_tokens(p, &p.display().to_string())?;
     let file: syn::File = syn::parse2(e.tokens).map_err(|err| EmitError::Internal {
         message: format!("emitted code does not parse: {err}"),
     })?;
     Ok(format!("{}\n{}", e.header, prettyplease::unparse(&file)))
 }
 
-/// Arguments of the `controller!` macro: `"path/to.spec"` and optionally `, f32` or `, f64`.
-pub struct MacroArgs {
-    pub path: syn::LitStr,
-    pub opts: Options,
-}
-
-impl syn::parse::Parse for MacroArgs {
-    fn parse(input: syn::parse::ParseStream) -> syn::Result<Self> {
-        let path: syn::LitStr = input.parse()?;
-        let mut opts = Options::default();
-        if input.parse::<Option<syn::Token![,]>>()?.is_some() && !input.is_empty() {
-            let id: syn::Ident = input.parse()?;
-            opts.precision = match id.to_string().as_str() {
-                "f64" => Precision::F64,
-                "f32" => Precision::F32,
-                _ => return Err(syn::Error::new(id.span(), "expected `f64` or `f32`")),
-            };
-            let _ = input.parse::<Option<syn::Token![,]>>()?;
-        }
-        if !input.is_empty() {
-            return Err(input.error("expected `\"path/to.spec\"` or `\"path/to.spec\", f32`"));
-        }
-        Ok(MacroArgs { path, opts })
-    }
-}
-
 /// The expansion of `hac_macros::controller!`: the spec path is relative to the calling crate's
 /// `CARGO_MANIFEST_DIR`; the expansion is the modules plus a `const _: &[u8] = include_bytes!`
 /// of the spec, so that cargo rebuilds the caller when the spec changes. Errors come back as a
 /// `compile_error!` at the path literal naming `file:line:col` and the cause.
-pub fn expand_macro(args: &MacroArgs) -> TokenStream {
-    let shown = args.path.value();
+pub fn expand_macro(path: &syn::LitStr) -> TokenStream {
+    let shown = path.value();
     let abs = match std::env::var_os("CARGO_MANIFEST_DIR") {
         Some(dir) => PathBuf::from(dir).join(&shown),
         None => PathBuf::from(&shown),
     };
-    match file_tokens(&abs, &shown, args.opts) {
+    match file_tokens(&abs, &shown) {
         Ok(e) => {
             let abs_s = abs.display().to_string();
             let tokens = e.tokens;
@@ -166,7 +126,7 @@ pub fn expand_macro(args: &MacroArgs) -> TokenStream {
                 #tokens
             }
         }
-        Err(err) => syn::Error::new(args.path.span(), err.to_string()).to_compile_error(),
+        Err(err) => syn::Error::new(path.span(), err.to_string()).to_compile_error(),
     }
 }
 
@@ -223,18 +183,14 @@ fn certificate_summary(d: &SubsystemDesign) -> Vec<String> {
     out
 }
 
-fn header(shown: &str, len: usize, hash: u64, opts: Options, summaries: &[Vec<String>]) -> String {
+fn header(shown: &str, len: usize, hash: u64, summaries: &[Vec<String>]) -> String {
     let mut h = format!(
         "// @generated by hac-codegen {} from `{}`: do not edit; regenerate from the spec.\n\
-         // spec: {} bytes, FNV-1a 64 = {:#018x}; scalar {}\n",
+         // spec: {} bytes, FNV-1a 64 = {:#018x}\n",
         env!("CARGO_PKG_VERSION"),
         shown,
         len,
         hash,
-        match opts.precision {
-            Precision::F64 => "f64",
-            Precision::F32 => "f32",
-        }
     );
     for s in summaries {
         for line in s {

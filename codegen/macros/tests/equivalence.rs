@@ -1,0 +1,400 @@
+//! Generated controllers against the generic runtime controller over whole simulated runs.
+//!
+//! For every subsystem of the three shipped specs, in every mode it has (outer loop closed with
+//! no limiter and with each limiter, outer loop open), the runtime controller closes the loop on
+//! the linear partitioned plant (1.6) (with B_gd, the kinematics and an uncertainty event), and
+//! the generated controller is fed the very same measurement and command sequence. Adaptation is
+//! off at first and switched on partway, after the uncertainty has struck, so that Theta moves.
+//! Every output signal (u, r, z_p,cmd, z_g,cmd, gamma, e_y) and the whole state (z and Theta)
+//! are compared at every sample.
+//!
+//! Tolerance, f64: the generated code performs the runtime's operations in the runtime's order
+//! on bit-identical constants, so the expected difference is zero; the test asserts a relative
+//! difference (to the peak of each signal over the run) of at most 1e-12 and reports the measured
+//! maximum (0 on this machine: bit-identical).
+//!
+
+use hac_codegen::{runtime_data, synth};
+use hac_runtime::controller::Controller;
+use nalgebra::{DMatrix, DVector};
+
+mod f64_pendulum {
+    hac_macros::controller!("../../specs/pendulum.spec");
+}
+mod f64_b747 {
+    hac_macros::controller!("../../specs/b747.spec");
+}
+mod f64_ghv {
+    hac_macros::controller!("../../specs/ghv.spec");
+}
+
+/// Signals of one step in f64, whatever the controller's scalar.
+#[derive(Debug, Clone)]
+struct Out {
+    signals: Vec<(&'static str, Vec<f64>)>,
+}
+
+/// A generated controller seen through dynamic slices (test-side adapter only).
+trait Generated {
+    fn step(&mut self, yp: &[f64], zp: &[f64], yg: &[f64], cmd: &[f64]) -> Result<Out, String>;
+    fn set_adaptation(&mut self, on: bool);
+    fn set_outer_loop(&mut self, on: bool);
+    fn set_limiter(&mut self, name: Option<&str>);
+    fn state(&self) -> Vec<f64>;
+    fn theta(&self) -> Vec<f64>;
+}
+
+macro_rules! adapter {
+    ($ty:ident, $a:ident :: $b:ident, $real:ty, { $($lname:literal => $var:ident),* }) => {
+        struct $ty($a::$b::Controller);
+        impl Generated for $ty {
+            fn step(&mut self, yp: &[f64], zp: &[f64], yg: &[f64], cmd: &[f64]) -> Result<Out, String> {
+                use $a::$b as g;
+                let arr = |v: &[f64]| v.iter().map(|&x| x as $real).collect::<Vec<$real>>();
+                let yp: [$real; g::L] = arr(yp).try_into().unwrap();
+                let zp: [$real; g::NE] = arr(zp).try_into().unwrap();
+                let yg: [$real; g::PG] = arr(yg).try_into().unwrap();
+                let mut c = [0.0 as $real; g::NC];
+                for (ci, x) in c.iter_mut().zip(cmd) {
+                    *ci = *x as $real;
+                }
+                let o = self.0.step(&yp, &zp, &yg, &c).map_err(|e| e.to_string())?;
+                fn f(v: &[$real]) -> Vec<f64> {
+                    v.iter().map(|&x| x as f64).collect()
+                }
+                Ok(Out {
+                    signals: vec![
+                        ("u", f(&o.u)),
+                        ("r", f(&o.r)),
+                        ("z_p_cmd", f(&o.z_p_cmd)),
+                        ("z_g_cmd", o.z_g_cmd.map(|z| f(&z[..])).unwrap_or_default()),
+                        ("gamma", vec![o.gamma as f64]),
+                        ("e_y", f(&o.e_y)),
+                    ],
+                })
+            }
+            fn set_adaptation(&mut self, on: bool) {
+                self.0.set_adaptation(on)
+            }
+            fn set_outer_loop(&mut self, on: bool) {
+                self.0.set_outer_loop(on)
+            }
+            fn set_limiter(&mut self, name: Option<&str>) {
+                #[allow(unreachable_code, unused_variables)]
+                let l = match name {
+                    None => None,
+                    $(Some($lname) => Some($a::$b::Limiter::$var),)*
+                    Some(other) => panic!("no limiter {other}"),
+                };
+                self.0.set_limiter(l)
+            }
+            fn state(&self) -> Vec<f64> {
+                self.0.state().iter().map(|&x| x as f64).collect()
+            }
+            fn theta(&self) -> Vec<f64> {
+                self.0.theta().iter().flatten().map(|&x| x as f64).collect()
+            }
+        }
+    };
+}
+
+adapter!(PendCart, f64_pendulum::cart, f64, { "default" => Default });
+adapter!(B747Long, f64_b747::longitudinal, f64, { "default" => Default });
+adapter!(GhvVel, f64_ghv::velocity, f64, {});
+adapter!(GhvLong, f64_ghv::longitudinal, f64, {});
+adapter!(GhvLat, f64_ghv::lateral, f64, { "beta" => Beta, "roll" => Roll });
+
+/// One run's setting.
+#[derive(Clone, Copy, Debug)]
+struct Case {
+    spec: &'static str,
+    subsystem: &'static str,
+    outer_closed: bool,
+    limiter: Option<&'static str>,
+    /// Square-wave amplitude of the command (base units), period 8 s.
+    amplitude: f64,
+    /// Length of the run (uncertainty at a quarter, adaptation on at half of it).
+    seconds: f64,
+    /// Diagonal of Psi_p in the uncertainty event (Lambda = 0.6 I).
+    psi: f64,
+    /// Samples before the end at which adaptation is switched on (None: at half the run).
+    adapt_last: Option<usize>,
+}
+
+/// Largest relative difference per signal name over a run, and the peak of the limiter's gamma.
+#[derive(Debug, Default)]
+struct Diff {
+    worst: Vec<(String, f64)>,
+    gamma_peak: f64,
+    theta_peak: f64,
+}
+
+/// Flies the runtime controller on the plant and feeds the generated controller the same
+/// measurements and commands; both must accept every step.
+fn fly(case: Case, gen: &mut dyn Generated) -> Diff {
+    let path = format!("{}/../../specs/{}", env!("CARGO_MANIFEST_DIR"), case.spec);
+    let spec = hac_dsl::load(&path).unwrap();
+    let sub = spec.subsystem(case.subsystem).unwrap();
+    let d = synth::synthesize_subsystem(sub).unwrap();
+    let data = runtime_data::controller_data(sub, &d, case.limiter).unwrap();
+    let mut rt = Controller::new(data).unwrap();
+    rt.set_outer_loop(case.outer_closed);
+    gen.set_outer_loop(case.outer_closed);
+    gen.set_limiter(case.limiter);
+    rt.set_adaptation(false);
+    gen.set_adaptation(false);
+
+    let pl = &sub.plant;
+    let (np, m) = (pl.b_p.nrows(), pl.b_p.ncols());
+    let ng = pl.outer.as_ref().map_or(0, |o| o.a_g.nrows());
+    let dt = 1.0 / sub.design.rate_hz;
+    let mut x = DVector::<f64>::zeros(np + ng);
+    let mut lambda = DMatrix::<f64>::identity(m, m);
+    let mut psi = DMatrix::<f64>::zeros(np, m);
+    let steps = (case.seconds / dt).round() as usize;
+    // Peaks and worst absolute differences per signal (the state as "z" and "theta").
+    let mut peak: Vec<(String, f64, f64)> = Vec::new();
+    let mut note = |name: &str, a: &[f64], b: &[f64]| {
+        assert_eq!(a.len(), b.len(), "{name}: lengths differ");
+        let (mut dmax, mut pmax) = (0.0f64, 0.0f64);
+        for (x, y) in a.iter().zip(b) {
+            dmax = dmax.max((x - y).abs());
+            pmax = pmax.max(y.abs());
+        }
+        match peak.iter_mut().find(|(n, _, _)| n == name) {
+            Some(e) => {
+                e.1 = e.1.max(dmax);
+                e.2 = e.2.max(pmax);
+            }
+            None => peak.push((name.to_string(), dmax, pmax)),
+        }
+    };
+    let mut gamma_peak = 0.0f64;
+    let mut theta_peak = 0.0f64;
+    for k in 0..steps {
+        let t = k as f64 * dt;
+        if k == steps / 4 {
+            // The uncertainty event: control effectiveness 60 %, a state-dependent disturbance.
+            lambda = DMatrix::identity(m, m) * 0.6;
+            psi = DMatrix::from_fn(np, m, |i, j| if i == j { case.psi } else { 0.0 });
+        }
+        if k == case.adapt_last.map_or(steps / 2, |n| steps - n) {
+            rt.set_adaptation(true);
+            gen.set_adaptation(true);
+        }
+        let (y, z, yg) = measure(sub, &x);
+        let phase = (t / 8.0).fract();
+        let c = if t < 1.0 {
+            0.0
+        } else if phase < 0.5 {
+            case.amplitude
+        } else {
+            -case.amplitude
+        };
+        let cmd = vec![c; rt.command_len()];
+        let a = rt.step(y.as_slice(), z.as_slice(), yg.as_slice(), &cmd);
+        let b = gen.step(y.as_slice(), z.as_slice(), yg.as_slice(), &cmd);
+        let (a, b) = match (a, b) {
+            (Ok(a), Ok(b)) => (a, b),
+            (a, b) => panic!(
+                "{case:?}: t = {t}: runtime {:?}, generated {:?}, |x| = {:e}",
+                a.err(),
+                b.err(),
+                x.amax()
+            ),
+        };
+        let ra: Vec<(&str, Vec<f64>)> = vec![
+            ("u", a.u.as_slice().to_vec()),
+            ("r", a.r.as_slice().to_vec()),
+            ("z_p_cmd", a.z_p_cmd.as_slice().to_vec()),
+            ("z_g_cmd", a.z_g_cmd.as_slice().to_vec()),
+            ("gamma", vec![a.gamma]),
+            ("e_y", a.e_y.as_slice().to_vec()),
+        ];
+        for ((na, va), (nb, vb)) in ra.iter().zip(&b.signals) {
+            assert_eq!(na, nb);
+            note(na, vb, va);
+        }
+        let th_rt: Vec<f64> = (0..rt.theta().nrows())
+            .flat_map(|i| (0..rt.theta().ncols()).map(move |j| (i, j)))
+            .map(|(i, j)| rt.theta()[(i, j)])
+            .collect();
+        note("z", &gen.state(), rt.state().as_slice());
+        note("theta", &gen.theta(), &th_rt);
+        gamma_peak = gamma_peak.max(a.gamma);
+        theta_peak = theta_peak.max(th_rt.iter().fold(0.0, |s, v| s.max(v.abs())));
+        rk4_sample(&mut x, sub, &lambda, &psi, &a.u, dt, case.outer_closed);
+        assert!(
+            x.iter().all(|v| v.is_finite()),
+            "{case:?}: plant diverged at t = {t}"
+        );
+    }
+    Diff {
+        worst: peak
+            .into_iter()
+            .map(|(n, dmax, pmax)| (n, if pmax > 0.0 { dmax / pmax } else { dmax }))
+            .collect(),
+        gamma_peak,
+        theta_peak,
+    }
+}
+
+/// y_p = C_p x_p, z_p = C_pz x_p, y_g = C_g x_g.
+fn measure(
+    sub: &hac_dsl::spec::Subsystem,
+    x: &DVector<f64>,
+) -> (DVector<f64>, DVector<f64>, DVector<f64>) {
+    let pl = &sub.plant;
+    let np = pl.b_p.nrows();
+    let xp = x.rows(0, np).into_owned();
+    let yg = match &pl.outer {
+        Some(o) => &o.c_g * x.rows(np, x.len() - np).into_owned(),
+        None => DVector::zeros(0),
+    };
+    (&pl.c_p * &xp, &pl.c_pz * &xp, yg)
+}
+
+/// RK4 over one sample with u held on the uncertain plant (1.6):
+/// x_p' = A_p x_p + B_p (Lambda u + Psi^T x_p) + B_gd x_g, x_g' = A_g x_g + B_gp x_p.
+/// With the outer loop open the inner loop alone flies the inner design model (B_gd = 0): the
+/// pendulum's inner loop does not hold the pendulum up (that is what the outer loop is for).
+fn rk4_sample(
+    x: &mut DVector<f64>,
+    sub: &hac_dsl::spec::Subsystem,
+    lam: &DMatrix<f64>,
+    psi: &DMatrix<f64>,
+    u: &DVector<f64>,
+    dt: f64,
+    coupled: bool,
+) {
+    let pl = &sub.plant;
+    let np = pl.b_p.nrows();
+    let ng = x.len() - np;
+    let f = |x: &DVector<f64>| {
+        let xp = x.rows(0, np).into_owned();
+        let mut dp = &pl.a_p * &xp + &pl.b_p * (lam * u + psi.transpose() * &xp);
+        let mut out = DVector::zeros(np + ng);
+        if let Some(o) = &pl.outer {
+            let xg = x.rows(np, ng).into_owned();
+            if coupled {
+                dp += &o.b_gd * &xg;
+            }
+            let dg = &o.a_g * &xg + &o.b_gp * &xp;
+            out.rows_mut(np, ng).copy_from(&dg);
+        }
+        out.rows_mut(0, np).copy_from(&dp);
+        out
+    };
+    let subs = 4;
+    let h = dt / subs as f64;
+    for _ in 0..subs {
+        let k1 = f(x);
+        let k2 = f(&(&*x + &k1 * (h / 2.0)));
+        let k3 = f(&(&*x + &k2 * (h / 2.0)));
+        let k4 = f(&(&*x + &k3 * h));
+        *x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
+    }
+}
+
+/// Every mode of every shipped subsystem: outer loop open (inner loop alone), closed without a
+/// limiter, closed with each limiter. Amplitudes follow the thesis figures where there is one,
+/// larger where a limiter must engage.
+fn all_cases() -> Vec<Case> {
+    let deg = std::f64::consts::PI / 180.0;
+    let c = |spec, subsystem, outer_closed, limiter, amplitude, seconds| Case {
+        spec,
+        subsystem,
+        outer_closed,
+        limiter,
+        amplitude,
+        seconds,
+        psi: if spec == "ghv.spec" { 0.0 } else { 0.2 },
+        // The GHV lateral adaptive loop (Gamma = 1e5, "to be tuned" in the spec) diverges on
+        // the linear model within ~10 samples of adaptation on, in the runtime as in the
+        // generated code: adaptation runs for the last 4 samples only, where Theta moves and
+        // stays finite.
+        adapt_last: if subsystem == "lateral" {
+            Some(4)
+        } else {
+            None
+        },
+    };
+    vec![
+        // Pendulum: cart velocity 0.5 m/s (Fig. 2-5). With the outer loop open the reference
+        // model keeps the pendulum's coupling B_d and diverges (the outer loop is what holds the
+        // pendulum): 2 s.
+        c("pendulum.spec", "cart", false, None, 0.5, 2.0),
+        // Pendulum position 1 m (Fig. 3-9, 3-10).
+        c("pendulum.spec", "cart", true, None, 1.0, 20.0),
+        c("pendulum.spec", "cart", true, Some("default"), 1.0, 20.0),
+        // 747: pitch rate 2 deg/s (Fig. 2-7), altitude 100 ft (Fig. 3-12); 1000 ft to drive the
+        // pitch rate past the 12 deg/s of the limiter.
+        c("b747.spec", "longitudinal", false, None, 2.0 * deg, 20.0),
+        c("b747.spec", "longitudinal", true, None, 100.0, 20.0),
+        c(
+            "b747.spec",
+            "longitudinal",
+            true,
+            Some("default"),
+            1000.0,
+            20.0,
+        ),
+        // GHV: velocity 10 ft/s; pitch rate 2 deg/s, altitude 100 ft; yaw rate 2 deg/s, heading
+        // 30 deg (enough to roll past the 18 deg of the roll limiter).
+        c("ghv.spec", "velocity", false, None, 10.0, 20.0),
+        c("ghv.spec", "longitudinal", false, None, 2.0 * deg, 20.0),
+        c("ghv.spec", "longitudinal", true, None, 100.0, 20.0),
+        c("ghv.spec", "lateral", false, None, 2.0 * deg, 20.0),
+        c("ghv.spec", "lateral", true, None, 30.0 * deg, 20.0),
+        c("ghv.spec", "lateral", true, Some("beta"), 30.0 * deg, 20.0),
+        c("ghv.spec", "lateral", true, Some("roll"), 30.0 * deg, 20.0),
+    ]
+}
+
+fn check(all: Vec<(Case, Box<dyn Generated>)>, tol: f64, label: &str) {
+    let mut failures = Vec::new();
+    for (case, mut gen) in all {
+        let diff = fly(case, gen.as_mut());
+        let worst = diff.worst.iter().fold(0.0f64, |s, (_, v)| s.max(*v));
+        eprintln!(
+            "{label} {}/{} outer {} limiter {:?}: max relative difference {worst:.3e} \
+             (gamma peak {:.3}, |Theta| peak {:.3e})",
+            case.spec,
+            case.subsystem,
+            case.outer_closed,
+            case.limiter,
+            diff.gamma_peak,
+            diff.theta_peak
+        );
+        // The runs exercise what they claim: adaptation moved Theta, the limiter engaged.
+        assert!(diff.theta_peak > 0.0, "{case:?}: Theta never moved");
+        if case.limiter.is_some() {
+            assert!(diff.gamma_peak > 0.0, "{case:?}: the limiter never engaged");
+        }
+        for (name, v) in &diff.worst {
+            if !(*v <= tol) {
+                failures.push(format!("{case:?}: {name} differs by {v:.3e} relative"));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+fn generated(case: &Case) -> Box<dyn Generated> {
+    match (case.spec, case.subsystem) {
+        ("pendulum.spec", _) => Box::new(PendCart(Default::default())),
+        ("b747.spec", _) => Box::new(B747Long(Default::default())),
+        ("ghv.spec", "velocity") => Box::new(GhvVel(Default::default())),
+        ("ghv.spec", "longitudinal") => Box::new(GhvLong(Default::default())),
+        _ => Box::new(GhvLat(Default::default())),
+    }
+}
+
+#[test]
+fn generated_f64_controllers_equal_the_runtime() {
+    let all = all_cases()
+        .into_iter()
+        .map(|c| (c, generated(&c)))
+        .collect();
+    check(all, 1e-12, "f64");
+}
