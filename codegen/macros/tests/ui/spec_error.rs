@@ -1,0 +1,4 @@
+// trybuild builds this in target/tests/trybuild/hac-macros/: the spec path is relative to that.
+hac_macros::controller!("../../../../codegen/macros/tests/ui/specs/unknown_name.spec");
+
+fn main() {}
