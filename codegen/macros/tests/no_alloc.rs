@@ -63,13 +63,23 @@ macro_rules! count_steps {
                 }
                 let s = (k as f64 * 0.01 + pass as f64).sin();
                 let out = c
-                    .step(&[0.01 * s; g::L], &[0.01 * s; g::NE], &[0.1 * s; g::PG], &[0.1; g::NC])
+                    .step(
+                        &[0.01 * s; g::L],
+                        &[0.01 * s; g::NE],
+                        &[0.1 * s; g::PG],
+                        &[0.1; g::NC],
+                    )
                     .expect("finite");
                 sum += out.u.iter().sum::<f64>() + out.gamma;
             }
         }
         // Rejected steps do not allocate either (the error is a plain value).
-        let bad = c.step(&[f64::NAN; g::L], &[0.0; g::NE], &[0.0; g::PG], &[0.0; g::NC]);
+        let bad = c.step(
+            &[f64::NAN; g::L],
+            &[0.0; g::NE],
+            &[0.0; g::PG],
+            &[0.0; g::NC],
+        );
         assert!(bad.is_err() || g::L == 0);
         (allocations() - before, sum)
     }};
@@ -82,11 +92,23 @@ fn step_does_not_allocate() {
     drop(v);
     assert!(seen > 0, "the counting allocator does not count");
     let runs = [
-        ("pendulum/cart", count_steps!(pendulum::cart, Some(pendulum::cart::Limiter::Default))),
-        ("b747/longitudinal", count_steps!(b747::longitudinal, Some(b747::longitudinal::Limiter::Default))),
+        (
+            "pendulum/cart",
+            count_steps!(pendulum::cart, Some(pendulum::cart::Limiter::Default)),
+        ),
+        (
+            "b747/longitudinal",
+            count_steps!(
+                b747::longitudinal,
+                Some(b747::longitudinal::Limiter::Default)
+            ),
+        ),
         ("ghv/velocity", count_steps!(ghv::velocity, None)),
         ("ghv/longitudinal", count_steps!(ghv::longitudinal, None)),
-        ("ghv/lateral", count_steps!(ghv::lateral, Some(ghv::lateral::Limiter::Beta))),
+        (
+            "ghv/lateral",
+            count_steps!(ghv::lateral, Some(ghv::lateral::Limiter::Beta)),
+        ),
     ];
     for (name, (n, sum)) in runs {
         assert!(sum.is_finite(), "{name}: checksum {sum}");

@@ -74,3 +74,29 @@ fn float_literals_round_trip_exactly() {
         assert_eq!(back.to_bits(), v.to_bits(), "{v:e} -> {t}");
     }
 }
+
+#[test]
+fn the_builder_writes_the_formatted_file_once() {
+    let dir = std::env::temp_dir().join(format!("hac-builder-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let spec = spec_path("pendulum.spec");
+    let b = Builder::new()
+        .spec(&spec)
+        .out_dir(&dir)
+        .cargo_directives(false);
+    let files = b.generate().unwrap();
+    assert_eq!(files, vec![dir.join("pendulum.rs")]);
+    let text = std::fs::read_to_string(&files[0]).unwrap();
+    assert_eq!(text, formatted(&spec).unwrap());
+    // Unchanged output is not rewritten (cargo would otherwise rebuild the includer).
+    let t0 = std::fs::metadata(&files[0]).unwrap().modified().unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(20));
+    b.generate().unwrap();
+    let t1 = std::fs::metadata(&files[0]).unwrap().modified().unwrap();
+    assert_eq!(t0, t1);
+    std::fs::remove_dir_all(&dir).unwrap();
+    assert!(matches!(
+        Builder::new().out_dir(&dir).generate(),
+        Err(EmitError::Builder(_))
+    ));
+}
