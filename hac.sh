@@ -41,6 +41,9 @@ case "${1:-}" in
     test)
         setup
         cargo test --workspace --release
+        # The no_std consumer alone, so that no other member turns hac-runtime's `std` on: the
+        # generated controllers must build against hac-runtime with default features off.
+        cargo build --release -p hac-nostd-consumer
         ;;
     *)
         echo "usage: ./hac.sh ghv | test" >&2

@@ -55,7 +55,7 @@ pub fn mat_vec<const R: usize, const C: usize>(a: &[[f64; C]; R], x: &[f64; C]) 
     for (yi, row) in y.iter_mut().zip(a.iter()) {
         let mut acc = 0.0;
         for (aij, xj) in row.iter().zip(x.iter()) {
-            acc = *aij * *xj + acc;
+            acc += *aij * *xj;
         }
         *yi = acc;
     }
@@ -73,7 +73,7 @@ pub fn mat_vec2<const R: usize, const C: usize, const D: usize>(
     let mut y = mat_vec(a, x);
     let bw = mat_vec(b, w);
     for (yi, bi) in y.iter_mut().zip(bw.iter()) {
-        *yi = *yi + *bi;
+        *yi += *bi;
     }
     y
 }

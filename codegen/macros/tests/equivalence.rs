@@ -372,7 +372,7 @@ fn check(all: Vec<(Case, Box<dyn Generated>)>, tol: f64, label: &str) {
             assert!(diff.gamma_peak > 0.0, "{case:?}: the limiter never engaged");
         }
         for (name, v) in &diff.worst {
-            if !(*v <= tol) {
+            if v.is_nan() || *v > tol {
                 failures.push(format!("{case:?}: {name} differs by {v:.3e} relative"));
             }
         }

@@ -445,7 +445,12 @@ pub(super) fn module(
             }
         }
     } else {
-        quote! { c_r = [#open_cr]; }
+        TokenStream::new()
+    };
+    let c_r_decl = if has_outer {
+        quote! { let mut c_r: [Real; NE] = [0.0; NE]; }
+    } else {
+        quote! { let c_r: [Real; NE] = [#open_cr]; }
     };
     let mode_select = if has_outer {
         quote! {
@@ -648,7 +653,7 @@ pub(super) fn module(
                     }
                     let mut gamma: Real = 0.0;
                     let mut c_g: [Real; NF] = [0.0; NF];
-                    let mut c_r: [Real; NE] = [0.0; NE];
+                    #c_r_decl
                     #closed_block
                     let z0 = &self.z;
                     let zeta: [Real; NT] = #zeta;
@@ -662,7 +667,7 @@ pub(super) fn module(
                     let mut u: [Real; M] = [0.0; M];
                     for ((krow, trow), xj) in K_X.iter().zip(self.theta.iter()).zip(x_m.iter()) {
                         for ((ui, kij), tij) in u.iter_mut().zip(krow.iter()).zip(trow.iter()) {
-                            *ui = (*kij + *tij) * *xj + *ui;
+                            *ui += (*kij + *tij) * *xj;
                         }
                     }
                     let w: [Real; NQ] = #w;
@@ -681,7 +686,7 @@ pub(super) fn module(
                         let gx = hf::mat_vec(&GAMMA, &x_avg);
                         for (trow, gi) in theta_next.iter_mut().zip(gx.iter()) {
                             for (tij, sj) in trow.iter_mut().zip(s.iter()) {
-                                *tij = *tij - *gi * *sj;
+                                *tij -= *gi * *sj;
                             }
                         }
                     }
