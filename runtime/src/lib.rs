@@ -4,10 +4,13 @@
 //! implementation of the hierarchical adaptive control law (thesis Sec. 3.5.3 / 3.6.3) as a
 //! sampled-data controller with dynamic sizes, and [`sim`]: plants (the linear design model and
 //! the [`sim::Plant`] interface a nonlinear model implements), the scenario engine and traces.
-//! Without `std` the crate holds only what generated `no_std` code names, so downstream crates
-//! can depend on it with `default-features = false`.
+//! [`fixed`] is always compiled, `no_std`: the types and helpers that generated fixed-size
+//! controllers name as `::hac_runtime::fixed::...`, so a `#![no_std]` crate depending on
+//! `hac-runtime` with `default-features = false` can use them.
 #![cfg_attr(not(feature = "std"), no_std)]
 #![warn(missing_docs)]
+
+pub mod fixed;
 
 #[cfg(feature = "std")]
 pub mod controller;
