@@ -45,6 +45,9 @@ enum Command {
         #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..))]
         every: u32,
     },
+    /// Print the generated fixed-size `no_std` controllers of a spec (the code `controller!` and
+    /// the build.rs `Builder` emit), formatted; exit 1 on a spec error or a failing certificate.
+    Gen { spec: std::path::PathBuf },
     /// Fly scenarios: write `DIR/NAME.csv` per scenario (exit 1 when one does not behave as the
     /// spec expects).
     Sim {
@@ -75,6 +78,7 @@ fn main() -> ExitCode {
     match cli.command {
         Command::Check { specs, json } => check(&specs, json),
         Command::Synth { spec, json } => synth(&spec, json),
+        Command::Gen { spec } => gen(&spec),
         Command::Run { spec, out, every } => run(&spec, out.as_deref(), every as usize),
         Command::Sim {
             spec,
@@ -382,6 +386,20 @@ fn run(path: &std::path::Path, out: Option<&std::path::Path>, every: usize) -> E
         }
         Err(e) => {
             eprintln!("error: cannot write to {}: {e}", dir.display());
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn gen(path: &std::path::Path) -> ExitCode {
+    match hac_codegen::emit::formatted(path) {
+        Ok(code) => {
+            print!("{code}");
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            // The error already reads `file:line:col: error: ...` where it has a place.
+            eprintln!("{e}");
             ExitCode::FAILURE
         }
     }
