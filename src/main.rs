@@ -311,7 +311,8 @@ fn sim(
                 if plot {
                     let stem = dir.join(&flight.name);
                     let title = sc.description.as_deref().unwrap_or(&sc.name);
-                    match hac::plot::write(&hac::plot::thinned(&flight.trace), title, &[], &stem) {
+                    let thin = hac::plot::thinned(&flight.trace);
+                    match hac::plot::write(&thin, title, &thin.plot, &stem) {
                         Ok(()) => figure = Some(stem.with_extension("png").display().to_string()),
                         Err(e) => {
                             eprintln!("error: cannot draw `{}`: {e}", sc.name);

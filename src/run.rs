@@ -104,7 +104,7 @@ pub fn run(
                 let title = sc.description.as_deref().unwrap_or(&sc.name);
                 let thin = crate::plot::thinned(&f.trace);
                 let stem = dir.join(&sc.name);
-                match crate::plot::write(&thin, title, &[], &stem) {
+                match crate::plot::write(&thin, title, &thin.plot, &stem) {
                     Ok(()) => svgs.push(std::fs::read_to_string(stem.with_extension("svg")).ok()),
                     Err(e) => {
                         reasons.push(format!("scenario `{}`: figure: {e}", sc.name));

@@ -97,6 +97,22 @@ pub fn fly(spec: &Spec, design: &Design, sc: &Scenario, every: usize) -> Result<
         .map(|e| (e.time, e.label.clone()))
         .collect();
     trace.bands = scenario_data::bands(spec, sc);
+    if sc.model == Model::Nonlinear {
+        // The design states, inputs, commanded outputs and gamma: what the thesis's figures show.
+        trace.plot = trace
+            .columns
+            .iter()
+            .map(|c| c.name.clone())
+            .filter(|n| {
+                n.starts_with("u_")
+                    || n.starts_with("gamma")
+                    || trace.tracks.iter().any(|(_, o)| o == n)
+                    || spec.subsystems.iter().any(|s| {
+                        s.inner_states.iter().chain(&s.outer_states).any(|x| &x.name == n)
+                    })
+            })
+            .collect();
+    }
     let outcome = sim.run(plant.as_mut(), &mut |s| trace.record(s))?;
     Ok(Flight {
         name: sc.name.clone(),

@@ -69,6 +69,9 @@ pub struct Trace {
     pub bands: Vec<Band>,
     /// (command column, column of the output it commands) pairs, for dashed overlays.
     pub tracks: Vec<(String, String)>,
+    /// Columns to draw (empty: every state and input). A nonlinear plant has more states
+    /// (actuators, position) than a reader wants in a figure.
+    pub plot: Vec<String>,
     every: usize,
     seen: usize,
     layout: Layout,
@@ -159,6 +162,7 @@ impl Trace {
             events: Vec::new(),
             bands: Vec::new(),
             tracks,
+            plot: Vec::new(),
             every: every.max(1),
             seen: 0,
             layout,
