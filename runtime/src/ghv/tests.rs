@@ -121,9 +121,15 @@ fn anchored_trim_is_an_equilibrium_at_the_spec_state() {
     // curvature (the Earth's rotation is along the velocity, heading north on the equator).
     let qt = -m.data.trim.v / (m.data.earth.radius + m.data.trim.h);
     assert!((m.trim_state[state::Q] / qt - 1.0).abs() < 1e-3);
-    // Thrust balances the drag X_0 (thrust along x, drag along x too at this small alpha).
+    // Along body x (u' = 0): thrust = drag X_0 + gravity's component g sin(theta) + the transport
+    // term q w (q = -V / (R + h), w = V sin(alpha)).
     let th = m.trim_input[0];
-    assert!((th * 20.0 / 15.0 - 1.0).abs() < 2e-3, "throttle {th}");
+    let e = &m.data.earth;
+    let rh = e.radius + m.data.trim.h;
+    let g = e.gravity * (e.radius / rh).powi(2);
+    let (v, a) = (m.data.trim.v, m.data.trim.alpha);
+    let t_want = 15.0 + g * m.data.trim.theta.sin() + (-v / rh) * v * a.sin();
+    assert!((th * 20.0 / t_want - 1.0).abs() < 1e-9, "throttle {th}");
 }
 
 #[test]
