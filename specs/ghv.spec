@@ -281,34 +281,58 @@ scenario turn_roll_limited "Fig. 4-30: 30 deg heading command, adaptive, uncerta
 }
 
 # --------------------------------------------------------------------------------- vehicle data
-# What the thesis gives for the nonlinear evaluation model. No aerodynamic/propulsion deck here:
-# the AFRL tables are not public, and a later issue adds a dimensional-derivative deck anchored to
-# Appendix A (DESIGN.md 4); this block does not invent one.
+# The GHV-LIKE nonlinear evaluation model of `hac-runtime` (runtime/src/ghv), NOT the AFRL model:
+# the AFRL aerodynamic/propulsion tables and inertias are not public (DESIGN.md 4). The model reads
+# every number below (docs/spec-language.md, "Vehicle data of the GHV-like model"). Its forces and
+# moments come from the dimensional-derivative deck `aero`: body-axis forces per unit mass and
+# moments per unit principal inertia, at the trim's dynamic pressure, scaled with q_bar / q_bar_trim
+# away from it (rate terms also with V_trim / V, as p b / 2V in a coefficient). The deck's numbers
+# are Appendix A's entries minus the kinematic terms that the full equations (4.1)-(4.6) add by
+# themselves, so that the model's numerical linearisation at trim reproduces Appendix A
+# (tests/ghv_model.rs). The zero-order lift Z_0 and pitching moment M_0 are not listed: the model
+# anchors them so that the `trim` state below is an equilibrium.
 vehicle ghv {
+  # Trim and Earth, as parameters so that the deck's derivations below can use them.
+  param V_eq = 5866 ft/s               # Table 4.5
+  param alpha_eq = -0.59 deg           # Table 4.5
+  param theta_eq = -0.59 deg           # Table 4.5 (level: gamma = theta - alpha = 0)
+  param h_eq = 80000 ft                # Table 4.5
+  param R_E = 20925646 ft              # WGS-84 equatorial radius (ours: the thesis's sphere is not sized)
+  param g_0 = 32.174 ft/s^2            # standard gravity at the surface
+  param I_xx = 20 slug*ft^2            # ASSUMED, see inertia below
+  param I_yy = 550 slug*ft^2
+  param I_zz = 570 slug*ft^2
+  # Steady level flight north along the equator: the body pitches nose down at the transport rate
+  # q_eq = -V / (R + h) and gravity at altitude is g_0 (R / (R + h))^2.
+  param q_eq = -V_eq / (R_E + h_eq)
+  param g_eq = g_0 * (R_E / (R_E + h_eq))^2
+
   mass = 1220.3 lbm                    # Table 4.1, gross weight (= 37.93 slug)
-  empty_mass = 993.3 lbm               # Table 4.1, empty weight (not used by the design)
-  geometry {
-    length = 175.9 in                  # Table 4.1
-    span = 58.6 in                     # Table 4.1
-    nose_diameter = 11.0 in            # Table 4.1
-    tail_diameter = 18.8 in            # Table 4.1
+  empty_mass = 993.3 lbm               # Table 4.1, empty weight (not used by the model)
+  geometry {                           # Table 4.1 (not used by the model: the deck is dimensional)
+    length = 175.9 in
+    span = 58.6 in
+    nose_diameter = 11.0 in
+    tail_diameter = 18.8 in
   }
   # Not public (THESIS-NOTES D): slender-body estimates, our ASSUMPTIONS (DESIGN.md 4). The CG case's
   # severity scales with 1/Iyy and 1/Izz. J_xy = J_yz = 0 by symmetry (Sec. 4.2.1).
   inertia {
-    Ixx = 20 slug*ft^2
-    Iyy = 550 slug*ft^2
-    Izz = 570 slug*ft^2
+    Ixx = I_xx
+    Iyy = I_yy
+    Izz = I_zz
     Ixz = 0 slug*ft^2
   }
   # Table 4.5: steady level cruise (gamma = theta - alpha = 0). Heading, latitude and longitude are
-  # not given ("insignificant", Sec. 4.3): 0 is ours.
+  # not given ("insignificant", Sec. 4.3): heading north on the equator is ours (the Earth's rotation
+  # is then along the velocity: no Coriolis force at trim). p, q, r are the rates relative to the
+  # vehicle-carried frame (zero: steady); the absolute rates follow from (4.5).
   trim {
-    V = 5866 ft/s
-    alpha = -0.59 deg
+    V = V_eq
+    alpha = alpha_eq
     q = 0 deg/s
-    theta = -0.59 deg
-    h = 80000 ft
+    theta = theta_eq
+    h = h_eq
     beta = 0 deg
     p = 0 deg/s
     r = 0 deg/s
@@ -316,12 +340,20 @@ vehicle ghv {
     psi = 0 deg
     latitude = 0 deg
     longitude = 0 deg
+    elevator = 0 deg                   # ours: not given; Z_0 and M_0 are anchored to it
+    aileron = 0 deg                    # symmetry
+    rudder = 0 deg                     # symmetry
   }
-  # Sec. 4.1 and 4.3: the flight condition, for the model to check its atmosphere and trim against
+  # Sec. 4.1 and 4.3: the flight condition; the model checks its atmosphere against it (1 %)
   # (Mach 6, not the caption's 5: THESIS-NOTES D).
   condition {
     mach = 6.0
     dynamic_pressure = 1474 psf
+  }
+  earth {
+    radius = R_E
+    rotation_rate = 7.2921159e-5 rad/s # sidereal rate
+    gravity = g_0
   }
   # Table 4.4: second-order actuators with rate and deflection limits on all four surfaces
   # (Fig. 4-10): G_cs(s) = omega_n^2 / (s^2 + 2 zeta omega_n s + omega_n^2).
@@ -342,4 +374,49 @@ vehicle ghv {
                 0, 1/2, 1/2,  0,   0;
                 0, 1/2, -1/2, 0,   0;
                 0, 0,   0,    1/2, 1/2]
+  # Thrust along body x, proportional to throttle and to rho / rho_trim (air-breathing mass flow;
+  # ours), independent of speed.
+  propulsion {
+    X_throttle = 16.7465 / cos(alpha_eq)     # A.1.1: B_p = X_uth cos(alpha_eq), ft/s^2 per unit throttle
+  }
+  # Deck: <force or moment>_<variable>. Variables: alpha (as alpha - alpha_trim), beta, p, q, r
+  # (rad/s, relative to the air), elevator, aileron, rudder (U of (4.9), rad); 0 = value at trim.
+  # Derivatives not listed are zero.
+  aero {
+    # A.1.1 X_V = -0.0058: with the aerodynamic force ~ q_bar ~ V^2 and the thrust independent of
+    # V, V' = (aero force along V)/m gives X_V = 2 (cos(alpha) X_0 + sin(alpha) Z_0) / V, with the
+    # lift Z_0 = V^2 cos(alpha) / (R + h) - g cos(theta) that the anchor will find. So X_0 (the
+    # body-axis drag at trim, ~ 657 lbf) is:
+    X_0 = (-0.0058 / (1 s) * V_eq / 2 - sin(alpha_eq) * (V_eq^2 * cos(alpha_eq) / (R_E + h_eq) - g_eq * cos(theta_eq))) / cos(alpha_eq)
+    # A.2.1 A_p(1,1) = -0.2398 = alpha'/alpha = cos(alpha) Z_alpha / V (Z_alpha_dot = 0).
+    Z_alpha = -0.2398 * V_eq / cos(alpha_eq)
+    # A.2.1 A_p(1,2) = 1.0000 = 1 + Z_q / V: Z_q = 0.
+    # A.2.1 B_p(1) = -0.0001 (one significant digit, THESIS-NOTES D) = cos(alpha) Z_elv / V.
+    Z_elevator = -0.0001 * V_eq / cos(alpha_eq)
+    M_alpha = 4.5689                   # A.2.1 A_p(2,1), 1/s^2 (M_alpha_dot = 0)
+    M_q = -0.1189                      # A.2.1 A_p(2,2), 1/s
+    M_elevator = -0.1856               # A.2.1 B_p(2), 1/s^2 per rad
+    # A.3.1 A_p(1,1) = -0.0697 = Y_beta / V.
+    Y_beta = -0.0697 * V_eq
+    # A.3.1 A_p(1,2) = -0.0104 = (w + Y_p) / V = sin(alpha) + Y_p / V: the printed entry is
+    # almost all body-axis kinematics (sin(alpha_eq) = -0.0103).
+    Y_p = (-0.0104 - sin(alpha_eq)) * V_eq
+    # A.3.1 A_p(1,3) = -1.0000 = -cos(alpha) + Y_r / V = -0.99995 + Y_r / V: Y_r = 0 to the printed digits.
+    # A.3.1 B_p(1,:) = [0, 0.0002] (the 0.0002 to one significant digit).
+    Y_rudder = 0.0002 * V_eq
+    L_beta = -1336.7                   # A.3.1 A_p(2,1), 1/s^2
+    L_p = -2.026                       # A.3.1 A_p(2,2), 1/s
+    # A.3.1 A_p(2,3) = -0.0075 = L_r + (Iyy - Izz) q_eq / Ixx (inertia coupling of (4.3) at the
+    # transport rate, +2.8e-4, 4 % of the entry).
+    L_r = -0.0075 - (I_yy - I_zz) * q_eq / I_xx
+    L_aileron = -8.0424                # A.3.1 B_p(2,1)
+    L_rudder = 10.325                  # A.3.1 B_p(2,2)
+    N_beta = 2.0689                    # A.3.1 A_p(3,1) (Ixz = 0: no primed-derivative mixing)
+    # A.3.1 A_p(3,2) = -0.0015 = N_p + (Ixx - Iyy) q_eq / Izz (inertia coupling, +2.6e-4: 17 % of
+    # the entry, so it must be taken out).
+    N_p = -0.0015 - (I_xx - I_yy) * q_eq / I_zz
+    N_r = -0.0531                      # A.3.1 A_p(3,3)
+    N_aileron = 0.0317                 # A.3.1 B_p(3,1)
+    N_rudder = -0.2848                 # A.3.1 B_p(3,2)
+  }
 }

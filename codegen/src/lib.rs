@@ -4,3 +4,4 @@
 pub mod numeric;
 pub mod runtime_data;
 pub mod synth;
+pub mod vehicle_data;

@@ -67,7 +67,11 @@ mod tests {
             let k4 = f(p + dt * k3[0], r + dt * k3[1]);
             p += dt / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]);
             r += dt / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]);
-            out.push((k as f64 * dt, surface_output(&a, p), r.clamp(-a.rate_limit, a.rate_limit)));
+            out.push((
+                k as f64 * dt,
+                surface_output(&a, p),
+                r.clamp(-a.rate_limit, a.rate_limit),
+            ));
         }
         out
     }
@@ -79,14 +83,17 @@ mod tests {
     fn small_step_is_second_order() {
         let s = 0.1 * DEG;
         let tr = fly(s, 0.2);
-        let (tp, peak, _) = tr
-            .iter()
-            .copied()
-            .fold((0.0, f64::MIN, 0.0), |m, x| if x.1 > m.1 { x } else { m });
+        let (tp, peak, _) =
+            tr.iter()
+                .copied()
+                .fold((0.0, f64::MIN, 0.0), |m, x| if x.1 > m.1 { x } else { m });
         let overshoot = peak / s - 1.0;
         let z: f64 = 0.7;
         let want = (-z * std::f64::consts::PI / (1.0 - z * z).sqrt()).exp();
-        assert!((overshoot - want).abs() < 1e-3, "overshoot {overshoot} vs {want}");
+        assert!(
+            (overshoot - want).abs() < 1e-3,
+            "overshoot {overshoot} vs {want}"
+        );
         let tp_want = std::f64::consts::PI / (150.0 * (1.0 - z * z).sqrt());
         assert!((tp - tp_want).abs() < 2e-4, "t_peak {tp} vs {tp_want}");
         assert!((tr.last().unwrap().1 - s).abs() < 1e-6 * s);

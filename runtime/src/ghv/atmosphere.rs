@@ -185,8 +185,16 @@ mod tests {
         // constant molecular weight (28.96 instead of the standard's ~28.4 at 100 km) leaves a
         // few per cent: 5 % is the tolerance we claim for this part.
         let a = air(100_000.0, si).unwrap();
-        assert!(rel(a.temperature, 195.08) < 2e-3, "T(100 km) = {}", a.temperature);
-        assert!(rel(a.density, 5.604e-7) < 0.05, "rho(100 km) = {}", a.density);
+        assert!(
+            rel(a.temperature, 195.08) < 2e-3,
+            "T(100 km) = {}",
+            a.temperature
+        );
+        assert!(
+            rel(a.density, 5.604e-7) < 0.05,
+            "rho(100 km) = {}",
+            a.density
+        );
         assert!(air(100_001.0, si).is_err());
         assert!(air(-1.0, si).is_err());
         assert!(air(f64::NAN, si).is_err());
@@ -199,12 +207,21 @@ mod tests {
     fn ghv_condition_in_us_units() {
         let a = air(80_000.0, Units::US).unwrap();
         assert!(rel(a.density, 8.5735e-5) < 2e-3, "rho = {}", a.density);
-        assert!(rel(a.speed_of_sound, 977.6) < 1e-3, "a = {}", a.speed_of_sound);
+        assert!(
+            rel(a.speed_of_sound, 977.6) < 1e-3,
+            "a = {}",
+            a.speed_of_sound
+        );
         let q = 0.5 * a.density * 5866.0_f64.powi(2);
         assert!(rel(q, 1474.0) < 2e-3, "q_bar = {q}");
         assert!(rel(5866.0 / a.speed_of_sound, 6.0) < 2e-3);
         // SI and US agree.
         let b = air(80_000.0 * 0.3048, Units::SI).unwrap();
-        assert!(rel(a.density, b.density * 0.3048_f64.powi(3) / 14.593_902_937_206_364) < 1e-12);
+        assert!(
+            rel(
+                a.density,
+                b.density * 0.3048_f64.powi(3) / 14.593_902_937_206_364
+            ) < 1e-12
+        );
     }
 }

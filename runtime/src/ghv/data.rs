@@ -194,7 +194,9 @@ impl VehicleData {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(DataCheckError(format!("{name} = {v} must be finite and positive")))
+                Err(DataCheckError(format!(
+                    "{name} = {v} must be finite and positive"
+                )))
             }
         };
         pos("mass", self.mass)?;
@@ -202,7 +204,8 @@ impl VehicleData {
         pos("inertia.Iyy", self.inertia.iyy)?;
         pos("inertia.Izz", self.inertia.izz)?;
         let i = &self.inertia;
-        if !(i.ixx * i.izz - i.ixz * i.ixz > 0.0) {
+        let det = i.ixx * i.izz - i.ixz * i.ixz;
+        if det.is_nan() || det <= 0.0 {
             return Err(DataCheckError(
                 "inertia: Ixx Izz - Ixz^2 must be positive".into(),
             ));
@@ -210,7 +213,10 @@ impl VehicleData {
         pos("earth.radius", self.earth.radius)?;
         pos("earth.gravity", self.earth.gravity)?;
         pos("trim.V", self.trim.v)?;
-        pos("actuators.deflection_limit", self.actuators.deflection_limit)?;
+        pos(
+            "actuators.deflection_limit",
+            self.actuators.deflection_limit,
+        )?;
         pos("actuators.rate_limit", self.actuators.rate_limit)?;
         pos("actuators.zeta", self.actuators.zeta)?;
         pos("actuators.omega_n", self.actuators.omega_n)?;
@@ -230,7 +236,9 @@ impl VehicleData {
             .chain(self.allocation.iter().flatten());
         for v in all {
             if !v.is_finite() {
-                return Err(DataCheckError("a deck or allocation entry is not finite".into()));
+                return Err(DataCheckError(
+                    "a deck or allocation entry is not finite".into(),
+                ));
             }
         }
         for s in self.trim.surfaces {

@@ -108,7 +108,8 @@ pub fn modal_analysis(a: &DMatrix<f64>, names: &[&str]) -> Result<ModalAnalysis,
     }
     let mut balanced = a.clone();
     balance_parlett_reinsch(&mut balanced);
-    let schur = Schur::try_new(balanced, f64::EPSILON, 1000 + 100 * n).ok_or(ModalError::Eigenvalues)?;
+    let schur =
+        Schur::try_new(balanced, f64::EPSILON, 1000 + 100 * n).ok_or(ModalError::Eigenvalues)?;
     let mut ev: Vec<Complex<f64>> = schur.complex_eigenvalues().iter().copied().collect();
     ev.sort_by(|x, y| x.re.total_cmp(&y.re).then(x.im.total_cmp(&y.im)));
     let ac: DMatrix<Complex<f64>> = a.map(|v| Complex::new(v, 0.0));
@@ -262,7 +263,11 @@ mod tests {
         let m = modal_analysis(&a, &["V", "p", "phi"]).unwrap();
         // Eigenvalues sorted -3, -2, -1: the columns are phi, p, V.
         let want = DMatrix::from_row_slice(3, 3, &[0.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0]);
-        assert!((m.sensitivity.clone() - want).abs().max() < 1e-12, "{}", m.sensitivity);
+        assert!(
+            (m.sensitivity.clone() - want).abs().max() < 1e-12,
+            "{}",
+            m.sensitivity
+        );
         assert_eq!(m.modes.len(), 3);
         assert_eq!(m.modes[0].kind, ModeKind::Spiral); // phi alone, -3
         assert_eq!(m.modes[1].kind, ModeKind::Roll); // p alone, -2

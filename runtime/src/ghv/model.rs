@@ -178,7 +178,11 @@ impl GhvModel {
     /// clamp keeps the derivative finite instead of failing inside an integrator step.
     pub fn air(&self, h: f64) -> Air {
         let max = MAX_ALTITUDE_M / self.data.units.length_m;
-        let hc = if h.is_finite() { h.clamp(0.0, max) } else { 0.0 };
+        let hc = if h.is_finite() {
+            h.clamp(0.0, max)
+        } else {
+            0.0
+        };
         atmosphere::air(hc, self.data.units).unwrap_or(Air {
             density: self.rho_trim,
             pressure: 0.0,
@@ -190,11 +194,7 @@ impl GhvModel {
     /// Body velocity relative to the air from (V, alpha, beta).
     fn body_velocity(x: &[f64]) -> Vector3<f64> {
         let (v, a, b) = (x[state::V], x[state::ALPHA], x[state::BETA]);
-        Vector3::new(
-            v * a.cos() * b.cos(),
-            v * b.sin(),
-            v * a.sin() * b.cos(),
-        )
+        Vector3::new(v * a.cos() * b.cos(), v * b.sin(), v * a.sin() * b.cos())
     }
 
     /// Earth rotation in body axes.
@@ -212,8 +212,8 @@ impl GhvModel {
         let air = self.air(x[state::H]);
         let v = x[state::V];
         let rbv = r_bv(x[state::PHI], x[state::THETA], x[state::PSI]);
-        let w_rel = Vector3::new(x[state::P], x[state::Q], x[state::R])
-            - self.earth_rate_body(x, &rbv);
+        let w_rel =
+            Vector3::new(x[state::P], x[state::Q], x[state::R]) - self.earth_rate_body(x, &rbv);
         let s = 0.5 * air.density * v * v / self.q_bar_trim;
         let sr = s * t.v / v;
         let se = s * un.surface_effectiveness;

@@ -84,8 +84,16 @@ impl GhvPlant {
                     ))
                 })
             };
-            let inner = s.inner_states.iter().map(find).collect::<Result<Vec<_>, _>>()?;
-            let outer = s.outer_states.iter().map(find).collect::<Result<Vec<_>, _>>()?;
+            let inner = s
+                .inner_states
+                .iter()
+                .map(find)
+                .collect::<Result<Vec<_>, _>>()?;
+            let outer = s
+                .outer_states
+                .iter()
+                .map(find)
+                .collect::<Result<Vec<_>, _>>()?;
             for i in &s.inputs {
                 let k = INPUT_NAMES.iter().position(|n| n == i).ok_or_else(|| {
                     PlantError(format!(
@@ -285,9 +293,17 @@ impl Plant for GhvPlant {
                     }
                     Ok(())
                 };
-                set(&mut u.surface_effectiveness, surface_effectiveness, "surface_effectiveness")?;
+                set(
+                    &mut u.surface_effectiveness,
+                    surface_effectiveness,
+                    "surface_effectiveness",
+                )?;
                 set(&mut u.cg_shift_aft, cg_shift_aft, "cg_shift_aft")?;
-                set(&mut u.roll_moment_scale, roll_moment_scale, "roll_moment_scale")?;
+                set(
+                    &mut u.roll_moment_scale,
+                    roll_moment_scale,
+                    "roll_moment_scale",
+                )?;
                 set(&mut u.cl_beta_scale, cl_beta_scale, "cl_beta_scale")?;
                 self.model.uncertainty = u;
                 Ok(())

@@ -82,8 +82,18 @@ fn signals() -> Vec<SubsystemSignals> {
     };
     vec![
         s("velocity", &["V"], &[], &["throttle"]),
-        s("longitudinal", &["alpha", "q"], &["theta", "h"], &["elevator"]),
-        s("lateral", &["beta", "p", "r"], &["phi", "psi"], &["aileron", "rudder"]),
+        s(
+            "longitudinal",
+            &["alpha", "q"],
+            &["theta", "h"],
+            &["elevator"],
+        ),
+        s(
+            "lateral",
+            &["beta", "p", "r"],
+            &["phi", "psi"],
+            &["aileron", "rudder"],
+        ),
     ]
 }
 
@@ -105,7 +115,12 @@ fn anchored_trim_is_an_equilibrium_at_the_spec_state() {
     // Every derivative except the navigation ones (cruise moves north) vanishes to 1e-10 of its
     // terms: the Newton tolerance is 1e-11 and this leaves a decade for the rate recomputation.
     for i in 0..10 {
-        assert!((dx[i] / sc[i]).abs() < 1e-10, "{}' = {}", state::NAMES[i], dx[i]);
+        assert!(
+            (dx[i] / sc[i]).abs() < 1e-10,
+            "{}' = {}",
+            state::NAMES[i],
+            dx[i]
+        );
     }
     // Heading north on the equator: latitude' = V cos(gamma) / (R + h), longitude' = 0.
     let lat_rate = m.data.trim.v / (m.data.earth.radius + m.data.trim.h);
@@ -116,7 +131,11 @@ fn anchored_trim_is_an_equilibrium_at_the_spec_state() {
     assert!(m.trim_state[state::BETA].abs() < 1e-9);
     // The Earth's rotation leaves a gyroscopic yawing moment (Ixx - Iyy) p q ~ 1e-8 rad/s^2 to
     // trim (p ~ w_E, q ~ V / R): surfaces of order 1e-7 rad, none at the 1e-6 level.
-    assert!(m.trim_input[1..].iter().all(|s| s.abs() < 1e-6), "{:?}", m.trim_input);
+    assert!(
+        m.trim_input[1..].iter().all(|s| s.abs() < 1e-6),
+        "{:?}",
+        m.trim_input
+    );
     // The absolute pitch rate is the transport rate: nose down at V / (R + h) to follow the
     // curvature (the Earth's rotation is along the velocity, heading north on the equator).
     let qt = -m.data.trim.v / (m.data.earth.radius + m.data.trim.h);
@@ -187,7 +206,11 @@ fn linearisation_returns_the_deck_derivatives() {
     let z0 = m.data.deck.coef[row::Z][col::ZERO];
     assert!(z0 < -30.0 && z0 > -32.174, "Z_0 = {z0}");
     let xv = 2.0 * (ca * -15.0 + sa * z0) / 5000.0;
-    assert!(close(l.a[(state::V, state::V)], xv, 1e-6), "{}", l.a[(state::V, state::V)]);
+    assert!(
+        close(l.a[(state::V, state::V)], xv, 1e-6),
+        "{}",
+        l.a[(state::V, state::V)]
+    );
 }
 
 #[test]
@@ -259,7 +282,12 @@ fn plant_starts_in_equilibrium_and_reports_perturbations() {
     p.derivative(&x0, &[0.0; 4], &mut dx);
     let sc = scales(&m);
     for i in 0..10 {
-        assert!((dx[i] / sc[i]).abs() < 1e-10, "{}' = {}", state::NAMES[i], dx[i]);
+        assert!(
+            (dx[i] / sc[i]).abs() < 1e-10,
+            "{}' = {}",
+            state::NAMES[i],
+            dx[i]
+        );
     }
     assert!(dx[12..].iter().all(|v| v.abs() < 1e-12), "{:?}", &dx[12..]);
     let (mut xp, mut xg) = ([1.0; 3], [1.0; 2]);
@@ -299,7 +327,10 @@ fn plant_refuses_bad_names_and_linear_events() {
     assert!(e.0.contains("already driven"), "{e}");
     let mut bad = signals();
     bad[0].inputs[0] = "canard".into();
-    assert!(GhvPlant::new(m.clone(), &bad).unwrap_err().0.contains("canard"));
+    assert!(GhvPlant::new(m.clone(), &bad)
+        .unwrap_err()
+        .0
+        .contains("canard"));
     let mut p = GhvPlant::new(m, &signals()).unwrap();
     let lin = PlantEvent::LinearUncertainty {
         subsystem: 0,
@@ -315,7 +346,10 @@ fn plant_refuses_bad_names_and_linear_events() {
     };
     p.apply(&ev).unwrap();
     let u = p.model().uncertainty;
-    assert_eq!((u.surface_effectiveness, u.cg_shift_aft, u.roll_moment_scale), (0.2, 0.0, 0.1));
+    assert_eq!(
+        (u.surface_effectiveness, u.cg_shift_aft, u.roll_moment_scale),
+        (0.2, 0.0, 0.1)
+    );
     let nan = PlantEvent::Physical {
         surface_effectiveness: None,
         cg_shift_aft: Some(f64::NAN),

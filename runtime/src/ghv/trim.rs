@@ -135,13 +135,14 @@ fn newton(
             }
         }
         let rhs = DVector::from_iterator(n, r.iter().zip(scales).map(|(a, s)| -a / s));
-        let dz = jac
-            .lu()
-            .solve(&rhs)
-            .ok_or(TrimError::Singular { what })?;
+        let dz = jac.lu().solve(&rhs).ok_or(TrimError::Singular { what })?;
         let mut lambda = 1.0;
         loop {
-            let zt: Vec<f64> = z.iter().zip(dz.iter()).map(|(a, b)| a + lambda * b).collect();
+            let zt: Vec<f64> = z
+                .iter()
+                .zip(dz.iter())
+                .map(|(a, b)| a + lambda * b)
+                .collect();
             let rt = f(&zt);
             let rtn = norm(&rt);
             if rtn.is_finite() && (rtn < rn || lambda < 1e-3) {
@@ -234,13 +235,7 @@ pub fn solve(m: &GhvModel, guess: &TrimGuess) -> Result<TrimSolution, TrimError>
         g0.input[3],
     ];
     let steps = [1e-7, 1e-7, 1e-7, 1e-6, 1e-6, 1e-6, 1e-6];
-    let (z, iterations, residual) = newton(
-        "trim",
-        z0,
-        &steps,
-        &residual_scales(m),
-        eval,
-    )?;
+    let (z, iterations, residual) = newton("trim", z0, &steps, &residual_scales(m), eval)?;
     let (x, u) = build(&z);
     let lim = m.data.actuators.deflection_limit;
     if u[1..].iter().any(|s| s.abs() > lim) {
