@@ -7,5 +7,6 @@ pub use hac_codegen as codegen;
 pub use hac_dsl as dsl;
 pub use hac_runtime as runtime;
 
+pub mod analyze;
 pub mod check;
 pub mod synth_report;
