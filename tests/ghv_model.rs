@@ -125,8 +125,8 @@ fn trim_solver_converges_from_a_poor_guess() {
     let mut g = hac_runtime::ghv::TrimGuess::from_data(&m.data, 0.3);
     g.state[state::ALPHA] = 2.0 * DEG;
     g.state[state::THETA] = 3.0 * DEG;
-    g.state[state::BETA] = -1.0 * DEG;
-    g.input = [0.3, 2.0 * DEG, 1.0 * DEG, -1.0 * DEG];
+    g.state[state::BETA] = -DEG;
+    g.input = [0.3, 2.0 * DEG, DEG, -DEG];
     let s = hac_runtime::ghv::trim::solve(&m, &g).unwrap();
     assert!(s.iterations <= 20, "{} iterations", s.iterations);
     for i in 0..state::N {
