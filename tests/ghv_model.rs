@@ -387,7 +387,7 @@ fn plant_maps_the_spec_subsystems_by_name() {
 /// Tables 4.2/4.3: eigenvalues and dominant states of the truncated linearisation (4.10).
 /// Compared: the mode set and classification, stability, dominant states, and the eigenvalues
 /// where the GHV-like model's anchor is the same data (Appendix A): short period, roll, dutch
-/// roll, spiral within 10 % (measured: 3.5 %, 2.3 %, 4.5 % / 0 %, 8.8 %). Differences,
+/// roll, spiral within 10 % (measured: 3.5 % / 3.7 %, 2.3 %, 4.5 % / 0.1 %, 8.8 %). Differences,
 /// documented rather than asserted equal: the velocity mode is -0.0056 here (the Appendix's own
 /// X_V = -0.0058) vs Table 4.2's -0.0039 (the thesis's table and Appendix disagree); the phugoid
 /// is -0.0002 +- 0.039j vs 0 +- 0.12j, and theta and h dominate it without Table 4.2's alpha
