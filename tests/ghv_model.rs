@@ -506,3 +506,65 @@ fn vehicle_errors_name_the_key() {
         Err(VehicleError::NoVehicle)
     ));
 }
+
+/// RK4 at the engine's hold (1 ms), inputs held: what the scenario engine will do.
+fn fly_open_loop(p: &hac_runtime::ghv::GhvPlant, u: &[f64], t_end: f64) -> Vec<Vec<f64>> {
+    let n = p.state_len();
+    let dt = 1e-3;
+    let mut x = p.initial_state();
+    let mut out = vec![x.clone()];
+    let f = |x: &[f64]| {
+        let mut d = vec![0.0; n];
+        p.derivative(x, u, &mut d);
+        d
+    };
+    let add = |x: &[f64], k: &[f64], h: f64| -> Vec<f64> {
+        x.iter().zip(k).map(|(a, b)| a + h * b).collect()
+    };
+    for _ in 0..(t_end / dt).round() as usize {
+        let k1 = f(&x);
+        let k2 = f(&add(&x, &k1, dt / 2.0));
+        let k3 = f(&add(&x, &k2, dt / 2.0));
+        let k4 = f(&add(&x, &k3, dt));
+        for i in 0..n {
+            x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        }
+        out.push(x.clone());
+    }
+    out
+}
+
+/// Flown open loop from trim the model stays at trim (the unstable short period, +1.96 1/s,
+/// grows the 1e-10-level trim residual by e^4 in 2 s: still far below 1e-6 rad); the CG case
+/// switched on at trim pitches the vehicle up at once (q' = 0.7 ft x lift / Iyy = 1.46 rad/s^2),
+/// which no elevator of this deck can hold (|M_elv| x 30 deg = 0.097 rad/s^2 nominal): the
+/// uncertain scenarios start from this.
+#[test]
+fn open_loop_flight_holds_trim_and_the_cg_case_pitches_up() {
+    let p = plant();
+    let tr = fly_open_loop(&p, &[0.0; 4], 2.0);
+    let x0 = &tr[0];
+    for x in &tr {
+        assert!((x[state::ALPHA] - x0[state::ALPHA]).abs() < 1e-6);
+        assert!((x[state::BETA] - x0[state::BETA]).abs() < 1e-6);
+        assert!((x[state::V] - x0[state::V]).abs() < 1e-3);
+    }
+    let mut pc = p.clone();
+    pc.apply(&physical(None, Some(0.7), None, None)).unwrap();
+    let tr = fly_open_loop(&pc, &[0.0; 4], 0.5);
+    // After 10 ms, before the now +8.3 1/s short period adds more than ~0.5 %.
+    let q01 = tr[10][state::Q] - x0[state::Q];
+    assert!(
+        (q01 / 0.01 / 1.462 - 1.0).abs() < 0.01,
+        "q after 10 ms: {q01}"
+    );
+    assert!(tr.last().unwrap()[state::ALPHA] - x0[state::ALPHA] > 2.0 * DEG);
+    // Full nose-down elevator (command beyond the limit): the surfaces stop at 30 deg.
+    let tr = fly_open_loop(&p, &[0.0, 1.0, 0.0, 0.0], 0.5);
+    let pos = hac_runtime::ghv::plant::SURFACE_POS;
+    let lim = 30.0 * DEG;
+    assert!(tr
+        .iter()
+        .all(|x| x[pos] <= lim + 1e-9 && x[pos + 1] <= lim + 1e-9));
+    assert!((tr.last().unwrap()[pos] - lim).abs() < 1e-6);
+}
