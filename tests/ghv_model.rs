@@ -559,12 +559,15 @@ fn open_loop_flight_holds_trim_and_the_cg_case_pitches_up() {
         "q after 10 ms: {q01}"
     );
     assert!(tr.last().unwrap()[state::ALPHA] - x0[state::ALPHA] > 2.0 * DEG);
-    // Full nose-down elevator (command beyond the limit): the surfaces stop at 30 deg.
+    // Full elevator (command beyond the limit): the aerodynamics sees at most 30 deg. The
+    // position state itself may overshoot within one RK4 step (the integrator is held only where
+    // a stage finds it at the limit): by at most rate limit x step = 0.1 deg.
     let tr = fly_open_loop(&p, &[0.0, 1.0, 0.0, 0.0], 0.5);
     let pos = hac_runtime::ghv::plant::SURFACE_POS;
     let lim = 30.0 * DEG;
+    assert!(tr.iter().all(|x| p.effective_u(x)[1] <= lim + 1e-12));
     assert!(tr
         .iter()
-        .all(|x| x[pos] <= lim + 1e-9 && x[pos + 1] <= lim + 1e-9));
-    assert!((tr.last().unwrap()[pos] - lim).abs() < 1e-6);
+        .all(|x| x[pos] <= lim + 0.1 * DEG && x[pos + 1] <= lim + 0.1 * DEG));
+    assert!((p.effective_u(tr.last().unwrap())[1] - lim).abs() < 1e-12);
 }
