@@ -7,6 +7,7 @@ pub use hac_codegen as codegen;
 pub use hac_dsl as dsl;
 pub use hac_runtime as runtime;
 
+pub mod analyze;
 pub mod check;
 pub mod plot;
 pub mod report;

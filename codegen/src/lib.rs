@@ -7,5 +7,6 @@ pub mod numeric;
 pub mod runtime_data;
 pub mod scenario_data;
 pub mod synth;
+pub mod vehicle_data;
 
 pub use emit::Builder;
