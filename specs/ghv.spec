@@ -18,6 +18,15 @@
 title "Generic Hypersonic Vehicle (Wiese 2016, Ch. 4 and Appendix A)"
 units us
 
+# Appendix A's input columns (B_w, B_p, and so the control derivatives of the vehicle deck) are
+# read as PER DEGREE of surface deflection, with the states in rad (the A matrices' kinematic
+# entries, e.g. -5866 and g cos(gamma)/V, fix the states to rad). Per rad, the elevator could
+# pitch the vehicle at most 0.1856 * 0.52 = 0.097 rad/s^2 at its 30 deg limit, and the printed
+# x_e gain (-412.31, reproduced) would ask ~230 deg of elevator for the 2 deg/s doublet of
+# Fig. 4-11; per degree it asks ~4 deg, and full deflection gives 5.6 rad/s^2. The thesis does
+# not state the unit (THESIS-NOTES D lists the data as printed): this reading is ours.
+const per_deg = 180/pi                 # per degree of deflection, in per rad
+
 # ------------------------------------------------------------------------------------ velocity
 subsystem velocity {
   # A.1 and Sec. 4.4.2: x_p = V_T, u = throttle, y_p = z_p = V_T; (1.8), no outer loop.
@@ -54,7 +63,7 @@ subsystem longitudinal {
            4.5689, -0.1189,  0,    0;
            0,       1,       0,    0;
        -5866,       0,    5866,    0]                  # A.2.1 as printed; B_gd (inner rows, outer columns) is zero
-  B_w = [-0.0001; -0.1856; 0; 0]                       # A.2.1 (Z_de/V printed to one significant digit: THESIS-NOTES D)
+  B_w = [-0.0001; -0.1856; 0; 0] * per_deg             # A.2.1, per deg (see the top) (Z_de/V printed to one significant digit: THESIS-NOTES D)
   # A.2.1 prints C_w = [0 1 0 0] (q only). Rows of C_w are the measured outputs, and the outer
   # loop needs h measured (Sec. 4.4.2: y_g = h, "the altitude is measurable but the pitch angle is
   # not"), so the h row is added: row 1 measures q (inner loop), row 2 h (outer loop).
@@ -71,7 +80,7 @@ subsystem longitudinal {
     # printed X22 = 318660 is admissible (strictly) for Psi_max up to about 1.4e4.
     uncertainty { sign_Lambda = [1]  Psi_max = 1000 }
     inner {
-      Q = diag(0, 10, 170)  R = 0.001                  # A.2.2, on [alpha, q, x_e]
+      Q = diag(0, 10, 170)  R = 0.001 * per_deg^2       # A.2.2, on [alpha, q, x_e]; R per deg^2 of elevator (see the top)
       X = [1, 1; 1, 318660]                            # A.2.2
       objective = min_norm
       Gamma = 1e5                                      # not printed (THESIS-NOTES C): ours, regressor in rad; to be tuned
@@ -80,7 +89,11 @@ subsystem longitudinal {
     }
     outer {
       # Forward-loop state [x_m (alpha, q, x_e); x_gm (theta, h); x_fm (1)]: 6 weights as printed.
-      Q = diag(1, 1, 1, 1, 1, 1000)  R = 1e6           # A.2.2
+      # A.2.2 prints Q = diag(1, 1, 1, 1, 1, 1000), R = 1e6. With them our design climbs 1000 ft
+      # at alpha 51 deg and q 129 deg/s on the linear model (the printed gains do not reproduce,
+      # THESIS-NOTES D, so there is no printed loop to match). Ours, for the smooth climb of
+      # Fig. 4-15 (linear model: alpha 1.9 deg, q 1.1 deg/s, elevator 0.85 deg):
+      Q = diag(1, 1, 1, 1, 1, 10)  R = 1e10
       X_D = [1, 3.6957e-13; 3.6957e-13, 10]            # A.2.2; B_d = 0, so the user's X_D is kept (THESIS-NOTES A)
       P_Lambda = diag(0.01, 1)                         # A.2.2
       Q_g = auto                                       # not printed (THESIS-NOTES C)
@@ -102,7 +115,7 @@ subsystem lateral {
               2.0689, -0.0015, -0.0531]                # A.3.1
   B_p  = [ 0,       0.0002;
           -8.0424, 10.325;
-           0.0317, -0.2848]                            # A.3.1 (Y_dr/V printed to one significant digit: THESIS-NOTES D)
+           0.0317, -0.2848] * per_deg                  # A.3.1, per deg (see the top) (Y_dr/V printed to one significant digit: THESIS-NOTES D)
   # A.3.1 prints no B_gd: read off the printed A_w (inner rows, outer columns). The 0.0053512 is
   # g cos(gamma_eq)/V of (4.18); L_phi = N_phi = 0; the 1e-12 is kept as printed.
   B_gd = [0.0053512, 1e-12;
@@ -131,7 +144,7 @@ subsystem lateral {
     # admissible for Psi_max up to about X22 |A32| / ||S_1 C|| = 2.5426e5 * 0.07232 / 6.67 ~ 2.8e3.
     uncertainty { sign_Lambda = [1, 1]  Psi_max = 1000 }
     inner {
-      Q = diag(1000, 0, 0, 1000)  R = diag(0.01, 0.01) # A.3.2, on [beta, p, r, x_e]
+      Q = diag(1000, 0, 0, 1000)  R = diag(0.01, 0.01) * per_deg^2  # A.3.2, on [beta, p, r, x_e]; per deg^2 (see the top)
       X = [1, 1; 1, 2.5426e5]                          # A.3.2
       objective = min_norm
       Gamma = 1e5                                      # not printed (THESIS-NOTES C): ours, regressor in rad; to be tuned
@@ -141,7 +154,10 @@ subsystem lateral {
       # Forward-loop state [x_m (beta, p, r, x_e); x_gm (phi, psi); x_fm (1)] is 7-dim; A.3.2
       # prints 6 weights [20 1 0 0 0 1000]: read as a zero lost before the integrator weight
       # (THESIS-NOTES D).
-      Q = diag(20, 1, 0, 0, 0, 0, 1000)  R = 0.1       # A.3.2
+      # A.3.2's [20 1 0 0 0 1000], R = 0.1 turn 5 deg at 168 deg of bank on the linear model.
+      # Ours: the integrator weight lowered to 0.01 (bank peak 29 deg; the heading is within
+      # 0.5 deg 45 s after the step: at Mach 6 the turn rate is only g tan(phi) / V).
+      Q = diag(20, 1, 0, 0, 0, 0, 0.01)  R = 0.1
       # A.3.2 prints X_D = [10.408 -6.3861; -6.3861 100]; with B_d != 0 and the corrected formula
       # it gives cond(P_g) ~ 1e22 (THESIS-NOTES A), so the synthesis chooses X_D.
       X_D = auto
@@ -392,10 +408,10 @@ vehicle ghv {
     Z_alpha = -0.2398 * V_eq / cos(alpha_eq)
     # A.2.1 A_p(1,2) = 1.0000 = 1 + Z_q / V: Z_q = 0.
     # A.2.1 B_p(1) = -0.0001 (one significant digit, THESIS-NOTES D) = cos(alpha) Z_elv / V.
-    Z_elevator = -0.0001 * V_eq / cos(alpha_eq)
+    Z_elevator = -0.0001 * per_deg * V_eq / cos(alpha_eq)
     M_alpha = 4.5689                   # A.2.1 A_p(2,1), 1/s^2 (M_alpha_dot = 0)
     M_q = -0.1189                      # A.2.1 A_p(2,2), 1/s
-    M_elevator = -0.1856               # A.2.1 B_p(2), 1/s^2 per rad
+    M_elevator = -0.1856 * per_deg     # A.2.1 B_p(2), 1/s^2 per deg, in per rad
     # A.3.1 A_p(1,1) = -0.0697 = Y_beta / V.
     Y_beta = -0.0697 * V_eq
     # A.3.1 A_p(1,2) = -0.0104 = (w + Y_p) / V = sin(alpha) + Y_p / V: the printed entry is
@@ -403,20 +419,20 @@ vehicle ghv {
     Y_p = (-0.0104 - sin(alpha_eq)) * V_eq
     # A.3.1 A_p(1,3) = -1.0000 = -cos(alpha) + Y_r / V = -0.99995 + Y_r / V: Y_r = 0 to the printed digits.
     # A.3.1 B_p(1,:) = [0, 0.0002] (the 0.0002 to one significant digit).
-    Y_rudder = 0.0002 * V_eq
+    Y_rudder = 0.0002 * per_deg * V_eq
     L_beta = -1336.7                   # A.3.1 A_p(2,1), 1/s^2
     L_p = -2.026                       # A.3.1 A_p(2,2), 1/s
     # A.3.1 A_p(2,3) = -0.0075 = L_r + (Iyy - Izz) q_eq / Ixx (inertia coupling of (4.3) at the
     # transport rate, +2.8e-4, 4 % of the entry).
     L_r = -0.0075 - (I_yy - I_zz) * q_eq / I_xx
-    L_aileron = -8.0424                # A.3.1 B_p(2,1)
-    L_rudder = 10.325                  # A.3.1 B_p(2,2)
+    L_aileron = -8.0424 * per_deg      # A.3.1 B_p(2,1), per deg
+    L_rudder = 10.325 * per_deg        # A.3.1 B_p(2,2), per deg
     N_beta = 2.0689                    # A.3.1 A_p(3,1) (Ixz = 0: no primed-derivative mixing)
     # A.3.1 A_p(3,2) = -0.0015 = N_p + (Ixx - Iyy) q_eq / Izz (inertia coupling, +2.6e-4: 17 % of
     # the entry, so it must be taken out).
     N_p = -0.0015 - (I_xx - I_yy) * q_eq / I_zz
     N_r = -0.0531                      # A.3.1 A_p(3,3)
-    N_aileron = 0.0317                 # A.3.1 B_p(3,1)
-    N_rudder = -0.2848                 # A.3.1 B_p(3,2)
+    N_aileron = 0.0317 * per_deg       # A.3.1 B_p(3,1), per deg
+    N_rudder = -0.2848 * per_deg       # A.3.1 B_p(3,2), per deg
   }
 }

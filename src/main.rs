@@ -45,6 +45,9 @@ enum Command {
         #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..))]
         every: u32,
     },
+    /// The nonlinear vehicle model of a spec: trim, linearisation against the spec's subsystems,
+    /// modes (eigenvalues, sensitivity, classification) and the uncertainty cases.
+    Analyze { spec: std::path::PathBuf },
     /// Print the generated fixed-size `no_std` controllers of a spec (the code `controller!` and
     /// the build.rs `Builder` emit), formatted; exit 1 on a spec error or a failing certificate.
     Gen { spec: std::path::PathBuf },
@@ -79,6 +82,7 @@ fn main() -> ExitCode {
         Command::Check { specs, json } => check(&specs, json),
         Command::Synth { spec, json } => synth(&spec, json),
         Command::Gen { spec } => gen(&spec),
+        Command::Analyze { spec } => analyze(&spec),
         Command::Run { spec, out, every } => run(&spec, out.as_deref(), every as usize),
         Command::Sim {
             spec,
@@ -401,6 +405,26 @@ fn gen(path: &std::path::Path) -> ExitCode {
         Err(e) => {
             // The error already reads `file:line:col: error: ...` where it has a place.
             eprintln!("{e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn analyze(path: &std::path::Path) -> ExitCode {
+    let spec = match hac_dsl::load(path) {
+        Ok(s) => s,
+        Err(e) => {
+            report(&e);
+            return ExitCode::FAILURE;
+        }
+    };
+    match hac::analyze::report(&spec) {
+        Ok(text) => {
+            print!("{text}");
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {}: {e}", path.display());
             ExitCode::FAILURE
         }
     }

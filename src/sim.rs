@@ -76,10 +76,9 @@ fn plant_for(spec: &Spec, sc: &Scenario) -> Result<Box<dyn Plant>, FlyError> {
             scenario_data::linear_plant(spec, sc.model == Model::Linear)
                 .map_err(ScenarioError::Plant)?,
         )),
-        Model::Nonlinear => Err(FlyError::Nonlinear(
-            sc.name.clone(),
-            "the nonlinear evaluation model is not built into this version".into(),
-        )),
+        Model::Nonlinear => hac_codegen::vehicle_data::ghv_plant(spec)
+            .map(|p| Box::new(p) as Box<dyn Plant>)
+            .map_err(|e| FlyError::Nonlinear(sc.name.clone(), e.to_string())),
     }
 }
 
@@ -89,8 +88,14 @@ pub fn fly(spec: &Spec, design: &Design, sc: &Scenario, every: usize) -> Result<
     let mut plant = plant_for(spec, sc)?;
     let units = scenario_data::display_units(spec);
     let lookup = |n: &str| units.get(n).cloned();
-    let mut trace = Trace::new(&plant.state_names(), &names, every, &lookup)
-        .map_err(|e| FlyError::Trace(sc.name.clone(), e))?;
+    let mut trace = Trace::new(
+        &plant.state_names(),
+        &plant.initial_state(),
+        &names,
+        every,
+        &lookup,
+    )
+    .map_err(|e| FlyError::Trace(sc.name.clone(), e))?;
     trace.events = sim
         .events
         .iter()
@@ -108,7 +113,10 @@ pub fn fly(spec: &Spec, design: &Design, sc: &Scenario, every: usize) -> Result<
                     || n.starts_with("gamma")
                     || trace.tracks.iter().any(|(_, o)| o == n)
                     || spec.subsystems.iter().any(|s| {
-                        s.inner_states.iter().chain(&s.outer_states).any(|x| &x.name == n)
+                        s.inner_states
+                            .iter()
+                            .chain(&s.outer_states)
+                            .any(|x| &x.name == n)
                     })
             })
             .collect();

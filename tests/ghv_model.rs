@@ -535,12 +535,12 @@ fn fly_open_loop(p: &hac_runtime::ghv::GhvPlant, u: &[f64], t_end: f64) -> Vec<V
 }
 
 /// Flown open loop from trim the model stays at trim (the unstable short period, +1.96 1/s,
-/// grows the 1e-10-level trim residual by e^4 in 2 s: still far below 1e-6 rad); the CG case
-/// switched on at trim pitches the vehicle up at once (q' = 0.7 ft x lift / Iyy = 1.46 rad/s^2),
-/// which no elevator of this deck can hold (|M_elv| x 30 deg = 0.097 rad/s^2 nominal): the
-/// uncertain scenarios start from this.
+/// grows the 1e-10-level trim residual by e^4 in 2 s: still far below 1e-6 rad). The CG case
+/// moves the moment of the force's change from trim only (Sec. 4.6: the cases act as Lambda and
+/// Psi of (1.8)), so it leaves the trim an equilibrium but makes the short period much faster
+/// (+8.3 1/s): a 0.01 deg alpha perturbation grows far more in 0.5 s than nominally.
 #[test]
-fn open_loop_flight_holds_trim_and_the_cg_case_pitches_up() {
+fn open_loop_flight_holds_trim_and_the_cg_case_destabilises_the_short_period() {
     let p = plant();
     let tr = fly_open_loop(&p, &[0.0; 4], 2.0);
     let x0 = &tr[0];
@@ -552,13 +552,39 @@ fn open_loop_flight_holds_trim_and_the_cg_case_pitches_up() {
     let mut pc = p.clone();
     pc.apply(&physical(None, Some(0.7), None, None)).unwrap();
     let tr = fly_open_loop(&pc, &[0.0; 4], 0.5);
-    // After 10 ms, before the now +8.3 1/s short period adds more than ~0.5 %.
-    let q01 = tr[10][state::Q] - x0[state::Q];
     assert!(
-        (q01 / 0.01 / 1.462 - 1.0).abs() < 0.01,
-        "q after 10 ms: {q01}"
+        tr.iter()
+            .all(|x| (x[state::ALPHA] - x0[state::ALPHA]).abs() < 1e-6),
+        "the CG case moved the trim"
     );
-    assert!(tr.last().unwrap()[state::ALPHA] - x0[state::ALPHA] > 2.0 * DEG);
+    // Explicit midpoint steps of 1 ms: accurate enough for a growth ratio of ~24.
+    let kick = |pl: &hac_runtime::ghv::GhvPlant| {
+        let x0 = pl.initial_state();
+        let mut y = x0.clone();
+        y[state::ALPHA] += 0.01 * DEG;
+        let n = pl.state_len();
+        let dt = 1e-3;
+        let f = |x: &[f64]| {
+            let mut d = vec![0.0; n];
+            pl.derivative(x, &[0.0; 4], &mut d);
+            d
+        };
+        for _ in 0..500 {
+            let k1 = f(&y);
+            let mid: Vec<f64> = y.iter().zip(&k1).map(|(a, b)| a + dt / 2.0 * b).collect();
+            let k2 = f(&mid);
+            for (yi, ki) in y.iter_mut().zip(&k2) {
+                *yi += dt * ki;
+            }
+        }
+        (y[state::ALPHA] - x0[state::ALPHA]).abs()
+    };
+    let (grow_nominal, grow_cg) = (kick(&p), kick(&pc));
+    // e^{8.3 * 0.5} / e^{1.96 * 0.5} ~ 24: ask for 5.
+    assert!(
+        grow_cg > 5.0 * grow_nominal,
+        "nominal {grow_nominal:e}, CG {grow_cg:e}"
+    );
     // Full elevator (command beyond the limit): the aerodynamics sees at most 30 deg. The
     // position state itself may overshoot within one RK4 step (the integrator is held only where
     // a stage finds it at the limit): by at most rate limit x step = 0.1 deg.

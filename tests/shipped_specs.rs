@@ -113,7 +113,12 @@ fn ghv() {
     assert_mat(&s.subsystems[0].plant.b_p, &[&[16.7465]]);
     let lon = &s.subsystems[1];
     assert_mat(&lon.plant.a_p, &[&[-0.2398, 1.0], &[4.5689, -0.1189]]);
-    assert_mat(&lon.plant.b_p, &[&[-0.0001], &[-0.1856]]);
+    // B as printed, read per degree of elevator (specs/ghv.spec explains), in per rad.
+    let per_deg = 180.0 / std::f64::consts::PI;
+    assert_mat(
+        &lon.plant.b_p,
+        &[&[-0.0001 * per_deg], &[-0.1856 * per_deg]],
+    );
     assert_mat(
         &lon.plant.outer.as_ref().unwrap().b_gp,
         &[&[0.0, 1.0], &[-5866.0, 0.0]],

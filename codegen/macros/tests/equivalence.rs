@@ -346,8 +346,11 @@ fn all_cases() -> Vec<Case> {
         c("ghv.spec", "longitudinal", true, None, 100.0, 20.0),
         c("ghv.spec", "lateral", false, None, 2.0 * deg, 20.0),
         c("ghv.spec", "lateral", true, None, 30.0 * deg, 20.0),
-        c("ghv.spec", "lateral", true, Some("beta"), 30.0 * deg, 20.0),
-        c("ghv.spec", "lateral", true, Some("roll"), 30.0 * deg, 20.0),
+        // The linear lateral loop turns gently (beta 0.03 deg, bank 29 deg for a 5 deg turn in
+        // 45 s): a heading square wave this large (a linear model does not care) takes beta and
+        // phi past the limiters' inner edges within the 8 s half-periods.
+        c("ghv.spec", "lateral", true, Some("beta"), 600.0 * deg, 20.0),
+        c("ghv.spec", "lateral", true, Some("roll"), 600.0 * deg, 20.0),
     ]
 }
 

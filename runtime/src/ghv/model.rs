@@ -129,6 +129,8 @@ pub struct GhvModel {
     pub trim_state: [f64; state::N],
     /// Trim input U (4).
     pub trim_input: [f64; 4],
+    /// Nominal force at trim (body axes), the reference of the CG-shift case (see [`Self::loads`]).
+    pub trim_force: Vector3<f64>,
 }
 
 /// Body-from-vehicle-carried rotation R_BV of Sec. 4.2.1.
@@ -164,12 +166,14 @@ impl GhvModel {
             uncertainty: Uncertainty::default(),
             trim_state: [0.0; state::N],
             trim_input: [0.0; 4],
+            trim_force: Vector3::zeros(),
         };
         let throttle = super::trim::anchor(&mut model)?;
         let guess = super::trim::TrimGuess::from_data(&model.data, throttle);
         let sol = super::trim::solve(&model, &guess)?;
         model.trim_state = sol.state;
         model.trim_input = sol.input;
+        model.trim_force = model.loads(&sol.state, &sol.input).force;
         Ok(model)
     }
 
@@ -251,10 +255,14 @@ impl GhvModel {
             i.izz * acc[row::N],
         );
         // CG aft by dx: the moment about the new CG, r = (-dx, 0, 0) from it to the old one
-        // (the spec's M' = M - dx Z, N' = N + dx Y).
+        // (the spec's M' = M - dx Z, N' = N + dx Y), of the force's change from trim. Sec. 4.6
+        // says the uncertainties "manifest themselves in the uncertain linear system (1.8)",
+        // i.e. as Lambda and Psi; the trim lift's own moment (d m g / Iyy = 1.5 rad/s^2 for
+        // 0.7 ft) is a constant disturbance outside that class, and at 20 % surface
+        // effectiveness it alone would need more than the 30 deg elevator limit to balance.
         let dx = un.cg_shift_aft;
-        moment.y -= dx * force.z;
-        moment.z += dx * force.y;
+        moment.y -= dx * (force.z - self.trim_force.z);
+        moment.z += dx * (force.y - self.trim_force.y);
         Loads { force, moment }
     }
 

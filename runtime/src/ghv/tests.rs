@@ -235,12 +235,12 @@ fn uncertainty_changes_the_right_derivatives() {
     let dnb = d * 40.0 * (-0.07 * 5000.0) / 520.0;
     assert!((l.a[(r, be)] - l0.a[(r, be)] - dnb).abs() < 1e-3 * dnb.abs());
     assert_eq!(l.a[(p, be)], l0.a[(p, be)]);
-    // It also puts the lift's moment arm in: q' at trim = d m (g - V^2/R) / Iyy, nose up.
+    // It moves only the change of the force from trim (Sec. 4.6: the cases act as Lambda and
+    // Psi of (1.8)): at trim, q' stays zero; a force change dZ adds -d dZ / Iyy.
     let mut m = m0.clone();
     m.uncertainty.cg_shift_aft = d;
     let qd = m.derivative(&m0.trim_state, &m0.trim_input)[q];
-    let lift = -m0.loads(&m0.trim_state, &m0.trim_input).force.z;
-    assert!((qd - d * lift / 500.0).abs() < 1e-9 * qd.abs() && qd > 0.0);
+    assert!(qd.abs() < 1e-9, "q' at trim {qd}");
     // Surfaces at 20 %: every control column of the moments and forces scales, nothing else.
     let l = fly(Uncertainty {
         surface_effectiveness: 0.2,

@@ -49,8 +49,8 @@ pub struct LoopNames {
 /// What is recorded where, derived once from the names.
 #[derive(Clone, Debug)]
 struct Layout {
-    /// Per loop: (command slots to log, log gamma).
-    loops: Vec<(Vec<usize>, bool)>,
+    /// Per loop: (command slots to log with the offset added to each, log gamma).
+    loops: Vec<(Vec<(usize, f64)>, bool)>,
     /// Commanded outputs that are not plant states, logged under their own name:
     /// (loop, index in `[z_p; z_g]`).
     outputs: Vec<(usize, usize)>,
@@ -83,10 +83,13 @@ pub struct Trace {
 pub struct DuplicateColumn(pub String);
 
 impl Trace {
-    /// An empty trace for a plant with `states` and loops named by `loops`, recording every
-    /// `every`-th sample (at least 1). `unit` gives the display unit of a state or output name.
+    /// An empty trace for a plant with `states` (and their operating point `x0`: commands are
+    /// perturbations, states absolute, so a command is logged about the operating point of the
+    /// state it commands) and loops named by `loops`, recording every `every`-th sample (at least
+    /// 1). `unit` gives the display unit of a state or output name.
     pub fn new(
         states: &[String],
+        x0: &[f64],
         loops: &[LoopNames],
         every: usize,
         unit: &dyn Fn(&str) -> Option<(String, f64)>,
@@ -130,7 +133,12 @@ impl Trace {
                 if let Some(name) = c {
                     columns.push(col(format!("cmd_{name}"), name));
                     tracks.push((format!("cmd_{name}"), name.clone()));
-                    slots.push(k);
+                    let offset = states
+                        .iter()
+                        .position(|s| s == name)
+                        .and_then(|i| x0.get(i).copied())
+                        .unwrap_or(0.0);
+                    slots.push((k, offset));
                 }
             }
             for z in &l.regulated {
@@ -184,7 +192,7 @@ impl Trace {
         }
         for (li, (slots, gamma)) in self.layout.loops.iter().enumerate() {
             let (cmd, out) = (&s.commands[li], &s.outputs[li]);
-            self.data.extend(slots.iter().map(|&k| cmd[k]));
+            self.data.extend(slots.iter().map(|&(k, x0)| x0 + cmd[k]));
             self.data.extend(out.r.iter());
             self.data.extend(out.z_p_cmd.iter());
             if *gamma {
