@@ -205,10 +205,12 @@ scenario pitch_doublet "Fig. 4-11: 2 deg/s pitch-rate doublet, baseline, nominal
 # thesis says a roll-rate doublet; the printed C_pz regulates r, so the doublet is on r (THESIS-NOTES
 # D). A 5 deg/s yaw rate is a harsh command at Mach 6 (beta' ~ -r: a few deg of sideslip per second
 # of doublet); reduce it if it leaves the evaluation model's validity.
-scenario lateral_doublet "Fig. 4-13: 5 deg/s doublet on the lateral inner rate r, baseline, nominal" {
+scenario lateral_doublet "Fig. 4-13: 0.5 deg/s doublet on the lateral inner rate r, baseline, nominal" {
   duration = 20 s
   model = nonlinear
-  command r = doublet(5 deg/s, at = 1 s, width = 1 s)
+  # Ours: 0.5 deg/s. In coordinated flight a yaw rate needs tan(phi) = r V / g (58 deg of bank for
+  # 0.5 deg/s at Mach 6); the thesis's 5 deg/s on r rolls our vehicle over (phi to -440 deg).
+  command r = doublet(0.5 deg/s, at = 1 s, width = 1 s)
 }
 
 # Fig. 4-15/4-16: baseline, nominal plant, 1000 ft climb (Sec. 4.6.2).
@@ -238,6 +240,14 @@ scenario climb_adaptive "Fig. 4-19: 1000 ft climb, adaptive, uncertain" {
   adaptation = on
   command h = step(1000 ft, at = 10 s)
   at 5 s: uncertainty { surface_effectiveness = 0.2  cg_shift_aft = 0.7 ft  roll_moment_scale = 0.1 }
+  bound alpha = 20 deg                 # ours: beyond these the run counts as diverged
+  bound beta = 20 deg
+  bound phi = 90 deg
+  # NOT the thesis's result: Sec. 4.6 says the adaptive controller keeps the GHV stable. On our
+  # GHV-like model (the AFRL model is not public) with our certified design it does not: the run
+  # diverges when the baseline's does, alpha passing 20 deg 3.7 s after the uncertainty
+  # (tests/flights_ghv.rs measures both). See README, "What does not reproduce".
+  expect diverges before 30 s
 }
 
 # Fig. 4-21/4-22: baseline, nominal plant, 5 deg right turn (Sec. 4.6.2). At this speed a
@@ -269,6 +279,14 @@ scenario turn_adaptive "Fig. 4-25: 5 deg heading turn, adaptive, uncertain" {
   adaptation = on
   command psi = step(5 deg, at = 10 s)
   at 5 s: uncertainty { surface_effectiveness = 0.2  cg_shift_aft = 0.7 ft  roll_moment_scale = 0.1 }
+  bound alpha = 20 deg                 # ours: beyond these the run counts as diverged
+  bound beta = 20 deg
+  bound phi = 90 deg
+  # NOT the thesis's result: Sec. 4.6 says the adaptive controller keeps the GHV stable. On our
+  # GHV-like model (the AFRL model is not public) with our certified design it does not: the run
+  # diverges when the baseline's does, alpha passing 20 deg 3.7 s after the uncertainty
+  # (tests/flights_ghv.rs measures both). See README, "What does not reproduce".
+  expect diverges before 30 s
 }
 
 # Fig. 4-27 to 4-29: as turn_adaptive with the sideslip limiter (Sec. 4.6.3); Corollary 3 holds for
@@ -280,6 +298,14 @@ scenario turn_beta_limited "Fig. 4-27: 5 deg heading turn, adaptive, uncertain, 
   limiter = beta
   command psi = step(5 deg, at = 10 s)
   at 5 s: uncertainty { surface_effectiveness = 0.2  cg_shift_aft = 0.7 ft  roll_moment_scale = 0.1 }
+  bound alpha = 20 deg                 # ours: beyond these the run counts as diverged
+  bound beta = 20 deg
+  bound phi = 90 deg
+  # NOT the thesis's result: Sec. 4.6 says the adaptive controller keeps the GHV stable. On our
+  # GHV-like model (the AFRL model is not public) with our certified design it does not: the run
+  # diverges when the baseline's does, alpha passing 20 deg 3.7 s after the uncertainty
+  # (tests/flights_ghv.rs measures both). See README, "What does not reproduce".
+  expect diverges before 30 s
 }
 
 # Fig. 4-30/4-31: adaptive with the roll-angle limiter (Sec. 4.6.3). The thesis's caption says a
@@ -294,6 +320,38 @@ scenario turn_roll_limited "Fig. 4-30: 30 deg heading command, adaptive, uncerta
   limiter = roll
   command psi = step(30 deg, at = 10 s)
   at 5 s: uncertainty { surface_effectiveness = 0.2  cg_shift_aft = 0.7 ft  roll_moment_scale = 0.1 }
+  bound alpha = 20 deg                 # ours: beyond these the run counts as diverged
+  bound beta = 20 deg
+  bound phi = 90 deg
+  # NOT the thesis's result: Sec. 4.6 says the adaptive controller keeps the GHV stable. On our
+  # GHV-like model (the AFRL model is not public) with our certified design it does not: the run
+  # diverges when the baseline's does, alpha passing 20 deg 3.7 s after the uncertainty
+  # (tests/flights_ghv.rs measures both). See README, "What does not reproduce".
+  expect diverges before 30 s
+}
+
+# Not in the thesis: the roll limiter on the nominal plant (the uncertain adaptive runs diverge on
+# our model, see above), so that Corollary 3's behaviour can be seen: the 10 deg heading command
+# asks for more bank than 20 deg (about 55 deg without the limiter), the limiter holds phi near
+# 20 deg, and the heading is reached more slowly.
+scenario turn_roll_limited_nominal "Roll limiter on the nominal plant: 10 deg heading command" {
+  duration = 90 s
+  model = nonlinear
+  limiter = roll
+  command psi = step(10 deg, at = 10 s)
+}
+
+# The same command without the limiter, for comparison.
+scenario turn_10_nominal "10 deg heading command, nominal, no limiter" {
+  duration = 90 s
+  model = nonlinear
+  command psi = step(10 deg, at = 10 s)
+  bound alpha = 20 deg                 # ours: beyond these the run counts as diverged
+  bound beta = 20 deg
+  bound phi = 90 deg
+  # Without the limiter the 10 deg turn banks past 50 deg and the lateral loop of our design
+  # departs (measured divergence near 50 s): the limiter is what keeps it flyable.
+  expect diverges
 }
 
 # --------------------------------------------------------------------------------- vehicle data
