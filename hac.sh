@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # One entry point for a fresh Debian/Ubuntu machine with a Rust toolchain:
-#   ./hac.sh ghv    set up, then run the main job on specs/ghv.spec
+#   ./hac.sh ghv    set up, then run the main job on specs/ghv.spec (hac run: out/ghv/report.html)
 #   ./hac.sh test   set up, then run the test suite (what CI runs)
 set -euo pipefail
 cd "$(dirname "$0")"
@@ -35,8 +35,9 @@ export OPENBLAS_NUM_THREADS="${OPENBLAS_NUM_THREADS:-1}"
 case "${1:-}" in
     ghv)
         setup
-        cargo run --release --quiet -- check specs/ghv.spec
-        cargo run --release --quiet -- synth specs/ghv.spec
+        # Check, synthesise and certify, fly every scenario on the nonlinear GHV-like model and
+        # write out/ghv/ (design.json, CSVs, PNG/SVG figures, report.html).
+        cargo run --release --quiet -- run specs/ghv.spec
         ;;
     test)
         setup

@@ -6,7 +6,11 @@ use criterion::{black_box, criterion_group, criterion_main, Criterion};
 
 fn scenarios(c: &mut Criterion) {
     let root = concat!(env!("CARGO_MANIFEST_DIR"), "/specs");
-    for (spec, name) in [("pendulum", "outer_limited"), ("b747", "outer")] {
+    for (spec, name) in [
+        ("pendulum", "outer_limited"),
+        ("b747", "outer"),
+        ("ghv", "climb_nominal"),
+    ] {
         let s = hac::dsl::load(format!("{root}/{spec}.spec")).expect("shipped spec");
         let d = hac::codegen::synth::synthesize(&s).expect("certified");
         let sc = s.scenario(name).expect("scenario");

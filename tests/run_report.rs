@@ -68,8 +68,8 @@ fn check_outputs(spec: &str, dir: &Path) {
 }
 
 #[test]
-fn run_on_the_pendulum_and_the_747_writes_everything_and_exits_0() {
-    for spec in ["specs/pendulum.spec", "specs/b747.spec"] {
+fn run_on_every_shipped_spec_writes_everything_and_exits_0() {
+    for spec in ["specs/pendulum.spec", "specs/b747.spec", "specs/ghv.spec"] {
         let dir = scratch(Path::new(spec).file_stem().unwrap().to_str().unwrap());
         let (code, out, err) = hac(&["run", spec, "--out", dir.to_str().unwrap()]);
         assert_eq!(code, 0, "{spec}: {out}\n{err}");
