@@ -83,7 +83,7 @@ subsystem longitudinal {
       Q = diag(0, 10, 170)  R = 0.001 * per_deg^2       # A.2.2, on [alpha, q, x_e]; R per deg^2 of elevator (see the top)
       X = [1, 1; 1, 318660]                            # A.2.2
       objective = min_norm
-      Gamma = 1e5                                      # not printed (THESIS-NOTES C): ours, regressor in rad; to be tuned
+      Gamma = 1e7                                      # not printed (THESIS-NOTES C): ours. The CG case alone is recovered for 1e6 and more (1e5: too slow for the +8.3 1/s short period)
       # A.2.2 prints K_x = [-3.3559 118.5 -412.31], S_1 = [-5.0525 0] and L; from the printed
       # plant K_x comes out [25.276 120.67 -412.31] and S_1 = [-5.388 0] (THESIS-NOTES D).
     }
@@ -147,7 +147,7 @@ subsystem lateral {
       Q = diag(1000, 0, 0, 1000)  R = diag(0.01, 0.01) * per_deg^2  # A.3.2, on [beta, p, r, x_e]; per deg^2 (see the top)
       X = [1, 1; 1, 2.5426e5]                          # A.3.2
       objective = min_norm
-      Gamma = 1e5                                      # not printed (THESIS-NOTES C): ours, regressor in rad; to be tuned
+      Gamma = 1e8                                      # not printed (THESIS-NOTES C): ours. Surfaces at 20 % with C_l at 10 % are recovered with 1e8 (1e6 too slow)
       # A.3.2 prints K_x, S_1, L; they do not reproduce from the printed plant (THESIS-NOTES D).
     }
     outer {
@@ -328,6 +328,31 @@ scenario turn_roll_limited "Fig. 4-30: 30 deg heading command, adaptive, uncerta
   # diverges when the baseline's does, alpha passing 20 deg 3.7 s after the uncertainty
   # (tests/flights_ghv.rs measures both). See README, "What does not reproduce".
   expect diverges before 30 s
+}
+
+# Not in the thesis: the Sec. 4.6 cases that our GHV-like model can fly, one group at a time.
+# All three together are out of reach of our model's elevator (above); apart, adaptation restores
+# stability where the baseline diverges (tests/flights_ghv.rs flies each with adaptation off too).
+scenario climb_cg_adaptive "1000 ft climb, adaptive, CG 0.7 ft aft only" {
+  duration = 60 s
+  model = nonlinear
+  adaptation = on
+  command h = step(1000 ft, at = 10 s)
+  at 5 s: uncertainty { cg_shift_aft = 0.7 ft }
+  bound alpha = 20 deg
+  bound beta = 20 deg
+  bound phi = 90 deg
+}
+
+scenario turn_surfaces_adaptive "5 deg heading turn, adaptive, surfaces at 20 % and C_l at 10 % (no CG shift)" {
+  duration = 90 s
+  model = nonlinear
+  adaptation = on
+  command psi = step(5 deg, at = 10 s)
+  at 5 s: uncertainty { surface_effectiveness = 0.2  roll_moment_scale = 0.1 }
+  bound alpha = 20 deg
+  bound beta = 20 deg
+  bound phi = 90 deg
 }
 
 # Not in the thesis: the roll limiter on the nominal plant (the uncertain adaptive runs diverge on

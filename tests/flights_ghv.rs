@@ -163,6 +163,62 @@ fn adaptation_does_not_rescue_our_ghv_like_model() {
 }
 
 #[test]
+fn adaptation_restores_stability_under_each_group_of_cases() {
+    // Ours (the Sec. 4.6 cases apart, see specs/ghv.spec): the baseline diverges, the adaptive
+    // controller flies the command. Checked by eye: after the uncertainty the adaptive climb
+    // shows a brief alpha/q transient and reaches +1000 ft; the turn banks, oscillates in beta
+    // by a few tenths of a degree and reaches the heading.
+    let (spec, design) = load("ghv.spec");
+    let climb = fly_with(&spec, &design, "climb_cg_adaptive", Variant::AsShipped, 1);
+    let climb_base = fly_with(
+        &spec,
+        &design,
+        "climb_cg_adaptive",
+        Variant::NoAdaptation,
+        1,
+    );
+    let turn = fly_with(
+        &spec,
+        &design,
+        "turn_surfaces_adaptive",
+        Variant::AsShipped,
+        1,
+    );
+    let turn_base = fly_with(
+        &spec,
+        &design,
+        "turn_surfaces_adaptive",
+        Variant::NoAdaptation,
+        1,
+    );
+    eprintln!(
+        "CG case: adaptive {}, baseline {}; surfaces and C_l: adaptive {}, baseline {}",
+        climb.verdict(),
+        climb_base.verdict(),
+        turn.verdict(),
+        turn_base.verdict()
+    );
+    // Measured: baselines diverge at 12.5 s and 23.1 s.
+    assert!(climb_base.outcome.diverged_at.is_some() && turn_base.outcome.diverged_at.is_some());
+    assert!(climb.outcome.completed && turn.outcome.completed);
+    let h = climb.trace.column("h").unwrap();
+    let dh = h.last().unwrap() - h[0];
+    let psi = turn
+        .trace
+        .column("psi")
+        .unwrap()
+        .last()
+        .unwrap()
+        .to_degrees();
+    eprintln!("adaptive: climb {dh:.1} ft, heading {psi:.2} deg");
+    // Measured 1000.0 ft and 4.46 deg.
+    assert!((dh - 1000.0).abs() < 50.0, "climb {dh}");
+    assert!((psi - 5.0).abs() < 1.0, "heading {psi}");
+    golden("ghv", &climb, GOLDEN_EVERY, GOLDEN_REL);
+    golden("ghv", &turn, GOLDEN_EVERY, GOLDEN_REL);
+}
+
+#[test]
 fn roll_limiter_keeps_a_large_turn_flyable() {
     // Sec. 4.6.3 (Figs. 4-30/4-31) on the nominal plant: a 10 deg heading command. Without the
     // limiter the bank grows past 50 deg and our lateral loop departs; with it the bank stays
