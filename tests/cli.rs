@@ -1,20 +1,9 @@
 //! `hac check` as a user runs it: exit codes, JSON, and located errors after breaking edits of the
 //! shipped specs (a deleted bracket, an unknown name, a matrix with a row removed).
 
-use std::process::Command;
+mod common;
 
-fn hac(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_hac"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+use common::hac;
 
 #[test]
 fn check_json_reports_the_ghv_dimensions() {

@@ -8,6 +8,20 @@ use hac::codegen::synth::{self, Design};
 use hac::dsl::spec::{EventAction, Spec};
 use hac::sim::Flight;
 
+/// Run the `hac` binary in the workspace root: (exit code, stdout, stderr).
+pub fn hac(args: &[&str]) -> (i32, String, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_hac"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
 pub fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
