@@ -17,3 +17,12 @@ pub fn controller(input: TokenStream) -> TokenStream {
     let path = syn::parse_macro_input!(input as syn::LitStr);
     hac_codegen::emit::expand_macro(&path).into()
 }
+
+/// Expands a spec with a `vehicle` into its specialised nonlinear simulation: the controllers,
+/// the vehicle model with its constants folded in, and one runner per `model = nonlinear`
+/// scenario (`scenarios::<name>::run`); see `hac_codegen::emit::simulation_tokens`. Uses `std`.
+#[proc_macro]
+pub fn simulation(input: TokenStream) -> TokenStream {
+    let path = syn::parse_macro_input!(input as syn::LitStr);
+    hac_codegen::emit::expand_simulation_macro(&path).into()
+}

@@ -21,6 +21,7 @@ pub struct Builder {
     specs: Vec<PathBuf>,
     out_dir: Option<PathBuf>,
     cargo_directives: bool,
+    simulation: bool,
 }
 
 impl Builder {
@@ -45,6 +46,13 @@ impl Builder {
     /// Print `cargo::rerun-if-changed=` lines (default on; off outside build scripts).
     pub fn cargo_directives(mut self, on: bool) -> Self {
         self.cargo_directives = on;
+        self
+    }
+
+    /// Also write `<out_dir>/<stem>_sim.rs`, the specialised simulation of each spec
+    /// ([`super::simulation_formatted`]; the spec needs a `vehicle` and a nonlinear scenario).
+    pub fn simulation(mut self, on: bool) -> Self {
+        self.simulation = on;
         self
     }
 
@@ -73,16 +81,25 @@ impl Builder {
                 .file_stem()
                 .map(|s| s.to_string_lossy().into_owned())
                 .ok_or(EmitError::Builder("a spec path has no file name"))?;
-            let path = out.join(format!("{stem}.rs"));
-            let same = std::fs::read_to_string(&path).is_ok_and(|old| old == text);
-            if !same {
-                std::fs::write(&path, text).map_err(|source| EmitError::Write {
-                    path: path.display().to_string(),
-                    source,
-                })?;
+            written.push(write_if_changed(&out.join(format!("{stem}.rs")), &text)?);
+            if self.simulation {
+                let sim = super::simulation_formatted(spec)?;
+                written.push(write_if_changed(&out.join(format!("{stem}_sim.rs")), &sim)?);
             }
-            written.push(path);
         }
         Ok(written)
     }
+}
+
+/// Write `text` unless the file already holds it (its mtime stays, so cargo does not rebuild the
+/// includer needlessly).
+fn write_if_changed(path: &Path, text: &str) -> Result<PathBuf, EmitError> {
+    let same = std::fs::read_to_string(path).is_ok_and(|old| old == text);
+    if !same {
+        std::fs::write(path, text).map_err(|source| EmitError::Write {
+            path: path.display().to_string(),
+            source,
+        })?;
+    }
+    Ok(path.to_path_buf())
 }

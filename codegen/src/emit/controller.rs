@@ -14,7 +14,7 @@ use crate::runtime_data::controller_data;
 use crate::synth::SubsystemDesign;
 
 /// A float literal that parses back to the same `f64` (`{:?}` is the shortest round-trip form).
-fn lit(v: f64) -> TokenStream {
+pub(super) fn lit(v: f64) -> TokenStream {
     let text = format!("{:?}", v.abs());
     // `{:?}` of a finite float always has a `.` or an exponent, so it is a float literal; the
     // data were checked finite by `ControllerData::new` and the discretisation.
@@ -34,7 +34,7 @@ pub(super) fn lit_text(v: f64) -> String {
     lit(v).to_string()
 }
 
-fn idx(i: usize) -> Literal {
+pub(super) fn idx(i: usize) -> Literal {
     Literal::usize_unsuffixed(i)
 }
 
@@ -48,7 +48,7 @@ fn mat(m: &DMatrix<f64>) -> TokenStream {
 }
 
 /// A Rust identifier for a spec name, raw when it is a keyword.
-fn ident(what: &'static str, name: &str) -> Result<Ident, EmitError> {
+pub(super) fn ident(what: &'static str, name: &str) -> Result<Ident, EmitError> {
     if syn::parse_str::<Ident>(name).is_ok() {
         return Ok(Ident::new(name, Span::call_site()));
     }
@@ -64,7 +64,7 @@ fn ident(what: &'static str, name: &str) -> Result<Ident, EmitError> {
 }
 
 /// `roll` -> `Roll`, `max_beta` -> `MaxBeta`.
-fn camel(name: &str) -> String {
+pub(super) fn camel(name: &str) -> String {
     let mut out = String::new();
     let mut up = true;
     for ch in name.chars() {
@@ -120,13 +120,53 @@ pub(super) fn module(
     shown: &str,
     hash: u64,
 ) -> Result<TokenStream, EmitError> {
+    module_of(sub, d, doc, shown, hash, false)
+}
+
+/// The module of the inner-loop law alone (no outer loop, no limiter): the controller the
+/// scenario engine flies when a scenario commands an inner regulated output of a subsystem with
+/// an outer loop (`scenario_data`: the Sec. 2 controller, without the outer reference model's
+/// coupling into x_m). Its state is smaller than the full controller's with the outer loop
+/// switched open, and its matrices are discretised on that smaller system, so the simulation
+/// needs this one to fly the runtime's numbers.
+pub(super) fn inner_only_module(
+    sub: &Subsystem,
+    d: &SubsystemDesign,
+    doc: &str,
+    shown: &str,
+    hash: u64,
+) -> Result<TokenStream, EmitError> {
+    module_of(sub, d, doc, shown, hash, true)
+}
+
+fn module_of(
+    sub: &Subsystem,
+    d: &SubsystemDesign,
+    doc: &str,
+    shown: &str,
+    hash: u64,
+    inner_only: bool,
+) -> Result<TokenStream, EmitError> {
     let bridge = |limiter: Option<&str>| {
         controller_data(sub, d, limiter).map_err(|source| EmitError::Bridge {
             subsystem: sub.name.clone(),
             source,
         })
     };
-    let data = bridge(None)?;
+    let mut data = bridge(None)?;
+    if inner_only {
+        data = hac_runtime::controller::ControllerData::new(
+            data.dt(),
+            data.inner().clone(),
+            None,
+            None,
+        )
+        .map_err(|source| EmitError::Data {
+            subsystem: sub.name.clone(),
+            source,
+        })?;
+    }
+    let sub_limiters: &[hac_dsl::spec::Limiter] = if inner_only { &[] } else { &sub.limiters };
     let mut ctl = Controller::new(data).map_err(|source| EmitError::Data {
         subsystem: sub.name.clone(),
         source,
@@ -144,7 +184,7 @@ pub(super) fn module(
     let dt = ctl.data().dt();
 
     let mut limiters: Vec<LimiterData> = Vec::new();
-    for l in &sub.limiters {
+    for l in sub_limiters {
         let ld = bridge(Some(&l.name))?;
         let Some(lim) = ld.limiter().cloned() else {
             return Err(EmitError::Internal {

@@ -46,6 +46,10 @@ pub enum EmitError {
     /// A builder with no spec, or no `OUT_DIR` and no `out_dir`.
     #[error("builder: {0}")]
     Builder(&'static str),
+    /// The spec cannot be simulated by generated code (no vehicle, no nonlinear scenario, a
+    /// scenario the nonlinear plant refuses).
+    #[error("simulation: {message}")]
+    Simulation { message: String },
     /// A bug in the emitter (the emitted tokens do not parse, the modes' matrices differ, ...).
     #[error("internal error in the emitter: {message}")]
     Internal { message: String },

@@ -36,6 +36,7 @@
 mod builder;
 mod controller;
 mod error;
+mod simulation;
 
 pub use builder::Builder;
 pub use error::EmitError;
@@ -128,6 +129,103 @@ pub fn expand_macro(path: &syn::LitStr) -> TokenStream {
         }
         Err(err) => syn::Error::new(path.span(), err.to_string()).to_compile_error(),
     }
+}
+
+/// Emits the specialised simulation of a spec given as text (issue 7 item 3): the spec's
+/// controllers (as [`spec_tokens`] emits them, one module per subsystem), `inner_only::<name>`
+/// for each subsystem a scenario flies with its outer loop open (the runtime flies the inner-loop
+/// law alone there, a smaller controller), `plant` (the GHV-like model with the vehicle's
+/// constants folded in) and `scenarios::<name>::run` for every `model = nonlinear` scenario. See
+/// `simulation.rs` for how it mirrors the generic engine. The simulation uses `std` (its
+/// outcome carries the divergence reason as a `String`); the controllers stay `no_std`.
+pub fn simulation_tokens(shown: &str, src: &str) -> Result<Emitted, EmitError> {
+    let spec = hac_dsl::compile(shown, src).map_err(EmitError::Spec)?;
+    if spec.vehicle.is_none() {
+        return Err(EmitError::Simulation {
+            message: format!(
+                "`{shown}` has no `vehicle` block: the specialised simulation flies the nonlinear \
+                 vehicle model"
+            ),
+        });
+    }
+    let designs = synthesize_located(shown, src, &spec)?;
+    let hash = spec_hash(src.as_bytes());
+    let sim = simulation::emit(&spec, &designs)?;
+    let mut modules = Vec::new();
+    let mut inner = Vec::new();
+    let mut summaries = Vec::new();
+    for (i, (sub, d)) in spec.subsystems.iter().zip(&designs).enumerate() {
+        let summary = certificate_summary(d);
+        let doc = module_doc(shown, hash, sub, &summary);
+        modules.push(controller::module(sub, d, &doc, shown, hash)?);
+        if sim.inner_only.contains(&i) {
+            let doc = format!(
+                "{doc}\n\nThe inner-loop law alone (outer loop and limiters removed), as the \
+                 scenario engine flies this subsystem when a scenario commands an inner output."
+            );
+            inner.push(controller::inner_only_module(sub, d, &doc, shown, hash)?);
+        }
+        summaries.push(summary);
+    }
+    let sim_tokens = sim.tokens;
+    let mut header = header(shown, src.len(), hash, &summaries);
+    header.push_str(&format!(
+        "// specialised simulation of the nonlinear scenarios: {}\n",
+        sim.scenarios.join(", ")
+    ));
+    Ok(Emitted {
+        tokens: quote! {
+            #(#modules)*
+            /// Inner-loop-only controllers of the subsystems some scenario flies with the outer
+            /// loop open.
+            pub mod inner_only {
+                #(#inner)*
+            }
+            #sim_tokens
+        },
+        header,
+        spec_hash: hash,
+    })
+}
+
+/// The simulation of a spec file as formatted Rust source behind the header comment: what
+/// `hac gen --simulation SPEC` prints and what [`Builder::simulation`] writes.
+pub fn simulation_formatted(spec_path: impl AsRef<Path>) -> Result<String, EmitError> {
+    let p = spec_path.as_ref();
+    let shown = p.display().to_string();
+    let src = read_spec(p)?;
+    let e = simulation_tokens(&shown, &src)?;
+    let file: syn::File = syn::parse2(e.tokens).map_err(|err| EmitError::Internal {
+        message: format!("emitted simulation does not parse: {err}"),
+    })?;
+    Ok(format!("{}\n{}", e.header, prettyplease::unparse(&file)))
+}
+
+/// The expansion of `hac_macros::simulation!`: as [`expand_macro`], with [`simulation_tokens`].
+pub fn expand_simulation_macro(path: &syn::LitStr) -> TokenStream {
+    let shown = path.value();
+    let abs = match std::env::var_os("CARGO_MANIFEST_DIR") {
+        Some(dir) => PathBuf::from(dir).join(&shown),
+        None => PathBuf::from(&shown),
+    };
+    match read_spec(&abs).and_then(|src| simulation_tokens(&shown, &src)) {
+        Ok(e) => {
+            let abs_s = abs.display().to_string();
+            let tokens = e.tokens;
+            quote! {
+                const _: &[u8] = include_bytes!(#abs_s);
+                #tokens
+            }
+        }
+        Err(err) => syn::Error::new(path.span(), err.to_string()).to_compile_error(),
+    }
+}
+
+fn read_spec(path: &Path) -> Result<String, EmitError> {
+    std::fs::read_to_string(path).map_err(|source| EmitError::Io {
+        path: path.display().to_string(),
+        source,
+    })
 }
 
 /// Synthesis of every subsystem; failures located at the subsystem in the spec (as `hac synth`

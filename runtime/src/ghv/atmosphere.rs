@@ -77,6 +77,42 @@ fn layer_bases() -> [(f64, f64); 7] {
     out
 }
 
+/// The constants of the layered part (below 86 km geometric), for code generators that fold
+/// them into specialised code (hac-codegen's simulation emitter): reading them changes nothing,
+/// and a generator that repeats [`air`]'s operations on them gets [`air`]'s numbers.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LayerConstants {
+    /// Sea-level gravity of the geopotential (m/s^2).
+    pub g0: f64,
+    /// Gas constant of air (J/(kg K)).
+    pub r_air: f64,
+    /// Effective Earth radius of the geopotential conversion (m).
+    pub r0: f64,
+    /// Ratio of specific heats.
+    pub gamma: f64,
+    /// Per layer: base (geopotential m), gradient (K/m), base temperature (K), base pressure (Pa).
+    pub layers: [(f64, f64, f64, f64); 7],
+    /// Upper end of the layered part (geometric m); above it [`air`] integrates.
+    pub z_top: f64,
+}
+
+/// The constants [`air`] uses below 86 km, with the layer bases as [`air`] computes them.
+pub fn layer_constants() -> LayerConstants {
+    let bases = layer_bases();
+    let mut layers = [(0.0, 0.0, 0.0, 0.0); 7];
+    for (o, ((hb, lapse), (t, p))) in layers.iter_mut().zip(LAYERS.iter().zip(bases)) {
+        *o = (*hb, *lapse, t, p);
+    }
+    LayerConstants {
+        g0: G0,
+        r_air: R_AIR,
+        r0: R0,
+        gamma: GAMMA,
+        layers,
+        z_top: 86_000.0,
+    }
+}
+
 /// Temperature and pressure `dh` geopotential metres above a base at (t, p) with gradient `lapse`.
 fn layer_step(t: f64, p: f64, lapse: f64, dh: f64) -> (f64, f64) {
     if lapse == 0.0 {

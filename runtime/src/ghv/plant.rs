@@ -141,6 +141,24 @@ impl GhvPlant {
         &self.model
     }
 
+    /// Allocation M (4 x 5) and its right inverse M'(MM')^-1 (5 x 4), as the plant applies them
+    /// (read-only, for code generators that fold them).
+    pub fn allocation_matrices(&self) -> (&SMatrix<f64, 4, 5>, &SMatrix<f64, 5, 4>) {
+        (&self.allocation, &self.right_inverse)
+    }
+
+    /// Plant input k drives `U[input_map()[k]]`.
+    pub fn input_map(&self) -> &[usize] {
+        &self.input_map
+    }
+
+    /// Rigid-body state indices of subsystem `sub`'s inner and outer design states.
+    pub fn design_state_indices(&self, sub: usize) -> Option<(&[usize], &[usize])> {
+        self.subs
+            .get(sub)
+            .map(|s| (s.inner.as_slice(), s.outer.as_slice()))
+    }
+
     /// The commanded U (trim plus the plant inputs).
     pub fn commanded_u(&self, u: &[f64]) -> [f64; 4] {
         let mut uc = self.model.trim_input;
