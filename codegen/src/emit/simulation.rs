@@ -114,12 +114,17 @@ pub(super) fn emit(spec: &Spec, designs: &[SubsystemDesign]) -> Result<SimParts,
     let mut mods = Vec::new();
     let mut names = Vec::new();
     for sc in nonlinear {
-        let (sim, _) = scenario_data::scenario(spec, designs, sc).map_err(|e| {
-            EmitError::Simulation {
+        let (sim, _) =
+            scenario_data::scenario(spec, designs, sc).map_err(|e| EmitError::Simulation {
                 message: e.to_string(),
-            }
-        })?;
-        mods.push(scenario_module(spec, designs, &plant, &sim, &mut inner_only)?);
+            })?;
+        mods.push(scenario_module(
+            spec,
+            designs,
+            &plant,
+            &sim,
+            &mut inner_only,
+        )?);
         names.push(sc.name.clone());
     }
     inner_only.sort_unstable();
@@ -257,13 +262,8 @@ fn plant_module(plant: &GhvPlant) -> Result<TokenStream, EmitError> {
         let this = layer(i);
         chain = quote!(if h_geo >= #hb { #this } else { #chain });
     }
-    let (z_top, max_h_l, l_m_l, l3_l, mass_kg_l) = (
-        lit(ac.z_top),
-        lit(max_h),
-        lit(l_m),
-        lit(l3),
-        lit(mass_kg),
-    );
+    let (z_top, max_h_l, l_m_l, l3_l, mass_kg_l) =
+        (lit(ac.z_top), lit(max_h), lit(l_m), lit(l3), lit(mass_kg));
     let max_z = lit(MAX_ALTITUDE_M);
     let rho_trim = lit(model.rho_trim);
 
@@ -328,12 +328,12 @@ fn plant_module(plant: &GhvPlant) -> Result<TokenStream, EmitError> {
             });
         quote!(#base #(#adds)*)
     });
-    let ucv: Vec<TokenStream> = (0..4).map(|k| quote!(uc[#k])).collect();
+    let ucv: Vec<TokenStream> = (0..4usize).map(|k| quote!(uc[#k])).collect();
     let u5 = (0..5).map(|r| {
         let coefs: Vec<f64> = (0..4).map(|c| rinv[(r, c)]).collect();
         lin(&coefs, &ucv, true)
     });
-    let u5v: Vec<TokenStream> = (0..5).map(|k| quote!(u5e[#k])).collect();
+    let u5v: Vec<TokenStream> = (0..5usize).map(|k| quote!(u5e[#k])).collect();
     let ue = (0..4).map(|r| {
         let coefs: Vec<f64> = (0..5).map(|c| alloc[(r, c)]).collect();
         lin(&coefs, &u5v, false)
@@ -693,7 +693,10 @@ fn signal(s: &Signal) -> TokenStream {
             if times.is_empty() {
                 return quote!(0.0);
             }
-            let (ts, vs) = (times.iter().map(|v| lit(*v)), values.iter().map(|v| lit(*v)));
+            let (ts, vs) = (
+                times.iter().map(|v| lit(*v)),
+                values.iter().map(|v| lit(*v)),
+            );
             quote! {{
                 const TIMES: [f64; #n] = [#(#ts),*];
                 const VALUES: [f64; #n] = [#(#vs),*];
@@ -731,11 +734,7 @@ fn scenario_module(
             "the nonlinear plant cannot set a design state initially (`initial`)".into(),
         ));
     }
-    let m_total: usize = sim
-        .loops
-        .iter()
-        .map(|l| l.controller.data().dims().m)
-        .sum();
+    let m_total: usize = sim.loops.iter().map(|l| l.controller.data().dims().m).sum();
     if m_total != plant.input_map().len() {
         return Err(err(format!(
             "the controllers have {m_total} inputs, the plant takes {}",
@@ -917,7 +916,11 @@ fn scenario_module(
             .map(|c| c.as_ref().map_or(quote!(0.0), signal))
             .collect();
         let nc = dims.n_f.max(dims.n_e);
-        let nc_eff = if use_inner_only || !has_outer { dims.n_e } else { nc };
+        let nc_eff = if use_inner_only || !has_outer {
+            dims.n_e
+        } else {
+            nc
+        };
         let pad = (n_slots..nc_eff).map(|_| quote!(0.0));
         let cnames: Vec<TokenStream> = (0..n_slots).map(|k| quote!(cmd[#k])).collect();
         let name_l = sub.name.clone();
@@ -1016,7 +1019,7 @@ fn scenario_module(
                 ))
             }
         };
-        arms.extend(quote!(#kl => { #body })); 
+        arms.extend(quote!(#kl => { #body }));
     }
     let event_loop = if events.is_empty() {
         TokenStream::new()
@@ -1033,13 +1036,11 @@ fn scenario_module(
     };
 
     let name = &sim.name;
-    let (dur, dt_l, sub_l, steps_l) = (
-        lit(sim.duration),
-        lit(dt),
-        idx(sim.substeps),
-        idx(steps),
+    let (dur, dt_l, sub_l, steps_l) = (lit(sim.duration), lit(dt), idx(sim.substeps), idx(steps));
+    let doc = format!(
+        " Scenario `{name}`: {steps} samples of {dt} s, RK4 with {} substeps.",
+        sim.substeps
     );
-    let doc = format!(" Scenario `{name}`: {steps} samples of {dt} s, RK4 with {} substeps.", sim.substeps);
     Ok(quote! {
         #[doc = #doc]
         pub mod #modname {
