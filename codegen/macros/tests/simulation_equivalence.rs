@@ -85,11 +85,14 @@ fn generic(name: &str) -> (Recorded, Outcome, Expect) {
     (rec, outcome, sc.expect)
 }
 
+/// A sample's `visit`, as the logger receives it.
+type Visit<'a> = &'a dyn Fn(&mut dyn FnMut(&str, &[f64]));
+
 /// The generated run; `visit` feeds `rec`.
 fn generated(name: &str) -> (Recorded, ghv_sim::scenarios::Outcome) {
     use ghv_sim::scenarios as s;
     let mut rec = Recorded::default();
-    let mut log = |visit: &dyn Fn(&mut dyn FnMut(&str, &[f64]))| {
+    let mut log = |visit: Visit| {
         visit(&mut |n, v| rec.push(n, v));
         rec.rows += 1;
     };

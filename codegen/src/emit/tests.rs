@@ -100,3 +100,54 @@ fn the_builder_writes_the_formatted_file_once() {
         Err(EmitError::Builder(_))
     ));
 }
+
+#[test]
+fn the_simulation_needs_a_vehicle() {
+    let p = spec_path("pendulum.spec");
+    let src = std::fs::read_to_string(&p).unwrap();
+    match simulation_tokens("specs/pendulum.spec", &src) {
+        Err(EmitError::Simulation { message }) => {
+            assert!(message.contains("no `vehicle` block"), "{message}");
+            assert!(message.contains("specs/pendulum.spec"), "{message}");
+        }
+        other => panic!("expected a simulation error, got {:?}", other.map(|_| ())),
+    }
+}
+
+/// The simulation text is deterministic, parses (prettyplease took it), names every nonlinear
+/// scenario in its header and has a runner for each; the builder writes the same text to
+/// `<stem>_sim.rs` next to the controllers' file.
+#[test]
+fn the_simulation_is_deterministic_and_the_builder_writes_it() {
+    let p = spec_path("ghv.spec");
+    let a = simulation_formatted(&p).unwrap();
+    let b = simulation_formatted(&p).unwrap();
+    assert_eq!(a, b, "two emissions differ");
+    let spec = hac_dsl::load(&p).unwrap();
+    let nonlinear: Vec<_> = spec
+        .scenarios
+        .iter()
+        .filter(|s| s.model == hac_dsl::spec::Model::Nonlinear)
+        .collect();
+    assert!(!nonlinear.is_empty());
+    for sc in nonlinear {
+        assert!(
+            a.contains(&format!("pub mod {} {{", sc.name)),
+            "{}",
+            sc.name
+        );
+    }
+    assert!(a.contains("pub mod plant {") && a.contains("pub mod inner_only {"));
+    let dir = std::env::temp_dir().join(format!("hac-emit-sim-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let written = Builder::new()
+        .spec(&p)
+        .out_dir(&dir)
+        .cargo_directives(false)
+        .simulation(true)
+        .generate()
+        .unwrap();
+    assert_eq!(written, vec![dir.join("ghv.rs"), dir.join("ghv_sim.rs")]);
+    assert_eq!(std::fs::read_to_string(dir.join("ghv_sim.rs")).unwrap(), a);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
