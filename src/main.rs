@@ -50,7 +50,13 @@ enum Command {
     Analyze { spec: std::path::PathBuf },
     /// Print the generated fixed-size `no_std` controllers of a spec (the code `controller!` and
     /// the build.rs `Builder` emit), formatted; exit 1 on a spec error or a failing certificate.
-    Gen { spec: std::path::PathBuf },
+    Gen {
+        spec: std::path::PathBuf,
+        /// Print the specialised simulation instead (the nonlinear vehicle model with the spec's
+        /// constants folded in, the controllers, a runner per nonlinear scenario; uses std).
+        #[arg(long)]
+        simulation: bool,
+    },
     /// Fly scenarios: write `DIR/NAME.csv` per scenario (exit 1 when one does not behave as the
     /// spec expects).
     Sim {
@@ -81,7 +87,7 @@ fn main() -> ExitCode {
     match cli.command {
         Command::Check { specs, json } => check(&specs, json),
         Command::Synth { spec, json } => synth(&spec, json),
-        Command::Gen { spec } => gen(&spec),
+        Command::Gen { spec, simulation } => gen(&spec, simulation),
         Command::Analyze { spec } => analyze(&spec),
         Command::Run { spec, out, every } => run(&spec, out.as_deref(), every as usize),
         Command::Sim {
@@ -396,8 +402,13 @@ fn run(path: &std::path::Path, out: Option<&std::path::Path>, every: usize) -> E
     }
 }
 
-fn gen(path: &std::path::Path) -> ExitCode {
-    match hac_codegen::emit::formatted(path) {
+fn gen(path: &std::path::Path, simulation: bool) -> ExitCode {
+    let code = if simulation {
+        hac_codegen::emit::simulation_formatted(path)
+    } else {
+        hac_codegen::emit::formatted(path)
+    };
+    match code {
         Ok(code) => {
             print!("{code}");
             ExitCode::SUCCESS

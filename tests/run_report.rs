@@ -145,6 +145,17 @@ fn gen_prints_the_controllers_or_a_located_error() {
         &out[..200.min(out.len())]
     );
     assert!(out.contains("pub mod cart"));
+    let (code, out, err) = hac(&["gen", "--simulation", "specs/ghv.spec"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("pub mod scenarios") && out.contains("climb_nominal"),
+        "{}",
+        &out[..300.min(out.len())]
+    );
+    // The pendulum has no vehicle: no simulation to specialise, said so.
+    let (code, _, err) = hac(&["gen", "--simulation", "specs/pendulum.spec"]);
+    assert_eq!(code, 1);
+    assert!(err.contains("vehicle"), "{err}");
     let (code, _, err) = hac(&["gen", "tests/specs/bad/bad_sign_lambda.spec"]);
     assert_eq!(code, 1);
     assert!(err.contains("bad_sign_lambda.spec:13:33: error:"), "{err}");

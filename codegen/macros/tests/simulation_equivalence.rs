@@ -104,6 +104,11 @@ fn generated(name: &str) -> (Recorded, ghv_sim::scenarios::Outcome) {
         "climb_uncertain_baseline" => {
             s::climb_uncertain_baseline::run(&mut |x| log(&|f| x.visit(f)))
         }
+        "climb_cg_adaptive" => s::climb_cg_adaptive::run(&mut |x| log(&|f| x.visit(f))),
+        "turn_surfaces_adaptive" => s::turn_surfaces_adaptive::run(&mut |x| log(&|f| x.visit(f))),
+        "turn_roll_limited_nominal" => {
+            s::turn_roll_limited_nominal::run(&mut |x| log(&|f| x.visit(f)))
+        }
         other => panic!("no runner for {other} in this test"),
     };
     (rec, outcome)
@@ -199,6 +204,20 @@ fn turn_nominal_matches_the_generic_engine() {
 #[test]
 fn diverging_climb_diverges_at_the_same_sample() {
     compare("climb_uncertain_baseline");
+}
+
+/// Adaptation on (Theta integrated) and a physical uncertainty event: the adaptive law and the
+/// event handling of the generated runner.
+#[test]
+fn adaptive_runs_match_the_generic_engine() {
+    compare("climb_cg_adaptive");
+    compare("turn_surfaces_adaptive");
+}
+
+/// A limiter selected: gamma and the limiter's command paths.
+#[test]
+fn roll_limited_turn_matches_the_generic_engine() {
+    compare("turn_roll_limited_nominal");
 }
 
 /// The generated plant derivative against `GhvPlant::derivative`, bit for bit, at states from

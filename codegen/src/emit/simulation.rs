@@ -778,7 +778,11 @@ fn scenario_module(
                         .map_err(|e| err(e.to_string()))?;
                     if cand
                         .limiter()
-                        .is_some_and(|c| c.k_lim == ld.k_lim && c.k_r == ld.k_r)
+                        // The sets too: two limiters with the same knobs share K_lim and k_r
+                        // (the GHV's `beta` and `roll`).
+                        .is_some_and(|c| {
+                            c.k_lim == ld.k_lim && c.k_r == ld.k_r && c.limits == ld.limits
+                        })
                     {
                         found = Some(sl.name.clone());
                         break;
