@@ -11,6 +11,11 @@ pub mod b747 {
     include!(concat!(env!("OUT_DIR"), "/b747.rs"));
 }
 
+/// The specialised simulation of specs/ghv.spec.
+pub mod ghv_sim {
+    include!(concat!(env!("OUT_DIR"), "/ghv_sim.rs"));
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -34,5 +39,15 @@ mod tests {
         let e = c.step(&[f64::NAN], &[0.0], &[0.0], &[0.0]).unwrap_err();
         assert_eq!(e.to_string(), "input `y_p`[0] is not finite");
         assert_eq!(c, before);
+    }
+
+    #[test]
+    fn the_generated_simulation_flies_the_pitch_doublet() {
+        let mut samples = 0usize;
+        let out = ghv_sim::scenarios::pitch_doublet::run(&mut |_| samples += 1);
+        // 20 s at 1 kHz, both ends: what the spec asks; its equality with the generic engine is
+        // tested in hac-macros (simulation_equivalence).
+        assert!(out.completed, "{out:?}");
+        assert_eq!(samples, 20001);
     }
 }
