@@ -90,11 +90,7 @@ pub fn spec_tokens(shown: &str, src: &str) -> Result<Emitted, EmitError> {
 
 /// Reads and emits a spec file.
 pub fn file_tokens(path: &Path, shown: &str) -> Result<Emitted, EmitError> {
-    let src = std::fs::read_to_string(path).map_err(|source| EmitError::Io {
-        path: path.display().to_string(),
-        source,
-    })?;
-    spec_tokens(shown, &src)
+    spec_tokens(shown, &read_spec(path)?)
 }
 
 /// The controllers of a spec file as formatted Rust source (prettyplease) behind the header
@@ -113,12 +109,21 @@ pub fn formatted(spec_path: impl AsRef<Path>) -> Result<String, EmitError> {
 /// of the spec, so that cargo rebuilds the caller when the spec changes. Errors come back as a
 /// `compile_error!` at the path literal naming `file:line:col` and the cause.
 pub fn expand_macro(path: &syn::LitStr) -> TokenStream {
+    expand_with(path, spec_tokens)
+}
+
+/// A macro's expansion: the spec read relative to the caller's manifest directory and emitted by
+/// `emit`, behind an `include_bytes!` of it (the rebuild trigger); errors as `compile_error!`.
+fn expand_with(
+    path: &syn::LitStr,
+    emit: fn(&str, &str) -> Result<Emitted, EmitError>,
+) -> TokenStream {
     let shown = path.value();
     let abs = match std::env::var_os("CARGO_MANIFEST_DIR") {
         Some(dir) => PathBuf::from(dir).join(&shown),
         None => PathBuf::from(&shown),
     };
-    match file_tokens(&abs, &shown) {
+    match read_spec(&abs).and_then(|src| emit(&shown, &src)) {
         Ok(e) => {
             let abs_s = abs.display().to_string();
             let tokens = e.tokens;
@@ -203,22 +208,7 @@ pub fn simulation_formatted(spec_path: impl AsRef<Path>) -> Result<String, EmitE
 
 /// The expansion of `hac_macros::simulation!`: as [`expand_macro`], with [`simulation_tokens`].
 pub fn expand_simulation_macro(path: &syn::LitStr) -> TokenStream {
-    let shown = path.value();
-    let abs = match std::env::var_os("CARGO_MANIFEST_DIR") {
-        Some(dir) => PathBuf::from(dir).join(&shown),
-        None => PathBuf::from(&shown),
-    };
-    match read_spec(&abs).and_then(|src| simulation_tokens(&shown, &src)) {
-        Ok(e) => {
-            let abs_s = abs.display().to_string();
-            let tokens = e.tokens;
-            quote! {
-                const _: &[u8] = include_bytes!(#abs_s);
-                #tokens
-            }
-        }
-        Err(err) => syn::Error::new(path.span(), err.to_string()).to_compile_error(),
-    }
+    expand_with(path, simulation_tokens)
 }
 
 fn read_spec(path: &Path) -> Result<String, EmitError> {
