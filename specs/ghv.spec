@@ -246,7 +246,7 @@ scenario climb_adaptive "Fig. 4-19: 1000 ft climb, adaptive, uncertain" {
   # NOT the thesis's result: Sec. 4.6 says the adaptive controller keeps the GHV stable. On our
   # GHV-like model (the AFRL model is not public) with our certified design it does not: the run
   # diverges when the baseline's does, alpha passing 20 deg 3.7 s after the uncertainty
-  # (tests/flights_ghv.rs measures both). See README, "What does not reproduce".
+  # (tests/flights_ghv.rs flies it both ways). See README, "What reproduces, and what does not".
   expect diverges before 30 s
 }
 
@@ -284,13 +284,15 @@ scenario turn_adaptive "Fig. 4-25: 5 deg heading turn, adaptive, uncertain" {
   bound phi = 90 deg
   # NOT the thesis's result: Sec. 4.6 says the adaptive controller keeps the GHV stable. On our
   # GHV-like model (the AFRL model is not public) with our certified design it does not: the run
-  # diverges when the baseline's does, alpha passing 20 deg 3.7 s after the uncertainty
-  # (tests/flights_ghv.rs measures both). See README, "What does not reproduce".
+  # diverges with the climb_adaptive run, alpha passing 20 deg 3.7 s after the uncertainty,
+  # before any limiter matters (`hac run` checks the expectation). See README, "What reproduces,
+  # and what does not".
   expect diverges before 30 s
 }
 
-# Fig. 4-27 to 4-29: as turn_adaptive with the sideslip limiter (Sec. 4.6.3); Corollary 3 holds for
-# this command, so the heading is reached.
+# Fig. 4-27 to 4-29: as turn_adaptive with the sideslip limiter (Sec. 4.6.3). In the thesis
+# Corollary 3 holds for this command and the heading is reached; on our model the run diverges
+# with the others (below).
 scenario turn_beta_limited "Fig. 4-27: 5 deg heading turn, adaptive, uncertain, sideslip limiter" {
   duration = 90 s
   model = nonlinear
@@ -303,8 +305,9 @@ scenario turn_beta_limited "Fig. 4-27: 5 deg heading turn, adaptive, uncertain, 
   bound phi = 90 deg
   # NOT the thesis's result: Sec. 4.6 says the adaptive controller keeps the GHV stable. On our
   # GHV-like model (the AFRL model is not public) with our certified design it does not: the run
-  # diverges when the baseline's does, alpha passing 20 deg 3.7 s after the uncertainty
-  # (tests/flights_ghv.rs measures both). See README, "What does not reproduce".
+  # diverges with the climb_adaptive run, alpha passing 20 deg 3.7 s after the uncertainty,
+  # before any limiter matters (`hac run` checks the expectation). See README, "What reproduces,
+  # and what does not".
   expect diverges before 30 s
 }
 
@@ -312,7 +315,8 @@ scenario turn_beta_limited "Fig. 4-27: 5 deg heading turn, adaptive, uncertain, 
 # 5 deg turn; we command 30 deg so that the command surely asks for more than 20 deg of bank, i.e.
 # exceeds z'_g,cmd,max of Corollary 3 (3.108), so asymptotic tracking is not guaranteed and the
 # command is not reached: with |phi| <= 20 deg the turn rate is at most ~0.107 deg/s, so in the
-# 80 s after the step the heading can change by under ~9 deg.
+# 80 s after the step the heading can change by under ~9 deg. On our model the run diverges with
+# the others (below); `turn_roll_limited_nominal` shows the limiter on the nominal plant.
 scenario turn_roll_limited "Fig. 4-30: 30 deg heading command, adaptive, uncertain, roll limiter" {
   duration = 90 s
   model = nonlinear
@@ -325,8 +329,9 @@ scenario turn_roll_limited "Fig. 4-30: 30 deg heading command, adaptive, uncerta
   bound phi = 90 deg
   # NOT the thesis's result: Sec. 4.6 says the adaptive controller keeps the GHV stable. On our
   # GHV-like model (the AFRL model is not public) with our certified design it does not: the run
-  # diverges when the baseline's does, alpha passing 20 deg 3.7 s after the uncertainty
-  # (tests/flights_ghv.rs measures both). See README, "What does not reproduce".
+  # diverges with the climb_adaptive run, alpha passing 20 deg 3.7 s after the uncertainty,
+  # before any limiter matters (`hac run` checks the expectation). See README, "What reproduces,
+  # and what does not".
   expect diverges before 30 s
 }
 
@@ -375,7 +380,7 @@ scenario turn_10_nominal "10 deg heading command, nominal, no limiter" {
   bound beta = 20 deg
   bound phi = 90 deg
   # Without the limiter the 10 deg turn banks past 50 deg and the lateral loop of our design
-  # departs (measured divergence near 50 s): the limiter is what keeps it flyable.
+  # departs (phi passes 90 deg at 35.5 s): the limiter is what keeps it flyable.
   expect diverges
 }
 

@@ -37,8 +37,8 @@ struct Panel {
     label: String,
     main: Vec<f64>,
     command: Option<Vec<f64>>,
-    /// Limiter annulus (inside, outside) in display units.
-    band: Option<(f64, f64)>,
+    /// Limiter annulus (centre, inside, outside) in display units.
+    band: Option<(f64, f64, f64)>,
 }
 
 /// The panels of a trace: every plant state (or those in `trace_plot`), every input, gamma.
@@ -51,7 +51,9 @@ fn panels(trace: &Trace, only: &[String]) -> Vec<Panel> {
     let mut out = Vec::new();
     for (j, c) in trace.columns.iter().enumerate().skip(1) {
         let n = c.name.as_str();
-        let derived = ["cmd_", "r_", "zpcmd_"].iter().any(|p| n.starts_with(p));
+        // Commands are drawn over what they command; gamma gets its own panel.
+        let derived =
+            trace.derived.iter().any(|d| d == n) && !trace.gamma_columns.iter().any(|g| g == n);
         if derived || (!only.is_empty() && !only.iter().any(|o| o == n)) {
             continue;
         }
@@ -61,11 +63,13 @@ fn panels(trace: &Trace, only: &[String]) -> Vec<Panel> {
             .find(|(_, s)| s == n)
             .and_then(|(cmd, _)| trace.index(cmd))
             .map(col);
-        let band = trace
-            .bands
-            .iter()
-            .find(|b| b.column == n)
-            .map(|b| (b.inside * c.per_base, b.outside * c.per_base));
+        let band = trace.bands.iter().find(|b| b.column == n).map(|b| {
+            (
+                b.centre * c.per_base,
+                b.inside * c.per_base,
+                b.outside * c.per_base,
+            )
+        });
         let label = match &c.unit {
             Some(u) if !u.is_empty() => format!("{n} [{u}]"),
             _ => n.to_string(),
@@ -97,14 +101,15 @@ where
         t.last().copied().unwrap_or(1.0).max(1e-9),
     );
     let ps = panels(trace, only);
-    let root = root.titled(title, (FAMILY, 22)).map_err(e)?;
+    let title = crate::report::xml_safe(title);
+    let root = root.titled(&title, (FAMILY, 22)).map_err(e)?;
     let root = if trace.events.is_empty() {
         root
     } else {
         let events: Vec<String> = trace
             .events
             .iter()
-            .map(|(t, l)| format!("{t} s: {l}"))
+            .map(|(t, l)| format!("{t} s: {}", crate::report::xml_safe(l)))
             .collect();
         let text = format!("events (dashed grey lines): {}", events.join(";  "));
         root.titled(&text, (FAMILY, 14)).map_err(e)?
@@ -122,9 +127,9 @@ where
         let (mut lo, mut hi) = finite.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
             (a.min(v), b.max(v))
         });
-        if let Some((_, out)) = p.band {
-            lo = lo.min(-out);
-            hi = hi.max(out);
+        if let Some((c, _, out)) = p.band {
+            lo = lo.min(c - out);
+            hi = hi.max(c + out);
         }
         if !lo.is_finite() || !hi.is_finite() {
             (lo, hi) = (-1.0, 1.0);
@@ -148,12 +153,12 @@ where
             .bold_line_style(RGBColor(225, 225, 225))
             .draw()
             .map_err(e)?;
-        if let Some((inside, outside)) = p.band {
+        if let Some((c, inside, outside)) = p.band {
             let shade = RGBColor(255, 200, 120).mix(0.35);
             for s in [1.0, -1.0] {
                 chart
                     .draw_series(std::iter::once(Rectangle::new(
-                        [(t0, s * inside), (t1, s * outside)],
+                        [(t0, c + s * inside), (t1, c + s * outside)],
                         shade.filled(),
                     )))
                     .map_err(e)?;

@@ -10,12 +10,32 @@ use serde_json::Value;
 
 use crate::sim::Flight;
 
-/// Escape text for HTML/XML.
+/// Escape text for HTML/XML; characters XML 1.0 forbids (controls other than tab, CR, LF, and
+/// U+FFFE/U+FFFF), which a spec's strings may hold, become U+FFFD.
 pub fn esc(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
+    let mut out = String::with_capacity(s.len());
+    for ch in xml_safe(s).chars() {
+        match ch {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+/// `s` with the characters XML 1.0 forbids replaced by U+FFFD (plotters escapes markup but not
+/// these, so titles and labels pass through here too).
+pub fn xml_safe(s: &str) -> String {
+    s.chars()
+        .map(|c| match c {
+            '\t' | '\n' | '\r' => c,
+            c if (c as u32) < 0x20 || c == '\u{FFFE}' || c == '\u{FFFF}' => '\u{FFFD}',
+            c => c,
+        })
+        .collect()
 }
 
 /// Summary numbers of one flown scenario, in display units.
@@ -25,8 +45,8 @@ pub struct Metrics {
     pub tracking: Vec<(String, String, f64, f64)>,
     /// Per plotted signal: (name, unit, peak |value|).
     pub peaks: Vec<(String, String, f64)>,
-    /// Limiter: (fraction of samples with gamma > 0, max gamma), when logged.
-    pub limiter: Option<(f64, f64)>,
+    /// Per limiter flown: (gamma column, fraction of samples with gamma > 0, max gamma).
+    pub limiter: Vec<(String, f64, f64)>,
 }
 
 /// The metrics of a trace.
@@ -65,10 +85,7 @@ pub fn metrics(trace: &Trace) -> Metrics {
     }
     let mut peaks = Vec::new();
     for (j, c) in trace.columns.iter().enumerate().skip(1) {
-        if ["cmd_", "r_", "zpcmd_", "gamma"]
-            .iter()
-            .any(|p| c.name.starts_with(p))
-        {
+        if trace.derived.contains(&c.name) {
             continue;
         }
         let p = trace
@@ -79,17 +96,19 @@ pub fn metrics(trace: &Trace) -> Metrics {
         peaks.push((c.name.clone(), unit(j), p));
     }
     let limiter = trace
-        .columns
+        .gamma_columns
         .iter()
-        .position(|c| c.name.starts_with("gamma"))
-        .map(|j| {
+        .filter_map(|name| trace.index(name).map(|j| (name, j)))
+        .map(|(name, j)| {
             let g: Vec<f64> = trace.data.chunks_exact(w).map(|r| r[j]).collect();
             let active = g.iter().filter(|&&x| x > 0.0).count();
             (
+                name.clone(),
                 active as f64 / rows.max(1) as f64,
                 g.iter().copied().fold(0.0, f64::max),
             )
-        });
+        })
+        .collect();
     Metrics {
         tracking,
         peaks,
@@ -480,10 +499,11 @@ fn scenario(s: &mut String, e: &ScenarioEntry) {
         }
         s.push_str("</table>");
     }
-    if let Some((frac, max)) = m.limiter {
+    for (name, frac, max) in &m.limiter {
         let _ = write!(
             s,
-            "<p>Limiter active (gamma &gt; 0) {:.1} % of the time, max gamma {:.3}.</p>",
+            "<p>Limiter ({}) active (gamma &gt; 0) {:.1} % of the time, max gamma {:.3}.</p>",
+            esc(name),
             100.0 * frac,
             max
         );

@@ -68,7 +68,7 @@ impl Progress {
 }
 
 /// Fly every scenario of a certified design and write the outputs. `every` decimates the CSV
-/// files (the figures and metrics use every sample).
+/// files; the metrics use every sample, the figures at most 4000 points per curve.
 pub fn run(
     spec_path: &Path,
     spec: &Spec,
@@ -131,13 +131,16 @@ pub fn run(
         .zip(svgs)
         .map(|((i, res), svg)| {
             let sc = &spec.scenarios[*i];
-            let files = match res {
-                Ok(_) => ["csv", "png", "svg"]
-                    .iter()
-                    .map(|ext| format!("{}.{ext}", sc.name))
-                    .collect(),
-                Err(_) => Vec::new(),
+            // The CSV exists for every flown scenario; the figures only where drawing worked.
+            let exts: &[&str] = match (res, &svg) {
+                (Ok(_), Some(_)) => &["csv", "png", "svg"],
+                (Ok(_), None) => &["csv"],
+                (Err(_), _) => &[],
             };
+            let files = exts
+                .iter()
+                .map(|ext| format!("{}.{ext}", sc.name))
+                .collect();
             ScenarioEntry {
                 flight: res.as_ref().ok(),
                 name: sc.name.clone(),

@@ -88,20 +88,15 @@ pub fn fly(spec: &Spec, design: &Design, sc: &Scenario, every: usize) -> Result<
     let mut plant = plant_for(spec, sc)?;
     let units = scenario_data::display_units(spec);
     let lookup = |n: &str| units.get(n).cloned();
-    let mut trace = Trace::new(
-        &plant.state_names(),
-        &plant.initial_state(),
-        &names,
-        every,
-        &lookup,
-    )
-    .map_err(|e| FlyError::Trace(sc.name.clone(), e))?;
+    let (states, x0) = (plant.state_names(), plant.initial_state());
+    let mut trace = Trace::new(&states, &x0, &names, every, &lookup)
+        .map_err(|e| FlyError::Trace(sc.name.clone(), e))?;
     trace.events = sim
         .events
         .iter()
         .map(|e| (e.time, e.label.clone()))
         .collect();
-    trace.bands = scenario_data::bands(spec, sc);
+    trace.bands = scenario_data::bands(spec, sc, &states, &x0);
     if sc.model == Model::Nonlinear {
         // The design states, inputs, commanded outputs and gamma: what the thesis's figures show.
         trace.plot = trace
@@ -110,7 +105,7 @@ pub fn fly(spec: &Spec, design: &Design, sc: &Scenario, every: usize) -> Result<
             .map(|c| c.name.clone())
             .filter(|n| {
                 n.starts_with("u_")
-                    || n.starts_with("gamma")
+                    || trace.gamma_columns.contains(n)
                     || trace.tracks.iter().any(|(_, o)| o == n)
                     || spec.subsystems.iter().any(|s| {
                         s.inner_states

@@ -47,7 +47,8 @@ fn pitch_doublet_is_tracked_nominally() {
         "rms error {:.3} deg/s",
         err.to_degrees()
     );
-    assert!(elevator < 30.0, "elevator beyond its limit");
+    // Measured 1.68 deg: far inside the 30 deg limit (Fig. 4-12's small inputs).
+    assert!(elevator < 2.0, "elevator {elevator} deg");
     assert!(excursion(&f, "phi") < 0.1 * deg);
     golden("ghv", &f, GOLDEN_EVERY, GOLDEN_REL);
 }
@@ -96,8 +97,8 @@ fn climb_is_smooth_and_reaches_1000_ft() {
     let alpha = excursion(&f, "alpha").to_degrees();
     eprintln!("climb: final dh {dh_end:.1} ft, peak surface rate {rate:.2} deg/s, alpha excursion {alpha:.2} deg");
     assert!((dh_end - 1000.0).abs() < 50.0, "final climb {dh_end} ft");
-    // "Without large surface rates": far below the 100 deg/s limit.
-    assert!(rate < 10.0, "surface rate {rate} deg/s");
+    // "Without large surface rates": measured 0.47 deg/s against the 100 deg/s limit.
+    assert!(rate < 0.6, "surface rate {rate} deg/s");
     assert!(alpha < 5.0);
     assert!(excursion(&f, "psi").to_degrees() < 0.1);
     golden("ghv", &f, GOLDEN_EVERY, GOLDEN_REL);
@@ -118,7 +119,8 @@ fn turn_reaches_the_heading_smoothly() {
         "turn: final heading {end:.3} deg, peak bank {bank:.1} deg, altitude excursion {dh:.2} ft"
     );
     assert!((end - 5.0).abs() < 0.5, "final heading {end}");
-    assert!(bank < 45.0);
+    // Measured 27.7 deg: what g tan(phi) / V needs to turn 5 deg in about 45 s.
+    assert!(bank > 20.0 && bank < 35.0, "bank {bank}");
     assert!(dh < 50.0);
     golden("ghv", &f, GOLDEN_EVERY, GOLDEN_REL);
 }
@@ -132,8 +134,10 @@ fn the_uncertainty_destabilises_the_baseline_within_seconds() {
         let f = fly_with(&spec, &design, name, Variant::AsShipped, 1);
         let t = f.outcome.diverged_at.unwrap_or(f64::INFINITY);
         eprintln!("{name}: {}", f.verdict());
-        // Uncertainty at 5 s; measured divergence at 8.70 s.
-        assert!(t > 5.0 && t < 15.0, "{}", f.verdict());
+        // Uncertainty at 5 s; measured divergence at 8.70 s (for the turn, before its command at
+        // 10 s: the uncertainty alone destabilises the trimmed vehicle).
+        assert!(t > 8.0 && t < 9.5, "{}", f.verdict());
+        assert!(f.as_expected(), "{}", f.verdict());
         // The nominal plant flies the same commands to the end: the uncertainty is the cause.
         let n = fly_with(&spec, &design, name, Variant::Nominal, 1);
         assert!(n.outcome.completed, "nominal {name}: {}", n.verdict());

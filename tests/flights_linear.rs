@@ -43,7 +43,7 @@ fn pendulum_inner_tracks_the_cart_velocity() {
     // loop alone (test below); on (2.1) the baseline is robust to this uncertainty and the
     // adaptive law has nothing to recover.
     let dev = deviation(&fl, &nominal, "x_dot", 10.0, 30.0);
-    assert!(dev > 1e-3, "the uncertainty had no effect: {dev:e}");
+    assert!(dev > 1e-2, "the uncertainty had no effect: {dev:e}");
     eprintln!(
         "pendulum inner: settled {settled:.2e}, deviation [10,30) {dev:.3e}, [30,50) {:.3e}",
         deviation(&fl, &nominal, "x_dot", 30.0, 50.0)
@@ -119,6 +119,9 @@ fn pendulum_outer_loop_tracks_and_adaptation_recovers() {
         fp.verdict()
     );
     assert!(!ok_p, "the printed formula passes too (ratio {ratio_p:.3})");
+    // Measured: the printed-formula loop diverges at 13.5 s, 3.5 s after the uncertainty.
+    let tp = fp.outcome.diverged_at.unwrap_or(f64::INFINITY);
+    assert!(tp > 10.0 && tp < 20.0, "{}", fp.verdict());
     golden("pendulum", &fl, GOLDEN_EVERY, GOLDEN_REL);
 }
 
@@ -249,6 +252,11 @@ fn b747_limiter_keeps_the_pitch_rate_near_15_deg_per_s() {
     assert!(
         p_free > bound,
         "unlimited stays within {bound} too: nothing shown"
+    );
+    // After adaptation the limited loop is back near its set (measured 18.0 deg/s; unlimited 20.1).
+    assert!(
+        p_lim_late < 20.0,
+        "limited after adaptation {p_lim_late:.1} deg/s"
     );
     // NOT reproduced: the thesis keeps q within 15 deg/s throughout. Ours holds on the nominal
     // plant and (to 18 deg/s) after adaptation, but not while the uncertain baseline runs (up to

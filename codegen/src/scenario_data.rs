@@ -300,6 +300,7 @@ fn one_loop(
         limiter: limiter_at_start && outer_closed,
     };
     let ln = LoopNames {
+        subsystem: sub.name.clone(),
         inputs: sub.inputs.iter().map(|s| s.name.clone()).collect(),
         regulated: sub.regulated.clone(),
         commands: command_names,
@@ -314,23 +315,35 @@ pub fn is_linear(sc: &Scenario) -> bool {
     matches!(sc.model, Model::Linear | Model::Uncoupled)
 }
 
-/// The limiter sets to shade in this scenario's plots: those of the limiter it flies with.
-pub fn bands(spec: &Spec, sc: &Scenario) -> Vec<Band> {
-    let Some((i, name)) = &sc.limiter else {
-        return Vec::new();
-    };
-    spec.subsystems
-        .get(*i)
-        .and_then(|s| s.limiter(name))
-        .map(|l| {
-            l.limits
+/// The limiter sets to shade in this scenario's plots: those of the limiter it flies with from
+/// the start and of a subsystem's only limiter that an event switches on (as [`scenario`]
+/// decides), about the operating point `x0` of each state (`states` names `x0`'s entries).
+pub fn bands(spec: &Spec, sc: &Scenario, states: &[String], x0: &[f64]) -> Vec<Band> {
+    let mut out = Vec::new();
+    for (i, sub) in spec.subsystems.iter().enumerate() {
+        let named = sc
+            .limiter
+            .as_ref()
+            .filter(|(s, _)| *s == i)
+            .and_then(|(_, n)| sub.limiter(n));
+        let lim = match (named, sub.limiters.as_slice()) {
+            (Some(l), _) => Some(l),
+            (None, [only]) if limiter_switched_on(sc, i) => Some(only),
+            _ => None,
+        };
+        for ls in lim.iter().flat_map(|l| &l.limits) {
+            let centre = states
                 .iter()
-                .map(|ls| Band {
-                    column: ls.state.clone(),
-                    inside: ls.inside,
-                    outside: ls.outside,
-                })
-                .collect()
-        })
-        .unwrap_or_default()
+                .position(|s| *s == ls.state)
+                .and_then(|k| x0.get(k).copied())
+                .unwrap_or(0.0);
+            out.push(Band {
+                column: ls.state.clone(),
+                centre,
+                inside: ls.inside,
+                outside: ls.outside,
+            });
+        }
+    }
+    out
 }

@@ -2259,6 +2259,27 @@ impl<'s> Lowerer<'s> {
             }
         }
 
+        // A limiter needs its subsystem's outer loop, which an inner command opens.
+        if let (Some((k, name)), Some(ls)) = (&limiter, limiter_setting) {
+            if let Some(c) = commands
+                .iter()
+                .find(|c| c.subsystem == *k && c.loop_ == Loop::Inner)
+            {
+                self.push(
+                    e(
+                        "hac::conflict",
+                        ls.value.span(),
+                        format!(
+                            "limiter `{name}` needs the outer loop of subsystem `{}`, but `{}` commands its inner loop, which opens it",
+                            spec.subsystems[*k].name, c.name
+                        ),
+                    )
+                    .label("limiter with the outer loop open")
+                    .help("command an outer regulated output, or remove the limiter"),
+                );
+            }
+        }
+
         // Events.
         let mut events = Vec::new();
         for it in &s.items {

@@ -19,11 +19,15 @@ pub struct Column {
     pub per_base: f64,
 }
 
-/// A limiter set to shade in plots: the state's column and its annulus (base units).
+/// A limiter set to shade in plots: the state's column and its annulus (base units) about the
+/// state's operating point (the limiter acts on perturbations; a nonlinear plant's columns are
+/// absolute).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Band {
     /// Column of the limited state.
     pub column: String,
+    /// Operating point of that state (0 for the linear model).
+    pub centre: f64,
     /// gamma = 0 inside.
     pub inside: f64,
     /// gamma = 1 outside.
@@ -33,6 +37,8 @@ pub struct Band {
 /// The names a trace needs for one loop.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LoopNames {
+    /// Subsystem name (names the gamma column when several loops have a limiter).
+    pub subsystem: String,
     /// Inputs u, in order.
     pub inputs: Vec<String>,
     /// Inner regulated outputs z_p, in order (for `r_` and `zpcmd_`).
@@ -69,6 +75,11 @@ pub struct Trace {
     pub bands: Vec<Band>,
     /// (command column, column of the output it commands) pairs, for dashed overlays.
     pub tracks: Vec<(String, String)>,
+    /// The columns holding a limiter's gamma (one per loop flown with a limiter).
+    pub gamma_columns: Vec<String>,
+    /// The controller's signals (`cmd_`, `r_`, `zpcmd_` and gamma columns), as opposed to plant
+    /// states, inputs and outputs: named here so that no reader has to guess from a prefix.
+    pub derived: Vec<String>,
     /// Columns to draw (empty: every state and input). A nonlinear plant has more states
     /// (actuators, position) than a reader wants in a figure.
     pub plot: Vec<String>,
@@ -112,6 +123,7 @@ impl Trace {
             columns.extend(l.inputs.iter().map(|i| col(format!("u_{i}"), i)));
         }
         let mut tracks = Vec::new();
+        let mut gamma_columns = Vec::new();
         let mut layout = Layout {
             loops: Vec::new(),
             outputs: Vec::new(),
@@ -127,7 +139,9 @@ impl Trace {
             }
         }
         let with_limiter = loops.iter().filter(|l| l.limiter).count();
-        for (li, l) in loops.iter().enumerate() {
+        // Everything from here on is the controller's.
+        let first_derived = columns.len();
+        for l in loops {
             let mut slots = Vec::new();
             for (k, c) in l.commands.iter().enumerate() {
                 if let Some(name) = c {
@@ -148,11 +162,17 @@ impl Trace {
                 columns.push(col(format!("zpcmd_{z}"), z));
             }
             if l.limiter {
-                let name = if with_limiter > 1 {
-                    format!("gamma_{li}")
+                let mut name = if with_limiter > 1 {
+                    format!("gamma_{}", l.subsystem)
                 } else {
-                    "gamma".into()
+                    "gamma".to_string()
                 };
+                // `gamma` is also a common state name (flight-path angle): the modulation
+                // yields the name rather than the user's state.
+                if columns.iter().any(|c| c.name == name) {
+                    name = format!("{name}_limiter");
+                }
+                gamma_columns.push(name.clone());
                 columns.push(col(name, ""));
             }
             layout.loops.push((slots, l.limiter));
@@ -162,9 +182,14 @@ impl Trace {
                 return Err(DuplicateColumn(c.name.clone()));
             }
         }
-        // A command of an output that is not a plant state has nothing to overlay.
-        tracks.retain(|(_, s)| columns.iter().any(|c| &c.name == s));
+        let derived = columns
+            .iter()
+            .skip(first_derived)
+            .map(|c| c.name.clone())
+            .collect();
         Ok(Self {
+            gamma_columns,
+            derived,
             columns,
             data: Vec::new(),
             events: Vec::new(),
