@@ -266,11 +266,14 @@ h2{border-bottom:2px solid #444;margin-top:2em}h3{margin-top:1.4em}.small{font-s
 svg{max-width:100%;height:auto}";
 
 /// The whole report.
+/// `vehicle`: the vehicle model's analysis (`hac analyze`: trim, linearisation, modes), when
+/// the spec has one.
 pub fn html(
     spec_path: &str,
     title: Option<&str>,
     design: &Value,
     scenarios: &[ScenarioEntry],
+    vehicle: Option<&str>,
 ) -> String {
     let mut s = String::new();
     let heading = title.unwrap_or(spec_path);
@@ -320,6 +323,9 @@ pub fn html(
         let n = d["name"].as_str().unwrap_or("?");
         let _ = write!(s, "<li><a href=\"#sub-{0}\">subsystem {0}</a></li>", esc(n));
     }
+    if vehicle.is_some() {
+        s.push_str("<li><a href=\"#vehicle\">vehicle model</a></li>");
+    }
     for e in scenarios {
         let _ = write!(
             s,
@@ -330,6 +336,15 @@ pub fn html(
     s.push_str("</ul>");
     for d in design["subsystems"].as_array().into_iter().flatten() {
         subsystem(&mut s, d);
+    }
+    if let Some(text) = vehicle {
+        let _ = write!(
+            s,
+            "<h2 id=\"vehicle\">Vehicle model</h2><p>Trim, linearisation against the subsystems' \
+             design models, eigenvalues with the sensitivity matrix of Sec. 4.3.2 and the mode \
+             classes (as <code>hac analyze</code> prints them).</p><pre>{}</pre>",
+            esc(text)
+        );
     }
     s.push_str("<h2>Scenarios</h2>");
     for e in scenarios {

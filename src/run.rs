@@ -151,7 +151,19 @@ pub fn run(
             }
         })
         .collect();
-    let html = report::html(&shown, spec.title.as_deref(), &design_json, &entries);
+    // A spec whose vehicle model cannot be analysed has already failed its nonlinear scenarios,
+    // which say why; the report then shows the reason here too.
+    let vehicle = spec
+        .vehicle
+        .as_ref()
+        .map(|_| crate::analyze::report(spec).unwrap_or_else(|e| format!("vehicle model: {e}")));
+    let html = report::html(
+        &shown,
+        spec.title.as_deref(),
+        &design_json,
+        &entries,
+        vehicle.as_deref(),
+    );
     std::fs::write(dir.join("report.html"), html)?;
     Ok(RunOutcome {
         dir: dir.to_path_buf(),

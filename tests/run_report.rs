@@ -54,6 +54,18 @@ fn check_outputs(spec: &str, dir: &Path) {
     for sub in &parsed.subsystems {
         assert!(html.contains(&format!("id=\"sub-{}\"", sub.name)));
     }
+    // A spec with a vehicle gets its modal analysis (Sec. 4.3.2) in the report.
+    assert_eq!(
+        html.contains("id=\"vehicle\""),
+        parsed.vehicle.is_some(),
+        "vehicle section"
+    );
+    if parsed.vehicle.is_some() {
+        assert!(
+            html.contains("short period") || html.contains("short-period"),
+            "no mode classes"
+        );
+    }
 }
 
 #[test]
