@@ -19,7 +19,7 @@ pub mod subspace;
 mod svd;
 pub mod zeros;
 
-mod validate;
+pub(crate) mod validate;
 
 #[cfg(test)]
 mod test_util;

@@ -62,6 +62,7 @@
 use nalgebra::{Complex, DMatrix, DVector, Dyn, LU};
 use thiserror::Error;
 
+use crate::numeric::validate::{self, InputFault};
 use crate::numeric::{self, NumericError};
 
 /// Largest loop order accepted (the symmetric Lyapunov operator then has 1176 unknowns; its one
@@ -241,31 +242,29 @@ pub fn input_margins(sys: &LoopSystem) -> MarginResult<Vec<InputMargin>> {
 // Validation helpers
 
 fn shape(what: &'static str, x: &DMatrix<f64>, rows: usize, cols: usize) -> MarginResult<()> {
-    if x.nrows() != rows || x.ncols() != cols {
-        return Err(MarginError::DimensionMismatch {
-            what,
-            expected: (rows, cols),
-            found: x.shape(),
-        });
-    }
-    Ok(())
+    validate::check_dims(what, x, rows, cols)
 }
 
 fn finite(what: &'static str, x: &DMatrix<f64>) -> MarginResult<()> {
-    for col in 0..x.ncols() {
-        for row in 0..x.nrows() {
-            let value = x[(row, col)];
-            if !value.is_finite() {
-                return Err(MarginError::NonFinite {
-                    what,
-                    row,
-                    col,
-                    value,
-                });
-            }
+    validate::check_finite(what, x)
+}
+
+impl InputFault for MarginError {
+    fn dimension(what: &'static str, expected: (usize, usize), found: (usize, usize)) -> Self {
+        MarginError::DimensionMismatch {
+            what,
+            expected,
+            found,
         }
     }
-    Ok(())
+    fn non_finite(what: &'static str, row: usize, col: usize, value: f64) -> Self {
+        MarginError::NonFinite {
+            what,
+            row,
+            col,
+            value,
+        }
+    }
 }
 
 // ---------------------------------------------------------------------------------------------

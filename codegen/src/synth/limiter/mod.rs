@@ -52,6 +52,7 @@ mod tests;
 use nalgebra::{Complex, DMatrix};
 use thiserror::Error;
 
+use crate::numeric::validate::{self, InputFault, SymmetryFault};
 use crate::numeric::{self, spectral_norm as norm2, symmetric_part as sym, NumericError};
 use crate::synth::outer::{Check, OuterDesign};
 
@@ -342,37 +343,38 @@ fn num(step: &'static str) -> impl Fn(NumericError) -> LimiterError {
 }
 
 fn shape(what: &'static str, m: &Mat, r: usize, c: usize) -> Result<(), LimiterError> {
-    if m.shape() != (r, c) {
-        return Err(LimiterError::DimensionMismatch {
-            what,
-            expected: (r, c),
-            found: m.shape(),
-        });
-    }
-    for j in 0..m.ncols() {
-        for i in 0..m.nrows() {
-            if !m[(i, j)].is_finite() {
-                return Err(LimiterError::NonFinite {
-                    what,
-                    row: i,
-                    col: j,
-                    value: m[(i, j)],
-                });
-            }
-        }
-    }
-    Ok(())
+    validate::check_dims::<LimiterError>(what, m, r, c)?;
+    validate::check_finite(what, m)
 }
 
 fn symmetric(what: &'static str, m: &Mat) -> Result<Mat, LimiterError> {
-    let nrm = m.norm();
-    if nrm > 0.0 {
-        let asymmetry = (m - m.transpose()).norm() / nrm;
-        if asymmetry > 1e-8 {
-            return Err(LimiterError::NotSymmetric { what, asymmetry });
+    validate::check_symmetric::<LimiterError>(what, m, 1e-8)?;
+    Ok(sym(m))
+}
+
+impl InputFault for LimiterError {
+    fn dimension(what: &'static str, expected: (usize, usize), found: (usize, usize)) -> Self {
+        LimiterError::DimensionMismatch {
+            what,
+            expected,
+            found,
         }
     }
-    Ok(sym(m))
+    fn non_finite(what: &'static str, row: usize, col: usize, value: f64) -> Self {
+        LimiterError::NonFinite {
+            what,
+            row,
+            col,
+            value,
+        }
+    }
+}
+
+impl SymmetryFault for LimiterError {
+    /// Checked at a fixed 1e-8; the variant carries no tolerance.
+    fn asymmetric(what: &'static str, asymmetry: f64, _tol: f64) -> Self {
+        LimiterError::NotSymmetric { what, asymmetry }
+    }
 }
 
 fn min_max(m: &Mat) -> Result<(f64, f64), LimiterError> {

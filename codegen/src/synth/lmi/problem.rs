@@ -9,6 +9,7 @@ use super::{
     LmiError, LmiOptions, LmiResult, Objective, SolverReport, PD_TOL, SYMMETRY_TOL, VERIFY_FRACTION,
 };
 use crate::numeric;
+use crate::numeric::validate::{self, InputFault, SymmetryFault};
 
 /// Relative tolerance of "the vanishing directions lie in ker C" (`||C_b T_2b||_F / ||C_b||_F`).
 /// The directions come from an SVD or an eigen-decomposition of computed data, so they are in the
@@ -31,46 +32,44 @@ pub(super) struct Validated {
 }
 
 pub(super) fn check_finite(what: &'static str, m: &DMatrix<f64>) -> LmiResult<()> {
-    for c in 0..m.ncols() {
-        for r in 0..m.nrows() {
-            let v = m[(r, c)];
-            if !v.is_finite() {
-                return Err(LmiError::NonFinite {
-                    what,
-                    row: r,
-                    col: c,
-                    value: v,
-                });
-            }
-        }
-    }
-    Ok(())
+    validate::check_finite(what, m)
 }
 
 fn check_shape(what: &'static str, m: &DMatrix<f64>, rows: usize, cols: usize) -> LmiResult<()> {
-    if m.shape() != (rows, cols) {
-        return Err(LmiError::DimensionMismatch {
-            what,
-            expected: (rows, cols),
-            found: m.shape(),
-        });
-    }
-    Ok(())
+    validate::check_dims(what, m, rows, cols)
 }
 
 fn check_symmetric(what: &'static str, m: &DMatrix<f64>) -> LmiResult<DMatrix<f64>> {
-    let norm = m.norm();
-    if norm > 0.0 {
-        let asymmetry = (m - m.transpose()).norm() / norm;
-        if asymmetry > SYMMETRY_TOL {
-            return Err(LmiError::NotSymmetric {
-                what,
-                asymmetry,
-                tol: SYMMETRY_TOL,
-            });
+    validate::check_symmetric::<LmiError>(what, m, SYMMETRY_TOL)?;
+    Ok(sym(m))
+}
+
+impl InputFault for LmiError {
+    fn dimension(what: &'static str, expected: (usize, usize), found: (usize, usize)) -> Self {
+        LmiError::DimensionMismatch {
+            what,
+            expected,
+            found,
         }
     }
-    Ok(sym(m))
+    fn non_finite(what: &'static str, row: usize, col: usize, value: f64) -> Self {
+        LmiError::NonFinite {
+            what,
+            row,
+            col,
+            value,
+        }
+    }
+}
+
+impl SymmetryFault for LmiError {
+    fn asymmetric(what: &'static str, asymmetry: f64, tol: f64) -> Self {
+        LmiError::NotSymmetric {
+            what,
+            asymmetry,
+            tol,
+        }
+    }
 }
 
 impl Validated {

@@ -81,6 +81,7 @@ mod tests;
 use nalgebra::{Complex, DMatrix};
 use thiserror::Error;
 
+use crate::numeric::validate::{self, InputFault, SymmetryFault};
 use crate::numeric::{self, NumericError};
 use crate::synth::lmi::{self, CrmGain, CrmLmi, LmiError, LmiOptions, PartialCrmGain};
 
@@ -538,38 +539,38 @@ pub(crate) fn num(step: &'static str) -> impl Fn(NumericError) -> OuterError {
 }
 
 fn shape(what: &'static str, m: &Mat, r: usize, c: usize) -> Result<(), OuterError> {
-    if m.shape() != (r, c) {
-        return Err(OuterError::DimensionMismatch {
-            what,
-            expected: (r, c),
-            found: m.shape(),
-        });
-    }
-    for j in 0..m.ncols() {
-        for i in 0..m.nrows() {
-            let v = m[(i, j)];
-            if !v.is_finite() {
-                return Err(OuterError::NonFinite {
-                    what,
-                    row: i,
-                    col: j,
-                    value: v,
-                });
-            }
-        }
-    }
-    Ok(())
+    validate::check_dims::<OuterError>(what, m, r, c)?;
+    validate::check_finite(what, m)
 }
 
 fn symmetric(what: &'static str, m: &Mat) -> Result<Mat, OuterError> {
-    let nrm = m.norm();
-    if nrm > 0.0 {
-        let asymmetry = (m - m.transpose()).norm() / nrm;
-        if asymmetry > 1e-8 {
-            return Err(OuterError::NotSymmetric { what, asymmetry });
+    validate::check_symmetric::<OuterError>(what, m, 1e-8)?;
+    Ok(sym(m))
+}
+
+impl InputFault for OuterError {
+    fn dimension(what: &'static str, expected: (usize, usize), found: (usize, usize)) -> Self {
+        OuterError::DimensionMismatch {
+            what,
+            expected,
+            found,
         }
     }
-    Ok(sym(m))
+    fn non_finite(what: &'static str, row: usize, col: usize, value: f64) -> Self {
+        OuterError::NonFinite {
+            what,
+            row,
+            col,
+            value,
+        }
+    }
+}
+
+impl SymmetryFault for OuterError {
+    /// Checked at a fixed 1e-8; the variant carries no tolerance.
+    fn asymmetric(what: &'static str, asymmetry: f64, _tol: f64) -> Self {
+        OuterError::NotSymmetric { what, asymmetry }
+    }
 }
 
 fn rel(num: f64, den: f64) -> f64 {
