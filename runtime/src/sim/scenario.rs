@@ -270,30 +270,37 @@ impl Scenario {
             reason: Some(reason),
             samples: k,
         };
+        // Per loop, the design states (x_p, x_g) at this sample: read once, then bounded and
+        // measured.
+        let mut design: Vec<(Vec<f64>, Vec<f64>)> = self
+            .loops
+            .iter()
+            .map(|l| (vec![0.0; l.c_p.ncols()], vec![0.0; l.c_g.ncols()]))
+            .collect();
         for k in 0..=steps {
             let t = k as f64 * dt;
             while next_event < events.len() && events[next_event].0 <= t + dt / 2.0 {
                 self.apply(plant, &events[next_event].1)?;
                 next_event += 1;
             }
-            if let Some(reason) = self.check_bounds(plant, &x) {
+            for (li, (xp, xg)) in design.iter_mut().enumerate() {
+                plant.design_states(&x, li, xp, xg);
+            }
+            if let Some(reason) = self.check_bounds(&design) {
                 return Ok(diverged(t, reason, k));
             }
             outputs.clear();
             let mut u0 = 0;
             for (li, l) in self.loops.iter_mut().enumerate() {
                 let d = l.controller.data().dims();
-                let (np, ng) = (l.c_p.ncols(), l.c_g.ncols());
-                let mut xp = vec![0.0; np];
-                let mut xg = vec![0.0; ng];
-                plant.design_states(&x, li, &mut xp, &mut xg);
-                let xp = DVector::from_vec(xp);
+                let (xp, xg) = &design[li];
+                let xp = DVector::from_column_slice(xp);
                 let y_p = &l.c_p * &xp;
                 // D_pz u: the u of this sample is not known before the step, so the feedthrough
                 // uses the held u of the previous sample (D_pz = 0 in every shipped spec).
                 let up = DVector::from_column_slice(&u_prev[u0..u0 + d.m]);
                 let z_p = &l.c_pz * &xp + &l.d_pz * up;
-                let xg = DVector::from_vec(xg);
+                let xg = DVector::from_column_slice(xg);
                 let y_g = &l.c_g * &xg;
                 let z_g = &l.c_gz * &xg;
                 let cmd: Vec<f64> = l
@@ -391,14 +398,11 @@ impl Scenario {
         Ok(())
     }
 
-    /// The first design state beyond its bound, as a message.
-    fn check_bounds(&self, plant: &dyn Plant, x: &[f64]) -> Option<String> {
-        for (li, l) in self.loops.iter().enumerate() {
-            let (np, ng) = (l.c_p.ncols(), l.c_g.ncols());
-            let mut xp = vec![0.0; np];
-            let mut xg = vec![0.0; ng];
-            plant.design_states(x, li, &mut xp, &mut xg);
-            for (outer, v) in [(false, &xp), (true, &xg)] {
+    /// The first design state beyond its bound, as a message; `design` holds each loop's
+    /// (x_p, x_g).
+    fn check_bounds(&self, design: &[(Vec<f64>, Vec<f64>)]) -> Option<String> {
+        for (li, (l, (xp, xg))) in self.loops.iter().zip(design).enumerate() {
+            for (outer, v) in [(false, xp), (true, xg)] {
                 for (i, &xi) in v.iter().enumerate() {
                     let own = self
                         .bounds
