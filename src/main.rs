@@ -321,9 +321,8 @@ fn sim(
                 if plot {
                     let stem = dir.join(&flight.name);
                     let title = sc.description.as_deref().unwrap_or(&sc.name);
-                    let thin = hac::plot::thinned(&flight.trace);
-                    match hac::plot::write(&thin, title, &thin.plot, &stem) {
-                        Ok(()) => figure = Some(stem.with_extension("png").display().to_string()),
+                    match hac::plot::write(&flight.trace, title, &stem) {
+                        Ok(_) => figure = Some(stem.with_extension("png").display().to_string()),
                         Err(e) => {
                             eprintln!("error: cannot draw `{}`: {e}", sc.name);
                             ok = false;

@@ -28,7 +28,7 @@ fn register_font() -> Result<(), String> {
 const MAX_POINTS: usize = 4000;
 
 /// The trace thinned to [`MAX_POINTS`] rows for drawing.
-pub fn thinned(trace: &Trace) -> Trace {
+fn thinned(trace: &Trace) -> Trace {
     trace.decimated(trace.rows().div_ceil(MAX_POINTS).max(1))
 }
 
@@ -195,7 +195,7 @@ where
 }
 
 /// The figure as an SVG document.
-pub fn svg(trace: &Trace, title: &str, only: &[String]) -> Result<String, String> {
+fn svg(trace: &Trace, title: &str, only: &[String]) -> Result<String, String> {
     register_font()?;
     let mut s = String::new();
     {
@@ -212,13 +212,17 @@ fn height(trace: &Trace, only: &[String]) -> u32 {
     70 + rows * PANEL_H
 }
 
-/// Write `stem.png` and `stem.svg`.
-pub fn write(trace: &Trace, title: &str, only: &[String], stem: &Path) -> Result<(), String> {
+/// Write `stem.png` and `stem.svg` (at most [`MAX_POINTS`] rows, the trace's `plot` columns)
+/// and return the SVG text, for a report to inline.
+pub fn write(trace: &Trace, title: &str, stem: &Path) -> Result<String, String> {
     register_font()?;
-    let svg_text = svg(trace, title, only)?;
-    std::fs::write(stem.with_extension("svg"), svg_text).map_err(|e| e.to_string())?;
-    let h = height(trace, only);
+    let thin = thinned(trace);
+    let only = &thin.plot;
+    let svg_text = svg(&thin, title, only)?;
+    std::fs::write(stem.with_extension("svg"), &svg_text).map_err(|e| e.to_string())?;
+    let h = height(&thin, only);
     let png = stem.with_extension("png");
     let root = BitMapBackend::new(&png, (WIDTH, h)).into_drawing_area();
-    draw(root, trace, title, only)
+    draw(root, &thin, title, only)?;
+    Ok(svg_text)
 }

@@ -102,10 +102,9 @@ pub fn run(
                     },
                 )?;
                 let title = sc.description.as_deref().unwrap_or(&sc.name);
-                let thin = crate::plot::thinned(&f.trace);
                 let stem = dir.join(&sc.name);
-                match crate::plot::write(&thin, title, &thin.plot, &stem) {
-                    Ok(()) => svgs.push(std::fs::read_to_string(stem.with_extension("svg")).ok()),
+                match crate::plot::write(&f.trace, title, &stem) {
+                    Ok(svg) => svgs.push(Some(svg)),
                     Err(e) => {
                         reasons.push(format!("scenario `{}`: figure: {e}", sc.name));
                         svgs.push(None);
