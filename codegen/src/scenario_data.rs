@@ -274,18 +274,15 @@ fn one_loop(
         commands[c.output] = Some(c.signal.clone());
         command_names[c.output] = Some(c.name.clone());
     }
-    // Without the outer loop nothing is measured of x_g (0 rows), but x_g is still the plant's
-    // and bounded like any state (n_g columns).
-    let c_g = match &sub.plant.outer {
-        Some(o) if outer_closed => o.c_g.clone(),
+    // Without the outer loop nothing is measured or regulated of x_g (0 rows), but x_g is still
+    // the plant's and bounded like any state (n_g columns).
+    let outer_rows = |pick: fn(&hac_dsl::spec::OuterPlant) -> &DMatrix<f64>| match &sub.plant.outer
+    {
+        Some(o) if outer_closed => pick(o).clone(),
         Some(o) => DMatrix::zeros(0, o.a_g.nrows()),
         None => DMatrix::zeros(0, 0),
     };
-    let c_gz = match &sub.plant.outer {
-        Some(o) if outer_closed => o.c_gz.clone(),
-        Some(o) => DMatrix::zeros(0, o.a_g.nrows()),
-        None => DMatrix::zeros(0, 0),
-    };
+    let (c_g, c_gz) = (outer_rows(|o| &o.c_g), outer_rows(|o| &o.c_gz));
     let lp = Loop {
         name: sub.name.clone(),
         controller,
