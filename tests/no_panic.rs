@@ -91,3 +91,22 @@ proptest! {
         }
     }
 }
+
+/// Found by `random_bytes_never_panic`: a syntax error at a multibyte character (a no-break space
+/// is whitespace, so the token ended inside it). The error must point there, not panic.
+#[test]
+fn syntax_error_at_a_multibyte_character() {
+    for (src, at) in [
+        ("\u{a0}", "1:1"),
+        ("title \u{a0}", "1:7"),
+        ("é", "1:1"),
+        ("title \"x\"\n→", "2:1"),
+    ] {
+        let err = hac_dsl::compile("multibyte.spec", src).expect_err(src);
+        let text = err.to_string();
+        assert!(
+            text.contains(&format!("multibyte.spec:{at}")),
+            "{src:?}: {text}"
+        );
+    }
+}

@@ -109,12 +109,14 @@ fn syntax_error(src: &str, e: pest::error::Error<Rule>) -> SpecError {
         InputLocation::Pos(p) => p,
         InputLocation::Span((s, _)) => s,
     };
-    // Point at the whole offending token rather than one character, when there is one.
+    // Point at the whole offending token rather than one character, when there is one; at
+    // least the character at `pos` (whole: it may be several bytes, e.g. a no-break space).
+    let first = src[pos..].chars().next().map_or(0, char::len_utf8);
     let end = src[pos..]
         .char_indices()
         .find(|(_, c)| c.is_whitespace())
         .map_or(src.len(), |(i, _)| pos + i)
-        .max((pos + 1).min(src.len()));
+        .max(pos + first);
     let found = if pos >= src.len() {
         "end of file".to_string()
     } else {
