@@ -83,7 +83,12 @@ subsystem longitudinal {
       Q = diag(0, 10, 170)  R = 0.001 * per_deg^2       # A.2.2, on [alpha, q, x_e]; R per deg^2 of elevator (see the top)
       X = [1, 1; 1, 318660]                            # A.2.2
       objective = min_norm
-      Gamma = 1e7                                      # not printed (THESIS-NOTES C): ours. The CG case alone is recovered for 1e6 and more (1e5: too slow for the +8.3 1/s short period)
+      # Not printed (THESIS-NOTES C): ours. With the three Sec. 4.6 cases the short period is
+      # +8.3 1/s and the elevator at 20 %: the adaptation must catch up before the elevators
+      # saturate (at 20 % they hold at most ~0.9 deg of alpha against the CG case's M_alpha).
+      # Measured with the uncertainty coming on at 3, 5 or 7 s: 1e7 and 1e8 depart 2 to 4 s after
+      # it, 3e8 in one of the three climbs, 5e8 to 5e9 fly every adaptive run.
+      Gamma = 1e9
       # A.2.2 prints K_x = [-3.3559 118.5 -412.31], S_1 = [-5.0525 0] and L; from the printed
       # plant K_x comes out [25.276 120.67 -412.31] and S_1 = [-5.388 0] (THESIS-NOTES D).
     }
@@ -92,7 +97,7 @@ subsystem longitudinal {
       # A.2.2 prints Q = diag(1, 1, 1, 1, 1, 1000), R = 1e6. With them our design climbs 1000 ft
       # at alpha 51 deg and q 129 deg/s on the linear model (the printed gains do not reproduce,
       # THESIS-NOTES D, so there is no printed loop to match). Ours, for the smooth climb of
-      # Fig. 4-15 (linear model: alpha 1.9 deg, q 1.1 deg/s, elevator 0.85 deg):
+      # Fig. 4-15 and an altitude held within ~40 ft in the 5 deg turn (nonlinear model):
       Q = diag(1, 1, 1, 1, 1, 10)  R = 1e10
       X_D = [1, 3.6957e-13; 3.6957e-13, 10]            # A.2.2; B_d = 0, so the user's X_D is kept (THESIS-NOTES A)
       P_Lambda = diag(0.01, 1)                         # A.2.2
@@ -147,7 +152,10 @@ subsystem lateral {
       Q = diag(1000, 0, 0, 1000)  R = diag(0.01, 0.01) * per_deg^2  # A.3.2, on [beta, p, r, x_e]; per deg^2 (see the top)
       X = [1, 1; 1, 2.5426e5]                          # A.3.2
       objective = min_norm
-      Gamma = 1e8                                      # not printed (THESIS-NOTES C): ours. Surfaces at 20 % with C_l at 10 % are recovered with 1e8 (1e6 too slow)
+      # Not printed (THESIS-NOTES C): ours. Measured under the three Sec. 4.6 cases coming on at
+      # 3, 5 or 7 s: 3e8 to 2e9 fly every adaptive turn; 1e8 departs after 40 to 60 s, 3e9 in the
+      # roll-limited turn after ~19 s.
+      Gamma = 1e9
       # A.3.2 prints K_x, S_1, L; they do not reproduce from the printed plant (THESIS-NOTES D).
     }
     outer {
@@ -191,7 +199,7 @@ subsystem lateral {
 #                                   (not only C_l_beta: the other reading, THESIS-NOTES D)
 # Command amplitudes and the 5 s / 10 s timing are the thesis's where it gives them (amplitudes)
 # and ours otherwise (the text gives no times). The thresholds used by `bound` and the `before`
-# times of `expect diverges` are ours, to be confirmed by the GHV issue.
+# times of `expect diverges` are ours (tests/flights_ghv.rs asserts the divergence times).
 
 # Fig. 4-11/4-12: baseline, nominal plant, 2 deg/s pitch-rate doublet (Sec. 4.6.1). Commanding the
 # inner regulated output q runs the longitudinal subsystem with its outer loop open.
@@ -213,11 +221,15 @@ scenario lateral_doublet "Fig. 4-13: 0.5 deg/s doublet on the lateral inner rate
   command r = doublet(0.5 deg/s, at = 1 s, width = 1 s)
 }
 
-# Fig. 4-15/4-16: baseline, nominal plant, 1000 ft climb (Sec. 4.6.2).
+# Fig. 4-15/4-16: baseline, nominal plant, 1000 ft climb (Sec. 4.6.2). The thesis says "an altitude
+# command to climb 1000 ft" without its shape; ours is a 50 ft/s climb (flight-path angle 0.5 deg)
+# for 20 s. A 1000 ft step through this loop asks ~1.9 deg of alpha; under the Sec. 4.6 cases the
+# 20 %-effective elevators can hold only ~0.9 deg against the CG case's M_alpha, and the adaptive
+# climb departs when they saturate (measured; the ramp asks 0.4 deg). All three climbs share it.
 scenario climb_nominal "Fig. 4-15: 1000 ft climb, baseline, nominal" {
   duration = 60 s
   model = nonlinear
-  command h = step(1000 ft, at = 10 s)
+  command h = ramp(50 ft/s, at = 10 s, until = 30 s)
 }
 
 # Fig. 4-17/4-18: baseline with the uncertainty: "destabilizes the GHV within a matter of seconds".
@@ -225,29 +237,28 @@ scenario climb_uncertain_baseline "Fig. 4-17: 1000 ft climb, baseline, uncertain
   duration = 30 s
   model = nonlinear
   adaptation = off
-  command h = step(1000 ft, at = 10 s)
+  command h = ramp(50 ft/s, at = 10 s, until = 30 s)
   at 5 s: uncertainty { surface_effectiveness = 0.2  cg_shift_aft = 0.7 ft  roll_moment_scale = 0.1 }
   bound alpha = 20 deg                 # ours: beyond these the run counts as diverged
   bound beta = 20 deg
   bound phi = 90 deg
-  expect diverges before 20 s          # ours, to be confirmed by the GHV issue
+  expect diverges before 20 s          # ours: measured 8.6 s
 }
 
-# Fig. 4-19/4-20: adaptive controller, uncertain plant: stable and tracks, with large oscillations.
+# Fig. 4-19/4-20: adaptive controller, uncertain plant: "closed-loop stability, and tracking of the
+# altitude command. However, during the course of adaptation some large undesirable oscillations".
+# On our model the elevators swing by up to ~20 deg while the adaptation catches up (they are 20 %
+# effective against a +8.3 1/s short period) and the roll rate oscillates by a few deg/s; the
+# climb completes (tests/flights_ghv.rs also flies it with the uncertainty at 3 s and 7 s).
 scenario climb_adaptive "Fig. 4-19: 1000 ft climb, adaptive, uncertain" {
   duration = 60 s
   model = nonlinear
   adaptation = on
-  command h = step(1000 ft, at = 10 s)
+  command h = ramp(50 ft/s, at = 10 s, until = 30 s)
   at 5 s: uncertainty { surface_effectiveness = 0.2  cg_shift_aft = 0.7 ft  roll_moment_scale = 0.1 }
   bound alpha = 20 deg                 # ours: beyond these the run counts as diverged
   bound beta = 20 deg
   bound phi = 90 deg
-  # NOT the thesis's result: Sec. 4.6 says the adaptive controller keeps the GHV stable. On our
-  # GHV-like model (the AFRL model is not public) with our certified design it does not: the run
-  # diverges when the baseline's does, alpha passing 20 deg 3.7 s after the uncertainty
-  # (tests/flights_ghv.rs flies it both ways). See README, "What reproduces, and what does not".
-  expect diverges before 30 s
 }
 
 # Fig. 4-21/4-22: baseline, nominal plant, 5 deg right turn (Sec. 4.6.2). At this speed a
@@ -269,10 +280,12 @@ scenario turn_uncertain_baseline "Fig. 4-23: 5 deg heading turn, baseline, uncer
   bound alpha = 20 deg                 # ours: beyond these the run counts as diverged
   bound beta = 20 deg
   bound phi = 90 deg
-  expect diverges before 20 s          # ours, to be confirmed by the GHV issue
+  expect diverges before 20 s          # ours: measured 8.6 s
 }
 
-# Fig. 4-25/4-26: adaptive controller, uncertain plant: tracks, with large sideslip oscillations.
+# Fig. 4-25/4-26: adaptive controller, uncertain plant: stable, tracks, with large oscillations.
+# The turn is slower than the nominal one (the bank builds up while the lateral adaptation
+# catches up), hence the heading at 90 s short of 5 deg (tests/flights_ghv.rs).
 scenario turn_adaptive "Fig. 4-25: 5 deg heading turn, adaptive, uncertain" {
   duration = 90 s
   model = nonlinear
@@ -282,17 +295,13 @@ scenario turn_adaptive "Fig. 4-25: 5 deg heading turn, adaptive, uncertain" {
   bound alpha = 20 deg                 # ours: beyond these the run counts as diverged
   bound beta = 20 deg
   bound phi = 90 deg
-  # NOT the thesis's result: Sec. 4.6 says the adaptive controller keeps the GHV stable. On our
-  # GHV-like model (the AFRL model is not public) with our certified design it does not: the run
-  # diverges with the climb_adaptive run, alpha passing 20 deg 3.7 s after the uncertainty,
-  # before any limiter matters (`hac run` checks the expectation). See README, "What reproduces,
-  # and what does not".
-  expect diverges before 30 s
 }
 
-# Fig. 4-27 to 4-29: as turn_adaptive with the sideslip limiter (Sec. 4.6.3). In the thesis
-# Corollary 3 holds for this command and the heading is reached; on our model the run diverges
-# with the others (below).
+# Fig. 4-27 to 4-29: as turn_adaptive with the sideslip limiter (Sec. 4.6.3). Corollary 3 holds:
+# z'_g,cmd,max = 6.9 deg of heading for this limiter (`hac synth`), above the 5 deg command. The
+# thesis's "drastically reduced oscillations" do NOT reproduce on our model: the reference
+# model's sideslip stays under the 0.1 deg inner edge, so the limiter hardly acts (gamma < 0.1)
+# and the run is nearly the same as turn_adaptive (README, "What reproduces, and what does not").
 scenario turn_beta_limited "Fig. 4-27: 5 deg heading turn, adaptive, uncertain, sideslip limiter" {
   duration = 90 s
   model = nonlinear
@@ -303,85 +312,25 @@ scenario turn_beta_limited "Fig. 4-27: 5 deg heading turn, adaptive, uncertain, 
   bound alpha = 20 deg                 # ours: beyond these the run counts as diverged
   bound beta = 20 deg
   bound phi = 90 deg
-  # NOT the thesis's result: Sec. 4.6 says the adaptive controller keeps the GHV stable. On our
-  # GHV-like model (the AFRL model is not public) with our certified design it does not: the run
-  # diverges with the climb_adaptive run, alpha passing 20 deg 3.7 s after the uncertainty,
-  # before any limiter matters (`hac run` checks the expectation). See README, "What reproduces,
-  # and what does not".
-  expect diverges before 30 s
 }
 
 # Fig. 4-30/4-31: adaptive with the roll-angle limiter (Sec. 4.6.3). The thesis's caption says a
-# 5 deg turn; we command 30 deg so that the command surely asks for more than 20 deg of bank, i.e.
-# exceeds z'_g,cmd,max of Corollary 3 (3.108), so asymptotic tracking is not guaranteed and the
-# command is not reached: with |phi| <= 20 deg the turn rate is at most ~0.107 deg/s, so in the
-# 80 s after the step the heading can change by under ~9 deg. On our model the run diverges with
-# the others (below); `turn_roll_limited_nominal` shows the limiter on the nominal plant.
-scenario turn_roll_limited "Fig. 4-30: 30 deg heading command, adaptive, uncertain, roll limiter" {
+# 5 deg turn; we command 10 deg. For this limiter z'_g,cmd,max = 1.36 deg of heading (`hac synth`),
+# so both exceed Corollary 3's bound (3.108) and asymptotic tracking is not guaranteed; but under
+# the uncertainty the 5 deg turn banks to only ~23 deg without the limiter, little to limit. The
+# 10 deg command banks past 75 deg without the limiter and departs (tests/flights_ghv.rs flies
+# both). With |phi| <= 20 deg the turn rate is at most g tan(20 deg) / V = 0.11 deg/s, so in the
+# 80 s after the step the heading changes by under 9.1 deg: the command is not reached.
+scenario turn_roll_limited "Fig. 4-30: 10 deg heading command, adaptive, uncertain, roll limiter" {
   duration = 90 s
   model = nonlinear
   adaptation = on
   limiter = roll
-  command psi = step(30 deg, at = 10 s)
+  command psi = step(10 deg, at = 10 s)
   at 5 s: uncertainty { surface_effectiveness = 0.2  cg_shift_aft = 0.7 ft  roll_moment_scale = 0.1 }
   bound alpha = 20 deg                 # ours: beyond these the run counts as diverged
   bound beta = 20 deg
   bound phi = 90 deg
-  # NOT the thesis's result: Sec. 4.6 says the adaptive controller keeps the GHV stable. On our
-  # GHV-like model (the AFRL model is not public) with our certified design it does not: the run
-  # diverges with the climb_adaptive run, alpha passing 20 deg 3.7 s after the uncertainty,
-  # before any limiter matters (`hac run` checks the expectation). See README, "What reproduces,
-  # and what does not".
-  expect diverges before 30 s
-}
-
-# Not in the thesis: the Sec. 4.6 cases that our GHV-like model can fly, one group at a time.
-# All three together are out of reach of our model's elevator (above); apart, adaptation restores
-# stability where the baseline diverges (tests/flights_ghv.rs flies each with adaptation off too).
-scenario climb_cg_adaptive "1000 ft climb, adaptive, CG 0.7 ft aft only" {
-  duration = 60 s
-  model = nonlinear
-  adaptation = on
-  command h = step(1000 ft, at = 10 s)
-  at 5 s: uncertainty { cg_shift_aft = 0.7 ft }
-  bound alpha = 20 deg
-  bound beta = 20 deg
-  bound phi = 90 deg
-}
-
-scenario turn_surfaces_adaptive "5 deg heading turn, adaptive, surfaces at 20 % and C_l at 10 % (no CG shift)" {
-  duration = 90 s
-  model = nonlinear
-  adaptation = on
-  command psi = step(5 deg, at = 10 s)
-  at 5 s: uncertainty { surface_effectiveness = 0.2  roll_moment_scale = 0.1 }
-  bound alpha = 20 deg
-  bound beta = 20 deg
-  bound phi = 90 deg
-}
-
-# Not in the thesis: the roll limiter on the nominal plant (the uncertain adaptive runs diverge on
-# our model, see above), so that Corollary 3's behaviour can be seen: the 10 deg heading command
-# asks for more bank than 20 deg (about 55 deg without the limiter), the limiter holds phi near
-# 20 deg, and the heading is reached more slowly.
-scenario turn_roll_limited_nominal "Roll limiter on the nominal plant: 10 deg heading command" {
-  duration = 90 s
-  model = nonlinear
-  limiter = roll
-  command psi = step(10 deg, at = 10 s)
-}
-
-# The same command without the limiter, for comparison.
-scenario turn_10_nominal "10 deg heading command, nominal, no limiter" {
-  duration = 90 s
-  model = nonlinear
-  command psi = step(10 deg, at = 10 s)
-  bound alpha = 20 deg                 # ours: beyond these the run counts as diverged
-  bound beta = 20 deg
-  bound phi = 90 deg
-  # Without the limiter the 10 deg turn banks past 50 deg and the lateral loop of our design
-  # departs (phi passes 90 deg at 35.5 s): the limiter is what keeps it flyable.
-  expect diverges
 }
 
 # --------------------------------------------------------------------------------- vehicle data

@@ -1,5 +1,6 @@
 //! Figures of a flown scenario in the thesis's style: one panel per state and input against
-//! time, commands dashed over the output they command, limiter sets shaded, events marked.
+//! time, commands dashed over the output they command, limiter sets shaded (with the reference
+//! model's value of the limited state dashed), events marked.
 //! PNG and SVG files, or an SVG string to inline in the HTML report. The font is embedded
 //! (DejaVu Sans Condensed, assets/fonts) so rendering needs no system font library.
 
@@ -57,9 +58,12 @@ fn panels(trace: &Trace, only: &[String]) -> Vec<Panel> {
         if derived || (!only.is_empty() && !only.iter().any(|o| o == n)) {
             continue;
         }
+        // The dashed overlay: the command of a commanded output, or the reference model's
+        // value of a limited state (what the limiter holds in the shaded set).
         let command = trace
             .tracks
             .iter()
+            .chain(&trace.references)
             .find(|(_, s)| s == n)
             .and_then(|(cmd, _)| trace.index(cmd))
             .map(col);

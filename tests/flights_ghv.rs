@@ -15,6 +15,12 @@ use hac::sim::Flight;
 
 const GOLDEN_EVERY: usize = 200; // 1 kHz: 5 rows per second
 const GOLDEN_REL: f64 = 1e-6;
+/// For the adaptive runs under the uncertainty: measured, a change of 2e-15 (relative) in the
+/// trim speed moves these traces by up to 3e-5 of a column's peak (surface rates, z_p,cmd; phi
+/// by 4e-7), through the adaptation at Gamma = 1e9 and the saturating elevators. The difference
+/// stays bounded (it is not a diverging sensitivity), so a libm last-bit difference on another
+/// machine stays well inside 1e-4.
+const GOLDEN_REL_ADAPTIVE: f64 = 1e-4;
 
 fn peak(f: &Flight, col: &str, a: f64, b: f64) -> f64 {
     window(f, a, b, |g| g(col)).1
@@ -78,8 +84,9 @@ fn lateral_doublet_is_tracked_nominally() {
 
 #[test]
 fn climb_is_smooth_and_reaches_1000_ft() {
-    // Fig. 4-15/4-16. Checked by eye: h rises smoothly to +1000 ft with a ~10 % overshoot, alpha
-    // and theta by a few degrees, surfaces and throttle move gently; heading held.
+    // Fig. 4-15/4-16, on the 50 ft/s climb command of specs/ghv.spec. Checked by eye: h follows
+    // the ramp smoothly to +1000 ft (2 % overshoot), alpha and theta rise by a fraction of a
+    // degree while climbing, surfaces and throttle move gently; heading held.
     let (spec, design) = load("ghv.spec");
     let f = fly_with(&spec, &design, "climb_nominal", Variant::AsShipped, 1);
     assert!(f.outcome.completed, "{}", f.verdict());
@@ -97,9 +104,10 @@ fn climb_is_smooth_and_reaches_1000_ft() {
     let alpha = excursion(&f, "alpha").to_degrees();
     eprintln!("climb: final dh {dh_end:.1} ft, peak surface rate {rate:.2} deg/s, alpha excursion {alpha:.2} deg");
     assert!((dh_end - 1000.0).abs() < 50.0, "final climb {dh_end} ft");
-    // "Without large surface rates": measured 0.47 deg/s against the 100 deg/s limit.
-    assert!(rate < 0.6, "surface rate {rate} deg/s");
-    assert!(alpha < 5.0);
+    // "Without large surface rates": measured 0.04 deg/s against the 100 deg/s limit, and an
+    // alpha excursion of 0.34 deg.
+    assert!(rate < 0.1, "surface rate {rate} deg/s");
+    assert!(alpha < 0.5, "alpha excursion {alpha} deg");
     assert!(excursion(&f, "psi").to_degrees() < 0.1);
     golden("ghv", &f, GOLDEN_EVERY, GOLDEN_REL);
 }
@@ -147,113 +155,171 @@ fn the_uncertainty_destabilises_the_baseline_within_seconds() {
     }
 }
 
-#[test]
-fn adaptation_does_not_rescue_our_ghv_like_model() {
-    // NOT the thesis's result (Figs. 4-19, 4-25): there the adaptive controller keeps the GHV
-    // stable. Here it diverges when the baseline does. Asserted so that a change that fixes it
-    // (or makes it worse) is noticed, and so that the spec's `expect diverges` stays honest.
-    let (spec, design) = load("ghv.spec");
-    let adaptive = fly_with(&spec, &design, "climb_adaptive", Variant::AsShipped, 1);
-    let baseline = fly_with(&spec, &design, "climb_adaptive", Variant::NoAdaptation, 1);
-    let (ta, tb) = (
-        adaptive.outcome.diverged_at.unwrap_or(f64::INFINITY),
-        baseline.outcome.diverged_at.unwrap_or(f64::INFINITY),
-    );
-    eprintln!("climb_adaptive: adaptive diverges at {ta:.3} s, baseline at {tb:.3} s");
-    assert!(
-        ta.is_finite() && (ta - tb).abs() < 1.0,
-        "adaptive {ta}, baseline {tb}"
-    );
+/// Largest |deflection| of the four surfaces (deg).
+fn surface_peak(f: &Flight) -> f64 {
+    [
+        "surface.r_elv",
+        "surface.l_elv",
+        "surface.r_rud",
+        "surface.l_rud",
+    ]
+    .iter()
+    .map(|c| peak(f, c, 0.0, f64::INFINITY).to_degrees())
+    .fold(0.0, f64::max)
+}
+
+fn last(f: &Flight, col: &str) -> f64 {
+    *f.trace.column(col).unwrap().last().unwrap()
+}
+
+/// Corollary 3's z'_g,cmd,max (3.108) of a lateral limiter, in deg of heading.
+fn corollary_3_bound(design: &hac::codegen::synth::Design, limiter: &str) -> f64 {
+    let lat = design
+        .subsystems
+        .iter()
+        .find(|d| d.name == "lateral")
+        .unwrap();
+    let (_, l) = lat.limiters.iter().find(|(n, _)| n == limiter).unwrap();
+    l.zg_cmd_max.to_degrees()
 }
 
 #[test]
-fn adaptation_restores_stability_under_each_group_of_cases() {
-    // Ours (the Sec. 4.6 cases apart, see specs/ghv.spec): the baseline diverges, the adaptive
-    // controller flies the command. Checked by eye: after the uncertainty the adaptive climb
-    // shows a brief alpha/q transient and reaches +1000 ft; the turn banks, oscillates in beta
-    // by a few tenths of a degree and reaches the heading.
+fn adaptation_keeps_the_uncertain_ghv_stable_and_tracking() {
+    // Figs. 4-19/4-20 and 4-25/4-26: with all three Sec. 4.6 cases the adaptive controller
+    // keeps the GHV stable and tracks, "during the course of adaptation some large undesirable
+    // oscillations are observed". Checked by eye: after the uncertainty (5 s) the elevators
+    // swing while the adaptation catches up, p oscillates by a few deg/s and dies out; h climbs
+    // to +1000 ft; the turn banks to ~20 deg and creeps to the heading.
     let (spec, design) = load("ghv.spec");
-    let climb = fly_with(&spec, &design, "climb_cg_adaptive", Variant::AsShipped, 1);
-    let climb_base = fly_with(
-        &spec,
-        &design,
-        "climb_cg_adaptive",
-        Variant::NoAdaptation,
-        1,
-    );
-    let turn = fly_with(
-        &spec,
-        &design,
-        "turn_surfaces_adaptive",
-        Variant::AsShipped,
-        1,
-    );
-    let turn_base = fly_with(
-        &spec,
-        &design,
-        "turn_surfaces_adaptive",
-        Variant::NoAdaptation,
-        1,
+    let climb = fly_with(&spec, &design, "climb_adaptive", Variant::AsShipped, 1);
+    let turn = fly_with(&spec, &design, "turn_adaptive", Variant::AsShipped, 1);
+    let climb_nominal = fly_with(&spec, &design, "climb_adaptive", Variant::Nominal, 1);
+    assert!(climb.outcome.completed, "{}", climb.verdict());
+    assert!(turn.outcome.completed, "{}", turn.verdict());
+    let dh = last(&climb, "h") - climb.trace.column("h").unwrap()[0];
+    let psi = last(&turn, "psi").to_degrees();
+    let (sc, sn, st) = (
+        surface_peak(&climb),
+        surface_peak(&climb_nominal),
+        surface_peak(&turn),
     );
     eprintln!(
-        "CG case: adaptive {}, baseline {}; surfaces and C_l: adaptive {}, baseline {}",
-        climb.verdict(),
-        climb_base.verdict(),
-        turn.verdict(),
-        turn_base.verdict()
+        "adaptive, uncertain: climb {dh:.1} ft (surfaces to {sc:.1} deg, nominal plant {sn:.2}), \
+         heading {psi:.2} deg (surfaces to {st:.1} deg)"
     );
-    // Measured: baselines diverge at 12.5 s and 23.1 s.
-    assert!(climb_base.outcome.diverged_at.is_some() && turn_base.outcome.diverged_at.is_some());
-    assert!(climb.outcome.completed && turn.outcome.completed);
-    let h = climb.trace.column("h").unwrap();
-    let dh = h.last().unwrap() - h[0];
-    let psi = turn
-        .trace
-        .column("psi")
-        .unwrap()
-        .last()
-        .unwrap()
-        .to_degrees();
-    eprintln!("adaptive: climb {dh:.1} ft, heading {psi:.2} deg");
-    // Measured 1000.0 ft and 4.46 deg.
+    // Measured 1004.6 ft and 4.71 deg (the uncertain turn is slower than the nominal one).
     assert!((dh - 1000.0).abs() < 50.0, "climb {dh}");
     assert!((psi - 5.0).abs() < 1.0, "heading {psi}");
-    golden("ghv", &climb, GOLDEN_EVERY, GOLDEN_REL);
-    golden("ghv", &turn, GOLDEN_EVERY, GOLDEN_REL);
+    // The oscillations: measured 22.5 deg (climb) and 14.9 deg (turn) of surface against
+    // 0.2 deg for the same climb on the nominal plant, inside the 30 deg limit.
+    assert!(sc > 10.0 * sn && sc < 30.0 && st > 5.0, "{sc} {sn} {st}");
+    // Adaptation is what keeps it flying: without it both depart within seconds.
+    for name in ["climb_adaptive", "turn_adaptive"] {
+        let b = fly_with(&spec, &design, name, Variant::NoAdaptation, 1);
+        let t = b.outcome.diverged_at.unwrap_or(f64::INFINITY);
+        assert!(t < 10.0, "{name} without adaptation: {}", b.verdict());
+    }
+    // Not a lucky timing: the uncertainty coming on at 3 s or 7 s (the climb command stays at
+    // 10 s) is flown too.
+    for at in [3.0, 7.0] {
+        let f = fly_with(
+            &spec,
+            &design,
+            "climb_adaptive",
+            Variant::UncertaintyAt(at),
+            1,
+        );
+        let dh = last(&f, "h") - f.trace.column("h").unwrap()[0];
+        assert!(
+            f.outcome.completed && (dh - 1000.0).abs() < 50.0,
+            "uncertainty at {at} s: {} (climb {dh})",
+            f.verdict()
+        );
+    }
+    golden("ghv", &climb, GOLDEN_EVERY, GOLDEN_REL_ADAPTIVE);
+    golden("ghv", &turn, GOLDEN_EVERY, GOLDEN_REL_ADAPTIVE);
 }
 
 #[test]
-fn roll_limiter_keeps_a_large_turn_flyable() {
-    // Sec. 4.6.3 (Figs. 4-30/4-31) on the nominal plant: a 10 deg heading command. Without the
-    // limiter the bank grows past 50 deg and our lateral loop departs; with it the bank stays
-    // near the 20 deg set and the turn continues, more slowly. Checked by eye: gamma saturates
-    // while phi is held, the heading creeps towards 10 deg.
+fn sideslip_limiter_holds_beta_but_does_not_reduce_the_oscillations() {
+    // Figs. 4-27 to 4-29. Corollary 3 holds for the 5 deg command, as the thesis says. The set
+    // holds: |beta| stays inside the 0.2 deg outer edge. The thesis's "drastically reduced
+    // oscillations" do NOT reproduce: on our model the reference model's sideslip hardly leaves
+    // the 0.1 deg inner edge, the limiter barely acts, and the run matches turn_adaptive.
+    // Asserted so that a change that makes the limiter matter is noticed.
     let (spec, design) = load("ghv.spec");
-    let lim = fly_with(
-        &spec,
-        &design,
-        "turn_roll_limited_nominal",
-        Variant::AsShipped,
-        1,
+    let bound = corollary_3_bound(&design, "beta");
+    let lim = fly_with(&spec, &design, "turn_beta_limited", Variant::AsShipped, 1);
+    let free = fly_with(&spec, &design, "turn_adaptive", Variant::AsShipped, 1);
+    assert!(lim.outcome.completed, "{}", lim.verdict());
+    let beta = peak(&lim, "beta", 0.0, 90.0).to_degrees();
+    let ref_beta = peak(&lim, "ref_beta", 0.0, 90.0).to_degrees();
+    let (_, g) = window(&lim, 0.0, 90.0, |g| g("gamma"));
+    let (rl, _) = window(&lim, 10.0, 90.0, |g| g("beta"));
+    let (rf, _) = window(&free, 10.0, 90.0, |g| g("beta"));
+    eprintln!(
+        "beta limited: z'_g,cmd,max {bound:.2} deg, peak |beta| {beta:.3} deg (reference model \
+         {ref_beta:.3}), max gamma {g:.3}, rms beta {:.4} deg (without the limiter {:.4})",
+        rl.to_degrees(),
+        rf.to_degrees()
     );
-    let free = fly_with(&spec, &design, "turn_10_nominal", Variant::AsShipped, 1);
+    // Measured 6.91 deg > the 5 deg command.
+    assert!(bound > 5.0, "z'_g,cmd,max {bound} deg");
+    // Measured 0.148 deg against the 0.2 deg outer edge (tolerance 10 % of the edge).
+    assert!(beta < 0.2 * 1.1, "peak beta {beta} deg");
+    // Why the limiter hardly acts: the reference model's sideslip peaks at 0.114 deg, just past
+    // the 0.1 deg inner edge (gamma at most 0.14); the rms sideslip is equal to 3 digits.
+    assert!(ref_beta < 0.15, "reference beta {ref_beta}");
+    assert!(g < 0.3, "gamma {g}");
+    assert!((rl - rf).abs() < 0.05 * rf, "rms beta {rl} vs {rf}");
+}
+
+#[test]
+fn roll_limiter_keeps_the_uncertain_turn_flyable_short_of_the_command() {
+    // Figs. 4-30/4-31 and Corollary 3: the 10 deg heading command exceeds z'_g,cmd,max for the
+    // roll limiter, so asymptotic tracking is not guaranteed: with the bank held near 20 deg the
+    // turn rate is at most g tan(20 deg) / V = 0.11 deg/s and the heading falls short in the run.
+    // Without the limiter the command banks the uncertain vehicle past 75 deg and it departs.
+    // Checked by eye: the reference model's phi (dashed) rises to the 18-20 deg annulus and rides
+    // it, with one excursion while the adaptation rings (31-39 s, gamma = 1 brings it back); the
+    // plant's phi follows 17 % above it; psi creeps towards 10 deg.
+    let (spec, design) = load("ghv.spec");
+    let bound = corollary_3_bound(&design, "roll");
+    let lim = fly_with(&spec, &design, "turn_roll_limited", Variant::AsShipped, 1);
+    let free = fly_with(&spec, &design, "turn_roll_limited", Variant::NoLimiter, 1);
     assert!(lim.outcome.completed, "{}", lim.verdict());
     assert!(free.outcome.diverged_at.is_some(), "{}", free.verdict());
-    let bank = excursion(&lim, "phi").to_degrees();
+    let deg = |c: &str, a: f64| peak(&lim, c, a, 90.0).to_degrees();
+    let (bank, late) = (deg("phi", 0.0), deg("phi", 40.0));
+    let (ref_bank, ref_late) = (deg("ref_phi", 0.0), deg("ref_phi", 40.0));
     let (_, g) = window(&lim, 0.0, 90.0, |g| g("gamma"));
-    let end = lim
-        .trace
-        .column("psi")
-        .unwrap()
-        .last()
-        .unwrap()
-        .to_degrees();
-    eprintln!("roll limited: peak bank {bank:.1} deg, max gamma {g:.2}, final heading {end:.2} deg; unlimited: {}", free.verdict());
-    // The limiter shapes the reference model; the plant's bank overshoots it. Measured 30.3 deg
-    // against the 20 deg set: tolerance 12 deg (the unlimited run passes 90 deg).
-    assert!(bank < 20.0 + 12.0, "bank {bank}");
+    let end = last(&lim, "psi").to_degrees();
+    eprintln!(
+        "roll limited: z'_g,cmd,max {bound:.2} deg; reference model's bank peak {ref_bank:.2} deg \
+         ({ref_late:.2} after 40 s), the plant's {bank:.2} ({late:.2}); max gamma {g:.2}; final \
+         heading {end:.2} deg; unlimited: {}",
+        free.verdict()
+    );
+    // Measured 1.36 deg, below the 10 deg command.
+    assert!(bound < 10.0, "z'_g,cmd,max {bound} deg");
     assert!(g > 0.99);
-    // The heading moves towards the command but, with the bank limited, has not reached it.
-    assert!(end > 2.0 && end < 10.0, "final heading {end}");
-    golden("ghv", &lim, GOLDEN_EVERY, GOLDEN_REL);
+    // The limiter holds the reference model (Sec. 3.6): measured 19.75 deg after 40 s against
+    // the 20 deg outer edge (tolerance 2 %). Its peak, 25.4 deg, is the excursion at 31-39 s:
+    // the closed-loop reference model is driven by the tracking error (L e_y), which the
+    // limiter's gain does not bound (tolerance 30 %).
+    assert!(
+        ref_late < 20.0 * 1.02,
+        "reference bank after 40 s {ref_late}"
+    );
+    assert!(ref_bank < 20.0 * 1.3, "reference bank {ref_bank}");
+    // The plant banks more than the reference model by Appendix A's roll kinematics: the
+    // design model has phi' = 0.8535 p, the vehicle phi' = p (specs/ghv.spec). Measured 23.15
+    // deg after 40 s (20 / 0.8535 = 23.43) and 29.75 at the peak (25.4 / 0.8535 = 29.75);
+    // tolerance 5 % on the ratio.
+    assert!(late < 1.05 * 20.0 / 0.8535, "bank after 40 s {late}");
+    assert!(bank < 1.05 * ref_bank / 0.8535, "bank {bank}");
+    // Measured 7.38 deg: moving towards the command, short of it (the 9.1 deg that 20 deg of
+    // bank allows in 80 s is an upper bound).
+    assert!(end > 5.0 && end < 9.1, "final heading {end}");
+    golden("ghv", &lim, GOLDEN_EVERY, GOLDEN_REL_ADAPTIVE);
 }

@@ -262,6 +262,19 @@ fn one_loop(
         data = ControllerData::new(data.dt(), data.inner().clone(), None, None)
             .map_err(|e| err(BridgeError::Data(e)))?;
     }
+    // The limited states: the runtime limiter's indices into xbar_m, in the spec's order.
+    let limited = match (
+        limiter_name.as_deref().and_then(|n| sub.limiter(n)),
+        data.limiter(),
+    ) {
+        (Some(ls), Some(l)) => l
+            .limits
+            .iter()
+            .zip(&ls.limits)
+            .map(|(lm, s)| (lm.index, s.state.clone()))
+            .collect(),
+        _ => Vec::new(),
+    };
     let controller = Controller::new(data).map_err(|e| err(BridgeError::Data(e)))?;
     let (slot_loop, n_slots) = if outer_closed {
         (SpecLoop::Outer, sub.outer_regulated.len())
@@ -303,6 +316,7 @@ fn one_loop(
         commands: command_names,
         slot_offset: if outer_closed { sub.regulated.len() } else { 0 },
         limiter: limiter_name.is_some() && outer_closed,
+        limited,
     };
     Ok((lp, ln))
 }

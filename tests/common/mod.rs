@@ -33,13 +33,17 @@ pub fn load(spec: &str) -> (Spec, Design) {
 }
 
 /// How a test alters a shipped scenario to show what its assertion depends on.
-#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+#[derive(Clone, Copy, PartialEq, Debug)]
 pub enum Variant {
     AsShipped,
     /// Adaptation never switched on (events removed).
     NoAdaptation,
     /// The plant stays nominal (uncertainty events removed).
     Nominal,
+    /// No state limiter (the scenario's limiter and limiter events removed).
+    NoLimiter,
+    /// The uncertainty events moved to this time (s).
+    UncertaintyAt(f64),
 }
 
 pub fn fly_with(spec: &Spec, design: &Design, name: &str, v: Variant, every: usize) -> Flight {
@@ -56,8 +60,24 @@ pub fn fly_with(spec: &Spec, design: &Design, name: &str, v: Variant, every: usi
             )
         )
     });
-    if v == Variant::NoAdaptation {
-        sc.adaptation = false;
+    match v {
+        Variant::NoAdaptation => sc.adaptation = false,
+        Variant::NoLimiter => {
+            sc.limiter = None;
+            sc.events
+                .retain(|e| !matches!(e.action, EventAction::Limiter { .. }));
+        }
+        Variant::UncertaintyAt(t) => {
+            for e in &mut sc.events {
+                if matches!(
+                    e.action,
+                    EventAction::LinearUncertainty { .. } | EventAction::PhysicalUncertainty(_)
+                ) {
+                    e.time = t;
+                }
+            }
+        }
+        Variant::AsShipped | Variant::Nominal => {}
     }
     hac::sim::fly(spec, design, &sc, every).expect("scenario flies")
 }

@@ -5,9 +5,9 @@
 //! spec, so a re-tuned spec rebuilds this test; no number of the spec is written here).
 //!
 //! Compared at every controller sample: time, the 21 plant states, the 4 inputs and, per loop,
-//! the commands, u, r, z_p,cmd, z_g,cmd, gamma, e_y and the regulated outputs: everything the
-//! engine hands its logger, a superset of what `hac sim` writes to its CSV trace. The outcome
-//! (completed, divergence time, reason, samples) must be equal.
+//! the commands, u, r, z_p,cmd, z_g,cmd, gamma, e_y, the regulated outputs and the reference
+//! model's state: everything the engine hands its logger, a superset of what `hac sim` writes to
+//! its CSV trace. The outcome (completed, divergence time, reason, samples) must be equal.
 //!
 //! Tolerance: the generated code repeats the runtime's operations in the runtime's order on the
 //! runtime's constants, so the expected difference is zero (up to the sign of a zero, which
@@ -78,6 +78,7 @@ fn generic(name: &str) -> (Recorded, Outcome, Expect) {
                 rec.push(&format!("{ln}.gamma"), &[o.gamma]);
                 rec.push(&format!("{ln}.e_y"), o.e_y.as_slice());
                 rec.push(&format!("{ln}.regulated"), &s.regulated[li]);
+                rec.push(&format!("{ln}.reference"), &s.references[li]);
             }
             rec.rows += 1;
         })
@@ -104,11 +105,9 @@ fn generated(name: &str) -> (Recorded, ghv_sim::scenarios::Outcome) {
         "climb_uncertain_baseline" => {
             s::climb_uncertain_baseline::run(&mut |x| log(&|f| x.visit(f)))
         }
-        "climb_cg_adaptive" => s::climb_cg_adaptive::run(&mut |x| log(&|f| x.visit(f))),
-        "turn_surfaces_adaptive" => s::turn_surfaces_adaptive::run(&mut |x| log(&|f| x.visit(f))),
-        "turn_roll_limited_nominal" => {
-            s::turn_roll_limited_nominal::run(&mut |x| log(&|f| x.visit(f)))
-        }
+        "climb_adaptive" => s::climb_adaptive::run(&mut |x| log(&|f| x.visit(f))),
+        "turn_adaptive" => s::turn_adaptive::run(&mut |x| log(&|f| x.visit(f))),
+        "turn_roll_limited" => s::turn_roll_limited::run(&mut |x| log(&|f| x.visit(f))),
         other => panic!("no runner for {other} in this test"),
     };
     (rec, outcome)
@@ -210,14 +209,15 @@ fn diverging_climb_diverges_at_the_same_sample() {
 /// event handling of the generated runner.
 #[test]
 fn adaptive_runs_match_the_generic_engine() {
-    compare("climb_cg_adaptive");
-    compare("turn_surfaces_adaptive");
+    compare("climb_adaptive");
+    compare("turn_adaptive");
 }
 
-/// A limiter selected: gamma and the limiter's command paths.
+/// A limiter selected (with adaptation and the uncertainty): gamma and the limiter's command
+/// paths.
 #[test]
 fn roll_limited_turn_matches_the_generic_engine() {
-    compare("turn_roll_limited_nominal");
+    compare("turn_roll_limited");
 }
 
 /// The generated plant derivative against `GhvPlant::derivative`, bit for bit, at states from

@@ -154,6 +154,7 @@ pub(super) fn emit(spec: &Spec, designs: &[SubsystemDesign]) -> Result<SimParts,
             const NF: usize,
             const P: usize,
             const NZ: usize,
+            const NB: usize,
         > {
             /// Commands of the slots at this sample.
             pub command: [f64; NS],
@@ -161,6 +162,8 @@ pub(super) fn emit(spec: &Spec, designs: &[SubsystemDesign]) -> Result<SimParts,
             pub output: ::hac_runtime::fixed::Output<M, NE, NF, P>,
             /// `[z_p; z_g]`.
             pub regulated: [f64; NZ],
+            /// The reference model's state `xbar_m = [x_m; x_gm; x_fm]` before the step.
+            pub reference: [f64; NB],
         }
 
         impl<
@@ -170,7 +173,8 @@ pub(super) fn emit(spec: &Spec, designs: &[SubsystemDesign]) -> Result<SimParts,
                 const NF: usize,
                 const P: usize,
                 const NZ: usize,
-            > LoopSample<NS, M, NE, NF, P, NZ>
+                const NB: usize,
+            > LoopSample<NS, M, NE, NF, P, NZ, NB>
         {
             const ZERO: Self = LoopSample {
                 command: [0.0; NS],
@@ -183,9 +187,10 @@ pub(super) fn emit(spec: &Spec, designs: &[SubsystemDesign]) -> Result<SimParts,
                     e_y: [0.0; P],
                 },
                 regulated: [0.0; NZ],
+                reference: [0.0; NB],
             };
             /// Every signal as `(loop.name, values)`: command, u, r, z_p_cmd, z_g_cmd (empty when
-            /// absent), gamma, e_y, regulated.
+            /// absent), gamma, e_y, regulated, reference.
             pub fn visit(&self, prefix: &str, f: &mut dyn FnMut(&str, &[f64])) {
                 let name = |s: &str| format!("{prefix}.{s}");
                 f(&name("command"), &self.command);
@@ -199,6 +204,7 @@ pub(super) fn emit(spec: &Spec, designs: &[SubsystemDesign]) -> Result<SimParts,
                 f(&name("gamma"), &[self.output.gamma]);
                 f(&name("e_y"), &self.output.e_y);
                 f(&name("regulated"), &self.regulated);
+                f(&name("reference"), &self.reference);
             }
         }
     };
@@ -828,16 +834,17 @@ fn scenario_module(
             )));
         }
         let nz = l.c_pz.nrows() + l.c_gz.nrows();
-        let (ns_l, m_l, ne_l, nf_l, p_l, nz_l) = (
+        let (ns_l, m_l, ne_l, nf_l, p_l, nz_l, nb_l) = (
             idx(n_slots),
             idx(dims.m),
             idx(dims.n_e),
             idx(dims.n_f),
             idx(dims.p),
             idx(nz),
+            idx(dims.n_bar()),
         );
         sample_fields.extend(quote! {
-            pub #sid: super::LoopSample<#ns_l, #m_l, #ne_l, #nf_l, #p_l, #nz_l>,
+            pub #sid: super::LoopSample<#ns_l, #m_l, #ne_l, #nf_l, #p_l, #nz_l, #nb_l>,
         });
         sample_init.extend(quote!(#sid: super::LoopSample::ZERO,));
         let sname = sub.name.clone();
@@ -941,6 +948,7 @@ fn scenario_module(
                 let z_g: [f64; #ng_z] = [#(#z_g),*];
                 let cmd: [f64; #ns_l] = [#(#cmds),*];
                 let full: [f64; #nc_l] = [#(#cnames,)* #(#pad),*];
+                s.#sid.reference.copy_from_slice(&#cvar.state()[..#nb_l]);
                 match #cvar.step(&y_p, &z_p, &y_g, &full) {
                     Ok(out) => {
                         u[#u0_l..#u0_l + #m_u].copy_from_slice(&out.u);

@@ -128,6 +128,10 @@ pub struct Sample<'a> {
     /// Per loop: the regulated outputs `[z_p; z_g]` at this sample (z_g empty without the
     /// outer loop).
     pub regulated: &'a [Vec<f64>],
+    /// Per loop: the reference model's state `xbar_m = [x_m; x_gm; x_fm]` at this sample,
+    /// before the controller's step: what a limiter holds in its set (Sec. 3.6), as opposed to
+    /// the plant, which follows it with the tracking error.
+    pub references: &'a [Vec<f64>],
 }
 
 /// How a run ended.
@@ -262,6 +266,11 @@ impl Scenario {
         let mut u_prev = vec![0.0; m_total];
         let mut commands: Vec<Vec<f64>> = self.loops.iter().map(|_| Vec::new()).collect();
         let mut regulated: Vec<Vec<f64>> = self.loops.iter().map(|_| Vec::new()).collect();
+        let mut references: Vec<Vec<f64>> = self
+            .loops
+            .iter()
+            .map(|l| Vec::with_capacity(l.controller.data().dims().n_bar()))
+            .collect();
         let mut outputs = Vec::with_capacity(self.loops.len());
         let mut rk = Rk4::new(plant.state_len());
         let diverged = |t: f64, reason: String, k: usize| Outcome {
@@ -308,6 +317,8 @@ impl Scenario {
                     .iter()
                     .map(|c| c.as_ref().map_or(0.0, |s| s.value(t)))
                     .collect();
+                references[li].clear();
+                references[li].extend_from_slice(&l.controller.state().as_slice()[..d.n_bar()]);
                 match l
                     .controller
                     .step(y_p.as_slice(), z_p.as_slice(), y_g.as_slice(), &cmd)
@@ -350,6 +361,7 @@ impl Scenario {
                 commands: &commands,
                 outputs: &outputs,
                 regulated: &regulated,
+                references: &references,
             });
             if k == steps {
                 break;

@@ -1,8 +1,9 @@
 //! Traces: one row per controller sample (or every k-th), in display units, written as CSV with
 //! the columns users look for: `t`, every plant state by name, `u_<input>`, `cmd_<name>` for each
-//! external command, `r_<name>` and `zpcmd_<name>` for the inner-loop command signals and
-//! `gamma` for a limiter. The values are recorded in base units and scaled on output, so the
-//! trace also serves numeric checks.
+//! external command, `r_<name>` and `zpcmd_<name>` for the inner-loop command signals, `gamma`
+//! for a limiter and `ref_<state>` for the reference model's value of each limited state. The
+//! values are recorded in base units and scaled on output, so the trace also serves numeric
+//! checks.
 
 use std::io::{self, Write};
 
@@ -50,13 +51,26 @@ pub struct LoopNames {
     pub slot_offset: usize,
     /// Log gamma (the scenario flies this loop with a limiter).
     pub limiter: bool,
+    /// The limiter's states, as (index in the reference model's `xbar_m`, state name): logged
+    /// as `ref_<name>`, the reference model's value, which is what the limiter keeps in its set.
+    pub limited: Vec<(usize, String)>,
+}
+
+/// What is logged of one loop.
+#[derive(Clone, Debug)]
+struct LoopLayout {
+    /// Command slots, with the operating point of the commanded state added to each.
+    slots: Vec<(usize, f64)>,
+    /// Log gamma.
+    gamma: bool,
+    /// Limited states: index in `xbar_m`, operating point.
+    limited: Vec<(usize, f64)>,
 }
 
 /// What is recorded where, derived once from the names.
 #[derive(Clone, Debug)]
 struct Layout {
-    /// Per loop: (command slots to log with the offset added to each, log gamma).
-    loops: Vec<(Vec<(usize, f64)>, bool)>,
+    loops: Vec<LoopLayout>,
     /// Commanded outputs that are not plant states, logged under their own name:
     /// (loop, index in `[z_p; z_g]`).
     outputs: Vec<(usize, usize)>,
@@ -75,9 +89,12 @@ pub struct Trace {
     pub bands: Vec<Band>,
     /// (command column, column of the output it commands) pairs, for dashed overlays.
     pub tracks: Vec<(String, String)>,
+    /// (`ref_` column, column of the limited state) pairs: the reference model's value of a
+    /// limited state, for dashed overlays (not a command: no tracking metric).
+    pub references: Vec<(String, String)>,
     /// The columns holding a limiter's gamma (one per loop flown with a limiter).
     pub gamma_columns: Vec<String>,
-    /// The controller's signals (`cmd_`, `r_`, `zpcmd_` and gamma columns), as opposed to plant
+    /// The controller's signals (`cmd_`, `r_`, `zpcmd_`, gamma and `ref_` columns), as opposed to plant
     /// states, inputs and outputs: named here so that no reader has to guess from a prefix.
     pub derived: Vec<String>,
     /// Columns to draw (empty: every state and input). A nonlinear plant has more states
@@ -123,6 +140,7 @@ impl Trace {
             columns.extend(l.inputs.iter().map(|i| col(format!("u_{i}"), i)));
         }
         let mut tracks = Vec::new();
+        let mut references = Vec::new();
         let mut gamma_columns = Vec::new();
         let mut layout = Layout {
             loops: Vec::new(),
@@ -141,18 +159,20 @@ impl Trace {
         let with_limiter = loops.iter().filter(|l| l.limiter).count();
         // Everything from here on is the controller's.
         let first_derived = columns.len();
+        let operating_point = |name: &str| {
+            states
+                .iter()
+                .position(|s| s == name)
+                .and_then(|i| x0.get(i).copied())
+                .unwrap_or(0.0)
+        };
         for l in loops {
             let mut slots = Vec::new();
             for (k, c) in l.commands.iter().enumerate() {
                 if let Some(name) = c {
                     columns.push(col(format!("cmd_{name}"), name));
                     tracks.push((format!("cmd_{name}"), name.clone()));
-                    let offset = states
-                        .iter()
-                        .position(|s| s == name)
-                        .and_then(|i| x0.get(i).copied())
-                        .unwrap_or(0.0);
-                    slots.push((k, offset));
+                    slots.push((k, operating_point(name)));
                 }
             }
             for z in &l.regulated {
@@ -175,7 +195,19 @@ impl Trace {
                 gamma_columns.push(name.clone());
                 columns.push(col(name, ""));
             }
-            layout.loops.push((slots, l.limiter));
+            let mut limited = Vec::new();
+            if l.limiter {
+                for (index, name) in &l.limited {
+                    columns.push(col(format!("ref_{name}"), name));
+                    references.push((format!("ref_{name}"), name.clone()));
+                    limited.push((*index, operating_point(name)));
+                }
+            }
+            layout.loops.push(LoopLayout {
+                slots,
+                gamma: l.limiter,
+                limited,
+            });
         }
         for (i, c) in columns.iter().enumerate() {
             if columns[..i].iter().any(|d| d.name == c.name) {
@@ -195,6 +227,7 @@ impl Trace {
             events: Vec::new(),
             bands: Vec::new(),
             tracks,
+            references,
             plot: Vec::new(),
             every: every.max(1),
             seen: 0,
@@ -215,14 +248,17 @@ impl Trace {
         for &(li, k) in &self.layout.outputs {
             self.data.push(s.regulated[li][k]);
         }
-        for (li, (slots, gamma)) in self.layout.loops.iter().enumerate() {
+        for (li, l) in self.layout.loops.iter().enumerate() {
             let (cmd, out) = (&s.commands[li], &s.outputs[li]);
-            self.data.extend(slots.iter().map(|&(k, x0)| x0 + cmd[k]));
+            self.data.extend(l.slots.iter().map(|&(k, x0)| x0 + cmd[k]));
             self.data.extend(out.r.iter());
             self.data.extend(out.z_p_cmd.iter());
-            if *gamma {
+            if l.gamma {
                 self.data.push(out.gamma);
             }
+            let xbar = &s.references[li];
+            self.data
+                .extend(l.limited.iter().map(|&(i, x0)| x0 + xbar[i]));
         }
     }
 
