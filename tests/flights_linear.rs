@@ -149,6 +149,19 @@ fn pendulum_limiter_keeps_the_pendulum_rate_near_80_deg_per_s() {
     );
     let (_, g) = window(&lim, 0.0, 60.0, |g| g("gamma"));
     assert!(g > 0.99, "the limiter never saturated (max gamma {g})");
+    // The reference model, which the limiter acts on, leaves the set too: by 5 % under the
+    // uncertainty and 9 % while adapting (measured 84.4 and 87.5 deg/s), because the closed-loop
+    // reference model is driven by the tracking error (L e_y) and Remark 17's argument needs that
+    // error to have decayed. Same tolerance as the plant.
+    let p_ref = peak_deg(&lim, "ref_theta_dot", 0.0, 60.0);
+    for (a, b) in [(0.0, 10.0), (10.0, 30.0), (30.0, 60.0)] {
+        eprintln!(
+            "pendulum {a}-{b} s: theta_dot {:.1}, reference {:.1} deg/s",
+            peak_deg(&lim, "theta_dot", a, b),
+            peak_deg(&lim, "ref_theta_dot", a, b)
+        );
+    }
+    assert!(p_ref <= bound, "reference peak {p_ref:.1} deg/s");
     golden("pendulum", &lim, GOLDEN_EVERY, GOLDEN_REL);
 }
 
@@ -260,7 +273,14 @@ fn b747_limiter_keeps_the_pitch_rate_near_15_deg_per_s() {
     );
     // NOT reproduced: the thesis keeps q within 15 deg/s throughout. Ours holds on the nominal
     // plant and (to 18 deg/s) after adaptation, but not while the uncertain baseline runs (up to
-    // 240 deg/s over 90-110 s): the limiter shapes the reference model, which the uncertain plant
-    // no longer follows.
+    // 240 deg/s over 90-110 s). The reference model leaves the set with the plant (measured
+    // ref_q 238 deg/s): the closed-loop reference model is driven by the tracking error (L e_y),
+    // which the limiter does not bound; Remark 17's argument needs that error to have decayed.
+    let ref_uncertain = peak_deg(&lim, "ref_q", 90.0, 110.0);
+    eprintln!("747 reference model's q over 90-110 s: {ref_uncertain:.1} deg/s");
+    assert!(
+        ref_uncertain > 10.0 * 15.0,
+        "reference q {ref_uncertain:.1} deg/s"
+    );
     golden("b747", &lim, GOLDEN_EVERY, GOLDEN_REL);
 }
