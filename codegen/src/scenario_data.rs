@@ -8,7 +8,7 @@
 use std::collections::HashMap;
 
 use hac_dsl::spec::{EventAction, Loop as SpecLoop, Model, Scenario, Spec, StateRef, Subsystem};
-use hac_runtime::controller::{Controller, ControllerData};
+use hac_runtime::controller::Controller;
 use hac_runtime::sim::{
     Action, Band, Bound, Event, LinearPlant, LinearSubsystem, Loop, LoopNames, PlantError,
     PlantEvent, Scenario as SimScenario,
@@ -254,14 +254,11 @@ fn one_loop(
         subsystem: sub.name.clone(),
         source,
     };
-    let mut data = controller_data(sub, d, limiter_name.as_deref()).map_err(err)?;
-    if !outer_closed {
-        // Outer loop open for the whole run: the inner-loop law of Sec. 2 alone (2.8), (2.9),
-        // (2.57), as in the thesis's inner-loop examples. Keeping the outer reference model
-        // would feed B_d x_gm into x_m, a coupling the Sec. 2 controller does not have.
-        data = ControllerData::new(data.dt(), data.inner().clone(), None, None)
-            .map_err(|e| err(BridgeError::Data(e)))?;
-    }
+    // With the outer loop open (a scenario commanding an inner output) the controller flies the
+    // inner-loop law of Sec. 2 alone (2.8), (2.9), (2.57): the runtime leaves the outer reference
+    // model out in that mode (`Controller::set_outer_loop`), as in the thesis's inner-loop
+    // examples; the engine switches it from `Loop::outer_closed`.
+    let data = controller_data(sub, d, limiter_name.as_deref()).map_err(err)?;
     // The limited states: the runtime limiter's indices into xbar_m, in the spec's order.
     let limited = match (
         limiter_name.as_deref().and_then(|n| sub.limiter(n)),
@@ -287,11 +284,12 @@ fn one_loop(
         commands[c.output] = Some(c.signal.clone());
         command_names[c.output] = Some(c.name.clone());
     }
-    // Without the outer loop nothing is measured or regulated of x_g (0 rows), but x_g is still
-    // the plant's and bounded like any state (n_g columns).
+    // Without an outer-loop design nothing is measured or regulated of x_g (0 rows), but x_g is
+    // still the plant's and bounded like any state (n_g columns). With one, y_g is measured
+    // whether the loop is closed or open (open, the controller does not use it).
     let outer_rows = |pick: fn(&hac_dsl::spec::OuterPlant) -> &DMatrix<f64>| match &sub.plant.outer
     {
-        Some(o) if outer_closed => pick(o).clone(),
+        Some(o) if has_outer => pick(o).clone(),
         Some(o) => DMatrix::zeros(0, o.a_g.nrows()),
         None => DMatrix::zeros(0, 0),
     };

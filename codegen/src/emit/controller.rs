@@ -120,53 +120,14 @@ pub(super) fn module(
     shown: &str,
     hash: u64,
 ) -> Result<TokenStream, EmitError> {
-    module_of(sub, d, doc, shown, hash, false)
-}
-
-/// The module of the inner-loop law alone (no outer loop, no limiter): the controller the
-/// scenario engine flies when a scenario commands an inner regulated output of a subsystem with
-/// an outer loop (`scenario_data`: the Sec. 2 controller, without the outer reference model's
-/// coupling into x_m). Its state is smaller than the full controller's with the outer loop
-/// switched open, and its matrices are discretised on that smaller system, so the simulation
-/// needs this one to fly the runtime's numbers.
-pub(super) fn inner_only_module(
-    sub: &Subsystem,
-    d: &SubsystemDesign,
-    doc: &str,
-    shown: &str,
-    hash: u64,
-) -> Result<TokenStream, EmitError> {
-    module_of(sub, d, doc, shown, hash, true)
-}
-
-fn module_of(
-    sub: &Subsystem,
-    d: &SubsystemDesign,
-    doc: &str,
-    shown: &str,
-    hash: u64,
-    inner_only: bool,
-) -> Result<TokenStream, EmitError> {
     let bridge = |limiter: Option<&str>| {
         controller_data(sub, d, limiter).map_err(|source| EmitError::Bridge {
             subsystem: sub.name.clone(),
             source,
         })
     };
-    let mut data = bridge(None)?;
-    if inner_only {
-        data = hac_runtime::controller::ControllerData::new(
-            data.dt(),
-            data.inner().clone(),
-            None,
-            None,
-        )
-        .map_err(|source| EmitError::Data {
-            subsystem: sub.name.clone(),
-            source,
-        })?;
-    }
-    let sub_limiters: &[hac_dsl::spec::Limiter] = if inner_only { &[] } else { &sub.limiters };
+    let data = bridge(None)?;
+    let sub_limiters: &[hac_dsl::spec::Limiter] = &sub.limiters;
     let mut ctl = Controller::new(data).map_err(|source| EmitError::Data {
         subsystem: sub.name.clone(),
         source,
@@ -621,8 +582,9 @@ fn module_of(
                 pub fn limiter(&self) -> Option<Limiter> {
                     self.limiter
                 }
-                /// Outer loop closed/open (no effect without an outer loop). Open: r =
-                /// z_p,cmd = command.
+                /// Outer loop closed/open (no effect without an outer loop). Open: the
+                /// inner-loop law of Sec. 2 alone, r = z_p,cmd = command, with x_gm and x_fm
+                /// frozen until it is closed again.
                 pub fn set_outer_loop(&mut self, closed: bool) {
                     self.outer_on = closed;
                 }

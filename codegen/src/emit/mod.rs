@@ -137,9 +137,9 @@ fn expand_with(
 }
 
 /// Emits the specialised simulation of a spec given as text (issue 7 item 3): the spec's
-/// controllers (as [`spec_tokens`] emits them, one module per subsystem), `inner_only::<name>`
-/// for each subsystem a scenario flies with its outer loop open (the runtime flies the inner-loop
-/// law alone there, a smaller controller), `plant` (the GHV-like model with the vehicle's
+/// controllers (as [`spec_tokens`] emits them, one module per subsystem; a scenario that commands
+/// an inner output flies its subsystem with the outer loop switched open), `plant` (the GHV-like
+/// model with the vehicle's
 /// constants folded in) and `scenarios::<name>::run` for every `model = nonlinear` scenario. See
 /// `simulation.rs` for how it mirrors the generic engine. The simulation uses `std` (its
 /// outcome carries the divergence reason as a `String`); the controllers stay `no_std`.
@@ -157,19 +157,11 @@ pub fn simulation_tokens(shown: &str, src: &str) -> Result<Emitted, EmitError> {
     let hash = spec_hash(src.as_bytes());
     let sim = simulation::emit(&spec, &designs)?;
     let mut modules = Vec::new();
-    let mut inner = Vec::new();
     let mut summaries = Vec::new();
-    for (i, (sub, d)) in spec.subsystems.iter().zip(&designs).enumerate() {
+    for (sub, d) in spec.subsystems.iter().zip(&designs) {
         let summary = certificate_summary(d);
         let doc = module_doc(shown, hash, sub, &summary);
         modules.push(controller::module(sub, d, &doc, shown, hash)?);
-        if sim.inner_only.contains(&i) {
-            let doc = format!(
-                "{doc}\n\nThe inner-loop law alone (outer loop and limiters removed), as the \
-                 scenario engine flies this subsystem when a scenario commands an inner output."
-            );
-            inner.push(controller::inner_only_module(sub, d, &doc, shown, hash)?);
-        }
         summaries.push(summary);
     }
     let sim_tokens = sim.tokens;
@@ -181,11 +173,6 @@ pub fn simulation_tokens(shown: &str, src: &str) -> Result<Emitted, EmitError> {
     Ok(Emitted {
         tokens: quote! {
             #(#modules)*
-            /// Inner-loop-only controllers of the subsystems some scenario flies with the outer
-            /// loop open.
-            pub mod inner_only {
-                #(#inner)*
-            }
             #sim_tokens
         },
         header,

@@ -86,11 +86,9 @@ fn internal(message: String) -> EmitError {
 }
 
 /// The emitted simulation of a spec: the plant module and the scenarios module (the controllers
-/// are emitted by the caller, see `super::simulation_tokens`). `inner_only` lists the subsystems
-/// whose inner-loop-only controller a scenario flies.
+/// are emitted by the caller, see `super::simulation_tokens`).
 pub(super) struct SimParts {
     pub tokens: TokenStream,
-    pub inner_only: Vec<usize>,
     pub scenarios: Vec<String>,
 }
 
@@ -110,7 +108,6 @@ pub(super) fn emit(spec: &Spec, designs: &[SubsystemDesign]) -> Result<SimParts,
         });
     }
     let plant_tokens = plant_module(&plant)?;
-    let mut inner_only = Vec::new();
     let mut mods = Vec::new();
     let mut names = Vec::new();
     for sc in nonlinear {
@@ -118,17 +115,9 @@ pub(super) fn emit(spec: &Spec, designs: &[SubsystemDesign]) -> Result<SimParts,
             scenario_data::scenario(spec, designs, sc).map_err(|e| EmitError::Simulation {
                 message: e.to_string(),
             })?;
-        mods.push(scenario_module(
-            spec,
-            designs,
-            &plant,
-            &sim,
-            &mut inner_only,
-        )?);
+        mods.push(scenario_module(spec, designs, &plant, &sim)?);
         names.push(sc.name.clone());
     }
-    inner_only.sort_unstable();
-    inner_only.dedup();
     let outcome = quote! {
         /// How a run ended (the generic engine's `Outcome`).
         #[derive(Clone, Debug, PartialEq)]
@@ -218,7 +207,6 @@ pub(super) fn emit(spec: &Spec, designs: &[SubsystemDesign]) -> Result<SimParts,
                 #(#mods)*
             }
         },
-        inner_only,
         scenarios: names,
     })
 }
@@ -725,7 +713,6 @@ fn scenario_module(
     designs: &[SubsystemDesign],
     plant: &GhvPlant,
     sim: &SimScenario,
-    inner_only: &mut Vec<usize>,
 ) -> Result<TokenStream, EmitError> {
     let err = |m: String| EmitError::Simulation {
         message: format!("scenario `{}`: {m}", sim.name),
@@ -765,15 +752,7 @@ fn scenario_module(
         let cvar = format_ident!("c_{}", li);
         let dims = l.controller.data().dims();
         let has_outer = d.outer.is_some();
-        let use_inner_only = has_outer && !l.outer_closed;
-        if use_inner_only {
-            inner_only.push(li);
-        }
-        let path = if use_inner_only {
-            quote!(super::super::inner_only::#sid)
-        } else {
-            quote!(super::super::#sid)
-        };
+        let path = quote!(super::super::#sid);
         // Which generated limiter the loop's limiter data is.
         let lim_variant = match l.controller.data().limiter() {
             None => None,
@@ -808,7 +787,7 @@ fn scenario_module(
         lim_consts.push(quote! {
             const #lim_c: Option<#path::Limiter> = #lim_v;
         });
-        let outer_set = if use_inner_only || !has_outer {
+        let outer_set = if !has_outer {
             TokenStream::new()
         } else {
             let oc = l.outer_closed;
@@ -927,11 +906,7 @@ fn scenario_module(
             .map(|c| c.as_ref().map_or(quote!(0.0), signal))
             .collect();
         let nc = dims.n_f.max(dims.n_e);
-        let nc_eff = if use_inner_only || !has_outer {
-            dims.n_e
-        } else {
-            nc
-        };
+        let nc_eff = if !has_outer { dims.n_e } else { nc };
         let pad = (n_slots..nc_eff).map(|_| quote!(0.0));
         let cnames: Vec<TokenStream> = (0..n_slots).map(|k| quote!(cmd[#k])).collect();
         let overflow = format!("controller `{}`: state would overflow", sub.name);

@@ -137,7 +137,7 @@ fn the_simulation_is_deterministic_and_the_builder_writes_it() {
             sc.name
         );
     }
-    assert!(a.contains("pub mod plant {") && a.contains("pub mod inner_only {"));
+    assert!(a.contains("pub mod plant {") && !a.contains("inner_only"));
     let dir = std::env::temp_dir().join(format!("hac-emit-sim-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let written = Builder::new()

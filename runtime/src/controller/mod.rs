@@ -24,8 +24,9 @@
 //! u       = (K_x + Theta)^T x_m                                             (2.9)
 //! Theta'  = -Gamma x_m (S_1 e_y)^T sgn(Lambda)                              (2.57)
 //! ```
-//! Inner loop only, or outer loop switched open ([`Controller::set_outer_loop`]): `r = z_p,cmd =
-//! command`, `x_fm' = 0` (frozen, no wind-up), `x_gm` keeps its dynamics, no limiter.
+//! Inner loop only, or outer loop switched open ([`Controller::set_outer_loop`]): the Sec. 2 law
+//! alone, `r = z_p,cmd = command`, `x_m' = A_m x_m + B_cmd r - L e_y` (no `B_d x_gm`), `x_gm` and
+//! `x_fm` frozen (no wind-up; they resume when the loop is closed again), no limiter.
 //! `gamma = max_i ramp(|xbar_m[idx_i]|)`, ramp 0 for `|x| <= inside`, 1 for `|x| >= outside`,
 //! linear between; `gamma = 0` when the limiter is absent or switched off.
 //!
@@ -568,24 +569,25 @@ fn build_mode(
     set_block(&mut m, lay.xm, lay.xm, &a_m, 1.0);
     set_block(&mut m, lay.xm, 0, &(&inn.b_cmd * &r), 1.0);
     set_block(&mut m, lay.xm, 0, &(&inn.l * ey), -1.0);
-    if let Some(o) = &data.outer {
+    // Open, the outer reference model is left out altogether (x_gm, x_fm frozen): B_d x_gm
+    // would feed a coupling into x_m that the Sec. 2 law, the one certified for inner-loop
+    // commands, does not have.
+    if let (Some(o), true) = (&data.outer, closed) {
         set_block(&mut m, lay.xm, lay.xgm, &o.b_d, 1.0);
         // x_gm' = B_g x_m + A_g x_gm - L_y e_y - L_g e_gy
         set_block(&mut m, lay.xgm, lay.xm, &o.b_g, 1.0);
         set_block(&mut m, lay.xgm, lay.xgm, &o.a_g, 1.0);
         set_block(&mut m, lay.xgm, 0, &(&o.l_y * ey), -1.0);
         set_block(&mut m, lay.xgm, 0, &(&o.l_g * eg), -1.0);
-        if closed {
-            // x_fm' = c_g - C_gz x_gm
-            set_block(&mut m, lay.xfm, lay.xgm, &o.c_gz, -1.0);
-            set_block(
-                &mut m,
-                lay.xfm,
-                lay.cg,
-                &DMatrix::identity(d.n_f, d.n_f),
-                1.0,
-            );
-        }
+        // x_fm' = c_g - C_gz x_gm
+        set_block(&mut m, lay.xfm, lay.xgm, &o.c_gz, -1.0);
+        set_block(
+            &mut m,
+            lay.xfm,
+            lay.cg,
+            &DMatrix::identity(d.n_f, d.n_f),
+            1.0,
+        );
     }
     // x_e' = z_p,cmd - z_p
     set_block(&mut m, lay.xe, 0, &zc, 1.0);
@@ -692,7 +694,8 @@ impl Controller {
     pub fn set_limiter(&mut self, on: bool) {
         self.limiter_on = on;
     }
-    /// Outer loop closed/open (no effect without outer-loop data). Open: `r = z_p,cmd = command`.
+    /// Outer loop closed/open (no effect without outer-loop data). Open: the inner-loop law of
+    /// Sec. 2 alone, `r = z_p,cmd = command`, with `x_gm` and `x_fm` frozen until it is closed.
     pub fn set_outer_loop(&mut self, closed: bool) {
         self.outer_on = closed;
     }

@@ -503,6 +503,38 @@ fn outer_loop_switch_and_limiter_signals() {
 }
 
 #[test]
+fn open_outer_loop_flies_the_inner_law_alone() {
+    // With the outer loop open the controller is the Sec. 2 law: the same u, x_m and x_e as a
+    // controller built without outer-loop data, whatever x_gm holds (B_d != 0 here: with the
+    // outer reference model left in, B_d x_gm would drive x_m), and x_gm, x_fm frozen.
+    let full = ControllerData::new(1e-3, pendulum_inner(1.0, 10.0), Some(some_outer()), None);
+    let mut c = Controller::new(full.unwrap()).unwrap();
+    let mut inner = pendulum_ctrl(10.0);
+    c.set_outer_loop(false);
+    let (xgm, xfm) = (c.lay.xgm, c.lay.xfm);
+    c.z[xgm] = 0.4;
+    c.z[xgm + 1] = -0.2;
+    c.z[xfm] = 0.1;
+    let frozen = (c.x_gm(), c.x_fm());
+    for k in 0..2000 {
+        let y = 0.3 * (k as f64 * 1e-2).sin();
+        let cmd = if k < 1000 { 1.0 } else { -0.5 };
+        let a = c.step(&[y], &[y], &[0.1], &[cmd]).unwrap();
+        let b = inner.step(&[y], &[y], &[], &[cmd]).unwrap();
+        let d = (&a.u - &b.u).norm();
+        assert!(
+            d <= 1e-12 * b.u.norm().max(1.0),
+            "sample {k}: u differs by {d:e}"
+        );
+    }
+    let dm = (c.x_m() - inner.x_m()).norm();
+    let de = (c.x_e() - inner.x_e()).norm();
+    let dt = (c.theta() - inner.theta()).norm();
+    assert!(dm < 1e-12 && de < 1e-12 && dt < 1e-9 * inner.theta().norm().max(1.0));
+    assert_eq!((c.x_gm(), c.x_fm()), frozen);
+}
+
+#[test]
 fn adaptation_off_freezes_theta_and_x_e_integrates_exactly() {
     let mut c = pendulum_ctrl(10.0);
     c.set_adaptation(false);

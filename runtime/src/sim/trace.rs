@@ -94,8 +94,9 @@ pub struct Trace {
     pub references: Vec<(String, String)>,
     /// The columns holding a limiter's gamma (one per loop flown with a limiter).
     pub gamma_columns: Vec<String>,
-    /// The controller's signals (`cmd_`, `r_`, `zpcmd_`, gamma and `ref_` columns), as opposed to plant
-    /// states, inputs and outputs: named here so that no reader has to guess from a prefix.
+    /// The controller's signals (`cmd_`, `r_`, `zpcmd_`, gamma and `ref_` columns), as opposed
+    /// to plant states, inputs and outputs: named here so that no reader has to guess from a
+    /// prefix.
     pub derived: Vec<String>,
     /// Columns to draw (empty: every state and input). A nonlinear plant has more states
     /// (actuators, position) than a reader wants in a figure.
