@@ -242,12 +242,12 @@ scenario climb_uncertain_baseline "Fig. 4-17: 1000 ft climb, baseline, uncertain
   bound alpha = 20 deg                 # ours: beyond these the run counts as diverged
   bound beta = 20 deg
   bound phi = 90 deg
-  expect diverges before 20 s          # ours: measured 8.6 s
+  expect diverges before 20 s          # ours: measured 8.70 s
 }
 
 # Fig. 4-19/4-20: adaptive controller, uncertain plant: "closed-loop stability, and tracking of the
 # altitude command. However, during the course of adaptation some large undesirable oscillations".
-# On our model the elevators swing by up to ~20 deg while the adaptation catches up (they are 20 %
+# On our model the elevators swing by up to ~18 deg while the adaptation catches up (they are 20 %
 # effective against a +8.3 1/s short period) and the roll rate oscillates by a few deg/s; the
 # climb completes (tests/flights_ghv.rs also flies it with the uncertainty at 3 s and 7 s).
 scenario climb_adaptive "Fig. 4-19: 1000 ft climb, adaptive, uncertain" {
@@ -280,7 +280,7 @@ scenario turn_uncertain_baseline "Fig. 4-23: 5 deg heading turn, baseline, uncer
   bound alpha = 20 deg                 # ours: beyond these the run counts as diverged
   bound beta = 20 deg
   bound phi = 90 deg
-  expect diverges before 20 s          # ours: measured 8.6 s
+  expect diverges before 20 s          # ours: measured 8.70 s
 }
 
 # Fig. 4-25/4-26: adaptive controller, uncertain plant: stable, tracks, with large oscillations.
@@ -300,8 +300,9 @@ scenario turn_adaptive "Fig. 4-25: 5 deg heading turn, adaptive, uncertain" {
 # Fig. 4-27 to 4-29: as turn_adaptive with the sideslip limiter (Sec. 4.6.3). Corollary 3 holds:
 # z'_g,cmd,max = 6.9 deg of heading for this limiter (`hac synth`), above the 5 deg command. The
 # thesis's "drastically reduced oscillations" do NOT reproduce on our model: the reference
-# model's sideslip stays under the 0.1 deg inner edge, so the limiter hardly acts (gamma < 0.1)
-# and the run is nearly the same as turn_adaptive (README, "What reproduces, and what does not").
+# model's sideslip peaks at 0.114 deg, just past the 0.1 deg inner edge, so the limiter hardly
+# acts (gamma at most 0.14) and the run is nearly the same as turn_adaptive (README, "What
+# reproduces, and what does not").
 scenario turn_beta_limited "Fig. 4-27: 5 deg heading turn, adaptive, uncertain, sideslip limiter" {
   duration = 90 s
   model = nonlinear
@@ -319,8 +320,8 @@ scenario turn_beta_limited "Fig. 4-27: 5 deg heading turn, adaptive, uncertain, 
 # so both exceed Corollary 3's bound (3.108) and asymptotic tracking is not guaranteed; but under
 # the uncertainty the 5 deg turn banks to only ~23 deg without the limiter, little to limit. The
 # 10 deg command banks past 75 deg without the limiter and departs (tests/flights_ghv.rs flies
-# both). With |phi| <= 20 deg the turn rate is at most g tan(20 deg) / V = 0.11 deg/s, so in the
-# 80 s after the step the heading changes by under 9.1 deg: the command is not reached.
+# both). With the bank held (the reference model's at 20 deg, the plant's near 23) the turn rate
+# g tan(phi) / V stays under ~0.13 deg/s, and the heading is short of the command at 90 s.
 scenario turn_roll_limited "Fig. 4-30: 10 deg heading command, adaptive, uncertain, roll limiter" {
   duration = 90 s
   model = nonlinear

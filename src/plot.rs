@@ -59,7 +59,7 @@ fn panels(trace: &Trace, only: &[String]) -> Vec<Panel> {
             continue;
         }
         // The dashed overlay: the command of a commanded output, or the reference model's
-        // value of a limited state (what the limiter holds in the shaded set).
+        // value of a limited state (what the limiter acts on; the set is shaded).
         let command = trace
             .tracks
             .iter()

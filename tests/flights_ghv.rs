@@ -4,9 +4,12 @@
 //!
 //! Golden files (tests/golden/ghv/*.csv, 5 rows per second) were produced by this code and
 //! checked by eye against the thesis's descriptions (each test says what was checked). Tolerance
-//! 1e-6 of each column's largest magnitude, as for the linear examples: deterministic on one
-//! machine; across machines libm's last-bit differences (atmosphere, trigonometry) and the
-//! synthesis' SDP enter at ~1e-12 and the diverging runs amplify them.
+//! relative to each column's range over the run (`common::golden`). How much the runs amplify a
+//! last-bit difference (another machine's libm in the atmosphere and trigonometry, the SDP) was
+//! measured by moving the trim speed by 2e-15 (relative): nominal runs move by at most 1e-7 of a
+//! column's range, the adaptive runs under the uncertainty by 2.2e-5 (the adaptation at
+//! Gamma = 1e9 with saturating elevators; the difference stays bounded), the diverging baseline
+//! by 4.4e-4 (in its last samples). The tolerances are those with a margin of 4 or more.
 
 mod common;
 
@@ -15,12 +18,10 @@ use hac::sim::Flight;
 
 const GOLDEN_EVERY: usize = 200; // 1 kHz: 5 rows per second
 const GOLDEN_REL: f64 = 1e-6;
-/// For the adaptive runs under the uncertainty: measured, a change of 2e-15 (relative) in the
-/// trim speed moves these traces by up to 3e-5 of a column's peak (surface rates, z_p,cmd; phi
-/// by 4e-7), through the adaptation at Gamma = 1e9 and the saturating elevators. The difference
-/// stays bounded (it is not a diverging sensitivity), so a libm last-bit difference on another
-/// machine stays well inside 1e-4.
+/// The adaptive runs under the uncertainty (measured 2.2e-5, see the top).
 const GOLDEN_REL_ADAPTIVE: f64 = 1e-4;
+/// The diverging baseline (measured 4.4e-4, see the top); its divergence time is asserted apart.
+const GOLDEN_REL_DIVERGING: f64 = 2e-3;
 
 fn peak(f: &Flight, col: &str, a: f64, b: f64) -> f64 {
     window(f, a, b, |g| g(col)).1
@@ -150,7 +151,7 @@ fn the_uncertainty_destabilises_the_baseline_within_seconds() {
         let n = fly_with(&spec, &design, name, Variant::Nominal, 1);
         assert!(n.outcome.completed, "nominal {name}: {}", n.verdict());
         if name == "climb_uncertain_baseline" {
-            golden("ghv", &f, GOLDEN_EVERY, GOLDEN_REL);
+            golden("ghv", &f, GOLDEN_EVERY, GOLDEN_REL_DIVERGING);
         }
     }
 }
@@ -189,7 +190,7 @@ fn adaptation_keeps_the_uncertain_ghv_stable_and_tracking() {
     // keeps the GHV stable and tracks, "during the course of adaptation some large undesirable
     // oscillations are observed". Checked by eye: after the uncertainty (5 s) the elevators
     // swing while the adaptation catches up, p oscillates by a few deg/s and dies out; h climbs
-    // to +1000 ft; the turn banks to ~20 deg and creeps to the heading.
+    // to +1000 ft; the turn banks to ~23 deg and creeps to the heading.
     let (spec, design) = load("ghv.spec");
     let climb = fly_with(&spec, &design, "climb_adaptive", Variant::AsShipped, 1);
     let turn = fly_with(&spec, &design, "turn_adaptive", Variant::AsShipped, 1);
@@ -207,11 +208,11 @@ fn adaptation_keeps_the_uncertain_ghv_stable_and_tracking() {
         "adaptive, uncertain: climb {dh:.1} ft (surfaces to {sc:.1} deg, nominal plant {sn:.2}), \
          heading {psi:.2} deg (surfaces to {st:.1} deg)"
     );
-    // Measured 1004.6 ft and 4.71 deg (the uncertain turn is slower than the nominal one).
+    // Measured 998.8 ft and 4.71 deg (the uncertain turn is slower than the nominal one).
     assert!((dh - 1000.0).abs() < 50.0, "climb {dh}");
     assert!((psi - 5.0).abs() < 1.0, "heading {psi}");
-    // The oscillations: measured 22.5 deg (climb) and 14.9 deg (turn) of surface against
-    // 0.2 deg for the same climb on the nominal plant, inside the 30 deg limit.
+    // The oscillations: measured 18.4 deg (climb) and 18.3 deg (turn) of surface against
+    // 0.15 deg for the same climb on the nominal plant, inside the 30 deg limit.
     assert!(sc > 10.0 * sn && sc < 30.0 && st > 5.0, "{sc} {sn} {st}");
     // Adaptation is what keeps it flying: without it both depart within seconds.
     for name in ["climb_adaptive", "turn_adaptive"] {
@@ -241,48 +242,58 @@ fn adaptation_keeps_the_uncertain_ghv_stable_and_tracking() {
 }
 
 #[test]
-fn sideslip_limiter_holds_beta_but_does_not_reduce_the_oscillations() {
-    // Figs. 4-27 to 4-29. Corollary 3 holds for the 5 deg command, as the thesis says. The set
-    // holds: |beta| stays inside the 0.2 deg outer edge. The thesis's "drastically reduced
-    // oscillations" do NOT reproduce: on our model the reference model's sideslip hardly leaves
-    // the 0.1 deg inner edge, the limiter barely acts, and the run matches turn_adaptive.
-    // Asserted so that a change that makes the limiter matter is noticed.
+fn sideslip_stays_in_the_set_but_the_limiter_does_not_reduce_the_oscillations() {
+    // Figs. 4-27 to 4-29. Corollary 3 holds for the 5 deg command, as the thesis says, and
+    // |beta| stays inside the 0.2 deg outer edge, but with or without the limiter. The thesis's
+    // "drastically reduced oscillations" do NOT reproduce: on our model the reference model's
+    // sideslip, which the limiter acts on, hardly passes the 0.1 deg inner edge, the limiter
+    // barely acts, and the run matches turn_adaptive. Asserted so that a change that makes the
+    // limiter matter is noticed.
     let (spec, design) = load("ghv.spec");
     let bound = corollary_3_bound(&design, "beta");
     let lim = fly_with(&spec, &design, "turn_beta_limited", Variant::AsShipped, 1);
     let free = fly_with(&spec, &design, "turn_adaptive", Variant::AsShipped, 1);
     assert!(lim.outcome.completed, "{}", lim.verdict());
     let beta = peak(&lim, "beta", 0.0, 90.0).to_degrees();
+    let beta_free = peak(&free, "beta", 0.0, 90.0).to_degrees();
     let ref_beta = peak(&lim, "ref_beta", 0.0, 90.0).to_degrees();
     let (_, g) = window(&lim, 0.0, 90.0, |g| g("gamma"));
     let (rl, _) = window(&lim, 10.0, 90.0, |g| g("beta"));
     let (rf, _) = window(&free, 10.0, 90.0, |g| g("beta"));
     eprintln!(
-        "beta limited: z'_g,cmd,max {bound:.2} deg, peak |beta| {beta:.3} deg (reference model \
-         {ref_beta:.3}), max gamma {g:.3}, rms beta {:.4} deg (without the limiter {:.4})",
+        "beta limited: z'_g,cmd,max {bound:.2} deg, peak |beta| {beta:.3} deg (without the \
+         limiter {beta_free:.3}, reference model {ref_beta:.3}), max gamma {g:.3}, rms beta \
+         {:.4} deg (without the limiter {:.4})",
         rl.to_degrees(),
         rf.to_degrees()
     );
     // Measured 6.91 deg > the 5 deg command.
     assert!(bound > 5.0, "z'_g,cmd,max {bound} deg");
-    // Measured 0.148 deg against the 0.2 deg outer edge (tolerance 10 % of the edge).
+    // Measured 0.148 and 0.146 deg against the 0.2 deg outer edge (tolerance 10 % of the edge).
     assert!(beta < 0.2 * 1.1, "peak beta {beta} deg");
+    assert!(
+        beta_free < 0.2 * 1.1,
+        "peak beta without the limiter {beta_free} deg"
+    );
     // Why the limiter hardly acts: the reference model's sideslip peaks at 0.114 deg, just past
-    // the 0.1 deg inner edge (gamma at most 0.14); the rms sideslip is equal to 3 digits.
+    // the 0.1 deg inner edge (gamma at most 0.14; the ramp reaches 1 at 0.2 deg, so 0.15 and
+    // 0.3 are the bounds that still mean "barely"). The rms sideslip differs by 0.1 %
+    // (tolerance 1 %).
     assert!(ref_beta < 0.15, "reference beta {ref_beta}");
     assert!(g < 0.3, "gamma {g}");
-    assert!((rl - rf).abs() < 0.05 * rf, "rms beta {rl} vs {rf}");
+    assert!((rl - rf).abs() < 0.01 * rf, "rms beta {rl} vs {rf}");
 }
 
 #[test]
 fn roll_limiter_keeps_the_uncertain_turn_flyable_short_of_the_command() {
     // Figs. 4-30/4-31 and Corollary 3: the 10 deg heading command exceeds z'_g,cmd,max for the
-    // roll limiter, so asymptotic tracking is not guaranteed: with the bank held near 20 deg the
-    // turn rate is at most g tan(20 deg) / V = 0.11 deg/s and the heading falls short in the run.
+    // roll limiter, so asymptotic tracking is not guaranteed: with the bank held (the plant's
+    // near 23 deg) the turn rate g tan(phi) / V stays near 0.13 deg/s at most, and the heading
+    // falls short in the run.
     // Without the limiter the command banks the uncertain vehicle past 75 deg and it departs.
     // Checked by eye: the reference model's phi (dashed) rises to the 18-20 deg annulus and rides
     // it, with one excursion while the adaptation rings (31-39 s, gamma = 1 brings it back); the
-    // plant's phi follows 17 % above it; psi creeps towards 10 deg.
+    // plant's phi follows 17 % above it; psi creeps towards 10 deg and is short of it at 90 s.
     let (spec, design) = load("ghv.spec");
     let bound = corollary_3_bound(&design, "roll");
     let lim = fly_with(&spec, &design, "turn_roll_limited", Variant::AsShipped, 1);
@@ -303,10 +314,10 @@ fn roll_limiter_keeps_the_uncertain_turn_flyable_short_of_the_command() {
     // Measured 1.36 deg, below the 10 deg command.
     assert!(bound < 10.0, "z'_g,cmd,max {bound} deg");
     assert!(g > 0.99);
-    // The limiter holds the reference model (Sec. 3.6): measured 19.75 deg after 40 s against
+    // The limiter acts on the reference model (Sec. 3.6): measured 19.75 deg after 40 s against
     // the 20 deg outer edge (tolerance 2 %). Its peak, 25.4 deg, is the excursion at 31-39 s:
     // the closed-loop reference model is driven by the tracking error (L e_y), which the
-    // limiter's gain does not bound (tolerance 30 %).
+    // limiter's gain does not bound (Remark 17; tolerance 30 %).
     assert!(
         ref_late < 20.0 * 1.02,
         "reference bank after 40 s {ref_late}"
@@ -318,8 +329,9 @@ fn roll_limiter_keeps_the_uncertain_turn_flyable_short_of_the_command() {
     // tolerance 5 % on the ratio.
     assert!(late < 1.05 * 20.0 / 0.8535, "bank after 40 s {late}");
     assert!(bank < 1.05 * ref_bank / 0.8535, "bank {bank}");
-    // Measured 7.38 deg: moving towards the command, short of it (the 9.1 deg that 20 deg of
-    // bank allows in 80 s is an upper bound).
-    assert!(end > 5.0 && end < 9.1, "final heading {end}");
+    // Measured 7.38 deg: moving towards the command, short of it at the end of the run (a mean
+    // turn rate of 0.092 deg/s from the step; 10 deg would need 0.125). Asserted below 9 deg, a
+    // 1.6 deg margin over the measurement and 1 deg short of the command.
+    assert!(end > 5.0 && end < 9.0, "final heading {end}");
     golden("ghv", &lim, GOLDEN_EVERY, GOLDEN_REL_ADAPTIVE);
 }

@@ -5,8 +5,8 @@
 //!
 //! Golden files (tests/golden/{pendulum,b747}/*.csv, 10 rows per second) were produced by this
 //! code and checked by eye against the thesis's figures and text: see each test for what was
-//! checked. Tolerance 1e-6 of each column's largest magnitude: the runs are deterministic on one
-//! machine; across machines the synthesis (an SDP solved by clarabel over OpenBLAS, re-verified
+//! checked. Tolerance 1e-6 of each column's range (`common::golden`): the runs are
+//! deterministic on one machine; across machines the synthesis (an SDP solved by clarabel over OpenBLAS, re-verified
 //! to ~1e-9) may move gains in the last digits, which the closed loops carry into the trace at
 //! about that level (the uncertain-baseline windows amplify it, hence not tighter).
 
@@ -152,7 +152,8 @@ fn pendulum_limiter_keeps_the_pendulum_rate_near_80_deg_per_s() {
     // The reference model, which the limiter acts on, leaves the set too: by 5 % under the
     // uncertainty and 9 % while adapting (measured 84.4 and 87.5 deg/s), because the closed-loop
     // reference model is driven by the tracking error (L e_y) and Remark 17's argument needs that
-    // error to have decayed. Same tolerance as the plant.
+    // error to have decayed. Asserted: it does leave the 80 deg/s set (the claim), and by less
+    // than 15 % (a margin of 6 points over the measured 9 %, as the plant's 10 % over 6 %).
     let p_ref = peak_deg(&lim, "ref_theta_dot", 0.0, 60.0);
     for (a, b) in [(0.0, 10.0), (10.0, 30.0), (30.0, 60.0)] {
         eprintln!(
@@ -161,7 +162,10 @@ fn pendulum_limiter_keeps_the_pendulum_rate_near_80_deg_per_s() {
             peak_deg(&lim, "ref_theta_dot", a, b)
         );
     }
-    assert!(p_ref <= bound, "reference peak {p_ref:.1} deg/s");
+    assert!(
+        p_ref > 80.0 && p_ref < 80.0 * 1.15,
+        "reference peak {p_ref:.1} deg/s"
+    );
     golden("pendulum", &lim, GOLDEN_EVERY, GOLDEN_REL);
 }
 

@@ -254,10 +254,8 @@ fn one_loop(
         subsystem: sub.name.clone(),
         source,
     };
-    // With the outer loop open (a scenario commanding an inner output) the controller flies the
-    // inner-loop law of Sec. 2 alone (2.8), (2.9), (2.57): the runtime leaves the outer reference
-    // model out in that mode (`Controller::set_outer_loop`), as in the thesis's inner-loop
-    // examples; the engine switches it from `Loop::outer_closed`.
+    // A scenario commanding an inner output flies the Sec. 2 law alone: the engine opens the
+    // outer loop from `Loop::outer_closed` (see `Controller::set_outer_loop`).
     let data = controller_data(sub, d, limiter_name.as_deref()).map_err(err)?;
     // The limited states: the runtime limiter's indices into xbar_m, in the spec's order.
     let limited = match (

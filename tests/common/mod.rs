@@ -121,8 +121,10 @@ pub fn deviation(x: &Flight, y: &Flight, col: &str, a: f64, b: f64) -> f64 {
 }
 
 /// Compare a flight's CSV (every `every`-th row) with `tests/golden/<dir>/<name>.csv`. Each column must
-/// agree within `rel` of that column's largest magnitude (a scale-aware tolerance: the traces
-/// contain exact zeros and values spanning decades). Set `HAC_BLESS=1` to rewrite the file
+/// agree within `rel` of that column's range over the run (a scale-aware tolerance: the traces
+/// contain exact zeros and values spanning decades, and absolute states such as an altitude of
+/// 80,000 ft that move by a few hundred: their magnitude would hide a wrong trace). A column
+/// that does not move is held to `rel` of its magnitude. Set `HAC_BLESS=1` to rewrite the file
 /// after checking the new trace by eye.
 pub fn golden(dir: &str, fl: &Flight, every: usize, rel: f64) {
     let mut text = Vec::new();
@@ -152,7 +154,19 @@ pub fn golden(dir: &str, fl: &Flight, every: usize, rel: f64) {
     assert_eq!(h1, h0, "{}: columns differ", path.display());
     assert_eq!(r1.len(), r0.len(), "{}: row counts differ", path.display());
     for j in 0..h0.len() {
-        let scale = r0.iter().map(|r| r[j].abs()).fold(0.0, f64::max).max(1e-12);
+        let (lo, hi) = r0
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), r| {
+                (lo.min(r[j]), hi.max(r[j]))
+            });
+        let magnitude = lo.abs().max(hi.abs());
+        let range = hi - lo;
+        let scale = if range > 1e-9 * magnitude {
+            range
+        } else {
+            magnitude
+        }
+        .max(1e-12);
         for (i, (a, b)) in r1.iter().zip(&r0).enumerate() {
             let d = (a[j] - b[j]).abs();
             assert!(

@@ -127,7 +127,6 @@ pub(super) fn module(
         })
     };
     let data = bridge(None)?;
-    let sub_limiters: &[hac_dsl::spec::Limiter] = &sub.limiters;
     let mut ctl = Controller::new(data).map_err(|source| EmitError::Data {
         subsystem: sub.name.clone(),
         source,
@@ -145,7 +144,7 @@ pub(super) fn module(
     let dt = ctl.data().dt();
 
     let mut limiters: Vec<LimiterData> = Vec::new();
-    for l in sub_limiters {
+    for l in &sub.limiters {
         let ld = bridge(Some(&l.name))?;
         let Some(lim) = ld.limiter().cloned() else {
             return Err(EmitError::Internal {

@@ -139,10 +139,10 @@ fn expand_with(
 /// Emits the specialised simulation of a spec given as text (issue 7 item 3): the spec's
 /// controllers (as [`spec_tokens`] emits them, one module per subsystem; a scenario that commands
 /// an inner output flies its subsystem with the outer loop switched open), `plant` (the GHV-like
-/// model with the vehicle's
-/// constants folded in) and `scenarios::<name>::run` for every `model = nonlinear` scenario. See
-/// `simulation.rs` for how it mirrors the generic engine. The simulation uses `std` (its
-/// outcome carries the divergence reason as a `String`); the controllers stay `no_std`.
+/// model with the vehicle's constants folded in) and `scenarios::<name>::run` for every
+/// `model = nonlinear` scenario. See `simulation.rs` for how it mirrors the generic engine. The
+/// simulation uses `std` (its outcome carries the divergence reason as a `String`); the
+/// controllers stay `no_std`.
 pub fn simulation_tokens(shown: &str, src: &str) -> Result<Emitted, EmitError> {
     let spec = hac_dsl::compile(shown, src).map_err(EmitError::Spec)?;
     if spec.vehicle.is_none() {

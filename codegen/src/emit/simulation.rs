@@ -906,15 +906,14 @@ fn scenario_module(
             .map(|c| c.as_ref().map_or(quote!(0.0), signal))
             .collect();
         let nc = dims.n_f.max(dims.n_e);
-        let nc_eff = if !has_outer { dims.n_e } else { nc };
-        let pad = (n_slots..nc_eff).map(|_| quote!(0.0));
+        let pad = (n_slots..nc).map(|_| quote!(0.0));
         let cnames: Vec<TokenStream> = (0..n_slots).map(|k| quote!(cmd[#k])).collect();
         let overflow = format!("controller `{}`: state would overflow", sub.name);
         let nonfin = format!("subsystem `{}`: {{}}[{{}}] is not finite", sub.name);
         let (u0_l, m_u) = (idx(u0), idx(dims.m));
         let zg_names = (0..z_g.len()).map(|k| quote!(z_g[#k]));
         let zp_names = (0..dims.n_e).map(|k| quote!(z_p[#k]));
-        let (l_l, pg_l, ng_z, nc_l) = (idx(dims.l), idx(dims.p_g), idx(z_g.len()), idx(nc_eff));
+        let (l_l, pg_l, ng_z, nc_l) = (idx(dims.l), idx(dims.p_g), idx(z_g.len()), idx(nc));
         loops_code.extend(quote! {
             {
                 let y_p: [f64; #l_l] = [#(#y_p),*];

@@ -26,7 +26,8 @@
 //! ```
 //! Inner loop only, or outer loop switched open ([`Controller::set_outer_loop`]): the Sec. 2 law
 //! alone, `r = z_p,cmd = command`, `x_m' = A_m x_m + B_cmd r - L e_y` (no `B_d x_gm`), `x_gm` and
-//! `x_fm` frozen (no wind-up; they resume when the loop is closed again), no limiter.
+//! `x_fm` frozen (no wind-up; they resume where they were when the loop is closed again, which
+//! is not bumpless: the plant's `x_g` has moved meanwhile), no limiter.
 //! `gamma = max_i ramp(|xbar_m[idx_i]|)`, ramp 0 for `|x| <= inside`, 1 for `|x| >= outside`,
 //! linear between; `gamma = 0` when the limiter is absent or switched off.
 //!
@@ -572,7 +573,7 @@ fn build_mode(
     // Open, the outer reference model is left out altogether (x_gm, x_fm frozen): B_d x_gm
     // would feed a coupling into x_m that the Sec. 2 law, the one certified for inner-loop
     // commands, does not have.
-    if let (Some(o), true) = (&data.outer, closed) {
+    if let Some(o) = data.outer.as_ref().filter(|_| closed) {
         set_block(&mut m, lay.xm, lay.xgm, &o.b_d, 1.0);
         // x_gm' = B_g x_m + A_g x_gm - L_y e_y - L_g e_gy
         set_block(&mut m, lay.xgm, lay.xm, &o.b_g, 1.0);

@@ -506,7 +506,9 @@ fn outer_loop_switch_and_limiter_signals() {
 fn open_outer_loop_flies_the_inner_law_alone() {
     // With the outer loop open the controller is the Sec. 2 law: the same u, x_m and x_e as a
     // controller built without outer-loop data, whatever x_gm holds (B_d != 0 here: with the
-    // outer reference model left in, B_d x_gm would drive x_m), and x_gm, x_fm frozen.
+    // outer reference model left in, B_d x_gm would drive x_m), and x_gm, x_fm frozen. Bit for
+    // bit (measured): the frozen rows and columns are zero blocks, which the exponential of the
+    // larger system keeps apart exactly.
     let full = ControllerData::new(1e-3, pendulum_inner(1.0, 10.0), Some(some_outer()), None);
     let mut c = Controller::new(full.unwrap()).unwrap();
     let mut inner = pendulum_ctrl(10.0);
@@ -521,17 +523,18 @@ fn open_outer_loop_flies_the_inner_law_alone() {
         let cmd = if k < 1000 { 1.0 } else { -0.5 };
         let a = c.step(&[y], &[y], &[0.1], &[cmd]).unwrap();
         let b = inner.step(&[y], &[y], &[], &[cmd]).unwrap();
-        let d = (&a.u - &b.u).norm();
-        assert!(
-            d <= 1e-12 * b.u.norm().max(1.0),
-            "sample {k}: u differs by {d:e}"
-        );
+        assert_eq!(a.u, b.u, "sample {k}");
     }
-    let dm = (c.x_m() - inner.x_m()).norm();
-    let de = (c.x_e() - inner.x_e()).norm();
-    let dt = (c.theta() - inner.theta()).norm();
-    assert!(dm < 1e-12 && de < 1e-12 && dt < 1e-9 * inner.theta().norm().max(1.0));
+    assert_eq!(c.x_m(), inner.x_m());
+    assert_eq!(c.x_e(), inner.x_e());
+    assert_eq!(c.theta(), inner.theta());
     assert_eq!((c.x_gm(), c.x_fm()), frozen);
+    // Closed again, the outer states resume from where they were frozen (not bumpless: the
+    // plant's x_g has moved meanwhile, which e_gy then feeds in).
+    c.set_outer_loop(true);
+    assert_eq!((c.x_gm(), c.x_fm()), frozen);
+    c.step(&[0.0], &[0.0], &[0.1], &[0.0]).unwrap();
+    assert_ne!(c.x_gm(), frozen.0);
 }
 
 #[test]

@@ -129,8 +129,8 @@ pub struct Sample<'a> {
     /// outer loop).
     pub regulated: &'a [Vec<f64>],
     /// Per loop: the reference model's state `xbar_m = [x_m; x_gm; x_fm]` at this sample,
-    /// before the controller's step: what a limiter holds in its set (Sec. 3.6), as opposed to
-    /// the plant, which follows it with the tracking error.
+    /// before the controller's step: the `xbar_m(t_k)` a limiter's gamma is computed from
+    /// (Sec. 3.6), as opposed to the plant, which follows it with the tracking error.
     pub references: &'a [Vec<f64>],
 }
 

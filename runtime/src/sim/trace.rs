@@ -52,7 +52,8 @@ pub struct LoopNames {
     /// Log gamma (the scenario flies this loop with a limiter).
     pub limiter: bool,
     /// The limiter's states, as (index in the reference model's `xbar_m`, state name): logged
-    /// as `ref_<name>`, the reference model's value, which is what the limiter keeps in its set.
+    /// as `ref_<name>`, the reference model's value. The limiter acts on that value (gamma is
+    /// its ramp), not on the plant's, so a reader needs both to see which one leaves the set.
     pub limited: Vec<(usize, String)>,
 }
 
@@ -70,6 +71,7 @@ struct LoopLayout {
 /// What is recorded where, derived once from the names.
 #[derive(Clone, Debug)]
 struct Layout {
+    /// Per loop, in the order of the loops.
     loops: Vec<LoopLayout>,
     /// Commanded outputs that are not plant states, logged under their own name:
     /// (loop, index in `[z_p; z_g]`).
@@ -314,5 +316,63 @@ impl Trace {
             writeln!(w, "{line}")?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::DVector;
+
+    use super::*;
+    use crate::controller::Output;
+
+    fn names(limiter: bool) -> LoopNames {
+        LoopNames {
+            subsystem: "lateral".into(),
+            inputs: vec!["aileron".into()],
+            regulated: vec!["r".into()],
+            commands: vec![Some("psi".into())],
+            slot_offset: 1,
+            limiter,
+            // phi is the first outer state: index n = 3 of xbar_m = [x_m (3); x_gm (2); x_fm].
+            limited: vec![(3, "phi".into())],
+        }
+    }
+
+    #[test]
+    fn reference_of_a_limited_state_is_logged_about_its_operating_point() {
+        let states: Vec<String> = ["r", "phi", "psi"].iter().map(|s| s.to_string()).collect();
+        let x0 = [0.0, 0.3, 0.1];
+        let mut tr = Trace::new(&states, &x0, &[names(true)], 1, &|_| None).unwrap();
+        let out = Output {
+            u: DVector::from_vec(vec![0.2]),
+            r: DVector::from_vec(vec![0.01]),
+            z_p_cmd: DVector::from_vec(vec![0.02]),
+            z_g_cmd: DVector::from_vec(vec![0.5]),
+            gamma: 0.25,
+            e_y: DVector::from_vec(vec![0.0]),
+        };
+        let xbar = vec![0.0, 0.0, 0.0, 0.05, -0.02, 0.7];
+        tr.record(&Sample {
+            t: 0.5,
+            x: &[0.01, 0.34, 0.12],
+            u: &[0.2],
+            commands: &[vec![0.4]],
+            outputs: &[out],
+            regulated: &[vec![0.01, 0.12]],
+            references: &[xbar],
+        });
+        let col = |n: &str| tr.column(n).unwrap()[0];
+        assert_eq!(col("ref_phi"), 0.3 + 0.05);
+        assert_eq!(col("cmd_psi"), 0.1 + 0.4);
+        assert_eq!(col("gamma"), 0.25);
+        assert_eq!(
+            tr.references,
+            vec![("ref_phi".to_string(), "phi".to_string())]
+        );
+        assert!(tr.derived.contains(&"ref_phi".to_string()));
+        // Without the limiter flying there is nothing to log.
+        let tr = Trace::new(&states, &x0, &[names(false)], 1, &|_| None).unwrap();
+        assert!(tr.index("ref_phi").is_none() && tr.references.is_empty());
     }
 }
