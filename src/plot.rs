@@ -33,11 +33,12 @@ fn thinned(trace: &Trace) -> Trace {
     trace.decimated(trace.rows().div_ceil(MAX_POINTS).max(1))
 }
 
-/// One panel: a signal (and the command dashed over it), in display units.
+/// One panel: a signal (and dashed over it its command, the reference model's value when it is
+/// limited, or both), in display units.
 struct Panel {
     label: String,
     main: Vec<f64>,
-    command: Option<Vec<f64>>,
+    overlays: Vec<Vec<f64>>,
     /// Limiter annulus (centre, inside, outside) in display units.
     band: Option<(f64, f64, f64)>,
 }
@@ -58,15 +59,16 @@ fn panels(trace: &Trace, only: &[String]) -> Vec<Panel> {
         if derived || (!only.is_empty() && !only.iter().any(|o| o == n)) {
             continue;
         }
-        // The dashed overlay: the command of a commanded output, or the reference model's
+        // The dashed overlays: the command of a commanded output and the reference model's
         // value of a limited state (what the limiter acts on; the set is shaded).
-        let command = trace
+        let overlays = trace
             .tracks
             .iter()
             .chain(&trace.references)
-            .find(|(_, s)| s == n)
-            .and_then(|(cmd, _)| trace.index(cmd))
-            .map(col);
+            .filter(|(_, s)| s == n)
+            .filter_map(|(over, _)| trace.index(over))
+            .map(col)
+            .collect();
         let band = trace.bands.iter().find(|b| b.column == n).map(|b| {
             (
                 b.centre * c.per_base,
@@ -81,7 +83,7 @@ fn panels(trace: &Trace, only: &[String]) -> Vec<Panel> {
         out.push(Panel {
             label,
             main: col(j),
-            command,
+            overlays,
             band,
         });
     }
@@ -125,7 +127,7 @@ where
         let finite = p
             .main
             .iter()
-            .chain(p.command.iter().flatten())
+            .chain(p.overlays.iter().flatten())
             .copied()
             .filter(|v| v.is_finite());
         let (mut lo, mut hi) = finite.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
@@ -184,7 +186,7 @@ where
                 BLUE.stroke_width(2),
             ))
             .map_err(e)?;
-        if let Some(c) = &p.command {
+        for c in &p.overlays {
             chart
                 .draw_series(DashedLineSeries::new(
                     t.iter().copied().zip(c.iter().copied()),
@@ -229,4 +231,33 @@ pub fn write(trace: &Trace, title: &str, stem: &Path) -> Result<String, String> 
     let root = BitMapBackend::new(&png, (WIDTH, h)).into_drawing_area();
     draw(root, &thin, title, only)?;
     Ok(svg_text)
+}
+
+#[cfg(test)]
+mod tests {
+    use hac_runtime::sim::{Column, Trace};
+
+    use super::panels;
+
+    fn column(name: &str) -> Column {
+        Column {
+            name: name.into(),
+            unit: None,
+            per_base: 1.0,
+        }
+    }
+
+    #[test]
+    fn a_commanded_and_limited_state_gets_both_overlays() {
+        let names = ["t", "h", "cmd_h", "ref_h"];
+        let mut tr = Trace::new(&[], &[], &[], 1, &|_| None).unwrap();
+        tr.columns = names.iter().map(|s| column(s)).collect();
+        tr.data = vec![0.0, 1.0, 2.0, 3.0, 1.0, 1.5, 2.5, 3.5];
+        tr.derived = vec!["cmd_h".into(), "ref_h".into()];
+        tr.tracks = vec![("cmd_h".into(), "h".into())];
+        tr.references = vec![("ref_h".into(), "h".into())];
+        let ps = panels(&tr, &[]);
+        assert_eq!(ps.len(), 1, "overlays are not panels of their own");
+        assert_eq!(ps[0].overlays, vec![vec![2.0, 2.5], vec![3.0, 3.5]]);
+    }
 }
