@@ -47,6 +47,10 @@ pub struct Metrics {
     pub peaks: Vec<(String, String, f64)>,
     /// Per limiter flown: (gamma column, fraction of samples with gamma > 0, max gamma).
     pub limiter: Vec<(String, f64, f64)>,
+    /// Per limited state: (name, unit, outer edge of its set, peak |deviation from the operating
+    /// point| of the reference model and of the plant). The limiter acts on the first; the plant
+    /// follows with its tracking error, so a reader needs both.
+    pub limited: Vec<(String, String, f64, f64, f64)>,
 }
 
 /// The metrics of a trace.
@@ -109,10 +113,35 @@ pub fn metrics(trace: &Trace) -> Metrics {
             )
         })
         .collect();
+    let mut limited = Vec::new();
+    for (reference, state) in &trace.references {
+        let (Some(jr), Some(js)) = (trace.index(reference), trace.index(state)) else {
+            continue;
+        };
+        let Some(band) = trace.bands.iter().find(|b| &b.column == state) else {
+            continue;
+        };
+        let s = trace.columns[js].per_base;
+        let peak = |j: usize| {
+            trace
+                .data
+                .chunks_exact(w)
+                .map(|r| ((r[j] - band.centre) * s).abs())
+                .fold(0.0, f64::max)
+        };
+        limited.push((
+            state.clone(),
+            unit(js),
+            band.outside * s,
+            peak(jr),
+            peak(js),
+        ));
+    }
     Metrics {
         tracking,
         peaks,
         limiter,
+        limited,
     }
 }
 
@@ -521,6 +550,19 @@ fn scenario(s: &mut String, e: &ScenarioEntry) {
             esc(name),
             100.0 * frac,
             max
+        );
+    }
+    for (n, u, edge, reference, plant) in &m.limited {
+        let _ = write!(
+            s,
+            "<p>Limited state {}: set {} {u} (outer edge, about the operating point); peak \
+             |deviation| of the reference model (what the limiter acts on) {} {u}, of the plant \
+             {} {u}.</p>",
+            esc(n),
+            fmt_num(*edge),
+            fmt_num(*reference),
+            fmt_num(*plant),
+            u = esc(u)
         );
     }
     s.push_str("<table><tr><th>signal</th><th>peak |value|</th></tr>");

@@ -50,6 +50,21 @@ fn check_outputs(spec: &str, dir: &Path) {
         let csv = std::fs::read_to_string(dir.join(format!("{}.csv", sc.name))).unwrap();
         let header = csv.lines().next().unwrap();
         assert!(header.starts_with("t,"), "{header}");
+        // A scenario flown with a limiter reports, per limited state, how far the reference
+        // model and the plant went (the limiter acts on the first).
+        let section: String = head
+            .next_siblings()
+            .skip(1)
+            .take_while(|n| n.tag_name().name() != "h3")
+            .flat_map(|n| n.descendants())
+            .filter_map(|d| d.text())
+            .collect();
+        assert_eq!(
+            section.contains("Limited state"),
+            sc.limiter.is_some(),
+            "limited-state line in {}",
+            sc.name
+        );
     }
     for sub in &parsed.subsystems {
         assert!(html.contains(&format!("id=\"sub-{}\"", sub.name)));
