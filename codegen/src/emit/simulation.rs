@@ -119,22 +119,12 @@ pub(super) fn emit(spec: &Spec, designs: &[SubsystemDesign]) -> Result<SimParts,
         names.push(sc.name.clone());
     }
     let outcome = quote! {
-        /// How a run ended (the generic engine's `Outcome`).
-        #[derive(Clone, Debug, PartialEq)]
-        pub struct Outcome {
-            /// Ran for the whole duration.
-            pub completed: bool,
-            /// Time of divergence, if any.
-            pub diverged_at: Option<f64>,
-            /// Why it was declared diverged (the generic engine's words).
-            pub reason: Option<String>,
-            /// Controller samples taken.
-            pub samples: usize,
-        }
+        /// How a run ended: the generic engine's type.
+        pub use ::hac_runtime::sim::Outcome;
 
         /// One loop's signals at a controller sample: the external commands of its slots, the
-        /// controller's output, and the regulated outputs `[z_p; z_g]` (z_g empty with the outer
-        /// loop open).
+        /// controller's output, the regulated outputs `[z_p; z_g]` (z_g empty without an outer
+        /// loop) and the reference model's state.
         #[derive(Clone, Copy, Debug, PartialEq)]
         pub struct LoopSample<
             const NS: usize,
@@ -381,28 +371,9 @@ fn plant_module(plant: &GhvPlant) -> Result<TokenStream, EmitError> {
             /// Rigid-body trim state.
             pub const TRIM_STATE: [f64; #n_rigid] = [#(#trim_x),*];
 
-            /// The physical uncertainty cases in effect (Sec. 4.6).
-            #[derive(Clone, Copy, Debug, PartialEq)]
-            pub struct Uncertainty {
-                /// Factor on every surface contribution.
-                pub surface_effectiveness: f64,
-                /// CG moved aft by this distance.
-                pub cg_shift_aft: f64,
-                /// Factor on the whole rolling moment.
-                pub roll_moment_scale: f64,
-                /// Factor on the sideslip term of the rolling moment.
-                pub cl_beta_scale: f64,
-            }
-
-            impl Uncertainty {
-                /// The nominal vehicle.
-                pub const NOMINAL: Uncertainty = Uncertainty {
-                    surface_effectiveness: 1.0,
-                    cg_shift_aft: 0.0,
-                    roll_moment_scale: 1.0,
-                    cl_beta_scale: 1.0,
-                };
-            }
+            /// The physical uncertainty cases in effect (Sec. 4.6): the runtime's type, so that
+            /// events and the model read the same fields.
+            pub use ::hac_runtime::ghv::model::Uncertainty;
 
             /// Perturbation of rigid-body state `i` about trim (heading wrapped to (-pi, pi]).
             #[inline(always)]

@@ -78,14 +78,19 @@ pub struct Uncertainty {
     pub cl_beta_scale: f64,
 }
 
+impl Uncertainty {
+    /// The nominal vehicle (a `const`, for the generated simulation's initial state).
+    pub const NOMINAL: Uncertainty = Uncertainty {
+        surface_effectiveness: 1.0,
+        cg_shift_aft: 0.0,
+        roll_moment_scale: 1.0,
+        cl_beta_scale: 1.0,
+    };
+}
+
 impl Default for Uncertainty {
     fn default() -> Self {
-        Uncertainty {
-            surface_effectiveness: 1.0,
-            cg_shift_aft: 0.0,
-            roll_moment_scale: 1.0,
-            cl_beta_scale: 1.0,
-        }
+        Self::NOMINAL
     }
 }
 
