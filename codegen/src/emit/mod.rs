@@ -96,10 +96,19 @@ pub fn file_tokens(path: &Path, shown: &str) -> Result<Emitted, EmitError> {
 /// The controllers of a spec file as formatted Rust source (prettyplease) behind the header
 /// comment: what `hac gen SPEC` prints and what [`Builder`] writes.
 pub fn formatted(spec_path: impl AsRef<Path>) -> Result<String, EmitError> {
-    let p = spec_path.as_ref();
-    let e = file_tokens(p, &p.display().to_string())?;
+    formatted_with(spec_path.as_ref(), spec_tokens, "code")
+}
+
+/// A spec file emitted by `emit` as formatted Rust source behind the header comment; `what`
+/// names the emission in the error if it does not parse.
+fn formatted_with(
+    p: &Path,
+    emit: fn(&str, &str) -> Result<Emitted, EmitError>,
+    what: &str,
+) -> Result<String, EmitError> {
+    let e = emit(&p.display().to_string(), &read_spec(p)?)?;
     let file: syn::File = syn::parse2(e.tokens).map_err(|err| EmitError::Internal {
-        message: format!("emitted code does not parse: {err}"),
+        message: format!("emitted {what} does not parse: {err}"),
     })?;
     Ok(format!("{}\n{}", e.header, prettyplease::unparse(&file)))
 }
@@ -183,14 +192,7 @@ pub fn simulation_tokens(shown: &str, src: &str) -> Result<Emitted, EmitError> {
 /// The simulation of a spec file as formatted Rust source behind the header comment: what
 /// `hac gen --simulation SPEC` prints and what [`Builder::simulation`] writes.
 pub fn simulation_formatted(spec_path: impl AsRef<Path>) -> Result<String, EmitError> {
-    let p = spec_path.as_ref();
-    let shown = p.display().to_string();
-    let src = read_spec(p)?;
-    let e = simulation_tokens(&shown, &src)?;
-    let file: syn::File = syn::parse2(e.tokens).map_err(|err| EmitError::Internal {
-        message: format!("emitted simulation does not parse: {err}"),
-    })?;
-    Ok(format!("{}\n{}", e.header, prettyplease::unparse(&file)))
+    formatted_with(spec_path.as_ref(), simulation_tokens, "simulation")
 }
 
 /// The expansion of `hac_macros::simulation!`: as [`expand_macro`], with [`simulation_tokens`].
