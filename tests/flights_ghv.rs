@@ -13,7 +13,7 @@
 
 mod common;
 
-use common::{fly_with, golden, load, window, Variant};
+use common::{fly_with, golden, load, peak, window, Variant};
 use hac::sim::Flight;
 
 const GOLDEN_EVERY: usize = 200; // 1 kHz: 5 rows per second
@@ -22,10 +22,6 @@ const GOLDEN_REL: f64 = 1e-6;
 const GOLDEN_REL_ADAPTIVE: f64 = 1e-4;
 /// The diverging baseline (measured 4.4e-4, see the top); its divergence time is asserted apart.
 const GOLDEN_REL_DIVERGING: f64 = 2e-3;
-
-fn peak(f: &Flight, col: &str, a: f64, b: f64) -> f64 {
-    window(f, a, b, |g| g(col)).1
-}
 
 /// Largest |change| of a column from its value at t = 0 (states are absolute).
 fn excursion(f: &Flight, col: &str) -> f64 {

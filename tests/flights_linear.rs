@@ -12,7 +12,7 @@
 
 mod common;
 
-use common::{deviation, fly_with, golden, load, window, Variant};
+use common::{deviation, fly_with, golden, load, peak, window, Variant};
 use hac::codegen::synth::{self, Design};
 use hac::sim::Flight;
 
@@ -20,7 +20,7 @@ const GOLDEN_EVERY: usize = 100; // 1 kHz controller: 10 rows per second
 const GOLDEN_REL: f64 = 1e-6;
 
 fn peak_deg(f: &Flight, col: &str, a: f64, b: f64) -> f64 {
-    window(f, a, b, |g| g(col)).1.to_degrees()
+    peak(f, col, a, b).to_degrees()
 }
 
 // ------------------------------------------------------------------------------ pendulum

@@ -102,6 +102,11 @@ pub fn window(fl: &Flight, a: f64, b: f64, f: impl Fn(&dyn Fn(&str) -> f64) -> f
     ((ss / n as f64).sqrt(), mx)
 }
 
+/// Largest |value| of a column (base units) over t in [a, b).
+pub fn peak(fl: &Flight, col: &str, a: f64, b: f64) -> f64 {
+    window(fl, a, b, |g| g(col)).1
+}
+
 /// rms over [a, b) of the difference of a column between two runs sampled alike.
 pub fn deviation(x: &Flight, y: &Flight, col: &str, a: f64, b: f64) -> f64 {
     let (cx, cy, t) = (
