@@ -427,6 +427,17 @@ fn shape_and_value_validation() {
     assert!(ControllerData::new(1e-3, ok(), Some(some_outer()), Some(some_limiter())).is_ok());
 }
 
+/// The pendulum's inner loop with `some_outer` and `some_limiter`.
+fn outer_limited_ctrl() -> Controller {
+    let data = ControllerData::new(
+        1e-3,
+        pendulum_inner(1.0, 1.0),
+        Some(some_outer()),
+        Some(some_limiter()),
+    );
+    Controller::new(data.unwrap()).unwrap()
+}
+
 #[test]
 fn limiter_ramp_and_gamma() {
     let lm = Limit {
@@ -439,14 +450,7 @@ fn limiter_ramp_and_gamma() {
     assert!((lm.ramp(2.0) - 0.5).abs() < 1e-15);
     assert!((lm.ramp(-2.5) - 0.75).abs() < 1e-15);
     assert_eq!(lm.ramp(10.0), 1.0);
-    let data = ControllerData::new(
-        1e-3,
-        pendulum_inner(1.0, 1.0),
-        Some(some_outer()),
-        Some(some_limiter()),
-    )
-    .unwrap();
-    let c = Controller::new(data).unwrap();
+    let c = outer_limited_ctrl();
     let mut xbar = vec![0.0; 6];
     assert_eq!(c.gamma_of(&xbar), 0.0);
     xbar[0] = -0.3; // 0.5 from limit 0
@@ -458,14 +462,7 @@ fn limiter_ramp_and_gamma() {
 
 #[test]
 fn outer_loop_switch_and_limiter_signals() {
-    let data = ControllerData::new(
-        1e-3,
-        pendulum_inner(1.0, 1.0),
-        Some(some_outer()),
-        Some(some_limiter()),
-    )
-    .unwrap();
-    let mut c = Controller::new(data).unwrap();
+    let mut c = outer_limited_ctrl();
     assert!(c.outer_loop_closed());
     assert_eq!(c.command_len(), 1);
     // drive x_m[0] beyond the limiter's outside bound via the state, then check the signals
