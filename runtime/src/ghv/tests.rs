@@ -97,6 +97,21 @@ fn signals() -> Vec<SubsystemSignals> {
     ]
 }
 
+/// Every rigid-body derivative except the navigation ones (cruise moves north) vanishes to 1e-10
+/// of its terms: the Newton tolerance is 1e-11 and this leaves a decade for the rate
+/// recomputation.
+fn assert_equilibrium(m: &GhvModel, dx: &[f64]) {
+    let sc = scales(m);
+    for i in 0..10 {
+        assert!(
+            (dx[i] / sc[i]).abs() < 1e-10,
+            "{}' = {}",
+            state::NAMES[i],
+            dx[i]
+        );
+    }
+}
+
 /// Scale of each derivative at trim: the size of the terms that cancel in it (see
 /// `trim::residual_scales`), plus h' ~ V, and the navigation rates ~ V / R.
 fn scales(m: &GhvModel) -> [f64; 12] {
@@ -111,17 +126,7 @@ fn scales(m: &GhvModel) -> [f64; 12] {
 fn anchored_trim_is_an_equilibrium_at_the_spec_state() {
     let m = GhvModel::new(test_vehicle()).unwrap();
     let dx = m.derivative(&m.trim_state, &m.trim_input);
-    let sc = scales(&m);
-    // Every derivative except the navigation ones (cruise moves north) vanishes to 1e-10 of its
-    // terms: the Newton tolerance is 1e-11 and this leaves a decade for the rate recomputation.
-    for i in 0..10 {
-        assert!(
-            (dx[i] / sc[i]).abs() < 1e-10,
-            "{}' = {}",
-            state::NAMES[i],
-            dx[i]
-        );
-    }
+    assert_equilibrium(&m, &dx);
     // Heading north on the equator: latitude' = V cos(gamma) / (R + h), longitude' = 0.
     let lat_rate = m.data.trim.v / (m.data.earth.radius + m.data.trim.h);
     assert!((dx[state::LAT] / lat_rate - 1.0).abs() < 1e-9);
@@ -280,15 +285,7 @@ fn plant_starts_in_equilibrium_and_reports_perturbations() {
     let x0 = p.initial_state();
     let mut dx = vec![0.0; 21];
     p.derivative(&x0, &[0.0; 4], &mut dx);
-    let sc = scales(&m);
-    for i in 0..10 {
-        assert!(
-            (dx[i] / sc[i]).abs() < 1e-10,
-            "{}' = {}",
-            state::NAMES[i],
-            dx[i]
-        );
-    }
+    assert_equilibrium(&m, &dx);
     assert!(dx[12..].iter().all(|v| v.abs() < 1e-12), "{:?}", &dx[12..]);
     let (mut xp, mut xg) = ([1.0; 3], [1.0; 2]);
     p.design_states(&x0, 2, &mut xp, &mut xg);
