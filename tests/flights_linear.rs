@@ -51,6 +51,69 @@ fn pendulum_inner_tracks_the_cart_velocity() {
     golden("pendulum", &fl, GOLDEN_EVERY, GOLDEN_REL);
 }
 
+/// rms of the cart-velocity tracking error over [a, b).
+fn x_dot_error(fl: &Flight, a: f64, b: f64) -> f64 {
+    window(fl, a, b, |g| g("x_dot") - g("cmd_x_dot")).0
+}
+
+/// Fig. 2-5 as printed (`specs/pendulum-as-printed.spec`: B_gd with the printed 96.04): the
+/// cart-velocity loop alone on the coupled plant. Checked by eye against the figure: x_dot
+/// tracks the 0.5 m/s square wave until 10 s; after the uncertainty the pendulum and cart
+/// oscillate at about 10 rad/s (the lightly damped coupled pair -0.62 +- 10.0j of `hac synth`),
+/// growing until 30 s; adaptation from 30 s gives a large transient (to 13 m/s, 30-33 s) and
+/// then tracking as before the uncertainty, through the 40 s command edge.
+#[test]
+fn pendulum_as_printed_reproduces_fig_2_5() {
+    let (spec, design) = load("pendulum-as-printed.spec");
+    let fl = fly_with(&spec, &design, "inner", Variant::AsShipped, 1);
+    let frozen = fly_with(&spec, &design, "inner", Variant::NoAdaptation, 1);
+    assert!(fl.outcome.completed, "{}", fl.verdict());
+    assert!(frozen.outcome.completed, "{}", frozen.verdict());
+    // Measured: 2.0e-3 m/s rms over [5, 10) (the coupled loop's 10 rad/s pair is still ringing
+    // from the start), 0.62 over [10, 20), 1.07 over [20, 30), 0.057 over [45, 50) with
+    // adaptation, 0.86 without.
+    let nominal = x_dot_error(&fl, 5.0, 10.0);
+    let (early, late) = (x_dot_error(&fl, 10.0, 20.0), x_dot_error(&fl, 20.0, 30.0));
+    assert!(nominal < 1e-2, "nominal tracking {nominal:e}");
+    // Degradation that grows: the oscillations of Fig. 2-5 between 10 and 30 s.
+    assert!(early > 30.0 * nominal, "no degradation: {early:e} vs {nominal:e}");
+    assert!(late > 1.3 * early, "not growing: {late:e} vs {early:e}");
+    // Recovery after adaptation, and none without it.
+    let recovered = x_dot_error(&fl, 45.0, 50.0);
+    let unrecovered = x_dot_error(&frozen, 45.0, 50.0);
+    assert!(recovered < 0.1 * late, "no recovery: {recovered:e} vs {late:e}");
+    assert!(
+        unrecovered > 0.5 * late,
+        "recovers without adaptation: {unrecovered:e} vs {late:e}"
+    );
+    eprintln!(
+        "pendulum-as-printed inner: {nominal:.2e}, {early:.3}, {late:.3}, adaptive {recovered:.3}, frozen {unrecovered:.3}"
+    );
+    // The adaptive transient amplifies differences in the last digits of the gains more than the
+    // nominal runs do: 1e-5 of each column's range.
+    golden("pendulum-as-printed", &fl, GOLDEN_EVERY, 1e-5);
+}
+
+/// The printed B_gd is what makes the inner loop alone stable on the coupled plant: with the
+/// consistent 9.8 (specs/pendulum.spec) the same design's coupled loop is unstable (+2.67) and
+/// with the printed 96.04 it is not (the cart position's integrator at 0, then -0.62 +- 10.0j).
+#[test]
+fn printed_b_gd_is_what_stabilises_the_coupled_inner_loop() {
+    let coupled_abscissa = |name: &str| {
+        let (_, design) = load(name);
+        let modes = design.subsystems[0].modes.coupled.clone().expect("has B_gd");
+        modes
+            .iter()
+            .filter(|z| z.norm() > 1e-9)
+            .map(|z| z.re)
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
+    let consistent = coupled_abscissa("pendulum.spec");
+    let printed = coupled_abscissa("pendulum-as-printed.spec");
+    assert!((consistent - 2.67).abs() < 0.01, "{consistent}");
+    assert!((printed + 0.62).abs() < 0.01, "{printed}");
+}
+
 #[test]
 fn pendulum_inner_loop_alone_lets_the_pendulum_fall_on_the_coupled_plant() {
     // The nominal loop with B_gd, outer loop open, has an eigenvalue at +2.67 (`hac synth`).

@@ -14,6 +14,7 @@ pub mod expm;
 pub mod inverses;
 pub mod lqr;
 pub mod lyapunov;
+pub mod marginal;
 pub mod structure;
 pub mod subspace;
 mod svd;
@@ -32,6 +33,7 @@ pub use eig::{
 };
 pub use error::{NumResult, NumericError};
 pub use expm::{expm, zoh};
+pub use marginal::{marginal_tolerance, zero_eigenvalue_index};
 pub use inverses::{inverse, left_inverse, pseudo_inverse, pseudo_inverse_with_tol, right_inverse};
 pub use lqr::{lqr, lqr_with, LqrSolution};
 pub use lyapunov::{

@@ -81,6 +81,16 @@ pub fn augment(sub: &Subsystem) -> Augmented {
     }
 }
 
+/// What a square plant's design is, in the words the report, the JSON and the docs use.
+pub const SQUARE_ROUTE: &str = "With as many measurements as inputs, C B is square and \
+invertible, so every measured output is an input channel: the block N_1 of the annihilator N and \
+with it X11 and X12 are empty, and X is X22 alone (n - p square). P_x = (S_1 C)^T (S_1 C B)^-T \
+S_1 C + N^T X22 N and the LMI (2.20) are as for tall plants; (2.43) asks only that A32, whose \
+eigenvalues are the transmission zeros, be Hurwitz with He(A32^T X22) + M^T Q_x M < 0. This is \
+the square case the thesis delegates to Reference [50]. An outer loop needs every state measured \
+(n = p) on a square plant: otherwise M^T P_x B_cmd = M^T N^T X22 N B_cmd vanishes (N_2 B_cmd = \
+0, Lemma 1) and S_g (3.35) does not exist.";
+
 /// One assumption, as checked.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AssumptionItem {
@@ -143,8 +153,12 @@ pub fn check(sub: &Subsystem, aug: &Augmented) -> Result<AssumptionReport, Synth
     let square = p == m;
     items.push(AssumptionItem {
         id: "1'F",
-        statement: "(A, B, C, 0) is tall: p > m (square plants follow Reference [50])",
-        detail: format!("p = {p}, m = {m}{}", if square { ": square" } else { "" }),
+        statement: "(A, B, C, 0) is tall (p > m) or square (p = m, the route of Reference [50])",
+        detail: if square {
+            format!("p = m = {m}: square. {SQUARE_ROUTE}")
+        } else {
+            format!("p = {p} > m = {m}: tall")
+        },
     });
 
     // C: ranks of B, C and CB.
@@ -197,6 +211,34 @@ pub fn check(sub: &Subsystem, aug: &Augmented) -> Result<AssumptionReport, Synth
         ),
     });
 
+    // 1D: rank [A_p B_p; C_pz D_pz] = n_p + n_e (integral action is possible). Checked before
+    // 1'A: a plant that fails it has a zero at s = 0 between inputs and regulated outputs, which
+    // makes the integrators' mode at s = 0 uncontrollable, so 1'A would fail too and hide the
+    // specific cause.
+    let pl = &sub.plant;
+    let (n_p, n_e) = (d.n_p, d.n_e);
+    let mut rose = Mat::zeros(n_p + n_e, n_p + m);
+    rose.view_mut((0, 0), (n_p, n_p)).copy_from(&pl.a_p);
+    rose.view_mut((0, n_p), (n_p, m)).copy_from(&pl.b_p);
+    rose.view_mut((n_p, 0), (n_e, n_p)).copy_from(&pl.c_pz);
+    rose.view_mut((n_p, n_p), (n_e, m)).copy_from(&pl.d_pz);
+    let rr = numeric::rank_report(&rose, None).map_err(num("rank of [A_p B_p; C_pz D_pz]"))?;
+    if rr.rank < n_p + n_e {
+        let cause = if n_e > m {
+            format!("there are more regulated outputs (n_e = {n_e}) than inputs (m = {m})")
+        } else {
+            "the plant has a transmission zero at s = 0 from the inputs to the regulated outputs (a regulated output that the inputs can only move transiently, e.g. a rate whose integral is not regulated)".to_string()
+        };
+        return Err(fail(
+            "1D",
+            format!(
+                "rank [A_p B_p; C_pz D_pz] = {} < n_p + n_e = {}: {cause}, so the regulated outputs cannot all be held at a constant command and the integrators' mode at s = 0 is uncontrollable (singular values {})",
+                rr.rank,
+                n_p + n_e,
+                sv_list(&rr.singular_values)
+            ),
+        ));
+    }
     // A, B: PBH with the offending mode named.
     let ctrb = numeric::controllability_pbh(&aug.a, &aug.b).map_err(num("controllability"))?;
     if let Some(mode) = ctrb.failing().next() {
@@ -233,26 +275,6 @@ pub fn check(sub: &Subsystem, aug: &Augmented) -> Result<AssumptionReport, Synth
         detail: weakest(&obsv, "[A - sI; C]"),
     });
 
-    // 1D: rank [A_p B_p; C_pz D_pz] = n_p + n_e (integral action is possible).
-    let pl = &sub.plant;
-    let (n_p, n_e) = (d.n_p, d.n_e);
-    let mut rose = Mat::zeros(n_p + n_e, n_p + m);
-    rose.view_mut((0, 0), (n_p, n_p)).copy_from(&pl.a_p);
-    rose.view_mut((0, n_p), (n_p, m)).copy_from(&pl.b_p);
-    rose.view_mut((n_p, 0), (n_e, n_p)).copy_from(&pl.c_pz);
-    rose.view_mut((n_p, n_p), (n_e, m)).copy_from(&pl.d_pz);
-    let rr = numeric::rank_report(&rose, None).map_err(num("rank of [A_p B_p; C_pz D_pz]"))?;
-    if rr.rank < n_p + n_e {
-        return Err(fail(
-            "1D",
-            format!(
-                "rank [A_p B_p; C_pz D_pz] = {} < n_p + n_e = {}: the regulated outputs cannot all be held at a constant command (singular values {})",
-                rr.rank,
-                n_p + n_e,
-                sv_list(&rr.singular_values)
-            ),
-        ));
-    }
     // D: finite transmission zeros strictly stable.
     let zr =
         numeric::transmission_zeros(&aug.a, &aug.b, &aug.c).map_err(num("transmission zeros"))?;

@@ -123,12 +123,15 @@ pub fn synthesize_subsystem(sub: &Subsystem) -> Result<SubsystemDesign, SynthErr
     })?;
     let outer = match outer_input(sub, &plant, &inner) {
         Some(input) => {
+            let od = sub.design.outer.as_ref();
             let opts = outer::OuterOptions {
-                forward_gain: sub
-                    .design
-                    .outer
-                    .as_ref()
-                    .and_then(|od| od.forward_gain.clone()),
+                forward_gain: od.and_then(|od| od.forward_gain.clone()),
+                lmi: lmi::LmiOptions {
+                    objective: od.map_or(lmi::Objective::MinFrobenius, |od| {
+                        inner::lmi_objective(od.objective)
+                    }),
+                    ..Default::default()
+                },
                 ..Default::default()
             };
             let o =
@@ -415,12 +418,14 @@ pub fn certify_inner(sub: &Subsystem, pl: &Augmented, d: &InnerDesign) -> (Certi
             .copy_from(&(&d.a_m + &d.l * cm));
         let e = eigs(&m);
         // Pure kinematic integrators (x_g with no feedback yet) sit at 0: marginal, not unstable.
-        let scale = m.norm().max(1.0);
+        // A chain of them (a double integrator) is a Jordan block whose computed eigenvalues
+        // split like sqrt(eps): the tolerance follows the block's size.
+        let tol = numeric::marginal_tolerance(&m, 1e-9).unwrap_or(1e-9 * m.norm().max(1.0));
         c.at_most(
             "nominal loop with B_gd and kinematics, outer loop open (spectral abscissa)",
             "THESIS-NOTES B",
             abscissa(&e),
-            1e-9 * scale,
+            tol,
             false,
         );
         c.note("the inner-loop theorem neglects B_gd; the outer-loop design closes this loop");

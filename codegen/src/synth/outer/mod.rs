@@ -448,13 +448,15 @@ pub enum OuterError {
     #[error(
         "M^T P_x B_cmd ({rows}x{cols}, = M^T N^T X N B_cmd) must have full row rank (Lemma 1, \
          Remark 4: X12^T N_1 B_cmd full rank); its rank is {rank}, relative smallest singular \
-         value {sigma:e}"
+         value {sigma:e}{hint}"
     )]
     Lemma1 {
         rows: usize,
         cols: usize,
         rank: usize,
         sigma: f64,
+        /// Why, where the plant's shape says it (a square plant), else empty.
+        hint: &'static str,
     },
 
     #[error(
@@ -761,7 +763,9 @@ fn classify(
     let (cond_376, eig_376) = abscissa(p_bar22)?;
     let c381 = he(&(p_bar21 * x12));
     let cond_381 = sym_min_max(&c381)?.1;
-    let tol_381 = rel_tol * (2.0 * norm2(p_bar21) * norm2(x12)).max(f64::MIN_POSITIVE);
+    // Relative to the size of the product; exactly 0 when a factor vanishes (then so does the
+    // quantity, and a tolerance made of `f64::MIN_POSITIVE` would print as nonsense).
+    let tol_381 = rel_tol * 2.0 * norm2(p_bar21) * norm2(x12);
     let hurwitz22 = cond_376 < -tol_376;
     let zero_f = norm2(p_bar22) <= tol_376 && cond_381.abs() <= tol_381 && norm2(&c381) <= tol_381;
     let (strictness, route, f371) = if hurwitz22 {
@@ -1156,6 +1160,14 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
             cols: n_ep,
             rank: mx_rep.rank,
             sigma: mx_sigma,
+            hint: if d.p == d.m {
+                ". The plant is square (p = m): X12 is empty, so M^T P_x B_cmd = M^T N^T X22 N \
+                 B_cmd = 0 (N_2 B_cmd = 0). On a square plant the outer loop needs every inner \
+                 state measured (n = p); measure more inner states, or add an input-free \
+                 measurement so that p > m"
+            } else {
+                ""
+            },
         });
     }
     let mx_inv = match case {

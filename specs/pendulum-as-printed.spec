@@ -1,0 +1,84 @@
+# Inverted pendulum on a cart AS PRINTED: thesis Sec. 2.4.1 with the printed B_gd of (2.66).
+#
+# Why a second pendulum spec: the thesis prints B_gd = [19.6 0; 96.04 0]. The linearised
+# equations (2.64) give [M_t m g l / mu, 0; m^2 g l^2 / mu, 0] = [19.6 0; 9.8 0]: 96.04 = g^2 is a
+# typo of the matrix (THESIS-NOTES D), and specs/pendulum.spec uses the consistent 9.8. But the
+# thesis's Fig. 2-5 (tracking, then growing oscillations after the uncertainty at 10 s, then
+# recovery once adaptation starts at 30 s) reproduces only with the printed matrix: with the
+# cart-velocity loop alone closed on the coupled plant, the shipped design (min-norm L, printed X)
+# has the nominal spectral abscissa -0.62 here (stable), +2.67 with 9.8 (the pendulum falls), and
+# on the uncoupled design model (2.1) the uncertainty does little. So the thesis most likely flew
+# its printed matrix, and this spec flies it too: the same plant, knobs and Fig. 2-5 scenario as
+# specs/pendulum.spec, with the printed B_gd typed in as printed. The outer loop and limiter are
+# those of specs/pendulum.spec, designed for this plant.
+
+title "Inverted pendulum cart as printed (Wiese 2016, Sec. 2.4.1, B_gd of (2.66))"
+
+units si
+
+param m     = 1 kg          # pendulum mass (2.65)
+param M     = 1 kg          # cart mass (2.65)
+param l     = 1 m           # pendulum length (2.65)
+param J     = 0             # pendulum moment of inertia about its centre, kg m^2 (J = 0 reproduces (2.66))
+param gamma = 1 N*s/m       # viscous friction on the pendulum (2.65)
+param c     = 1 N*s/m       # viscous friction on the cart (2.65)
+param g     = 9.8 m/s^2     # gravity (2.65)
+
+const M_t = M + m                     # total mass, below (2.64)
+const J_t = J + m*l^2                 # total inertia, below (2.64)
+const mu  = M_t*J_t - m^2*l^2         # below (2.64)
+
+subsystem cart {
+  # x_p = [theta_dot, x_dot] (dynamics), x_g = [theta, x] (kinematics): the partition of (2.64).
+  states inner [theta_dot: deg/s, x_dot] outer [theta: deg, x]
+  inputs [F]
+
+  A_p  = [-gamma*M_t/mu,       -c*l*m/mu;
+          -gamma*J_t*l*m/mu,   -c*J_t/mu]              # (2.64) upper-left block = [-2 -1; -1 -1]
+  B_p  = [l*m/mu; J_t/mu]                              # (2.64) = [1; 1]
+  B_gd = [19.6, 0;
+          96.04, 0]                                    # (2.66) as printed (the consistent value is m^2 g l^2 / mu = 9.8)
+  A_g  = zeros(2, 2)                                   # (3.109)
+  B_gp = eye(2)                                        # (3.109)
+
+  # Inner loop: cart velocity measured and regulated (2.66). Outer loop: the pendulum's position
+  # x_pendulum = l theta + x (3.109), measured and regulated.
+  output x_pend = l*theta + x
+  measure  x_dot, x_pend
+  regulate x_dot, x_pend
+
+  design {
+    rate = 1 kHz
+    uncertainty { sign_Lambda = [1]  Psi_max = 10 }    # Assumption 1E; Psi_max from Sec. 2.4.1
+    inner {
+      Q = diag(0, 0, 1)  R = 1e-6                      # Sec. 2.4.1
+      X = [1.1, 1; 1, 10]                              # Sec. 2.4.1 (lies on the boundary of (2.43): THESIS-NOTES B)
+      objective = min_norm
+      Gamma = 100                                      # not printed (THESIS-NOTES C): ours; 1e3 and more excite the pendulum after adaptation starts (1e5 diverges at 30.2 s)
+    }
+    outer {
+      # Sec. 3.7.1 prints 5 weights for the 6-dim forward-loop state [x_m (3); x_gm (2); x_fm (1)];
+      # read as a zero lost before the integrator weight (THESIS-NOTES D).
+      Q = diag(0, 0, 0, 0, 0, 1)  R = 0.01
+      X_D = auto                                       # printed X_D12 = 0.0086621 follows the uncorrected formula (THESIS-NOTES A)
+      P_Lambda = diag(0.025, 0.025)                    # Sec. 3.7.1
+      Q_g = auto
+    }
+  }
+  limiter {
+    Q_bar = auto   k_r = 1   R_lim = 1                 # not printed: knobs of ours
+    limit theta_dot: inside 60 deg/s, outside 80 deg/s # Fig. 3-10: pendulum rate kept within 80 deg/s
+  }
+}
+
+# Fig. 2-5 on the coupled plant (1.6) with the printed B_gd, the outer loop open: the cart-velocity
+# loop alone, as the thesis's Sec. 2.4.1 flies it. Uncertainty (c = 0 and 65 % force) on at 10 s,
+# adaptation on at 30 s.
+scenario inner "Fig. 2-5: cart-velocity tracking, uncertainty at 10 s, adaptation at 30 s" {
+  duration = 50 s
+  model = linear
+  command x_dot = square(0.5 m/s, period = 20 s)
+  bound theta = 90 deg                 # the linearisation means nothing beyond this
+  at 10 s: uncertainty { Lambda = 0.65  Psi_p = [0; 1] }    # Sec. 2.4.1
+  at 30 s: adaptation on
+}
