@@ -1,0 +1,260 @@
+//! Synthesis beyond the thesis's three examples: plants of our own, each built for one class of
+//! problem, with the physics that makes it a plant someone would design for.
+//!
+//! - every assumption's message on a plant that fails only that one (1D no longer shadowed by
+//!   1'A);
+//! - a square plant (p = m): what its route is, in the report's words, and that it flies;
+//! - pure kinematic chains (a defective zero eigenvalue) no longer reported as unstable;
+//! - every tolerance the certificate prints reads as a number a person can use;
+//! - every documented design knob reaches the design.
+
+use hac::codegen::synth::{self, assumptions, inner, SynthError};
+use hac::dsl::spec::Spec;
+
+fn compile(src: &str) -> Spec {
+    hac::dsl::compile("plant.spec", src).unwrap_or_else(|e| panic!("{e}\n{src}"))
+}
+
+/// A one-subsystem spec around a plant body, with an inner design only.
+fn inner_only(body: &str, signs: &str, q: &str) -> String {
+    format!(
+        "subsystem s {{\n{body}\n  design {{ rate = 100 Hz  uncertainty {{ sign_Lambda = {signs}  Psi_max = 1 }}\n    inner {{ Q = {q}  R = 1  Gamma = 1 }} }}\n}}\n"
+    )
+}
+
+fn rejected(src: &str) -> SynthError {
+    let spec = compile(src);
+    match synth::synthesize_subsystem(&spec.subsystems[0]) {
+        Ok(_) => panic!("accepted:\n{src}"),
+        Err(e) => e,
+    }
+}
+
+fn assumption_id(e: &SynthError) -> &'static str {
+    match e {
+        SynthError::Assumption { id, .. } => id,
+        other => panic!("not an assumption failure: {other}"),
+    }
+}
+
+// ------------------------------------------------------------------ one assumption at a time
+
+/// A mass on a spring (k = 2, c = 3, m = 1) pushed by a force, its velocity regulated: at steady
+/// state a force only displaces the mass, so a constant nonzero velocity cannot be held
+/// (G(s) = s / ((s + 1)(s + 2)), a zero at s = 0). That is Assumption 1D, and only 1D: the plant
+/// is controllable and observable and its CB has full rank. It used to be reported as "1'A,
+/// mode at +0.000000", because the integrator's mode is then uncontrollable too.
+#[test]
+fn zero_at_the_origin_is_reported_as_1d_with_its_cause() {
+    let e = rejected(&inner_only(
+        "  states inner [pos, vel]  inputs [force]\n  A_p = [0, 1; -2, -3]  B_p = [0; 1]\n  measure pos, vel  regulate vel",
+        "[1]",
+        "1",
+    ));
+    assert_eq!(assumption_id(&e), "1D", "{e}");
+    let msg = e.to_string();
+    assert!(msg.contains("transmission zero at s = 0"), "{msg}");
+    assert!(msg.contains("rank [A_p B_p; C_pz D_pz] = 2 < n_p + n_e = 3"), "{msg}");
+}
+
+/// Two elevator halves driven by one mixer are one input twice: B has rank 1 < m = 2.
+#[test]
+fn redundant_actuators_are_reported_as_1c_rank_of_b() {
+    let e = rejected(&inner_only(
+        "  states inner [alpha, q]  inputs [left, right]\n  A_p = [-0.4, 1; -1.6, -0.4]  B_p = [-0.02, -0.02; -1.2, -1.2]\n  measure alpha, q  regulate q",
+        "[1, 1]",
+        "1",
+    ));
+    assert_eq!(assumption_id(&e), "1'C", "{e}");
+    assert!(e.to_string().contains("B has rank 1 < m = 2"), "{e}");
+}
+
+/// Two rate gyros on the same axis are one measurement twice: C has rank 2 < p = 3.
+#[test]
+fn duplicate_sensors_are_reported_as_1c_rank_of_c() {
+    let e = rejected(&inner_only(
+        "  states inner [alpha, q]  inputs [elevator]\n  A_p = [-0.4, 1; -1.6, -0.4]  B_p = [-0.02; -1.2]\n  C_p = [0, 1; 0, 1]  C_pz = [0, 1]",
+        "[1]",
+        "1",
+    ));
+    assert_eq!(assumption_id(&e), "1'C", "{e}");
+    assert!(e.to_string().contains("C has rank 2 < p = 3"), "{e}");
+}
+
+// ------------------------------------------------------------------------------ square plants
+
+/// A heat exchanger with a bypass: the exchanger's temperature T follows the heating power
+/// (T' = -T + heat), and the outlet mixes exchanger flow with bypass flow, so the regulated
+/// outlet temperature is T + bypass (direct feedthrough). One measurement (T) and one integrator
+/// for two inputs: p = m = 2, square.
+const HEAT_EXCHANGER: &str = "subsystem hx {
+  states inner [T]
+  inputs [heat, bypass]
+  A_p = -1  B_p = [1, 0]
+  measure T
+  C_pz = 1  D_pz = [0, 1]
+  design {
+    rate = 100 Hz
+    uncertainty { sign_Lambda = [1, 1]  Psi_max = 1 }
+    inner { Q = diag(0, 10)  R = 1  Gamma = 10 }
+  }
+}
+scenario step \"outlet temperature step\" {
+  duration = 20 s
+  model = linear
+  command T = step(1, at = 1 s)
+  at 8 s: uncertainty { Lambda = diag(0.5, 0.7) }
+  at 10 s: adaptation on
+}
+";
+
+#[test]
+fn square_plant_says_what_its_route_is_and_flies() {
+    let spec = compile(HEAT_EXCHANGER);
+    let design = synth::synthesize(&spec).unwrap_or_else(|e| panic!("{e:?}"));
+    let d = &design.subsystems[0];
+    assert!(d.assumptions.square);
+    assert!(d.certificate.holds(), "{:?}", d.certificate.failed_hard());
+    let f = d
+        .assumptions
+        .items
+        .iter()
+        .find(|a| a.id == "1'F")
+        .unwrap();
+    // The report says "square" and what follows from it, not "tall".
+    assert!(f.detail.starts_with("p = m = 2: square."), "{}", f.detail);
+    assert!(f.detail.contains("X is X22 alone"), "{}", f.detail);
+    assert!(!f.detail.contains(": tall"), "{}", f.detail);
+    assert_eq!(d.inner.x.nrows(), d.dims.n - d.dims.m);
+    let sc = spec.scenario("step").unwrap();
+    let fl = hac::sim::fly(&spec, &design, sc, 1).unwrap();
+    assert!(fl.outcome.completed, "{}", fl.verdict());
+    // Before the uncertainty the outlet temperature T + bypass holds the command: the integral
+    // action is exact (measured 1e-9 K over [6, 8)).
+    let (t, temp, bypass) = (
+        fl.trace.column("t").unwrap(),
+        fl.trace.column("T").unwrap(),
+        fl.trace.column("u_bypass").unwrap(),
+    );
+    let worst = (0..t.len())
+        .filter(|&i| (6.0..8.0).contains(&t[i]))
+        .map(|i| (temp[i] + bypass[i] - 1.0).abs())
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-4, "outlet temperature off by {worst:e}");
+}
+
+// ----------------------------------------------------------- defective kinematics (item 4)
+
+/// A quadrotor's longitudinal axis at hover: pitch rate q is the inner loop (torque input,
+/// rotor damping -0.5 1/s), and the kinematics are a chain theta' = q, u' = -g theta, x' = u:
+/// A_g is nilpotent of index 3, B_gd = 0. The nominal loop with the outer loop open has these
+/// three integrators at s = 0 as one Jordan block, which the eigenvalue solver returns split by
+/// up to eps^(1/3) ||A||. That is marginal, not unstable: the certificate must not warn.
+#[test]
+fn a_chain_of_kinematic_integrators_is_not_reported_as_unstable() {
+    let src = "subsystem quad {
+  states inner [q] outer [theta, u, x]
+  inputs [torque]
+  A_p = -0.5  B_p = 5  B_gd = zeros(1, 3)
+  A_g = [0, 0, 0; -9.81, 0, 0; 0, 1, 0]  B_gp = [1; 0; 0]
+  measure q  regulate q
+  measure x  regulate x
+  design {
+    rate = 500 Hz
+    uncertainty { sign_Lambda = [1]  Psi_max = 1 }
+    inner { Q = diag(0, 100)  R = 1  Gamma = 1 }
+    outer { Q = diag(0, 0, 0, 0, 0, 1)  R = 1 }
+  }
+}
+";
+    let spec = compile(src);
+    let sub = &spec.subsystems[0];
+    let plant = assumptions::augment(sub);
+    assumptions::check(sub, &plant).unwrap();
+    let design = inner::design(sub, &plant).unwrap();
+    let (cert, modes) = synth::certify_inner(sub, &plant, &design);
+    let check = cert
+        .checks
+        .iter()
+        .find(|c| c.name.starts_with("nominal loop with B_gd and kinematics"))
+        .expect("the coupled-loop check is made");
+    assert!(check.holds, "{check:?}");
+    // With the tolerance of a semisimple eigenvalue (1e-9 of the norm) the split alone would
+    // be reported as an unstable loop.
+    let old_tol = check.bound / (16.0 * 7.0 * f64::EPSILON).cbrt() * 1e-9;
+    eprintln!(
+        "chain: abscissa {:e}, tolerance {:e}, semisimple tolerance {old_tol:e}",
+        check.value, check.bound
+    );
+    // Measured: 1.7e-6 against 7.4e-8.
+    assert!(check.value > old_tol, "the split no longer shows: {check:?}");
+    // Three eigenvalues at s = 0 (the chain), the rest stable.
+    let coupled = modes.coupled.expect("has kinematics");
+    let near_zero = coupled.iter().filter(|z| z.norm() < 1e-3).count();
+    assert_eq!(near_zero, 3, "{coupled:?}");
+    // The tolerance widened because of the Jordan block, not for every matrix: a stable
+    // semisimple loop keeps 1e-9 of its norm.
+    let m = nalgebra::DMatrix::from_row_slice(2, 2, &[-1.0, 0.0, 0.0, -2.0]);
+    let tol = hac::codegen::numeric::marginal_tolerance(&m, 1e-9).unwrap();
+    assert!((tol - 1e-9 * m.norm().max(1.0)).abs() < 1e-24, "{tol}");
+}
+
+/// The consistent pendulum's coupled loop is genuinely unstable (+2.67): still reported.
+#[test]
+fn a_genuinely_unstable_coupled_loop_is_still_reported() {
+    let spec = hac::dsl::load(format!("{}/specs/pendulum.spec", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    let d = synth::synthesize_subsystem(&spec.subsystems[0]).unwrap();
+    let check = d
+        .certificate
+        .checks
+        .iter()
+        .find(|c| c.name.starts_with("nominal loop with B_gd and kinematics"))
+        .unwrap();
+    assert!(!check.holds && !check.hard, "{check:?}");
+    assert!(check.value > 2.0 && check.bound < 1e-3, "{check:?}");
+}
+
+// --------------------------------------------------------- tolerances that mean something
+
+/// Every bound the certificate prints is zero or a number of sensible size: a relative
+/// tolerance of a quantity whose scale is zero used to print as 2.225074e-317.
+#[test]
+fn every_printed_tolerance_is_a_usable_number() {
+    let mut specs: Vec<(String, Spec)> = ["pendulum", "pendulum-as-printed", "b747", "ghv"]
+        .iter()
+        .map(|n| {
+            (
+                n.to_string(),
+                hac::dsl::load(format!("{}/specs/{n}.spec", env!("CARGO_MANIFEST_DIR")))
+                    .unwrap(),
+            )
+        })
+        .collect();
+    specs.push(("heat exchanger".into(), compile(HEAT_EXCHANGER)));
+    let mut seen = 0;
+    for (name, spec) in &specs {
+        let design = synth::synthesize(spec).unwrap_or_else(|e| panic!("{name}: {e:?}"));
+        for d in &design.subsystems {
+            for c in &d.certificate.checks {
+                seen += 1;
+                assert!(
+                    c.bound == 0.0 || (c.bound.is_finite() && c.bound.abs() > 1e-100),
+                    "{name}/{}: `{}` bound {:e}",
+                    d.name,
+                    c.name,
+                    c.bound
+                );
+            }
+            if let Some(o) = &d.outer {
+                for tol in [o.theorem5.tol_376, o.theorem5.tol_381] {
+                    assert!(
+                        tol == 0.0 || tol.abs() > 1e-100,
+                        "{name}/{}: Theorem 5 tolerance {tol:e}",
+                        d.name
+                    );
+                }
+            }
+        }
+    }
+    assert!(seen > 100, "{seen} checks");
+}
