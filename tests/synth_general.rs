@@ -258,3 +258,153 @@ fn every_printed_tolerance_is_a_usable_number() {
     }
     assert!(seen > 100, "{seen} checks");
 }
+
+// ------------------------------------------------------------- every knob reaches the design
+
+/// A spec matrix literal of `m` (full precision).
+fn literal(m: &nalgebra::DMatrix<f64>) -> String {
+    let rows: Vec<String> = m
+        .row_iter()
+        .map(|r| r.iter().map(|v| format!("{v:e}")).collect::<Vec<_>>().join(", "))
+        .collect();
+    format!("[{}]", rows.join("; "))
+}
+
+/// Everything a design hands on: design.json and the runtime's controller data (sample rate,
+/// discretisation, limiter) for every limiter.
+fn fingerprint(src: &str) -> Result<String, String> {
+    let spec = hac::dsl::compile("b747.spec", src).map_err(|e| e.to_string())?;
+    let design = synth::synthesize(&spec).map_err(|e| format!("{e:?}"))?;
+    let mut out = hac::synth_report::design_json("b747.spec", &spec, &design).to_string();
+    for (sub, d) in spec.subsystems.iter().zip(&design.subsystems) {
+        for lim in std::iter::once(None).chain(sub.limiters.iter().map(|l| Some(l.name.as_str()))) {
+            let data = hac::codegen::runtime_data::controller_data(sub, d, lim)
+                .map_err(|e| e.to_string())?;
+            out.push_str(&format!("{data:?}"));
+        }
+    }
+    Ok(without_timings(&out))
+}
+
+/// The solver reports carry wall-clock solve times, which differ from run to run.
+fn without_timings(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    let mut rest = s;
+    while let Some(i) = rest.find("solve_time: ") {
+        let (head, tail) = rest.split_at(i + "solve_time: ".len());
+        out.push_str(head);
+        let end = tail
+            .find(|c: char| !(c.is_ascii_digit() || matches!(c, '.' | 'e' | '-' | '+')))
+            .unwrap_or(tail.len());
+        rest = &tail[end..];
+    }
+    out.push_str(rest);
+    out
+}
+
+/// Keys documented in a fenced block of docs/spec-language.md that follows `heading`.
+fn documented_keys(heading: &str) -> Vec<String> {
+    let doc = std::fs::read_to_string(format!(
+        "{}/docs/spec-language.md",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap();
+    let start = doc.find(heading).unwrap_or_else(|| panic!("no `{heading}`"));
+    let block = doc[start..].split("```").nth(1).unwrap();
+    let mut keys = Vec::new();
+    let mut section: Vec<&str> = Vec::new();
+    for line in block.lines() {
+        let code = line.split('#').next().unwrap_or("");
+        let comment = line.split_once('#').map_or("", |(_, c)| c);
+        // Keys in the code part, and in comments of the form "or by blocks: X11 = ...".
+        for part in [code, comment] {
+            let words: Vec<&str> = part.split_whitespace().collect();
+            for w in words.windows(2) {
+                if w[1] == "=" && w[0].chars().all(|c| c.is_alphanumeric() || c == '_') {
+                    let prefix = section.last().map_or(String::new(), |s| format!("{s}."));
+                    keys.push(format!("{prefix}{}", w[0]));
+                }
+            }
+        }
+        for w in code.split_whitespace().collect::<Vec<_>>().windows(2) {
+            if w[1] == "{" {
+                section.push(w[0]);
+            }
+        }
+        if code.contains('}') {
+            for _ in 0..code.matches('}').count() {
+                section.pop();
+            }
+        }
+        if code.trim_start().starts_with("limit ") {
+            keys.push("limiter.limit".into());
+        }
+    }
+    keys.sort();
+    keys.dedup();
+    keys
+}
+
+/// Every design knob the spec language documents changes what the design hands on, on the 747
+/// (the shipped spec that has an outer loop, a given X_D and a limiter): a knob that is parsed
+/// and documented but never reaches synthesis (as `outer { objective }` once did) fails here, and
+/// a newly documented knob without a row in the table fails too.
+#[test]
+fn every_documented_design_knob_changes_the_design() {
+    let base_src = std::fs::read_to_string(format!(
+        "{}/specs/b747.spec",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap();
+    let spec = compile(&base_src);
+    let base_design = synth::synthesize(&spec).unwrap();
+    let d = &base_design.subsystems[0];
+    let o = d.outer.as_ref().unwrap();
+    let lim = &d.limiters[0].1;
+    let kbar = literal(&(&o.forward.k_bar * 1.05));
+    let q_g = literal(&(&o.q_g * 0.5));
+    let q_bar = literal(&(&lim.q_bar * 2.0));
+    let outer_q = "Q = diag(0, 10, 0, 0, 10, 10)  R = 1e8";
+    // (documented key, text in specs/b747.spec, replacement)
+    let table: Vec<(&str, &str, String)> = vec![
+        ("design.rate", "rate = 1 kHz", "rate = 500 Hz".into()),
+        ("design.sign_Lambda", "sign_Lambda = [1]", "sign_Lambda = [-1]".into()),
+        ("design.Psi_max", "Psi_max = 1000 }", "Psi_max = 500 }".into()),
+        ("inner.Q", "Q = diag(0, 0, 1000)", "Q = diag(0, 0, 2000)".into()),
+        ("inner.R", "Q = diag(0, 0, 1000)  R = 1", "Q = diag(0, 0, 1000)  R = 2".into()),
+        ("inner.X", "X = [1.0005, 1; 1, 2199]", "X = auto".into()),
+        ("inner.X11", "X = [1.0005, 1; 1, 2199]", "X11 = 1.002  X12 = 1  X22 = 2199".into()),
+        ("inner.X12", "X = [1.0005, 1; 1, 2199]", "X11 = 1.0005  X12 = 0.9  X22 = 2199".into()),
+        ("inner.X22", "X = [1.0005, 1; 1, 2199]", "X11 = 1.0005  X12 = 1  X22 = auto".into()),
+        ("inner.objective", "      objective = min_norm\n      Gamma", "      objective = min_spectral_norm\n      Gamma".into()),
+        ("inner.Gamma", "Gamma = 1e4", "Gamma = 2e4".into()),
+        ("outer.Q", outer_q, "Q = diag(0, 20, 0, 0, 10, 10)  R = 1e8".into()),
+        ("outer.R", outer_q, "Q = diag(0, 10, 0, 0, 10, 10)  R = 2e8".into()),
+        ("outer.Kbar", outer_q, format!("Kbar = {kbar}")),
+        ("outer.X_D", "X_D = [100, 0; 0, 100]", "X_D = [200, 0; 0, 100]".into()),
+        ("outer.P_Lambda", "P_Lambda = eye(2)", "P_Lambda = diag(2, 1)".into()),
+        ("outer.Q_g", "Q_g = auto", format!("Q_g = {q_g}")),
+        ("outer.objective", "      objective = min_norm\n    }\n  }", "      objective = min_spectral_norm\n    }\n  }".into()),
+        ("limiter.Q_bar", "Q_bar = auto", format!("Q_bar = {q_bar}")),
+        ("limiter.k_r", "k_r = 1", "k_r = 0.5".into()),
+        ("limiter.R_lim", "R_lim = 1 ", "R_lim = 2 ".into()),
+        ("limiter.limit", "inside 12 deg/s", "inside 10 deg/s".into()),
+    ];
+    let mut documented = documented_keys("### Design knobs");
+    documented.extend(documented_keys("### State limiters"));
+    for key in &documented {
+        // `design` and `limiter` open blocks; the knobs are what is inside them.
+        assert!(
+            table.iter().any(|(k, _, _)| k == key),
+            "documented knob `{key}` has no row in this test (documented: {documented:?})"
+        );
+    }
+    let base = fingerprint(&base_src).unwrap();
+    assert_eq!(base, fingerprint(&base_src).unwrap(), "the fingerprint is not deterministic");
+    for (key, from, to) in &table {
+        assert_eq!(base_src.matches(from).count(), 1, "`{from}` is not unique in b747.spec");
+        let src = base_src.replacen(from, to, 1);
+        let changed = fingerprint(&src).unwrap_or_else(|e| panic!("{key}: {e}"));
+        assert_ne!(changed, base, "knob `{key}` ({to}) does not change the design");
+    }
+}
