@@ -82,6 +82,7 @@ pub fn subsystem_json(d: &SubsystemDesign, inputs: &[String]) -> Value {
                 "A22": matrix_json(&st.a22), "A32": matrix_json(&st.a32),
                 "X11": matrix_json(&st.x11), "X12": matrix_json(&st.x12), "X22": matrix_json(&st.x22),
                 "Qbar_x": st.qbar_x.as_ref().map(matrix_json),
+                "bases": hac_codegen::synth::inner::BASES,
             },
         },
         "modes": {

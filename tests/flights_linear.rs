@@ -76,12 +76,18 @@ fn pendulum_as_printed_reproduces_fig_2_5() {
     let (early, late) = (x_dot_error(&fl, 10.0, 20.0), x_dot_error(&fl, 20.0, 30.0));
     assert!(nominal < 1e-2, "nominal tracking {nominal:e}");
     // Degradation that grows: the oscillations of Fig. 2-5 between 10 and 30 s.
-    assert!(early > 30.0 * nominal, "no degradation: {early:e} vs {nominal:e}");
+    assert!(
+        early > 30.0 * nominal,
+        "no degradation: {early:e} vs {nominal:e}"
+    );
     assert!(late > 1.3 * early, "not growing: {late:e} vs {early:e}");
     // Recovery after adaptation, and none without it.
     let recovered = x_dot_error(&fl, 45.0, 50.0);
     let unrecovered = x_dot_error(&frozen, 45.0, 50.0);
-    assert!(recovered < 0.1 * late, "no recovery: {recovered:e} vs {late:e}");
+    assert!(
+        recovered < 0.1 * late,
+        "no recovery: {recovered:e} vs {late:e}"
+    );
     assert!(
         unrecovered > 0.5 * late,
         "recovers without adaptation: {unrecovered:e} vs {late:e}"
@@ -101,7 +107,11 @@ fn pendulum_as_printed_reproduces_fig_2_5() {
 fn printed_b_gd_is_what_stabilises_the_coupled_inner_loop() {
     let coupled_abscissa = |name: &str| {
         let (_, design) = load(name);
-        let modes = design.subsystems[0].modes.coupled.clone().expect("has B_gd");
+        let modes = design.subsystems[0]
+            .modes
+            .coupled
+            .clone()
+            .expect("has B_gd");
         modes
             .iter()
             .filter(|z| z.norm() > 1e-9)

@@ -54,7 +54,10 @@ fn zero_at_the_origin_is_reported_as_1d_with_its_cause() {
     assert_eq!(assumption_id(&e), "1D", "{e}");
     let msg = e.to_string();
     assert!(msg.contains("transmission zero at s = 0"), "{msg}");
-    assert!(msg.contains("rank [A_p B_p; C_pz D_pz] = 2 < n_p + n_e = 3"), "{msg}");
+    assert!(
+        msg.contains("rank [A_p B_p; C_pz D_pz] = 2 < n_p + n_e = 3"),
+        "{msg}"
+    );
 }
 
 /// Two elevator halves driven by one mixer are one input twice: B has rank 1 < m = 2.
@@ -115,12 +118,7 @@ fn square_plant_says_what_its_route_is_and_flies() {
     let d = &design.subsystems[0];
     assert!(d.assumptions.square);
     assert!(d.certificate.holds(), "{:?}", d.certificate.failed_hard());
-    let f = d
-        .assumptions
-        .items
-        .iter()
-        .find(|a| a.id == "1'F")
-        .unwrap();
+    let f = d.assumptions.items.iter().find(|a| a.id == "1'F").unwrap();
     // The report says "square" and what follows from it, not "tall".
     assert!(f.detail.starts_with("p = m = 2: square."), "{}", f.detail);
     assert!(f.detail.contains("X is X22 alone"), "{}", f.detail);
@@ -187,7 +185,10 @@ fn a_chain_of_kinematic_integrators_is_not_reported_as_unstable() {
         check.value, check.bound
     );
     // Measured: 1.7e-6 against 7.4e-8.
-    assert!(check.value > old_tol, "the split no longer shows: {check:?}");
+    assert!(
+        check.value > old_tol,
+        "the split no longer shows: {check:?}"
+    );
     // Three eigenvalues at s = 0 (the chain), the rest stable.
     let coupled = modes.coupled.expect("has kinematics");
     let near_zero = coupled.iter().filter(|z| z.norm() < 1e-3).count();
@@ -202,7 +203,11 @@ fn a_chain_of_kinematic_integrators_is_not_reported_as_unstable() {
 /// The consistent pendulum's coupled loop is genuinely unstable (+2.67): still reported.
 #[test]
 fn a_genuinely_unstable_coupled_loop_is_still_reported() {
-    let spec = hac::dsl::load(format!("{}/specs/pendulum.spec", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    let spec = hac::dsl::load(format!(
+        "{}/specs/pendulum.spec",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap();
     let d = synth::synthesize_subsystem(&spec.subsystems[0]).unwrap();
     let check = d
         .certificate
@@ -225,8 +230,7 @@ fn every_printed_tolerance_is_a_usable_number() {
         .map(|n| {
             (
                 n.to_string(),
-                hac::dsl::load(format!("{}/specs/{n}.spec", env!("CARGO_MANIFEST_DIR")))
-                    .unwrap(),
+                hac::dsl::load(format!("{}/specs/{n}.spec", env!("CARGO_MANIFEST_DIR"))).unwrap(),
             )
         })
         .collect();
@@ -265,7 +269,12 @@ fn every_printed_tolerance_is_a_usable_number() {
 fn literal(m: &nalgebra::DMatrix<f64>) -> String {
     let rows: Vec<String> = m
         .row_iter()
-        .map(|r| r.iter().map(|v| format!("{v:e}")).collect::<Vec<_>>().join(", "))
+        .map(|r| {
+            r.iter()
+                .map(|v| format!("{v:e}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        })
         .collect();
     format!("[{}]", rows.join("; "))
 }
@@ -309,7 +318,9 @@ fn documented_keys(heading: &str) -> Vec<String> {
         env!("CARGO_MANIFEST_DIR")
     ))
     .unwrap();
-    let start = doc.find(heading).unwrap_or_else(|| panic!("no `{heading}`"));
+    let start = doc
+        .find(heading)
+        .unwrap_or_else(|| panic!("no `{heading}`"));
     let block = doc[start..].split("```").nth(1).unwrap();
     let mut keys = Vec::new();
     let mut section: Vec<&str> = Vec::new();
@@ -351,11 +362,8 @@ fn documented_keys(heading: &str) -> Vec<String> {
 /// a newly documented knob without a row in the table fails too.
 #[test]
 fn every_documented_design_knob_changes_the_design() {
-    let base_src = std::fs::read_to_string(format!(
-        "{}/specs/b747.spec",
-        env!("CARGO_MANIFEST_DIR")
-    ))
-    .unwrap();
+    let base_src =
+        std::fs::read_to_string(format!("{}/specs/b747.spec", env!("CARGO_MANIFEST_DIR"))).unwrap();
     let spec = compile(&base_src);
     let base_design = synth::synthesize(&spec).unwrap();
     let d = &base_design.subsystems[0];
@@ -368,23 +376,75 @@ fn every_documented_design_knob_changes_the_design() {
     // (documented key, text in specs/b747.spec, replacement)
     let table: Vec<(&str, &str, String)> = vec![
         ("design.rate", "rate = 1 kHz", "rate = 500 Hz".into()),
-        ("design.sign_Lambda", "sign_Lambda = [1]", "sign_Lambda = [-1]".into()),
-        ("design.Psi_max", "Psi_max = 1000 }", "Psi_max = 500 }".into()),
-        ("inner.Q", "Q = diag(0, 0, 1000)", "Q = diag(0, 0, 2000)".into()),
-        ("inner.R", "Q = diag(0, 0, 1000)  R = 1", "Q = diag(0, 0, 1000)  R = 2".into()),
+        (
+            "design.sign_Lambda",
+            "sign_Lambda = [1]",
+            "sign_Lambda = [-1]".into(),
+        ),
+        (
+            "design.Psi_max",
+            "Psi_max = 1000 }",
+            "Psi_max = 500 }".into(),
+        ),
+        (
+            "inner.Q",
+            "Q = diag(0, 0, 1000)",
+            "Q = diag(0, 0, 2000)".into(),
+        ),
+        (
+            "inner.R",
+            "Q = diag(0, 0, 1000)  R = 1",
+            "Q = diag(0, 0, 1000)  R = 2".into(),
+        ),
         ("inner.X", "X = [1.0005, 1; 1, 2199]", "X = auto".into()),
-        ("inner.X11", "X = [1.0005, 1; 1, 2199]", "X11 = 1.002  X12 = 1  X22 = 2199".into()),
-        ("inner.X12", "X = [1.0005, 1; 1, 2199]", "X11 = 1.0005  X12 = 0.9  X22 = 2199".into()),
-        ("inner.X22", "X = [1.0005, 1; 1, 2199]", "X11 = 1.0005  X12 = 1  X22 = auto".into()),
-        ("inner.objective", "      objective = min_norm\n      Gamma", "      objective = min_spectral_norm\n      Gamma".into()),
+        (
+            "inner.X11",
+            "X = [1.0005, 1; 1, 2199]",
+            "X11 = 1.002  X12 = 1  X22 = 2199".into(),
+        ),
+        (
+            "inner.X12",
+            "X = [1.0005, 1; 1, 2199]",
+            "X11 = 1.0005  X12 = 0.9  X22 = 2199".into(),
+        ),
+        (
+            "inner.X22",
+            "X = [1.0005, 1; 1, 2199]",
+            "X11 = 1.0005  X12 = 1  X22 = auto".into(),
+        ),
+        (
+            "inner.objective",
+            "      objective = min_norm\n      Gamma",
+            "      objective = min_spectral_norm\n      Gamma".into(),
+        ),
         ("inner.Gamma", "Gamma = 1e4", "Gamma = 2e4".into()),
-        ("outer.Q", outer_q, "Q = diag(0, 20, 0, 0, 10, 10)  R = 1e8".into()),
-        ("outer.R", outer_q, "Q = diag(0, 10, 0, 0, 10, 10)  R = 2e8".into()),
+        (
+            "outer.Q",
+            outer_q,
+            "Q = diag(0, 20, 0, 0, 10, 10)  R = 1e8".into(),
+        ),
+        (
+            "outer.R",
+            outer_q,
+            "Q = diag(0, 10, 0, 0, 10, 10)  R = 2e8".into(),
+        ),
         ("outer.Kbar", outer_q, format!("Kbar = {kbar}")),
-        ("outer.X_D", "X_D = [100, 0; 0, 100]", "X_D = [200, 0; 0, 100]".into()),
-        ("outer.P_Lambda", "P_Lambda = eye(2)", "P_Lambda = diag(2, 1)".into()),
+        (
+            "outer.X_D",
+            "X_D = [100, 0; 0, 100]",
+            "X_D = [200, 0; 0, 100]".into(),
+        ),
+        (
+            "outer.P_Lambda",
+            "P_Lambda = eye(2)",
+            "P_Lambda = diag(2, 1)".into(),
+        ),
         ("outer.Q_g", "Q_g = auto", format!("Q_g = {q_g}")),
-        ("outer.objective", "      objective = min_norm\n    }\n  }", "      objective = min_spectral_norm\n    }\n  }".into()),
+        (
+            "outer.objective",
+            "      objective = min_norm\n    }\n  }",
+            "      objective = min_spectral_norm\n    }\n  }".into(),
+        ),
         ("limiter.Q_bar", "Q_bar = auto", format!("Q_bar = {q_bar}")),
         ("limiter.k_r", "k_r = 1", "k_r = 0.5".into()),
         ("limiter.R_lim", "R_lim = 1 ", "R_lim = 2 ".into()),
@@ -400,11 +460,81 @@ fn every_documented_design_knob_changes_the_design() {
         );
     }
     let base = fingerprint(&base_src).unwrap();
-    assert_eq!(base, fingerprint(&base_src).unwrap(), "the fingerprint is not deterministic");
+    assert_eq!(
+        base,
+        fingerprint(&base_src).unwrap(),
+        "the fingerprint is not deterministic"
+    );
     for (key, from, to) in &table {
-        assert_eq!(base_src.matches(from).count(), 1, "`{from}` is not unique in b747.spec");
+        assert_eq!(
+            base_src.matches(from).count(),
+            1,
+            "`{from}` is not unique in b747.spec"
+        );
         let src = base_src.replacen(from, to, 1);
         let changed = fingerprint(&src).unwrap_or_else(|e| panic!("{key}: {e}"));
-        assert_ne!(changed, base, "knob `{key}` ({to}) does not change the design");
+        assert_ne!(
+            changed, base,
+            "knob `{key}` ({to}) does not change the design"
+        );
     }
+}
+
+/// design.json carries the bases a given X is written in, and the recipe of
+/// docs/spec-language.md ("How to compute a valid X") applied to the JSON's own matrices
+/// reproduces hac's verdict on the pendulum's printed X: on the boundary of (2.43), inside it
+/// once Q_x is backed off as reported.
+#[test]
+fn design_json_carries_the_bases_of_x_and_the_recipe_works_from_it() {
+    let path = format!("{}/specs/pendulum.spec", env!("CARGO_MANIFEST_DIR"));
+    let spec = hac::dsl::load(&path).unwrap();
+    let design = synth::synthesize(&spec).unwrap();
+    let json = hac::synth_report::design_json("pendulum.spec", &spec, &design);
+    let inner = &json["subsystems"][0]["inner"];
+    let bases = inner["steps"]["bases"].as_str().unwrap();
+    assert!(
+        bases.contains("ker C") && bases.contains("Xi^-1"),
+        "{bases}"
+    );
+    // A 1x1 matrix is written as a number.
+    let mat = |v: &serde_json::Value| {
+        let rows: Vec<Vec<f64>> = match v.as_f64() {
+            Some(x) => vec![vec![x]],
+            None => serde_json::from_value(v.clone()).unwrap(),
+        };
+        let (r, c) = (rows.len(), rows.first().map_or(0, |x| x.len()));
+        nalgebra::DMatrix::from_fn(r, c, |i, j| rows[i][j])
+    };
+    let (a22, a32, x, m, qx) = (
+        mat(&inner["steps"]["A22"]),
+        mat(&inner["steps"]["A32"]),
+        mat(&inner["X"]),
+        mat(&inner["steps"]["M"]),
+        mat(&inner["Qx"]),
+    );
+    let pm = x.nrows() - a32.nrows();
+    let (x12, x22) = (
+        x.view((0, pm), (pm, a32.nrows())).into_owned(),
+        x.view((pm, pm), (a32.nrows(), a32.nrows())).into_owned(),
+    );
+    let lhs = |scale: f64| {
+        let z = a32.transpose() * &x22
+            + &x22 * &a32
+            + a22.transpose() * &x12
+            + x12.transpose() * &a22
+            + m.transpose() * &qx * &m * scale;
+        z.symmetric_eigenvalues().max()
+    };
+    let scale = inner["Qx_scale"].as_f64().unwrap();
+    let q = (m.transpose() * &qx * &m).norm();
+    assert!(
+        lhs(1.0).abs() <= 1e-12 * q,
+        "the printed X is on the boundary: {}",
+        lhs(1.0)
+    );
+    assert!(
+        lhs(scale) < 0.0,
+        "inside with the reported back-off {scale}: {}",
+        lhs(scale)
+    );
 }

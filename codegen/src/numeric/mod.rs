@@ -33,13 +33,13 @@ pub use eig::{
 };
 pub use error::{NumResult, NumericError};
 pub use expm::{expm, zoh};
-pub use marginal::{marginal_tolerance, zero_eigenvalue_index};
 pub use inverses::{inverse, left_inverse, pseudo_inverse, pseudo_inverse_with_tol, right_inverse};
 pub use lqr::{lqr, lqr_with, LqrSolution};
 pub use lyapunov::{
     lyapunov, lyapunov_dual, lyapunov_residual, sylvester, sylvester_residual, LyapunovSolution,
     SylvesterSolution,
 };
+pub use marginal::{marginal_tolerance, zero_eigenvalue_index};
 pub use structure::{
     controllability_pbh, controllability_pbh_with_tol, controllability_rank,
     controllability_rank_with_tol, detectability_pbh, detectability_pbh_with_tol,

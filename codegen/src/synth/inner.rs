@@ -15,6 +15,14 @@ use crate::synth::max_eig;
 
 type Mat = DMatrix<f64>;
 
+/// The bases X of (2.40) is written in, in the words design.json carries (`steps.bases`): a
+/// given X is only meaningful in these coordinates.
+pub const BASES: &str = "X acts on N x. B_perp_T: orthonormal rows spanning the left null space \
+of B (left singular vectors of B's zero singular values). M: orthonormal columns spanning ker C \
+(right singular vectors of C's zero singular values). F = B_perp K_perp (2.47), Xi = [B F M] \
+(2.26), N = rows m..n of Xi^-1; N_1 = its first p - m rows (X11), N_2 = the last n - p (X22). \
+Another orthonormal choice of M (M Q, Q orthogonal) turns X12 into X12 Q and X22 into Q^T X22 Q.";
+
 /// How X was obtained, for the report.
 #[derive(Debug, Clone, PartialEq)]
 pub enum XSource {
