@@ -538,3 +538,162 @@ fn design_json_carries_the_bases_of_x_and_the_recipe_works_from_it() {
         lhs(scale)
     );
 }
+
+// ----------------------------------------- outer loops where (3.44) is rank deficient (item 1)
+
+/// A transport's lateral-directional axis (stability derivatives of a large jet at cruise, V =
+/// 250 m/s): roll and yaw rate measured and regulated, sideslip unmeasured, bank and heading
+/// both measured, gravity coupling g/V phi into the sideslip equation (B_gd != 0). Every outer
+/// state is measured (Pi_B empty) and the unmeasured sideslip does not enter the kinematics
+/// (phi' = p, psi' = r: Pi_A = 0), so (3.44) has rank 0: there is no P (3.48), but nothing
+/// needs it. It used to be refused with a hint to measure more.
+const LATERAL_ALL_OUTER_MEASURED: &str = "units si
+param V = 250
+param g = 9.81
+subsystem lateral {
+  states inner [beta, p, r] outer [phi, psi]
+  inputs [aileron, rudder]
+  A_p = [-0.12, 0, -1; -2.5, -1.2, 0.4; 1.1, -0.06, -0.25]
+  B_p = [0, 0; 0.6, 0.12; 0.02, -0.45]
+  B_gd = [g/V, 0; 0, 0; 0, 0]
+  A_g = zeros(2, 2)
+  B_gp = [0, 1, 0; 0, 0, 1]
+  measure p, r   regulate p, r
+  measure phi, psi   regulate psi
+  design {
+    rate = 100 Hz
+    uncertainty { sign_Lambda = [1, 1]  Psi_max = 0.5 }
+    inner { Q = diag(0, 0, 0, 10, 10)  R = 1  Gamma = 1 }
+    outer { Q = diag(0, 0, 0, 0, 0, 1, 1, 1)  R = 1  X_D = auto }
+  }
+}
+scenario heading \"heading step\" {
+  duration = 60 s
+  model = linear
+  command psi = step(0.1, at = 1 s)
+}
+";
+
+#[test]
+fn rank_deficient_344_that_nothing_needs_is_certified_and_flies() {
+    let spec = compile(LATERAL_ALL_OUTER_MEASURED);
+    let design = synth::synthesize(&spec).unwrap_or_else(|e| panic!("{e:?}"));
+    let d = &design.subsystems[0];
+    let o = d.outer.as_ref().unwrap();
+    assert_eq!(o.theorem5.rank_344, 0);
+    assert_eq!(o.theorem5.route, synth::outer::Theorem5Route::Direct);
+    assert!(d.certificate.holds(), "{:?}", d.certificate.failed_hard());
+    // The rank check is reported, but as what it is: not needed.
+    let rank = d
+        .certificate
+        .checks
+        .iter()
+        .find(|c| c.name.contains("rank (3.44)"))
+        .unwrap();
+    assert!(!rank.holds && !rank.hard, "{rank:?}");
+    assert!(o.cross_term_residual < 1e-12, "{}", o.cross_term_residual);
+    let fl = hac::sim::fly(&spec, &design, spec.scenario("heading").unwrap(), 1).unwrap();
+    assert!(fl.outcome.completed, "{}", fl.verdict());
+    // Measured: heading within 1.1e-6 rad of the 0.1 rad command over [30, 60) s.
+    let (t, psi) = (
+        fl.trace.column("t").unwrap(),
+        fl.trace.column("psi").unwrap(),
+    );
+    let worst = (0..t.len())
+        .filter(|&i| t[i] >= 30.0)
+        .map(|i| (psi[i] - 0.1).abs())
+        .fold(0.0, f64::max);
+    eprintln!("lateral heading error over [30, 60) s: {worst:e} rad");
+    assert!(worst < 1e-3, "heading error {worst:e} rad");
+}
+
+/// The 747 of Sec. 3.7.2 with only the pitch attitude measured in the outer loop: the altitude
+/// integrates V (theta - alpha) with alpha unmeasured, so it is unobservable, (3.41) forces
+/// P_g = 0 on it and no P_g > 0 exists. Refused by the condition that fails, not by (3.44).
+#[test]
+fn an_unobservable_outer_state_fails_by_the_condition_the_proof_needs() {
+    let path = format!("{}/specs/b747.spec", env!("CARGO_MANIFEST_DIR"));
+    let src = std::fs::read_to_string(path).unwrap();
+    let cut = src.find("\nscenario").unwrap();
+    let body = src[..cut]
+        .replacen("X_D = [100, 0; 0, 100]", "X_D = auto", 1)
+        .replacen("measure  q, h", "measure  q, theta", 1);
+    assert!(
+        body.contains("measure  q, theta"),
+        "b747.spec changed its outputs"
+    );
+    let spec = compile(&body);
+    let e = synth::synthesize_subsystem(&spec.subsystems[0]).expect_err("altitude unobservable");
+    let msg = e.to_string();
+    assert!(msg.contains("(3.41)"), "{msg}");
+    assert!(!msg.contains("rank condition (3.44) fails"), "{msg}");
+}
+
+// ------------------------------------------------------ scale-aware automatic P_g (item 6)
+
+/// A ship's (or skid-to-turn vehicle's) horizontal path: inner sway-yaw dynamics [beta, r]
+/// with the rudder as input, heading psi' = r and cross-track y' = V (psi + beta),
+/// B_gd = 0. Designed twice, with the cross-track in m and in ft (and its LQR weight converted),
+/// the automatic P_g must give the same physical controller: S_g per ft is S_g per m times
+/// 0.3048. The old automatic choice (P_g = I in whatever units) does not have this property.
+fn path_plant(ft: bool) -> String {
+    let (v, unit) = if ft {
+        (10.0 / 0.3048, 0.3048)
+    } else {
+        (10.0, 1.0)
+    };
+    let wy = 0.01 * unit * unit;
+    format!(
+        "units si
+subsystem path {{
+  states inner [beta, r] outer [psi, y]
+  inputs [rudder]
+  A_p = [-0.8, -1; 0.3, -0.6]
+  B_p = [0.05; -0.4]
+  B_gd = zeros(2, 2)
+  A_g = [0, 0; {v}, 0]
+  B_gp = [0, 1; {v}, 0]
+  measure r   regulate r
+  measure y   regulate y
+  design {{
+    rate = 100 Hz
+    uncertainty {{ sign_Lambda = [1]  Psi_max = 0.2 }}
+    inner {{ Q = diag(0, 0, 10)  R = 1  Gamma = 1 }}
+    outer {{ Q = diag(0, 0, 0, 1, {wy}, {wy})  R = 1  X_D = auto }}
+  }}
+}}
+"
+    )
+}
+
+#[test]
+fn automatic_p_g_does_not_depend_on_the_units_of_the_outer_states() {
+    let design = |ft: bool| {
+        let src = path_plant(ft);
+        let spec = compile(&src);
+        synth::synthesize_subsystem(&spec.subsystems[0]).unwrap_or_else(|e| panic!("{e}\n{src}"))
+    };
+    let (m, f) = (design(false), design(true));
+    for d in [&m, &f] {
+        assert!(d.certificate.holds(), "{:?}", d.certificate.failed_hard());
+    }
+    let (om, of) = (m.outer.as_ref().unwrap(), f.outer.as_ref().unwrap());
+    assert!(matches!(
+        om.x_d_source,
+        synth::outer::XdSource::Direct { .. }
+    ));
+    // S_g maps the measured cross-track error (one column) to the inner command.
+    let (sm, sf) = (&om.s_g, &of.s_g);
+    let rel = (sf - sm * 0.3048).norm() / (sm * 0.3048).norm();
+    assert!(
+        rel < 1e-6,
+        "S_g per ft {sf} vs per m {sm} * 0.3048 (relative {rel:e})"
+    );
+    // Measured: -0.806 per m, against the forward loop's own -0.465 per m on y (and -10.3 per
+    // rad on psi): the same size, as the rule intends.
+    let (_, d_f2, _) = om.forward.blocks(&om.dims);
+    assert!(
+        sm[(0, 0)].abs() < 10.0 * d_f2.abs().max(),
+        "S_g {sm} out of proportion to D_f2 {d_f2}"
+    );
+}

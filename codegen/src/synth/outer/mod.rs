@@ -37,13 +37,18 @@
 //!
 //! # `X_D` chosen automatically
 //! `X_D12 = P_A Pi_C P_B^T` (3.53) is fixed; a user's `X_D` is kept with that block replaced.
-//! Otherwise, with `B_d != 0`, the free blocks of (3.72) come from two small SDPs on
+//! With `B_d = 0`, or when (3.44) is rank deficient (no `P`, no `X_D`), `P_g` is solved from
+//! (3.41)-(3.42) directly (`direct.rs`): balanced by the outer states' magnitudes in the
+//! reference model (so the choice does not depend on the spec's units), least condition number,
+//! half the largest decay (3.42) admits, and with `B_d = 0` (where the scale is free and `S_g` is
+//! linear in it) scaled so that `||S_g C_g D^-1|| = ||D_f2 D^-1||`: the outer-error feedback as
+//! large as the reference model's own feedback of the outer states, which the forward-loop
+//! weights set. Otherwise, with `B_d != 0`, the free blocks of (3.72) come from two small SDPs on
 //! `P_g = P^{-1} X_D P^{-T}` (clarabel): stage 1 finds the smallest condition number `kappa*` any
 //! admissible `P_g` has (homogenised, so the limit `X_D -> infinity` is included), stage 2 the
 //! smallest `P_g` (in `lambda_max`) with `cond(P_g) <= 2 kappa*`, both subject to (3.71) (Case i
 //! with a decay rate of half the spectral abscissa of `Pbar_22`; Case ii with half the margin of
-//! (3.81)). The scale matters because `S_g` grows with `P_g`. With `B_d = 0`:
-//! `blockdiag(I, X22, I)`, `X22` from the Lyapunov form of (3.71) in Case i.
+//! (3.81)). The scale matters because `S_g` grows with `P_g`.
 //!
 //! # `Q_g` chosen automatically
 //! The directions are classified by the generalised eigenvalues `rho_i` of
@@ -70,6 +75,7 @@
 //! (3.83) and `Abar_m`, so its spectrum is theirs together; the matrix is assembled in plant
 //! coordinates and its eigenvalues taken directly.
 
+mod direct;
 mod sdp;
 mod xd;
 
@@ -215,6 +221,9 @@ pub enum Theorem5Route {
     CrossTerm381,
     /// (3.76) and (3.81) hold with equality (Remarks 12, 13, 16).
     NonStrict,
+    /// (3.44) is rank deficient, so (3.76)/(3.81) are not defined: `P_g` satisfies (3.41)-(3.42)
+    /// directly (the strictness follows from its rates on `ker C_g`).
+    Direct,
 }
 
 /// Theorem 5's conditions with the numbers that decided them.
@@ -472,6 +481,21 @@ pub enum OuterError {
         tol_381: f64,
     },
 
+    #[error(
+        "(3.41) has no symmetric solution: Pi_A P_g Pi_B = Pi_C (Pi_A = M^T B_g^T, Pi_B = C_g^T \
+         perp, Pi_C = -M^T P_x B_d Pi_B) leaves a relative residual {residual:e} for every \
+         symmetric P_g. (3.44) is rank deficient, and the coupling B_d reaches directions of \
+         ker C_g that no P_g can cancel: measure those outer states, or measure the inner states \
+         that drive the kinematics"
+    )]
+    Equation341 { residual: f64 },
+
+    #[error(
+        "no P_g > 0 satisfies (3.41)-(3.42) (Theorem 5): the SDP that solves them directly \
+         ((3.44) is rank deficient) reports {status}"
+    )]
+    DirectInfeasible { status: String },
+
     #[error("P_Lambda (3.47): {reason}")]
     PLambda { reason: String },
 
@@ -726,6 +750,7 @@ pub(crate) fn forward_loop(
     })
 }
 
+#[derive(Clone)]
 struct Classified {
     strictness: Strictness,
     route: Theorem5Route,
@@ -734,8 +759,145 @@ struct Classified {
     cond_381: f64,
     tol_376: f64,
     tol_381: f64,
-    hurwitz22: bool,
     f371: F371,
+}
+
+impl Classified {
+    /// The direct route (direct.rs): no P, so (3.76) and (3.81) are not defined; strictness
+    /// follows from the rates of the P_g found, which the caller classifies.
+    fn direct(tol: f64) -> Self {
+        Classified {
+            strictness: Strictness::Strict,
+            route: Theorem5Route::Direct,
+            cond_376: f64::NAN,
+            eig_376: Vec::new(),
+            cond_381: f64::NAN,
+            tol_376: tol,
+            tol_381: 0.0,
+            f371: F371::None,
+        }
+    }
+}
+
+/// The parametrisation of Sec. 3.2 when (3.44) has full row rank: `P` (3.48), `Pbar` (3.60),
+/// `X_D12` (3.53) and Theorem 5's classification.
+struct Parametrised {
+    pl: xd::PLambda,
+    p_mat: Mat,
+    pinv: Mat,
+    p_bar: Mat,
+    p_bar22: Mat,
+    p_bar21: Mat,
+    x12: Mat,
+    cl: Classified,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn parametrised(
+    inp: &OuterInput,
+    pi_a: &Mat,
+    pi_b: &Mat,
+    pi_c: &Mat,
+    stack: &Mat,
+    a: usize,
+    b: usize,
+    c_blk: usize,
+    rate_scale: f64,
+    opts: &OuterOptions,
+) -> Result<Parametrised, OuterError> {
+    let n_g = pi_a.ncols();
+    // (3.46)-(3.48).
+    let n_perp_t = if c_blk > 0 {
+        numeric::left_annihilator(&stack.transpose()).map_err(num("[Pi_A^T Pi_B]^perp"))?
+    } else {
+        Mat::zeros(0, n_g)
+    };
+    let pl = xd::p_lambda(inp.p_lambda, pi_a, a, b, c_blk)?;
+    let p_mat = xd::assemble_p(&pl, pi_a, pi_b, &n_perp_t);
+    let pinv = numeric::inverse(&p_mat).map_err(num("P of (3.48)"))?;
+    let p_bar = &p_mat * inp.a_g.transpose() * &pinv;
+    let p_bar22 = p_bar.view((a, a), (b, b)).into_owned();
+    let p_bar21 = p_bar.view((a, 0), (b, a)).into_owned();
+    // (3.53).
+    let x12 = &pl.p_a * pi_c * pl.p_b.transpose();
+    // Theorem 5's (3.76)/(3.81).
+    let cl = classify(&p_bar22, &p_bar21, &x12, rate_scale, opts.strict_tol)?;
+    if cl.strictness == Strictness::Failing {
+        return Err(OuterError::Theorem5 {
+            cond_376: cl.cond_376,
+            cond_381: cl.cond_381,
+            tol_376: cl.tol_376,
+            tol_381: cl.tol_381,
+        });
+    }
+    Ok(Parametrised {
+        pl,
+        p_mat,
+        pinv,
+        p_bar,
+        p_bar22,
+        p_bar21,
+        x12,
+        cl,
+    })
+}
+
+impl Parametrised {
+    /// X_D (3.72): the user's with X_D12 from (3.53), or the automatic SDP of xd.rs (B_d != 0;
+    /// with B_d = 0 the caller takes the direct route).
+    #[allow(clippy::too_many_arguments)]
+    fn choose_x_d(
+        &self,
+        inp: &OuterInput,
+        a: usize,
+        b: usize,
+        c_blk: usize,
+        cl: &Classified,
+        notes: &mut Vec<String>,
+    ) -> Result<(Mat, XdSource), OuterError> {
+        let x12 = &self.x12;
+        match inp.x_d {
+            Some(user) => {
+                let user = symmetric("X_D", user)?;
+                let user_x12 = user.view((0, a), (a, b)).into_owned();
+                let mut xd_m = user.clone();
+                xd_m.view_mut((0, a), (a, b)).copy_from(x12);
+                xd_m.view_mut((a, 0), (b, a)).copy_from(&x12.transpose());
+                let dx = norm2(&(&user_x12 - x12));
+                if dx > 1e-12 * norm2(x12).max(norm2(&user_x12)).max(f64::MIN_POSITIVE) {
+                    notes.push(format!(
+                        "X_D12 = {} of the given X_D replaced by (3.53): {}",
+                        fmt_mat(&user_x12),
+                        fmt_mat(x12)
+                    ));
+                }
+                let min_eig = sym_min_max(&xd_m)?.0;
+                if min_eig <= 0.0 {
+                    return Err(OuterError::XdNotPositiveDefinite {
+                        min_eig,
+                        user_x12: norm2(&user_x12),
+                        x12: norm2(x12),
+                    });
+                }
+                Ok((xd_m, XdSource::Given { user_x12 }))
+            }
+            None => {
+                let r = xd::auto_xd_sdp(
+                    &self.pinv,
+                    x12,
+                    a,
+                    b,
+                    c_blk,
+                    &self.p_bar22,
+                    &self.p_bar21,
+                    cl.f371,
+                    1e-9,
+                    200,
+                )?;
+                Ok((r.x_d, r.source))
+            }
+        }
+    }
 }
 
 fn classify(
@@ -756,7 +918,6 @@ fn classify(
             cond_381: f64::NEG_INFINITY,
             tol_376,
             tol_381: 0.0,
-            hurwitz22: true,
             f371: F371::None,
         });
     }
@@ -801,7 +962,6 @@ fn classify(
         cond_381,
         tol_376,
         tol_381,
-        hurwitz22,
         f371,
     })
 }
@@ -875,7 +1035,8 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
     } else {
         OuterCase::II
     };
-    if a >= n_g {
+    let appendix_c = a >= n_g;
+    if appendix_c && inp.x_d.is_some() {
         return Err(OuterError::AppendixC { n_minus_p: a, n_g });
     }
     let rank_cg = numeric::rank(inp.c_g).map_err(num("rank of C_g"))?;
@@ -921,7 +1082,10 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
         .copied()
         .fold(f64::INFINITY, f64::min);
     let sigma_344 = if a + b == 0 { 1.0 } else { rel(smin, smax) };
-    if a + b > n_g || rr.rank < a + b {
+    // Without full row rank of (3.44) there is no P (3.48) and no X_D; the conditions the proof
+    // uses, (3.41)-(3.42) with P_g > 0, are then solved for P_g directly (direct.rs).
+    let deficient_344 = a + b > n_g || rr.rank < a + b;
+    if deficient_344 && inp.x_d.is_some() {
         return Err(OuterError::RankCondition344 {
             rows: a + b,
             cols: n_g,
@@ -929,27 +1093,9 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
             sigma: sigma_344,
         });
     }
-    let c_blk = n_g - a - b;
-
-    // (3.46)-(3.48).
-    let n_perp_t = if c_blk > 0 {
-        numeric::left_annihilator(&stack.transpose()).map_err(num("[Pi_A^T Pi_B]^perp"))?
-    } else {
-        Mat::zeros(0, n_g)
-    };
-    let pl = xd::p_lambda(inp.p_lambda, &pi_a, a, b, c_blk)?;
-    let p_mat = xd::assemble_p(&pl, &pi_a, &pi_b, &n_perp_t);
-    let pinv = numeric::inverse(&p_mat).map_err(num("P of (3.48)"))?;
-    let p_bar = &p_mat * inp.a_g.transpose() * &pinv;
 
     // Forward loop and Abar_m.
     let forward = forward_loop(inp, &d, opts.forward_gain.as_ref())?;
-    let p_bar22 = p_bar.view((a, a), (b, b)).into_owned();
-    let p_bar21 = p_bar.view((a, 0), (b, a)).into_owned();
-    // (3.53).
-    let x12 = &pl.p_a * &pi_c * pl.p_b.transpose();
-
-    // Theorem 5's (3.76)/(3.81).
     let rate_scale = norm2(inp.a_g)
         .max(
             forward
@@ -959,21 +1105,40 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
                 .fold(0.0, f64::max),
         )
         .max(f64::MIN_POSITIVE);
-    let cl = classify(&p_bar22, &p_bar21, &x12, rate_scale, opts.strict_tol)?;
-    if cl.strictness == Strictness::Failing {
-        return Err(OuterError::Theorem5 {
-            cond_376: cl.cond_376,
-            cond_381: cl.cond_381,
-            tol_376: cl.tol_376,
-            tol_381: cl.tol_381,
-        });
+    let balance = direct::balancing(&forward.a_bar_m, &forward.b_bar_m, n, n_g);
+    let bd_zero = inp.b_d.iter().all(|&v| v == 0.0);
+    if deficient_344 {
+        notes.push(format!(
+            "(3.44) is rank deficient (rank {} of {}x{}{}), so P (3.48) and X_D do not exist; \
+             P_g is found directly from (3.41)-(3.42), which is all the proof uses",
+            rr.rank,
+            a + b,
+            n_g,
+            if appendix_c {
+                "; n - p >= n_g, the case of Appendix C"
+            } else {
+                ""
+            }
+        ));
     }
-    let theorem5 = Theorem5 {
+    let c_blk = n_g.saturating_sub(a + b);
+    let param = if deficient_344 {
+        None
+    } else {
+        Some(parametrised(
+            inp, &pi_a, &pi_b, &pi_c, &stack, a, b, c_blk, rate_scale, opts,
+        )?)
+    };
+    let (cl, theorem5_rank) = match &param {
+        Some(pr) => (pr.cl.clone(), rr.rank),
+        None => (Classified::direct(rate_scale * opts.strict_tol), rr.rank),
+    };
+    let mut theorem5 = Theorem5 {
         n_minus_p: a,
         n_ep,
         n_g,
         p_g,
-        rank_344: rr.rank,
+        rank_344: theorem5_rank,
         shape_344: (a + b, n_g),
         sigma_344,
         cond_376: cl.cond_376,
@@ -985,47 +1150,132 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
         route: cl.route,
     };
 
-    // X_D (3.72).
-    let bd_zero = inp.b_d.iter().all(|&v| v == 0.0);
-    let (x_d, x_d_source) = match inp.x_d {
-        Some(user) => {
-            let user = symmetric("X_D", user)?;
-            let user_x12 = user.view((0, a), (a, b)).into_owned();
-            let mut xd_m = user.clone();
-            xd_m.view_mut((0, a), (a, b)).copy_from(&x12);
-            xd_m.view_mut((a, 0), (b, a)).copy_from(&x12.transpose());
-            let dx = norm2(&(&user_x12 - &x12));
-            if dx > 1e-12 * norm2(&x12).max(norm2(&user_x12)).max(f64::MIN_POSITIVE) {
-                notes.push(format!(
-                    "X_D12 = {} of the given X_D replaced by (3.53): {}",
-                    fmt_mat(&user_x12),
-                    fmt_mat(&x12)
-                ));
+    // M^T P_x B_cmd of (3.35)/(3.38): needed by S_g, and by the automatic scale of P_g.
+    let mx = match opts.formulas {
+        Formulas::Corrected => &mt * &p_x * inp.b_cmd,
+        Formulas::Printed => &mt * inp.n.transpose() * inp.x * inp.n * inp.b_cmd,
+    };
+    let mx_rep = numeric::rank_report(&mx, None).map_err(num("M^T P_x B_cmd"))?;
+    let mx_sigma = if a == 0 {
+        1.0
+    } else {
+        let smax = mx_rep.singular_values.get(0).copied().unwrap_or(0.0);
+        let smin = mx_rep
+            .singular_values
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min);
+        rel(smin, smax)
+    };
+    if mx_rep.rank < a {
+        return Err(OuterError::Lemma1 {
+            rows: a,
+            cols: n_ep,
+            rank: mx_rep.rank,
+            sigma: mx_sigma,
+            hint: if d.p == d.m {
+                ". The plant is square (p = m): X12 is empty, so M^T P_x B_cmd = M^T N^T X22 N \
+                 B_cmd = 0 (N_2 B_cmd = 0). On a square plant the outer loop needs every inner \
+                 state measured (n = p); measure more inner states, or add an input-free \
+                 measurement so that p > m"
+            } else {
+                ""
+            },
+        });
+    }
+    let mx_inv = match case {
+        OuterCase::I => numeric::inverse(&mx),
+        OuterCase::II => numeric::right_inverse(&mx),
+    }
+    .map_err(num("(M^T N^T X N B_cmd)^-1 of (3.35)/(3.38)"))?;
+    let cg_r = numeric::right_inverse(inp.c_g).map_err(num("C_g right inverse"))?;
+
+    // X_D (3.72) and P_g (3.50), or P_g directly.
+    let use_direct = deficient_344 || (inp.x_d.is_none() && bd_zero);
+    let (x_d, x_d_source, p_g) = if use_direct {
+        let dp = direct::direct_p_g(
+            &pi_a,
+            &pi_b,
+            &pi_c,
+            inp.a_g,
+            &balance,
+            rate_scale,
+            opts.strict_tol,
+        )?;
+        let mut p_g = dp.p_g.clone();
+        // The scale of P_g is free when (3.41) is homogeneous, and S_g grows with it: with B_d = 0
+        // S_g is linear in P_g, so it is chosen to give the outer-error feedback S_g C_g the size
+        // of the reference model's own feedback of the outer states, D_f2 of Kbar (3.17), which
+        // the forward-loop weights set in the spec's units; both measured in balanced units.
+        let mut scale_rule = "lambda_min(D P_g D) = 1".to_string();
+        if dp.homogeneous && bd_zero {
+            let (_, d_f2, _) = forward.blocks(&d);
+            let d_inv = Mat::from_diagonal(&balance.diagonal().map(|v| 1.0 / v));
+            let sg1 = -(&mx_inv * &mt * inp.b_g.transpose() * &p_g * &cg_r);
+            let (num_, den) = (norm2(&(&d_f2 * &d_inv)), norm2(&(&sg1 * inp.c_g * &d_inv)));
+            if num_ > 0.0 && den > 0.0 && (num_ / den).is_finite() {
+                p_g *= num_ / den;
+                scale_rule = format!(
+                    "||S_g C_g D^-1|| = ||D_f2 D^-1|| = {} (the forward loop's feedback of the \
+                     outer states)",
+                    fmt_num(num_)
+                );
             }
-            let min_eig = sym_min_max(&xd_m)?.0;
-            if min_eig <= 0.0 {
-                return Err(OuterError::XdNotPositiveDefinite {
-                    min_eig,
-                    user_x12: norm2(&user_x12),
-                    x12: norm2(&x12),
-                });
-            }
-            (xd_m, XdSource::Given { user_x12 })
         }
-        None if bd_zero => {
-            let r = xd::auto_xd_block_diagonal(a, b, c_blk, &p_bar22, cl.strictness, cl.hurwitz22)?;
-            (r.x_d, r.source)
-        }
-        None => {
-            let r = xd::auto_xd_sdp(
-                &pinv, &x12, a, b, c_blk, &p_bar22, &p_bar21, cl.f371, 1e-9, 200,
-            )?;
-            (r.x_d, r.source)
-        }
+        let source = XdSource::Direct {
+            balancing: balance.diagonal().iter().map(|v| 1.0 / v).collect(),
+            min_cond: dp.min_cond,
+            decay: dp.decay,
+            max_decay: dp.max_decay,
+            scale: scale_rule.clone(),
+            status: dp.status.clone(),
+        };
+        let decay = if pi_b.ncols() == 0 {
+            "(3.42) is empty (C_g has full column rank)".to_string()
+        } else {
+            format!(
+                "(3.42) with decay {} 1/s (half the largest it admits, {})",
+                fmt_num(dp.decay),
+                fmt_num(dp.max_decay)
+            )
+        };
+        notes.push(format!(
+            "P_g chosen directly: balanced by the outer states' magnitudes {:?} (reference-model \
+             response per unit command, in the spec's units), cond(D P_g D) = {} (the least \
+             found), {decay}, scale {scale_rule}",
+            balance
+                .diagonal()
+                .iter()
+                .map(|v| fmt_num(1.0 / v))
+                .collect::<Vec<_>>(),
+            fmt_num(dp.min_cond),
+        ));
+        let x_d = match &param {
+            Some(pr) => sym(&(&pr.p_mat * &p_g * pr.p_mat.transpose())),
+            None => Mat::zeros(0, 0),
+        };
+        (x_d, source, sym(&p_g))
+    } else {
+        let pr = param
+            .as_ref()
+            .expect("parametrised route when (3.44) has full rank");
+        let (x_d, src) = pr.choose_x_d(inp, a, b, c_blk, &cl, &mut notes)?;
+        let p_g = sym(&(&pr.pinv * &x_d * pr.pinv.transpose()));
+        (x_d, src, p_g)
+    };
+    let empty = || Mat::zeros(0, 0);
+    let (p_mat, p_bar, p_a, p_b, p_n) = match &param {
+        Some(pr) => (
+            pr.p_mat.clone(),
+            pr.p_bar.clone(),
+            pr.pl.p_a.clone(),
+            pr.pl.p_b.clone(),
+            pr.pl.p_n.clone(),
+        ),
+        None => (empty(), empty(), empty(), empty(), empty()),
     };
 
-    // P_g (3.50).
-    let p_g = sym(&(&pinv * &x_d * pinv.transpose()));
+    // P_g (3.50) is usable.
     let (pg_min, pg_max) = sym_min_max(&p_g)?;
     let p_g_cond = if pg_min > 0.0 {
         pg_max / pg_min
@@ -1129,6 +1379,9 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
             (q, t2)
         }
     };
+    if theorem5.route == Theorem5Route::Direct && vanishing.ncols() > 0 {
+        theorem5.strictness = Strictness::NonStrict;
+    }
     if vanishing.ncols() > 0 {
         notes.push(format!(
             "non-strict case (Remarks 12, 13, 16): (3.26) holds with equality on {} direction(s) \
@@ -1138,44 +1391,6 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
     }
 
     // S_g (3.35)/(3.38).
-    let mx = match opts.formulas {
-        Formulas::Corrected => &mt * &p_x * inp.b_cmd,
-        Formulas::Printed => &mt * inp.n.transpose() * inp.x * inp.n * inp.b_cmd,
-    };
-    let mx_rep = numeric::rank_report(&mx, None).map_err(num("M^T P_x B_cmd"))?;
-    let mx_sigma = if a == 0 {
-        1.0
-    } else {
-        let smax = mx_rep.singular_values.get(0).copied().unwrap_or(0.0);
-        let smin = mx_rep
-            .singular_values
-            .iter()
-            .copied()
-            .fold(f64::INFINITY, f64::min);
-        rel(smin, smax)
-    };
-    if mx_rep.rank < a {
-        return Err(OuterError::Lemma1 {
-            rows: a,
-            cols: n_ep,
-            rank: mx_rep.rank,
-            sigma: mx_sigma,
-            hint: if d.p == d.m {
-                ". The plant is square (p = m): X12 is empty, so M^T P_x B_cmd = M^T N^T X22 N \
-                 B_cmd = 0 (N_2 B_cmd = 0). On a square plant the outer loop needs every inner \
-                 state measured (n = p); measure more inner states, or add an input-free \
-                 measurement so that p > m"
-            } else {
-                ""
-            },
-        });
-    }
-    let mx_inv = match case {
-        OuterCase::I => numeric::inverse(&mx),
-        OuterCase::II => numeric::right_inverse(&mx),
-    }
-    .map_err(num("(M^T N^T X N B_cmd)^-1 of (3.35)/(3.38)"))?;
-    let cg_r = numeric::right_inverse(inp.c_g).map_err(num("C_g right inverse"))?;
     let inner_term = match opts.formulas {
         Formulas::Corrected => inp.b_g.transpose() * &p_g + &p_x * inp.b_d,
         Formulas::Printed => inp.b_g.transpose() * &p_g + inp.b_d,
@@ -1251,17 +1466,32 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
             a as f64 - n_g as f64,
             "<",
             0.0,
-            true,
-        ),
+            !deficient_344,
+        )
+        .with_note(if appendix_c {
+            "Appendix C: P_g from (3.41)-(3.42) directly, certified by the checks below"
+        } else {
+            ""
+        }),
         Check::new(
             "rank (3.44): relative smallest singular value of [Pi_A; Pi_B^T]",
             "(3.44)",
             sigma_344,
             ">",
             1e-12,
-            true,
+            !deficient_344,
         )
-        .with_note(format!("rank {} of {}x{}", rr.rank, a + b, n_g)),
+        .with_note(if deficient_344 {
+            format!(
+                "rank {} of {}x{}: needed only by the parametrisation (3.48); P_g from \
+                 (3.41)-(3.42) directly",
+                rr.rank,
+                a + b,
+                n_g
+            )
+        } else {
+            format!("rank {} of {}x{}", rr.rank, a + b, n_g)
+        }),
     ];
     let t1 = inp.b_g.transpose() * &p_g;
     let t2 = inp.c.transpose() * l_y.transpose() * &p_g;
@@ -1433,32 +1663,35 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
         0.0,
         false,
     ));
-    checks.push(
-        Check::new(
-            "Theorem 5 (3.76): spectral abscissa of Pbar_22",
-            "(3.76)",
-            cl.cond_376,
-            match cl.route {
-                Theorem5Route::StablePbar22 | Theorem5Route::Vacuous => "<",
-                _ => "<=",
-            },
-            match cl.route {
-                Theorem5Route::StablePbar22 | Theorem5Route::Vacuous => 0.0,
-                _ => cl.tol_376,
-            },
-            cl.route != Theorem5Route::CrossTerm381,
-        )
-        .with_note(match cl.route {
-            Theorem5Route::Vacuous => "C_g has full column rank: (3.42) is empty".to_string(),
-            Theorem5Route::StablePbar22 => "Case i: Pbar_22 Hurwitz, strict".to_string(),
-            Theorem5Route::CrossTerm381 => {
-                "Case ii: Pbar_22 not Hurwitz, so (3.81) decides (informative)".to_string()
-            }
-            Theorem5Route::NonStrict => {
-                "non-strict (Remarks 12, 13): e_gy -> 0 only (Remark 16)".to_string()
-            }
-        }),
-    );
+    if cl.route != Theorem5Route::Direct {
+        checks.push(
+            Check::new(
+                "Theorem 5 (3.76): spectral abscissa of Pbar_22",
+                "(3.76)",
+                cl.cond_376,
+                match cl.route {
+                    Theorem5Route::StablePbar22 | Theorem5Route::Vacuous => "<",
+                    _ => "<=",
+                },
+                match cl.route {
+                    Theorem5Route::StablePbar22 | Theorem5Route::Vacuous => 0.0,
+                    _ => cl.tol_376,
+                },
+                cl.route != Theorem5Route::CrossTerm381,
+            )
+            .with_note(match cl.route {
+                Theorem5Route::Vacuous => "C_g has full column rank: (3.42) is empty".to_string(),
+                Theorem5Route::StablePbar22 => "Case i: Pbar_22 Hurwitz, strict".to_string(),
+                Theorem5Route::CrossTerm381 => {
+                    "Case ii: Pbar_22 not Hurwitz, so (3.81) decides (informative)".to_string()
+                }
+                Theorem5Route::NonStrict => {
+                    "non-strict (Remarks 12, 13): e_gy -> 0 only (Remark 16)".to_string()
+                }
+                Theorem5Route::Direct => String::new(),
+            }),
+        );
+    }
     match cl.route {
         Theorem5Route::CrossTerm381 => checks.push(
             Check::new(
@@ -1527,9 +1760,9 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
         pi_a,
         pi_b,
         pi_c,
-        p_a: pl.p_a,
-        p_b: pl.p_b,
-        p_n: pl.p_n,
+        p_a,
+        p_b,
+        p_n,
         p_lambda_given: inp.p_lambda.is_some(),
         p: p_mat,
         p_bar,

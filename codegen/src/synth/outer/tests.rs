@@ -457,8 +457,10 @@ fn case_iii_is_rejected_by_name() {
     assert!(e.to_string().contains("Case III"));
 }
 
+/// With a given X_D the parametrisation of Sec. 3.2 is needed, and Appendix C's case has none;
+/// with `X_D = auto` P_g is solved for directly (tests/synth_general.rs).
 #[test]
-fn appendix_c_case_is_rejected_by_name() {
+fn appendix_c_case_with_a_given_x_d_is_rejected_by_name() {
     // The pendulum with a single outer state: n - p = 1 >= n_g = 1.
     let pl = fixture::augment(
         &m(2, 2, &[-2.0, -1.0, -1.0, -1.0]),
@@ -471,7 +473,11 @@ fn appendix_c_case_is_rejected_by_name() {
         &m(1, 1, &[1.0]),
         &m(1, 1, &[1.0]),
     );
-    let e = design_outer(&Dummy::new(pl).input()).unwrap_err();
+    let dm = Dummy::new(pl);
+    let x_d = Mat::identity(1, 1);
+    let mut inp = dm.input();
+    inp.x_d = Some(&x_d);
+    let e = design_outer(&inp).unwrap_err();
     assert_eq!(
         e,
         OuterError::AppendixC {
@@ -482,6 +488,8 @@ fn appendix_c_case_is_rejected_by_name() {
     assert!(e.to_string().contains("Appendix C"));
 }
 
+/// A given X_D needs P (3.48), which needs (3.44) at full rank. (With `X_D = auto` the same
+/// plant fails (3.41) with P_g > 0 instead: tests/synth_general.rs.)
 #[test]
 fn outer_measurements_that_only_integrate_inner_ones_fail_the_rank_condition() {
     // Pendulum with x_g = [theta, x] measured through x only: Pi_A = M^T B_g^T = [1 0] (theta
@@ -497,7 +505,11 @@ fn outer_measurements_that_only_integrate_inner_ones_fail_the_rank_condition() {
         &m(1, 2, &[0.0, 1.0]),
         &m(1, 2, &[0.0, 1.0]),
     );
-    match design_outer(&Dummy::new(pl).input()) {
+    let dm = Dummy::new(pl);
+    let x_d = Mat::identity(2, 2);
+    let mut inp = dm.input();
+    inp.x_d = Some(&x_d);
+    match design_outer(&inp) {
         Err(OuterError::RankCondition344 {
             rows, cols, rank, ..
         }) => {

@@ -26,14 +26,14 @@
 //! - the non-strict case: `<= 0` when the left side depends on `X22`, nothing when it is
 //!   identically zero (pendulum: `A_g = 0`).
 //!
-//! With `B_d = 0` (`X12 = 0`) the choice above ignores the units of the states (THESIS-NOTES A),
-//! so there `X_D = blockdiag(I, X22, I)` with `X22` from the Lyapunov equation of (3.71) with
-//! right-hand side `-I` in Case i and `X22 = I` otherwise; a user's `X_D` is always kept.
+//! With `B_d = 0` (`X12 = 0`) nothing anchors the scale or the units of `P_g` here (THESIS-NOTES
+//! A), so `X_D = auto` there takes the direct route of `direct.rs` instead (balanced by the outer
+//! states' magnitudes, scaled by the forward loop's gains); a user's `X_D` is always kept.
 
 use nalgebra::{Complex, DMatrix, SymmetricEigen};
 
 use super::sdp::{self, MatrixIneq, Sdp};
-use super::{num, OuterError, Strictness};
+use super::{num, OuterError};
 use crate::numeric;
 
 type Mat = DMatrix<f64>;
@@ -185,8 +185,20 @@ pub enum XdSource {
         status: String,
         iterations: u32,
     },
-    /// `blockdiag(I, X22, I)` (`B_d = 0`).
-    AutoBlockDiagonal { x22_from_lyapunov: bool },
+    /// No `X_D`: `P_g` solved from (3.41)-(3.42) directly (direct.rs), when (3.44) is rank
+    /// deficient or, with `B_d = 0`, for `X_D = auto`.
+    Direct {
+        /// The magnitudes the outer states were balanced by (D^-1).
+        balancing: Vec<f64>,
+        /// cond(D P_g D) before scaling.
+        min_cond: f64,
+        /// Decay imposed on (3.42), and the largest it admits (1/s).
+        decay: f64,
+        max_decay: f64,
+        /// How the scale of P_g was set.
+        scale: String,
+        status: String,
+    },
 }
 
 /// What the (3.71) constraint of the SDP is.
@@ -428,36 +440,6 @@ pub(super) fn auto_xd_sdp(
             lower_bound: s0,
         }),
     }
-}
-
-/// `X_D = blockdiag(I, X22, I)` for `B_d = 0`, `X22` from `Pbar_22 X22 + X22 Pbar_22^T = -I` when
-/// `Pbar_22` is Hurwitz (Case i of Sec. 3.2.4; `X12 = 0`), `X22 = I` otherwise.
-pub(super) fn auto_xd_block_diagonal(
-    a: usize,
-    b: usize,
-    c: usize,
-    p_bar22: &Mat,
-    strictness: Strictness,
-    hurwitz22: bool,
-) -> Result<AutoXd, OuterError> {
-    let (x22, from) = if b > 0 && hurwitz22 && strictness == Strictness::Strict {
-        let s = numeric::lyapunov_dual(p_bar22, &Mat::identity(b, b))
-            .map_err(num("X_D22 from the Lyapunov equation (3.71)"))?;
-        (sym(&s.p), true)
-    } else {
-        (Mat::identity(b, b), false)
-    };
-    Ok(AutoXd {
-        x_d: assemble_xd(
-            &Mat::identity(a, a),
-            &Mat::zeros(a, b),
-            &x22,
-            &Mat::identity(c, c),
-        ),
-        source: XdSource::AutoBlockDiagonal {
-            x22_from_lyapunov: from,
-        },
-    })
 }
 
 /// Spectral abscissa and eigenvalues (`-inf` and none for an empty matrix).
