@@ -64,11 +64,11 @@ subsystem cart {
 
 # Fig. 2-5: inner loop tracks a piecewise-constant cart-velocity command; uncertainty (c = 0 and 65 %
 # force) on at 10 s, adaptation on at 30 s.
-# Fig. 2-5 is flown on the inner-loop design model (2.1), i.e. (1.6) without B_gd x_g
-# (`model = uncoupled`). The thesis flew it with the coupling, where its nominal oscillations are
-# damped; with our certified design the coupled loop with only the cart-velocity loop closed has
-# an eigenvalue at +2.67 (the pendulum falls: `hac synth` warns, scenario `inner_coupled` shows it).
-# The printed L (which would be needed to retry the thesis's run) is not given.
+# Fig. 2-5 is flown here on the inner-loop design model (2.1), i.e. (1.6) without B_gd x_g
+# (`model = uncoupled`): with this consistent B_gd the coupled loop with only the cart-velocity
+# loop closed has an eigenvalue at +2.67 (the pendulum falls: `hac synth` warns, scenario
+# `inner_coupled` shows it). The thesis flew its printed B_gd (96.04), with which the same design
+# is stable on the coupled plant and the figure reproduces: specs/pendulum-as-printed.spec.
 scenario inner "Fig. 2-5: cart-velocity tracking, uncertainty at 10 s, adaptation at 30 s" {
   duration = 50 s
   model = uncoupled

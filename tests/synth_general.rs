@@ -235,6 +235,9 @@ fn every_printed_tolerance_is_a_usable_number() {
         })
         .collect();
     specs.push(("heat exchanger".into(), compile(HEAT_EXCHANGER)));
+    specs.push(("lateral".into(), compile(LATERAL_ALL_OUTER_MEASURED)));
+    specs.push(("path".into(), compile(&path_plant(false))));
+    specs.push(("remark6".into(), compile(&with_remark6("pendulum", "on"))));
     let mut seen = 0;
     for (name, spec) in &specs {
         let design = synth::synthesize(spec).unwrap_or_else(|e| panic!("{name}: {e:?}"));
@@ -416,6 +419,11 @@ fn every_documented_design_knob_changes_the_design() {
             "inner.objective",
             "      objective = min_norm\n      Gamma",
             "      objective = min_spectral_norm\n      Gamma".into(),
+        ),
+        (
+            "inner.remark6",
+            "      objective = min_norm\n      Gamma",
+            "      objective = min_norm\n      remark6 = 0.3\n      Gamma".into(),
         ),
         ("inner.Gamma", "Gamma = 1e4", "Gamma = 2e4".into()),
         (
@@ -696,4 +704,111 @@ fn automatic_p_g_does_not_depend_on_the_units_of_the_outer_states() {
         sm[(0, 0)].abs() < 10.0 * d_f2.abs().max(),
         "S_g {sm} out of proportion to D_f2 {d_f2}"
     );
+}
+
+// ------------------------------------------------------------------ Remark 6 as a knob (item 7)
+
+fn with_remark6(spec: &str, value: &str) -> String {
+    let src = std::fs::read_to_string(format!("{}/specs/{spec}.spec", env!("CARGO_MANIFEST_DIR")))
+        .unwrap();
+    let out = src.replacen(
+        "      objective = min_norm\n      Gamma",
+        &format!("      objective = min_norm\n      remark6 = {value}\n      Gamma"),
+        1,
+    );
+    assert_ne!(out, src, "{spec}.spec changed its inner block");
+    out
+}
+
+fn remark6_check(d: &synth::SubsystemDesign) -> &synth::Check {
+    d.certificate
+        .checks
+        .iter()
+        .find(|c| c.source == "Remark 6" && c.name.contains("Hurwitz"))
+        .expect("Remark 6 is checked")
+}
+
+/// The pendulum's minimum-norm L violates Remark 6 (+0.51, THESIS-NOTES B); `remark6 = on`
+/// imposes it on the LMI, and the certificate then holds it as a hard condition.
+#[test]
+fn remark6_on_enforces_it_where_min_norm_violates_it() {
+    let base = hac::dsl::load(format!(
+        "{}/specs/pendulum.spec",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap();
+    let d0 = synth::synthesize_subsystem(&base.subsystems[0]).unwrap();
+    let c0 = remark6_check(&d0);
+    assert!(!c0.holds && !c0.hard && c0.value > 0.5, "{c0:?}");
+    let spec = compile(&with_remark6("pendulum", "on"));
+    let d = synth::synthesize_subsystem(&spec.subsystems[0]).unwrap();
+    assert!(d.certificate.holds(), "{:?}", d.certificate.failed_hard());
+    let c = remark6_check(&d);
+    assert!(c.holds && c.hard && c.value < 0.0, "{c:?}");
+    // A decay rate is honoured as a margin: the abscissa is below -rate.
+    let spec = compile(&with_remark6("pendulum", "0.1"));
+    let d = synth::synthesize_subsystem(&spec.subsystems[0]).unwrap();
+    let c = remark6_check(&d);
+    assert!(c.holds && c.value < -0.1, "{c:?}");
+}
+
+/// A decay the LMI cannot give is a failure that says what to change.
+#[test]
+fn remark6_that_cannot_hold_is_a_named_failure() {
+    let spec = compile(&with_remark6("pendulum", "1000"));
+    let e = synth::synthesize_subsystem(&spec.subsystems[0]).expect_err("cannot hold");
+    let msg = e.to_string();
+    assert!(msg.contains("Remark 6 cannot be enforced"), "{msg}");
+    assert!(msg.contains("remark6 = off"), "{msg}");
+}
+
+/// Seeded random admissible plants (stable, minimum-phase, one input, one regulated output, the
+/// last state unmeasured): with the minimum-norm L some violate Remark 6; with `remark6 = on`
+/// every one that certifies satisfies it, and every one that does not is refused naming it.
+#[test]
+fn remark6_on_random_admissible_plants() {
+    let mut seed: u64 = 0x9e37_79b9_7f4a_7c15;
+    let mut next = || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    let (mut tried, mut violated, mut enforced, mut refused) = (0, 0, 0, 0);
+    while tried < 40 {
+        let a: Vec<f64> = (0..9).map(|_| next() * 3.0).collect();
+        let b: Vec<f64> = (0..3).map(|_| next()).collect();
+        let body = format!(
+            "  states inner [x1, x2, x3]  inputs [u]\n  A_p = [{}, {}, {}; {}, {}, {}; {}, {}, {}]\n  B_p = [{}; {}; {}]\n  measure x1, x2  regulate x1",
+            a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8], b[0], b[1], b[2]
+        );
+        let plain = inner_only(&body, "[1]", "diag(1, 1, 1, 10)");
+        let spec = compile(&plain);
+        let Ok(d) = synth::synthesize_subsystem(&spec.subsystems[0]) else {
+            continue; // not admissible (an assumption fails): not a sample
+        };
+        tried += 1;
+        if !remark6_check(&d).holds {
+            violated += 1;
+        }
+        let forced = plain.replacen("Gamma = 1", "remark6 = on  Gamma = 1", 1);
+        match synth::synthesize_subsystem(&compile(&forced).subsystems[0]) {
+            Ok(d) => {
+                let c = remark6_check(&d);
+                assert!(c.holds && c.hard, "{forced}\n{c:?}");
+                enforced += 1;
+            }
+            Err(e) => {
+                assert!(e.to_string().contains("Remark 6"), "{forced}\n{e}");
+                refused += 1;
+            }
+        }
+    }
+    eprintln!(
+        "remark6: {tried} admissible plants, {violated} violate it with min-norm L; enforced on {enforced}, refused on {refused}"
+    );
+    // Measured: 7 of 40 violate it with the minimum-norm L; all 40 certify with it enforced
+    // (the 7 through the joint SDP of synth::remark6).
+    assert!(violated > 0, "the sample never exercises Remark 6");
+    assert_eq!(enforced, tried, "refused on {refused} of {tried}");
 }

@@ -167,6 +167,41 @@ impl<'s> Lowerer<'s> {
         }
     }
 
+    /// `remark6 = off | on | RATE` (a decay rate in 1/s, >= 0).
+    fn remark6(&mut self, s: &Setting) -> Option<Remark6> {
+        if let Value::Expr(Expr {
+            kind: ExprKind::Name(n),
+            ..
+        }) = &s.value
+        {
+            if n == "off" || n == "on" {
+                return Some(if n == "on" {
+                    Remark6::Enforce { decay: 0.0 }
+                } else {
+                    Remark6::Report
+                });
+            }
+            // A misspelt word (`offf`) rather than a rate named by a param.
+            if suggest(n, ["off", "on"]).is_some() {
+                return self.word(s, &["off", "on"]).map(|_| Remark6::Report);
+            }
+        }
+        let x = self.expr_of(s)?;
+        let v = self.scalar_of(x, "`remark6` (a decay rate)", Some(Dim::FREQUENCY))?;
+        if !(v.is_finite() && v >= 0.0) {
+            self.push(
+                e(
+                    "hac::domain",
+                    x.span,
+                    format!("`remark6` must be `off`, `on` or a decay rate >= 0 in 1/s, found {v}"),
+                )
+                .label("not a decay rate"),
+            );
+            return None;
+        }
+        Some(Remark6::Enforce { decay: v })
+    }
+
     fn scalar_of(&mut self, x: &Expr, what: &str, want: Option<Dim>) -> Option<f64> {
         let v = self.eval(x)?;
         if !v.is_scalar() {
@@ -1242,6 +1277,7 @@ impl<'s> Lowerer<'s> {
                     r: DMatrix::zeros(0, 0),
                     x: XChoice::Auto,
                     objective: Objective::MinNorm,
+                    remark6: Remark6::Report,
                     gamma: DMatrix::zeros(0, 0),
                 },
                 outer: None,
@@ -1502,11 +1538,22 @@ impl<'s> Lowerer<'s> {
             Some(b) => {
                 let gs = self.keyed(
                     &b.settings,
-                    &["Q", "R", "X", "X11", "X12", "X22", "objective", "Gamma"],
+                    &[
+                        "Q",
+                        "R",
+                        "X",
+                        "X11",
+                        "X12",
+                        "X22",
+                        "objective",
+                        "remark6",
+                        "Gamma",
+                    ],
                     "the `inner` design block",
                 );
                 let (mut q, mut r, mut gamma, mut objective) =
                     (None, None, None, Some(Objective::MinNorm));
+                let mut remark6 = Some(Remark6::Report);
                 let (mut x, mut x11, mut x12, mut x22): (
                     Option<XChoice>,
                     Option<Mat>,
@@ -1530,6 +1577,7 @@ impl<'s> Lowerer<'s> {
                                 .word(g.setting, Objective::WORDS)
                                 .map(Objective::from_word)
                         }
+                        "remark6" => remark6 = self.remark6(g.setting),
                         "X" | "X22" if matches!(g.setting.value, Value::Auto(_)) => {
                             if g.key == "X" {
                                 x = Some(XChoice::Auto)
@@ -1637,14 +1685,15 @@ impl<'s> Lowerer<'s> {
                         );
                     }
                 }
-                if let (Some(q), Some(r), Some(x), Some(gamma), Some(objective)) =
-                    (q, r, x, gamma, objective)
+                if let (Some(q), Some(r), Some(x), Some(gamma), Some(objective), Some(remark6)) =
+                    (q, r, x, gamma, objective, remark6)
                 {
                     inner = Some(InnerDesign {
                         q,
                         r,
                         x,
                         objective,
+                        remark6,
                         gamma,
                     });
                 }

@@ -205,12 +205,23 @@ pub enum XChoice {
     },
 }
 
+/// Remark 6 (`A + L C + B K_x^T` Hurwitz), which the thesis recommends but does not require.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Remark6 {
+    /// `remark6 = off` (the default): checked and reported, not imposed.
+    Report,
+    /// `remark6 = on` (decay 0) or `remark6 = RATE`: imposed on the LMI (2.20) with the decay
+    /// rate `RATE` (1/s), `He(P_x (A + L C + B K_x^T)) + 2 RATE P_x < 0`.
+    Enforce { decay: f64 },
+}
+
 #[derive(Debug, Clone)]
 pub struct InnerDesign {
     pub q: Mat,
     pub r: Mat,
     pub x: XChoice,
     pub objective: Objective,
+    pub remark6: Remark6,
     /// n x n.
     pub gamma: Mat,
 }

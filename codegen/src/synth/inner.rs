@@ -4,7 +4,7 @@
 
 use nalgebra::DMatrix;
 
-use hac_dsl::spec::{Choice, Subsystem, XChoice};
+use hac_dsl::spec::{Choice, Remark6, Subsystem, XChoice};
 
 use crate::numeric::{self, NumericError};
 use crate::numeric::{spectral_norm as norm2, symmetric_part as sym};
@@ -12,6 +12,7 @@ use crate::synth::assumptions::Augmented;
 use crate::synth::error::{fmt_num, SynthError};
 use crate::synth::lmi::{self, CrmLmi, LmiOptions};
 use crate::synth::max_eig;
+use crate::synth::remark6;
 
 type Mat = DMatrix<f64>;
 
@@ -95,6 +96,8 @@ pub struct InnerDesign {
     pub lmi: lmi::CrmGain,
     /// Adaptation gain, n x n.
     pub gamma: Mat,
+    /// How Remark 6 was met when the spec enforces it.
+    pub remark6_note: Option<String>,
     pub steps: InnerSteps,
 }
 
@@ -300,23 +303,79 @@ pub fn design(sub: &Subsystem, aug: &Augmented) -> Result<InnerDesign, SynthErro
     let scb_inv_t = numeric::inverse(&scb.transpose()).map_err(cx.num("(S_1 C B)^-T in (2.24)"))?;
     let p_x = sym(&(cs.transpose() * scb_inv_t * &cs + nmat.transpose() * &x * &nmat));
 
-    // Step 10: L from the LMI (2.20) with the Q_x the design certifies.
+    // Step 10: L from the LMI (2.20) with the Q_x the design certifies. With `remark6 = on` the
+    // minimum-norm L is kept when it satisfies Remark 6 already; otherwise (2.20) is solved again
+    // with Remark 6 folded into its Q (`remark6_bound`).
     let q_used = &q_x * q_x_scale;
-    let problem = CrmLmi {
-        a,
-        c,
-        p: &p_x,
-        q: &q_used,
-    };
-    let gain =
+    let solve = |q: &Mat, step: &'static str| {
+        let problem = CrmLmi { a, c, p: &p_x, q };
         solve_with_achievable_margin(&problem, lmi_objective(kn.objective)).map_err(|source| {
             SynthError::Lmi {
                 subsystem: sub.name.clone(),
                 span: sub.name_span,
-                step: "CRM gain L from the LMI (2.20)",
+                step,
                 source: Box::new(source),
             }
-        })?;
+        })
+    };
+    let mut gain = solve(&q_used, "CRM gain L from the LMI (2.20)")?;
+    let mut remark6_note = None;
+    if let Remark6::Enforce { decay } = kn.remark6 {
+        let r6 = a + &gain.l * c + b * lq.k_x.transpose();
+        let held = numeric::spectral_abscissa(&r6).map_err(cx.num("Remark 6 eigenvalues"))?;
+        if held < -decay {
+            remark6_note = Some(format!(
+                "Remark 6 holds for the L of the LMI (2.20) alone (spectral abscissa {})",
+                fmt_num(held)
+            ));
+        } else {
+            let q6 = &q_used + remark6_bound(&p_x, &q_used, b, &lq.k_x, decay);
+            let folded = solve(&q6, "Remark 6 folded into (2.20)");
+            let (g, route) = match folded {
+                Ok(g) => (
+                    g,
+                    "(2.20) solved again with Q_x + [He(P_x B K_x^T) + 2 decay P_x - Q_x]_+",
+                ),
+                Err(_) => {
+                    let g = remark6::solve_joint(a, b, c, &lq.k_x, &p_x, &q_used, decay).map_err(
+                        |f| {
+                            cx.knob(format!(
+                                "Remark 6 cannot be enforced (remark6 = {}): no L satisfies both \
+                                 He(P_x (A + L C)) + Q_x < 0 (2.20) and He(P_x (A + L C + B \
+                                 K_x^T)) + 2 decay P_x < 0 with this P_x (the SDP reports {}{}); \
+                                 the L of (2.20) alone has spectral abscissa {} of A + L C + B \
+                                 K_x^T. Lower the decay rate, give (2.43) more room (a larger X22 \
+                                 or a smaller Psi_max), change the LQR weights, or set \
+                                 remark6 = off",
+                                if decay == 0.0 {
+                                    "on".to_string()
+                                } else {
+                                    format!("{decay} 1/s")
+                                },
+                                f.status,
+                                f.max_eigs.map_or(String::new(), |(m1, m2)| format!(
+                                    ", max eigenvalues {} and {}",
+                                    fmt_num(m1),
+                                    fmt_num(m2)
+                                )),
+                                fmt_num(held)
+                            ))
+                        },
+                    )?;
+                    (
+                        g,
+                        "one SDP with both inequalities (minimum spectral norm of L)",
+                    )
+                }
+            };
+            gain = g;
+            remark6_note = Some(format!(
+                "Remark 6 enforced: the L of the LMI (2.20) alone had spectral abscissa {} of A + \
+                 L C + B K_x^T; {route}",
+                fmt_num(held)
+            ));
+        }
+    }
 
     Ok(InnerDesign {
         k_x: lq.k_x.clone(),
@@ -334,6 +393,7 @@ pub fn design(sub: &Subsystem, aug: &Augmented) -> Result<InnerDesign, SynthErro
         l: gain.l.clone(),
         lmi: gain,
         gamma: kn.gamma.clone(),
+        remark6_note,
         steps: InnerSteps {
             s1,
             b_perp_t,
@@ -356,6 +416,26 @@ pub fn design(sub: &Subsystem, aug: &Augmented) -> Result<InnerDesign, SynthErro
             qbar_x,
         },
     })
+}
+
+/// Remark 6 as a bound on the LMI's Q: with `S = He(P_x B K_x^T) + 2 decay P_x`, the LMI (2.20)
+/// solved with `Q_x + (S - Q_x)_+` (`(.)_+` the positive semidefinite part) in place of `Q_x`
+/// implies both (2.20) (the added term is `>= 0`) and `He(P_x (A + L C + B K_x^T)) + 2 decay P_x
+/// < 0` (as `Q_x + (S - Q_x)_+ >= S`): the same solver and verification give an `L` that
+/// satisfies Remark 6 with the decay rate, with `V = e^T P_x e` as its Lyapunov function.
+/// Sufficient, not necessary: where this is infeasible some `L` may still satisfy both with
+/// another Lyapunov matrix. Returns the added term `(S - Q_x)_+`.
+pub fn remark6_bound(p_x: &Mat, q_x: &Mat, b: &Mat, k_x: &Mat, decay: f64) -> Mat {
+    let s = sym(&(p_x * b * k_x.transpose() * 2.0)) + p_x * (2.0 * decay) - q_x;
+    let n = s.nrows();
+    match nalgebra::SymmetricEigen::try_new(sym(&s), f64::EPSILON, 1000 + 100 * n) {
+        Some(e) => {
+            let d = Mat::from_diagonal(&e.eigenvalues.map(|l| l.max(0.0)));
+            sym(&(&e.eigenvectors * d * e.eigenvectors.transpose()))
+        }
+        // Never for a finite symmetric matrix; the spectral-norm bound is then a safe S_+.
+        None => Mat::identity(n, n) * norm2(&s),
+    }
 }
 
 /// The LMI's default decay margin is relative to the whole problem's scale; when X sits close to

@@ -13,6 +13,7 @@ pub mod limiter;
 pub mod lmi;
 pub mod margins;
 pub mod outer;
+pub mod remark6;
 
 use nalgebra::{Complex, DMatrix};
 
@@ -396,14 +397,31 @@ pub fn certify_inner(sub: &Subsystem, pl: &Augmented, d: &InnerDesign) -> (Certi
         true,
     );
     let r6 = eigs(&(&acl + b * d.k_x.transpose()));
-    c.less(
-        "A + L C + B K_x^T Hurwitz (spectral abscissa)",
-        "Remark 6",
-        abscissa(&r6),
-        0.0,
-        false,
-    );
-    c.note("recommended, not required; may conflict with the coupled loop (THESIS-NOTES B)");
+    match sub.design.inner.remark6 {
+        hac_dsl::spec::Remark6::Report => {
+            c.less(
+                "A + L C + B K_x^T Hurwitz (spectral abscissa)",
+                "Remark 6",
+                abscissa(&r6),
+                0.0,
+                false,
+            );
+            c.note("recommended, not required (remark6 = on enforces it); may conflict with the coupled loop (THESIS-NOTES B)");
+        }
+        hac_dsl::spec::Remark6::Enforce { decay } => {
+            c.less(
+                "A + L C + B K_x^T Hurwitz with the requested decay (spectral abscissa)",
+                "Remark 6",
+                abscissa(&r6),
+                if decay == 0.0 { 0.0 } else { -decay },
+                true,
+            );
+            c.note(format!(
+                "enforced by the spec (remark6): decay rate {decay} 1/s. {}",
+                d.remark6_note.as_deref().unwrap_or("")
+            ));
+        }
+    }
     let coupled = pl.outer.as_ref().map(|o| {
         let ng = o.a_g.nrows();
         let mut m = Mat::zeros(2 * n + ng, 2 * n + ng);

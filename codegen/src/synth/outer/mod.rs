@@ -76,7 +76,7 @@
 //! coordinates and its eigenvalues taken directly.
 
 mod direct;
-mod sdp;
+pub(crate) mod sdp;
 mod xd;
 
 #[cfg(test)]
