@@ -1129,16 +1129,16 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
             inp, &pi_a, &pi_b, &pi_c, &stack, a, b, c_blk, rate_scale, opts,
         )?)
     };
-    let (cl, theorem5_rank) = match &param {
-        Some(pr) => (pr.cl.clone(), rr.rank),
-        None => (Classified::direct(rate_scale * opts.strict_tol), rr.rank),
+    let cl = match &param {
+        Some(pr) => pr.cl.clone(),
+        None => Classified::direct(rate_scale * opts.strict_tol),
     };
     let mut theorem5 = Theorem5 {
         n_minus_p: a,
         n_ep,
         n_g,
         p_g,
-        rank_344: theorem5_rank,
+        rank_344: rr.rank,
         shape_344: (a + b, n_g),
         sigma_344,
         cond_376: cl.cond_376,
@@ -1202,6 +1202,13 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
             rate_scale,
             opts.strict_tol,
         )?;
+        if inp.p_lambda.is_some() {
+            notes.push(
+                "P_Lambda has no effect on this design: P_g is chosen directly, not through P \
+                 (3.48) and X_D"
+                    .to_string(),
+            );
+        }
         let mut p_g = dp.p_g.clone();
         // The scale of P_g is free when (3.41) is homogeneous, and S_g grows with it: with B_d = 0
         // S_g is linear in P_g, so it is chosen to give the outer-error feedback S_g C_g the size
