@@ -1,58 +1,17 @@
 //! Matrix exponential and zero-order-hold discretisation.
 //!
 //! The reference models here carry gains near 5e4 (thesis Appendix A), so the controller is
-//! discretised exactly once at synthesis time and the generated and generic code share the
-//! result. The exponential is our own Padé scaling-and-squaring (Higham 2005, degrees
-//! 3/5/7/9/13 with his theta_m bounds) rather than nalgebra's `exp()`: nalgebra's port forms
-//! `A^2` before scaling (overflow for large norms) and unwraps its LU solve, and this module must
-//! return errors, not panic. Its accuracy is compared with nalgebra's and with closed forms below.
+//! discretised exactly once and the generated and generic code share the result. The exponential
+//! is the runtime's (`hac_runtime::controller::expm`, Padé(13) scaling and squaring after Higham
+//! 2005), not a second copy: this module adds the validation and the typed errors synthesis
+//! needs. nalgebra's `exp()` is not used: it forms `A^2` before scaling (overflow for large
+//! norms) and unwraps its LU solve. Its accuracy is compared with nalgebra's and with closed
+//! forms below.
 
 use nalgebra::DMatrix;
 
 use super::error::{NumResult, NumericError};
 use super::validate;
-
-const THETA: [(usize, f64); 4] = [
-    (3, 1.495_585_217_958_292e-2),
-    (5, 2.539_398_330_063_23e-1),
-    (7, 9.504_178_996_162_932e-1),
-    (9, 2.097_847_961_257_068e0),
-];
-const THETA_13: f64 = 5.371_920_351_148_152e0;
-
-const B3: [f64; 4] = [120.0, 60.0, 12.0, 1.0];
-const B5: [f64; 6] = [30240.0, 15120.0, 3360.0, 420.0, 30.0, 1.0];
-const B7: [f64; 8] = [
-    17297280.0, 8648640.0, 1995840.0, 277200.0, 25200.0, 1512.0, 56.0, 1.0,
-];
-const B9: [f64; 10] = [
-    17643225600.0,
-    8821612800.0,
-    2075673600.0,
-    302702400.0,
-    30270240.0,
-    2162160.0,
-    110880.0,
-    3960.0,
-    90.0,
-    1.0,
-];
-const B13: [f64; 14] = [
-    64764752532480000.0,
-    32382376266240000.0,
-    7771770303897600.0,
-    1187353796428800.0,
-    129060195264000.0,
-    10559470521600.0,
-    670442572800.0,
-    33522128640.0,
-    1323241920.0,
-    40840800.0,
-    960960.0,
-    16380.0,
-    182.0,
-    1.0,
-];
 
 fn one_norm(m: &DMatrix<f64>) -> f64 {
     m.column_iter()
@@ -60,50 +19,10 @@ fn one_norm(m: &DMatrix<f64>) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// `r_m(A) = (V - U)^{-1} (V + U)` for the low degrees: `U` odd part, `V` even part.
-fn pade_low(a: &DMatrix<f64>, b: &[f64]) -> (DMatrix<f64>, DMatrix<f64>) {
-    let n = a.nrows();
-    let a2 = a * a;
-    let mut pow = DMatrix::identity(n, n); // A^{2k}
-    let mut u_inner = DMatrix::zeros(n, n);
-    let mut v = DMatrix::zeros(n, n);
-    for k in 0..b.len().div_ceil(2) {
-        v += &pow * b[2 * k];
-        if 2 * k + 1 < b.len() {
-            u_inner += &pow * b[2 * k + 1];
-        }
-        pow = &pow * &a2;
-    }
-    (a * u_inner, v)
-}
-
-fn pade13(a: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
-    let n = a.nrows();
-    let b = &B13;
-    let i = DMatrix::<f64>::identity(n, n);
-    let a2 = a * a;
-    let a4 = &a2 * &a2;
-    let a6 = &a4 * &a2;
-    let u = a
-        * (&a6 * (&a6 * b[13] + &a4 * b[11] + &a2 * b[9])
-            + &a6 * b[7]
-            + &a4 * b[5]
-            + &a2 * b[3]
-            + &i * b[1]);
-    let v = &a6 * (&a6 * b[12] + &a4 * b[10] + &a2 * b[8])
-        + &a6 * b[6]
-        + &a4 * b[4]
-        + &a2 * b[2]
-        + &i * b[0];
-    (u, v)
-}
-
 /// `e^A` for a square, finite `A`.
 pub fn expm(a: &DMatrix<f64>) -> NumResult<DMatrix<f64>> {
-    let n = validate::square("matrix for the exponential", a)?;
-    if n == 0 {
-        return Ok(DMatrix::zeros(0, 0));
-    }
+    validate::square("matrix for the exponential", a)?;
+    validate::finite("matrix for the exponential", a)?;
     let norm = one_norm(a);
     if !norm.is_finite() {
         return Err(NumericError::NonFinite {
@@ -113,42 +32,10 @@ pub fn expm(a: &DMatrix<f64>) -> NumResult<DMatrix<f64>> {
             value: norm,
         });
     }
-    let (u, v, squarings) = match THETA.iter().find(|(_, t)| norm <= *t) {
-        Some(&(3, _)) => {
-            let (u, v) = pade_low(a, &B3);
-            (u, v, 0)
-        }
-        Some(&(5, _)) => {
-            let (u, v) = pade_low(a, &B5);
-            (u, v, 0)
-        }
-        Some(&(7, _)) => {
-            let (u, v) = pade_low(a, &B7);
-            (u, v, 0)
-        }
-        Some(_) => {
-            let (u, v) = pade_low(a, &B9);
-            (u, v, 0)
-        }
-        None => {
-            // Scale first, so no power of the unscaled matrix is ever formed.
-            let s = (norm / THETA_13).log2().ceil().clamp(0.0, 1021.0) as i32;
-            let scaled = a * 2f64.powi(-s);
-            let (u, v) = pade13(&scaled);
-            (u, v, s)
-        }
-    };
-    let p = &v + &u;
-    let q = &v - &u;
-    let mut x = q.lu().solve(&p).ok_or_else(|| NumericError::Singular {
-        what: "Padé denominator of the matrix exponential",
+    hac_runtime::controller::expm::expm(a).ok_or_else(|| NumericError::Singular {
+        what: "matrix exponential (singular Padé denominator or overflow)",
         detail: format!("1-norm of A {norm:e}"),
-    })?;
-    for _ in 0..squarings {
-        x = &x * &x;
-    }
-    validate::finite("matrix exponential (overflow)", &x)?;
-    Ok(x)
+    })
 }
 
 /// Zero-order-hold discretisation of `x' = A x + B u` over `dt`: `Ad = e^{A dt}`,
@@ -268,7 +155,9 @@ mod tests {
             dt,
         )
         .unwrap();
-        assert!((ad[(0, 0)] - (a * dt).exp()).abs() < 1e-16);
+        // One unit in the last place (1.1e-16 at 0.97): the Padé(13) approximant is accurate to
+        // rounding at every norm, not correctly rounded.
+        assert!((ad[(0, 0)] - (a * dt).exp()).abs() <= f64::EPSILON * (a * dt).exp());
         assert!((bd[(0, 0)] - (a * dt).exp_m1() / a * b).abs() < 1e-17);
         // Double integrator: Ad = [1 dt; 0 1], Bd = [dt^2/2; dt].
         let a2 = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, 0.0, 0.0]);

@@ -1,7 +1,10 @@
 //! Matrix exponential by Padé(13) scaling and squaring (Higham 2005, "The scaling and squaring
 //! method for the matrix exponential revisited", Alg. 2.3 with the degree fixed at 13).
 //!
-//! Used once at construction to discretise the reference-model dynamics. The scaling brings
+//! The one matrix exponential of hac: the controller's discretisation here, and the synthesis's
+//! `hac_codegen::numeric::expm` (a validating wrapper) for the limiter bound and the ZOH, so that
+//! the design and the runtime never disagree on `e^A`. Used once at construction to discretise
+//! the reference-model dynamics. The scaling brings
 //! `||A/2^s||_1 <= theta_13 = 5.37`, so stiff matrices (eigenvalues near -5e4 at `dt = 1e-3`,
 //! `||A dt|| ~ 50`) only cost a few squarings; the Padé approximant is accurate to unit
 //! round-off in that range. Returns `None` if the denominator is singular or the result is not
@@ -34,7 +37,7 @@ fn norm1(a: &DMatrix<f64>) -> f64 {
 }
 
 /// `exp(a)` for a square matrix `a`.
-pub(crate) fn expm(a: &DMatrix<f64>) -> Option<DMatrix<f64>> {
+pub fn expm(a: &DMatrix<f64>) -> Option<DMatrix<f64>> {
     let n = a.nrows();
     if n != a.ncols() || a.iter().any(|v| !v.is_finite()) {
         return None;

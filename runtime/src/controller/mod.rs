@@ -63,7 +63,7 @@
 //! in the change of `x_m` over a sample). `u_k = (K_x + Theta_k)^T x_m,k` is applied over the
 //! sample. All outputs are those at `t_k`.
 
-mod expm;
+pub mod expm;
 
 #[cfg(test)]
 mod tests;
