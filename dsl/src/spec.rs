@@ -312,7 +312,7 @@ pub struct Command {
 }
 
 /// Command generators live in the runtime (the simulation evaluates them); the spec names them.
-pub use hac_runtime::sim::Signal as SignalGen;
+pub use hac_signal::Signal as SignalGen;
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct Event {

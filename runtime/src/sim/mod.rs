@@ -2,9 +2,10 @@
 
 pub mod plant;
 
+/// The spec language's command generators, defined by `hac-signal` (owned by the language).
+pub use hac_signal as signal;
+pub use hac_signal::Signal;
 pub use plant::{Plant, PlantError, PlantEvent};
-pub mod signal;
-pub use signal::Signal;
 pub mod linear;
 pub use linear::{LinearPlant, LinearSubsystem};
 pub mod scenario;

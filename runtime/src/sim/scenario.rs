@@ -10,8 +10,8 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::plant::{Plant, PlantError, PlantEvent};
-use super::signal::Signal;
 use crate::controller::{Controller, Output, StepError};
+use hac_signal::Signal;
 
 /// Without a bound of its own, a design state beyond this magnitude (base units) counts as
 /// diverged: far beyond any linear model's validity, far below overflow.

@@ -1,5 +1,10 @@
 //! Command generators of the spec language (`step`, `doublet`, `square`, `ramp`, `table`),
 //! evaluated by the scenario engine at each controller sample. Values are in base units.
+//!
+//! A crate of its own so that the language (`hac-dsl`, which produces these) and the simulator
+//! (`hac-runtime`, which evaluates them) share the type without the language depending on the
+//! simulator.
+#![warn(missing_docs)]
 
 /// A command generator; [`Signal::value`] gives the command at a time.
 #[derive(Debug, Clone, PartialEq)]
