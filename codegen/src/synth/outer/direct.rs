@@ -25,7 +25,7 @@
 use nalgebra::DMatrix;
 
 use super::sdp::{self, MatrixIneq, Sdp};
-use super::xd::{he, norm2, sym};
+use super::xd::{he, norm2, sym, sym_basis};
 use super::OuterError;
 use crate::numeric;
 
@@ -44,20 +44,6 @@ pub(super) struct DirectPg {
     /// Whether (3.41) is homogeneous (`Pi_C = 0`), so that the scale of `P_g` is free.
     pub homogeneous: bool,
     pub status: String,
-}
-
-/// Basis of the symmetric `k x k` matrices: `E_ii`, and `E_ij + E_ji` for `i < j`.
-fn sym_basis(k: usize) -> Vec<Mat> {
-    let mut out = Vec::new();
-    for j in 0..k {
-        for i in 0..=j {
-            let mut e = Mat::zeros(k, k);
-            e[(i, j)] = 1.0;
-            e[(j, i)] = 1.0;
-            out.push(e);
-        }
-    }
-    out
 }
 
 /// Relative residual above which (3.41) counts as having no symmetric solution.

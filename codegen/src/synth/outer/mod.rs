@@ -609,6 +609,17 @@ fn rel(num: f64, den: f64) -> f64 {
     }
 }
 
+/// Smallest singular value relative to the largest (the margin of a rank decision).
+fn relative_smallest(r: &numeric::RankReport) -> f64 {
+    let smax = r.singular_values.get(0).copied().unwrap_or(0.0);
+    let smin = r
+        .singular_values
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min);
+    rel(smin, smax)
+}
+
 /// `(lambda_min, lambda_max)`; `(inf, -inf)` for an empty matrix.
 fn sym_min_max(m: &Mat) -> Result<(f64, f64), OuterError> {
     if m.nrows() == 0 {
@@ -1075,13 +1086,11 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
         .view_mut((a, 0), (b, n_g))
         .copy_from(&pi_b.transpose());
     let rr = numeric::rank_report(&stack, None).map_err(num("rank of (3.44)"))?;
-    let smax = rr.singular_values.get(0).copied().unwrap_or(0.0);
-    let smin = rr
-        .singular_values
-        .iter()
-        .copied()
-        .fold(f64::INFINITY, f64::min);
-    let sigma_344 = if a + b == 0 { 1.0 } else { rel(smin, smax) };
+    let sigma_344 = if a + b == 0 {
+        1.0
+    } else {
+        relative_smallest(&rr)
+    };
     // Without full row rank of (3.44) there is no P (3.48) and no X_D; the conditions the proof
     // uses, (3.41)-(3.42) with P_g > 0, are then solved for P_g directly (direct.rs).
     let deficient_344 = a + b > n_g || rr.rank < a + b;
@@ -1159,13 +1168,7 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
     let mx_sigma = if a == 0 {
         1.0
     } else {
-        let smax = mx_rep.singular_values.get(0).copied().unwrap_or(0.0);
-        let smin = mx_rep
-            .singular_values
-            .iter()
-            .copied()
-            .fold(f64::INFINITY, f64::min);
-        rel(smin, smax)
+        relative_smallest(&mx_rep)
     };
     if mx_rep.rank < a {
         return Err(OuterError::Lemma1 {

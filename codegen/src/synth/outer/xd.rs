@@ -215,7 +215,7 @@ pub(super) enum F371 {
 }
 
 /// Basis of the symmetric `k x k` matrices: `E_ii`, and `E_ij + E_ji` for `i < j`.
-fn sym_basis(k: usize) -> Vec<Mat> {
+pub(super) fn sym_basis(k: usize) -> Vec<Mat> {
     let mut out = Vec::new();
     for j in 0..k {
         for i in 0..=j {
