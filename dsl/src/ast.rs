@@ -43,6 +43,56 @@ pub struct Expr {
     pub span: Span,
 }
 
+impl Expr {
+    /// A childless placeholder, what a node is left holding when its children are taken.
+    fn leaf() -> Expr {
+        Expr {
+            kind: ExprKind::Number(0.0, None),
+            span: Span::default(),
+        }
+    }
+
+    /// Takes the kind out, leaving a childless placeholder (a type with `Drop` cannot be
+    /// destructured by move).
+    pub fn take_kind(&mut self) -> ExprKind {
+        std::mem::replace(&mut self.kind, ExprKind::Number(0.0, None))
+    }
+}
+
+/// Dropping a tree iteratively: a 100,000-term sum is a left spine 100,000 nodes deep, and the
+/// derived recursive drop overflowed the stack on it (issue 14). Children are moved onto a heap
+/// stack before each node is freed, so every node is dropped childless.
+impl Drop for Expr {
+    fn drop(&mut self) {
+        fn take(k: &mut ExprKind, stack: &mut Vec<Expr>) {
+            match k {
+                ExprKind::Neg(x) | ExprKind::Transpose(x) => {
+                    stack.push(std::mem::replace(&mut **x, Expr::leaf()))
+                }
+                ExprKind::Binary(_, a, b) => {
+                    stack.push(std::mem::replace(&mut **a, Expr::leaf()));
+                    stack.push(std::mem::replace(&mut **b, Expr::leaf()));
+                }
+                ExprKind::Call(_, args) => stack.extend(args.drain(..).map(|a| a.value)),
+                ExprKind::Matrix(rows) => {
+                    for r in rows.drain(..) {
+                        stack.extend(r);
+                    }
+                }
+                ExprKind::Number(..) | ExprKind::Name(_) => {}
+            }
+        }
+        if matches!(self.kind, ExprKind::Number(..) | ExprKind::Name(_)) {
+            return;
+        }
+        let mut stack = Vec::new();
+        take(&mut self.kind, &mut stack);
+        while let Some(mut e) = stack.pop() {
+            take(&mut e.kind, &mut stack);
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum BinOp {
     Add,

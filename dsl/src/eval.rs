@@ -82,6 +82,12 @@ const FUNCTIONS: &[&str] = &[
 /// Explains why a name is unbound in a given context ("`theta` is an outer state").
 pub type NameHint<'a> = &'a dyn Fn(&str) -> Option<String>;
 
+/// Largest magnitude of any value a spec may define. Squares of entries appear in every norm,
+/// Gramian and Riccati solution the synthesis forms; beyond about 1.3e154 they overflow to
+/// infinity (and nalgebra's balancing used to loop forever on them). 1e150 leaves a factor 1e8
+/// of headroom for the sums and products built on top.
+pub const MAX_MAGNITUDE: f64 = 1e150;
+
 pub struct Evaluator<'a> {
     pub env: &'a Env,
     pub units: UnitSystem,
@@ -104,10 +110,57 @@ impl Evaluator<'_> {
                 .label("not a finite number")
                 .help("check for a division by zero or an overflow"));
         }
+        if let Some(big) = v.m.iter().find(|x| x.abs() > MAX_MAGNITUDE) {
+            return Err(err(
+                e.span,
+                format!("expression evaluates to {big:e}, beyond the limit of {MAX_MAGNITUDE:e}"),
+            )
+            .label("too large")
+            .help(
+                "every value must lie within 1e150 in magnitude, so that its square (which \
+                 norms, Riccati and Lyapunov solutions form) is a finite number; rescale the units",
+            ));
+        }
         Ok(v)
     }
 
+    /// Evaluates iteratively along the left spine (the left operands of `+ - * /` and the
+    /// operands of `'`): a 100,000-term sum is that deep and recursion overflowed the stack on
+    /// it. Everything else recurses, bounded by the parser's nesting limits. Operands are
+    /// evaluated left to right, as before.
     fn eval_inner(&self, e: &Expr) -> R<Val> {
+        let mut spine = Vec::new();
+        let mut cur = e;
+        loop {
+            match &cur.kind {
+                ExprKind::Binary(op, a, _) if *op != BinOp::Pow => {
+                    spine.push(cur);
+                    cur = a;
+                }
+                ExprKind::Transpose(x) => {
+                    spine.push(cur);
+                    cur = x;
+                }
+                _ => break,
+            }
+        }
+        let mut v = self.eval_node(cur)?;
+        for node in spine.into_iter().rev() {
+            v = match &node.kind {
+                ExprKind::Binary(op, _, b) => {
+                    let y = self.eval_inner(b)?;
+                    self.binary(*op, v, y, node.span, b.span)?
+                }
+                _ => Val {
+                    m: v.m.transpose(),
+                    dim: v.dim,
+                },
+            };
+        }
+        Ok(v)
+    }
+
+    fn eval_node(&self, e: &Expr) -> R<Val> {
         match &e.kind {
             ExprKind::Number(v, unit) => Ok(match unit {
                 None => Val::scalar(*v),

@@ -260,7 +260,7 @@ impl<'s> Lowerer<'s> {
     /// Settings of one block, each key once and known.
     fn keyed<'a>(
         &mut self,
-        settings: &'a [Setting],
+        settings: impl IntoIterator<Item = &'a Setting>,
         known: &[&'static str],
         place: &str,
     ) -> Vec<Given<'a>> {
@@ -624,9 +624,9 @@ impl<'s> Lowerer<'s> {
         let has_outer = n_g > 0;
 
         // Plant settings.
-        let settings: Vec<Setting> = s.items.iter().filter_map(I::setting).cloned().collect();
+        let settings: Vec<&Setting> = s.items.iter().filter_map(I::setting).collect();
         let before_keys = self.errors.len();
-        let given = self.keyed(&settings, PLANT_KEYS, &here);
+        let given = self.keyed(settings.iter().copied(), PLANT_KEYS, &here);
         self.given_keys = given.iter().map(|g| g.key).collect();
         // After a misspelt key, "missing A_p" would only repeat the same mistake.
         self.misspelt_key = self.errors.len() > before_keys;
@@ -2013,9 +2013,9 @@ impl<'s> Lowerer<'s> {
                 self.param(p);
             }
         }
-        let settings: Vec<Setting> = s.items.iter().filter_map(I::setting).cloned().collect();
+        let settings: Vec<&Setting> = s.items.iter().filter_map(I::setting).collect();
         let gs = self.keyed(
-            &settings,
+            settings.iter().copied(),
             &[
                 "duration",
                 "model",

@@ -27,6 +27,9 @@ static PRATT: LazyLock<PrattParser<Rule>> = LazyLock::new(|| {
 /// Parses a whole spec. On a syntax error, returns that one error (pest stops at the first);
 /// problems inside well-formed syntax (a literal too large for f64) are all collected.
 pub fn parse(src: &str) -> Result<File, Vec<SpecError>> {
+    // pest and the Pratt parser recurse once per bracket and per chained sign or power: bound
+    // both before they run, so a hostile input is a located error instead of a stack overflow.
+    check_nesting(src).map_err(|e| vec![e])?;
     // Record the literal tokens (`]`, `=`, ...) pest tried at the failure point, so a syntax error
     // can say "expected `]`" rather than only naming grammar rules.
     pest::set_error_detail(true);
@@ -38,6 +41,55 @@ pub fn parse(src: &str) -> Result<File, Vec<SpecError>> {
     } else {
         Err(b.errors)
     }
+}
+
+/// Deepest nesting of `(` and `[` (function calls included) a spec may use. The shipped specs
+/// need 4; pest, the Pratt parser and the evaluator each recurse once per level, and inside
+/// rustc (`controller!`, unoptimised) 2,000 levels overflowed the stack.
+pub const MAX_NESTING: usize = 64;
+
+/// Longest run of unary signs and right-associative powers (`- - x`, `2^2^2`) in one
+/// expression, for the same reason: each one is a level of recursion.
+pub const MAX_CHAIN: usize = 64;
+
+/// Refuses bracket nesting deeper than [`MAX_NESTING`], pointing at the first bracket too deep.
+/// Comments and strings are skipped; unbalanced brackets are left to the grammar's messages.
+fn check_nesting(src: &str) -> Result<(), SpecError> {
+    let mut depth = 0usize;
+    let mut it = src.char_indices();
+    while let Some((i, ch)) = it.next() {
+        match ch {
+            '#' => {
+                for (_, c) in it.by_ref() {
+                    if c == '\n' {
+                        break;
+                    }
+                }
+            }
+            '"' => {
+                for (_, c) in it.by_ref() {
+                    if c == '"' || c == '\n' {
+                        break;
+                    }
+                }
+            }
+            '(' | '[' => {
+                depth += 1;
+                if depth > MAX_NESTING {
+                    return Err(SpecError::new(
+                        "hac::nesting",
+                        Span::new(i, i + 1),
+                        format!("brackets nested deeper than {MAX_NESTING} levels"),
+                    )
+                    .label("too deep")
+                    .help("name intermediate values with `const` instead"));
+                }
+            }
+            ')' | ']' => depth = depth.saturating_sub(1),
+            _ => {}
+        }
+    }
+    Ok(())
 }
 
 fn rule_name(r: &Rule) -> String {
@@ -638,6 +690,33 @@ impl Builder {
     }
 
     fn expr(&mut self, p: Pair<Rule>) -> Expr {
+        // Runs of signs and powers make the Pratt parser recurse once each; left-associative
+        // operators (`a + b + ...`, any length) do not.
+        let mut run = 0usize;
+        for q in p.clone().into_inner() {
+            match q.as_rule() {
+                Rule::neg | Rule::pos | Rule::pow => {
+                    run += 1;
+                    if run > MAX_CHAIN {
+                        self.errors.push(
+                            SpecError::new(
+                                "hac::nesting",
+                                q.as_span().into(),
+                                format!("more than {MAX_CHAIN} signs and powers in a row"),
+                            )
+                            .label("too many in a row")
+                            .help("name intermediate values with `const` instead"),
+                        );
+                        return Expr {
+                            kind: ExprKind::Number(0.0, None),
+                            span: p.as_span().into(),
+                        };
+                    }
+                }
+                Rule::add | Rule::sub | Rule::mul | Rule::div => run = 0,
+                _ => {}
+            }
+        }
         let pairs = p.into_inner();
         self.pratt(pairs)
     }
@@ -655,10 +734,13 @@ impl Builder {
                         kind: ExprKind::Neg(Box::new(rhs)),
                         span,
                     },
-                    _ => Expr {
-                        kind: rhs.kind,
-                        span,
-                    },
+                    _ => {
+                        let mut rhs = rhs;
+                        Expr {
+                            kind: rhs.take_kind(),
+                            span,
+                        }
+                    }
                 }
             })
             .map_postfix(|lhs, op| {
@@ -744,9 +826,12 @@ fn primary(p: Pair<Rule>, errors: &std::cell::RefCell<Vec<SpecError>>) -> Expr {
         }
         _ => {
             // A parenthesised expression: keep the parentheses in the span.
-            let e = b.expr(p);
+            let mut e = b.expr(p);
             errors.borrow_mut().extend(b.errors);
-            return Expr { kind: e.kind, span };
+            return Expr {
+                kind: e.take_kind(),
+                span,
+            };
         }
     };
     errors.borrow_mut().extend(b.errors);
@@ -789,9 +874,9 @@ mod tests {
     #[test]
     fn unit_attaches_to_number() {
         let e = expr_of("15 deg/s");
-        match e.kind {
+        match &e.kind {
             ExprKind::Number(v, Some(u)) => {
-                assert_eq!(v, 15.0);
+                assert_eq!(*v, 15.0);
                 assert!((u.to_si - std::f64::consts::PI / 180.0).abs() < 1e-15);
             }
             k => panic!("{k:?}"),

@@ -27,3 +27,6 @@ pub mod sim;
 
 #[cfg(feature = "std")]
 pub mod ghv;
+
+#[cfg(feature = "std")]
+pub mod balance;

@@ -6,9 +6,8 @@
 //! *balanced* norm, which is what keeps small eigenvalues (slow modes, zeros near the origin)
 //! accurate.
 
-use nalgebra::{
-    linalg::balancing::balance_parlett_reinsch, Complex, DMatrix, DVector, Schur, SymmetricEigen,
-};
+use hac_runtime::balance::{balance, BalanceError, MAX_SUM_OF_SQUARES};
+use nalgebra::{Complex, DMatrix, DVector, Schur, SymmetricEigen};
 
 use super::error::{NumResult, NumericError};
 use super::validate;
@@ -19,6 +18,22 @@ fn iteration_budget(n: usize) -> usize {
     1000 + 100 * n
 }
 
+/// The power of two `k` such that `a / 2^k` has a sum of squares within what the balancing
+/// accepts (a sixteenth of it, for the QR iteration's own norms); 0 when `a` is already within.
+fn scaling_exponent(a: &DMatrix<f64>) -> i32 {
+    let largest = a.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+    let n = a.nrows() as f64;
+    // The sum of squares is at most n^2 * largest^2; compare in logarithms, which cannot
+    // overflow.
+    let headroom = (MAX_SUM_OF_SQUARES / 16.0).log2() / 2.0;
+    let need = largest.log2() + n.log2();
+    if need <= headroom {
+        0
+    } else {
+        (need - headroom).ceil() as i32
+    }
+}
+
 /// Eigenvalues of a square real matrix, complex pairs included, sorted by real part and then by
 /// imaginary part so that reports and golden files are deterministic.
 pub fn eigenvalues(a: &DMatrix<f64>) -> NumResult<Vec<Complex<f64>>> {
@@ -26,9 +41,35 @@ pub fn eigenvalues(a: &DMatrix<f64>) -> NumResult<Vec<Complex<f64>>> {
     if n == 0 {
         return Ok(Vec::new());
     }
-    let mut balanced = a.clone();
-    if a.iter().any(|&v| v != 0.0) {
-        balance_parlett_reinsch(&mut balanced);
+    // Entries whose squares overflow (above about 1.3e154) would overflow every norm the
+    // balancing and the QR iteration form: scale by a power of two, which is exact, so the
+    // eigenvalues of the scaled matrix times the same power are those of `a`. Matrices within
+    // range are left untouched (bit-identical results).
+    let exponent = scaling_exponent(a);
+    let mut balanced = if exponent == 0 {
+        a.clone()
+    } else {
+        a.map(|v| v * 2f64.powi(-exponent))
+    };
+    if balanced.iter().any(|&v| v != 0.0) {
+        balance(&mut balanced).map_err(|e| match e {
+            BalanceError::NoConvergence { sweeps, reduction } => NumericError::NoConvergence {
+                what: "Parlett-Reinsch balancing",
+                iterations: sweeps,
+                change: reduction,
+            },
+            BalanceError::NonFinite { row, col, value } => NumericError::NonFinite {
+                what: "matrix for eigenvalues",
+                row,
+                col,
+                value,
+            },
+            BalanceError::TooLarge { n, .. } => NumericError::DecompositionFailed {
+                what: "balancing (entries too large)",
+                rows: n,
+                cols: n,
+            },
+        })?;
     }
     let schur = Schur::try_new(balanced, f64::EPSILON, iteration_budget(n)).ok_or(
         NumericError::DecompositionFailed {
@@ -38,6 +79,12 @@ pub fn eigenvalues(a: &DMatrix<f64>) -> NumResult<Vec<Complex<f64>>> {
         },
     )?;
     let mut ev: Vec<Complex<f64>> = schur.complex_eigenvalues().iter().copied().collect();
+    if exponent != 0 {
+        let back = 2f64.powi(exponent);
+        for z in &mut ev {
+            *z *= back;
+        }
+    }
     if ev.iter().any(|z| !z.re.is_finite() || !z.im.is_finite()) {
         return Err(NumericError::DecompositionFailed {
             what: "real Schur (non-finite eigenvalue)",
@@ -275,5 +322,23 @@ mod tests {
         assert!(eigenvalues(&DMatrix::<f64>::zeros(0, 0))
             .unwrap()
             .is_empty());
+    }
+
+    #[test]
+    fn entries_whose_squares_overflow_still_give_eigenvalues() {
+        // Issue 14, item 1: nalgebra's balancing looped forever on entries above ~1.3e154.
+        // Scaling by a power of two is exact, so a triangular matrix keeps its diagonal.
+        let a = DMatrix::from_row_slice(2, 2, &[-1e155, 1e300, 0.0, -3e200]);
+        let ev = eigenvalues(&a).unwrap();
+        assert_eq!(ev[0].re, -3e200);
+        assert_eq!(ev[1].re, -1e155);
+        assert!(ev.iter().all(|z| z.im == 0.0));
+        let big = DMatrix::from_element(4, 4, f64::MAX / 2.0);
+        // Rank one: eigenvalues 0 and 4 * MAX / 2, which is not representable: an error, in
+        // finite time.
+        assert!(matches!(
+            eigenvalues(&big),
+            Err(NumericError::DecompositionFailed { .. })
+        ));
     }
 }

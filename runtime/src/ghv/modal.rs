@@ -12,7 +12,9 @@
 //! alpha + q outweigh theta + h, else phugoid. Lateral: dutch roll if oscillatory, roll if
 //! p + beta outweigh r + phi (Table 4.2's lambda_2), else spiral.
 
-use nalgebra::{linalg::balancing::balance_parlett_reinsch, Complex, DMatrix, Schur};
+use nalgebra::{Complex, DMatrix, Schur};
+
+use crate::balance::balance;
 
 /// A flight mode's name.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -107,7 +109,7 @@ pub fn modal_analysis(a: &DMatrix<f64>, names: &[&str]) -> Result<ModalAnalysis,
         return Err(ModalError::Input("A has a non-finite entry".into()));
     }
     let mut balanced = a.clone();
-    balance_parlett_reinsch(&mut balanced);
+    balance(&mut balanced).map_err(|e| ModalError::Input(e.to_string()))?;
     let schur =
         Schur::try_new(balanced, f64::EPSILON, 1000 + 100 * n).ok_or(ModalError::Eigenvalues)?;
     let mut ev: Vec<Complex<f64>> = schur.complex_eigenvalues().iter().copied().collect();

@@ -1,0 +1,106 @@
+//! Issue 14: no input may crash, hang, exhaust memory or silently mislead hac. Each test is one
+//! attack that once aborted, hung or misled, now a located error or a bounded, stated behaviour.
+//! The front-end tests run on the test harness's thread (2 MB of stack), smaller than the main
+//! thread's, so a recursion that would overflow there fails here first.
+
+/// A small valid spec with `A_p` replaced by `a_p` (line 5 is the `A_p` line, column 9 its
+/// value) and `Psi_max` by `psi`.
+fn spec_with(a_p: &str, psi: &str) -> String {
+    format!(
+        "units si
+subsystem s {{
+  states inner [v] outer [x]
+  inputs [u]
+  A_p = {a_p}  B_p = 1
+  A_g = 0  B_gp = 1  B_gd = 0
+  measure v, x
+  regulate v, x
+  design {{
+    rate = 100 Hz
+    uncertainty {{ sign_Lambda = [1]  Psi_max = {psi} }}
+    inner {{ Q = diag(1, 1)  R = 1  Gamma = 1 }}
+    outer {{ Q = eye(4)  R = 1 }}
+  }}
+}}
+scenario a {{ duration = 10 s  command x = step(1 m) }}
+"
+    )
+}
+
+fn compile(src: &str) -> Result<hac_dsl::Spec, hac_dsl::SpecErrors> {
+    hac_dsl::compile("hostile.spec", src)
+}
+
+/// The single error of `src`, as `(code, "line:col", message)`.
+fn only_error(src: &str) -> (&'static str, String, String) {
+    let e = compile(src).expect_err("accepted");
+    assert_eq!(e.errors.len(), 1, "{}", e.plain());
+    let err = &e.errors[0];
+    let loc = e.location(err);
+    let loc = loc.strip_prefix("hostile.spec:").unwrap().to_string();
+    (err.code, loc, err.message.clone())
+}
+
+#[test]
+fn deep_parentheses_brackets_and_calls_are_located_errors() {
+    for (open, close) in [("(", ")"), ("[", "]"), ("abs(", ")")] {
+        for depth in [65, 5_000, 10_000] {
+            let src = spec_with(
+                &format!("{}-1{}", open.repeat(depth), close.repeat(depth)),
+                "1",
+            );
+            let (code, loc, msg) = only_error(&src);
+            assert_eq!(code, "hac::nesting", "{open} x {depth}: {msg}");
+            // The 65th bracket is the one too deep.
+            let col = 9 + 64 * open.len() + open.len() - 1;
+            assert_eq!(loc, format!("5:{col}"), "{open} x {depth}");
+            assert!(msg.contains("deeper than 64"), "{msg}");
+        }
+        // At the limit it is accepted and evaluates.
+        let src = spec_with(&format!("{}-1{}", open.repeat(64), close.repeat(64)), "1");
+        let spec = compile(&src).unwrap_or_else(|e| panic!("{open} x 64: {}", e.plain()));
+        let want = if open == "abs(" { 1.0 } else { -1.0 };
+        assert_eq!(spec.subsystems[0].plant.a_p[(0, 0)], want);
+    }
+}
+
+#[test]
+fn long_chains_of_signs_and_powers_are_located_errors() {
+    let (code, loc, _) = only_error(&spec_with(&format!("{}1", "-".repeat(100_000)), "1"));
+    assert_eq!((code, loc.as_str()), ("hac::nesting", "5:73"));
+    let (code, loc, _) = only_error(&spec_with(&format!("1{}", "^1".repeat(100_000)), "1"));
+    assert_eq!((code, loc.as_str()), ("hac::nesting", "5:138"));
+    // 64 in a row are fine: -(-(...(1))) with an even count is 1, so A_p = -1.
+    let src = spec_with(&format!("-{}1", "-".repeat(63)), "1");
+    assert_eq!(compile(&src).unwrap().subsystems[0].plant.a_p[(0, 0)], 1.0);
+}
+
+#[test]
+fn a_hundred_thousand_term_sum_is_parsed_evaluated_and_dropped() {
+    // Left-associative operators build a spine as deep as the sum is long: parsing, evaluation
+    // and dropping the tree are iterative along it.
+    let sum = format!("0{}", " - 0.00001".repeat(100_000));
+    let spec = compile(&spec_with(&sum, "1")).unwrap_or_else(|e| panic!("{}", e.plain()));
+    assert!((spec.subsystems[0].plant.a_p[(0, 0)] + 1.0).abs() < 1e-9);
+    let transposes = format!("-1{}", "'".repeat(100_000));
+    let spec = compile(&spec_with(&transposes, "1")).unwrap();
+    assert_eq!(spec.subsystems[0].plant.a_p[(0, 0)], -1.0);
+}
+
+#[test]
+fn numbers_whose_squares_overflow_are_located_errors() {
+    // Given, and derived: both once hung the eigenvalue balancing without end.
+    for (a_p, psi, col) in [
+        ("-1e155", "1", "5:9"),
+        ("-1e100 * 1e100", "1", "5:9"),
+        ("-1", "1e300", "11:48"),
+        ("-1", "1e200 * 1e100", "11:48"),
+    ] {
+        let (code, loc, msg) = only_error(&spec_with(a_p, psi));
+        assert_eq!(code, "hac::expr", "{a_p} {psi}: {msg}");
+        assert_eq!(loc, col, "{a_p} {psi}: {msg}");
+        assert!(msg.contains("beyond the limit of 1e150"), "{msg}");
+    }
+    // 1e150 itself is accepted.
+    assert!(compile(&spec_with("-1e150", "1")).is_ok());
+}
