@@ -72,7 +72,15 @@ pub fn subsystem_json(d: &SubsystemDesign, inputs: &[String]) -> Value {
             "x_source": format!("{:?}", i.x_source),
             "lmi": {
                 "max_eig": i.lmi.max_eig, "norm": i.lmi.norm, "margin": i.lmi.margin_used,
-                "solver": format!("{:?}", i.lmi.solver),
+                // No wall-clock time: design.json must be byte-identical across runs.
+                "solver": {
+                    "status": i.lmi.solver.status, "iterations": i.lmi.solver.iterations,
+                    "primal_objective": i.lmi.solver.primal_objective,
+                    "dual_objective": i.lmi.solver.dual_objective,
+                    "primal_residual": i.lmi.solver.primal_residual,
+                    "dual_residual": i.lmi.solver.dual_residual,
+                    "free_variables": i.lmi.solver.free_variables,
+                },
             },
             "steps": {
                 "B_perp_T": matrix_json(&st.b_perp_t), "M": matrix_json(&st.m),

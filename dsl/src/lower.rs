@@ -216,6 +216,57 @@ impl<'s> Lowerer<'s> {
         }
     }
 
+    /// `m` (the value of `x`, already sized) must be symmetric and positive definite, or
+    /// semidefinite when `semi`: a weight or a gain outside that domain is not a design at all
+    /// (`Gamma = -100` was certified and the adaptive law diverged in flight). Symmetry is to a
+    /// relative 1e-8; semidefinite allows eigenvalues down to -1e-12 times the largest.
+    fn definite(&mut self, m: Option<Mat>, x: &Expr, key: &str, semi: bool) -> Option<Mat> {
+        let m = m?;
+        let norm = m.norm();
+        let asym = (&m - m.transpose()).norm();
+        let kind = if semi {
+            "positive semidefinite"
+        } else {
+            "positive definite"
+        };
+        if asym > 1e-8 * norm {
+            self.push(
+                e(
+                    "hac::range",
+                    x.span,
+                    format!("`{key}` must be symmetric {kind}; it is not symmetric"),
+                )
+                .label("not symmetric"),
+            );
+            return None;
+        }
+        let sym = (&m + m.transpose()) * 0.5;
+        let ev = nalgebra::SymmetricEigen::try_new(sym, f64::EPSILON, 1000 + 100 * m.nrows())
+            .map(|e| e.eigenvalues);
+        let (lo, hi) = match &ev {
+            Some(v) if !v.is_empty() => (v.min(), v.max()),
+            Some(_) => return Some(m),
+            None => (f64::NAN, f64::NAN),
+        };
+        let ok = if semi {
+            lo >= -1e-12 * hi.abs().max(f64::MIN_POSITIVE)
+        } else {
+            lo > 0.0
+        };
+        if ok {
+            return Some(m);
+        }
+        self.push(
+            e(
+                "hac::range",
+                x.span,
+                format!("`{key}` must be symmetric {kind}; its smallest eigenvalue is {lo}"),
+            )
+            .label(if semi { "not >= 0" } else { "not > 0" }),
+        );
+        None
+    }
+
     /// A matrix of a fixed shape. A scalar stands for a multiple of the identity and a vector for
     /// a diagonal matrix where `square_sugar` is set.
     fn sized(
@@ -1542,18 +1593,25 @@ impl<'s> Lowerer<'s> {
                                 continue;
                             };
                             match g.key {
-                                "Q" => q = self.sized(ex, "Q", n, n, &aug, true),
+                                "Q" => {
+                                    let v = self.sized(ex, "Q", n, n, &aug, true);
+                                    q = self.definite(v, ex, "Q", true)
+                                }
                                 "R" => {
-                                    r = self.sized(
+                                    let v = self.sized(
                                         ex,
                                         "R",
                                         m,
                                         m,
                                         "one row and column per input",
                                         true,
-                                    )
+                                    );
+                                    r = self.definite(v, ex, "R", false)
                                 }
-                                "Gamma" => gamma = self.sized(ex, "Gamma", n, n, &aug, true),
+                                "Gamma" => {
+                                    let v = self.sized(ex, "Gamma", n, n, &aug, true);
+                                    gamma = self.definite(v, ex, "Gamma", false)
+                                }
                                 "X" => {
                                     x = self
                                         .sized(
@@ -1678,9 +1736,15 @@ impl<'s> Lowerer<'s> {
                         let Some(ex) = self.expr_of(g.setting) else { continue };
                         let outer_sq = format!("{n_g} outer states");
                         match g.key {
-                            "Q" => q = self.sized(ex, "Q", nbar, nbar, &fwd, true),
+                            "Q" => {
+                                let v = self.sized(ex, "Q", nbar, nbar, &fwd, true);
+                                q = self.definite(v, ex, "Q", true)
+                            }
                             "Kbar" => k_bar = self.sized(ex, "Kbar", nbar, dims.n_e, "(3.17): the reference-model state by the inner regulated outputs", false),
-                            "R" => r = self.sized(ex, "R", dims.n_e, dims.n_e, "one row and column per inner regulated output", true),
+                            "R" => {
+                                let v = self.sized(ex, "R", dims.n_e, dims.n_e, "one row and column per inner regulated output", true);
+                                r = self.definite(v, ex, "R", false)
+                            }
                             "X_D" => x_d = self.sized(ex, "X_D", n_g, n_g, &outer_sq, true).map(Choice::Given),
                             "P_Lambda" => p_l = self.sized(ex, "P_Lambda", n_g, n_g, &outer_sq, true).map(Choice::Given),
                             _ => q_g = self.sized(ex, "Q_g", n_g, n_g, &outer_sq, true).map(Choice::Given),
@@ -1784,14 +1848,15 @@ impl<'s> Lowerer<'s> {
                     )
                 }
                 _ => {
-                    r_lim = self.sized(
+                    let v = self.sized(
                         x,
                         "R_lim",
                         n_eg,
                         n_eg,
                         "one row and column per outer regulated output",
                         true,
-                    )
+                    );
+                    r_lim = self.definite(v, x, "R_lim", false)
                 }
             }
         }

@@ -78,6 +78,24 @@ pub fn mat_vec2<const R: usize, const C: usize, const D: usize>(
     y
 }
 
+/// Largest magnitude a controller accepts in an input or keeps in its state (the runtime's and
+/// every generated controller's). One outlier (`f64::MAX` in `y_p`, finite) used to be accepted
+/// and leave a state that overflowed on every later step until `reset()`; with inputs and state
+/// at most 1e150, one step's products (entries of Phi, G, Gamma far below 1e150) stay finite.
+pub const MAGNITUDE_LIMIT: f64 = 1e150;
+
+/// Position of the first entry beyond [`MAGNITUDE_LIMIT`] in magnitude (NaN included).
+#[inline(always)]
+pub fn first_out_of_range<const N: usize>(v: &[f64; N]) -> Option<usize> {
+    v.iter().position(|x| !(x.abs() <= MAGNITUDE_LIMIT))
+}
+
+/// Are all entries within [`MAGNITUDE_LIMIT`] in magnitude (and so finite)?
+#[inline(always)]
+pub fn all_within<const N: usize>(v: &[f64; N]) -> bool {
+    v.iter().all(|x| x.abs() <= MAGNITUDE_LIMIT)
+}
+
 /// Position of the first NaN or infinite entry.
 #[inline(always)]
 pub fn first_non_finite<const N: usize>(v: &[f64; N]) -> Option<usize> {
@@ -101,7 +119,15 @@ pub enum StepError {
         /// Entry.
         index: usize,
     },
-    /// The updated state would not be finite (e.g. Theta overflow).
+    /// An input entry is finite but beyond [`MAGNITUDE_LIMIT`] in magnitude.
+    OutOfRange {
+        /// Input name (`y_p`, `z_p`, `y_g`, `command`).
+        name: &'static str,
+        /// Entry.
+        index: usize,
+    },
+    /// The updated state would not be finite or would exceed [`MAGNITUDE_LIMIT`] (e.g. Theta
+    /// overflow); it is not committed, so later steps start from the last good state.
     StateNonFinite,
 }
 
@@ -111,7 +137,12 @@ impl fmt::Display for StepError {
             StepError::NonFinite { name, index } => {
                 write!(f, "input `{name}`[{index}] is not finite")
             }
-            StepError::StateNonFinite => f.write_str("controller state would become non-finite"),
+            StepError::OutOfRange { name, index } => {
+                write!(f, "input `{name}`[{index}] exceeds {MAGNITUDE_LIMIT:e} in magnitude")
+            }
+            StepError::StateNonFinite => f.write_str(
+                "controller state would become non-finite or exceed 1e150 in magnitude (not committed)",
+            ),
         }
     }
 }

@@ -401,3 +401,45 @@ fn generated_f64_controllers_equal_the_runtime() {
         .collect();
     check(all, 1e-12, "f64");
 }
+
+/// Issue 14, item 7: one outlier (`f64::MAX` in `y_p` or `y_g`, finite) used to be accepted by
+/// both controllers and leave a state on which every later step failed until `reset()`. Both now
+/// refuse it with the same error, keep their state, and go on exactly as before (and equal to
+/// each other): the 747 longitudinal loop with the outer loop closed and adaptation on.
+#[test]
+fn an_outlier_is_refused_alike_and_latches_neither_controller() {
+    let path = format!("{}/../../specs/b747.spec", env!("CARGO_MANIFEST_DIR"));
+    let spec = hac_dsl::load(&path).unwrap();
+    let sub = spec.subsystem("longitudinal").unwrap();
+    let d = synth::synthesize_subsystem(sub).unwrap();
+    let data = runtime_data::controller_data(sub, &d, None).unwrap();
+    let mut rt = Controller::new(data).unwrap();
+    let mut gen = B747Long(Default::default());
+    rt.set_outer_loop(true);
+    gen.set_outer_loop(true);
+    rt.set_adaptation(true);
+    gen.set_adaptation(true);
+    let signal = |k: usize| 0.01 * (k as f64 * 0.01).sin();
+    let step_both = |rt: &mut Controller, gen: &mut B747Long, k: usize| {
+        let (yp, zp, yg, cmd) = ([signal(k)], [signal(k)], [10.0 * signal(k)], [1.0]);
+        let a = rt.step(&yp, &zp, &yg, &cmd).unwrap();
+        let b = gen.step(&yp, &zp, &yg, &cmd).unwrap();
+        assert_eq!(a.u.as_slice(), b.signals[0].1.as_slice(), "u at step {k}");
+    };
+    for k in 0..100 {
+        step_both(&mut rt, &mut gen, k);
+    }
+    let (z, theta) = (rt.state().clone(), rt.theta().clone());
+    let (gz, gtheta) = (gen.state(), gen.theta());
+    for (yp, yg) in [(f64::MAX, 0.0), (0.0, f64::MAX), (-1e200, 0.0)] {
+        let a = rt.step(&[yp], &[0.0], &[yg], &[1.0]).unwrap_err();
+        let b = gen.step(&[yp], &[0.0], &[yg], &[1.0]).unwrap_err();
+        assert_eq!(a.to_string(), b, "same refusal");
+        assert!(b.contains("exceeds 1e150"), "{b}");
+        assert_eq!((rt.state(), rt.theta()), (&z, &theta));
+        assert_eq!((gen.state(), gen.theta()), (gz.clone(), gtheta.clone()));
+    }
+    for k in 100..200 {
+        step_both(&mut rt, &mut gen, k);
+    }
+}

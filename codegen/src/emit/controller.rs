@@ -652,6 +652,22 @@ pub(super) fn module(
                     if let Some(index) = command.iter().take(used).position(|x| !x.is_finite()) {
                         return Err(hf::StepError::NonFinite { name: "command", index });
                     }
+                    if let Some(index) = hf::first_out_of_range(y_p) {
+                        return Err(hf::StepError::OutOfRange { name: "y_p", index });
+                    }
+                    if let Some(index) = hf::first_out_of_range(z_p) {
+                        return Err(hf::StepError::OutOfRange { name: "z_p", index });
+                    }
+                    if let Some(index) = hf::first_out_of_range(y_g) {
+                        return Err(hf::StepError::OutOfRange { name: "y_g", index });
+                    }
+                    if let Some(index) = command
+                        .iter()
+                        .take(used)
+                        .position(|x| !(x.abs() <= hf::MAGNITUDE_LIMIT))
+                    {
+                        return Err(hf::StepError::OutOfRange { name: "command", index });
+                    }
                     let mut gamma: Real = 0.0;
                     let mut c_g: [Real; NF] = [0.0; NF];
                     #c_r_decl
@@ -691,8 +707,10 @@ pub(super) fn module(
                             }
                         }
                     }
-                    let theta_finite = theta_next.iter().all(hf::all_finite);
-                    if !hf::all_finite(&z_next) || !theta_finite || !hf::all_finite(&u) {
+                    // Refused, not committed, beyond the limit: one outlier must not leave a state
+                    // that every later step overflows on.
+                    let theta_within = theta_next.iter().all(hf::all_within);
+                    if !hf::all_within(&z_next) || !theta_within || !hf::all_finite(&u) {
                         return Err(hf::StepError::StateNonFinite);
                     }
                     self.z = z_next;

@@ -881,6 +881,7 @@ fn scenario_module(
         let cnames: Vec<TokenStream> = (0..n_slots).map(|k| quote!(cmd[#k])).collect();
         let overflow = format!("controller `{}`: state would overflow", sub.name);
         let nonfin = format!("subsystem `{}`: {{}}[{{}}] is not finite", sub.name);
+        let oorange = format!("subsystem `{}`: {{}}[{{}}] exceeds 1e150", sub.name);
         let (u0_l, m_u) = (idx(u0), idx(dims.m));
         let zg_names = (0..z_g.len()).map(|k| quote!(z_g[#k]));
         let zp_names = (0..dims.n_e).map(|k| quote!(z_p[#k]));
@@ -904,6 +905,9 @@ fn scenario_module(
                     }
                     Err(::hac_runtime::fixed::StepError::NonFinite { name, index }) => {
                         return diverged(t, format!(#nonfin, name, index), k);
+                    }
+                    Err(::hac_runtime::fixed::StepError::OutOfRange { name, index }) => {
+                        return diverged(t, format!(#oorange, name, index), k);
                     }
                 }
                 s.#sid.command = cmd;

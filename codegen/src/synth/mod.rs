@@ -6,6 +6,7 @@
 //! fail is an error, never a design.
 
 pub mod assumptions;
+mod blas;
 pub mod certificate;
 pub mod error;
 pub mod inner;

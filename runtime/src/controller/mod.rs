@@ -269,8 +269,20 @@ pub enum StepError {
         /// Entry.
         index: usize,
     },
-    /// The updated state would not be finite (e.g. Theta overflow).
-    #[error("controller state would become non-finite")]
+    /// An input entry is finite but beyond [`crate::fixed::MAGNITUDE_LIMIT`] in magnitude.
+    #[error("input `{name}`[{index}] exceeds 1e150 in magnitude")]
+    OutOfRange {
+        /// Input name.
+        name: &'static str,
+        /// Entry.
+        index: usize,
+    },
+    /// The updated state would not be finite or would exceed
+    /// [`crate::fixed::MAGNITUDE_LIMIT`] (e.g. Theta overflow); it is not committed, so later
+    /// steps start from the last good state.
+    #[error(
+        "controller state would become non-finite or exceed 1e150 in magnitude (not committed)"
+    )]
     StateNonFinite,
 }
 
@@ -820,6 +832,19 @@ impl Controller {
                 return Err(StepError::NonFinite { name, index });
             }
         }
+        for (name, v) in [
+            ("y_p", y_p),
+            ("z_p", z_p),
+            ("y_g", y_g),
+            ("command", command),
+        ] {
+            if let Some(index) = v
+                .iter()
+                .position(|x| !(x.abs() <= crate::fixed::MAGNITUDE_LIMIT))
+            {
+                return Err(StepError::OutOfRange { name, index });
+            }
+        }
         let lay = self.lay;
         let nn = d.n_state();
         let nbar = d.n_bar();
@@ -879,10 +904,12 @@ impl Controller {
         } else {
             self.theta.clone()
         };
+        // A state beyond the limit is refused, not committed: one outlier must not leave a
+        // state that every later step overflows on.
         if z_next
             .iter()
             .chain(theta_next.iter())
-            .any(|v| !v.is_finite())
+            .any(|v| !(v.abs() <= crate::fixed::MAGNITUDE_LIMIT))
             || u.iter().any(|v| !v.is_finite())
         {
             return Err(StepError::StateNonFinite);

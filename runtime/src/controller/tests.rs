@@ -325,11 +325,44 @@ fn non_finite_input_is_rejected_and_state_untouched() {
     let e = c.step(&[0.0], &[0.0], &[1.0], &[1.0]).unwrap_err();
     assert!(matches!(e, StepError::Length { name: "y_g", .. }));
     assert_eq!(c.state(), &z);
-    // a huge but finite input that would overflow the state is rejected too
+    // a huge but finite input that would overflow the state is rejected too (issue 14: now
+    // before it reaches the state, by the input range check)
     let e = c.step(&[1e308], &[1e308], &[], &[1.0]).unwrap_err();
-    assert_eq!(e, StepError::StateNonFinite);
+    assert_eq!(
+        e,
+        StepError::OutOfRange {
+            name: "y_p",
+            index: 0
+        }
+    );
     assert_eq!(c.state(), &z);
     assert_eq!(c.theta(), &th);
+}
+
+/// Issue 14, item 7: `f64::MAX` in `y_p` or `y_g` (finite) was accepted, left a state beyond
+/// range, and every later step failed with `StateNonFinite` until `reset()`. Now the outlier is
+/// refused, the state is not touched, and the very next ordinary step succeeds and equals the
+/// step of a controller that never saw the outlier.
+#[test]
+fn one_outlier_does_not_latch_the_controller() {
+    let mut c = pendulum_ctrl(10.0);
+    for k in 0..200 {
+        let y = 0.3 * (k as f64 * 1e-2).sin();
+        c.step(&[y], &[y], &[], &[1.0]).unwrap();
+    }
+    let mut twin = c.clone();
+    for (yp, zp) in [(f64::MAX, 0.0), (0.0, -f64::MAX), (2e150, 0.0)] {
+        assert!(c.step(&[yp], &[zp], &[], &[1.0]).is_err());
+        assert_eq!(c.state(), twin.state());
+        assert_eq!(c.theta(), twin.theta());
+    }
+    for k in 0..50 {
+        let y = 0.3 * (k as f64 * 1e-2).cos();
+        assert_eq!(
+            c.step(&[y], &[y], &[], &[1.0]).unwrap(),
+            twin.step(&[y], &[y], &[], &[1.0]).unwrap()
+        );
+    }
 }
 
 #[test]

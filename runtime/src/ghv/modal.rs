@@ -118,7 +118,10 @@ pub fn modal_analysis(a: &DMatrix<f64>, names: &[&str]) -> Result<ModalAnalysis,
     let mut vm = DMatrix::<Complex<f64>>::zeros(n, n);
     for (j, &l) in ev.iter().enumerate() {
         let m = &ac - DMatrix::<Complex<f64>>::identity(n, n) * l;
-        let svd = m.svd(false, true);
+        // A finite budget (nalgebra's `svd` iterates without one).
+        let svd = m
+            .try_svd(false, true, f64::EPSILON, 1000 + 100 * n)
+            .ok_or(ModalError::Eigenvalues)?;
         let vt = svd.v_t.ok_or(ModalError::Eigenvalues)?;
         let k = svd
             .singular_values

@@ -341,6 +341,13 @@ impl Scenario {
                             k,
                         ));
                     }
+                    Err(StepError::OutOfRange { name, index }) => {
+                        return Ok(diverged(
+                            t,
+                            format!("subsystem `{}`: {name}[{index}] exceeds 1e150", l.name),
+                            k,
+                        ));
+                    }
                     Err(source) => {
                         return Err(SimError::Step {
                             scenario: self.name.clone(),

@@ -1,0 +1,18 @@
+# a negative adaptation gain (was certified, and the adaptive law diverged in flight)
+# expect: 14:44 `Gamma` must be symmetric positive definite; its smallest eigenvalue is -100
+units si
+subsystem s {
+  states inner [v] outer [x]
+  inputs [u]
+  A_p = -1  B_p = 1
+  A_g = 0  B_gp = 1  B_gd = 0
+  measure v, x
+  regulate v, x
+  design {
+    rate = 100 Hz
+    uncertainty { sign_Lambda = [1]  Psi_max = 1 }
+    inner { Q = diag(1, 1)  R = 1  Gamma = -100 }
+    outer { Q = eye(4)  R = 1 }
+  }
+}
+scenario a { duration = 10 s  command x = step(1 m) }
