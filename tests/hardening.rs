@@ -3,6 +3,21 @@
 //! The front-end tests run on the test harness's thread (2 MB of stack), smaller than the main
 //! thread's, so a recursion that would overflow there fails here first.
 
+/// `hac` with extra environment variables: (exit code, stdout, stderr).
+fn hac_env(args: &[&str], env: &[(&str, &str)]) -> (i32, Vec<u8>, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_hac"))
+        .args(args)
+        .envs(env.iter().copied())
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        out.stdout,
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
 /// A small valid spec with `A_p` replaced by `a_p` (line 5 is the `A_p` line, column 9 its
 /// value) and `Psi_max` by `psi`.
 fn spec_with(a_p: &str, psi: &str) -> String {
@@ -103,4 +118,27 @@ fn numbers_whose_squares_overflow_are_located_errors() {
     }
     // 1e150 itself is accepted.
     assert!(compile(&spec_with("-1e150", "1")).is_ok());
+}
+
+/// Item 11: `hac synth --json` held the LMI solve's wall-clock time, and the GHV gains depended
+/// on OpenBLAS's thread count (1 vs 2 threads: 334 lines of `hac gen` differed). Both artefacts
+/// must now be byte-identical across runs and thread counts.
+#[test]
+fn synth_json_and_gen_are_byte_identical_across_runs_and_thread_counts() {
+    for args in [
+        &["synth", "--json", "specs/ghv.spec"][..],
+        &["gen", "specs/ghv.spec"][..],
+    ] {
+        let runs: Vec<Vec<u8>> = ["1", "1", "2", "4"]
+            .iter()
+            .map(|threads| {
+                let (code, out, err) = hac_env(args, &[("OPENBLAS_NUM_THREADS", threads)]);
+                assert_eq!(code, 0, "{args:?}: {err}");
+                out
+            })
+            .collect();
+        for (k, r) in runs.iter().enumerate().skip(1) {
+            assert!(r == &runs[0], "{args:?}: run {k} differs from run 0");
+        }
+    }
 }
