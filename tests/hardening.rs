@@ -142,3 +142,53 @@ fn synth_json_and_gen_are_byte_identical_across_runs_and_thread_counts() {
         }
     }
 }
+
+/// The shipped GHV spec with one text replacement (which must apply).
+fn ghv_with(from: &str, to: &str) -> hac::dsl::Spec {
+    let path = format!("{}/specs/ghv.spec", env!("CARGO_MANIFEST_DIR"));
+    let src = std::fs::read_to_string(path).unwrap();
+    assert!(src.contains(from), "{from}");
+    hac::dsl::compile("ghv.spec", &src.replacen(from, to, 1)).unwrap()
+}
+
+/// Item 8: a misspelt `dynamic_presure` in `condition` silently turned the consistency check off.
+/// `condition` is closed now, and unknown vehicle keys name the key meant.
+#[test]
+fn unknown_vehicle_keys_are_errors_with_a_did_you_mean() {
+    use hac::codegen::vehicle_data::ghv_model;
+    let spec = ghv_with("dynamic_pressure = 1474 psf", "dynamic_presure = 1474 psf");
+    let err = ghv_model(&spec).unwrap_err().to_string();
+    assert!(
+        err.contains("unknown key `condition.dynamic_presure`")
+            && err.contains("did you mean `condition.dynamic_pressure`?"),
+        "{err}"
+    );
+    // And the check it guards still runs when spelt right: a wrong value is refused.
+    let spec = ghv_with("dynamic_pressure = 1474 psf", "dynamic_pressure = 2000 psf");
+    let err = ghv_model(&spec).unwrap_err().to_string();
+    assert!(err.contains("more than 1 % away"), "{err}");
+    let spec = ghv_with("X_throttle =", "X_throtle =");
+    let err = ghv_model(&spec).unwrap_err().to_string();
+    assert!(
+        err.contains("did you mean `propulsion.X_throttle`?"),
+        "{err}"
+    );
+    assert!(ghv_model(&ghv_with("mach = 6.0", "mach = 6.0")).is_ok());
+}
+
+/// Item 9: a trim with `theta = 90 deg` was re-trimmed to theta = 178 deg and reported as steady
+/// level flight. A trim attitude that is not level is refused, naming the flight-path angle.
+#[test]
+fn a_trim_that_is_not_level_flight_is_refused() {
+    use hac::codegen::vehicle_data::ghv_model;
+    let spec = ghv_with("theta = theta_eq", "theta = 90 deg");
+    let err = ghv_model(&spec).unwrap_err().to_string();
+    assert!(
+        err.contains("must be steady level flight")
+            && err.contains("flight-path angle of 89.4100 deg"),
+        "{err}"
+    );
+    // A small climb angle is not level either.
+    let spec = ghv_with("theta = theta_eq", "theta = theta_eq + 1 deg");
+    assert!(ghv_model(&spec).is_err());
+}

@@ -5,8 +5,8 @@
 //! every unit). The blocks the model reads (`inertia`, `trim`, `earth`, `actuators`, `throttle`,
 //! `propulsion`, `aero`) are closed: a key the model does not know there is an error (a misspelt
 //! derivative must not silently read as zero). Other blocks (`geometry`, ...) are free text for
-//! people. `condition.mach` and `condition.dynamic_pressure`, if given, are checked against the
-//! atmosphere at the trim (1 %).
+//! people. `condition` is closed too: `condition.mach` and `condition.dynamic_pressure`, if given,
+//! are checked against the atmosphere at the trim (1 %). Unknown keys come with a did-you-mean.
 
 use hac_dsl::spec::{Mat, Spec, Subsystem, Vehicle};
 use hac_dsl::units::UnitSystem;
@@ -137,7 +137,24 @@ const CLOSED: &[&str] = &[
     "throttle",
     "propulsion",
     "aero",
+    "condition",
 ];
+
+/// Keys the model reads when they are given (closed blocks, so a misspelling is an error: a
+/// misspelt `condition.dynamic_presure` used to switch the consistency check off in silence).
+const OPTIONAL: &[&str] = &["condition.mach", "condition.dynamic_pressure"];
+
+/// `did you mean ...?` for `key` among `known`, then what is accepted.
+fn hint_for<'a>(
+    key: &str,
+    known: impl IntoIterator<Item = &'a str> + Clone,
+    what: String,
+) -> String {
+    match hac_dsl::diag::suggest(key, known) {
+        Some(h) => format!("{h} {what}"),
+        None => what,
+    }
+}
 
 /// Top-level keys the model reads or tolerates.
 const TOP: &[&str] = &["mass", "allocation", "empty_mass"];
@@ -190,13 +207,21 @@ pub fn vehicle_data(v: &Vehicle, unit_system: UnitSystem) -> Result<VehicleData,
         match block {
             Some("aero") => {
                 if deck_key(key).is_none() {
+                    let deck: Vec<String> = DECK_OUTPUTS
+                        .iter()
+                        .flat_map(|o| DECK_VARIABLES.iter().map(move |v| format!("aero.{o}_{v}")))
+                        .collect();
                     return Err(VehicleError::Unknown {
                         vehicle: name(),
                         key: key.clone(),
-                        hint: format!(
-                            "deck keys are <{}>_<{}>",
-                            DECK_OUTPUTS.join("|"),
-                            DECK_VARIABLES.join("|")
+                        hint: hint_for(
+                            key,
+                            deck.iter().map(|k| k.as_str()),
+                            format!(
+                                "deck keys are <{}>_<{}>",
+                                DECK_OUTPUTS.join("|"),
+                                DECK_VARIABLES.join("|")
+                            ),
                         ),
                     });
                 }
@@ -211,16 +236,21 @@ pub fn vehicle_data(v: &Vehicle, unit_system: UnitSystem) -> Result<VehicleData,
                 }
             }
             Some(b) if CLOSED.contains(&b) => {
-                if !SCALARS.iter().any(|(k, _)| k == key) {
-                    let known: Vec<&str> = SCALARS
-                        .iter()
-                        .map(|(k, _)| *k)
-                        .filter(|k| k.starts_with(&format!("{b}.")))
-                        .collect();
+                let known: Vec<&str> = SCALARS
+                    .iter()
+                    .map(|(k, _)| *k)
+                    .chain(OPTIONAL.iter().copied())
+                    .filter(|k| k.starts_with(&format!("{b}.")))
+                    .collect();
+                if !known.contains(&key.as_str()) {
                     return Err(VehicleError::Unknown {
                         vehicle: name(),
                         key: key.clone(),
-                        hint: format!("`{b}` takes {}", known.join(", ")),
+                        hint: hint_for(
+                            key,
+                            known.iter().copied(),
+                            format!("`{b}` takes {}", known.join(", ")),
+                        ),
                     });
                 }
             }
@@ -230,7 +260,11 @@ pub fn vehicle_data(v: &Vehicle, unit_system: UnitSystem) -> Result<VehicleData,
                     return Err(VehicleError::Unknown {
                         vehicle: name(),
                         key: key.clone(),
-                        hint: format!("top-level keys are {}", TOP.join(", ")),
+                        hint: hint_for(
+                            key,
+                            TOP.iter().copied(),
+                            format!("top-level keys are {}", TOP.join(", ")),
+                        ),
                     });
                 }
             }

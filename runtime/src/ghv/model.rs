@@ -173,9 +173,11 @@ impl GhvModel {
             trim_input: [0.0; 4],
             trim_force: Vector3::zeros(),
         };
+        super::trim::check_level(&model.data.trim)?;
         let throttle = super::trim::anchor(&mut model)?;
         let guess = super::trim::TrimGuess::from_data(&model.data, throttle);
         let sol = super::trim::solve(&model, &guess)?;
+        super::trim::check_near_request(&model.data.trim, &sol.state)?;
         model.trim_state = sol.state;
         model.trim_input = sol.input;
         model.trim_force = model.loads(&sol.state, &sol.input).force;

@@ -202,6 +202,58 @@ pub fn anchor(m: &mut GhvModel) -> Result<f64, TrimError> {
     Ok(z[2])
 }
 
+/// Largest flight-path angle (rad) of the spec's trim attitude that still counts as level.
+/// 1e-4 rad (0.006 deg) is far below any climb the spec could mean and far above the rounding
+/// of attitudes written in degrees.
+pub const LEVEL_TOLERANCE: f64 = 1e-4;
+
+/// How far (rad) the trim may move alpha, beta and theta from the spec's values: it only picks
+/// up the Earth's-rotation terms (of order 1e-6 rad on the GHV). Beyond this it has found another
+/// equilibrium, not the requested condition.
+pub const TRIM_SHIFT_TOLERANCE: f64 = 1e-3;
+
+/// The spec's trim must be steady level flight: the flight-path angle of its attitude,
+/// `sin(gamma) = cos(a) cos(b) sin(th) - (sin(ph) sin(b) + cos(ph) sin(a) cos(b)) cos(th)`, must be
+/// zero. A `theta = 90 deg` trim was re-trimmed to theta = 178 deg and reported as level flight.
+pub fn check_level(t: &super::data::TrimData) -> Result<(), TrimError> {
+    let (a, b, th, ph) = (t.alpha, t.beta, t.theta, t.phi);
+    let sin_gamma = a.cos() * b.cos() * th.sin()
+        - (ph.sin() * b.sin() + ph.cos() * a.sin() * b.cos()) * th.cos();
+    let gamma = sin_gamma.clamp(-1.0, 1.0).asin();
+    if gamma.abs() > LEVEL_TOLERANCE {
+        return Err(TrimError::Infeasible(format!(
+            "the trim must be steady level flight, but trim.alpha = {:.4} deg, trim.beta = {:.4} \
+             deg, trim.theta = {:.4} deg and trim.phi = {:.4} deg give a flight-path angle of \
+             {:.4} deg (at most {LEVEL_TOLERANCE} rad); for wings-level flight theta = alpha",
+            a.to_degrees(),
+            b.to_degrees(),
+            th.to_degrees(),
+            ph.to_degrees(),
+            gamma.to_degrees()
+        )));
+    }
+    Ok(())
+}
+
+/// The trimmed attitude must be the requested one (to [`TRIM_SHIFT_TOLERANCE`]).
+pub fn check_near_request(t: &super::data::TrimData, x: &[f64; state::N]) -> Result<(), TrimError> {
+    for (name, want, got) in [
+        ("alpha", t.alpha, x[state::ALPHA]),
+        ("beta", t.beta, x[state::BETA]),
+        ("theta", t.theta, x[state::THETA]),
+    ] {
+        if !((got - want).abs() <= TRIM_SHIFT_TOLERANCE) {
+            return Err(TrimError::Infeasible(format!(
+                "the trim found {name} = {:.4} deg, not the requested {:.4} deg: that is another \
+                 equilibrium, not the spec's flight condition",
+                got.to_degrees(),
+                want.to_degrees()
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// Trim for steady level flight from `guess` (see the module documentation).
 pub fn solve(m: &GhvModel, guess: &TrimGuess) -> Result<TrimSolution, TrimError> {
     let build = |z: &[f64]| {
