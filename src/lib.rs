@@ -8,6 +8,7 @@ pub use hac_dsl as dsl;
 pub use hac_runtime as runtime;
 
 pub mod analyze;
+pub mod atomic;
 pub mod check;
 pub mod plot;
 pub mod report;

@@ -225,11 +225,20 @@ pub fn write(trace: &Trace, title: &str, stem: &Path) -> Result<String, String> 
     let thin = thinned(trace);
     let only = &thin.plot;
     let svg_text = svg(&thin, title, only)?;
-    std::fs::write(stem.with_extension("svg"), &svg_text).map_err(|e| e.to_string())?;
+    crate::atomic::write(&stem.with_extension("svg"), &svg_text).map_err(|e| e.to_string())?;
     let h = height(&thin, only);
+    // Drawn to a temporary sibling and renamed: a figure is whole or absent.
     let png = stem.with_extension("png");
-    let root = BitMapBackend::new(&png, (WIDTH, h)).into_drawing_area();
-    draw(root, &thin, title, only)?;
+    let tmp = crate::atomic::partial_path(&png);
+    let drawn = {
+        let root = BitMapBackend::new(&tmp, (WIDTH, h)).into_drawing_area();
+        draw(root, &thin, title, only)
+    };
+    if let Err(e) = drawn {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(format!("{}: {e}", png.display()));
+    }
+    crate::atomic::commit(&tmp, &png).map_err(|e| e.to_string())?;
     Ok(svg_text)
 }
 

@@ -69,6 +69,11 @@ impl Progress {
 
 /// Fly every scenario of a certified design and write the outputs. `every` decimates the CSV
 /// files; the metrics use every sample, the figures at most 4000 points per curve.
+///
+/// Every file is written whole or not at all ([`crate::atomic`]). `report.html`, which describes
+/// the whole directory, is removed first and written last, so that a run that fails part-way
+/// never leaves a new `design.json` next to an old report; the error then lists what this run
+/// did write (any other file in the directory is from an earlier run).
 pub fn run(
     spec_path: &Path,
     spec: &Spec,
@@ -76,13 +81,47 @@ pub fn run(
     dir: &Path,
     every: usize,
 ) -> std::io::Result<RunOutcome> {
-    std::fs::create_dir_all(dir)?;
+    let mut written = Vec::new();
+    run_writing(spec_path, spec, design, dir, every, &mut written).map_err(|e| {
+        let list = if written.is_empty() {
+            "nothing".to_string()
+        } else {
+            written.join(", ")
+        };
+        std::io::Error::new(
+            e.kind(),
+            format!(
+                "{e}; this run wrote {list} in {}; report.html was not written, and any other \
+                 file there is from an earlier run",
+                dir.display()
+            ),
+        )
+    })
+}
+
+fn run_writing(
+    spec_path: &Path,
+    spec: &Spec,
+    design: &Design,
+    dir: &Path,
+    every: usize,
+    written: &mut Vec<String>,
+) -> std::io::Result<RunOutcome> {
+    std::fs::create_dir_all(dir).map_err(|e| crate::atomic::name_file(dir, e))?;
+    let report_path = dir.join("report.html");
+    match std::fs::remove_file(&report_path) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            return Err(crate::atomic::name_file(&report_path, e))
+        }
+        _ => {}
+    }
     let shown = spec_path.display().to_string();
     let design_json = crate::synth_report::design_json(&shown, spec, design);
-    std::fs::write(
-        dir.join("design.json"),
+    crate::atomic::write(
+        &dir.join("design.json"),
         serde_json::to_string_pretty(&design_json).unwrap_or_default(),
     )?;
+    written.push("design.json".to_string());
     let mut progress = Progress::new(spec.scenarios.len());
     let mut flights: Vec<(usize, Result<Flight, String>)> = Vec::new();
     let mut svgs = Vec::new();
@@ -101,6 +140,7 @@ pub fn run(
                         trace: f.trace.decimated(every),
                     },
                 )?;
+                written.push(format!("{}.csv", sc.name));
                 let title = sc.description.as_deref().unwrap_or(&sc.name);
                 let stem = dir.join(&sc.name);
                 match crate::plot::write(&f.trace, title, &stem) {
@@ -163,7 +203,7 @@ pub fn run(
         &entries,
         vehicle.as_deref(),
     );
-    std::fs::write(dir.join("report.html"), html)?;
+    crate::atomic::write(&report_path, html)?;
     Ok(RunOutcome {
         dir: dir.to_path_buf(),
         certified: true,

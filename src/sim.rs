@@ -125,12 +125,33 @@ pub fn fly(spec: &Spec, design: &Design, sc: &Scenario, every: usize) -> Result<
     })
 }
 
-/// `out/<spec-stem>` unless a directory is given.
+/// A spec's stem as one directory name: letters, digits, `_ - .` kept, anything else `_`; a
+/// name of dots only (`...spec` has the stem `..`, which made `out/..` the current directory) or
+/// an empty one becomes `spec`.
+pub fn safe_stem(stem: &str) -> String {
+    let s: String = stem
+        .chars()
+        .map(|c| {
+            if c.is_alphanumeric() || matches!(c, '_' | '-' | '.') {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    if s.chars().all(|c| c == '.') {
+        "spec".into()
+    } else {
+        s
+    }
+}
+
+/// `out/<spec-stem>` unless a directory is given (the stem made safe by [`safe_stem`]).
 pub fn out_dir(spec_path: &Path, given: Option<&Path>) -> PathBuf {
     given.map(Path::to_path_buf).unwrap_or_else(|| {
         let stem = spec_path
             .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
+            .map(|s| safe_stem(&s.to_string_lossy()))
             .unwrap_or_else(|| "spec".into());
         Path::new("out").join(stem)
     })
@@ -138,11 +159,8 @@ pub fn out_dir(spec_path: &Path, given: Option<&Path>) -> PathBuf {
 
 /// Write `dir/<name>.csv` and return its path.
 pub fn write_csv(dir: &Path, flight: &Flight) -> std::io::Result<PathBuf> {
-    std::fs::create_dir_all(dir)?;
+    std::fs::create_dir_all(dir).map_err(|e| crate::atomic::name_file(dir, e))?;
     let path = dir.join(format!("{}.csv", flight.name));
-    let mut f = std::io::BufWriter::new(std::fs::File::create(&path)?);
-    flight.trace.write_csv(&mut f)?;
-    use std::io::Write;
-    f.flush()?;
+    crate::atomic::write_with(&path, |w| flight.trace.write_csv(w))?;
     Ok(path)
 }

@@ -192,3 +192,87 @@ fn a_trim_that_is_not_level_flight_is_refused() {
     let spec = ghv_with("theta = theta_eq", "theta = theta_eq + 1 deg");
     assert!(ghv_model(&spec).is_err());
 }
+
+/// A scratch directory under the target directory, emptied.
+fn scratch(name: &str) -> std::path::PathBuf {
+    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Item 10: a run that fails part-way used to leave a new design.json next to a stale
+/// report.html. Now the old report is gone before anything is written, the error names the
+/// file that failed and lists what this run wrote.
+#[test]
+fn a_run_that_fails_part_way_leaves_no_stale_report_and_says_what_it_wrote() {
+    let dir = scratch("failing_run");
+    std::fs::write(dir.join("report.html"), "an earlier run's report").unwrap();
+    std::fs::write(dir.join("inner.csv"), "t\n0\n").unwrap();
+    // The second scenario's CSV cannot be written: a non-empty directory holds its name.
+    std::fs::create_dir_all(dir.join("inner_coupled.csv/blocker")).unwrap();
+    let out = dir.to_str().unwrap();
+    let (code, _, err) = hac_env(&["run", "specs/pendulum.spec", "--out", out], &[]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("inner_coupled.csv:"), "names the file: {err}");
+    assert!(
+        err.contains("this run wrote design.json, inner.csv in"),
+        "lists what it wrote: {err}"
+    );
+    assert!(!dir.join("report.html").exists(), "stale report removed");
+    // Whole files only: the CSV written is this run's, complete (more than the 2 rows planted,
+    // its last row as wide as its header, ending in a newline), and no temporary file is left.
+    let csv = std::fs::read_to_string(dir.join("inner.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert!(lines.len() > 1000 && csv.ends_with('\n'));
+    let width = |l: &str| l.split(',').count();
+    assert_eq!(width(lines[0]), width(lines[lines.len() - 1]));
+    for e in std::fs::read_dir(&dir).unwrap() {
+        let name = e.unwrap().file_name().to_string_lossy().into_owned();
+        assert!(!name.contains(".partial"), "{name} left behind");
+    }
+}
+
+/// Item 12: a spec named `...spec` made `out/..` (the current directory) the output directory,
+/// and a newline in the spec path injected code into the header of `hac gen` output.
+#[test]
+fn paths_are_sanitised_before_they_name_directories_or_enter_code() {
+    use std::path::Path;
+    assert_eq!(
+        hac::sim::out_dir(Path::new("x/...spec"), None),
+        Path::new("out/spec")
+    );
+    assert_eq!(
+        hac::sim::out_dir(Path::new("a b\\n.spec"), None),
+        Path::new("out/a_b_n")
+    );
+    assert_eq!(
+        hac::sim::out_dir(Path::new("specs/ghv.spec"), None),
+        Path::new("out/ghv")
+    );
+    let dir = scratch("newline_path");
+    let evil = dir.join("x\nfn injected() {}\n.spec");
+    std::fs::copy(
+        format!("{}/specs/pendulum.spec", env!("CARGO_MANIFEST_DIR")),
+        &evil,
+    )
+    .unwrap();
+    let text = hac::codegen::emit::formatted(&evil).unwrap();
+    assert!(
+        !text.contains("\nfn injected"),
+        "code injected:\n{}",
+        &text[..400]
+    );
+    assert!(
+        text.contains("x\\nfn injected() {}\\n.spec"),
+        "{}",
+        &text[..400]
+    );
+    let err = hac::codegen::Builder::new()
+        .spec(&evil)
+        .out_dir(&dir)
+        .generate()
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("control character"), "{err}");
+}

@@ -73,6 +73,13 @@ impl Builder {
         };
         let mut written = Vec::new();
         for spec in &self.specs {
+            // A newline in the path would inject a directive into cargo's output (and, before
+            // the header escaped it, code into the generated file).
+            if spec.to_string_lossy().chars().any(char::is_control) {
+                return Err(EmitError::Builder(
+                    "a spec path contains a newline or another control character",
+                ));
+            }
             if self.cargo_directives {
                 println!("cargo::rerun-if-changed={}", spec.display());
             }
@@ -96,10 +103,18 @@ impl Builder {
 fn write_if_changed(path: &Path, text: &str) -> Result<PathBuf, EmitError> {
     let same = std::fs::read_to_string(path).is_ok_and(|old| old == text);
     if !same {
-        std::fs::write(path, text).map_err(|source| EmitError::Write {
-            path: path.display().to_string(),
-            source,
-        })?;
+        // Through a temporary sibling and a rename, so that a build killed mid-write never
+        // leaves a truncated file for `include!` to read.
+        let tmp = path.with_extension("rs.partial");
+        std::fs::write(&tmp, text)
+            .and_then(|()| std::fs::rename(&tmp, path))
+            .map_err(|source| {
+                let _ = std::fs::remove_file(&tmp);
+                EmitError::Write {
+                    path: path.display().to_string(),
+                    source,
+                }
+            })?;
     }
     Ok(path.to_path_buf())
 }

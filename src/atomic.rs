@@ -1,0 +1,91 @@
+//! Writes that are whole or absent.
+//!
+//! A kill during a write used to leave a CSV that parsed but held 13,848 of 2,000,001 rows, with
+//! its previous content lost. Every output file is now written to a temporary file in the same
+//! directory and renamed over the target (atomic on POSIX file systems): a reader sees the old
+//! file or the new one, never a part. Errors name the file that failed, not only its directory.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// The temporary sibling of `path`: `.NAME.partial.EXT` (the extension is kept, because the
+/// PNG encoder chooses the format by it).
+pub fn partial_path(path: &Path) -> PathBuf {
+    let name = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let ext = path
+        .extension()
+        .map(|e| format!(".{}", e.to_string_lossy()))
+        .unwrap_or_default();
+    path.with_file_name(format!(".{name}.partial{ext}"))
+}
+
+/// `error` with the file it concerns in its message.
+pub fn name_file(path: &Path, error: std::io::Error) -> std::io::Error {
+    std::io::Error::new(error.kind(), format!("{}: {error}", path.display()))
+}
+
+/// Writes `path` through `fill` into its temporary sibling, syncs it, and renames it over
+/// `path`. On failure the temporary file is removed and `path` keeps its previous content.
+pub fn write_with(
+    path: &Path,
+    fill: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+) -> std::io::Result<()> {
+    let tmp = partial_path(path);
+    let result = (|| {
+        let file = std::fs::File::create(&tmp)?;
+        let mut w = std::io::BufWriter::new(file);
+        fill(&mut w)?;
+        let file = w.into_inner().map_err(|e| e.into_error())?;
+        file.sync_all()?;
+        drop(file);
+        std::fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.map_err(|e| name_file(path, e))
+}
+
+/// [`write_with`] for bytes in memory.
+pub fn write(path: &Path, bytes: impl AsRef<[u8]>) -> std::io::Result<()> {
+    write_with(path, |w| w.write_all(bytes.as_ref()))
+}
+
+/// Renames a finished temporary file (written by a library that wants a path) over `path`.
+pub fn commit(tmp: &Path, path: &Path) -> std::io::Result<()> {
+    std::fs::rename(tmp, path).map_err(|e| {
+        let _ = std::fs::remove_file(tmp);
+        name_file(path, e)
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_failed_write_keeps_the_old_content_and_leaves_no_temporary() {
+        let dir = std::env::temp_dir().join(format!("hac-atomic-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("a.csv");
+        write(&path, "old\n").unwrap();
+        let err = write_with(&path, |w| {
+            w.write_all(b"new, partial")?;
+            Err(std::io::Error::other("killed"))
+        })
+        .unwrap_err();
+        assert!(err.to_string().contains("a.csv: killed"), "{err}");
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "old\n");
+        assert!(!partial_path(&path).exists());
+        write(&path, "new\n").unwrap();
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "new\n");
+        assert_eq!(
+            partial_path(&dir.join("x.png")).file_name().unwrap(),
+            ".x.partial.png"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
