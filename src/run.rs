@@ -131,15 +131,8 @@ fn run_writing(
         let res = sim::fly(spec, design, sc, 1).map_err(|e| e.to_string());
         let line = match &res {
             Ok(f) => {
-                let csv = sim::write_csv(
-                    dir,
-                    &Flight {
-                        name: f.name.clone(),
-                        outcome: f.outcome.clone(),
-                        expect: f.expect,
-                        trace: f.trace.decimated(every),
-                    },
-                )?;
+                // Decimated as it is written, without a second copy of the trace.
+                let csv = sim::write_csv_every(dir, f, every)?;
                 written.push(format!("{}.csv", sc.name));
                 let title = sc.description.as_deref().unwrap_or(&sc.name);
                 let stem = dir.join(&sc.name);

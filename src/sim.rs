@@ -64,10 +64,31 @@ pub enum FlyError {
     /// The nonlinear model is not available for this spec.
     #[error("scenario `{0}`: `model = nonlinear` needs a vehicle model: {1}")]
     Nonlinear(String, String),
+    /// The trace would not fit in the memory limit.
+    #[error(
+        "scenario `{scenario}`: its trace would hold {rows:.3e} samples ({:.2} GB), more than \
+         the {:.0} GB limit; record fewer samples (`hac sim --every K`) or fly a shorter scenario",
+        bytes / 1e9,
+        MAX_TRACE_BYTES / 1e9
+    )]
+    TooLarge {
+        /// Scenario.
+        scenario: String,
+        /// Rows the trace would hold.
+        rows: f64,
+        /// Their size.
+        bytes: f64,
+    },
     /// Trace columns collide.
     #[error("scenario `{0}`: {1}")]
     Trace(String, hac_runtime::sim::trace::DuplicateColumn),
 }
+
+/// Largest trace (bytes of samples in memory) a flight may keep: 2 GB.
+pub const MAX_TRACE_BYTES: f64 = 2e9;
+
+/// Size above which a flight warns before it starts: 200 MB.
+pub const WARN_TRACE_BYTES: f64 = 2e8;
 
 /// The plant a scenario flies.
 fn plant_for(spec: &Spec, sc: &Scenario) -> Result<Box<dyn Plant>, FlyError> {
@@ -97,6 +118,24 @@ pub fn fly(spec: &Spec, design: &Design, sc: &Scenario, every: usize) -> Result<
         .map(|e| (e.time, e.label.clone()))
         .collect();
     trace.bands = scenario_data::bands(spec, sc, &states, &x0);
+    // The trace's size is known before the run: refuse what memory cannot hold, warn when large.
+    let dt = sim.dt()?;
+    let rows = ((sc.duration / dt).ceil() + 1.0) / every.max(1) as f64;
+    let bytes = rows * (trace.columns.len() * std::mem::size_of::<f64>()) as f64;
+    if bytes > MAX_TRACE_BYTES {
+        return Err(FlyError::TooLarge {
+            scenario: sc.name.clone(),
+            rows,
+            bytes,
+        });
+    }
+    if bytes > WARN_TRACE_BYTES {
+        eprintln!(
+            "hac: scenario `{}` will keep {rows:.0} samples in memory ({:.0} MB)",
+            sc.name,
+            bytes / 1e6
+        );
+    }
     if sc.model == Model::Nonlinear {
         // The design states, inputs, commanded outputs and gamma: what the thesis's figures show.
         trace.plot = trace
@@ -159,8 +198,13 @@ pub fn out_dir(spec_path: &Path, given: Option<&Path>) -> PathBuf {
 
 /// Write `dir/<name>.csv` and return its path.
 pub fn write_csv(dir: &Path, flight: &Flight) -> std::io::Result<PathBuf> {
+    write_csv_every(dir, flight, 1)
+}
+
+/// Write `dir/<name>.csv` with every `k`-th recorded row and return its path.
+pub fn write_csv_every(dir: &Path, flight: &Flight, k: usize) -> std::io::Result<PathBuf> {
     std::fs::create_dir_all(dir).map_err(|e| crate::atomic::name_file(dir, e))?;
     let path = dir.join(format!("{}.csv", flight.name));
-    crate::atomic::write_with(&path, |w| flight.trace.write_csv(w))?;
+    crate::atomic::write_with(&path, |w| flight.trace.write_csv_every(w, k))?;
     Ok(path)
 }

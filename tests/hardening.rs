@@ -276,3 +276,41 @@ fn paths_are_sanitised_before_they_name_directories_or_enter_code() {
         .to_string();
     assert!(err.contains("control character"), "{err}");
 }
+
+/// Item 3: `duration = 1e9 s` or `rate = 1e7 Hz` ran for good with memory growing by 14 MB/s.
+/// The plant steps of a scenario are known before it starts and capped at 1e8 (located error),
+/// and a trace that would not fit in 2 GB is refused before the run.
+#[test]
+fn the_cost_of_a_run_is_bounded_before_it_starts() {
+    let long = spec_with("-1", "1").replace("duration = 10 s", "duration = 1e9 s");
+    let (code, loc, msg) = only_error(&long);
+    assert_eq!((code, loc.as_str()), ("hac::cost", "16:25"), "{msg}");
+    assert!(msg.contains("1.000e11 plant steps"), "{msg}");
+    let fast = spec_with("-1", "1").replace("rate = 100 Hz", "rate = 1e7 Hz");
+    let (code, _, msg) = only_error(&fast.replace("duration = 10 s", "duration = 60 s"));
+    assert_eq!(code, "hac::cost", "{msg}");
+    // 1e5 s at 100 Hz is 1e7 steps, within the cap, but `hac run` keeps every sample for its
+    // metrics: the trace is sized first and refused, without flying.
+    let dir = scratch("costly_run");
+    let path = dir.join("long.spec");
+    std::fs::write(
+        &path,
+        spec_with("-1", "1")
+            .replace("duration = 10 s", "duration = 1e7 s")
+            .replace("rate = 100 Hz", "rate = 10 Hz"),
+    )
+    .unwrap();
+    let started = std::time::Instant::now();
+    let (code, _, err) = hac_env(
+        &[
+            "run",
+            path.to_str().unwrap(),
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+        &[],
+    );
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("GB limit"), "{err}");
+    assert!(started.elapsed().as_secs() < 60, "it flew");
+}

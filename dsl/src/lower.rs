@@ -26,6 +26,11 @@ const PARTITION_KEYS: &[&str] = &[
 ];
 const WHOLE_KEYS: &[&str] = &["A_w", "B_w", "C_w"];
 
+/// Most plant integration steps (`duration * rate * substeps`) one scenario may take: 1e8 is
+/// about a day of flight at 1 kHz, minutes of computing on the GHV model. `duration = 1e9 s` used
+/// to run for good with memory growing by 14 MB/s.
+pub const MAX_PLANT_STEPS: f64 = 1e8;
+
 pub fn lower(file: &ast::File, src: &str) -> Result<Spec, Errs> {
     let mut l = Lowerer {
         errors: Vec::new(),
@@ -2094,11 +2099,13 @@ impl<'s> Lowerer<'s> {
         let (mut duration, mut model, mut substeps, mut adaptation) =
             (None, Model::Linear, 1usize, false);
         let mut limiter_setting: Option<&Setting> = None;
+        let mut duration_span = s.name.span;
         for g in &gs {
             match g.key {
                 "duration" => {
                     if let Some(x) = self.expr_of(g.setting) {
                         duration = self.positive(x, "`duration`", Some(Dim::TIME));
+                        duration_span = x.span;
                     }
                 }
                 "model" => {
@@ -2145,6 +2152,29 @@ impl<'s> Lowerer<'s> {
                 .label("scenario")
                 .help("add `duration = 30 s`"),
             );
+        }
+        // The cost of a run, known before it starts: plant steps = duration * rate * substeps.
+        let rate = spec
+            .subsystems
+            .iter()
+            .map(|sub| sub.design.rate_hz)
+            .fold(0.0, f64::max);
+        if let Some(d) = duration {
+            let steps = d * rate * substeps as f64;
+            if steps > MAX_PLANT_STEPS {
+                self.push(
+                    e(
+                        "hac::cost",
+                        duration_span,
+                        format!(
+                            "{here} would take {steps:.3e} plant steps ({d} s at {rate} Hz, \
+                             {substeps} substep(s)), more than the limit of {MAX_PLANT_STEPS:e}"
+                        ),
+                    )
+                    .label("too long for this rate")
+                    .help("shorten the scenario or lower the rate or the substeps"),
+                );
+            }
         }
         let duration_v = duration.unwrap_or(f64::INFINITY);
         let single = (spec.subsystems.len() == 1).then_some(0usize);

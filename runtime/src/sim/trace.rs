@@ -301,10 +301,16 @@ impl Trace {
     /// Numbers are printed in the shortest form that reads back to the same f64, which keeps
     /// golden files exact.
     pub fn write_csv(&self, w: &mut dyn Write) -> io::Result<()> {
+        self.write_csv_every(w, 1)
+    }
+
+    /// [`Self::write_csv`] of every `k`-th recorded row (the rows [`Self::decimated`] keeps),
+    /// without copying the trace.
+    pub fn write_csv_every(&self, w: &mut dyn Write, k: usize) -> io::Result<()> {
         let names: Vec<&str> = self.columns.iter().map(|c| c.name.as_str()).collect();
         writeln!(w, "{}", names.join(","))?;
         let mut line = String::new();
-        for row in self.data.chunks_exact(self.columns.len()) {
+        for row in self.data.chunks_exact(self.columns.len()).step_by(k.max(1)) {
             line.clear();
             for (j, (v, c)) in row.iter().zip(&self.columns).enumerate() {
                 if j > 0 {
