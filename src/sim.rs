@@ -64,6 +64,9 @@ pub enum FlyError {
     /// The nonlinear model is not available for this spec.
     #[error("scenario `{0}`: `model = nonlinear` needs a vehicle model: {1}")]
     Nonlinear(String, String),
+    /// The plant is too stiff for RK4 at the controller's rate.
+    #[error("scenario `{0}`: {1}")]
+    Stiff(String, hac_runtime::sim::stiffness::StiffnessError),
     /// The trace would not fit in the memory limit.
     #[error(
         "scenario `{scenario}`: its trace would hold {rows:.3e} samples ({:.2} GB), more than \
@@ -155,7 +158,28 @@ pub fn fly(spec: &Spec, design: &Design, sc: &Scenario, every: usize) -> Result<
             })
             .collect();
     }
-    let outcome = sim.run(plant.as_mut(), &mut |s| trace.record(s))?;
+    // RK4 substeps from the plant's fastest mode: more than the spec asks where it is needed.
+    let zeros = vec![0.0; plant.input_len()];
+    let stiff = hac_runtime::sim::stiffness::substeps_for(plant.as_ref(), &x0, &zeros, dt)
+        .map_err(|e| FlyError::Stiff(sc.name.clone(), e))?;
+    if stiff.substeps > sim.substeps {
+        eprintln!(
+            "hac: scenario `{}`: {} RK4 substeps per sample instead of {} (the plant's fastest \
+             mode, {:.4e} 1/s, is unstable for RK4 at fewer)",
+            sc.name, stiff.substeps, sim.substeps, stiff.fastest
+        );
+        sim.substeps = stiff.substeps;
+    }
+    let mut outcome = sim.run(plant.as_mut(), &mut |s| trace.record(s))?;
+    if sc.model == Model::Nonlinear {
+        if let Some(why) = rate_limit_exceeded(spec, &trace) {
+            // An integration that took a rate-limited state far past its limit is not a
+            // completed flight, whatever else it did.
+            outcome.completed = false;
+            outcome.diverged_at = Some(why.0);
+            outcome.reason = Some(why.1);
+        }
+    }
     Ok(Flight {
         name: sc.name.clone(),
         outcome,
@@ -183,6 +207,38 @@ pub fn safe_stem(stem: &str) -> String {
     } else {
         s
     }
+}
+
+/// How far a surface rate may exceed the vehicle's rate limit in the trace before the flight is
+/// called inaccurate. The actuator model holds its rate integrator at the limit, so a correct
+/// integration overshoots only within one RK4 stage; twice the limit (the 3000 rad/s actuator at
+/// 1 kHz) is an unstable integration.
+pub const RATE_LIMIT_SLACK: f64 = 1.25;
+
+/// The first sample at which a `surface_rate.*` state exceeds [`RATE_LIMIT_SLACK`] times the
+/// vehicle's `actuators.rate_limit`, with a reason.
+pub fn rate_limit_exceeded(spec: &Spec, trace: &Trace) -> Option<(f64, String)> {
+    let limit = spec.vehicle.as_ref()?.get("actuators.rate_limit")?[(0, 0)];
+    let w = trace.columns.len();
+    let cols: Vec<usize> = (0..w)
+        .filter(|&j| trace.columns[j].name.starts_with("surface_rate."))
+        .collect();
+    for row in trace.data.chunks_exact(w) {
+        for &j in &cols {
+            let rate = row[j];
+            if rate.abs() > RATE_LIMIT_SLACK * limit {
+                return Some((
+                    row[0],
+                    format!(
+                        "integration inaccurate: `{}` reached {rate:.4e} rad/s, beyond its rate \
+                         limit {limit:.4e} rad/s (more substeps are needed)",
+                        trace.columns[j].name
+                    ),
+                ));
+            }
+        }
+    }
+    None
 }
 
 /// `out/<spec-stem>` unless a directory is given (the stem made safe by [`safe_stem`]).

@@ -314,3 +314,59 @@ fn the_cost_of_a_run_is_bounded_before_it_starts() {
     assert!(err.contains("GB limit"), "{err}");
     assert!(started.elapsed().as_secs() < 60, "it flew");
 }
+
+/// Item 6: a 3000 rad/s surface actuator at 1 kHz made RK4 unstable; the elevator rate reached
+/// twice its limit and the run reported "completed; as expected". The substeps now follow the
+/// plant's fastest mode, and a trace whose surface rates exceed their limit is not a completed
+/// flight.
+#[test]
+fn stiff_actuators_get_substeps_and_rate_limits_are_checked_in_the_trace() {
+    let spec = ghv_with("omega_n = 150 rad/s", "omega_n = 3000 rad/s");
+    let design = hac::codegen::synth::synthesize(&spec).unwrap();
+    let sc = spec.scenario("pitch_doublet").unwrap();
+    let flight = hac::sim::fly(&spec, &design, sc, 1).unwrap();
+    assert!(flight.as_expected(), "{}", flight.verdict());
+    assert!(hac::sim::rate_limit_exceeded(&spec, &flight.trace).is_none());
+    let plant = hac::codegen::vehicle_data::ghv_plant(&spec).unwrap();
+    use hac::runtime::sim::Plant;
+    let s = hac::runtime::sim::stiffness::substeps_for(
+        &plant,
+        &plant.initial_state(),
+        &vec![0.0; plant.input_len()],
+        1e-3,
+    )
+    .unwrap();
+    assert!(
+        s.substeps >= 2 && (s.fastest - 3000.0).abs() < 30.0,
+        "{s:?}"
+    );
+    // The shipped actuators (150 rad/s) need no more than one substep: the goldens stand.
+    let shipped = ghv_with("omega_n = 150 rad/s", "omega_n = 150 rad/s");
+    let plant = hac::codegen::vehicle_data::ghv_plant(&shipped).unwrap();
+    let s1 = hac::runtime::sim::stiffness::substeps_for(
+        &plant,
+        &plant.initial_state(),
+        &vec![0.0; plant.input_len()],
+        1e-3,
+    )
+    .unwrap();
+    assert_eq!(s1.substeps, 1);
+    // A trace with a right-elevator rate at twice its limit is caught.
+    let mut trace = flight.trace;
+    let w = trace.columns.len();
+    let j = trace
+        .columns
+        .iter()
+        .position(|c| c.name == "surface_rate.r_elv")
+        .unwrap();
+    let limit = spec
+        .vehicle
+        .as_ref()
+        .unwrap()
+        .get("actuators.rate_limit")
+        .unwrap()[(0, 0)];
+    trace.data[5 * w + j] = 2.0 * limit;
+    let (t, why) = hac::sim::rate_limit_exceeded(&spec, &trace).unwrap();
+    assert_eq!(t, trace.data[5 * w]);
+    assert!(why.contains("surface_rate.r_elv"), "{why}");
+}

@@ -9,5 +9,6 @@ pub mod linear;
 pub use linear::{LinearPlant, LinearSubsystem};
 pub mod scenario;
 pub use scenario::{Action, Bound, Event, Loop, Outcome, Sample, Scenario, SimError};
+pub mod stiffness;
 pub mod trace;
 pub use trace::{Band, Column, LoopNames, Trace};
