@@ -1,5 +1,6 @@
 //! `hac check`: what the tool understood of a spec, as a one-screen summary or as JSON.
 
+use hac_dsl::diag::{num, num_prec};
 use std::fmt::Write as _;
 
 use hac_dsl::spec::{
@@ -166,7 +167,10 @@ pub fn summary_text(path: &str, spec: &Spec) -> String {
         let _ = writeln!(
             o,
             "    design    rate {} Hz, sign(Lambda) {:?}, Psi_max {}, X {}",
-            ds.rate_hz, ds.sign_lambda, ds.psi_max, x
+            num(ds.rate_hz),
+            ds.sign_lambda,
+            num(ds.psi_max),
+            x
         );
         if let Some(od) = &ds.outer {
             let _ = writeln!(
@@ -182,7 +186,14 @@ pub fn summary_text(path: &str, spec: &Spec) -> String {
             let sets: Vec<String> = l
                 .limits
                 .iter()
-                .map(|x| format!("{} in [{:.4}, {:.4}]", x.state, x.inside, x.outside))
+                .map(|x| {
+                    format!(
+                        "{} in [{}, {}]",
+                        x.state,
+                        num_prec(x.inside, 4),
+                        num_prec(x.outside, 4)
+                    )
+                })
                 .collect();
             let _ = writeln!(o, "    limiter   {}: {}", l.name, sets.join(", "));
         }
@@ -205,7 +216,7 @@ pub fn summary_text(path: &str, spec: &Spec) -> String {
             o,
             "    {:<26} {:>6} s  {:<9} commands [{}]{}{}",
             s.name,
-            s.duration,
+            num(s.duration),
             match s.model {
                 Model::Linear => "linear",
                 Model::Uncoupled => "uncoupled",

@@ -370,3 +370,76 @@ fn stiff_actuators_get_substeps_and_rate_limits_are_checked_in_the_trace() {
     assert_eq!(t, trace.data[5 * w]);
     assert!(why.contains("surface_rate.r_elv"), "{why}");
 }
+
+/// Item 13: a UTF-8 byte-order mark gave a confusing syntax error; a 44 MB matrix literal took a
+/// minute and 2.8 GB; huge numbers printed as 300-digit decimals; divergences named "inner
+/// state 0".
+#[test]
+fn cosmetic_cases_read_well() {
+    let plain = spec_with("-1", "1");
+    assert!(compile(&format!("\u{feff}{plain}")).is_ok());
+    // Too large: refused at once, pointing past the limit.
+    let big = format!(
+        "{plain}param big = [{}]\n",
+        "1.2345678, ".repeat(hac::dsl::parse::MAX_SOURCE_BYTES / 11 + 1)
+    );
+    let started = std::time::Instant::now();
+    let (code, _, msg) = only_error(&big);
+    assert_eq!(code, "hac::size", "{msg}");
+    assert!(started.elapsed().as_secs_f64() < 1.0);
+    // Numbers in messages and summaries.
+    assert_eq!(hac::dsl::diag::num(1e150), "1e150");
+    assert_eq!(hac::dsl::diag::num(-2.5e-7), "-2.5e-7");
+    assert_eq!(hac::dsl::diag::num(60.0), "60");
+    let (_, _, msg) = only_error(&spec_with("-1", "-1e140"));
+    assert!(msg.ends_with("found -1e140"), "{msg}");
+}
+
+/// Item 13: a divergence names the state that left its bound ("|v| = ..."), not its position
+/// ("inner state 0").
+#[test]
+fn divergence_messages_name_the_state() {
+    let spec =
+        compile(&spec_with("-1", "1").replace("scenario a {", "scenario a {\n  initial v = 2e6\n"))
+            .unwrap_or_else(|e| panic!("{}", e.plain()));
+    let design = hac::codegen::synth::synthesize(&spec).unwrap();
+    let flight = hac::sim::fly(&spec, &design, &spec.scenarios[0], 1).unwrap();
+    let verdict = flight.verdict();
+    assert!(verdict.contains("|v| = 2.000000e6 exceeds"), "{verdict}");
+}
+
+/// Item 4: a 200-state plant spent ten minutes in controllability checks before it was refused
+/// for size; the size limits now come first.
+#[test]
+fn size_limits_are_checked_before_any_work() {
+    let n = 200;
+    let names: Vec<String> = (0..n).map(|i| format!("s{i}")).collect();
+    let src = format!(
+        "units si
+subsystem big {{
+  states inner [{}]
+  inputs [u]
+  A_p = -eye({n})  B_p = ones({n}, 1)
+  measure s0
+  regulate s0
+  design {{
+    rate = 100 Hz
+    uncertainty {{ sign_Lambda = [1]  Psi_max = 1 }}
+    inner {{ Q = eye({})  R = 1  Gamma = 1 }}
+  }}
+}}
+",
+        names.join(", "),
+        n + 1
+    );
+    let spec = compile(&src).unwrap_or_else(|e| panic!("{}", e.plain()));
+    let started = std::time::Instant::now();
+    let err = hac::codegen::synth::synthesize(&spec).unwrap_err();
+    assert!(
+        started.elapsed().as_secs_f64() < 2.0,
+        "{:?}",
+        started.elapsed()
+    );
+    let text = format!("{err:?}");
+    assert!(text.contains("more than the 24 hac designs for"), "{text}");
+}

@@ -173,7 +173,7 @@ pub fn scenario(
         StateRef::Inner(k) => (t.subsystem, false, k),
         StateRef::Outer(k) => (t.subsystem, true, k),
     };
-    let bounds = sc
+    let mut bounds: Vec<Bound> = sc
         .bounds
         .iter()
         .map(|(t, limit)| {
@@ -187,6 +187,26 @@ pub fn scenario(
             }
         })
         .collect();
+    // Every other design state gets the default bound explicitly, with its name, so that a
+    // divergence names the state (`theta`) rather than its position ("inner state 0").
+    for (li, sub) in spec.subsystems.iter().enumerate() {
+        for (outer, states) in [(false, &sub.inner_states), (true, &sub.outer_states)] {
+            for (index, st) in states.iter().enumerate() {
+                let given = bounds
+                    .iter()
+                    .any(|b| b.subsystem == li && b.outer == outer && b.index == index);
+                if !given {
+                    bounds.push(Bound {
+                        subsystem: li,
+                        outer,
+                        index,
+                        limit: hac_runtime::sim::scenario::DEFAULT_BOUND,
+                        name: st.name.clone(),
+                    });
+                }
+            }
+        }
+    }
     let initial = sc
         .initial
         .iter()

@@ -160,6 +160,25 @@ impl Diagnostic for LocatedError {
 }
 
 /// "did you mean `x`?" for a misspelt name, when one candidate is close enough.
+/// A number for people: as Rust prints it between 1e-4 and 1e15 in magnitude (and 0), in
+/// exponent form outside (`1e150`, not a 151-digit decimal).
+pub fn num(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() || (1e-4..1e15).contains(&v.abs()) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
+/// [`num`] with `prec` decimals where it prints plainly.
+pub fn num_prec(v: f64, prec: usize) -> String {
+    if v == 0.0 || !v.is_finite() || (1e-4..1e15).contains(&v.abs()) {
+        format!("{v:.prec$}")
+    } else {
+        format!("{v:.prec$e}")
+    }
+}
+
 pub fn suggest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<String> {
     let mut best: Option<(f64, &str)> = None;
     for c in candidates {

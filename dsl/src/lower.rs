@@ -213,7 +213,7 @@ impl<'s> Lowerer<'s> {
                 e(
                     "hac::range",
                     x.span,
-                    format!("{what} must be positive, found {v}"),
+                    format!("{what} must be positive, found {}", crate::diag::num(v)),
                 )
                 .label("not > 0"),
             );
@@ -2131,7 +2131,7 @@ impl<'s> Lowerer<'s> {
                     if let Some(x) = self.expr_of(g.setting) {
                         if let Some(v) = self.positive(x, "`substeps`", Some(Dim::NONE)) {
                             if v.fract() != 0.0 || v > 1e6 {
-                                self.push(e("hac::range", x.span, format!("`substeps` must be a whole number from 1 to 1000000, found {v}")).label("not a whole number"));
+                                self.push(e("hac::range", x.span, format!("`substeps` must be a whole number from 1 to 1000000, found {}", crate::diag::num(v))).label("not a whole number"));
                             } else {
                                 substeps = v as usize;
                             }

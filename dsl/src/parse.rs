@@ -29,6 +29,7 @@ static PRATT: LazyLock<PrattParser<Rule>> = LazyLock::new(|| {
 pub fn parse(src: &str) -> Result<File, Vec<SpecError>> {
     // pest and the Pratt parser recurse once per bracket and per chained sign or power: bound
     // both before they run, so a hostile input is a located error instead of a stack overflow.
+    check_size(src).map_err(|e| vec![e])?;
     check_nesting(src).map_err(|e| vec![e])?;
     // Record the literal tokens (`]`, `=`, ...) pest tried at the failure point, so a syntax error
     // can say "expected `]`" rather than only naming grammar rules.
@@ -51,6 +52,33 @@ pub const MAX_NESTING: usize = 64;
 /// Longest run of unary signs and right-associative powers (`- - x`, `2^2^2`) in one
 /// expression, for the same reason: each one is a level of recursion.
 pub const MAX_CHAIN: usize = 64;
+
+/// Largest spec accepted, in bytes. Parsing, the syntax tree and evaluation hold some 30 times
+/// the text (a 7.7 MB matrix literal: 3 s and 230 MB; 44 MB took about a minute and 2.8 GB);
+/// the shipped specs are under 50 KB.
+pub const MAX_SOURCE_BYTES: usize = 4 << 20;
+
+/// Refuses a spec longer than [`MAX_SOURCE_BYTES`], pointing at the first byte beyond.
+fn check_size(src: &str) -> Result<(), SpecError> {
+    if src.len() <= MAX_SOURCE_BYTES {
+        return Ok(());
+    }
+    let mut at = MAX_SOURCE_BYTES;
+    while !src.is_char_boundary(at) {
+        at -= 1;
+    }
+    let end = src[at..].chars().next().map_or(at, |c| at + c.len_utf8());
+    Err(SpecError::new(
+        "hac::size",
+        Span::new(at, end),
+        format!(
+            "the spec is {} bytes, more than the limit of {MAX_SOURCE_BYTES} (4 MiB)",
+            src.len()
+        ),
+    )
+    .label("beyond the limit")
+    .help("read large data from a smaller spec, or generate the matrices with builders"))
+}
 
 /// Refuses bracket nesting deeper than [`MAX_NESTING`], pointing at the first bracket too deep.
 /// Comments and strings are skipped; unbalanced brackets are left to the grammar's messages.

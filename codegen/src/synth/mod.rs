@@ -103,7 +103,42 @@ pub fn synthesize(spec: &Spec) -> Result<Design, Vec<SynthError>> {
     }
 }
 
+/// Largest augmented inner order `n = n_p + n_e`: the loop-at-input margins analyse the
+/// output-feedback loop of `2 n` states, at most [`margins::MAX_STATES`].
+pub const MAX_INNER_ORDER: usize = margins::MAX_STATES / 2;
+
+/// Largest outer reference-model order `n + n_g + n_eg`: its Lyapunov equation is solved densely
+/// with at most [`crate::numeric::lyapunov::MAX_UNKNOWNS`] unknowns.
+pub const MAX_OUTER_ORDER: usize = 40;
+
+/// The size limits, checked before any work: a 200-state plant used to spend ten minutes in
+/// O(n^4) controllability checks before the margins refused it.
+fn check_size(sub: &Subsystem) -> Result<(), SynthError> {
+    let d = sub.dims();
+    let outer = d.n + d.n_g.unwrap_or(0) + d.n_eg.unwrap_or(0);
+    let message = if d.n > MAX_INNER_ORDER {
+        format!(
+            "the augmented inner loop has n = n_p + n_e = {} states, more than the {MAX_INNER_ORDER} \
+             hac designs for (its margins analyse a loop of 2n states)",
+            d.n
+        )
+    } else if d.n_g.is_some() && outer > MAX_OUTER_ORDER {
+        format!(
+            "the outer reference model has n + n_g + n_eg = {outer} states, more than the \
+             {MAX_OUTER_ORDER} hac designs for"
+        )
+    } else {
+        return Ok(());
+    };
+    Err(SynthError::Knob {
+        subsystem: sub.name.clone(),
+        span: sub.name_span,
+        message,
+    })
+}
+
 pub fn synthesize_subsystem(sub: &Subsystem) -> Result<SubsystemDesign, SynthError> {
+    check_size(sub)?;
     let plant = assumptions::augment(sub);
     let report = assumptions::check(sub, &plant)?;
     let inner = inner::design(sub, &plant)?;
