@@ -64,6 +64,17 @@ const TOKENS: &[&str] = &[
     "[;]",
     "1/0",
     "sqrt(-1)",
+    // Issue 14: large numbers and the limits around them.
+    "1e150",
+    "1e155",
+    "-1e300",
+    "1.7976931348623157e308",
+    "((((((((((((((((",
+    "- - - - - - - -",
+    "^2^2^2^2",
+    "\u{feff}",
+    "Gamma = -100",
+    "duration = 1e9 s",
 ];
 
 proptest! {
@@ -88,6 +99,25 @@ proptest! {
             Err(e) => for err in &e.errors {
                 prop_assert!(err.span.start <= src.len() && err.span.end <= src.len());
             },
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    /// Long inputs (issue 14): one token repeated up to 20,000 times at a random place of a
+    /// shipped spec (nesting, long sums, long literals). On the test thread's 2 MB stack, so a
+    /// recursion that is not bounded overflows here.
+    #[test]
+    fn long_runs_of_a_token_never_panic(which in 0usize..3, at in any::<usize>(), tok in 0usize..TOKENS.len(), reps in 1usize..20_000) {
+        let src = shipped()[which].clone();
+        let at = at % src.len().max(1);
+        let src = splice(&src, at, 0, &TOKENS[tok].repeat(reps));
+        if let Err(e) = hac_dsl::compile("long.spec", &src) {
+            for err in &e.errors {
+                prop_assert!(err.span.start <= src.len() && err.span.end <= src.len());
+            }
         }
     }
 }
