@@ -86,7 +86,8 @@ pub fn balance(m: &mut DMatrix<f64>) -> Result<(), BalanceError> {
         }
     }
     let sum = m.norm_squared();
-    if !(sum <= MAX_SUM_OF_SQUARES) {
+    let fits = sum <= MAX_SUM_OF_SQUARES;
+    if !fits {
         return Err(BalanceError::TooLarge {
             n,
             largest: largest.0,

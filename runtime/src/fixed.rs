@@ -84,16 +84,22 @@ pub fn mat_vec2<const R: usize, const C: usize, const D: usize>(
 /// at most 1e150, one step's products (entries of Phi, G, Gamma far below 1e150) stay finite.
 pub const MAGNITUDE_LIMIT: f64 = 1e150;
 
+/// Is `x` within [`MAGNITUDE_LIMIT`] in magnitude (false for NaN)?
+#[inline(always)]
+pub fn within_limit(x: f64) -> bool {
+    x.abs() <= MAGNITUDE_LIMIT
+}
+
 /// Position of the first entry beyond [`MAGNITUDE_LIMIT`] in magnitude (NaN included).
 #[inline(always)]
 pub fn first_out_of_range<const N: usize>(v: &[f64; N]) -> Option<usize> {
-    v.iter().position(|x| !(x.abs() <= MAGNITUDE_LIMIT))
+    v.iter().position(|x| !within_limit(*x))
 }
 
 /// Are all entries within [`MAGNITUDE_LIMIT`] in magnitude (and so finite)?
 #[inline(always)]
 pub fn all_within<const N: usize>(v: &[f64; N]) -> bool {
-    v.iter().all(|x| x.abs() <= MAGNITUDE_LIMIT)
+    v.iter().all(|x| within_limit(*x))
 }
 
 /// Position of the first NaN or infinite entry.

@@ -664,7 +664,7 @@ pub(super) fn module(
                     if let Some(index) = command
                         .iter()
                         .take(used)
-                        .position(|x| !(x.abs() <= hf::MAGNITUDE_LIMIT))
+                        .position(|x| !hf::within_limit(*x))
                     {
                         return Err(hf::StepError::OutOfRange { name: "command", index });
                     }

@@ -838,10 +838,7 @@ impl Controller {
             ("y_g", y_g),
             ("command", command),
         ] {
-            if let Some(index) = v
-                .iter()
-                .position(|x| !(x.abs() <= crate::fixed::MAGNITUDE_LIMIT))
-            {
+            if let Some(index) = v.iter().position(|x| !crate::fixed::within_limit(*x)) {
                 return Err(StepError::OutOfRange { name, index });
             }
         }
@@ -909,7 +906,7 @@ impl Controller {
         if z_next
             .iter()
             .chain(theta_next.iter())
-            .any(|v| !(v.abs() <= crate::fixed::MAGNITUDE_LIMIT))
+            .any(|v| !crate::fixed::within_limit(*v))
             || u.iter().any(|v| !v.is_finite())
         {
             return Err(StepError::StateNonFinite);

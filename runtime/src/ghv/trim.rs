@@ -242,7 +242,8 @@ pub fn check_near_request(t: &super::data::TrimData, x: &[f64; state::N]) -> Res
         ("beta", t.beta, x[state::BETA]),
         ("theta", t.theta, x[state::THETA]),
     ] {
-        if !((got - want).abs() <= TRIM_SHIFT_TOLERANCE) {
+        let near = (got - want).abs() <= TRIM_SHIFT_TOLERANCE;
+        if !near {
             return Err(TrimError::Infeasible(format!(
                 "the trim found {name} = {:.4} deg, not the requested {:.4} deg: that is another \
                  equilibrium, not the spec's flight condition",
