@@ -1,0 +1,19 @@
+# issue 14: brackets nested 64 deep (the limit) parse inside rustc, and an entry whose square
+# overflows (which once hung rustc in the eigenvalue balancing) is a located error
+units si
+subsystem s {
+  states inner [v] outer [x]
+  inputs [u]
+  param deep = ((((((((((((((((((((((((((((((((((((((((((((((((((((((((((((((((-1))))))))))))))))))))))))))))))))))))))))))))))))))))))))))))))))
+  A_p = -1e155 * deep  B_p = 1
+  A_g = 0  B_gp = 1  B_gd = 0
+  measure v, x
+  regulate v, x
+  design {
+    rate = 100 Hz
+    uncertainty { sign_Lambda = [1]  Psi_max = 1 }
+    inner { Q = diag(1, 1)  R = 1  Gamma = 1 }
+    outer { Q = eye(4)  R = 1 }
+  }
+}
+scenario a { duration = 10 s  command x = step(1 m) }
