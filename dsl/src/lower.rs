@@ -26,6 +26,11 @@ const PARTITION_KEYS: &[&str] = &[
 ];
 const WHOLE_KEYS: &[&str] = &["A_w", "B_w", "C_w"];
 
+/// Most plant integration steps (`duration * rate * substeps`) one scenario may take: 1e8 is
+/// about a day of flight at 1 kHz, minutes of computing on the GHV model. `duration = 1e9 s` used
+/// to run for good with memory growing by 14 MB/s.
+pub const MAX_PLANT_STEPS: f64 = 1e8;
+
 pub fn lower(file: &ast::File, src: &str) -> Result<Spec, Errs> {
     let mut l = Lowerer {
         errors: Vec::new(),
@@ -243,12 +248,63 @@ impl<'s> Lowerer<'s> {
                 e(
                     "hac::range",
                     x.span,
-                    format!("{what} must be positive, found {v}"),
+                    format!("{what} must be positive, found {}", crate::diag::num(v)),
                 )
                 .label("not > 0"),
             );
             None
         }
+    }
+
+    /// `m` (the value of `x`, already sized) must be symmetric and positive definite, or
+    /// semidefinite when `semi`: a weight or a gain outside that domain is not a design at all
+    /// (`Gamma = -100` was certified and the adaptive law diverged in flight). Symmetry is to a
+    /// relative 1e-8; semidefinite allows eigenvalues down to -1e-12 times the largest.
+    fn definite(&mut self, m: Option<Mat>, x: &Expr, key: &str, semi: bool) -> Option<Mat> {
+        let m = m?;
+        let norm = m.norm();
+        let asym = (&m - m.transpose()).norm();
+        let kind = if semi {
+            "positive semidefinite"
+        } else {
+            "positive definite"
+        };
+        if asym > 1e-8 * norm {
+            self.push(
+                e(
+                    "hac::range",
+                    x.span,
+                    format!("`{key}` must be symmetric {kind}; it is not symmetric"),
+                )
+                .label("not symmetric"),
+            );
+            return None;
+        }
+        let sym = (&m + m.transpose()) * 0.5;
+        let ev = nalgebra::SymmetricEigen::try_new(sym, f64::EPSILON, 1000 + 100 * m.nrows())
+            .map(|e| e.eigenvalues);
+        let (lo, hi) = match &ev {
+            Some(v) if !v.is_empty() => (v.min(), v.max()),
+            Some(_) => return Some(m),
+            None => (f64::NAN, f64::NAN),
+        };
+        let ok = if semi {
+            lo >= -1e-12 * hi.abs().max(f64::MIN_POSITIVE)
+        } else {
+            lo > 0.0
+        };
+        if ok {
+            return Some(m);
+        }
+        self.push(
+            e(
+                "hac::range",
+                x.span,
+                format!("`{key}` must be symmetric {kind}; its smallest eigenvalue is {lo}"),
+            )
+            .label(if semi { "not >= 0" } else { "not > 0" }),
+        );
+        None
     }
 
     /// A matrix of a fixed shape. A scalar stands for a multiple of the identity and a vector for
@@ -295,7 +351,7 @@ impl<'s> Lowerer<'s> {
     /// Settings of one block, each key once and known.
     fn keyed<'a>(
         &mut self,
-        settings: &'a [Setting],
+        settings: impl IntoIterator<Item = &'a Setting>,
         known: &[&'static str],
         place: &str,
     ) -> Vec<Given<'a>> {
@@ -659,9 +715,9 @@ impl<'s> Lowerer<'s> {
         let has_outer = n_g > 0;
 
         // Plant settings.
-        let settings: Vec<Setting> = s.items.iter().filter_map(I::setting).cloned().collect();
+        let settings: Vec<&Setting> = s.items.iter().filter_map(I::setting).collect();
         let before_keys = self.errors.len();
-        let given = self.keyed(&settings, PLANT_KEYS, &here);
+        let given = self.keyed(settings.iter().copied(), PLANT_KEYS, &here);
         self.given_keys = given.iter().map(|g| g.key).collect();
         // After a misspelt key, "missing A_p" would only repeat the same mistake.
         self.misspelt_key = self.errors.len() > before_keys;
@@ -1590,18 +1646,25 @@ impl<'s> Lowerer<'s> {
                                 continue;
                             };
                             match g.key {
-                                "Q" => q = self.sized(ex, "Q", n, n, &aug, true),
+                                "Q" => {
+                                    let v = self.sized(ex, "Q", n, n, &aug, true);
+                                    q = self.definite(v, ex, "Q", true)
+                                }
                                 "R" => {
-                                    r = self.sized(
+                                    let v = self.sized(
                                         ex,
                                         "R",
                                         m,
                                         m,
                                         "one row and column per input",
                                         true,
-                                    )
+                                    );
+                                    r = self.definite(v, ex, "R", false)
                                 }
-                                "Gamma" => gamma = self.sized(ex, "Gamma", n, n, &aug, true),
+                                "Gamma" => {
+                                    let v = self.sized(ex, "Gamma", n, n, &aug, true);
+                                    gamma = self.definite(v, ex, "Gamma", false)
+                                }
                                 "X" => {
                                     x = self
                                         .sized(
@@ -1727,9 +1790,15 @@ impl<'s> Lowerer<'s> {
                         let Some(ex) = self.expr_of(g.setting) else { continue };
                         let outer_sq = format!("{n_g} outer states");
                         match g.key {
-                            "Q" => q = self.sized(ex, "Q", nbar, nbar, &fwd, true),
+                            "Q" => {
+                                let v = self.sized(ex, "Q", nbar, nbar, &fwd, true);
+                                q = self.definite(v, ex, "Q", true)
+                            }
                             "Kbar" => k_bar = self.sized(ex, "Kbar", nbar, dims.n_e, "(3.17): the reference-model state by the inner regulated outputs", false),
-                            "R" => r = self.sized(ex, "R", dims.n_e, dims.n_e, "one row and column per inner regulated output", true),
+                            "R" => {
+                                let v = self.sized(ex, "R", dims.n_e, dims.n_e, "one row and column per inner regulated output", true);
+                                r = self.definite(v, ex, "R", false)
+                            }
                             "X_D" => x_d = self.sized(ex, "X_D", n_g, n_g, &outer_sq, true).map(Choice::Given),
                             "P_Lambda" => p_l = self.sized(ex, "P_Lambda", n_g, n_g, &outer_sq, true).map(Choice::Given),
                             _ => q_g = self.sized(ex, "Q_g", n_g, n_g, &outer_sq, true).map(Choice::Given),
@@ -1833,14 +1902,15 @@ impl<'s> Lowerer<'s> {
                     )
                 }
                 _ => {
-                    r_lim = self.sized(
+                    let v = self.sized(
                         x,
                         "R_lim",
                         n_eg,
                         n_eg,
                         "one row and column per outer regulated output",
                         true,
-                    )
+                    );
+                    r_lim = self.definite(v, x, "R_lim", false)
                 }
             }
         }
@@ -2062,9 +2132,9 @@ impl<'s> Lowerer<'s> {
                 self.param(p);
             }
         }
-        let settings: Vec<Setting> = s.items.iter().filter_map(I::setting).cloned().collect();
+        let settings: Vec<&Setting> = s.items.iter().filter_map(I::setting).collect();
         let gs = self.keyed(
-            &settings,
+            settings.iter().copied(),
             &[
                 "duration",
                 "model",
@@ -2078,11 +2148,13 @@ impl<'s> Lowerer<'s> {
         let (mut duration, mut model, mut substeps, mut adaptation) =
             (None, Model::Linear, 1usize, false);
         let mut limiter_setting: Option<&Setting> = None;
+        let mut duration_span = s.name.span;
         for g in &gs {
             match g.key {
                 "duration" => {
                     if let Some(x) = self.expr_of(g.setting) {
                         duration = self.positive(x, "`duration`", Some(Dim::TIME));
+                        duration_span = x.span;
                     }
                 }
                 "model" => {
@@ -2108,7 +2180,7 @@ impl<'s> Lowerer<'s> {
                     if let Some(x) = self.expr_of(g.setting) {
                         if let Some(v) = self.positive(x, "`substeps`", Some(Dim::NONE)) {
                             if v.fract() != 0.0 || v > 1e6 {
-                                self.push(e("hac::range", x.span, format!("`substeps` must be a whole number from 1 to 1000000, found {v}")).label("not a whole number"));
+                                self.push(e("hac::range", x.span, format!("`substeps` must be a whole number from 1 to 1000000, found {}", crate::diag::num(v))).label("not a whole number"));
                             } else {
                                 substeps = v as usize;
                             }
@@ -2129,6 +2201,29 @@ impl<'s> Lowerer<'s> {
                 .label("scenario")
                 .help("add `duration = 30 s`"),
             );
+        }
+        // The cost of a run, known before it starts: plant steps = duration * rate * substeps.
+        let rate = spec
+            .subsystems
+            .iter()
+            .map(|sub| sub.design.rate_hz)
+            .fold(0.0, f64::max);
+        if let Some(d) = duration {
+            let steps = d * rate * substeps as f64;
+            if steps > MAX_PLANT_STEPS {
+                self.push(
+                    e(
+                        "hac::cost",
+                        duration_span,
+                        format!(
+                            "{here} would take {steps:.3e} plant steps ({d} s at {rate} Hz, \
+                             {substeps} substep(s)), more than the limit of {MAX_PLANT_STEPS:e}"
+                        ),
+                    )
+                    .label("too long for this rate")
+                    .help("shorten the scenario or lower the rate or the substeps"),
+                );
+            }
         }
         let duration_v = duration.unwrap_or(f64::INFINITY);
         let single = (spec.subsystems.len() == 1).then_some(0usize);
