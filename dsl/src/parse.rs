@@ -80,12 +80,12 @@ fn check_size(src: &str) -> Result<(), SpecError> {
     .help("read large data from a smaller spec, or generate the matrices with builders"))
 }
 
-/// Refuses bracket nesting deeper than [`MAX_NESTING`], pointing at the first bracket too deep.
-/// Comments and strings are skipped; unbalanced brackets are left to the grammar's messages.
-fn check_nesting(src: &str) -> Result<(), SpecError> {
-    let mut depth = 0usize;
+/// The characters of `src` outside comments (`#` to the end of the line) and strings (`"` to the
+/// next `"` or the end of the line), with their byte offsets: what the bracket scans look at.
+fn code_chars(src: &str) -> impl Iterator<Item = (usize, char)> + '_ {
     let mut it = src.char_indices();
-    while let Some((i, ch)) = it.next() {
+    std::iter::from_fn(move || loop {
+        let (i, ch) = it.next()?;
         match ch {
             '#' => {
                 for (_, c) in it.by_ref() {
@@ -101,6 +101,17 @@ fn check_nesting(src: &str) -> Result<(), SpecError> {
                     }
                 }
             }
+            _ => return Some((i, ch)),
+        }
+    })
+}
+
+/// Refuses bracket nesting deeper than [`MAX_NESTING`], pointing at the first bracket too deep.
+/// Comments and strings are skipped; unbalanced brackets are left to the grammar's messages.
+fn check_nesting(src: &str) -> Result<(), SpecError> {
+    let mut depth = 0usize;
+    for (i, ch) in code_chars(src) {
+        match ch {
             '(' | '[' => {
                 depth += 1;
                 if depth > MAX_NESTING {
@@ -302,23 +313,8 @@ fn syntax_error(src: &str, e: pest::error::Error<Rule>) -> SpecError {
 /// and strings.
 fn unclosed_before(src: &str, pos: usize) -> Option<(usize, char)> {
     let mut stack: Vec<(usize, char)> = Vec::new();
-    let mut it = src[..pos.min(src.len())].char_indices();
-    while let Some((i, ch)) = it.next() {
+    for (i, ch) in code_chars(&src[..pos.min(src.len())]) {
         match ch {
-            '#' => {
-                for (_, c) in it.by_ref() {
-                    if c == '\n' {
-                        break;
-                    }
-                }
-            }
-            '"' => {
-                for (_, c) in it.by_ref() {
-                    if c == '"' || c == '\n' {
-                        break;
-                    }
-                }
-            }
             '[' => stack.push((i, ']')),
             '(' => stack.push((i, ')')),
             '{' => stack.push((i, '}')),
