@@ -110,12 +110,36 @@ fn main() -> ExitCode {
     }
 }
 
+/// Load a spec and check its vehicle block as the model reads it: a key the model does not know,
+/// a missing or misshapen one is a located spec error (file:line:col of the key, or of the
+/// vehicle's name for a missing key), as for any other mistake in the spec.
+fn load(path: &std::path::Path) -> Result<hac_dsl::spec::Spec, hac_dsl::LoadError> {
+    let spec = hac_dsl::load(path)?;
+    match hac_codegen::vehicle_data::check_vehicle(&spec) {
+        Ok(()) => Ok(spec),
+        Err(e) => {
+            let span = match (&spec.vehicle, e.key()) {
+                (Some(v), Some(k)) => v.span_of(k),
+                (Some(v), None) => v.span,
+                (None, _) => hac_dsl::ast::Span::new(0, 0),
+            };
+            let src = std::fs::read_to_string(path).unwrap_or_default();
+            let err = hac_dsl::SpecError::new("hac::vehicle", span, e.to_string()).label("here");
+            Err(hac_dsl::LoadError::Spec(hac_dsl::SpecErrors::new(
+                &path.display().to_string(),
+                &src,
+                vec![err],
+            )))
+        }
+    }
+}
+
 fn check(paths: &[std::path::PathBuf], json: bool) -> ExitCode {
     let mut ok = true;
     let mut out = Vec::new();
     for p in paths {
         let shown = p.display().to_string();
-        match hac_dsl::load(p) {
+        match load(p) {
             Ok(spec) => {
                 if json {
                     out.push(hac::check::summary_json(&shown, &spec));
@@ -196,7 +220,7 @@ fn designed(
     json: bool,
 ) -> Result<(hac_dsl::spec::Spec, hac_codegen::synth::Design), ExitCode> {
     let shown = path.display().to_string();
-    let spec = match hac_dsl::load(path) {
+    let spec = match load(path) {
         Ok(s) => s,
         Err(e) => {
             if json {
@@ -421,7 +445,7 @@ fn gen(path: &std::path::Path, simulation: bool) -> ExitCode {
 }
 
 fn analyze(path: &std::path::Path) -> ExitCode {
-    let spec = match hac_dsl::load(path) {
+    let spec = match load(path) {
         Ok(s) => s,
         Err(e) => {
             report(&e);

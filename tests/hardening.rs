@@ -176,6 +176,45 @@ fn unknown_vehicle_keys_are_errors_with_a_did_you_mean() {
     assert!(ghv_model(&ghv_with("mach = 6.0", "mach = 6.0")).is_ok());
 }
 
+/// `hac check` runs the vehicle's key checks too, and locates the key: a misspelt vehicle key is a
+/// spec error at its file:line:col, found before any flight.
+#[test]
+fn hac_check_locates_an_unknown_vehicle_key() {
+    let path = format!("{}/specs/ghv.spec", env!("CARGO_MANIFEST_DIR"));
+    let src = std::fs::read_to_string(path).unwrap();
+    let bad = src.replacen(
+        "dynamic_pressure = 1474 psf",
+        "dynamic_presure = 1474 psf",
+        1,
+    );
+    let (line, col) = bad
+        .lines()
+        .enumerate()
+        .find_map(|(i, l)| l.find("dynamic_presure").map(|c| (i + 1, c + 1)))
+        .unwrap();
+    let dir = std::env::temp_dir().join(format!("hac-vehicle-key-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("ghv.spec");
+    std::fs::write(&file, &bad).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_hac"))
+        .arg("check")
+        .arg(&file)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    let want = format!(
+        "{}:{line}:{col}: error: vehicle `ghv`: unknown key",
+        file.display()
+    );
+    assert!(stderr.contains(&want), "want `{want}` in:\n{stderr}");
+    assert!(
+        stderr.contains("did you mean `condition.dynamic_pressure`?"),
+        "{stderr}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
 /// Item 9: a trim with `theta = 90 deg` was re-trimmed to theta = 178 deg and reported as steady
 /// level flight. A trim attitude that is not level is refused, naming the flight-path angle.
 #[test]

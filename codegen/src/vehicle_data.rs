@@ -77,6 +77,28 @@ pub enum VehicleError {
     Plant(#[from] PlantError),
 }
 
+impl VehicleError {
+    /// The dotted key the error is about, when it is about one (to locate it in the spec).
+    pub fn key(&self) -> Option<&str> {
+        match self {
+            VehicleError::Missing { key, .. }
+            | VehicleError::Shape { key, .. }
+            | VehicleError::Unknown { key, .. }
+            | VehicleError::Value { key, .. } => Some(key),
+            _ => None,
+        }
+    }
+}
+
+/// The vehicle block's keys, shapes and values checked as the model reads them, without building
+/// the model (no trim): what `hac check` runs, so that a misspelt key is found before a flight.
+pub fn check_vehicle(spec: &Spec) -> Result<(), VehicleError> {
+    match &spec.vehicle {
+        Some(v) => vehicle_data(v, spec.units).map(|_| ()),
+        None => Ok(()),
+    }
+}
+
 /// The unit system as the runtime's conversion factors.
 pub fn units(u: UnitSystem) -> Units {
     match u {

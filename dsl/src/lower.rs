@@ -2000,6 +2000,7 @@ impl<'s> Lowerer<'s> {
     fn vehicle(&mut self, v: &ast::Vehicle) -> Vehicle {
         self.env.push();
         let mut values: Vec<(String, Mat)> = Vec::new();
+        let mut key_spans: Vec<Span> = Vec::new();
         let mut seen: HashMap<String, Span> = HashMap::new();
         let mut put = |l: &mut Self, key: String, s: &Setting| {
             if let Some(prev) = seen.get(&key) {
@@ -2018,6 +2019,7 @@ impl<'s> Lowerer<'s> {
             if let Some(x) = l.expr_of(s) {
                 if let Some(val) = l.eval(x) {
                     values.push((key, val.m));
+                    key_spans.push(s.key.span);
                 }
             }
         };
@@ -2037,7 +2039,9 @@ impl<'s> Lowerer<'s> {
         self.env.pop();
         Vehicle {
             name: v.name.name.clone(),
+            span: v.name.span,
             values,
+            key_spans,
         }
     }
 

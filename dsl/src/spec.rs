@@ -358,12 +358,26 @@ pub enum Expect {
 #[derive(Debug, Clone)]
 pub struct Vehicle {
     pub name: String,
+    /// Where the block's name is, for errors about the vehicle as a whole.
+    pub span: Span,
     pub values: Vec<(String, Mat)>,
+    /// Where each key of `values` is written (same order), so that the model's checks of its
+    /// keys are located errors.
+    pub key_spans: Vec<Span>,
 }
 
 impl Vehicle {
     pub fn get(&self, key: &str) -> Option<&Mat> {
         self.values.iter().find(|(k, _)| k == key).map(|(_, v)| v)
+    }
+
+    /// Where `key` is written, or the block's name when it is not (a missing key).
+    pub fn span_of(&self, key: &str) -> Span {
+        self.values
+            .iter()
+            .zip(&self.key_spans)
+            .find(|((k, _), _)| k == key)
+            .map_or(self.span, |(_, s)| *s)
     }
 }
 
