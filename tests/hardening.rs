@@ -379,6 +379,21 @@ fn stiff_actuators_get_substeps_and_rate_limits_are_checked_in_the_trace() {
         s.substeps >= 2 && (s.fastest - 3000.0).abs() < 30.0,
         "{s:?}"
     );
+    // The generated simulation takes the same substeps as the engine (it used to keep the spec's
+    // one and so to differ from `hac sim` on a stiff plant).
+    let path = format!("{}/specs/ghv.spec", env!("CARGO_MANIFEST_DIR"));
+    let src = std::fs::read_to_string(path).unwrap().replacen(
+        "omega_n = 150 rad/s",
+        "omega_n = 3000 rad/s",
+        1,
+    );
+    let emitted = hac::codegen::emit::simulation_tokens("ghv.spec", &src).unwrap();
+    let text = emitted.tokens.to_string();
+    let want = format!("RK4 with {} substeps", s.substeps);
+    assert!(
+        text.contains(&want),
+        "generated simulation does not say `{want}`"
+    );
     // The shipped actuators (150 rad/s) need no more than one substep: the goldens stand.
     let shipped = ghv_with("omega_n = 150 rad/s", "omega_n = 150 rad/s");
     let plant = hac::codegen::vehicle_data::ghv_plant(&shipped).unwrap();

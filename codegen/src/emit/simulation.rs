@@ -693,6 +693,14 @@ fn scenario_module(
     if sim.substeps == 0 {
         return Err(err("substeps must be at least 1".into()));
     }
+    // The engine raises the RK4 substeps to what the plant's fastest mode needs (`hac sim`
+    // prints a note); the generated run must take the same steps to stay identical to it.
+    let zeros = vec![0.0; plant.input_len()];
+    let substeps =
+        hac_runtime::sim::stiffness::substeps_for(plant, &plant.initial_state(), &zeros, dt)
+            .map_err(|e| err(format!("RK4 substeps from the plant's fastest mode: {e}")))?
+            .substeps
+            .max(sim.substeps);
     if !sim.initial.is_empty() {
         return Err(err(
             "the nonlinear plant cannot set a design state initially (`initial`)".into(),
@@ -995,10 +1003,10 @@ fn scenario_module(
     };
 
     let name = &sim.name;
-    let (dur, dt_l, sub_l, steps_l) = (lit(sim.duration), lit(dt), idx(sim.substeps), idx(steps));
+    let (dur, dt_l, sub_l, steps_l) = (lit(sim.duration), lit(dt), idx(substeps), idx(steps));
     let doc = format!(
         " Scenario `{name}`: {steps} samples of {dt} s, RK4 with {} substeps.",
-        sim.substeps
+        substeps
     );
     Ok(quote! {
         #[doc = #doc]
