@@ -637,6 +637,38 @@ fn an_unobservable_outer_state_fails_by_the_condition_the_proof_needs() {
     assert!(!msg.contains("rank condition (3.44) fails"), "{msg}");
 }
 
+/// The pendulum cart turned into a gantry crane (the load hangs below the cart: B_gd's gravity
+/// terms change sign) with only the cart measured, velocity and position, the load angle not.
+/// (3.44) is rank deficient (x integrates x_dot) but (3.41) has a positive solution (Pi_C != 0
+/// anchors P_g) and the design certifies; the upright pendulum with the same sensors is refused
+/// by (3.41)-(3.42), the thesis's reason for measuring the pendulum's position (Sec. 3.7.1).
+#[test]
+fn rank_deficient_344_with_the_coupling_anchoring_p_g() {
+    let path = format!("{}/specs/pendulum.spec", env!("CARGO_MANIFEST_DIR"));
+    let src = std::fs::read_to_string(path).unwrap();
+    let cut = src.find("\nscenario").unwrap();
+    let cart_only = src[..cut]
+        .replacen("measure  x_dot, x_pend", "measure  x_dot, x", 1)
+        .replacen("regulate x_dot, x_pend", "regulate x_dot, x", 1);
+    assert!(
+        cart_only.contains("measure  x_dot, x\n"),
+        "pendulum.spec changed its outputs"
+    );
+    let crane = cart_only
+        .replacen("B_gd = [M_t*m*g*l/mu, 0;", "B_gd = [-M_t*m*g*l/mu, 0;", 1)
+        .replacen("m^2*g*l^2/mu, 0]", "-m^2*g*l^2/mu, 0]", 1);
+    let spec = compile(&crane);
+    let d = synth::synthesize_subsystem(&spec.subsystems[0]).unwrap_or_else(|e| panic!("{e}"));
+    let o = d.outer.as_ref().unwrap();
+    assert_eq!(o.theorem5.route, synth::outer::Theorem5Route::Direct);
+    assert!(d.certificate.holds(), "{:?}", d.certificate.failed_hard());
+    assert!(o.closed_loop.spectral_abscissa < 0.0);
+    assert!(o.pi_c.norm() > 0.0, "Pi_C anchors P_g here");
+    let upright = compile(&cart_only);
+    let e = synth::synthesize_subsystem(&upright.subsystems[0]).expect_err("upright: refused");
+    assert!(e.to_string().contains("(3.41)-(3.42)"), "{e}");
+}
+
 // ------------------------------------------------------ scale-aware automatic P_g (item 6)
 
 /// A ship's (or skid-to-turn vehicle's) horizontal path: inner sway-yaw dynamics [beta, r]

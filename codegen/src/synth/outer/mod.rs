@@ -1217,7 +1217,13 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
         // S_g is linear in P_g, so it is chosen to give the outer-error feedback S_g C_g the size
         // of the reference model's own feedback of the outer states, D_f2 of Kbar (3.17), which
         // the forward-loop weights set in the spec's units; both measured in balanced units.
-        let mut scale_rule = "lambda_min(D P_g D) = 1".to_string();
+        let mut scale_rule = if dp.homogeneous {
+            "lambda_min(D P_g D) = 1".to_string()
+        } else {
+            "anchored by (3.41) (Pi_C != 0): the smallest P_g within twice the least condition \
+             number"
+                .to_string()
+        };
         if dp.homogeneous && bd_zero {
             let (_, d_f2, _) = forward.blocks(&d);
             let d_inv = Mat::from_diagonal(&balance.diagonal().map(|v| 1.0 / v));
