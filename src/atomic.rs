@@ -8,9 +8,13 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-/// The temporary sibling of `path`: `.NAME.partial.EXT` (the extension is kept, because the
-/// PNG encoder chooses the format by it).
+/// The temporary sibling of `path`: `.NAME.partial.PID.K.EXT`, unique per process and call, so
+/// that concurrent runs into one directory never write into each other's temporary file (the
+/// last rename wins with a whole file); the extension is kept, because the PNG encoder chooses
+/// the format by it.
 pub fn partial_path(path: &Path) -> PathBuf {
+    static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let k = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let name = path
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
@@ -19,7 +23,7 @@ pub fn partial_path(path: &Path) -> PathBuf {
         .extension()
         .map(|e| format!(".{}", e.to_string_lossy()))
         .unwrap_or_default();
-    path.with_file_name(format!(".{name}.partial{ext}"))
+    path.with_file_name(format!(".{name}.partial.{}.{k}{ext}", std::process::id()))
 }
 
 /// `error` with the file it concerns in its message.
@@ -79,13 +83,59 @@ mod tests {
         .unwrap_err();
         assert!(err.to_string().contains("a.csv: killed"), "{err}");
         assert_eq!(std::fs::read_to_string(&path).unwrap(), "old\n");
-        assert!(!partial_path(&path).exists());
+        let leftovers = std::fs::read_dir(&dir)
+            .unwrap()
+            .filter(|e| {
+                e.as_ref()
+                    .map(|e| e.file_name().to_string_lossy().contains(".partial."))
+                    .unwrap_or(false)
+            })
+            .count();
+        assert_eq!(leftovers, 0, "a temporary file was left behind");
         write(&path, "new\n").unwrap();
         assert_eq!(std::fs::read_to_string(&path).unwrap(), "new\n");
-        assert_eq!(
-            partial_path(&dir.join("x.png")).file_name().unwrap(),
-            ".x.partial.png"
+        let png = partial_path(&dir.join("x.png"));
+        let name = png.file_name().unwrap().to_string_lossy().into_owned();
+        assert!(
+            name.starts_with(".x.partial.") && name.ends_with(".png"),
+            "{name}"
         );
+        assert_ne!(
+            partial_path(&dir.join("x.png")),
+            png,
+            "temporaries must be unique"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// Writers racing on one file (threads here, concurrent `hac run`s in use) each leave the
+    /// file whole: one writer's content, never a mix or a truncation.
+    #[test]
+    fn concurrent_writers_leave_one_whole_file() {
+        let dir = std::env::temp_dir().join(format!("hac-atomic-race-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("r.csv");
+        let lines = 20_000;
+        std::thread::scope(|s| {
+            for t in 0..8 {
+                let path = &path;
+                s.spawn(move || {
+                    let body: String = (0..lines).map(|i| format!("{t},{i}\n")).collect();
+                    write(path, body).unwrap();
+                });
+            }
+        });
+        let got = std::fs::read_to_string(&path).unwrap();
+        let first = got
+            .lines()
+            .next()
+            .unwrap()
+            .split(',')
+            .next()
+            .unwrap()
+            .to_string();
+        assert_eq!(got.lines().count(), lines);
+        assert!(got.lines().all(|l| l.starts_with(&format!("{first},"))));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }
