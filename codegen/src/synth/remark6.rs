@@ -17,7 +17,7 @@
 
 use nalgebra::DMatrix;
 
-use crate::numeric;
+use crate::numeric::{self, symmetric_part as sym};
 use crate::synth::lmi::{CrmGain, SolverReport};
 use crate::synth::outer::sdp::{self, MatrixIneq, Sdp};
 
@@ -25,10 +25,6 @@ type Mat = DMatrix<f64>;
 
 fn he(m: &Mat) -> Mat {
     m + m.transpose()
-}
-
-fn sym(m: &Mat) -> Mat {
-    (m + m.transpose()) * 0.5
 }
 
 /// Why the joint SDP gave no gain.
