@@ -1311,6 +1311,10 @@ impl<'s> Lowerer<'s> {
             d_pz,
             outer: outer_plant,
         };
+        let actuators = inputs
+            .iter()
+            .map(|i| Actuator::unlimited(&i.name, s.name.span))
+            .collect();
         let mut sub = Subsystem {
             name: name.clone(),
             span: s.span,
@@ -1335,10 +1339,15 @@ impl<'s> Lowerer<'s> {
                     objective: Objective::MinNorm,
                     remark6: Remark6::Report,
                     gamma: DMatrix::zeros(0, 0),
+                    projection: ProjectionChoice::Off,
+                    projection_tolerance: 0.1,
+                    saturation: Saturation::Ignore,
                 },
                 outer: None,
+                lambda_range: None,
             },
             limiters: Vec::new(),
+            actuators,
             given: given.iter().map(|g| g.key.to_string()).collect(),
         };
         let designs: Vec<&ast::DesignBlock> = s
@@ -1758,6 +1767,9 @@ impl<'s> Lowerer<'s> {
                         objective,
                         remark6,
                         gamma,
+                        projection: ProjectionChoice::Off,
+                        projection_tolerance: 0.1,
+                        saturation: Saturation::Ignore,
                     });
                 }
             }
@@ -1833,6 +1845,7 @@ impl<'s> Lowerer<'s> {
             rate_hz: rate?,
             sign_lambda: sign_lambda?,
             psi_max: psi_max?,
+            lambda_range: None,
             inner: inner?,
             outer: if sub.plant.outer.is_some() {
                 Some(outer?)

@@ -68,6 +68,9 @@ pub struct Subsystem {
     pub plant: Plant,
     pub design: Design,
     pub limiters: Vec<Limiter>,
+    /// One per input, in input order: position and rate limits and the actuator model
+    /// ([`Actuator::unlimited`] for an input the spec declares no `actuator` for).
+    pub actuators: Vec<Actuator>,
     /// Which matrices and knobs were written (as opposed to defaulted or `auto`), for `hac check`.
     pub given: Vec<String>,
 }
@@ -141,6 +144,53 @@ impl Subsystem {
     }
 }
 
+/// An input's actuator (`actuator NAME { ... }`), in the design's deviation coordinates: every
+/// position is relative to the trim value of the input (an `absolute` range has had the vehicle's
+/// trim subtracted), so `min < 0 < max` (the trim lies inside the range).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Actuator {
+    pub input: String,
+    /// Where the block is written (the input's declaration when there is no block).
+    pub span: Span,
+    /// Lower position limit (base units, about trim); `-inf` when not given.
+    pub min: f64,
+    /// Upper position limit (base units, about trim); `+inf` when not given.
+    pub max: f64,
+    /// Rate limit (base units per second, > 0); `+inf` when not given.
+    pub rate: f64,
+    pub model: ActuatorModel,
+}
+
+impl Actuator {
+    /// An input without limits or dynamics.
+    pub fn unlimited(input: &str, span: Span) -> Actuator {
+        Actuator {
+            input: input.to_string(),
+            span,
+            min: f64::NEG_INFINITY,
+            max: f64::INFINITY,
+            rate: f64::INFINITY,
+            model: ActuatorModel::Ideal,
+        }
+    }
+
+    /// Does the actuator limit position or rate at all?
+    pub fn is_limited(&self) -> bool {
+        self.min.is_finite() || self.max.is_finite() || self.rate.is_finite()
+    }
+}
+
+/// Dynamics between the commanded and the achieved input, in simulation of the linear model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ActuatorModel {
+    /// The position follows the command at once (within the limits).
+    Ideal,
+    /// `bandwidth / (s + bandwidth)` (rad/s).
+    FirstOrder { bandwidth: f64 },
+    /// `bandwidth^2 / (s^2 + 2 damping bandwidth s + bandwidth^2)`.
+    SecondOrder { bandwidth: f64, damping: f64 },
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum StateRef {
     Inner(usize),
@@ -189,6 +239,10 @@ pub struct Design {
     /// Signs of the diagonal of Lambda (Assumption 1E), each +1 or -1.
     pub sign_lambda: Vec<f64>,
     pub psi_max: f64,
+    /// The range of |Lambda_ii| the design must cover (`Lambda_min`, `Lambda_max` of the
+    /// `uncertainty` block; `None` when `Lambda_min` is not given, `Lambda_max` defaults to 1).
+    /// Needed to bound ||Theta*|| for `projection = auto`.
+    pub lambda_range: Option<(f64, f64)>,
     pub inner: InnerDesign,
     pub outer: Option<OuterDesign>,
 }
@@ -224,6 +278,58 @@ pub struct InnerDesign {
     pub remark6: Remark6,
     /// n x n.
     pub gamma: Mat,
+    /// Projection of the adaptive parameters (`projection = off | auto | BOUND`).
+    pub projection: ProjectionChoice,
+    /// The projection's tolerance epsilon (`projection_tolerance`, default 0.1): the set
+    /// ||theta_j|| <= bound that Theta* must lie in grows to bound sqrt(1 + epsilon), the bound
+    /// that Theta never leaves.
+    pub projection_tolerance: f64,
+    /// What the adaptation does when an actuator limits the commanded input (`saturation`).
+    pub saturation: Saturation,
+}
+
+/// `projection` of the inner design.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ProjectionChoice {
+    /// No projection (the thesis's law (2.57)).
+    Off,
+    /// Each column's bound from the uncertainty set: ||theta*_j|| <= ||k_j|| max|1/lambda - 1|
+    /// + Psi_max / Lambda_min.
+    Auto,
+    /// A bound per column of Theta (one per input; a scalar applies to all).
+    Given(Vec<f64>),
+}
+
+/// `saturation` of the inner design.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Saturation {
+    /// `none`: the adaptation sees the error the limits cause (the thesis's law).
+    Ignore,
+    /// `freeze`: the column of Theta of a limited input is held while it is limited.
+    Freeze,
+    /// `hedge`: pseudo-control hedging; the reference model is driven by the achieved input.
+    Hedge,
+}
+
+impl Saturation {
+    pub const WORDS: &'static [&'static str] = &["none", "freeze", "hedge"];
+
+    pub fn from_word(w: &str) -> Option<Saturation> {
+        match w {
+            "none" => Some(Saturation::Ignore),
+            "freeze" => Some(Saturation::Freeze),
+            "hedge" => Some(Saturation::Hedge),
+            _ => None,
+        }
+    }
+
+    pub fn word(self) -> &'static str {
+        match self {
+            Saturation::Ignore => "none",
+            Saturation::Freeze => "freeze",
+            Saturation::Hedge => "hedge",
+        }
+    }
 }
 
 #[derive(Debug, Clone)]
