@@ -1,8 +1,12 @@
 //! A certified design as the runtime's controller data: the one-way bridge from synthesis to the
 //! generic runtime (the runtime knows nothing of synthesis).
 
+use hac_dsl::spec::Saturation as SpecSaturation;
 use hac_dsl::spec::{StateRef, Subsystem};
-use hac_runtime::controller::{ControllerData, DataError, InnerLoop, Limit, Limiter, OuterLoop};
+use hac_runtime::controller::{
+    ControllerData, DataError, InnerLoop, InputLimit, Limit, Limiter, OuterLoop, Projection,
+    Robust, Saturation,
+};
 use nalgebra::DVector;
 
 use crate::synth::SubsystemDesign;
@@ -75,10 +79,26 @@ pub fn controller_data(
             })
         }
     };
-    Ok(ControllerData::new(
-        1.0 / sub.design.rate_hz,
-        inner,
-        outer,
-        lim,
-    )?)
+    let r = &d.robust;
+    let robust = Robust {
+        limits: r
+            .limits
+            .iter()
+            .map(|l| InputLimit {
+                min: l.min,
+                max: l.max,
+                rate: l.rate,
+            })
+            .collect(),
+        saturation: match r.saturation {
+            SpecSaturation::Ignore => Saturation::Ignore,
+            SpecSaturation::Freeze => Saturation::Freeze,
+            SpecSaturation::Hedge => Saturation::Hedge,
+        },
+        projection: r.projection.as_ref().map(|p| Projection {
+            radius: DVector::from_vec(p.radius.clone()),
+            tolerance: p.tolerance,
+        }),
+    };
+    Ok(ControllerData::new(1.0 / sub.design.rate_hz, inner, outer, lim)?.with_robust(robust)?)
 }

@@ -78,6 +78,141 @@ pub fn mat_vec2<const R: usize, const C: usize, const D: usize>(
     y
 }
 
+/// Iterations of the bisection in [`ball_projection`]: from an upper end at most
+/// `||v||^2 / radius^2` times the root, 128 halvings leave a relative error far below one ulp.
+pub const BALL_BISECTIONS: usize = 128;
+
+/// `sum_i a_i b_i`, summed in index order from `0.0`.
+#[inline(always)]
+pub fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = 0.0;
+    for (x, y) in a.iter().zip(b.iter()) {
+        acc += *x * *y;
+    }
+    acc
+}
+
+/// The controller's output limiter for one input (deviation from trim): the step from the last
+/// output is held to `rate_step = rate * dt` (skipped when infinite, so an unlimited input is
+/// passed on exactly), then the position to `[min, max]`. NaN passes through (the caller
+/// refuses it).
+#[inline(always)]
+pub fn limit_input(u_cmd: f64, u_prev: f64, min: f64, max: f64, rate_step: f64) -> f64 {
+    let mut v = u_cmd;
+    if rate_step < f64::INFINITY {
+        let d = v - u_prev;
+        let d = if d > rate_step {
+            rate_step
+        } else if d < -rate_step {
+            -rate_step
+        } else {
+            d
+        };
+        v = u_prev + d;
+    }
+    if v > max {
+        max
+    } else if v < min {
+        min
+    } else {
+        v
+    }
+}
+
+/// The smooth Gamma-projection of Lavretsky and Wise (*Robust and Adaptive Control*, 2013,
+/// ch. 11, the operator `Proj_Gamma(theta, Gamma y, f)` with the convex function
+/// `f(theta) = ((1 + eps) |theta|^2 - R^2) / (eps R^2)`), applied to one column's increment
+/// `delta = Gamma y dt` over a sample. Where `f > 0` and `delta` points outwards
+/// (`grad f . delta > 0`), the part along `Gamma grad f` is removed in proportion to
+/// `min(f, 1)`: nothing at `|theta| = R / sqrt(1 + eps)`, all of it at `R`. `gamma_theta` is
+/// `Gamma theta` (`grad f` is parallel to `theta`, its scale cancels). In the discrete step this
+/// never moves `theta + delta` further from any `theta*` with `f(theta*) <= 0` in the
+/// `Gamma^-1` norm than the unprojected step would (docs/robust-adaptation.md).
+#[inline(always)]
+pub fn smooth_projection(
+    theta: &[f64],
+    delta: &mut [f64],
+    gamma_theta: &[f64],
+    radius: f64,
+    tolerance: f64,
+) {
+    let r2 = radius * radius;
+    let f = ((1.0 + tolerance) * dot(theta, theta) - r2) / (tolerance * r2);
+    if f > 0.0 {
+        let td = dot(theta, delta);
+        if td > 0.0 {
+            let tgt = dot(theta, gamma_theta);
+            if tgt > 0.0 {
+                let c = (if f < 1.0 { f } else { 1.0 }) * td / tgt;
+                for (di, gi) in delta.iter_mut().zip(gamma_theta.iter()) {
+                    *di -= c * *gi;
+                }
+            }
+        }
+    }
+}
+
+/// The safeguard after [`smooth_projection`]: a discrete step can still end outside
+/// `|v| <= radius`, and then `v` is replaced by its projection onto that ball in the `Gamma^-1`
+/// norm (the norm of the Lyapunov function's parameter term), which is non-expansive towards
+/// every point of the ball. With `Gamma = V diag(d) V^T` (`basis` = V row-major, `d > 0`) the
+/// projection is `V diag(1 / (1 + mu d)) V^T v` with `mu >= 0` the root of
+/// `sum_i (phi_i / (1 + mu d_i))^2 = radius^2`, `phi = V^T v`, found by bisection (fixed
+/// [`BALL_BISECTIONS`], keeping the feasible end). `phi` is scratch of `v.len()` entries.
+/// Returns whether `v` was outside (and so changed).
+pub fn ball_projection(
+    v: &mut [f64],
+    radius: f64,
+    basis: &[f64],
+    d: &[f64],
+    phi: &mut [f64],
+) -> bool {
+    let n = v.len();
+    let r2 = radius * radius;
+    let n2 = dot(v, v);
+    if n == 0 || !(n2 > r2) {
+        return false;
+    }
+    for p in phi.iter_mut() {
+        *p = 0.0;
+    }
+    for (row, vk) in basis.chunks_exact(n).zip(v.iter()) {
+        for (p, b) in phi.iter_mut().zip(row.iter()) {
+            *p += *b * *vk;
+        }
+    }
+    let mut d_min = f64::INFINITY;
+    for di in d.iter() {
+        if *di < d_min {
+            d_min = *di;
+        }
+    }
+    // sum (phi_i / (1 + mu d_i))^2 <= n2 / (1 + mu d_min)^2 <= r2 once 1 + mu d_min >= n2 / r2
+    // (>= sqrt(n2 / r2), as n2 > r2): a feasible upper end without a square root.
+    let mut lo = 0.0;
+    let mut hi = (n2 / r2 - 1.0) / d_min;
+    for _ in 0..BALL_BISECTIONS {
+        let mid = 0.5 * (lo + hi);
+        let mut g = 0.0;
+        for (p, di) in phi.iter().zip(d.iter()) {
+            let q = *p / (1.0 + mid * *di);
+            g += q * q;
+        }
+        if g > r2 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    for (p, di) in phi.iter_mut().zip(d.iter()) {
+        *p /= 1.0 + hi * *di;
+    }
+    for (vk, row) in v.iter_mut().zip(basis.chunks_exact(n)) {
+        *vk = dot(row, phi);
+    }
+    true
+}
+
 /// Largest magnitude a controller accepts in an input or keeps in its state (the runtime's and
 /// every generated controller's). One outlier (`f64::MAX` in `y_p`, finite) used to be accepted
 /// and leave a state that overflowed on every later step until `reset()`; with inputs and state
@@ -158,8 +293,11 @@ impl fmt::Display for StepError {
 /// measured outputs incl. the integrators.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Output<const M: usize, const NE: usize, const NF: usize, const P: usize> {
-    /// Control `u = (K_x + Theta)^T x_m`, to hold over the sample.
+    /// Control to hold over the sample: `u_cmd` after the output limiter (equal to it without
+    /// actuator limits).
     pub u: [f64; M],
+    /// The law's command `u_cmd = (K_x + Theta)^T x_m`, before the output limiter.
+    pub u_cmd: [f64; M],
     /// Inner reference-model command r.
     pub r: [f64; NE],
     /// Plant command z_p,cmd = r + S_g e_gy.
@@ -220,5 +358,146 @@ mod tests {
         assert_eq!(mat_vec2(&b, &[1.0, 1.0], &b, &[0.5, 0.0]), [3.5, 8.5]);
         assert_eq!(first_non_finite(&[1.0, f64::NAN, f64::INFINITY]), Some(1));
         assert!(all_finite(&[1.0, 2.0]));
+    }
+}
+
+#[cfg(all(test, feature = "std"))]
+mod projection_tests {
+    use super::*;
+    use nalgebra::{DMatrix, DVector};
+
+    /// A small deterministic generator (no dependency): uniform in [-1, 1).
+    struct Lcg(u64);
+    impl Lcg {
+        fn next(&mut self) -> f64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        }
+        fn vec(&mut self, n: usize, scale: f64) -> DVector<f64> {
+            DVector::from_fn(n, |_, _| scale * self.next())
+        }
+    }
+
+    /// Symmetric positive definite, condition about 1e6.
+    fn spd(rng: &mut Lcg, n: usize) -> DMatrix<f64> {
+        let a = DMatrix::from_fn(n, n, |_, _| rng.next());
+        let q = a.qr().q();
+        let d = DVector::from_fn(n, |i, _| 10f64.powf(6.0 * i as f64 / (n - 1) as f64));
+        &q * DMatrix::from_diagonal(&d) * q.transpose()
+    }
+
+    fn basis(g: &DMatrix<f64>) -> (Vec<f64>, Vec<f64>) {
+        let e = nalgebra::SymmetricEigen::new(g.clone());
+        let n = g.nrows();
+        let v = (0..n * n).map(|k| e.eigenvectors[(k / n, k % n)]).collect();
+        (v, e.eigenvalues.iter().copied().collect())
+    }
+
+    fn gnorm2(ginv: &DMatrix<f64>, v: &DVector<f64>) -> f64 {
+        (v.transpose() * ginv * v)[(0, 0)]
+    }
+
+    #[test]
+    fn limit_input_rate_then_position() {
+        assert_eq!(limit_input(5.0, 0.0, -1.0, 2.0, 0.5), 0.5);
+        assert_eq!(limit_input(5.0, 1.8, -1.0, 2.0, 0.5), 2.0);
+        assert_eq!(limit_input(-5.0, 0.0, -1.0, 2.0, f64::INFINITY), -1.0);
+        // Unlimited: the command itself, exactly.
+        let x = 0.1 + 0.2;
+        assert_eq!(
+            limit_input(x, 7.0, f64::NEG_INFINITY, f64::INFINITY, f64::INFINITY).to_bits(),
+            x.to_bits()
+        );
+        assert!(limit_input(f64::NAN, 0.0, -1.0, 1.0, 1.0).is_nan());
+    }
+
+    /// The ball projection is the Gamma^-1-norm projection: p on the sphere, and v - p = mu
+    /// Gamma p (the KKT condition of min |v - p|_{Gamma^-1} s.t. |p| <= R) with mu >= 0; and it
+    /// is non-expansive towards points of the ball in that norm.
+    #[test]
+    fn ball_projection_is_the_metric_projection() {
+        let mut rng = Lcg(7);
+        for trial in 0..200 {
+            let n = 2 + trial % 5;
+            let g = spd(&mut rng, n);
+            let ginv = g.clone().try_inverse().unwrap();
+            let (v_basis, d) = basis(&g);
+            let r = 0.5 + rng.next().abs();
+            let v = rng.vec(n, 10.0);
+            let mut p = v.as_slice().to_vec();
+            let mut phi = vec![0.0; n];
+            let moved = ball_projection(&mut p, r, &v_basis, &d, &mut phi);
+            let p = DVector::from_vec(p);
+            if v.norm() <= r {
+                assert!(!moved);
+                continue;
+            }
+            assert!(moved);
+            assert!(
+                (p.norm() - r).abs() <= 1e-9 * r,
+                "|p| = {} vs {r}",
+                p.norm()
+            );
+            let resid = &v - &p;
+            let gp = &g * &p;
+            let mu = resid.dot(&gp) / gp.dot(&gp);
+            assert!(mu >= 0.0);
+            assert!(
+                (&resid - &gp * mu).norm() <= 1e-7 * resid.norm().max(1e-300),
+                "trial {trial}: KKT residual {:e}",
+                (&resid - &gp * mu).norm() / resid.norm()
+            );
+            for _ in 0..5 {
+                let mut q = rng.vec(n, 1.0);
+                if q.norm() > r {
+                    q *= r / q.norm() * 0.999;
+                }
+                assert!(gnorm2(&ginv, &(&p - &q)) <= gnorm2(&ginv, &(&v - &q)) * (1.0 + 1e-9));
+            }
+        }
+    }
+
+    /// The smooth projection never moves a step further from a theta* of the inner set in the
+    /// Gamma^-1 norm, and leaves steps inside that set, and inward steps, alone.
+    #[test]
+    fn smooth_projection_keeps_the_lyapunov_inequality() {
+        let mut rng = Lcg(11);
+        let eps = 0.1;
+        let mut acted = 0;
+        for trial in 0..2000 {
+            let n = 2 + trial % 4;
+            let g = spd(&mut rng, n);
+            let ginv = g.clone().try_inverse().unwrap();
+            let r = 1.0;
+            let theta = rng.vec(n, 1.2);
+            let delta0 = &g * rng.vec(n, 1e-4);
+            let gt = &g * &theta;
+            let mut delta = delta0.as_slice().to_vec();
+            smooth_projection(theta.as_slice(), &mut delta, gt.as_slice(), r, eps);
+            let delta = DVector::from_vec(delta);
+            let f = ((1.0 + eps) * theta.norm_squared() - r * r) / (eps * r * r);
+            if f <= 0.0 || theta.dot(&delta0) <= 0.0 {
+                assert_eq!(delta, delta0);
+                continue;
+            }
+            acted += 1;
+            for _ in 0..5 {
+                let mut star = rng.vec(n, 1.0);
+                let inner = r / (1.0 + eps).sqrt();
+                if star.norm() > inner {
+                    star *= inner / star.norm();
+                }
+                let with = gnorm2(&ginv, &(&theta + &delta - &star));
+                let without = gnorm2(&ginv, &(&theta + &delta0 - &star));
+                assert!(
+                    with <= without * (1.0 + 1e-12),
+                    "trial {trial}: {with} > {without}"
+                );
+            }
+        }
+        assert!(acted > 200, "the projection acted in {acted} trials");
     }
 }

@@ -18,8 +18,8 @@ pub mod controller;
 
 #[cfg(feature = "std")]
 pub use controller::{
-    Controller, ControllerData, DataError, Dims, InnerLoop, Limit, Limiter, OuterLoop, Output,
-    StepError,
+    Controller, ControllerData, DataError, Dims, InnerLoop, InputLimit, Limit, Limiter, OuterLoop,
+    Output, Projection, Robust, Saturation, StepError,
 };
 
 #[cfg(feature = "std")]

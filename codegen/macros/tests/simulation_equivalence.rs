@@ -72,6 +72,7 @@ fn generic(name: &str) -> (Recorded, Outcome, Expect) {
                 let o = &s.outputs[li];
                 rec.push(&format!("{ln}.command"), &s.commands[li]);
                 rec.push(&format!("{ln}.u"), o.u.as_slice());
+                rec.push(&format!("{ln}.u_cmd"), o.u_cmd.as_slice());
                 rec.push(&format!("{ln}.r"), o.r.as_slice());
                 rec.push(&format!("{ln}.z_p_cmd"), o.z_p_cmd.as_slice());
                 rec.push(&format!("{ln}.z_g_cmd"), o.z_g_cmd.as_slice());

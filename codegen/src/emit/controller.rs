@@ -206,10 +206,11 @@ pub(super) fn module(
         n_g,
         p_g,
         n_f,
+        n_h,
     } = dims;
     let nbar = n + n_g + n_f;
     let ns = nbar + n_e;
-    let nq = l + n_e + p_g + n_f + n_e;
+    let nq = l + n_e + p_g + n_f + n_e + n_h;
     let nt = ns + nq;
     let nc = n_f.max(n_e);
     let (xm, xgm, xfm, xe) = (0, n, n + n_g, n + n_g + n_f);
@@ -380,7 +381,7 @@ pub(super) fn module(
         });
         quote!(#(#e),*)
     };
-    // zeta = [z; y_p; z_p; y_g; c_g; c_r]
+    // zeta = [z; y_p; z_p; y_g; c_g; c_r; hedge]
     let zeta = {
         let parts = [
             pick("z0", 0..ns),
@@ -389,6 +390,7 @@ pub(super) fn module(
             pick("y_g", 0..p_g),
             pick("c_g", 0..n_f),
             pick("c_r", 0..n_e),
+            pick("hedge", 0..n_h),
         ]
         .into_iter()
         .filter(|t| !t.is_empty());
@@ -466,6 +468,120 @@ pub(super) fn module(
                 (&PHI_OPEN, &G_OPEN, &W_Z_OPEN, &W_W_OPEN, &R_MAP_OPEN, &ZC_MAP_OPEN);
         }
     };
+    // The robust law (runtime `Robust`): output limiter, freeze / hedge, projection.
+    let robust = ctl.data().robust().clone();
+    let limited = !robust.limits.is_empty();
+    let freeze = robust.saturation == hac_runtime::controller::Saturation::Freeze;
+    let mut robust_consts = TokenStream::new();
+    if limited {
+        let mins = robust.limits.iter().map(|x| lit(x.min));
+        let maxs = robust.limits.iter().map(|x| lit(x.max));
+        // The runtime forms `rate * dt` at every step: the same product, folded.
+        let steps = robust.limits.iter().map(|x| lit(x.rate * dt));
+        robust_consts.extend(quote! {
+            /// Lower output limits (about trim; -inf: none).
+            pub const U_MIN: [Real; M] = [#(#mins),*];
+            /// Upper output limits (about trim; inf: none).
+            pub const U_MAX: [Real; M] = [#(#maxs),*];
+            /// Largest change of the output per sample, rate limit * DT (inf: none).
+            pub const U_RATE_STEP: [Real; M] = [#(#steps),*];
+        });
+    }
+    let projection = robust.projection.clone();
+    if let Some(pj) = &projection {
+        let (basis, eig) = ctl.projection_basis().ok_or_else(|| EmitError::Internal {
+            message: format!("subsystem `{}`: projection without Gamma's basis", sub.name),
+        })?;
+        let radius = pj.radius.iter().map(|x| lit(*x));
+        let tol = lit(pj.tolerance);
+        let basis = basis.iter().map(|x| lit(*x));
+        let eig = eig.iter().map(|x| lit(*x));
+        let nn = idx(n * n);
+        robust_consts.extend(quote! {
+            /// Per input: the radius each column of Theta never leaves.
+            pub const PROJECTION_RADIUS: [Real; M] = [#(#radius),*];
+            /// epsilon of the smooth projection.
+            pub const PROJECTION_TOLERANCE: Real = #tol;
+            /// Gamma's eigenvectors, row-major (N x N), for the safeguard's norm.
+            pub const GAMMA_BASIS: [Real; #nn] = [#(#basis),*];
+            /// Gamma's eigenvalues.
+            pub const GAMMA_EIGENVALUES: [Real; N] = [#(#eig),*];
+        });
+    }
+    let u_limit = if limited {
+        quote! {
+            let mut u: [Real; M] = [0.0; M];
+            for j in 0..M {
+                u[j] = hf::limit_input(u_cmd[j], self.u_prev[j], U_MIN[j], U_MAX[j], U_RATE_STEP[j]);
+            }
+        }
+    } else {
+        quote! { let u: [Real; M] = u_cmd; }
+    };
+    let hedge_decl = if n_h > 0 {
+        let e = (0..n_h).map(|j| {
+            let j = idx(j);
+            quote!(u_cmd[#j] - u[#j])
+        });
+        quote! { let hedge: [Real; M] = [#(#e),*]; }
+    } else {
+        TokenStream::new()
+    };
+    let theta_update = if projection.is_none() && !freeze {
+        quote! {
+            // Theta - (Gamma x_avg) s^T
+            let gx = hf::mat_vec(&GAMMA, &x_avg);
+            for (trow, gi) in theta_next.iter_mut().zip(gx.iter()) {
+                for (tij, sj) in trow.iter_mut().zip(s.iter()) {
+                    *tij -= *gi * *sj;
+                }
+            }
+        }
+    } else {
+        let skip = if freeze {
+            quote! { if u[j] != u_cmd[j] { continue; } }
+        } else {
+            TokenStream::new()
+        };
+        let body = if projection.is_some() {
+            quote! {
+                let gt = hf::mat_vec(&GAMMA, &theta_j);
+                let radius = PROJECTION_RADIUS[j];
+                hf::smooth_projection(&theta_j, &mut delta, &gt, radius, PROJECTION_TOLERANCE);
+                let mut col: [Real; N] = [0.0; N];
+                for i in 0..N {
+                    col[i] = theta_j[i] + delta[i];
+                }
+                let mut phi: [Real; N] = [0.0; N];
+                hf::ball_projection(&mut col, radius, &GAMMA_BASIS, &GAMMA_EIGENVALUES, &mut phi);
+                for i in 0..N {
+                    theta_next[i][j] = col[i];
+                }
+            }
+        } else {
+            quote! {
+                for i in 0..N {
+                    theta_next[i][j] = theta_j[i] + delta[i];
+                }
+            }
+        };
+        quote! {
+            // Column by column (runtime: freeze, smooth projection, safeguard).
+            let gx = hf::mat_vec(&GAMMA, &x_avg);
+            for j in 0..M {
+                #skip
+                let mut delta: [Real; N] = [0.0; N];
+                for i in 0..N {
+                    delta[i] = -(gx[i] * s[j]);
+                }
+                let mut theta_j: [Real; N] = [0.0; N];
+                for i in 0..N {
+                    theta_j[i] = self.theta[i][j];
+                }
+                #body
+            }
+        }
+    };
     let has_outer_l = has_outer;
     let hash_l = Literal::u64_suffixed(hash);
     let real_name = real.to_string();
@@ -532,6 +648,7 @@ pub(super) fn module(
             #open_consts
             #closed_consts
             #lim_consts
+            #robust_consts
 
             #[doc = #limiter_doc]
             #limiter_derive
@@ -542,6 +659,7 @@ pub(super) fn module(
             pub struct Controller {
                 z: [Real; NS],
                 theta: [[Real; M]; N],
+                u_prev: [Real; M],
                 adaptation: bool,
                 limiter: Option<Limiter>,
                 outer_on: bool,
@@ -560,6 +678,7 @@ pub(super) fn module(
                     Controller {
                         z: [0.0; NS],
                         theta: [[0.0; M]; N],
+                        u_prev: [0.0; M],
                         adaptation: true,
                         limiter: None,
                         outer_on: HAS_OUTER_LOOP,
@@ -595,10 +714,15 @@ pub(super) fn module(
                 pub fn command_len(&self) -> usize {
                     if self.outer_loop_closed() { NF } else { NE }
                 }
-                /// Zero all states and Theta.
+                /// Zero all states, Theta and the output limiter's last output.
                 pub fn reset(&mut self) {
                     self.z = [0.0; NS];
                     self.theta = [[0.0; M]; N];
+                    self.u_prev = [0.0; M];
+                }
+                /// The last output u (the rate limiter's reference).
+                pub fn u_prev(&self) -> &[Real; M] {
+                    &self.u_prev
                 }
                 /// Whole state z = [x_m; x_gm; x_fm; x_e].
                 pub fn state(&self) -> &[Real; NS] {
@@ -672,21 +796,23 @@ pub(super) fn module(
                     let mut c_g: [Real; NF] = [0.0; NF];
                     #c_r_decl
                     #closed_block
+                    let x_m: [Real; N] = self.x_m();
+                    // u_cmd = (K_x + Theta)^T x_m, then the output limiter
+                    let mut u_cmd: [Real; M] = [0.0; M];
+                    for ((krow, trow), xj) in K_X.iter().zip(self.theta.iter()).zip(x_m.iter()) {
+                        for ((ui, kij), tij) in u_cmd.iter_mut().zip(krow.iter()).zip(trow.iter()) {
+                            *ui += (*kij + *tij) * *xj;
+                        }
+                    }
+                    #u_limit
+                    #hedge_decl
                     let z0 = &self.z;
                     let zeta: [Real; NT] = #zeta;
                     #mode_select
-                    let x_m: [Real; N] = self.x_m();
                     let e_y = hf::mat_vec(&E_Y_MAP, &zeta);
                     let r = hf::mat_vec(rmap, &zeta);
                     let z_p_cmd = hf::mat_vec(zcmap, &zeta);
                     let z_g_cmd = if closed { Some(c_g) } else { None };
-                    // u = (K_x + Theta)^T x_m
-                    let mut u: [Real; M] = [0.0; M];
-                    for ((krow, trow), xj) in K_X.iter().zip(self.theta.iter()).zip(x_m.iter()) {
-                        for ((ui, kij), tij) in u.iter_mut().zip(krow.iter()).zip(trow.iter()) {
-                            *ui += (*kij + *tij) * *xj;
-                        }
-                    }
                     let w: [Real; NQ] = #w;
                     // z_{k+1} = Phi z_k + G w_k
                     let z_next = hf::mat_vec2(phi, &self.z, g, &w);
@@ -699,23 +825,22 @@ pub(super) fn module(
                         let x_avg: [Real; N] = [#(#x_avg),*];
                         let s = hf::mat_vec(&S_1, &int_ey);
                         let s: [Real; M] = [#(#s_sign),*];
-                        // Theta - (Gamma x_avg) s^T
-                        let gx = hf::mat_vec(&GAMMA, &x_avg);
-                        for (trow, gi) in theta_next.iter_mut().zip(gx.iter()) {
-                            for (tij, sj) in trow.iter_mut().zip(s.iter()) {
-                                *tij -= *gi * *sj;
-                            }
-                        }
+                        #theta_update
                     }
                     // Refused, not committed, beyond the limit: one outlier must not leave a state
                     // that every later step overflows on.
                     let theta_within = theta_next.iter().all(hf::all_within);
-                    if !hf::all_within(&z_next) || !theta_within || !hf::all_finite(&u) {
+                    if !hf::all_within(&z_next)
+                        || !theta_within
+                        || !hf::all_finite(&u)
+                        || !hf::all_finite(&u_cmd)
+                    {
                         return Err(hf::StepError::StateNonFinite);
                     }
                     self.z = z_next;
                     self.theta = theta_next;
-                    Ok(hf::Output { u, r, z_p_cmd, z_g_cmd, gamma, e_y })
+                    self.u_prev = u;
+                    Ok(hf::Output { u, u_cmd, r, z_p_cmd, z_g_cmd, gamma, e_y })
                 }
             }
         }

@@ -159,6 +159,7 @@ pub(super) fn emit(spec: &Spec, designs: &[SubsystemDesign]) -> Result<SimParts,
                 command: [0.0; NS],
                 output: ::hac_runtime::fixed::Output {
                     u: [0.0; M],
+                    u_cmd: [0.0; M],
                     r: [0.0; NE],
                     z_p_cmd: [0.0; NE],
                     z_g_cmd: None,
@@ -168,12 +169,13 @@ pub(super) fn emit(spec: &Spec, designs: &[SubsystemDesign]) -> Result<SimParts,
                 regulated: [0.0; NZ],
                 reference: [0.0; NB],
             };
-            /// Every signal as `(loop.name, values)`: command, u, r, z_p_cmd, z_g_cmd (empty when
+            /// Every signal as `(loop.name, values)`: command, u, u_cmd, r, z_p_cmd, z_g_cmd (empty when
             /// absent), gamma, e_y, regulated, reference.
             pub fn visit(&self, prefix: &str, f: &mut dyn FnMut(&str, &[f64])) {
                 let name = |s: &str| format!("{prefix}.{s}");
                 f(&name("command"), &self.command);
                 f(&name("u"), &self.output.u);
+                f(&name("u_cmd"), &self.output.u_cmd);
                 f(&name("r"), &self.output.r);
                 f(&name("z_p_cmd"), &self.output.z_p_cmd);
                 match &self.output.z_g_cmd {

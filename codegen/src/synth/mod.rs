@@ -15,6 +15,7 @@ pub mod lmi;
 pub mod margins;
 pub mod outer;
 pub mod remark6;
+pub mod robust;
 
 use nalgebra::{Complex, DMatrix};
 
@@ -45,6 +46,8 @@ pub struct SubsystemDesign {
     pub outer: Option<outer::OuterDesign>,
     /// Each limiter of the spec, by name (Sec. 3.6).
     pub limiters: Vec<(String, limiter::LimiterDesign)>,
+    /// The output limiter, saturation handling and projection of Theta (issue 16).
+    pub robust: robust::RobustDesign,
     /// Eigenvalues of the nominal loops, for the report.
     pub modes: Modes,
     pub certificate: Certificate,
@@ -144,6 +147,7 @@ pub fn synthesize_subsystem(sub: &Subsystem) -> Result<SubsystemDesign, SynthErr
     let report = assumptions::check(sub, &plant)?;
     let inner = inner::design(sub, &plant)?;
     let (mut certificate, modes) = certify_inner(sub, &plant, &inner);
+    let robust = robust::design(sub, &inner, &mut certificate)?;
     let fail = |failed: Vec<Check>| SynthError::Certificate {
         subsystem: sub.name.clone(),
         span: sub.name_span,
@@ -243,6 +247,7 @@ pub fn synthesize_subsystem(sub: &Subsystem) -> Result<SubsystemDesign, SynthErr
         margins,
         outer,
         limiters,
+        robust,
         modes,
         certificate,
         certified: Certified(()),

@@ -63,6 +63,18 @@
 //! in the change of `x_m` over a sample). `u_k = (K_x + Theta_k)^T x_m,k` is applied over the
 //! sample. All outputs are those at `t_k`.
 
+//!
+//! # The robust additions (issue 16, docs/robust-adaptation.md)
+//! Set with [`ControllerData::with_robust`]; [`Robust::none`] (the default) is the law above, bit
+//! for bit. With input limits the output is `u_k = clamp(u_k-1 + clamp(u_cmd,k - u_k-1, +-rate
+//! dt), min, max)` ([`crate::fixed::limit_input`]), `u_cmd,k = (K_x + Theta_k)^T x_m,k`, and
+//! `u_k-1` is a state. `Saturation::Hedge` appends `h = u_cmd - u` (m) to the held input `w`, with
+//! `-B` in the `x_m` rows of `B_ref` (pseudo-control hedging, exact over the hold);
+//! `Saturation::Freeze` holds column j of Theta in a sample where input j is limited. A
+//! [`Projection`] replaces the update of each column by its smooth Gamma-projection and the
+//! `Gamma^-1`-norm safeguard onto `|theta_j| <= radius_j` ([`crate::fixed::smooth_projection`],
+//! [`crate::fixed::ball_projection`]), in that order, with Gamma's eigenbasis computed once here.
+
 pub mod expm;
 
 #[cfg(test)]
@@ -152,6 +164,68 @@ pub struct Limiter {
     pub limits: Vec<Limit>,
 }
 
+/// Position and rate limits of one input, in the design's coordinates (deviation from trim).
+/// Unlimited sides are infinite.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct InputLimit {
+    /// Lower position limit (< 0: the trim lies inside).
+    pub min: f64,
+    /// Upper position limit (> 0).
+    pub max: f64,
+    /// Rate limit (> 0, per second).
+    pub rate: f64,
+}
+
+/// What the adaptation does while the output limiter changes the law's command.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Saturation {
+    /// The thesis's law: Theta adapts on the error the limits cause.
+    Ignore,
+    /// Column j of Theta is held while input j is limited.
+    Freeze,
+    /// Pseudo-control hedging: the reference model is driven by the achieved input,
+    /// `x_m' = ... - B (u_cmd - u)`.
+    Hedge,
+}
+
+/// Projection of each column of Theta onto `|theta_j| <= radius_j` (see
+/// [`crate::fixed::smooth_projection`] and [`crate::fixed::ball_projection`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Projection {
+    /// Per column (input): the radius Theta never leaves (m entries, finite, > 0).
+    pub radius: DVector<f64>,
+    /// epsilon of the smooth projection (0 < eps <= 10): it starts acting at
+    /// `radius / sqrt(1 + eps)`.
+    pub tolerance: f64,
+}
+
+/// The robust additions to the law (issue 16): the output limiter, the saturation handling and
+/// the projection. [`Robust::none`] is the thesis's law.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Robust {
+    /// One per input, or empty for no output limiter.
+    pub limits: Vec<InputLimit>,
+    /// What the adaptation does when the limiter acts.
+    pub saturation: Saturation,
+    /// Projection of Theta, if any.
+    pub projection: Option<Projection>,
+}
+
+impl Robust {
+    /// The thesis's law: no limits, no projection.
+    pub fn none() -> Robust {
+        Robust {
+            limits: Vec::new(),
+            saturation: Saturation::Ignore,
+            projection: None,
+        }
+    }
+    /// Hedged: the held input carries `u_cmd - u`.
+    pub fn hedged(&self) -> bool {
+        self.saturation == Saturation::Hedge && !self.limits.is_empty()
+    }
+}
+
 /// Dimensions of a validated [`ControllerData`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Dims {
@@ -171,6 +245,8 @@ pub struct Dims {
     pub p_g: usize,
     /// Outer regulated outputs = forward-loop integrators.
     pub n_f: usize,
+    /// Entries of the hedge block of the held input (m when hedging, else 0).
+    pub n_h: usize,
 }
 
 impl Dims {
@@ -182,7 +258,7 @@ impl Dims {
         self.n_bar() + self.n_e
     }
     fn n_input(&self) -> usize {
-        self.l + self.n_e + self.p_g + self.n_f + self.n_e
+        self.l + self.n_e + self.p_g + self.n_f + self.n_e + self.n_h
     }
 }
 
@@ -241,6 +317,9 @@ pub enum DataError {
         /// Outside bound.
         outside: f64,
     },
+    /// The robust additions are malformed.
+    #[error("robust law: {0}")]
+    Robust(String),
     /// The matrix exponential failed (non-finite result).
     #[error(
         "discretisation failed: matrix exponential of the reference-model dynamics is not finite"
@@ -318,6 +397,7 @@ pub struct ControllerData {
     inner: InnerLoop,
     outer: Option<OuterLoop>,
     limiter: Option<Limiter>,
+    robust: Robust,
     dims: Dims,
 }
 
@@ -420,6 +500,7 @@ impl ControllerData {
             n_g,
             p_g,
             n_f,
+            n_h: 0,
         };
         if let Some(lim) = &limiter {
             if outer.is_none() {
@@ -457,8 +538,62 @@ impl ControllerData {
             inner,
             outer,
             limiter,
+            robust: Robust::none(),
             dims,
         })
+    }
+
+    /// The same data with the robust additions, validated: limits one per input (or none) with
+    /// `min < 0 < max` and `rate > 0`; saturation handling only with limits; a projection
+    /// radius per input, finite and positive, a tolerance in (0, 10], and Gamma symmetric
+    /// positive definite (the projection's norm is Gamma's).
+    pub fn with_robust(mut self, robust: Robust) -> Result<Self, DataError> {
+        let m = self.dims.m;
+        let bad = |s: String| Err(DataError::Robust(s));
+        if !robust.limits.is_empty() && robust.limits.len() != m {
+            return bad(format!(
+                "{} input limits for {m} inputs",
+                robust.limits.len()
+            ));
+        }
+        for (j, lm) in robust.limits.iter().enumerate() {
+            if lm.min.is_nan() || lm.max.is_nan() || !(lm.min < 0.0 && 0.0 < lm.max) {
+                return bad(format!(
+                    "input {j}: limits [{}, {}] do not contain the trim (0)",
+                    lm.min, lm.max
+                ));
+            }
+            if lm.rate.is_nan() || lm.rate <= 0.0 {
+                return bad(format!(
+                    "input {j}: rate limit {} must be positive",
+                    lm.rate
+                ));
+            }
+        }
+        if robust.saturation != Saturation::Ignore && robust.limits.is_empty() {
+            return bad("saturation handling (freeze, hedge) needs input limits".into());
+        }
+        if let Some(pj) = &robust.projection {
+            if pj.radius.len() != m {
+                return bad(format!(
+                    "{} projection radii for {m} inputs",
+                    pj.radius.len()
+                ));
+            }
+            if let Some(r) = pj.radius.iter().find(|r| !(r.is_finite() && **r > 0.0)) {
+                return bad(format!("projection radius {r} must be finite and positive"));
+            }
+            if !(pj.tolerance > 0.0 && pj.tolerance <= 10.0) {
+                return bad(format!(
+                    "projection tolerance {} must be in (0, 10]",
+                    pj.tolerance
+                ));
+            }
+            gamma_basis(&self.inner.gamma)?;
+        }
+        self.dims.n_h = if robust.hedged() { m } else { 0 };
+        self.robust = robust;
+        Ok(self)
     }
 
     /// Sample period.
@@ -481,6 +616,35 @@ impl ControllerData {
     pub fn dims(&self) -> Dims {
         self.dims
     }
+    /// The robust additions ([`Robust::none`] unless [`ControllerData::with_robust`] set them).
+    pub fn robust(&self) -> &Robust {
+        &self.robust
+    }
+}
+
+/// `Gamma = V diag(d) V^T` for the projection's norm: `V` row-major (n x n) and `d` (n, > 0).
+/// An error when Gamma is not symmetric positive definite.
+fn gamma_basis(gamma: &DMatrix<f64>) -> Result<(Vec<f64>, Vec<f64>), DataError> {
+    let n = gamma.nrows();
+    let asym = (gamma - gamma.transpose()).amax();
+    if asym > 1e-12 * gamma.amax() {
+        return Err(DataError::Robust(format!(
+            "projection needs a symmetric Gamma (max |Gamma - Gamma^T| = {asym:e})"
+        )));
+    }
+    let eig = nalgebra::SymmetricEigen::new(gamma.clone());
+    if let Some(d) = eig.eigenvalues.iter().find(|d| !(**d > 0.0)) {
+        return Err(DataError::Robust(format!(
+            "projection needs a positive definite Gamma (eigenvalue {d:e})"
+        )));
+    }
+    let mut basis = Vec::with_capacity(n * n);
+    for i in 0..n {
+        for k in 0..n {
+            basis.push(eig.eigenvectors[(i, k)]);
+        }
+    }
+    Ok((basis, eig.eigenvalues.iter().copied().collect()))
 }
 
 /// Offsets of the blocks of `zeta = [z; w]`.
@@ -495,6 +659,7 @@ struct Layout {
     yg: usize,
     cg: usize,
     cr: usize,
+    h: usize,
     total: usize,
 }
 
@@ -509,7 +674,8 @@ impl Layout {
         let yg = zp + d.n_e;
         let cg = yg + d.p_g;
         let cr = cg + d.n_f;
-        let total = cr + d.n_e;
+        let h = cr + d.n_e;
+        let total = h + d.n_h;
         Self {
             xm,
             xgm,
@@ -520,6 +686,7 @@ impl Layout {
             yg,
             cg,
             cr,
+            h,
             total,
         }
     }
@@ -582,6 +749,10 @@ fn build_mode(
     set_block(&mut m, lay.xm, lay.xm, &a_m, 1.0);
     set_block(&mut m, lay.xm, 0, &(&inn.b_cmd * &r), 1.0);
     set_block(&mut m, lay.xm, 0, &(&inn.l * ey), -1.0);
+    // Hedging: - B (u_cmd - u), the part of the command the limiter withheld.
+    if d.n_h > 0 {
+        set_block(&mut m, lay.xm, lay.h, &inn.b, -1.0);
+    }
     // Open, the outer reference model is left out altogether (x_gm, x_fm frozen): B_d x_gm
     // would feed a coupling into x_m that the Sec. 2 law, the one certified for inner-loop
     // commands, does not have.
@@ -630,8 +801,11 @@ fn build_mode(
 /// Signals at the sample instant, for actuation and logging.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Output {
-    /// Control `u = (K_x + Theta)^T x_m` (m), to hold over the sample.
+    /// Control to hold over the sample (m): `u_cmd` after the output limiter (equal to it
+    /// without input limits).
     pub u: DVector<f64>,
+    /// The law's command `u_cmd = (K_x + Theta)^T x_m` (m), before the output limiter.
+    pub u_cmd: DVector<f64>,
     /// Inner reference-model command r (n_e).
     pub r: DVector<f64>,
     /// Plant command z_p,cmd = r + S_g e_gy (n_e).
@@ -654,6 +828,10 @@ pub struct Controller {
     open: Mode,
     z: DVector<f64>,
     theta: DMatrix<f64>,
+    /// The last output (the rate limiter's reference), zero (trim) after a reset.
+    u_prev: DVector<f64>,
+    /// Gamma's eigenbasis (row-major) and eigenvalues, for the projection.
+    basis: Option<(Vec<f64>, Vec<f64>)>,
     adaptation: bool,
     limiter_on: bool,
     outer_on: bool,
@@ -681,6 +859,10 @@ impl Controller {
         } else {
             None
         };
+        let basis = match data.robust.projection {
+            Some(_) => Some(gamma_basis(&data.inner.gamma)?),
+            None => None,
+        };
         Ok(Self {
             lay,
             ey,
@@ -688,6 +870,8 @@ impl Controller {
             open,
             z: DVector::zeros(d.n_state()),
             theta: DMatrix::zeros(d.n, d.m),
+            u_prev: DVector::zeros(d.m),
+            basis,
             adaptation: true,
             limiter_on: data.limiter.is_some(),
             outer_on: data.outer.is_some(),
@@ -724,10 +908,22 @@ impl Controller {
             self.data.dims.n_e
         }
     }
-    /// Zero all states and Theta.
+    /// Zero all states, Theta and the output limiter's last output.
     pub fn reset(&mut self) {
         self.z.fill(0.0);
         self.theta.fill(0.0);
+        self.u_prev.fill(0.0);
+    }
+    /// The last output `u` (the rate limiter's reference).
+    pub fn u_prev(&self) -> &DVector<f64> {
+        &self.u_prev
+    }
+    /// Gamma's eigenbasis (V row-major, n x n) and eigenvalues, with the projection (read-only,
+    /// for code generation).
+    pub fn projection_basis(&self) -> Option<(&[f64], &[f64])> {
+        self.basis
+            .as_ref()
+            .map(|(v, d)| (v.as_slice(), d.as_slice()))
     }
     /// Inner reference-model state x_m.
     pub fn x_m(&self) -> DVector<f64> {
@@ -870,8 +1066,30 @@ impl Controller {
         } else {
             zeta.rows_mut(lay.cr, d.n_e).copy_from_slice(command);
         }
-        let md = self.mode();
         let x_m = self.z.rows(lay.xm, d.n).into_owned();
+        let u_cmd = (&self.data.inner.k_x + &self.theta).transpose() * &x_m;
+        let robust = &self.data.robust;
+        let u = if robust.limits.is_empty() {
+            u_cmd.clone()
+        } else {
+            let dt = self.data.dt;
+            DVector::from_iterator(
+                d.m,
+                robust.limits.iter().enumerate().map(|(j, lm)| {
+                    crate::fixed::limit_input(
+                        u_cmd[j],
+                        self.u_prev[j],
+                        lm.min,
+                        lm.max,
+                        lm.rate * dt,
+                    )
+                }),
+            )
+        };
+        for j in 0..d.n_h {
+            zeta[lay.h + j] = u_cmd[j] - u[j];
+        }
+        let md = self.mode();
         let e_y = &self.ey * &zeta;
         let r = &md.r * &zeta;
         let z_p_cmd = &md.zc * &zeta;
@@ -880,8 +1098,6 @@ impl Controller {
         } else {
             DVector::zeros(0)
         };
-        let u = (&self.data.inner.k_x + &self.theta).transpose() * &x_m;
-
         let w = zeta.rows(nn, lay.total - nn).into_owned();
         let z_next = &md.phi * &self.z + &md.g * &w;
         let theta_next = if self.adaptation {
@@ -897,7 +1113,48 @@ impl Controller {
             for (si, sg) in s.iter_mut().zip(self.data.inner.sign_lambda.iter()) {
                 *si *= sg;
             }
-            &self.theta - &self.data.inner.gamma * x_avg * s.transpose()
+            let freeze = robust.saturation == Saturation::Freeze;
+            match (&robust.projection, &self.basis) {
+                (None, _) if !freeze => {
+                    &self.theta - &self.data.inner.gamma * x_avg * s.transpose()
+                }
+                (pj, basis) => {
+                    // Column by column: freeze, smooth projection, safeguard.
+                    let gx = &self.data.inner.gamma * x_avg;
+                    let mut next = self.theta.clone();
+                    let mut delta = vec![0.0; d.n];
+                    let mut phi = vec![0.0; d.n];
+                    for j in 0..d.m {
+                        if freeze && u[j] != u_cmd[j] {
+                            continue;
+                        }
+                        for (di, gi) in delta.iter_mut().zip(gx.iter()) {
+                            *di = -(*gi * s[j]);
+                        }
+                        let theta_j = self.theta.column(j).into_owned();
+                        if let (Some(pj), Some((v, ev))) = (pj, basis) {
+                            let gt = &self.data.inner.gamma * &theta_j;
+                            let radius = pj.radius[j];
+                            crate::fixed::smooth_projection(
+                                theta_j.as_slice(),
+                                &mut delta,
+                                gt.as_slice(),
+                                radius,
+                                pj.tolerance,
+                            );
+                            let mut col: Vec<f64> =
+                                theta_j.iter().zip(&delta).map(|(t, di)| t + di).collect();
+                            crate::fixed::ball_projection(&mut col, radius, v, ev, &mut phi);
+                            next.column_mut(j).copy_from_slice(&col);
+                        } else {
+                            for (i, di) in delta.iter().enumerate() {
+                                next[(i, j)] = theta_j[i] + di;
+                            }
+                        }
+                    }
+                    next
+                }
+            }
         } else {
             self.theta.clone()
         };
@@ -907,14 +1164,16 @@ impl Controller {
             .iter()
             .chain(theta_next.iter())
             .any(|v| !crate::fixed::within_limit(*v))
-            || u.iter().any(|v| !v.is_finite())
+            || u.iter().chain(u_cmd.iter()).any(|v| !v.is_finite())
         {
             return Err(StepError::StateNonFinite);
         }
         self.z = z_next;
         self.theta = theta_next;
+        self.u_prev.copy_from(&u);
         Ok(Output {
             u,
+            u_cmd,
             r,
             z_p_cmd,
             z_g_cmd,

@@ -607,3 +607,276 @@ fn step_sequence_matches_continuous_model_with_held_inputs() {
         assert!(e < 1e-9, "{e}");
     }
 }
+
+// ------------------------------------------------------------------ the robust law (issue 16)
+
+fn robust_pendulum(gamma: f64, robust: Robust) -> Controller {
+    let data = ControllerData::new(1e-3, pendulum_inner(1.0, gamma), None, None)
+        .unwrap()
+        .with_robust(robust)
+        .unwrap();
+    Controller::new(data).unwrap()
+}
+
+fn limits(min: f64, max: f64, rate: f64) -> Vec<InputLimit> {
+    vec![InputLimit { min, max, rate }]
+}
+
+/// What one saturating run shows.
+struct SatRun {
+    /// rms of the plant's regulated output against the reference model's.
+    rms_model: f64,
+    /// rms of the plant's regulated output against the command.
+    rms_cmd: f64,
+    theta_peak: f64,
+    /// Samples at which the limiter changed the law's command.
+    limited: usize,
+    /// When the controller refused to go on (its state would overflow), if it did.
+    diverged_at: Option<f64>,
+}
+
+/// The pendulum inner loop (`simulate`'s plant) with `Lambda`, `Psi`, fed the controller's
+/// (limited) output; checks on every sample that the output respects `lims`.
+fn fly_limited(ctrl: &mut Controller, lambda: f64, psi: [f64; 2], t_end: f64, amp: f64) -> SatRun {
+    let dt = ctrl.data().dt();
+    let lims = ctrl.data().robust().limits.clone();
+    let h = dt / 10.0;
+    let f = |x: [f64; 2], u: f64| {
+        let v = lambda * u + psi[0] * x[0] + psi[1] * x[1];
+        [-2.0 * x[0] - x[1] + v, -x[0] - x[1] + v]
+    };
+    let mut x = [0.0f64; 2];
+    let (mut sm, mut sc, mut theta_peak, mut limited) = (0.0, 0.0, 0.0f64, 0);
+    let mut diverged_at = None;
+    let mut u_prev = 0.0;
+    let steps = (t_end / dt).round() as usize;
+    for k in 0..steps {
+        let c = amp * square(k as f64 * dt);
+        let x_m = ctrl.x_m();
+        let Ok(out) = ctrl.step(&[x[1]], &[x[1]], &[], &[c]) else {
+            diverged_at = Some(k as f64 * dt);
+            break;
+        };
+        let u = out.u[0];
+        if let Some(lm) = lims.first() {
+            assert!(
+                u >= lm.min && u <= lm.max,
+                "u = {u} outside [{}, {}]",
+                lm.min,
+                lm.max
+            );
+            let step = (u - u_prev).abs();
+            assert!(
+                step <= lm.rate * dt * (1.0 + 1e-12) + 1e-15,
+                "|du| = {step} > {}",
+                lm.rate * dt
+            );
+        }
+        if u != out.u_cmd[0] {
+            limited += 1;
+        }
+        u_prev = u;
+        sm += (x[1] - x_m[1]).powi(2);
+        sc += (x[1] - c).powi(2);
+        theta_peak = theta_peak.max(ctrl.theta().norm());
+        for _ in 0..10 {
+            let add = |a: [f64; 2], b: [f64; 2], s: f64| [a[0] + s * b[0], a[1] + s * b[1]];
+            let k1 = f(x, u);
+            let k2 = f(add(x, k1, h / 2.0), u);
+            let k3 = f(add(x, k2, h / 2.0), u);
+            let k4 = f(add(x, k3, h), u);
+            for i in 0..2 {
+                x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+            }
+        }
+    }
+    let n = steps as f64;
+    SatRun {
+        rms_model: (sm / n).sqrt(),
+        rms_cmd: (sc / n).sqrt(),
+        theta_peak,
+        limited,
+        diverged_at,
+    }
+}
+
+#[test]
+fn output_limiter_holds_position_and_rate_and_reports_the_command() {
+    // A 1 m/s square wave asks the cart for about 2.5 N at each edge (K_x for poles -2, -3,
+    // -4); the limiter allows [-0.6, 0.9] N and 3 N/s. `fly_limited` asserts both on every
+    // sample.
+    let mut c = robust_pendulum(
+        10.0,
+        Robust {
+            limits: limits(-0.6, 0.9, 3.0),
+            saturation: Saturation::Ignore,
+            projection: None,
+        },
+    );
+    c.set_adaptation(false);
+    let run = fly_limited(&mut c, 1.0, [0.0, 0.0], 30.0, 1.0);
+    assert!(
+        run.limited > 1000,
+        "the limiter acted on {} samples",
+        run.limited
+    );
+    // Without limits the output is the law's command itself, bit for bit.
+    let mut free = robust_pendulum(10.0, Robust::none());
+    let out = free.step(&[0.1], &[0.1], &[], &[1.0]).unwrap();
+    assert_eq!(out.u, out.u_cmd);
+}
+
+#[test]
+fn hedging_keeps_saturation_out_of_the_error_model_and_theta() {
+    // Nominal plant (Lambda = 1, Psi = 0): with the achieved input in the reference model
+    // (hedging) the error dynamics are unforced, so the plant follows the reference model and
+    // Theta stays where it starts; without it the reference model runs ahead of a saturated
+    // plant and the adaptation winds up on that error.
+    let robust = |saturation| Robust {
+        limits: limits(-0.8, 0.8, 50.0),
+        saturation,
+        projection: None,
+    };
+    let mut none = robust_pendulum(100.0, robust(Saturation::Ignore));
+    let mut hedge = robust_pendulum(100.0, robust(Saturation::Hedge));
+    let a = fly_limited(&mut none, 1.0, [0.0, 0.0], 40.0, 1.0);
+    let b = fly_limited(&mut hedge, 1.0, [0.0, 0.0], 40.0, 1.0);
+    eprintln!(
+        "saturating square, nominal plant: none rms(z - z_m) {:.3e} |Theta| {:.3e} limited {}; \
+         hedge rms(z - z_m) {:.3e} |Theta| {:.3e} limited {}",
+        a.rms_model, a.theta_peak, a.limited, b.rms_model, b.theta_peak, b.limited
+    );
+    assert!(a.limited > 1000 && b.limited > 1000);
+    assert!(a.diverged_at.is_none() && b.diverged_at.is_none());
+    assert!(
+        b.rms_model < 1e-3 * a.rms_model,
+        "{} vs {}",
+        b.rms_model,
+        a.rms_model
+    );
+    assert!(
+        b.theta_peak < 1e-3 * a.theta_peak,
+        "{} vs {}",
+        b.theta_peak,
+        a.theta_peak
+    );
+}
+
+#[test]
+fn projection_keeps_every_column_of_theta_within_its_radius() {
+    // Gamma = 1e4 on the uncertain pendulum (Lambda = 0.65, Psi_p = [0; 1]) winds Theta up
+    // until the controller's state overflows without projection; with radius 3 it never leaves
+    // the ball and the run completes.
+    let radius = 3.0;
+    let free = |c: &mut Controller| fly_limited(c, 0.65, [0.0, 1.0], 30.0, 1.0);
+    let mut off = robust_pendulum(1e4, Robust::none());
+    let unprojected = free(&mut off);
+    let mut on = robust_pendulum(
+        1e4,
+        Robust {
+            limits: Vec::new(),
+            saturation: Saturation::Ignore,
+            projection: Some(Projection {
+                radius: DVector::from_vec(vec![radius]),
+                tolerance: 0.1,
+            }),
+        },
+    );
+    let projected = free(&mut on);
+    eprintln!(
+        "|Theta| peak: unprojected {:.4e} (stopped at {:?} s), projected {:.6e} (radius \
+         {radius}); rms(z - cmd) projected {:.4}",
+        unprojected.theta_peak, unprojected.diverged_at, projected.theta_peak, projected.rms_cmd
+    );
+    assert!(unprojected.theta_peak > 1.5 * radius);
+    assert!(projected.diverged_at.is_none());
+    assert!(projected.theta_peak <= radius * (1.0 + 1e-12));
+    assert!(
+        projected.theta_peak > radius / 1.1f64.sqrt(),
+        "the projection never acted"
+    );
+}
+
+#[test]
+fn freeze_holds_the_column_of_a_limited_input() {
+    let mut c = robust_pendulum(
+        100.0,
+        Robust {
+            limits: limits(-2.0, 2.0, 50.0),
+            saturation: Saturation::Freeze,
+            projection: None,
+        },
+    );
+    let mut x = 0.0f64;
+    let (mut held, mut moved) = (0, 0);
+    for k in 0..20_000 {
+        let before = c.theta().clone();
+        let cmd = square(k as f64 * 1e-3);
+        let out = c.step(&[x], &[x], &[], &[cmd]).unwrap();
+        if out.u[0] != out.u_cmd[0] {
+            assert_eq!(
+                c.theta(),
+                &before,
+                "Theta moved while the input was limited"
+            );
+            held += 1;
+        } else if c.theta() != &before {
+            moved += 1;
+        }
+        // A crude first-order plant: enough to make the error and the limiter act.
+        x += 1e-3 * (-x + 0.7 * out.u[0]);
+    }
+    assert!(held > 100 && moved > 100, "held {held}, moved {moved}");
+}
+
+#[test]
+fn robust_data_is_validated() {
+    let data = || ControllerData::new(1e-3, pendulum_inner(1.0, 10.0), None, None).unwrap();
+    let err = |r: Robust| data().with_robust(r).unwrap_err().to_string();
+    let base = Robust::none();
+    let e = err(Robust {
+        limits: limits(0.1, 1.0, 1.0),
+        ..base.clone()
+    });
+    assert!(e.contains("do not contain the trim"), "{e}");
+    let e = err(Robust {
+        limits: limits(-1.0, 1.0, 0.0),
+        ..base.clone()
+    });
+    assert!(e.contains("rate limit 0 must be positive"), "{e}");
+    let e = err(Robust {
+        saturation: Saturation::Hedge,
+        ..base.clone()
+    });
+    assert!(e.contains("needs input limits"), "{e}");
+    let e = err(Robust {
+        projection: Some(Projection {
+            radius: DVector::from_vec(vec![-1.0]),
+            tolerance: 0.1,
+        }),
+        ..base.clone()
+    });
+    assert!(e.contains("finite and positive"), "{e}");
+    let e = err(Robust {
+        projection: Some(Projection {
+            radius: DVector::from_vec(vec![1.0, 1.0]),
+            tolerance: 0.1,
+        }),
+        ..base.clone()
+    });
+    assert!(e.contains("2 projection radii for 1 inputs"), "{e}");
+    let mut inner = pendulum_inner(1.0, 10.0);
+    inner.gamma[(0, 0)] = -1.0;
+    let e = ControllerData::new(1e-3, inner, None, None)
+        .unwrap()
+        .with_robust(Robust {
+            projection: Some(Projection {
+                radius: DVector::from_vec(vec![1.0]),
+                tolerance: 0.1,
+            }),
+            ..base
+        })
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("positive definite Gamma"), "{e}");
+}

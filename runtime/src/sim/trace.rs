@@ -352,6 +352,7 @@ mod tests {
         let mut tr = Trace::new(&states, &x0, &[names(true)], 1, &|_| None).unwrap();
         let out = Output {
             u: DVector::from_vec(vec![0.2]),
+            u_cmd: DVector::from_vec(vec![0.2]),
             r: DVector::from_vec(vec![0.01]),
             z_p_cmd: DVector::from_vec(vec![0.02]),
             z_g_cmd: DVector::from_vec(vec![0.5]),
