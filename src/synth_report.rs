@@ -50,7 +50,50 @@ fn check_json(c: &Check) -> Value {
     })
 }
 
-pub fn subsystem_json(d: &SubsystemDesign, inputs: &[String]) -> Value {
+/// The law's data that the spec states and the synthesis carries through: sample rate, the
+/// uncertainty set, and the robust additions (issue 16), as data.
+fn law_json(d: &SubsystemDesign, sub: Option<&hac_dsl::spec::Subsystem>) -> Value {
+    let r = &d.robust;
+    let num = |v: f64| if v.is_finite() { json!(v) } else { Value::Null };
+    let limits: Vec<Value> = r
+        .limits
+        .iter()
+        .enumerate()
+        .map(|(j, l)| {
+            let a = sub.and_then(|s| s.actuators.get(j));
+            json!({
+                "input": a.map(|a| a.input.clone()),
+                "min": num(l.min), "max": num(l.max), "rate": num(l.rate),
+                "model": a.map(|a| match a.model {
+                    hac_dsl::spec::ActuatorModel::Ideal => json!({"kind": "ideal"}),
+                    hac_dsl::spec::ActuatorModel::FirstOrder { bandwidth } => json!({"kind": "first_order", "bandwidth": bandwidth}),
+                    hac_dsl::spec::ActuatorModel::SecondOrder { bandwidth, damping } => json!({"kind": "second_order", "bandwidth": bandwidth, "damping": damping}),
+                }),
+            })
+        })
+        .collect();
+    json!({
+        "rate_hz": sub.map(|s| s.design.rate_hz),
+        "dt": sub.map(|s| 1.0 / s.design.rate_hz),
+        "sign_Lambda": sub.map(|s| s.design.sign_lambda.clone()),
+        "Psi_max": sub.map(|s| s.design.psi_max),
+        "Lambda_range": sub.and_then(|s| s.design.lambda_range).map(|(a, b)| json!([a, b])),
+        "robust": {
+            "limits": limits,
+            "saturation": r.saturation.word(),
+            "projection": r.projection.as_ref().map(|p| json!({
+                "bound": p.bound, "radius": p.radius, "tolerance": p.tolerance,
+                "theta_star_bound": p.theta_star, "derived": p.derived,
+            })),
+        },
+    })
+}
+
+pub fn subsystem_json(
+    d: &SubsystemDesign,
+    inputs: &[String],
+    sub: Option<&hac_dsl::spec::Subsystem>,
+) -> Value {
     let i = &d.inner;
     let st = &i.steps;
     let dm = d.dims;
@@ -60,6 +103,7 @@ pub fn subsystem_json(d: &SubsystemDesign, inputs: &[String]) -> Value {
             "n_p": dm.n_p, "m": dm.m, "l": dm.l, "n_e": dm.n_e, "n": dm.n, "p": dm.p,
             "n_g": dm.n_g, "p_g": dm.p_g, "n_eg": dm.n_eg,
         },
+        "law": law_json(d, sub),
         "assumptions": d.assumptions.items.iter().map(|a| json!({"id": a.id, "statement": a.statement, "detail": a.detail})).collect::<Vec<_>>(),
         "transmission_zeros": complex_json(&d.assumptions.zeros),
         "inner": {
@@ -145,7 +189,9 @@ fn limiter_json(name: &str, l: &hac_codegen::synth::limiter::LimiterDesign) -> V
         "name": name,
         "Pbar": matrix_json(&l.p_bar), "Qbar": matrix_json(&l.q_bar),
         "Klim": matrix_json(&l.k_lim), "kr": matrix_json(&l.k_r), "Rlim": matrix_json(&l.r_lim),
-        "sets": l.limits.iter().map(|x| format!("{x:?}")).collect::<Vec<_>>(),
+        "sets": l.limits.iter().map(|x| json!({
+            "name": x.name, "c": x.c, "inside": x.inside, "outside": x.outside,
+        })).collect::<Vec<_>>(),
         "limited_eigenvalues": complex_json(&l.limited_eigenvalues),
         "zg_cmd_max": finite(l.zg_cmd_max),
         "zg_cmd_max_by_limit": l.zg_cmd_max_by_limit.iter().map(|v| finite(*v)).collect::<Vec<_>>(),
@@ -157,7 +203,7 @@ pub fn design_json(path: &str, spec: &hac_dsl::Spec, design: &Design) -> Value {
         "spec": path,
         "subsystems": design.subsystems.iter().map(|d| {
             let inputs: Vec<String> = spec.subsystem(&d.name).map(|s| s.inputs.iter().map(|x| x.name.clone()).collect()).unwrap_or_default();
-            subsystem_json(d, &inputs)
+            subsystem_json(d, &inputs, spec.subsystem(&d.name))
         }).collect::<Vec<_>>(),
     })
 }

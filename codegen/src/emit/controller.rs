@@ -523,20 +523,23 @@ pub(super) fn module(
             let j = idx(j);
             quote!(u_cmd[#j] - u[#j])
         });
-        quote! { let hedge: [Real; M] = [#(#e),*]; }
+        quote! {
+            let hedge: [Real; M] = if self.robust { [#(#e),*] } else { [0.0; M] };
+        }
     } else {
         TokenStream::new()
     };
-    let theta_update = if projection.is_none() && !freeze {
-        quote! {
-            // Theta - (Gamma x_avg) s^T
-            let gx = hf::mat_vec(&GAMMA, &x_avg);
-            for (trow, gi) in theta_next.iter_mut().zip(gx.iter()) {
-                for (tij, sj) in trow.iter_mut().zip(s.iter()) {
-                    *tij -= *gi * *sj;
-                }
+    let plain_update = quote! {
+        // Theta - (Gamma x_avg) s^T
+        let gx = hf::mat_vec(&GAMMA, &x_avg);
+        for (trow, gi) in theta_next.iter_mut().zip(gx.iter()) {
+            for (tij, sj) in trow.iter_mut().zip(s.iter()) {
+                *tij -= *gi * *sj;
             }
         }
+    };
+    let theta_update = if projection.is_none() && !freeze {
+        plain_update
     } else {
         let skip = if freeze {
             quote! { if u[j] != u_cmd[j] { continue; } }
@@ -566,6 +569,9 @@ pub(super) fn module(
             }
         };
         quote! {
+            if !self.robust {
+                #plain_update
+            } else {
             // Column by column (runtime: freeze, smooth projection, safeguard).
             let gx = hf::mat_vec(&GAMMA, &x_avg);
             for j in 0..M {
@@ -579,6 +585,7 @@ pub(super) fn module(
                     theta_j[i] = self.theta[i][j];
                 }
                 #body
+            }
             }
         }
     };
@@ -660,6 +667,7 @@ pub(super) fn module(
                 z: [Real; NS],
                 theta: [[Real; M]; N],
                 u_prev: [Real; M],
+                robust: bool,
                 adaptation: bool,
                 limiter: Option<Limiter>,
                 outer_on: bool,
@@ -679,6 +687,7 @@ pub(super) fn module(
                         z: [0.0; NS],
                         theta: [[0.0; M]; N],
                         u_prev: [0.0; M],
+                        robust: true,
                         adaptation: true,
                         limiter: None,
                         outer_on: HAS_OUTER_LOOP,
@@ -691,6 +700,16 @@ pub(super) fn module(
                 /// Is adaptation on?
                 pub fn adaptation(&self) -> bool {
                     self.adaptation
+                }
+                /// The robust additions (hedging, freezing, projection) on or off; off, the law
+                /// is the thesis's while the output limiter still limits u (the runtime's
+                /// `set_robust`).
+                pub fn set_robust(&mut self, on: bool) {
+                    self.robust = on;
+                }
+                /// Are the robust additions on?
+                pub fn robust(&self) -> bool {
+                    self.robust
                 }
                 /// Select a limiter, or none (no effect with the outer loop open).
                 pub fn set_limiter(&mut self, limiter: Option<Limiter>) {

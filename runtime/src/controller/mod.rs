@@ -835,6 +835,7 @@ pub struct Controller {
     adaptation: bool,
     limiter_on: bool,
     outer_on: bool,
+    robust_on: bool,
 }
 
 impl Controller {
@@ -875,6 +876,7 @@ impl Controller {
             adaptation: true,
             limiter_on: data.limiter.is_some(),
             outer_on: data.outer.is_some(),
+            robust_on: true,
             data,
         })
     }
@@ -886,6 +888,16 @@ impl Controller {
     /// Adaptation on (Theta integrated) or off (Theta frozen: the baseline controller when zero).
     pub fn set_adaptation(&mut self, on: bool) {
         self.adaptation = on;
+    }
+    /// The robust additions to the adaptation on (the default) or off: off, the law is the
+    /// thesis's (no hedging, no freezing, no projection) while the output limiter, which stands
+    /// for the actuator, still limits `u`. For comparisons (a scenario's `robust = off`).
+    pub fn set_robust(&mut self, on: bool) {
+        self.robust_on = on;
+    }
+    /// Are the robust additions on?
+    pub fn robust(&self) -> bool {
+        self.robust_on
     }
     /// Limiter on/off (no effect without limiter data or with the outer loop open).
     pub fn set_limiter(&mut self, on: bool) {
@@ -1086,8 +1098,10 @@ impl Controller {
                 }),
             )
         };
-        for j in 0..d.n_h {
-            zeta[lay.h + j] = u_cmd[j] - u[j];
+        if self.robust_on {
+            for j in 0..d.n_h {
+                zeta[lay.h + j] = u_cmd[j] - u[j];
+            }
         }
         let md = self.mode();
         let e_y = &self.ey * &zeta;
@@ -1113,8 +1127,9 @@ impl Controller {
             for (si, sg) in s.iter_mut().zip(self.data.inner.sign_lambda.iter()) {
                 *si *= sg;
             }
-            let freeze = robust.saturation == Saturation::Freeze;
-            match (&robust.projection, &self.basis) {
+            let freeze = self.robust_on && robust.saturation == Saturation::Freeze;
+            let projection = robust.projection.as_ref().filter(|_| self.robust_on);
+            match (projection, &self.basis) {
                 (None, _) if !freeze => {
                     &self.theta - &self.data.inner.gamma * x_avg * s.transpose()
                 }
