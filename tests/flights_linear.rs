@@ -242,6 +242,57 @@ fn pendulum_limiter_keeps_the_pendulum_rate_near_80_deg_per_s() {
     golden("pendulum", &lim, GOLDEN_EVERY, GOLDEN_REL);
 }
 
+/// Issue 16 item 1: the linear model flown with an actuator between the controller and the
+/// plant. The cart force of Fig. 2-5's run (peaks of 15 to 18 N at the command edges) through a
+/// first order (1000 rad/s, 1000 N/s) limited to [-10, 13] N about trim: the plant sees the
+/// limited force (`cart.F.actual`) while the controller asks for more (`u_F`), and the tracking
+/// survives. Without actuators the trace has no actuator column at all.
+///
+/// Measured, not asserted: this high-gain design (R = 1e-6) tolerates little more. A 30 rad/s
+/// lag alone diverges at 16.9 s; limits of [-2, 5] N (ideal) or a rate of 200 N/s wind the
+/// controller up (|u| to 1e33) and lose the tracking after the first edge that saturates,
+/// because nothing in the certified design knows the limits yet (issue 16's saturation handling).
+#[test]
+fn pendulum_flies_through_a_saturating_actuator() {
+    use hac::dsl::spec::ActuatorModel;
+    let (mut spec, design) = load("pendulum.spec");
+    let plain = fly_with(&spec, &design, "inner", Variant::Nominal, 1);
+    assert!(plain
+        .trace
+        .columns
+        .iter()
+        .all(|c| !c.name.starts_with("cart.F.")));
+    let a = &mut spec.subsystems[0].actuators[0];
+    (a.min, a.max, a.rate) = (-10.0, 13.0, 1000.0);
+    a.model = ActuatorModel::FirstOrder { bandwidth: 1000.0 };
+    let fl = fly_with(&spec, &design, "inner", Variant::Nominal, 1);
+    assert!(fl.outcome.completed, "{}", fl.verdict());
+    assert!(fl.trace.index("cart.F.position").is_some());
+    let extremes = |col: &str| {
+        let c = fl.trace.column(col).unwrap();
+        c.iter()
+            .fold((f64::MAX, f64::MIN), |m, &v| (m.0.min(v), m.1.max(v)))
+    };
+    let (lo, hi) = extremes("cart.F.actual");
+    let (u_lo, u_hi) = extremes("u_F");
+    eprintln!("pendulum through an actuator: F achieved [{lo}, {hi}], commanded [{u_lo}, {u_hi}]");
+    assert!(lo >= -10.0 && hi <= 13.0, "achieved force [{lo}, {hi}]");
+    assert!(
+        u_lo < -10.0 && u_hi > 13.0,
+        "the command stays within the limits"
+    );
+    // Both limits are reached.
+    assert!(
+        lo < -10.0 + 1e-6 && hi > 13.0 - 1e-6,
+        "achieved force [{lo}, {hi}]"
+    );
+    // Measured: 4.7e-9, 1.3e-7 and 7.4e-7 m/s rms over the last 5 s of three command levels.
+    for (a, b) in [(5.0, 10.0), (15.0, 20.0), (45.0, 50.0)] {
+        let e = x_dot_error(&fl, a, b);
+        assert!(e < 1e-5, "x_dot rms error {e:e} over [{a}, {b})");
+    }
+}
+
 // ----------------------------------------------------------------------------------- 747
 
 #[test]

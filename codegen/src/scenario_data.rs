@@ -10,8 +10,8 @@ use std::collections::HashMap;
 use hac_dsl::spec::{EventAction, Loop as SpecLoop, Model, Scenario, Spec, StateRef, Subsystem};
 use hac_runtime::controller::Controller;
 use hac_runtime::sim::{
-    Action, Band, Bound, Event, LinearPlant, LinearSubsystem, Loop, LoopNames, PlantError,
-    PlantEvent, Scenario as SimScenario,
+    Action, Actuator, ActuatorModel, Band, Bound, Event, LinearPlant, LinearSubsystem, Loop,
+    LoopNames, PlantError, PlantEvent, Scenario as SimScenario,
 };
 use nalgebra::DMatrix;
 
@@ -76,10 +76,36 @@ pub fn linear_plant(spec: &Spec, coupled: bool) -> Result<LinearPlant, PlantErro
                 a_g,
                 b_gp,
                 b_gd,
+                inputs: names(&s.inputs),
+                actuators: s.actuators.iter().map(actuator).collect(),
             }
         })
         .collect();
     LinearPlant::new(subs)
+}
+
+/// A spec's actuator as the linear plant flies it (the runtime knows nothing of specs).
+pub fn actuator(a: &hac_dsl::spec::Actuator) -> Actuator {
+    use hac_dsl::spec::ActuatorModel as M;
+    Actuator {
+        min: a.min,
+        max: a.max,
+        rate: a.rate,
+        model: match a.model {
+            M::Ideal => ActuatorModel::Ideal,
+            M::FirstOrder { bandwidth } => ActuatorModel::FirstOrder { bandwidth },
+            M::SecondOrder { bandwidth, damping } => {
+                ActuatorModel::SecondOrder { bandwidth, damping }
+            }
+        },
+    }
+}
+
+/// Does the linear plant of this scenario make anything of subsystem `sub`'s inputs but the
+/// commands themselves? (Only then does its trace log the achieved inputs.) The nonlinear model
+/// has actuators of its own, logged as its states.
+fn logs_achieved(sc: &Scenario, sub: &Subsystem) -> bool {
+    is_linear(sc) && sub.actuators.iter().any(|a| actuator(a).acts())
 }
 
 /// Display units of every named state and input of the spec: name -> (unit text, per base).
@@ -94,6 +120,20 @@ pub fn display_units(spec: &Spec) -> HashMap<String, (String, f64)> {
         {
             if let Some(d) = &sig.display {
                 out.insert(sig.name.clone(), (d.text.clone(), d.per_base));
+            }
+        }
+        // The linear plant's actuator states and the traces' achieved inputs, in the unit of
+        // their input.
+        for sig in &s.inputs {
+            if let Some(d) = &sig.display {
+                let name = format!("{}.{}", s.name, sig.name);
+                for what in ["position", "actual"] {
+                    out.insert(format!("{name}.{what}"), (d.text.clone(), d.per_base));
+                }
+                out.insert(
+                    format!("{name}.rate"),
+                    (format!("{}/s", d.text), d.per_base),
+                );
             }
         }
     }
@@ -328,6 +368,7 @@ fn one_loop(
     let ln = LoopNames {
         subsystem: sub.name.clone(),
         inputs: sub.inputs.iter().map(|s| s.name.clone()).collect(),
+        achieved: logs_achieved(sc, sub),
         regulated: sub.regulated.clone(),
         commands: command_names,
         slot_offset: if outer_closed { sub.regulated.len() } else { 0 },

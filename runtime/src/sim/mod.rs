@@ -1,7 +1,9 @@
 //! Plants, scenarios and traces: the generic simulation that flies a certified design.
 
+pub mod actuator;
 pub mod plant;
 
+pub use actuator::{Actuator, ActuatorModel};
 /// The spec language's command generators, defined by `hac-signal` (owned by the language).
 pub use hac_signal as signal;
 pub use hac_signal::Signal;

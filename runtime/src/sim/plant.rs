@@ -51,6 +51,14 @@ pub trait Plant {
     fn input_len(&self) -> usize;
     /// `dx = f(x, u)`.
     fn derivative(&self, x: &[f64], u: &[f64], dx: &mut [f64]);
+    /// The inputs the plant's dynamics see at `x` with the command `u` held (`input_len()` of
+    /// them, like `u`), which actuators make differ from `u`: a trace logs both, so that a
+    /// reader sees what the controller asked for and what it got. The default is `u` itself: a
+    /// plant whose actuators are its own states (the GHV's surfaces) names them as states.
+    fn achieved_inputs(&self, x: &[f64], u: &[f64], out: &mut [f64]) {
+        let _ = x;
+        out.copy_from_slice(u);
+    }
     /// Design-state perturbations of subsystem `sub` at `x`: `x_p` (inner states, spec order) and
     /// `x_g` (outer states), in the spec's base units, from which the engine forms
     /// `y_p = C_p x_p`, `z_p = C_pz x_p + D_pz u`, `y_g = C_g x_g`.

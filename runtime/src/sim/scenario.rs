@@ -121,6 +121,8 @@ pub struct Sample<'a> {
     pub x: &'a [f64],
     /// All inputs, concatenated (held until the next sample).
     pub u: &'a [f64],
+    /// What the plant makes of `u` at this sample ([`Plant::achieved_inputs`]), like `u`.
+    pub achieved: &'a [f64],
     /// Per loop: the external commands at this sample.
     pub commands: &'a [Vec<f64>],
     /// Per loop: the controller's signals.
@@ -264,6 +266,7 @@ impl Scenario {
         let steps = (self.duration / dt).round() as usize;
         let mut u = vec![0.0; m_total];
         let mut u_prev = vec![0.0; m_total];
+        let mut achieved = vec![0.0; m_total];
         let mut commands: Vec<Vec<f64>> = self.loops.iter().map(|_| Vec::new()).collect();
         let mut regulated: Vec<Vec<f64>> = self.loops.iter().map(|_| Vec::new()).collect();
         let mut references: Vec<Vec<f64>> = self
@@ -361,10 +364,12 @@ impl Scenario {
                 regulated[li].extend(z_p.iter().chain(z_g.iter()));
                 u0 += d.m;
             }
+            plant.achieved_inputs(&x, &u, &mut achieved);
             log(&Sample {
                 t,
                 x: &x,
                 u: &u,
+                achieved: &achieved,
                 commands: &commands,
                 outputs: &outputs,
                 regulated: &regulated,

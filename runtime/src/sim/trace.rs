@@ -1,5 +1,7 @@
 //! Traces: one row per controller sample (or every k-th), in display units, written as CSV with
-//! the columns users look for: `t`, every plant state by name, `u_<input>`, `cmd_<name>` for each
+//! the columns users look for: `t`, every plant state by name, `u_<input>`, then
+//! `<subsystem>.<input>.actual` (what the plant's actuators made of `u`) for a loop whose
+//! actuators act at all, `<name>` for a commanded output that is no state, `cmd_<name>` for each
 //! external command, `r_<name>` and `zpcmd_<name>` for the inner-loop command signals, `gamma`
 //! for a limiter and `ref_<state>` for the reference model's value of each limited state. The
 //! values are recorded in base units and scaled on output, so the trace also serves numeric
@@ -42,6 +44,10 @@ pub struct LoopNames {
     pub subsystem: String,
     /// Inputs u, in order.
     pub inputs: Vec<String>,
+    /// Log the achieved inputs ([`Sample::achieved`]) as `<subsystem>.<input>.actual`: set it
+    /// only where actuators limit or lag the inputs, so that the traces of a design flown as
+    /// certified keep their columns.
+    pub achieved: bool,
     /// Inner regulated outputs z_p, in order (for `r_` and `zpcmd_`).
     pub regulated: Vec<String>,
     /// Per command slot: the commanded output's name when the scenario commands it.
@@ -73,6 +79,8 @@ struct LoopLayout {
 struct Layout {
     /// Per loop, in the order of the loops.
     loops: Vec<LoopLayout>,
+    /// Achieved inputs logged: (offset in `u`, count), per loop that logs them.
+    achieved: Vec<(usize, usize)>,
     /// Commanded outputs that are not plant states, logged under their own name:
     /// (loop, index in `[z_p; z_g]`).
     outputs: Vec<(usize, usize)>,
@@ -142,13 +150,26 @@ impl Trace {
         for l in loops {
             columns.extend(l.inputs.iter().map(|i| col(format!("u_{i}"), i)));
         }
+        let mut layout = Layout {
+            loops: Vec::new(),
+            achieved: Vec::new(),
+            outputs: Vec::new(),
+        };
+        let mut u0 = 0;
+        for l in loops {
+            if l.achieved {
+                columns.extend(
+                    l.inputs
+                        .iter()
+                        .map(|i| col(format!("{}.{i}.actual", l.subsystem), i)),
+                );
+                layout.achieved.push((u0, l.inputs.len()));
+            }
+            u0 += l.inputs.len();
+        }
         let mut tracks = Vec::new();
         let mut references = Vec::new();
         let mut gamma_columns = Vec::new();
-        let mut layout = Layout {
-            loops: Vec::new(),
-            outputs: Vec::new(),
-        };
         for (li, l) in loops.iter().enumerate() {
             for (k, c) in l.commands.iter().enumerate() {
                 if let Some(name) = c {
@@ -248,6 +269,9 @@ impl Trace {
         self.data.push(s.t);
         self.data.extend_from_slice(s.x);
         self.data.extend_from_slice(s.u);
+        for &(u0, m) in &self.layout.achieved {
+            self.data.extend_from_slice(&s.achieved[u0..u0 + m]);
+        }
         for &(li, k) in &self.layout.outputs {
             self.data.push(s.regulated[li][k]);
         }
@@ -336,6 +360,7 @@ mod tests {
         LoopNames {
             subsystem: "lateral".into(),
             inputs: vec!["aileron".into()],
+            achieved: false,
             regulated: vec!["r".into()],
             commands: vec![Some("psi".into())],
             slot_offset: 1,
@@ -363,6 +388,7 @@ mod tests {
             t: 0.5,
             x: &[0.01, 0.34, 0.12],
             u: &[0.2],
+            achieved: &[0.2],
             commands: &[vec![0.4]],
             outputs: &[out],
             regulated: &[vec![0.01, 0.12]],
@@ -380,5 +406,41 @@ mod tests {
         // Without the limiter flying there is nothing to log.
         let tr = Trace::new(&states, &x0, &[names(false)], 1, &|_| None).unwrap();
         assert!(tr.index("ref_phi").is_none() && tr.references.is_empty());
+    }
+
+    /// A loop whose actuators act logs what the plant got next to what was commanded, in the
+    /// input's unit; one that does not keeps its columns.
+    #[test]
+    fn achieved_inputs_are_logged_only_where_asked() {
+        let states: Vec<String> = ["r", "phi", "psi"].iter().map(|s| s.to_string()).collect();
+        let unit = |n: &str| (n == "aileron").then(|| ("deg".to_string(), 57.0));
+        let mut with = names(false);
+        with.achieved = true;
+        let mut tr = Trace::new(&states, &[0.0; 3], &[with], 1, &unit).unwrap();
+        let out = Output {
+            u: DVector::from_vec(vec![0.2]),
+            r: DVector::from_vec(vec![0.01]),
+            z_p_cmd: DVector::from_vec(vec![0.02]),
+            z_g_cmd: DVector::from_vec(vec![0.5]),
+            gamma: 0.0,
+            e_y: DVector::from_vec(vec![0.0]),
+        };
+        tr.record(&Sample {
+            t: 0.0,
+            x: &[0.0; 3],
+            u: &[0.2],
+            achieved: &[0.1],
+            commands: &[vec![0.4]],
+            outputs: &[out],
+            regulated: &[vec![0.0, 0.0]],
+            references: &[vec![0.0; 6]],
+        });
+        let j = tr.index("lateral.aileron.actual").unwrap();
+        assert_eq!(j, tr.index("u_aileron").unwrap() + 1);
+        assert_eq!(tr.column("lateral.aileron.actual").unwrap(), vec![0.1]);
+        assert_eq!(tr.columns[j].unit.as_deref(), Some("deg"));
+        assert!(!tr.derived.contains(&"lateral.aileron.actual".to_string()));
+        let tr = Trace::new(&states, &[0.0; 3], &[names(false)], 1, &unit).unwrap();
+        assert!(tr.columns.iter().all(|c| !c.name.ends_with(".actual")));
     }
 }
