@@ -420,6 +420,7 @@ mod tests {
         let mut tr = Trace::new(&states, &[0.0; 3], &[with], 1, &unit).unwrap();
         let out = Output {
             u: DVector::from_vec(vec![0.2]),
+            u_cmd: DVector::from_vec(vec![0.2]),
             r: DVector::from_vec(vec![0.01]),
             z_p_cmd: DVector::from_vec(vec![0.02]),
             z_g_cmd: DVector::from_vec(vec![0.5]),
