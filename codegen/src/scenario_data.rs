@@ -363,6 +363,7 @@ fn one_loop(
         outer_closed,
         commands,
         adaptation: sc.adaptation,
+        robust: sc.robust,
         limiter: limiter_at_start && outer_closed,
     };
     let ln = LoopNames {

@@ -2158,12 +2158,14 @@ impl<'s> Lowerer<'s> {
                 "integrator",
                 "substeps",
                 "adaptation",
+                "robust",
                 "limiter",
             ],
             &here,
         );
         let (mut duration, mut model, mut substeps, mut adaptation) =
             (None, Model::Linear, 1usize, false);
+        let mut robust = true;
         let mut limiter_setting: Option<&Setting> = None;
         let mut duration_span = s.name.span;
         for g in &gs {
@@ -2205,6 +2207,7 @@ impl<'s> Lowerer<'s> {
                     }
                 }
                 "adaptation" => adaptation = self.word(g.setting, &["on", "off"]) == Some("on"),
+                "robust" => robust = self.word(g.setting, &["on", "off"]) != Some("off"),
                 _ => limiter_setting = Some(g.setting),
             }
         }
@@ -2527,6 +2530,7 @@ impl<'s> Lowerer<'s> {
             model,
             substeps,
             adaptation,
+            robust,
             limiter,
             commands,
             events,

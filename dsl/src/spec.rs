@@ -384,6 +384,9 @@ pub struct Scenario {
     pub model: Model,
     pub substeps: usize,
     pub adaptation: bool,
+    /// The robust additions to the adaptation on (`robust = on`, the default) or off: off flies
+    /// the thesis's law on the same limited actuators, for comparisons.
+    pub robust: bool,
     /// (subsystem index, limiter name) active at t = 0.
     pub limiter: Option<(usize, String)>,
     pub commands: Vec<Command>,

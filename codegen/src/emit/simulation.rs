@@ -775,11 +775,13 @@ fn scenario_module(
             quote!(#cvar.set_outer_loop(#oc);)
         };
         let adapt = l.adaptation;
+        let robust_on = l.robust;
         let lim_start = l.limiter;
         setup.extend(quote! {
             let mut #cvar = #path::Controller::new();
             #outer_set
             #cvar.set_adaptation(#adapt);
+            #cvar.set_robust(#robust_on);
             #cvar.set_limiter(if #lim_start { #lim_c } else { None });
         });
 

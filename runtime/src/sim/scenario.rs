@@ -44,6 +44,9 @@ pub struct Loop {
     pub adaptation: bool,
     /// Limiter at t = 0.
     pub limiter: bool,
+    /// The robust additions to the adaptation (hedging, freezing, projection) on; off flies the
+    /// thesis's law on the same limited actuator (`Controller::set_robust`).
+    pub robust: bool,
 }
 
 /// What an event does.
@@ -235,6 +238,7 @@ impl Scenario {
             l.controller.set_outer_loop(l.outer_closed);
             l.controller.set_adaptation(l.adaptation);
             l.controller.set_limiter(l.limiter);
+            l.controller.set_robust(l.robust);
             if l.commands.len() != l.controller.command_len() {
                 return Err(SimError::Setup {
                     scenario: self.name.clone(),
