@@ -212,6 +212,14 @@ pub struct DesignBlock {
     pub span: Span,
 }
 
+/// `actuator INPUT { ... }`: the limits and dynamics of one input.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ActuatorBlock {
+    pub input: Ident,
+    pub settings: Vec<Setting>,
+    pub span: Span,
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub enum SubItem {
     Param(Param),
@@ -222,6 +230,7 @@ pub enum SubItem {
     Regulate(Vec<Ident>, Span),
     Design(DesignBlock),
     Limiter(LimiterBlock),
+    Actuator(ActuatorBlock),
     Setting(Setting),
 }
 

@@ -36,6 +36,8 @@ pub fn lower(file: &ast::File, src: &str) -> Result<Spec, Errs> {
         errors: Vec::new(),
         given_keys: Vec::new(),
         misspelt_key: false,
+        pending_trim: Vec::new(),
+        vehicle_failed: Vec::new(),
         units: UnitSystem::Si,
         env: Env::new(),
         src,
@@ -55,9 +57,64 @@ struct Lowerer<'s> {
     /// evaluate is not also reported missing.
     given_keys: Vec<&'static str>,
     misspelt_key: bool,
+    /// `absolute = true` actuator ranges, waiting for the vehicle's trim (the `vehicle` block
+    /// may come after the subsystem).
+    pending_trim: Vec<PendingTrim>,
+    /// Vehicle keys whose value failed to evaluate (already reported), so that a missing trim
+    /// value is not reported again.
+    vehicle_failed: Vec<String>,
     units: UnitSystem,
     env: Env,
     src: &'s str,
+}
+
+/// The settings of an `actuator` block.
+const ACTUATOR_KEYS: &[&str] = &["min", "max", "rate", "bandwidth", "damping", "absolute"];
+
+/// An actuator range given in absolute values, to be moved about the trim once the vehicle is
+/// known.
+struct PendingTrim {
+    subsystem: String,
+    input: usize,
+    name: String,
+    /// The `absolute = true` setting.
+    absolute: Span,
+    min: Option<(f64, Span)>,
+    max: Option<(f64, Span)>,
+    display: Option<DisplayUnit>,
+}
+
+/// A number for a message, in the input's display unit when it has one (rounded to 12
+/// significant digits, so that `30 deg` does not come back as 30.000000000000004).
+fn show(v: f64, display: Option<&DisplayUnit>) -> String {
+    if !v.is_finite() {
+        return crate::diag::num(v);
+    }
+    match display {
+        Some(d) => format!("{} {}", crate::diag::num(round_sig(v * d.per_base)), d.text),
+        None => crate::diag::num(round_sig(v)),
+    }
+}
+
+fn round_sig(v: f64) -> f64 {
+    if v == 0.0 || !v.is_finite() {
+        return v;
+    }
+    format!("{v:.11e}").parse().unwrap_or(v)
+}
+
+/// `key = value` without the whitespace the grammar leaves after it.
+fn tight(s: &Setting) -> Span {
+    s.key.span.join(s.value.span())
+}
+
+/// `unit/s`, bracketed when the unit is itself a quotient.
+fn per_second(unit: &str) -> String {
+    if unit.contains('/') {
+        format!("({unit})/s")
+    } else {
+        format!("{unit}/s")
+    }
 }
 
 /// A setting whose key was accepted, with its value still to interpret.
@@ -487,6 +544,7 @@ impl<'s> Lowerer<'s> {
                 }
             }
         }
+        self.resolve_trims(&mut spec);
         if f.items
             .iter()
             .all(|i| !matches!(i, ast::TopItem::Subsystem(_)))
@@ -1311,10 +1369,7 @@ impl<'s> Lowerer<'s> {
             d_pz,
             outer: outer_plant,
         };
-        let actuators = inputs
-            .iter()
-            .map(|i| Actuator::unlimited(&i.name, s.name.span))
-            .collect();
+        let actuators = self.actuators(s, inp, &inputs, &here);
         let mut sub = Subsystem {
             name: name.clone(),
             span: s.span,
@@ -1542,13 +1597,16 @@ impl<'s> Lowerer<'s> {
         };
         // Uncertainty bounds (Assumption 1E).
         let (mut sign_lambda, mut psi_max) = (None, None);
+        let mut lambda_range = None;
+        let mut lambda_min_given = false;
         match blocks.get("uncertainty") {
             Some(b) => {
                 let gs = self.keyed(
                     &b.settings,
-                    &["sign_Lambda", "Psi_max"],
+                    &["sign_Lambda", "Psi_max", "Lambda_min", "Lambda_max"],
                     "the `uncertainty` block",
                 );
+                let (mut lambda_min, mut lambda_max) = (None, None);
                 for g in &gs {
                     let Some(x) = self.expr_of(g.setting) else {
                         continue;
@@ -1567,8 +1625,63 @@ impl<'s> Lowerer<'s> {
                                 }
                             }
                         }
-                        _ => psi_max = self.positive(x, "`Psi_max`", Some(Dim::NONE)),
+                        "Psi_max" => psi_max = self.positive(x, "`Psi_max`", Some(Dim::NONE)),
+                        "Lambda_min" => {
+                            lambda_min = self.positive(x, "`Lambda_min`", Some(Dim::NONE))
+                        }
+                        _ => lambda_max = self.positive(x, "`Lambda_max`", Some(Dim::NONE)),
                     }
+                }
+                let setting = |k: &str| gs.iter().find(|g| g.key == k).map(|g| g.setting);
+                let (min_set, max_set) = (setting("Lambda_min"), setting("Lambda_max"));
+                for st in [min_set, max_set].into_iter().flatten() {
+                    given.push(format!("uncertainty.{}", st.key.name));
+                }
+                lambda_min_given = min_set.is_some();
+                match (min_set, max_set) {
+                    (None, Some(mx)) => self.push(
+                        e(
+                            "hac::missing",
+                            mx.key.span,
+                            "`Lambda_max` is given without `Lambda_min`",
+                        )
+                        .label("no Lambda_min")
+                        .help(
+                            "`Lambda_min` and `Lambda_max` bound |Lambda_ii| (`Lambda_max` \
+                             defaults to 1): add `Lambda_min = ...`",
+                        ),
+                    ),
+                    (Some(mn), _) => {
+                        let hi = match max_set {
+                            Some(_) => lambda_max,
+                            None => Some(1.0),
+                        };
+                        if let (Some(lo), Some(hi)) = (lambda_min, hi) {
+                            if lo > hi {
+                                let sp = max_set.map_or(tight(mn), |mx| tight(mn).join(tight(mx)));
+                                self.push(
+                                    e(
+                                        "hac::range",
+                                        sp,
+                                        format!(
+                                            "`Lambda_min` ({}) must not exceed `Lambda_max` ({}{})",
+                                            crate::diag::num(lo),
+                                            crate::diag::num(hi),
+                                            if max_set.is_none() {
+                                                ", the default"
+                                            } else {
+                                                ""
+                                            }
+                                        ),
+                                    )
+                                    .label("empty range"),
+                                );
+                            } else {
+                                lambda_range = Some((lo, hi));
+                            }
+                        }
+                    }
+                    (None, None) => {}
                 }
                 for (k, v) in [
                     ("sign_Lambda", sign_lambda.is_some()),
@@ -1613,9 +1726,15 @@ impl<'s> Lowerer<'s> {
                         "objective",
                         "remark6",
                         "Gamma",
+                        "projection",
+                        "projection_tolerance",
+                        "saturation",
                     ],
                     "the `inner` design block",
                 );
+                let mut projection = Some(ProjectionChoice::Off);
+                let mut projection_tolerance = Some(0.1);
+                let mut saturation = Some(Saturation::Ignore);
                 let (mut q, mut r, mut gamma, mut objective) =
                     (None, None, None, Some(Objective::MinNorm));
                 let mut remark6 = Some(Remark6::Report);
@@ -1643,6 +1762,54 @@ impl<'s> Lowerer<'s> {
                                 .map(Objective::from_word)
                         }
                         "remark6" => remark6 = self.remark6(g.setting),
+                        "projection" => {
+                            projection = self.projection(g.setting, m);
+                            if projection == Some(ProjectionChoice::Auto) && !lambda_min_given {
+                                self.push(
+                                    e(
+                                        "hac::missing",
+                                        g.setting.value.span(),
+                                        "`projection = auto` bounds ||Theta*|| with Psi_max and \
+                                         Lambda_min: add `Lambda_min = ...` to `uncertainty`",
+                                    )
+                                    .label("needs Lambda_min")
+                                    .help(
+                                        "or give the bounds: `projection = 10` (all inputs) or \
+                                         one per input",
+                                    ),
+                                );
+                                projection = None;
+                            }
+                        }
+                        "projection_tolerance" => {
+                            projection_tolerance = self.expr_of(g.setting).and_then(|ex| {
+                                let v =
+                                    self.positive(ex, "`projection_tolerance`", Some(Dim::NONE))?;
+                                if v <= 10.0 {
+                                    return Some(v);
+                                }
+                                self.push(
+                                    e(
+                                        "hac::range",
+                                        ex.span,
+                                        format!(
+                                            "`projection_tolerance` must be at most 10, found {}",
+                                            crate::diag::num(v)
+                                        ),
+                                    )
+                                    .label("too large")
+                                    .help(
+                                        "Theta may leave its bound by the factor sqrt(1 + epsilon)",
+                                    ),
+                                );
+                                None
+                            })
+                        }
+                        "saturation" => {
+                            saturation = self
+                                .word(g.setting, Saturation::WORDS)
+                                .and_then(Saturation::from_word)
+                        }
                         "X" | "X22" if matches!(g.setting.value, Value::Auto(_)) => {
                             if g.key == "X" {
                                 x = Some(XChoice::Auto)
@@ -1757,9 +1924,27 @@ impl<'s> Lowerer<'s> {
                         );
                     }
                 }
-                if let (Some(q), Some(r), Some(x), Some(gamma), Some(objective), Some(remark6)) =
-                    (q, r, x, gamma, objective, remark6)
-                {
+                if let (
+                    Some(q),
+                    Some(r),
+                    Some(x),
+                    Some(gamma),
+                    Some(objective),
+                    Some(remark6),
+                    Some(projection),
+                    Some(projection_tolerance),
+                    Some(saturation),
+                ) = (
+                    q,
+                    r,
+                    x,
+                    gamma,
+                    objective,
+                    remark6,
+                    projection,
+                    projection_tolerance,
+                    saturation,
+                ) {
                     inner = Some(InnerDesign {
                         q,
                         r,
@@ -1767,9 +1952,9 @@ impl<'s> Lowerer<'s> {
                         objective,
                         remark6,
                         gamma,
-                        projection: ProjectionChoice::Off,
-                        projection_tolerance: 0.1,
-                        saturation: Saturation::Ignore,
+                        projection,
+                        projection_tolerance,
+                        saturation,
                     });
                 }
             }
@@ -1845,7 +2030,7 @@ impl<'s> Lowerer<'s> {
             rate_hz: rate?,
             sign_lambda: sign_lambda?,
             psi_max: psi_max?,
-            lambda_range: None,
+            lambda_range,
             inner: inner?,
             outer: if sub.plant.outer.is_some() {
                 Some(outer?)
@@ -2010,6 +2195,510 @@ impl<'s> Lowerer<'s> {
         })
     }
 
+    /// One [`Actuator`] per input, in input order, from the subsystem's `actuator` blocks.
+    fn actuators(
+        &mut self,
+        s: &ast::Subsystem,
+        decl: &[ast::Signal],
+        inputs: &[Signal],
+        here: &str,
+    ) -> Vec<Actuator> {
+        let mut out: Vec<Actuator> = decl
+            .iter()
+            .map(|d| Actuator::unlimited(&d.name.name, d.name.span))
+            .collect();
+        let mut seen: HashMap<usize, Span> = HashMap::new();
+        for it in &s.items {
+            let ast::SubItem::Actuator(b) = it else {
+                continue;
+            };
+            let Some(k) = decl.iter().position(|d| d.name.name == b.input.name) else {
+                let names: Vec<&str> = decl.iter().map(|d| d.name.name.as_str()).collect();
+                let mut err = e(
+                    "hac::unknown-name",
+                    b.input.span,
+                    format!("`{}` is not an input of {here}", b.input.name),
+                )
+                .label("unknown input");
+                err = err.help(
+                    suggest(&b.input.name, names.iter().copied())
+                        .unwrap_or_else(|| format!("inputs are: {}", list(&names))),
+                );
+                self.push(err);
+                continue;
+            };
+            if let Some(prev) = seen.insert(k, b.input.span) {
+                let (line, _) = crate::diag::line_col(self.src, prev.start);
+                self.push(
+                    e(
+                        "hac::duplicate",
+                        b.input.span,
+                        format!("input `{}` has two `actuator` blocks", b.input.name),
+                    )
+                    .label(format!("first on line {line}"))
+                    .help("give each input's limits and dynamics in one `actuator` block"),
+                );
+                continue;
+            }
+            if let Some(a) = self.actuator(b, &decl[k], &inputs[k], k, &s.name.name) {
+                out[k] = a;
+            }
+        }
+        out
+    }
+
+    /// A scalar of an `actuator` block, with its dimension (`None`: written without a unit).
+    fn actuator_scalar(&mut self, x: &Expr, what: &str) -> Option<(f64, Option<Dim>)> {
+        // `0.5 /s` reads as 0.5 divided by a parameter `s`: say how a per-second rate is written.
+        let hint = |n: &str| -> Option<String> {
+            crate::units::lookup(n).map(|_| {
+                format!(
+                    "`{n}` is a unit only right after a number (`-20 N`, `100 deg/s`); \
+                     a rate of an input without a unit is written `0.5 s^-1`"
+                )
+            })
+        };
+        let env = std::mem::take(&mut self.env);
+        let v = self.eval_with(x, &env, Some(&hint));
+        self.env = env;
+        let v = v?;
+        if !v.is_scalar() {
+            self.push(
+                e(
+                    "hac::shape",
+                    x.span,
+                    format!("{what} must be a scalar, found a {} matrix", v.shape()),
+                )
+                .label("not a scalar"),
+            );
+            return None;
+        }
+        Some((v.m[(0, 0)], v.dim))
+    }
+
+    /// Checks the dimension `found` of an actuator value against `want` (no check when either
+    /// is unknown); `desc` says what is wanted ("in deg/s, ...").
+    fn actuator_dim(
+        &mut self,
+        x: &Expr,
+        what: &str,
+        found: Option<Dim>,
+        want: Option<Dim>,
+        desc: &str,
+    ) -> bool {
+        match (found, want) {
+            (Some(f), Some(w)) if f != w => {
+                self.push(
+                    e(
+                        "hac::unit",
+                        x.span,
+                        format!("{what} must be {desc}, found a quantity of dimension {f}"),
+                    )
+                    .label("wrong unit"),
+                );
+                false
+            }
+            _ => true,
+        }
+    }
+
+    /// `projection = off | auto | BOUND | [B1, B2, ...]` (one positive bound per input; a scalar
+    /// applies to every input).
+    fn projection(&mut self, s: &Setting, m: usize) -> Option<ProjectionChoice> {
+        let x = match &s.value {
+            Value::Auto(_) => return Some(ProjectionChoice::Auto),
+            Value::Expr(x) => x,
+        };
+        if let ExprKind::Name(n) = &x.kind {
+            if n == "off" {
+                return Some(ProjectionChoice::Off);
+            }
+            // A word other than `off` (`none`, `of`) rather than a bound named by a param.
+            if self.env.get(n).is_none() {
+                let mut err = e(
+                    "hac::word",
+                    x.span,
+                    format!(
+                        "`projection` must be `off`, `auto`, a positive bound or one bound per \
+                         input, found `{n}`"
+                    ),
+                )
+                .label("not allowed here");
+                if let Some(h) = suggest(n, ["off"]) {
+                    err = err.help(h);
+                }
+                self.push(err);
+                return None;
+            }
+        }
+        let v = self.eval(x)?;
+        if let Some(d) = v.dim.filter(|d| *d != Dim::NONE) {
+            self.push(
+                e(
+                    "hac::unit",
+                    x.span,
+                    format!(
+                        "`projection` bounds are dimensionless, found a quantity of dimension {d}"
+                    ),
+                )
+                .label("wrong unit"),
+            );
+            return None;
+        }
+        let bounds: Vec<f64> = if v.is_scalar() {
+            vec![v.m[(0, 0)]; m]
+        } else if (v.m.nrows() == 1 || v.m.ncols() == 1) && v.m.len() == m {
+            v.m.iter().copied().collect()
+        } else {
+            self.push(
+                e(
+                    "hac::shape",
+                    x.span,
+                    format!(
+                        "`projection` needs one bound or {m} (one per input), found {}",
+                        v.shape()
+                    ),
+                )
+                .label(format!("this is {}", v.shape())),
+            );
+            return None;
+        };
+        if let Some(bad) = bounds.iter().find(|b| **b <= 0.0) {
+            self.push(
+                e(
+                    "hac::range",
+                    x.span,
+                    format!(
+                        "`projection` bounds must be positive, found {}",
+                        crate::diag::num(*bad)
+                    ),
+                )
+                .label("not > 0")
+                .help("write `projection = off` for no projection"),
+            );
+            return None;
+        }
+        Some(ProjectionChoice::Given(bounds))
+    }
+
+    /// `actuator NAME { min max rate bandwidth damping absolute }` for input `k`.
+    fn actuator(
+        &mut self,
+        b: &ast::ActuatorBlock,
+        decl: &ast::Signal,
+        sig: &Signal,
+        k: usize,
+        subsystem: &str,
+    ) -> Option<Actuator> {
+        let name = b.input.name.as_str();
+        let before = self.errors.len();
+        let gs = self.keyed(&b.settings, ACTUATOR_KEYS, &format!("actuator `{name}`"));
+        let get = |key: &str| gs.iter().find(|g| g.key == key).map(|g| g.setting);
+        let display = sig.display.as_ref();
+        let unit = display.map(|d| d.text.as_str());
+        // Positions: in the input's declared unit, or else as the first of `min`, `max` written
+        // with a unit.
+        let mut pos_dim: Option<Dim> = decl.display_unit.map(|(u, _)| u.dim);
+        let mut pos_from: Option<&str> = None;
+        let mut bounds: [Option<(f64, Span)>; 2] = [None, None];
+        for (i, key) in ["min", "max"].into_iter().enumerate() {
+            let Some(st) = get(key) else { continue };
+            let Some(x) = self.expr_of(st) else { continue };
+            let what = format!("`{key}` of actuator `{name}`");
+            let Some((v, dim)) = self.actuator_scalar(x, &what) else {
+                continue;
+            };
+            let desc = match (unit, pos_from) {
+                (Some(u), _) => format!("in {u}, the unit of input `{name}`"),
+                (None, Some(other)) => format!(
+                    "of the dimension of `{other}` ({})",
+                    pos_dim.unwrap_or(Dim::NONE)
+                ),
+                (None, None) => String::new(),
+            };
+            if !self.actuator_dim(x, &what, dim, pos_dim, &desc) {
+                continue;
+            }
+            if pos_dim.is_none() && dim.is_some() {
+                pos_dim = dim;
+                pos_from = Some(key);
+            }
+            bounds[i] = Some((v, tight(st)));
+        }
+        let [min, max] = bounds;
+        let mut rate = f64::INFINITY;
+        if let Some(st) = get("rate") {
+            if let Some(x) = self.expr_of(st) {
+                let what = format!("`rate` of actuator `{name}`");
+                if let Some((v, dim)) = self.actuator_scalar(x, &what) {
+                    let want = pos_dim.map(|d| d.times(Dim::FREQUENCY));
+                    let desc = match (unit, pos_dim) {
+                        (Some(u), _) => format!(
+                            "in {}, the unit of input `{name}` per second",
+                            per_second(u)
+                        ),
+                        (None, Some(d)) => format!(
+                            "of dimension {} (that of `{}` per second)",
+                            d.times(Dim::FREQUENCY),
+                            pos_from.unwrap_or("min")
+                        ),
+                        (None, None) => String::new(),
+                    };
+                    if self.actuator_dim(x, &what, dim, want, &desc) {
+                        if v > 0.0 && v.is_finite() {
+                            rate = v;
+                        } else {
+                            self.push(
+                                e(
+                                    "hac::range",
+                                    x.span,
+                                    format!(
+                                        "a rate limit of zero or less would hold `{name}` still: \
+                                         `rate` must be positive, found {}",
+                                        show(v, None)
+                                    ),
+                                )
+                                .label("not > 0")
+                                .help("leave `rate` out for an input without a rate limit"),
+                            );
+                        }
+                    }
+                }
+            }
+        }
+        let mut bandwidth = None;
+        if let Some(st) = get("bandwidth") {
+            if let Some(x) = self.expr_of(st) {
+                let what = format!("`bandwidth` of actuator `{name}`");
+                if let Some((v, dim)) = self.actuator_scalar(x, &what) {
+                    if self.actuator_dim(x, &what, dim, Some(Dim::FREQUENCY), "a frequency (rad/s)")
+                    {
+                        if v > 0.0 {
+                            bandwidth = Some(v);
+                        } else {
+                            self.push(
+                                e(
+                                    "hac::range",
+                                    x.span,
+                                    format!("{what} must be positive, found {}", show(v, None)),
+                                )
+                                .label("not > 0")
+                                .help("leave `bandwidth` out for an actuator without dynamics"),
+                            );
+                        }
+                    }
+                }
+            }
+        }
+        let mut damping = None;
+        if let Some(st) = get("damping") {
+            if let Some(x) = self.expr_of(st) {
+                let what = format!("`damping` of actuator `{name}`");
+                if let Some((v, dim)) = self.actuator_scalar(x, &what) {
+                    if self.actuator_dim(x, &what, dim, Some(Dim::NONE), "dimensionless") {
+                        if v > 0.0 {
+                            damping = Some(v);
+                        } else {
+                            self.push(
+                                e(
+                                    "hac::range",
+                                    x.span,
+                                    format!("{what} must be positive, found {}", show(v, None)),
+                                )
+                                .label("not > 0"),
+                            );
+                        }
+                    }
+                }
+            }
+            if get("bandwidth").is_none() {
+                self.push(
+                    e(
+                        "hac::missing",
+                        st.key.span,
+                        format!("`damping` of actuator `{name}` is given without `bandwidth`"),
+                    )
+                    .label("no bandwidth")
+                    .help("a second-order actuator needs `bandwidth` (rad/s) and `damping`"),
+                );
+            }
+        }
+        let mut absolute = None;
+        if let Some(st) = get("absolute") {
+            if let Some(w) = self.word(st, &["true", "false"]) {
+                absolute = (w == "true").then_some(tight(st));
+            }
+        }
+        if let (Some((lo, lo_sp)), Some((hi, hi_sp))) = (min, max) {
+            if lo >= hi {
+                self.push(
+                    e(
+                        "hac::range",
+                        lo_sp.join(hi_sp),
+                        format!(
+                            "actuator `{name}`: `min` ({}) must be smaller than `max` ({})",
+                            show(lo, display),
+                            show(hi, display)
+                        ),
+                    )
+                    .label("empty range"),
+                );
+            }
+        }
+        if self.errors.len() > before {
+            return None;
+        }
+        match absolute {
+            Some(sp) => self.pending_trim.push(PendingTrim {
+                subsystem: subsystem.to_string(),
+                input: k,
+                name: name.to_string(),
+                absolute: sp,
+                min,
+                max,
+                display: sig.display.clone(),
+            }),
+            None => {
+                self.contains_trim(
+                    name,
+                    min,
+                    max,
+                    0.0,
+                    display,
+                    "without `absolute = true`, `min` and `max` are deviations from the trim \
+                     (the design model's coordinates), where the trim is 0",
+                );
+            }
+        }
+        let model = match (bandwidth, damping) {
+            (Some(bandwidth), Some(damping)) => ActuatorModel::SecondOrder { bandwidth, damping },
+            (Some(bandwidth), None) => ActuatorModel::FirstOrder { bandwidth },
+            _ => ActuatorModel::Ideal,
+        };
+        Some(Actuator {
+            input: name.to_string(),
+            span: b.span,
+            min: min.map_or(f64::NEG_INFINITY, |m| m.0),
+            max: max.map_or(f64::INFINITY, |m| m.0),
+            rate,
+            model,
+        })
+    }
+
+    /// `min < trim < max` (strictly), or a located error at the bound that fails.
+    fn contains_trim(
+        &mut self,
+        name: &str,
+        min: Option<(f64, Span)>,
+        max: Option<(f64, Span)>,
+        trim: f64,
+        display: Option<&DisplayUnit>,
+        help: &str,
+    ) -> bool {
+        let lo = min.map_or(f64::NEG_INFINITY, |m| m.0);
+        let hi = max.map_or(f64::INFINITY, |m| m.0);
+        if lo < trim && trim < hi {
+            return true;
+        }
+        let span = match (min, max) {
+            (Some((v, sp)), _) if v >= trim => sp,
+            (_, Some((_, sp))) => sp,
+            (Some((_, sp)), None) => sp,
+            (None, None) => Span::default(),
+        };
+        self.push(
+            e(
+                "hac::range",
+                span,
+                format!(
+                    "the limits [{}, {}] of `{name}` do not contain the trim value {}",
+                    show(lo, display),
+                    show(hi, display),
+                    show(trim, display)
+                ),
+            )
+            .label("the trim lies outside")
+            .help(help.to_string()),
+        );
+        false
+    }
+
+    /// Moves `absolute = true` actuator ranges about the vehicle's trim.
+    fn resolve_trims(&mut self, spec: &mut Spec) {
+        for p in std::mem::take(&mut self.pending_trim) {
+            let Some(k) = spec.subsystems.iter().position(|s| s.name == p.subsystem) else {
+                continue;
+            };
+            let key = format!("trim.{}", p.name);
+            let Some(v) = &spec.vehicle else {
+                self.push(
+                    e(
+                        "hac::missing",
+                        p.absolute,
+                        format!(
+                            "`absolute = true` needs the trim value of `{}` (`{key}` of a \
+                             `vehicle` block), but the spec has no `vehicle` block",
+                            p.name
+                        ),
+                    )
+                    .label("absolute limits")
+                    .help(format!(
+                        "add `vehicle NAME {{ trim {{ {} = ... }} }}`, or give `min` and `max` \
+                         about the trim (without `absolute`)",
+                        p.name
+                    )),
+                );
+                continue;
+            };
+            let Some(t) = v.get(&key) else {
+                if !self.vehicle_failed.contains(&key) {
+                    self.push(
+                        e(
+                            "hac::missing",
+                            p.absolute,
+                            format!(
+                                "`absolute = true` needs the trim value of `{}`, but vehicle `{}` \
+                                 has no `{key}`",
+                                p.name, v.name
+                            ),
+                        )
+                        .label("absolute limits")
+                        .help(format!(
+                            "add `{} = ...` to the `trim {{ ... }}` block of vehicle `{}`",
+                            p.name, v.name
+                        )),
+                    );
+                }
+                continue;
+            };
+            if t.shape() != (1, 1) {
+                self.push(
+                    e(
+                        "hac::shape",
+                        v.span_of(&key),
+                        format!(
+                            "`{key}` must be a scalar (the trim value of input `{}`), found {}",
+                            p.name,
+                            shape(t)
+                        ),
+                    )
+                    .label(format!("this is {}", shape(t))),
+                );
+                continue;
+            }
+            let t = t[(0, 0)];
+            let help = format!(
+                "`absolute = true`: the trim value is `{key}` of vehicle `{}`",
+                v.name
+            );
+            if self.contains_trim(&p.name, p.min, p.max, t, p.display.as_ref(), &help) {
+                let a = &mut spec.subsystems[k].actuators[p.input];
+                a.min = p.min.map_or(f64::NEG_INFINITY, |m| m.0 - t);
+                a.max = p.max.map_or(f64::INFINITY, |m| m.0 - t);
+            }
+        }
+    }
+
     fn vehicle(&mut self, v: &ast::Vehicle) -> Vehicle {
         self.env.push();
         let mut values: Vec<(String, Mat)> = Vec::new();
@@ -2029,11 +2718,12 @@ impl<'s> Lowerer<'s> {
                 return;
             }
             seen.insert(key.clone(), s.key.span);
-            if let Some(x) = l.expr_of(s) {
-                if let Some(val) = l.eval(x) {
+            match l.expr_of(s).and_then(|x| l.eval(x)) {
+                Some(val) => {
                     values.push((key, val.m));
                     key_spans.push(s.key.span);
                 }
+                None => l.vehicle_failed.push(key),
             }
         };
         for it in &v.items {

@@ -156,6 +156,7 @@ fn rule_name(r: &Rule) -> String {
         Rule::design => "`design`",
         Rule::limiter => "`limiter`",
         Rule::limit => "`limit`",
+        Rule::actuator => "`actuator`",
         Rule::block | Rule::block_name => "a block `name { ... }`",
         Rule::states_decl => "`states`",
         Rule::inputs_decl => "`inputs`",
@@ -284,6 +285,7 @@ fn syntax_error(src: &str, e: pest::error::Error<Rule>) -> SpecError {
         "initial",
         "vehicle",
         "auto",
+        "actuator",
     ];
     let expects_name = message.contains("a name");
     let mut err = SpecError::new("hac::syntax", Span::new(pos, end), message).label(label);
@@ -394,6 +396,7 @@ impl Builder {
                 Rule::regulate_decl => SubItem::Regulate(ident_list(last(s)), sp),
                 Rule::design => SubItem::Design(self.design(s)),
                 Rule::limiter => SubItem::Limiter(self.limiter(s)),
+                Rule::actuator => SubItem::Actuator(self.actuator(s)),
                 Rule::setting => SubItem::Setting(self.setting(s)),
                 _ => continue,
             };
@@ -514,6 +517,19 @@ impl Builder {
             }
         }
         d
+    }
+
+    fn actuator(&mut self, p: Pair<Rule>) -> ActuatorBlock {
+        let span = p.as_span().into();
+        let mut it = p.into_inner();
+        it.next(); // keyword
+        let input = ident(it.next().expect("grammar: actuator input"));
+        let settings = it.map(|s| self.setting(s)).collect();
+        ActuatorBlock {
+            input,
+            settings,
+            span,
+        }
     }
 
     fn block(&mut self, p: Pair<Rule>) -> Block {
