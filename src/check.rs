@@ -4,7 +4,8 @@ use hac_dsl::diag::{num, num_prec};
 use std::fmt::Write as _;
 
 use hac_dsl::spec::{
-    Choice, EventAction, Expect, Model, PlantForm, Scenario, Spec, Subsystem, XChoice,
+    Actuator, ActuatorModel, Choice, Design, EventAction, Expect, Model, PlantForm,
+    ProjectionChoice, Scenario, Signal, Spec, Subsystem, XChoice,
 };
 use serde_json::{json, Value};
 
@@ -74,11 +75,108 @@ fn subsystem_json(s: &Subsystem) -> Value {
         "plant": plant,
         "rate_hz": s.design.rate_hz,
         "given": s.given,
+        "actuators": s.actuators.iter().map(actuator_json).collect::<Vec<_>>(),
+        "lambda_range": s.design.lambda_range.map(|(lo, hi)| json!([lo, hi])),
+        "projection": match &s.design.inner.projection {
+            ProjectionChoice::Off => json!("off"),
+            ProjectionChoice::Auto => json!("auto"),
+            ProjectionChoice::Given(b) => json!(b),
+        },
+        "projection_tolerance": s.design.inner.projection_tolerance,
+        "saturation": s.design.inner.saturation.word(),
         "limiters": s.limiters.iter().map(|l| json!({
             "name": l.name,
             "limits": l.limits.iter().map(|x| json!({"state": x.state, "inside": x.inside, "outside": x.outside})).collect::<Vec<_>>(),
         })).collect::<Vec<_>>(),
     })
+}
+
+/// An actuator in base units about trim; an absent limit is `null`.
+fn actuator_json(a: &Actuator) -> Value {
+    let (model, bandwidth, damping) = match a.model {
+        ActuatorModel::Ideal => ("ideal", None, None),
+        ActuatorModel::FirstOrder { bandwidth } => ("first_order", Some(bandwidth), None),
+        ActuatorModel::SecondOrder { bandwidth, damping } => {
+            ("second_order", Some(bandwidth), Some(damping))
+        }
+    };
+    json!({
+        "input": a.input, "min": a.min, "max": a.max, "rate": a.rate,
+        "model": model, "bandwidth": bandwidth, "damping": damping,
+    })
+}
+
+/// A value of an input in its display unit (6 significant digits), or in base units.
+fn in_unit(v: f64, sig: Option<&Signal>) -> String {
+    let six = |x: f64| {
+        if x.is_finite() {
+            num(format!("{x:.5e}").parse().unwrap_or(x))
+        } else {
+            num(x)
+        }
+    };
+    match sig.and_then(|s| s.display.as_ref()) {
+        Some(d) => six(v * d.per_base),
+        None => six(v),
+    }
+}
+
+/// `elevator [-30, 30] deg about trim, rate 100 deg/s, second order 150 rad/s damping 0.7`.
+fn actuator_text(a: &Actuator, sig: Option<&Signal>) -> String {
+    let unit = sig
+        .and_then(|s| s.display.as_ref())
+        .map(|d| d.text.as_str());
+    let mut parts = Vec::new();
+    if a.min.is_finite() || a.max.is_finite() {
+        parts.push(format!(
+            "[{}, {}]{} about trim",
+            in_unit(a.min, sig),
+            in_unit(a.max, sig),
+            unit.map(|u| format!(" {u}")).unwrap_or_default()
+        ));
+    }
+    if a.rate.is_finite() {
+        let per = match unit {
+            Some(u) if u.contains('/') => format!(" ({u})/s"),
+            Some(u) => format!(" {u}/s"),
+            None => " /s".to_string(),
+        };
+        parts.push(format!("rate {}{per}", in_unit(a.rate, sig)));
+    }
+    parts.push(match a.model {
+        ActuatorModel::Ideal => "ideal".to_string(),
+        ActuatorModel::FirstOrder { bandwidth } => {
+            format!("first order {} rad/s", num(bandwidth))
+        }
+        ActuatorModel::SecondOrder { bandwidth, damping } => format!(
+            "second order {} rad/s damping {}",
+            num(bandwidth),
+            num(damping)
+        ),
+    });
+    format!("{} {}", a.input, parts.join(", "))
+}
+
+/// `projection auto (tolerance 0.1), saturation freeze, Lambda in [0.2, 1.5]`.
+fn robust_text(d: &Design) -> String {
+    let i = &d.inner;
+    let tol = format!(" (tolerance {})", num(i.projection_tolerance));
+    let projection = match &i.projection {
+        ProjectionChoice::Off => "off".to_string(),
+        ProjectionChoice::Auto => format!("auto{tol}"),
+        ProjectionChoice::Given(b) => {
+            let b: Vec<String> = b.iter().map(|x| num(*x)).collect();
+            format!("[{}]{tol}", b.join(", "))
+        }
+    };
+    let lambda = d
+        .lambda_range
+        .map(|(lo, hi)| format!(", |Lambda_ii| in [{}, {}]", num(lo), num(hi)))
+        .unwrap_or_default();
+    format!(
+        "projection {projection}, saturation {}{lambda}",
+        i.saturation.word()
+    )
 }
 
 fn scenario_json(spec: &Spec, s: &Scenario) -> Value {
@@ -180,6 +278,13 @@ pub fn summary_text(path: &str, spec: &Spec) -> String {
                 fmt_choice(&od.p_lambda),
                 fmt_choice(&od.q_g)
             );
+        }
+        let _ = writeln!(o, "    robust    {}", robust_text(ds));
+        for a in &s.actuators {
+            if a.is_limited() || a.model != ActuatorModel::Ideal {
+                let sig = s.inputs.iter().find(|i| i.name == a.input);
+                let _ = writeln!(o, "    actuator  {}", actuator_text(a, sig));
+            }
         }
         let _ = writeln!(o, "    given     {}", s.given.join(", "));
         for l in &s.limiters {

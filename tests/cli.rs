@@ -99,6 +99,59 @@ fn broken_edits_give_exit_1_and_a_location() {
     }
 }
 
+/// `hac check` shows each limited actuator (in the input's unit, about trim) and the robust-law
+/// knobs; absolute limits are moved by the vehicle's trim (`trim.elevator` of the GHV).
+#[test]
+fn check_text_shows_actuators_and_robust_knobs() {
+    let src = std::fs::read_to_string(format!("{}/specs/ghv.spec", env!("CARGO_MANIFEST_DIR")))
+        .unwrap()
+        .replacen(
+            "inputs [elevator: deg]",
+            "inputs [elevator: deg]\n  actuator elevator { min = -30 deg  max = 30 deg  absolute = true  \
+             rate = 100 deg/s  bandwidth = 150 rad/s  damping = 0.7 }",
+            1,
+        )
+        .replacen(
+            "uncertainty { sign_Lambda = [1]  Psi_max = 1000 }",
+            "uncertainty { sign_Lambda = [1]  Psi_max = 1000  Lambda_min = 0.2 }",
+            1,
+        )
+        .replacen(
+            "Gamma = 1e9",
+            "Gamma = 1e9  projection = auto  saturation = freeze",
+            1,
+        );
+    let dir = std::env::temp_dir().join(format!("hac-cli-{}-actuators", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("ghv.spec");
+    std::fs::write(&path, src).unwrap();
+    let (code, out, err) = hac(&["check", path.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    for line in [
+        "    robust    projection off, saturation none\n",
+        "    robust    projection auto (tolerance 0.1), saturation freeze, |Lambda_ii| in [0.2, 1]\n",
+        "    actuator  elevator [-30, 30] deg about trim, rate 100 deg/s, second order 150 rad/s damping 0.7\n",
+    ] {
+        assert!(out.contains(line), "no `{line}` in:\n{out}");
+    }
+    assert_eq!(out.matches("    actuator  ").count(), 1, "{out}");
+    let (code, out, err) = hac(&["check", "--json", path.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let lon = v["subsystems"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|s| s["name"] == "longitudinal")
+        .unwrap();
+    assert_eq!(lon["actuators"][0]["model"], "second_order");
+    assert!((lon["actuators"][0]["max"].as_f64().unwrap() - 30f64.to_radians()).abs() < 1e-12);
+    assert_eq!(lon["projection"], "auto");
+    assert_eq!(lon["saturation"], "freeze");
+    assert_eq!(lon["lambda_range"], serde_json::json!([0.2, 1.0]));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
 #[test]
 fn missing_file_is_an_error_not_a_panic() {
     let (code, _, err) = hac(&["check", "specs/does-not-exist.spec"]);
