@@ -75,6 +75,13 @@ const TOKENS: &[&str] = &[
     "\u{feff}",
     "Gamma = -100",
     "duration = 1e9 s",
+    // Issue 16: actuators and the robust-law knobs.
+    "actuator",
+    "actuator elevator { min = -30 deg  max = 30 deg  rate = 0 }",
+    "absolute = true",
+    "projection = auto",
+    "Lambda_min = 0",
+    "saturation = hedge",
 ];
 
 proptest! {

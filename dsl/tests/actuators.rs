@@ -643,3 +643,60 @@ fn the_shipped_specs_still_lower_with_unlimited_actuators_and_the_thesis_law() {
         }
     }
 }
+
+/// The fenced block that follows `heading` in docs/spec-language.md.
+fn documented_block(heading: &str) -> String {
+    let doc = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../docs/spec-language.md"
+    ))
+    .unwrap();
+    let start = doc
+        .find(heading)
+        .unwrap_or_else(|| panic!("no `{heading}`"));
+    doc[start..].split("```").nth(1).unwrap().to_string()
+}
+
+/// The examples of the documentation are valid: the `actuator` lines of "Actuators" (whose
+/// `inputs` line is this file's), and the new settings of "Robust adaptation knobs".
+#[test]
+fn the_documented_examples_lower() {
+    let block = documented_block("### Actuators");
+    assert!(
+        block.contains("inputs [elevator: deg, F, throttle]"),
+        "{block}"
+    );
+    let acts: Vec<&str> = block
+        .lines()
+        .filter(|l| l.starts_with("actuator "))
+        .collect();
+    assert_eq!(acts.len(), 3, "{block}");
+    let spec = ok(&src(
+        &acts.join("\n  "),
+        "",
+        "",
+        "vehicle v { trim { elevator = 1 deg } }",
+    ));
+    let a = &spec.subsystems[0].actuators;
+    assert!(close(a[0].max, 29.0 * DEG), "{:?}", a[0]);
+    assert!(a.iter().all(|x| x.is_limited()));
+
+    let block = documented_block("### Robust adaptation knobs");
+    let knob = |prefixes: &[&str]| -> String {
+        block
+            .lines()
+            .map(|l| l.split('#').next().unwrap().trim())
+            .filter(|l| prefixes.iter().any(|p| l.starts_with(p)))
+            .collect::<Vec<_>>()
+            .join("  ")
+    };
+    let unc = knob(&["Lambda_"]);
+    let inner = knob(&["projection", "saturation"]);
+    assert_eq!(unc.matches('=').count(), 2, "{unc}");
+    assert_eq!(inner.matches('=').count(), 3, "{inner}");
+    let spec = ok(&src("", &unc, &inner, ""));
+    let d = &spec.subsystems[0].design;
+    assert_eq!(d.lambda_range, Some((0.2, 1.5)));
+    assert_eq!(d.inner.projection, ProjectionChoice::Auto);
+    assert_eq!(d.inner.saturation, Saturation::Freeze);
+}
