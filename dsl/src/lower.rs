@@ -96,6 +96,18 @@ fn show(v: f64, display: Option<&DisplayUnit>) -> String {
     }
 }
 
+/// A rate for a message, in the input's display unit per second when it has one.
+fn show_rate(v: f64, display: Option<&DisplayUnit>) -> String {
+    match display {
+        Some(d) if v.is_finite() => format!(
+            "{} {}",
+            crate::diag::num(round_sig(v * d.per_base)),
+            per_second(&d.text)
+        ),
+        _ => show(v, None),
+    }
+}
+
 fn round_sig(v: f64) -> f64 {
     if v == 0.0 || !v.is_finite() {
         return v;
@@ -2455,7 +2467,7 @@ impl<'s> Lowerer<'s> {
                                     format!(
                                         "a rate limit of zero or less would hold `{name}` still: \
                                          `rate` must be positive, found {}",
-                                        show(v, None)
+                                        show_rate(v, display)
                                     ),
                                 )
                                 .label("not > 0")

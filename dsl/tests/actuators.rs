@@ -306,8 +306,11 @@ fn a_rate_limit_must_be_positive() {
     assert_eq!(e.at, "0 deg/s");
     assert_eq!(
         e.message,
-        "a rate limit of zero or less would hold `elevator` still: `rate` must be positive, found 0"
+        "a rate limit of zero or less would hold `elevator` still: `rate` must be positive, \
+         found 0 deg/s"
     );
+    let e = act_error("actuator elevator { rate = -100 deg/s }");
+    assert!(e.message.ends_with("found -100 deg/s"), "{}", e.message);
     let e = act_error("actuator F { rate = -5 }");
     assert_eq!(e.at, "-5");
     assert!(
