@@ -56,6 +56,21 @@ fn only_error(src: &str) -> (&'static str, String, String) {
     (err.code, loc, err.message.clone())
 }
 
+/// Without an inner regulated output the outer `R` is 0x0: the missing output is the error, and
+/// checking the empty weight's definiteness no longer panics in nalgebra (found by no_panic).
+#[test]
+fn a_weight_of_dimension_zero_is_not_a_panic() {
+    let src = spec_with("-1", "1").replacen("regulate v, x", "regulate x", 1);
+    let e = compile(&src).expect_err("accepted");
+    assert!(
+        e.errors.iter().any(
+            |x| x.code == "hac::missing" && x.message.contains("has no inner regulated output")
+        ),
+        "{}",
+        e.plain()
+    );
+}
+
 #[test]
 fn deep_parentheses_brackets_and_calls_are_located_errors() {
     for (open, close) in [("(", ")"), ("[", "]"), ("abs(", ")")] {

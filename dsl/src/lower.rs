@@ -331,6 +331,11 @@ impl<'s> Lowerer<'s> {
     /// relative 1e-8; semidefinite allows eigenvalues down to -1e-12 times the largest.
     fn definite(&mut self, m: Option<Mat>, x: &Expr, key: &str, semi: bool) -> Option<Mat> {
         let m = m?;
+        // An empty weight (its dimension is 0 after another error, e.g. no regulated output):
+        // nothing to check, and nalgebra's symmetric eigensolver panics on it.
+        if m.is_empty() {
+            return Some(m);
+        }
         let norm = m.norm();
         let asym = (&m - m.transpose()).norm();
         let kind = if semi {
