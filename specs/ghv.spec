@@ -58,6 +58,10 @@ subsystem longitudinal {
   # Given whole, in the form (1.1), in the order of A.2.1: [alpha, q, theta, h].
   states inner [alpha: deg, q: deg/s] outer [theta: deg, h: ft]
   inputs [elevator: deg]
+  # Table 4.4's surface limits as the controller's output limiter (docs/robust-adaptation.md),
+  # absolute (the trim deflection is taken from the vehicle block). The vehicle's own actuators
+  # (second order, Table 4.4) stay in the evaluation model.
+  actuator elevator { min = -30 deg  max = 30 deg  absolute = true  rate = 100 deg/s }
 
   A_w = [ -0.2398,  1,       0,    0;
            4.5689, -0.1189,  0,    0;
@@ -78,7 +82,8 @@ subsystem longitudinal {
     # i.e. ||Psi|| of a few hundred per rad against B_q = -0.1856). By the rule of THESIS-NOTES B,
     # (2.43) holds for X22 >= Psi_max ||S_1 C|| / |A32| = Psi_max * 5.388 / 0.24226, so the
     # printed X22 = 318660 is admissible (strictly) for Psi_max up to about 1.4e4.
-    uncertainty { sign_Lambda = [1]  Psi_max = 1000 }
+    # Lambda_min: the Sec. 4.6 surfaces at 20 % (for the projection's bound on ||Theta*||).
+    uncertainty { sign_Lambda = [1]  Psi_max = 1000  Lambda_min = 0.2 }
     inner {
       Q = diag(0, 10, 170)  R = 0.001 * per_deg^2       # A.2.2, on [alpha, q, x_e]; R per deg^2 of elevator (see the top)
       X = [1, 1; 1, 318660]                            # A.2.2
@@ -89,6 +94,11 @@ subsystem longitudinal {
       # Measured with the uncertainty coming on at 3, 5 or 7 s: 1e7 and 1e8 depart 2 to 4 s after
       # it, 3e8 in one of the three climbs, 5e8 to 5e9 fly every adaptive run.
       Gamma = 1e9
+      # The robust law (docs/robust-adaptation.md): Theta projected onto the set that holds every
+      # Theta* of the uncertainty set; its columns held while the limiter acts. With it, 3e8 to
+      # 3e10 fly every adaptive run (README, "Robust adaptation"); without it, 3e8 to 3e9.
+      projection = auto
+      saturation = freeze
       # A.2.2 prints K_x = [-3.3559 118.5 -412.31], S_1 = [-5.0525 0] and L; from the printed
       # plant K_x comes out [25.276 120.67 -412.31] and S_1 = [-5.388 0] (THESIS-NOTES D).
     }
@@ -114,6 +124,8 @@ subsystem lateral {
   # A.3 and Sec. 4.4.2: x_p = [beta, p, r], x_g = [phi, psi], u = [aileron, rudder].
   states inner [beta: deg, p: deg/s, r: deg/s] outer [phi: deg, psi: deg]
   inputs [aileron: deg, rudder: deg]
+  actuator aileron { min = -30 deg  max = 30 deg  absolute = true  rate = 100 deg/s }   # Table 4.4, as the elevator
+  actuator rudder { min = -30 deg  max = 30 deg  absolute = true  rate = 100 deg/s }
 
   A_p  = [  -0.0697,  -0.0104, -1.0000;
           -1336.7,    -2.026,  -0.0075;
@@ -147,7 +159,7 @@ subsystem lateral {
     # Psi_max = 1000 as for the longitudinal loop (C_l to 10 % changes L_beta by ~1200 1/s^2, i.e.
     # ||Psi|| of order 100 per rad). By the rule of THESIS-NOTES B the printed X22 = 2.5426e5 is
     # admissible for Psi_max up to about X22 |A32| / ||S_1 C|| = 2.5426e5 * 0.07232 / 6.67 ~ 2.8e3.
-    uncertainty { sign_Lambda = [1, 1]  Psi_max = 1000 }
+    uncertainty { sign_Lambda = [1, 1]  Psi_max = 1000  Lambda_min = 0.2 }
     inner {
       Q = diag(1000, 0, 0, 1000)  R = diag(0.01, 0.01) * per_deg^2  # A.3.2, on [beta, p, r, x_e]; per deg^2 (see the top)
       X = [1, 1; 1, 2.5426e5]                          # A.3.2
@@ -156,6 +168,8 @@ subsystem lateral {
       # 3, 5 or 7 s: 3e8 to 2e9 fly every adaptive turn; 1e8 departs after 40 to 60 s, 3e9 in the
       # roll-limited turn after ~19 s.
       Gamma = 1e9
+      projection = auto                                # as the longitudinal loop
+      saturation = freeze
       # A.3.2 prints K_x, S_1, L; they do not reproduce from the printed plant (THESIS-NOTES D).
     }
     outer {

@@ -93,22 +93,19 @@ pub fn dot(a: &[f64], b: &[f64]) -> f64 {
 }
 
 /// The controller's output limiter for one input (deviation from trim): the step from the last
-/// output is held to `rate_step = rate * dt` (skipped when infinite, so an unlimited input is
-/// passed on exactly), then the position to `[min, max]`. NaN passes through (the caller
+/// output is held to `rate_step = rate * dt`, then the position to `[min, max]`; a command within
+/// both passes bit for bit. NaN passes through (the caller
 /// refuses it).
 #[inline(always)]
 pub fn limit_input(u_cmd: f64, u_prev: f64, min: f64, max: f64, rate_step: f64) -> f64 {
+    // Within the rate limit the command passes unchanged (`u_prev + (u_cmd - u_prev)` can
+    // differ from `u_cmd` in the last bit, which a long run amplifies).
     let mut v = u_cmd;
-    if rate_step < f64::INFINITY {
-        let d = v - u_prev;
-        let d = if d > rate_step {
-            rate_step
-        } else if d < -rate_step {
-            -rate_step
-        } else {
-            d
-        };
-        v = u_prev + d;
+    let d = u_cmd - u_prev;
+    if d > rate_step {
+        v = u_prev + rate_step;
+    } else if d < -rate_step {
+        v = u_prev - rate_step;
     }
     if v > max {
         max

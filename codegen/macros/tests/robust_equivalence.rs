@@ -168,7 +168,11 @@ macro_rules! fly {
 fn hedged_and_projected_controller_equals_the_runtime() {
     let on = fly!("hedged", hedged, true, true, 20.0, Default);
     assert!(on.stopped.is_none());
-    assert!(on.limited > 100, "the output limiter acted on {} samples", on.limited);
+    assert!(
+        on.limited > 100,
+        "the output limiter acted on {} samples",
+        on.limited
+    );
     // The projection's radius is 2 sqrt(1.2) = 2.19: reached, never exceeded.
     let radius = 2.0 * 1.2f64.sqrt();
     assert!(on.theta_peak > 0.9 * radius && on.theta_peak <= radius * (1.0 + 1e-12));
@@ -186,7 +190,10 @@ fn frozen_and_projected_controller_equals_the_runtime() {
     let on = fly!("frozen", frozen, false, true, 20.0);
     assert!(on.stopped.is_none());
     assert!(on.limited > 100 && on.frozen > 100, "{on:?}");
-    assert!(on.limited < on.samples && on.theta_peak > 0.0, "Theta never moved: {on:?}");
+    assert!(
+        on.limited < on.samples && on.theta_peak > 0.0,
+        "Theta never moved: {on:?}"
+    );
     let off = fly!("frozen", frozen, false, false, 20.0);
     assert!(off.frozen < on.frozen, "{off:?}");
 }
