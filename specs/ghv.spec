@@ -96,7 +96,7 @@ subsystem longitudinal {
       Gamma = 1e9
       # The robust law (docs/robust-adaptation.md): Theta projected onto the set that holds every
       # Theta* of the uncertainty set; its columns held while the limiter acts. With it, 3e8 to
-      # 3e10 fly every adaptive run (README, "Robust adaptation"); without it, 3e8 to 3e9.
+      # 1e10 fly both adaptive runs (README, "Robust adaptation"); without it, 3e8 to 3e9.
       projection = auto
       saturation = freeze
       # A.2.2 prints K_x = [-3.3559 118.5 -412.31], S_1 = [-5.0525 0] and L; from the printed

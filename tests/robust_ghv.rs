@@ -3,15 +3,17 @@
 //! and without it (`robust = off`: the thesis's law on the same limited actuators).
 //!
 //! Measured with `gamma_window` (Gamma of the longitudinal and lateral loops together, the
-//! Sec. 4.6 uncertainty at 5 s), on climb_adaptive and turn_adaptive:
+//! Sec. 4.6 uncertainty at 5 s), on climb_adaptive and turn_adaptive ("turn" = turn_adaptive
+//! departs, the climb flies):
 //!
-//! | Gamma        | 1e8 | 2e8 | 3e8 | 1e9 | 3e9 | 1e10 | 3e10 | 1e11 |
-//! | thesis's law |  -  |  -  | fly | fly | fly | turn departs (35 s) | turn departs (17 s) | turn departs |
-//! | robust law   |  -  |  -  | fly | fly | fly | fly  | fly  | turn departs (14 s) |
+//! | Gamma        | 1e8, 2e8 | 3e8 | 1e9 | 3e9 | 1e10              | 3e10              | 1e11             |
+//! | thesis's law | depart   | fly | fly | fly | turn departs 35 s | turn departs 17 s | turn departs 14 s |
+//! | robust law   | depart   | fly | fly | fly | fly               | turn departs 18 s | fly              |
 //!
-//! ("-": both depart 3 to 6 s after the uncertainty: the adaptation is too slow for the +8.3 1/s
-//! short period, which no saturation handling changes.) The window grows from one decade
-//! (3e8 to 3e9) to two (3e8 to 3e10); its lower edge is the plant's, its upper edge moved.
+//! ("depart": both depart 4 to 6 s after the uncertainty, at the same time with either law: the
+//! adaptation is too slow for the +8.3 1/s short period, which no saturation handling changes.)
+//! The window in which every run flies grows from 3e8-3e9 to 3e8-1e10: half a decade, not the two
+//! decades issue 16 hoped for. Above it the runs are sensitive (3e10 departs, 1e11 flies).
 
 mod common;
 

@@ -167,7 +167,8 @@ pub fn ball_projection(
     let n = v.len();
     let r2 = radius * radius;
     let n2 = dot(v, v);
-    if n == 0 || !(n2 > r2) {
+    // Inside (or NaN): unchanged.
+    if n == 0 || n2.partial_cmp(&r2) != Some(core::cmp::Ordering::Greater) {
         return false;
     }
     for p in phi.iter_mut() {

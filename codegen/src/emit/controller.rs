@@ -619,6 +619,7 @@ pub(super) fn module(
             clippy::type_complexity,
             clippy::let_unit_value,
             clippy::match_single_binding,
+            clippy::needless_range_loop,
             non_snake_case,
             unused_mut,
             dead_code

@@ -633,7 +633,11 @@ fn gamma_basis(gamma: &DMatrix<f64>) -> Result<(Vec<f64>, Vec<f64>), DataError> 
         )));
     }
     let eig = nalgebra::SymmetricEigen::new(gamma.clone());
-    if let Some(d) = eig.eigenvalues.iter().find(|d| !(**d > 0.0)) {
+    if let Some(d) = eig
+        .eigenvalues
+        .iter()
+        .find(|d| (**d).partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater))
+    {
         return Err(DataError::Robust(format!(
             "projection needs a positive definite Gamma (eigenvalue {d:e})"
         )));
