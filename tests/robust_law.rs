@@ -1,0 +1,101 @@
+//! The robust law's bad inputs and its data (issue 16): a projection bound that does not cover
+//! the uncertainty set fails the certificate with both numbers, saturation handling without an
+//! actuator is refused by name, and design.json carries the law as data.
+
+use hac::codegen::synth::{self, error::SynthError};
+
+/// The pendulum's inner loop (Sec. 2.4.1) with the given actuator line and robust knobs.
+fn pendulum(actuator: &str, uncertainty: &str, knobs: &str) -> String {
+    format!(
+        "subsystem cart {{
+  states inner [theta_dot, x_dot]
+  inputs [F]
+  {actuator}
+  A_p = [-2, -1; -1, -1]
+  B_p = [1; 1]
+  measure x_dot
+  regulate x_dot
+  design {{
+    rate = 1 kHz
+    uncertainty {{ sign_Lambda = [1]  Psi_max = 10 {uncertainty} }}
+    inner {{ Q = diag(0, 0, 1)  R = 1e-6  X = [1.1, 1; 1, 10]  Gamma = 100 {knobs} }}
+  }}
+}}
+"
+    )
+}
+
+fn synth(src: &str) -> Result<synth::Design, Vec<SynthError>> {
+    let spec = hac::dsl::compile("robust.spec", src).unwrap_or_else(|e| panic!("{e}\n{src}"));
+    synth::synthesize(&spec)
+}
+
+#[test]
+fn a_projection_bound_below_theta_star_fails_the_certificate_with_the_numbers() {
+    // |theta*| <= |K_x| (1 / 0.5 - 1) + Psi_max / 0.5: far above 1 for this high-gain design.
+    let src = pendulum("", "Lambda_min = 0.5", "projection = 1");
+    let errs = synth(&src).unwrap_err();
+    let SynthError::Certificate { failed, .. } = &errs[0] else {
+        panic!("{errs:?}")
+    };
+    let c = failed
+        .iter()
+        .find(|c| c.name.contains("projection bound of `F` covers"))
+        .unwrap_or_else(|| panic!("{failed:?}"));
+    assert_eq!(c.value, 1.0);
+    assert!(c.bound > 20.0, "theta* bound {}", c.bound);
+    // auto takes that bound and holds; the radius is bound sqrt(1 + eps).
+    let d = synth(&pendulum("", "Lambda_min = 0.5", "projection = auto")).unwrap();
+    let p = d.subsystems[0].robust.projection.as_ref().unwrap();
+    assert_eq!(p.bound, p.theta_star.clone().unwrap());
+    assert!((p.radius[0] / p.bound[0] - 1.1f64.sqrt()).abs() < 1e-15);
+    assert!((p.bound[0] - c.bound).abs() <= 1e-12 * c.bound);
+}
+
+#[test]
+fn saturation_handling_without_an_actuator_is_refused_by_name() {
+    let errs = synth(&pendulum("", "", "saturation = hedge")).unwrap_err();
+    let text = format!("{errs:?}");
+    assert!(
+        text.contains("`saturation = hedge`") && text.contains("actuator"),
+        "{text}"
+    );
+    assert_eq!(errs[0].code(), "hac::knob");
+    synth(&pendulum(
+        "actuator F { min = -5 N  max = 5 N }",
+        "",
+        "saturation = hedge",
+    ))
+    .unwrap();
+}
+
+#[test]
+fn design_json_carries_the_law_as_data() {
+    let src = pendulum(
+        "actuator F { min = -5 N  max = 6 N  rate = 80 N/s  bandwidth = 40 rad/s }",
+        "Lambda_min = 0.5  Lambda_max = 1.2",
+        "projection = auto  projection_tolerance = 0.2  saturation = freeze",
+    );
+    let spec = hac::dsl::compile("robust.spec", &src).unwrap();
+    let design = synth::synthesize(&spec).unwrap();
+    let j = hac::synth_report::design_json("robust.spec", &spec, &design);
+    let law = &j["subsystems"][0]["law"];
+    assert_eq!(law["rate_hz"], 1000.0);
+    assert_eq!(law["sign_Lambda"][0], 1.0);
+    assert_eq!(law["Lambda_range"][1], 1.2);
+    let r = &law["robust"];
+    assert_eq!(r["saturation"], "freeze");
+    assert_eq!(r["limits"][0]["input"], "F");
+    assert_eq!(r["limits"][0]["min"], -5.0);
+    assert_eq!(r["limits"][0]["rate"], 80.0);
+    assert_eq!(r["limits"][0]["model"]["kind"], "first_order");
+    assert_eq!(r["projection"]["tolerance"], 0.2);
+    assert_eq!(r["projection"]["derived"], true);
+    // Lambda_max = 1.2 widens nothing here (|1/1.2 - 1| < |1/0.5 - 1|): the bound is 0.5's.
+    let b = r["projection"]["bound"][0].as_f64().unwrap();
+    let kx = design.subsystems[0].inner.k_x.column(0).norm();
+    assert!(
+        (b - (kx * 1.0 + 10.0 / 0.5)).abs() <= 1e-12 * b,
+        "{b} vs {kx}"
+    );
+}
