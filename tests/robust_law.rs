@@ -99,3 +99,72 @@ fn design_json_carries_the_law_as_data() {
         "{b} vs {kx}"
     );
 }
+
+/// rms of `q - cmd_q` over t >= 30 s, samples at which the output moved by its whole rate step
+/// (bang-bang chatter), and the largest |Theta| column at the end.
+fn saturating_run(name: &str) -> (f64, usize, f64) {
+    let path = format!("{}/specs/b747-actuators.spec", env!("CARGO_MANIFEST_DIR"));
+    let spec = hac::dsl::load(&path).unwrap();
+    let design = synth::synthesize(&spec).unwrap();
+    let sc = spec.scenario(name).unwrap();
+    let (mut sim, _) =
+        hac::codegen::scenario_data::scenario(&spec, &design.subsystems, sc).unwrap();
+    let mut plant = hac::codegen::scenario_data::linear_plant(&spec, true).unwrap();
+    let step = 40f64.to_radians() * 1e-3;
+    let (mut ss, mut n, mut chatter, mut last) = (0.0, 0usize, 0usize, 0.0f64);
+    let outcome = sim
+        .run(&mut plant, &mut |s| {
+            let u = s.u[0];
+            if (u - last).abs() >= step * (1.0 - 1e-9) {
+                chatter += 1;
+            }
+            last = u;
+            if s.t >= 30.0 {
+                ss += (s.regulated[0][0] - s.commands[0][0]).powi(2);
+                n += 1;
+            }
+        })
+        .unwrap();
+    assert!(outcome.completed, "{name}: {outcome:?}");
+    let th = sim.loops[0].controller.theta();
+    let theta = (0..th.ncols())
+        .map(|j| th.column(j).norm())
+        .fold(0.0, f64::max);
+    ((ss / n as f64).sqrt(), chatter, theta)
+}
+
+/// specs/b747-actuators.spec: the thesis's 747 pitch-rate loop at Gamma = 1e6 through a +-20 deg,
+/// 40 deg/s elevator that the uncertainty saturates. Measured: rms pitch-rate error after
+/// adaptation 2.3 deg/s (robust) against 7.4 (thesis's law); largest |theta_j| at the end 3.3
+/// (within its projection radius) against 6.8e3 (wound up); the elevator moved by its full rate
+/// step on 11,349 samples against 18,724 (bang-bang between the limits).
+#[test]
+fn the_robust_law_tracks_through_a_saturating_elevator_where_the_thesis_law_winds_up() {
+    let (e_rob, ch_rob, th_rob) = saturating_run("saturating");
+    let (e_th, ch_th, th_th) = saturating_run("saturating_thesis_law");
+    eprintln!(
+        "747 saturating: rms q error {:.3} vs {:.3} deg/s, full-rate steps {ch_rob} vs {ch_th}, \
+         max |theta_j| {th_rob:.4e} vs {th_th:.4e}",
+        e_rob.to_degrees(),
+        e_th.to_degrees()
+    );
+    assert!(e_rob < 0.5 * e_th, "tracking: {e_rob} vs {e_th}");
+    assert!(
+        e_rob.to_degrees() < 3.0,
+        "robust rms {} deg/s",
+        e_rob.to_degrees()
+    );
+    assert!(ch_th > ch_rob, "chatter {ch_th} vs {ch_rob}");
+    let spec = hac::dsl::load(format!(
+        "{}/specs/b747-actuators.spec",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap();
+    let d = synth::synthesize(&spec).unwrap();
+    let radius = d.subsystems[0].robust.projection.as_ref().unwrap().radius[0];
+    assert!(th_rob <= radius * (1.0 + 1e-12), "{th_rob} > {radius}");
+    assert!(
+        th_th > 100.0 * th_rob,
+        "Theta: thesis's law {th_th}, robust {th_rob}"
+    );
+}
