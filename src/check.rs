@@ -319,7 +319,7 @@ pub fn summary_text(path: &str, spec: &Spec) -> String {
         });
         let _ = writeln!(
             o,
-            "    {:<26} {:>6} s  {:<9} commands [{}]{}{}",
+            "    {:<26} {:>6} s  {:<9} commands [{}]{}{}{}",
             s.name,
             num(s.duration),
             match s.model {
@@ -329,6 +329,7 @@ pub fn summary_text(path: &str, spec: &Spec) -> String {
             },
             cmds.join(", "),
             if uncertain { ", uncertainty" } else { "" },
+            if s.robust { "" } else { ", robust law off" },
             match s.expect {
                 Expect::Completes => "",
                 Expect::Diverges { .. } => ", expected to diverge",
