@@ -103,24 +103,19 @@ fn broken_edits_give_exit_1_and_a_location() {
 /// knobs; absolute limits are moved by the vehicle's trim (`trim.elevator` of the GHV).
 #[test]
 fn check_text_shows_actuators_and_robust_knobs() {
-    let src = std::fs::read_to_string(format!("{}/specs/ghv.spec", env!("CARGO_MANIFEST_DIR")))
-        .unwrap()
-        .replacen(
-            "inputs [elevator: deg]",
-            "inputs [elevator: deg]\n  actuator elevator { min = -30 deg  max = 30 deg  absolute = true  \
-             rate = 100 deg/s  bandwidth = 150 rad/s  damping = 0.7 }",
-            1,
-        )
-        .replacen(
-            "uncertainty { sign_Lambda = [1]  Psi_max = 1000 }",
-            "uncertainty { sign_Lambda = [1]  Psi_max = 1000  Lambda_min = 0.2 }",
-            1,
-        )
-        .replacen(
-            "Gamma = 1e9",
-            "Gamma = 1e9  projection = auto  saturation = freeze",
-            1,
-        );
+    // The shipped GHV has Table 4.4's limits on its three surfaces and the robust law in both
+    // adaptive loops; the elevator's block is given dynamics here to show the model.
+    let shipped =
+        "actuator elevator { min = -30 deg  max = 30 deg  absolute = true  rate = 100 deg/s }";
+    let src =
+        std::fs::read_to_string(format!("{}/specs/ghv.spec", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    assert!(src.contains(shipped));
+    let src = src.replacen(
+        shipped,
+        "actuator elevator { min = -30 deg  max = 30 deg  absolute = true  \
+         rate = 100 deg/s  bandwidth = 150 rad/s  damping = 0.7 }",
+        1,
+    );
     let dir = std::env::temp_dir().join(format!("hac-cli-{}-actuators", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("ghv.spec");
@@ -134,7 +129,11 @@ fn check_text_shows_actuators_and_robust_knobs() {
     ] {
         assert!(out.contains(line), "no `{line}` in:\n{out}");
     }
-    assert_eq!(out.matches("    actuator  ").count(), 1, "{out}");
+    assert!(
+        out.contains("    actuator  rudder [-30, 30] deg about trim, rate 100 deg/s, ideal\n"),
+        "{out}"
+    );
+    assert_eq!(out.matches("    actuator  ").count(), 3, "{out}");
     let (code, out, err) = hac(&["check", "--json", path.to_str().unwrap()]);
     assert_eq!(code, 0, "{err}");
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
