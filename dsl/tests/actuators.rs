@@ -633,16 +633,28 @@ fn saturation_words() {
     assert_eq!(e.help, "did you mean `freeze`?");
 }
 
+/// The thesis's pendulum and 747 ship without actuators and with the thesis's law; the GHV ships
+/// Table 4.4's limits (absolute, about a zero trim deflection) and the robust law.
 #[test]
-fn the_shipped_specs_still_lower_with_unlimited_actuators_and_the_thesis_law() {
+fn the_shipped_specs_lower_with_their_actuators_and_laws() {
     for name in ["pendulum", "b747", "ghv"] {
         let path = format!("{}/../specs/{name}.spec", env!("CARGO_MANIFEST_DIR"));
         let spec = hac_dsl::load(&path).unwrap_or_else(|e| panic!("{e}"));
         for s in &spec.subsystems {
             assert_eq!(s.actuators.len(), s.inputs.len());
-            assert!(s.actuators.iter().all(|a| !a.is_limited()));
-            assert_eq!(s.design.inner.projection, ProjectionChoice::Off);
-            assert_eq!(s.design.lambda_range, None);
+            if name != "ghv" || s.name == "velocity" {
+                assert!(s.actuators.iter().all(|a| !a.is_limited()));
+                assert_eq!(s.design.inner.projection, ProjectionChoice::Off);
+                assert_eq!(s.design.lambda_range, None);
+                continue;
+            }
+            let deg = 1f64.to_radians();
+            for a in &s.actuators {
+                assert!((a.max - 30.0 * deg).abs() < 1e-15 && (a.min + 30.0 * deg).abs() < 1e-15);
+                assert!((a.rate - 100.0 * deg).abs() < 1e-13);
+            }
+            assert_eq!(s.design.inner.projection, ProjectionChoice::Auto);
+            assert_eq!(s.design.lambda_range, Some((0.2, 1.0)));
         }
     }
 }
