@@ -2399,6 +2399,38 @@ impl<'s> Lowerer<'s> {
     }
 
     /// `actuator NAME { min max rate bandwidth damping absolute }` for input `k`.
+    /// A positive scalar setting `key` of actuator `name` in dimension `dim`, or a located error.
+    fn actuator_positive(
+        &mut self,
+        st: &Setting,
+        key: &str,
+        name: &str,
+        dim: Dim,
+        dim_text: &str,
+        help: Option<&str>,
+    ) -> Option<f64> {
+        let x = self.expr_of(st)?;
+        let what = format!("`{key}` of actuator `{name}`");
+        let (v, got) = self.actuator_scalar(x, &what)?;
+        if !self.actuator_dim(x, &what, got, Some(dim), dim_text) {
+            return None;
+        }
+        if v > 0.0 {
+            return Some(v);
+        }
+        let mut err = e(
+            "hac::range",
+            x.span,
+            format!("{what} must be positive, found {}", show(v, None)),
+        )
+        .label("not > 0");
+        if let Some(h) = help {
+            err = err.help(h);
+        }
+        self.push(err);
+        None
+    }
+
     fn actuator(
         &mut self,
         b: &ast::ActuatorBlock,
@@ -2483,51 +2515,19 @@ impl<'s> Lowerer<'s> {
                 }
             }
         }
-        let mut bandwidth = None;
-        if let Some(st) = get("bandwidth") {
-            if let Some(x) = self.expr_of(st) {
-                let what = format!("`bandwidth` of actuator `{name}`");
-                if let Some((v, dim)) = self.actuator_scalar(x, &what) {
-                    if self.actuator_dim(x, &what, dim, Some(Dim::FREQUENCY), "a frequency (rad/s)")
-                    {
-                        if v > 0.0 {
-                            bandwidth = Some(v);
-                        } else {
-                            self.push(
-                                e(
-                                    "hac::range",
-                                    x.span,
-                                    format!("{what} must be positive, found {}", show(v, None)),
-                                )
-                                .label("not > 0")
-                                .help("leave `bandwidth` out for an actuator without dynamics"),
-                            );
-                        }
-                    }
-                }
-            }
-        }
+        let bandwidth = get("bandwidth").and_then(|st| {
+            self.actuator_positive(
+                st,
+                "bandwidth",
+                name,
+                Dim::FREQUENCY,
+                "a frequency (rad/s)",
+                Some("leave `bandwidth` out for an actuator without dynamics"),
+            )
+        });
         let mut damping = None;
         if let Some(st) = get("damping") {
-            if let Some(x) = self.expr_of(st) {
-                let what = format!("`damping` of actuator `{name}`");
-                if let Some((v, dim)) = self.actuator_scalar(x, &what) {
-                    if self.actuator_dim(x, &what, dim, Some(Dim::NONE), "dimensionless") {
-                        if v > 0.0 {
-                            damping = Some(v);
-                        } else {
-                            self.push(
-                                e(
-                                    "hac::range",
-                                    x.span,
-                                    format!("{what} must be positive, found {}", show(v, None)),
-                                )
-                                .label("not > 0"),
-                            );
-                        }
-                    }
-                }
-            }
+            damping = self.actuator_positive(st, "damping", name, Dim::NONE, "dimensionless", None);
             if get("bandwidth").is_none() {
                 self.push(
                     e(

@@ -73,7 +73,7 @@
 //! `Saturation::Freeze` holds column j of Theta in a sample where input j is limited. A
 //! [`Projection`] replaces the update of each column by its smooth Gamma-projection and the
 //! `Gamma^-1`-norm safeguard onto `|theta_j| <= radius_j` ([`crate::fixed::smooth_projection`],
-//! [`crate::fixed::ball_projection`]), in that order, with Gamma's eigenbasis computed once here.
+//! [`crate::fixed::ball_projection`]), in that order, with Gamma's eigenbasis computed once, by `with_robust`.
 
 pub mod expm;
 
@@ -398,6 +398,8 @@ pub struct ControllerData {
     outer: Option<OuterLoop>,
     limiter: Option<Limiter>,
     robust: Robust,
+    /// Gamma's eigenbasis (row-major) and eigenvalues, when the robust law projects.
+    basis: Option<(Vec<f64>, Vec<f64>)>,
     dims: Dims,
 }
 
@@ -539,6 +541,7 @@ impl ControllerData {
             outer,
             limiter,
             robust: Robust::none(),
+            basis: None,
             dims,
         })
     }
@@ -589,8 +592,11 @@ impl ControllerData {
                     pj.tolerance
                 ));
             }
-            gamma_basis(&self.inner.gamma)?;
         }
+        self.basis = match robust.projection {
+            Some(_) => Some(gamma_basis(&self.inner.gamma)?),
+            None => None,
+        };
         self.dims.n_h = if robust.hedged() { m } else { 0 };
         self.robust = robust;
         Ok(self)
@@ -834,8 +840,6 @@ pub struct Controller {
     theta: DMatrix<f64>,
     /// The last output (the rate limiter's reference), zero (trim) after a reset.
     u_prev: DVector<f64>,
-    /// Gamma's eigenbasis (row-major) and eigenvalues, for the projection.
-    basis: Option<(Vec<f64>, Vec<f64>)>,
     adaptation: bool,
     limiter_on: bool,
     outer_on: bool,
@@ -864,10 +868,6 @@ impl Controller {
         } else {
             None
         };
-        let basis = match data.robust.projection {
-            Some(_) => Some(gamma_basis(&data.inner.gamma)?),
-            None => None,
-        };
         Ok(Self {
             lay,
             ey,
@@ -876,7 +876,6 @@ impl Controller {
             z: DVector::zeros(d.n_state()),
             theta: DMatrix::zeros(d.n, d.m),
             u_prev: DVector::zeros(d.m),
-            basis,
             adaptation: true,
             limiter_on: data.limiter.is_some(),
             outer_on: data.outer.is_some(),
@@ -937,7 +936,8 @@ impl Controller {
     /// Gamma's eigenbasis (V row-major, n x n) and eigenvalues, with the projection (read-only,
     /// for code generation).
     pub fn projection_basis(&self) -> Option<(&[f64], &[f64])> {
-        self.basis
+        self.data
+            .basis
             .as_ref()
             .map(|(v, d)| (v.as_slice(), d.as_slice()))
     }
@@ -1133,7 +1133,7 @@ impl Controller {
             }
             let freeze = self.robust_on && robust.saturation == Saturation::Freeze;
             let projection = robust.projection.as_ref().filter(|_| self.robust_on);
-            match (projection, &self.basis) {
+            match (projection, &self.data.basis) {
                 (None, _) if !freeze => {
                     &self.theta - &self.data.inner.gamma * x_avg * s.transpose()
                 }

@@ -176,6 +176,25 @@ struct Run {
     max_abs_x: f64,
 }
 
+/// The pendulum's inner loop `x = [theta_dot, x_dot]` with `Lambda`, `Psi_p` under `u` held for
+/// `n` RK4 steps of `h`.
+fn pendulum_hold(x: &mut [f64; 2], u: f64, lambda: f64, psi: [f64; 2], h: f64, n: usize) {
+    let f = |x: [f64; 2]| {
+        let v = lambda * u + psi[0] * x[0] + psi[1] * x[1];
+        [-2.0 * x[0] - x[1] + v, -x[0] - x[1] + v]
+    };
+    let add = |a: [f64; 2], b: [f64; 2], s: f64| [a[0] + s * b[0], a[1] + s * b[1]];
+    for _ in 0..n {
+        let k1 = f(*x);
+        let k2 = f(add(*x, k1, h / 2.0));
+        let k3 = f(add(*x, k2, h / 2.0));
+        let k4 = f(add(*x, k3, h));
+        for i in 0..2 {
+            x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        }
+    }
+}
+
 fn simulate(
     ctrl: &mut Controller,
     lambda: f64,
@@ -187,10 +206,6 @@ fn simulate(
     let dt = ctrl.data().dt();
     let sub = 10;
     let h = dt / sub as f64;
-    let f = |x: [f64; 2], u: f64| {
-        let v = lambda * u + psi[0] * x[0] + psi[1] * x[1];
-        [-2.0 * x[0] - x[1] + v, -x[0] - x[1] + v]
-    };
     let mut x = [0.0f64; 2];
     let steps = (t_end / dt).round() as usize;
     let (mut s_cmd, mut s_mod, mut cnt) = (0.0, 0.0, 0usize);
@@ -208,16 +223,7 @@ fn simulate(
             cnt += 1;
         }
         last_err = x[1] - c;
-        for _ in 0..sub {
-            let add = |a: [f64; 2], b: [f64; 2], s: f64| [a[0] + s * b[0], a[1] + s * b[1]];
-            let k1 = f(x, u);
-            let k2 = f(add(x, k1, h / 2.0), u);
-            let k3 = f(add(x, k2, h / 2.0), u);
-            let k4 = f(add(x, k3, h), u);
-            for i in 0..2 {
-                x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-            }
-        }
+        pendulum_hold(&mut x, u, lambda, psi, h, sub);
         max_abs_x = max_abs_x.max(x[0].abs()).max(x[1].abs());
     }
     Run {
@@ -641,10 +647,6 @@ fn fly_limited(ctrl: &mut Controller, lambda: f64, psi: [f64; 2], t_end: f64, am
     let dt = ctrl.data().dt();
     let lims = ctrl.data().robust().limits.clone();
     let h = dt / 10.0;
-    let f = |x: [f64; 2], u: f64| {
-        let v = lambda * u + psi[0] * x[0] + psi[1] * x[1];
-        [-2.0 * x[0] - x[1] + v, -x[0] - x[1] + v]
-    };
     let mut x = [0.0f64; 2];
     let (mut sm, mut sc, mut theta_peak, mut limited) = (0.0, 0.0, 0.0f64, 0);
     let mut diverged_at = None;
@@ -679,16 +681,7 @@ fn fly_limited(ctrl: &mut Controller, lambda: f64, psi: [f64; 2], t_end: f64, am
         sm += (x[1] - x_m[1]).powi(2);
         sc += (x[1] - c).powi(2);
         theta_peak = theta_peak.max(ctrl.theta().norm());
-        for _ in 0..10 {
-            let add = |a: [f64; 2], b: [f64; 2], s: f64| [a[0] + s * b[0], a[1] + s * b[1]];
-            let k1 = f(x, u);
-            let k2 = f(add(x, k1, h / 2.0), u);
-            let k3 = f(add(x, k2, h / 2.0), u);
-            let k4 = f(add(x, k3, h), u);
-            for i in 0..2 {
-                x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-            }
-        }
+        pendulum_hold(&mut x, u, lambda, psi, h, 10);
     }
     let n = steps as f64;
     SatRun {

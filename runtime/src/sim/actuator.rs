@@ -176,14 +176,14 @@ impl Actuator {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::ghv::actuators::{surface_derivative, surface_output};
     use crate::ghv::data::ActuatorData;
 
     const DEG: f64 = std::f64::consts::PI / 180.0;
 
-    fn first(bandwidth: f64, min: f64, max: f64, rate: f64) -> Actuator {
+    pub(crate) fn first(bandwidth: f64, min: f64, max: f64, rate: f64) -> Actuator {
         Actuator {
             min,
             max,

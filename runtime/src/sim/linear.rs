@@ -380,12 +380,21 @@ mod tests {
         }
     }
 
-    fn first(bandwidth: f64, min: f64, max: f64, rate: f64) -> Actuator {
-        Actuator {
-            min,
-            max,
-            rate,
-            model: ActuatorModel::FirstOrder { bandwidth },
+    use crate::sim::actuator::tests::first;
+
+    /// `x' = -x + B_p delta` with one input `f`: the scalar plant of the flight tests.
+    fn scalar(actuators: Vec<Actuator>) -> LinearSubsystem {
+        LinearSubsystem {
+            name: "s".into(),
+            inner_states: vec!["x".into()],
+            outer_states: vec![],
+            a_p: DMatrix::from_element(1, 1, -1.0),
+            b_p: DMatrix::from_element(1, 1, 1.0),
+            a_g: DMatrix::zeros(0, 0),
+            b_gp: DMatrix::zeros(0, 1),
+            b_gd: DMatrix::zeros(1, 0),
+            inputs: vec!["f".into()],
+            actuators,
         }
     }
 
@@ -479,20 +488,7 @@ mod tests {
 
     #[test]
     fn bad_actuator_lists_are_refused() {
-        let mk = |acts: Vec<Actuator>| {
-            LinearPlant::new(vec![LinearSubsystem {
-                name: "s".into(),
-                inner_states: vec!["x".into()],
-                outer_states: vec![],
-                a_p: DMatrix::from_element(1, 1, -1.0),
-                b_p: DMatrix::from_element(1, 1, 1.0),
-                a_g: DMatrix::zeros(0, 0),
-                b_gp: DMatrix::zeros(0, 1),
-                b_gd: DMatrix::zeros(1, 0),
-                inputs: vec!["f".into()],
-                actuators: acts,
-            }])
-        };
+        let mk = |acts: Vec<Actuator>| LinearPlant::new(vec![scalar(acts)]);
         let e = mk(vec![Actuator::UNLIMITED; 2]).unwrap_err();
         assert!(e.0.contains("2 actuators for m = 1"), "{e}");
         let e = mk(vec![first(-1.0, -1.0, 1.0, 1.0)]).unwrap_err();
@@ -506,18 +502,6 @@ mod tests {
     /// -0.5 and x goes to -0.5, which the unlimited loop (x = -10/11) would pass.
     #[test]
     fn a_flight_that_hits_the_limits() {
-        let sys = |actuators| LinearSubsystem {
-            name: "s".into(),
-            inner_states: vec!["x".into()],
-            outer_states: vec![],
-            a_p: DMatrix::from_element(1, 1, -1.0),
-            b_p: DMatrix::from_element(1, 1, 1.0),
-            a_g: DMatrix::zeros(0, 0),
-            b_gp: DMatrix::zeros(0, 1),
-            b_gd: DMatrix::zeros(1, 0),
-            inputs: vec!["f".into()],
-            actuators,
-        };
         let fly = |p: &LinearPlant| {
             let (dt, sub) = (0.01, 20);
             let h = dt / sub as f64;
@@ -549,7 +533,7 @@ mod tests {
             }
             rows
         };
-        let one = |acts| LinearPlant::new(vec![sys(acts)]).unwrap();
+        let one = |acts| LinearPlant::new(vec![scalar(acts)]).unwrap();
         let limited = fly(&one(vec![first(20.0, -0.5, 2.0, 5.0)]));
         let free = fly(&one(vec![]));
         assert!(limited.iter().all(|r| (-0.5..=2.0).contains(&r.3)));

@@ -370,20 +370,25 @@ mod tests {
         }
     }
 
-    #[test]
-    fn reference_of_a_limited_state_is_logged_about_its_operating_point() {
-        let states: Vec<String> = ["r", "phi", "psi"].iter().map(|s| s.to_string()).collect();
-        let x0 = [0.0, 0.3, 0.1];
-        let mut tr = Trace::new(&states, &x0, &[names(true)], 1, &|_| None).unwrap();
-        let out = Output {
+    /// One loop's signals at a sample, with the limiter's `gamma`.
+    fn one_output(gamma: f64) -> Output {
+        Output {
             u: DVector::from_vec(vec![0.2]),
             u_cmd: DVector::from_vec(vec![0.2]),
             r: DVector::from_vec(vec![0.01]),
             z_p_cmd: DVector::from_vec(vec![0.02]),
             z_g_cmd: DVector::from_vec(vec![0.5]),
-            gamma: 0.25,
+            gamma,
             e_y: DVector::from_vec(vec![0.0]),
-        };
+        }
+    }
+
+    #[test]
+    fn reference_of_a_limited_state_is_logged_about_its_operating_point() {
+        let states: Vec<String> = ["r", "phi", "psi"].iter().map(|s| s.to_string()).collect();
+        let x0 = [0.0, 0.3, 0.1];
+        let mut tr = Trace::new(&states, &x0, &[names(true)], 1, &|_| None).unwrap();
+        let out = one_output(0.25);
         let xbar = vec![0.0, 0.0, 0.0, 0.05, -0.02, 0.7];
         tr.record(&Sample {
             t: 0.5,
@@ -418,15 +423,7 @@ mod tests {
         let mut with = names(false);
         with.achieved = true;
         let mut tr = Trace::new(&states, &[0.0; 3], &[with], 1, &unit).unwrap();
-        let out = Output {
-            u: DVector::from_vec(vec![0.2]),
-            u_cmd: DVector::from_vec(vec![0.2]),
-            r: DVector::from_vec(vec![0.01]),
-            z_p_cmd: DVector::from_vec(vec![0.02]),
-            z_g_cmd: DVector::from_vec(vec![0.5]),
-            gamma: 0.0,
-            e_y: DVector::from_vec(vec![0.0]),
-        };
+        let out = one_output(0.0);
         tr.record(&Sample {
             t: 0.0,
             x: &[0.0; 3],
