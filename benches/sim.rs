@@ -12,7 +12,7 @@ fn scenarios(c: &mut Criterion) {
         ("ghv", "climb_nominal"),
     ] {
         let s = hac::dsl::load(format!("{root}/{spec}.spec")).expect("shipped spec");
-        let d = hac::codegen::synth::synthesize(&s).expect("certified");
+        let d = hac::synth::synthesize(&s).expect("certified");
         let sc = s.scenario(name).expect("scenario");
         let mut g = c.benchmark_group(format!("fly/{spec}/{name} ({} s simulated)", sc.duration));
         g.sample_size(10);

@@ -5,7 +5,7 @@
 
 use std::fmt::Write as _;
 
-use hac_codegen::vehicle_data::{self, VehicleError};
+use hac_codegen::bridge::vehicle::{self, VehicleError};
 use hac_dsl::spec::Spec;
 use hac_runtime::ghv::data::{col, row};
 use hac_runtime::ghv::{state, GhvModel, Uncertainty, INPUT_NAMES, MODAL_STATES};
@@ -50,7 +50,7 @@ fn index_of(names: &[String], table: &[&str]) -> Option<Vec<usize>> {
 
 /// The text report for a spec with a `vehicle` block.
 pub fn report(spec: &Spec) -> Result<String, VehicleError> {
-    let m = vehicle_data::ghv_model(spec)?;
+    let m = vehicle::ghv_model(spec)?;
     let mut o = String::new();
     let v = spec.vehicle.as_ref().map(|v| v.name.as_str()).unwrap_or("");
     let _ = writeln!(

@@ -115,7 +115,7 @@ fn main() -> ExitCode {
 /// vehicle's name for a missing key), as for any other mistake in the spec.
 fn load(path: &std::path::Path) -> Result<hac_dsl::spec::Spec, hac_dsl::LoadError> {
     let spec = hac_dsl::load(path)?;
-    match hac_codegen::vehicle_data::check_vehicle(&spec) {
+    match hac_codegen::bridge::vehicle::check_vehicle(&spec) {
         Ok(()) => Ok(spec),
         Err(e) => {
             let span = match (&spec.vehicle, e.key()) {
@@ -218,7 +218,7 @@ fn report_spec_errors(se: &hac_dsl::SpecErrors) {
 fn designed(
     path: &std::path::Path,
     json: bool,
-) -> Result<(hac_dsl::spec::Spec, hac_codegen::synth::Design), ExitCode> {
+) -> Result<(hac_dsl::spec::Spec, hac_synth::Design), ExitCode> {
     let shown = path.display().to_string();
     let spec = match load(path) {
         Ok(s) => s,
@@ -234,7 +234,7 @@ fn designed(
             return Err(ExitCode::FAILURE);
         }
     };
-    match hac_codegen::synth::synthesize(&spec) {
+    match hac_synth::synthesize(&spec) {
         Ok(design) => Ok((spec, design)),
         Err(errors) => {
             let src = std::fs::read_to_string(path).unwrap_or_default();

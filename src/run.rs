@@ -4,8 +4,8 @@
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
-use hac_codegen::synth::Design;
 use hac_dsl::spec::Spec;
+use hac_synth::Design;
 
 use crate::report::{self, ScenarioEntry};
 use crate::sim::{self, Flight};

@@ -2,10 +2,10 @@
 
 use std::path::{Path, PathBuf};
 
-use hac_codegen::scenario_data::{self, ScenarioError};
-use hac_codegen::synth::Design;
+use hac_codegen::bridge::scenario::{self, ScenarioError};
 use hac_dsl::spec::{Expect, Model, Scenario, Spec};
 use hac_runtime::sim::{Outcome, Plant, SimError, Trace};
+use hac_synth::Design;
 
 /// A flown scenario.
 #[derive(Debug)]
@@ -97,10 +97,10 @@ pub const WARN_TRACE_BYTES: f64 = 2e8;
 fn plant_for(spec: &Spec, sc: &Scenario) -> Result<Box<dyn Plant>, FlyError> {
     match sc.model {
         Model::Linear | Model::Uncoupled => Ok(Box::new(
-            scenario_data::linear_plant(spec, sc.model == Model::Linear)
+            scenario::linear_plant(spec, sc.model == Model::Linear)
                 .map_err(ScenarioError::Plant)?,
         )),
-        Model::Nonlinear => hac_codegen::vehicle_data::ghv_plant(spec)
+        Model::Nonlinear => hac_codegen::bridge::vehicle::ghv_plant(spec)
             .map(|p| Box::new(p) as Box<dyn Plant>)
             .map_err(|e| FlyError::Nonlinear(sc.name.clone(), e.to_string())),
     }
@@ -108,9 +108,9 @@ fn plant_for(spec: &Spec, sc: &Scenario) -> Result<Box<dyn Plant>, FlyError> {
 
 /// Fly one scenario, recording every `every`-th controller sample.
 pub fn fly(spec: &Spec, design: &Design, sc: &Scenario, every: usize) -> Result<Flight, FlyError> {
-    let (mut sim, names) = scenario_data::scenario(spec, &design.subsystems, sc)?;
+    let (mut sim, names) = scenario::scenario(spec, &design.subsystems, sc)?;
     let mut plant = plant_for(spec, sc)?;
-    let units = scenario_data::display_units(spec);
+    let units = scenario::display_units(spec);
     let lookup = |n: &str| units.get(n).cloned();
     let (states, x0) = (plant.state_names(), plant.initial_state());
     let mut trace = Trace::new(&states, &x0, &names, every, &lookup)
@@ -120,7 +120,7 @@ pub fn fly(spec: &Spec, design: &Design, sc: &Scenario, every: usize) -> Result<
         .iter()
         .map(|e| (e.time, e.label.clone()))
         .collect();
-    trace.bands = scenario_data::bands(spec, sc, &states, &x0);
+    trace.bands = scenario::bands(spec, sc, &states, &x0);
     // The trace's size is known before the run: refuse what memory cannot hold, warn when large.
     let dt = sim.dt()?;
     let rows = ((sc.duration / dt).ceil() + 1.0) / every.max(1) as f64;

@@ -2,8 +2,8 @@
 
 use std::fmt::Write as _;
 
-use hac_codegen::synth::margins::InputMargin;
-use hac_codegen::synth::{Check, Design, SubsystemDesign};
+use hac_synth::margins::InputMargin;
+use hac_synth::{Check, Design, SubsystemDesign};
 use nalgebra::Complex;
 use serde_json::{json, Value};
 
@@ -134,7 +134,7 @@ pub fn subsystem_json(
                 "A22": matrix_json(&st.a22), "A32": matrix_json(&st.a32),
                 "X11": matrix_json(&st.x11), "X12": matrix_json(&st.x12), "X22": matrix_json(&st.x22),
                 "Qbar_x": st.qbar_x.as_ref().map(matrix_json),
-                "bases": hac_codegen::synth::inner::BASES,
+                "bases": hac_synth::inner::BASES,
             },
         },
         "modes": {
@@ -156,10 +156,10 @@ pub fn subsystem_json(
     })
 }
 
-fn outer_json(o: &hac_codegen::synth::outer::OuterDesign) -> Value {
+fn outer_json(o: &hac_synth::outer::OuterDesign) -> Value {
     json!({
         "case": format!("{:?}", o.case),
-        "strict": o.theorem5.strictness == hac_codegen::synth::outer::Strictness::Strict,
+        "strict": o.theorem5.strictness == hac_synth::outer::Strictness::Strict,
         "theorem5": {
             "strictness": format!("{:?}", o.theorem5.strictness), "route": format!("{:?}", o.theorem5.route),
             "rank_344": o.theorem5.rank_344, "cond_376": finite(o.theorem5.cond_376), "cond_381": finite(o.theorem5.cond_381),
@@ -184,7 +184,7 @@ fn outer_json(o: &hac_codegen::synth::outer::OuterDesign) -> Value {
     })
 }
 
-fn limiter_json(name: &str, l: &hac_codegen::synth::limiter::LimiterDesign) -> Value {
+fn limiter_json(name: &str, l: &hac_synth::limiter::LimiterDesign) -> Value {
     json!({
         "name": name,
         "Pbar": matrix_json(&l.p_bar), "Qbar": matrix_json(&l.q_bar),
@@ -209,7 +209,7 @@ pub fn design_json(path: &str, spec: &hac_dsl::Spec, design: &Design) -> Value {
 }
 
 fn fmt(v: f64) -> String {
-    hac_codegen::synth::error::fmt_num(v)
+    hac_synth::error::fmt_num(v)
 }
 
 fn mat_text(name: &str, m: &nalgebra::DMatrix<f64>, out: &mut String) {
@@ -309,8 +309,7 @@ pub fn design_text(path: &str, spec: &hac_dsl::Spec, design: &Design) -> String 
                 od.theorem5.strictness,
                 od.theorem5.route,
                 match &od.x_d_source {
-                    hac_codegen::synth::outer::XdSource::Given { .. } =>
-                        "given (X_D12 from (3.53))",
+                    hac_synth::outer::XdSource::Given { .. } => "given (X_D12 from (3.53))",
                     _ => "chosen by hac",
                 }
             );

@@ -170,7 +170,7 @@ fn last(f: &Flight, col: &str) -> f64 {
 }
 
 /// Corollary 3's z'_g,cmd,max (3.108) of a lateral limiter, in deg of heading.
-fn corollary_3_bound(design: &hac::codegen::synth::Design, limiter: &str) -> f64 {
+fn corollary_3_bound(design: &hac::synth::Design, limiter: &str) -> f64 {
     let lat = design
         .subsystems
         .iter()

@@ -13,8 +13,8 @@
 mod common;
 
 use common::{deviation, fly_with, golden, load, peak, window, Variant};
-use hac::codegen::synth::{self, Design};
 use hac::sim::Flight;
+use hac::synth::{self, Design};
 
 const GOLDEN_EVERY: usize = 100; // 1 kHz controller: 10 rows per second
 const GOLDEN_REL: f64 = 1e-6;

@@ -2,7 +2,7 @@
 //! from `specs/ghv.spec`: trim, linearisation against Appendix A, uncertainty cases, modal
 //! analysis against Tables 4.2/4.3.
 
-use hac_codegen::vehicle_data::{self, VehicleError};
+use hac_codegen::bridge::vehicle::{self, VehicleError};
 use hac_runtime::ghv::{state, GhvModel, Linearisation, ModeKind};
 use hac_runtime::sim::{Plant, PlantEvent};
 use nalgebra::DMatrix;
@@ -13,7 +13,7 @@ fn spec() -> hac_dsl::Spec {
 }
 
 fn model() -> GhvModel {
-    vehicle_data::ghv_model(&spec()).unwrap()
+    vehicle::ghv_model(&spec()).unwrap()
 }
 
 /// Indices of a subsystem's named states in the model's state vector.
@@ -62,7 +62,7 @@ struct Blocks {
 
 fn blocks() -> Blocks {
     let spec = spec();
-    let m = vehicle_data::ghv_model(&spec).unwrap();
+    let m = vehicle::ghv_model(&spec).unwrap();
     Blocks {
         lin: m.linearise_at_trim(),
         spec,
@@ -235,7 +235,7 @@ fn linearisation_outer_loops_from_first_principles() {
 }
 
 fn plant() -> hac_runtime::ghv::GhvPlant {
-    vehicle_data::ghv_plant(&spec()).unwrap()
+    vehicle::ghv_plant(&spec()).unwrap()
 }
 
 fn physical(se: Option<f64>, cg: Option<f64>, roll: Option<f64>, clb: Option<f64>) -> PlantEvent {
@@ -459,15 +459,15 @@ fn vehicle_errors_name_the_key() {
     let drop = |key: &str| {
         let mut w = v.clone();
         w.values.retain(|(k, _)| k != key);
-        vehicle_data::vehicle_data(&w, sp.units)
+        vehicle::vehicle_data(&w, sp.units)
     };
     let set = |key: &str, m: DMatrix<f64>| {
         let mut w = v.clone();
         w.values.retain(|(k, _)| k != key);
         w.values.push((key.to_string(), m));
-        vehicle_data::vehicle_data(&w, sp.units)
+        vehicle::vehicle_data(&w, sp.units)
     };
-    assert!(vehicle_data::vehicle_data(&v, sp.units).is_ok());
+    assert!(vehicle::vehicle_data(&v, sp.units).is_ok());
     let e = drop("inertia.Iyy").unwrap_err();
     assert!(
         matches!(&e, VehicleError::Missing { key, .. } if key == "inertia.Iyy"),
@@ -497,12 +497,12 @@ fn vehicle_errors_name_the_key() {
     w.values.retain(|(k, _)| k != "condition.mach");
     w.values
         .push(("condition.mach".into(), DMatrix::from_element(1, 1, 5.0)));
-    let e = vehicle_data::ghv_model(&s2).unwrap_err();
+    let e = vehicle::ghv_model(&s2).unwrap_err();
     assert!(e.to_string().contains("condition.mach"), "{e}");
     let mut s3 = sp.clone();
     s3.vehicle = None;
     assert!(matches!(
-        vehicle_data::ghv_plant(&s3),
+        vehicle::ghv_plant(&s3),
         Err(VehicleError::NoVehicle)
     ));
 }

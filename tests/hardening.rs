@@ -170,7 +170,7 @@ fn ghv_with(from: &str, to: &str) -> hac::dsl::Spec {
 /// `condition` is closed now, and unknown vehicle keys name the key meant.
 #[test]
 fn unknown_vehicle_keys_are_errors_with_a_did_you_mean() {
-    use hac::codegen::vehicle_data::ghv_model;
+    use hac::codegen::bridge::vehicle::ghv_model;
     let spec = ghv_with("dynamic_pressure = 1474 psf", "dynamic_presure = 1474 psf");
     let err = ghv_model(&spec).unwrap_err().to_string();
     assert!(
@@ -234,7 +234,7 @@ fn hac_check_locates_an_unknown_vehicle_key() {
 /// level flight. A trim attitude that is not level is refused, naming the flight-path angle.
 #[test]
 fn a_trim_that_is_not_level_flight_is_refused() {
-    use hac::codegen::vehicle_data::ghv_model;
+    use hac::codegen::bridge::vehicle::ghv_model;
     let spec = ghv_with("theta = theta_eq", "theta = 90 deg");
     let err = ghv_model(&spec).unwrap_err().to_string();
     assert!(
@@ -376,12 +376,12 @@ fn the_cost_of_a_run_is_bounded_before_it_starts() {
 #[test]
 fn stiff_actuators_get_substeps_and_rate_limits_are_checked_in_the_trace() {
     let spec = ghv_with("omega_n = 150 rad/s", "omega_n = 3000 rad/s");
-    let design = hac::codegen::synth::synthesize(&spec).unwrap();
+    let design = hac::synth::synthesize(&spec).unwrap();
     let sc = spec.scenario("pitch_doublet").unwrap();
     let flight = hac::sim::fly(&spec, &design, sc, 1).unwrap();
     assert!(flight.as_expected(), "{}", flight.verdict());
     assert!(hac::sim::rate_limit_exceeded(&spec, &flight.trace).is_none());
-    let plant = hac::codegen::vehicle_data::ghv_plant(&spec).unwrap();
+    let plant = hac::codegen::bridge::vehicle::ghv_plant(&spec).unwrap();
     use hac::runtime::sim::Plant;
     let s = hac::runtime::sim::stiffness::substeps_for(
         &plant,
@@ -411,7 +411,7 @@ fn stiff_actuators_get_substeps_and_rate_limits_are_checked_in_the_trace() {
     );
     // The shipped actuators (150 rad/s) need no more than one substep: the goldens stand.
     let shipped = ghv_with("omega_n = 150 rad/s", "omega_n = 150 rad/s");
-    let plant = hac::codegen::vehicle_data::ghv_plant(&shipped).unwrap();
+    let plant = hac::codegen::bridge::vehicle::ghv_plant(&shipped).unwrap();
     let s1 = hac::runtime::sim::stiffness::substeps_for(
         &plant,
         &plant.initial_state(),
@@ -471,7 +471,7 @@ fn divergence_messages_name_the_state() {
     let spec =
         compile(&spec_with("-1", "1").replace("scenario a {", "scenario a {\n  initial v = 2e6\n"))
             .unwrap_or_else(|e| panic!("{}", e.plain()));
-    let design = hac::codegen::synth::synthesize(&spec).unwrap();
+    let design = hac::synth::synthesize(&spec).unwrap();
     let flight = hac::sim::fly(&spec, &design, &spec.scenarios[0], 1).unwrap();
     let verdict = flight.verdict();
     assert!(verdict.contains("|v| = 2.000000e6 exceeds"), "{verdict}");
@@ -503,7 +503,7 @@ subsystem big {{
     );
     let spec = compile(&src).unwrap_or_else(|e| panic!("{}", e.plain()));
     let started = std::time::Instant::now();
-    let err = hac::codegen::synth::synthesize(&spec).unwrap_err();
+    let err = hac::synth::synthesize(&spec).unwrap_err();
     assert!(
         started.elapsed().as_secs_f64() < 2.0,
         "{:?}",

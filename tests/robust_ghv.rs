@@ -18,8 +18,8 @@
 mod common;
 
 use common::root;
-use hac::codegen::synth;
 use hac::dsl::spec::Spec;
+use hac::synth;
 
 /// The shipped GHV spec with Gamma of the longitudinal and lateral loops set to `gamma`.
 fn ghv(gamma: f64) -> Spec {

@@ -2,7 +2,7 @@
 //! the uncertainty set fails the certificate with both numbers, saturation handling without an
 //! actuator is refused by name, and design.json carries the law as data.
 
-use hac::codegen::synth::{self, error::SynthError};
+use hac::synth::{self, error::SynthError};
 
 /// The pendulum's inner loop (Sec. 2.4.1) with the given actuator line and robust knobs.
 fn pendulum(actuator: &str, uncertainty: &str, knobs: &str) -> String {
@@ -108,8 +108,8 @@ fn saturating_run(name: &str) -> (f64, usize, f64) {
     let design = synth::synthesize(&spec).unwrap();
     let sc = spec.scenario(name).unwrap();
     let (mut sim, _) =
-        hac::codegen::scenario_data::scenario(&spec, &design.subsystems, sc).unwrap();
-    let mut plant = hac::codegen::scenario_data::linear_plant(&spec, true).unwrap();
+        hac::codegen::bridge::scenario::scenario(&spec, &design.subsystems, sc).unwrap();
+    let mut plant = hac::codegen::bridge::scenario::linear_plant(&spec, true).unwrap();
     let step = 40f64.to_radians() * 1e-3;
     let (mut ss, mut n, mut chatter, mut last) = (0.0, 0usize, 0usize, 0.0f64);
     let outcome = sim

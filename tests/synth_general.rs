@@ -8,8 +8,8 @@
 //! - every tolerance the certificate prints reads as a number a person can use;
 //! - every documented design knob reaches the design.
 
-use hac::codegen::synth::{self, assumptions, inner, SynthError};
 use hac::dsl::spec::Spec;
+use hac::synth::{self, assumptions, inner, SynthError};
 
 fn compile(src: &str) -> Spec {
     hac::dsl::compile("plant.spec", src).unwrap_or_else(|e| panic!("{e}\n{src}"))
@@ -196,7 +196,7 @@ fn a_chain_of_kinematic_integrators_is_not_reported_as_unstable() {
     // The tolerance widened because of the Jordan block, not for every matrix: a stable
     // semisimple loop keeps 1e-9 of its norm.
     let m = nalgebra::DMatrix::from_row_slice(2, 2, &[-1.0, 0.0, 0.0, -2.0]);
-    let tol = hac::codegen::numeric::marginal_tolerance(&m, 1e-9).unwrap();
+    let tol = hac::synth::numeric::marginal_tolerance(&m, 1e-9).unwrap();
     assert!((tol - 1e-9 * m.norm().max(1.0)).abs() < 1e-24, "{tol}");
 }
 
@@ -290,7 +290,7 @@ fn fingerprint(src: &str) -> Result<String, String> {
     let mut out = hac::synth_report::design_json("b747.spec", &spec, &design).to_string();
     for (sub, d) in spec.subsystems.iter().zip(&design.subsystems) {
         for lim in std::iter::once(None).chain(sub.limiters.iter().map(|l| Some(l.name.as_str()))) {
-            let data = hac::codegen::runtime_data::controller_data(sub, d, lim)
+            let data = hac::codegen::bridge::controller::controller_data(sub, d, lim)
                 .map_err(|e| e.to_string())?;
             out.push_str(&format!("{data:?}"));
         }

@@ -1,12 +1,10 @@
-//! Synthesis (numerics and certificates) and code emission for hac controllers.
+//! Code emission for hac controllers, and the bridges from a certified design to the runtime.
 //!
-//! `numeric` is the dense linear-algebra core every synthesis step is built on; `emit` turns a
-//! certified design into fixed-size `no_std` Rust ([`Builder`] for build scripts).
+//! Synthesis itself (numerics, the thesis's procedures, certificates) lives in `hac-synth`;
+//! this crate turns its designs into fixed-size `no_std` Rust ([`Builder`] for build scripts)
+//! and, through [`bridge`], into the runtime's data, the one place where the spec, the design
+//! and the runtime meet.
+pub mod bridge;
 pub mod emit;
-pub mod numeric;
-pub mod runtime_data;
-pub mod scenario_data;
-pub mod synth;
-pub mod vehicle_data;
 
 pub use emit::Builder;

@@ -40,7 +40,7 @@ fuzz_target!(|data: &[u8]| {
         }
         Ok(spec) => {
             // Numbers the front end accepted must not hang or crash the synthesis.
-            let _ = hac_codegen::synth::synthesize(&spec);
+            let _ = hac_synth::synthesize(&spec);
         }
     }
 });

@@ -4,9 +4,9 @@
 
 use std::path::PathBuf;
 
-use hac::codegen::synth::{self, Design};
 use hac::dsl::spec::{EventAction, Spec};
 use hac::sim::Flight;
+use hac::synth::{self, Design};
 
 /// Run the `hac` binary in the workspace root: (exit code, stdout, stderr).
 pub fn hac(args: &[&str]) -> (i32, String, String) {

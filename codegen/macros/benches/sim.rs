@@ -8,7 +8,8 @@
 //! the plant.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughput};
-use hac_codegen::{scenario_data, synth, vehicle_data};
+use hac_codegen::bridge::{scenario, vehicle};
+use hac_synth as synth;
 
 #[allow(clippy::all)]
 mod ghv_sim {
@@ -24,8 +25,8 @@ fn throughput(c: &mut Criterion) {
         .iter()
         .find(|s| s.name == "climb_nominal")
         .unwrap();
-    let (mut sim, _) = scenario_data::scenario(&spec, &design.subsystems, sc).unwrap();
-    let plant = vehicle_data::ghv_plant(&spec).unwrap();
+    let (mut sim, _) = scenario::scenario(&spec, &design.subsystems, sc).unwrap();
+    let plant = vehicle::ghv_plant(&spec).unwrap();
     let simulated = ghv_sim::scenarios::climb_nominal::DURATION;
 
     let mut group = c.benchmark_group("ghv_climb_nominal");

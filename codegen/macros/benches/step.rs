@@ -5,8 +5,9 @@
 //! operations on the same data.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
-use hac_codegen::{runtime_data, synth};
+use hac_codegen::bridge::controller;
 use hac_runtime::controller::Controller;
+use hac_synth as synth;
 
 mod pendulum {
     hac_macros::controller!("../../specs/pendulum.spec");
@@ -23,7 +24,7 @@ fn runtime(spec: &str, sub: &str, limiter: Option<&str>) -> Controller {
     let spec = hac_dsl::load(path).unwrap();
     let s = spec.subsystem(sub).unwrap();
     let d = synth::synthesize_subsystem(s).unwrap();
-    Controller::new(runtime_data::controller_data(s, &d, limiter).unwrap()).unwrap()
+    Controller::new(controller::controller_data(s, &d, limiter).unwrap()).unwrap()
 }
 
 macro_rules! bench_pair {

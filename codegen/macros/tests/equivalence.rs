@@ -14,8 +14,9 @@
 //! maximum (0 on this machine: bit-identical).
 //!
 
-use hac_codegen::{runtime_data, synth};
+use hac_codegen::bridge::controller;
 use hac_runtime::controller::Controller;
+use hac_synth as synth;
 use nalgebra::{DMatrix, DVector};
 
 mod f64_pendulum {
@@ -136,7 +137,7 @@ fn fly(case: Case, gen: &mut dyn Generated) -> Diff {
     let spec = hac_dsl::load(&path).unwrap();
     let sub = spec.subsystem(case.subsystem).unwrap();
     let d = synth::synthesize_subsystem(sub).unwrap();
-    let data = runtime_data::controller_data(sub, &d, case.limiter).unwrap();
+    let data = controller::controller_data(sub, &d, case.limiter).unwrap();
     let mut rt = Controller::new(data).unwrap();
     rt.set_outer_loop(case.outer_closed);
     gen.set_outer_loop(case.outer_closed);
@@ -412,7 +413,7 @@ fn an_outlier_is_refused_alike_and_latches_neither_controller() {
     let spec = hac_dsl::load(&path).unwrap();
     let sub = spec.subsystem("longitudinal").unwrap();
     let d = synth::synthesize_subsystem(sub).unwrap();
-    let data = runtime_data::controller_data(sub, &d, None).unwrap();
+    let data = controller::controller_data(sub, &d, None).unwrap();
     let mut rt = Controller::new(data).unwrap();
     let mut gen = B747Long(Default::default());
     rt.set_outer_loop(true);

@@ -7,8 +7,9 @@
 //! what it claims to exercise happened (the limiter acted, Theta reached the projection's
 //! radius, freezing held Theta).
 
-use hac_codegen::{runtime_data, synth};
+use hac_codegen::bridge::controller;
 use hac_runtime::controller::Controller;
+use hac_synth as synth;
 use nalgebra::{DMatrix, DVector};
 
 mod gen {
@@ -43,7 +44,7 @@ macro_rules! fly {
         let sub = spec.subsystem($name).unwrap();
         let d = synth::synthesize_subsystem(sub).unwrap();
         let limiter = sub.limiters.first().map(|l| l.name.as_str());
-        let data = runtime_data::controller_data(sub, &d, limiter).unwrap();
+        let data = controller::controller_data(sub, &d, limiter).unwrap();
         let mut rt = Controller::new(data).unwrap();
         let mut gc = g::Controller::new();
         rt.set_outer_loop($outer);

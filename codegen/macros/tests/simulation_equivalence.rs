@@ -1,6 +1,6 @@
 //! The generated GHV simulation (`hac_macros::simulation!`) against the generic engine
 //! (`hac_runtime::sim::Scenario::run` on `hac_runtime::ghv::GhvPlant`, set up by
-//! `hac_codegen::scenario_data` and `vehicle_data` exactly as `hac sim` sets it up), over whole
+//! `hac_codegen::bridge::scenario` and `vehicle_data` exactly as `hac sim` sets it up), over whole
 //! scenarios of `specs/ghv.spec` as it reads at build time (the expansion `include_bytes!`s the
 //! spec, so a re-tuned spec rebuilds this test; no number of the spec is written here).
 //!
@@ -14,9 +14,10 @@
 //! `==` ignores). The assertion allows 1e-12 of each signal entry's peak over the run (the brief
 //! allows 1e-9); the measured maximum is printed (`--nocapture`).
 
-use hac_codegen::{scenario_data, synth, vehicle_data};
+use hac_codegen::bridge::{scenario, vehicle};
 use hac_dsl::spec::Expect;
 use hac_runtime::sim::{Outcome, Plant, PlantEvent};
+use hac_synth as synth;
 
 #[allow(clippy::all)]
 mod ghv_sim {
@@ -59,8 +60,8 @@ fn generic(name: &str) -> (Recorded, Outcome, Expect) {
         .iter()
         .find(|s| s.name == name)
         .expect("scenario in spec");
-    let (mut sim, _) = scenario_data::scenario(&spec, &design.subsystems, sc).unwrap();
-    let mut plant = vehicle_data::ghv_plant(&spec).unwrap();
+    let (mut sim, _) = scenario::scenario(&spec, &design.subsystems, sc).unwrap();
+    let mut plant = vehicle::ghv_plant(&spec).unwrap();
     let loop_names: Vec<String> = sim.loops.iter().map(|l| l.name.clone()).collect();
     let mut rec = Recorded::default();
     let outcome = sim
@@ -229,7 +230,7 @@ fn roll_limited_turn_matches_the_generic_engine() {
 fn plant_derivative_is_the_runtimes() {
     use ghv_sim::plant as pl;
     let spec = spec();
-    let mut plant = vehicle_data::ghv_plant(&spec).unwrap();
+    let mut plant = vehicle::ghv_plant(&spec).unwrap();
     let x0 = plant.initial_state();
     assert_eq!(x0.as_slice(), pl::INITIAL.as_slice());
     // A small deterministic generator (xorshift): no dependency, reproducible.

@@ -10,8 +10,8 @@ use hac_dsl::spec::Subsystem;
 use hac_runtime::controller::{Controller, Dims, Limit};
 
 use super::EmitError;
-use crate::runtime_data::controller_data;
-use crate::synth::SubsystemDesign;
+use crate::bridge::controller::controller_data;
+use hac_synth::SubsystemDesign;
 
 /// A float literal that parses back to the same `f64` (`{:?}` is the shortest round-trip form).
 pub(super) fn lit(v: f64) -> TokenStream {

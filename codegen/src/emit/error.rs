@@ -1,7 +1,7 @@
 //! Why no code was emitted. Spec and synthesis errors keep their location, so the proc macro's
 //! `compile_error!` and `hac gen` both name `file:line:col` and the cause.
 
-use crate::runtime_data::BridgeError;
+use crate::bridge::controller::BridgeError;
 use hac_runtime::controller::DataError;
 
 #[derive(Debug, thiserror::Error)]

@@ -48,7 +48,7 @@ use quote::quote;
 
 use hac_dsl::spec::{Spec, Subsystem};
 
-use crate::synth::{self, SubsystemDesign};
+use hac_synth::{self as synth, SubsystemDesign};
 
 /// The emitted code of one spec.
 #[derive(Clone, Debug)]

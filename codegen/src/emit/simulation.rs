@@ -3,8 +3,8 @@
 //! all in fixed-size arrays.
 //!
 //! Nothing is re-derived here. The set-up is the generic engine's own: the scenario as
-//! `scenario_data::scenario` builds it (loops, which outer loops are closed, command slots,
-//! limiters, events, bounds) and the plant as `vehicle_data::ghv_plant` builds it (anchored deck,
+//! `scenario::scenario` builds it (loops, which outer loops are closed, command slots,
+//! limiters, events, bounds) and the plant as `vehicle::ghv_plant` builds it (anchored deck,
 //! trim, allocation and its right inverse, input and design-state maps). The emitted code then
 //! repeats `hac_runtime::sim::Scenario::run`, `GhvPlant::derivative`, `GhvModel::{derivative,
 //! loads, air}`, the actuators and the atmosphere operation for operation, in the same order
@@ -38,8 +38,8 @@ use hac_runtime::sim::scenario::DEFAULT_BOUND;
 use hac_runtime::sim::{Action, Plant, PlantEvent, Scenario as SimScenario, Signal};
 use nalgebra::DMatrix;
 
-use crate::scenario_data;
-use crate::synth::SubsystemDesign;
+use crate::bridge::scenario;
+use hac_synth::SubsystemDesign;
 
 /// A left-associated sum `t0 + t1 + ...` (`0.0` when empty), as nalgebra's gemv forms it (first
 /// term without a leading zero).
@@ -94,7 +94,7 @@ pub(super) struct SimParts {
 
 /// Emit the plant and every nonlinear scenario of `spec`.
 pub(super) fn emit(spec: &Spec, designs: &[SubsystemDesign]) -> Result<SimParts, EmitError> {
-    let plant = crate::vehicle_data::ghv_plant(spec).map_err(|e| EmitError::Simulation {
+    let plant = crate::bridge::vehicle::ghv_plant(spec).map_err(|e| EmitError::Simulation {
         message: format!("the nonlinear model cannot be built: {e}"),
     })?;
     let nonlinear: Vec<_> = spec
@@ -112,7 +112,7 @@ pub(super) fn emit(spec: &Spec, designs: &[SubsystemDesign]) -> Result<SimParts,
     let mut names = Vec::new();
     for sc in nonlinear {
         let (sim, _) =
-            scenario_data::scenario(spec, designs, sc).map_err(|e| EmitError::Simulation {
+            scenario::scenario(spec, designs, sc).map_err(|e| EmitError::Simulation {
                 message: e.to_string(),
             })?;
         mods.push(scenario_module(spec, designs, &plant, &sim)?);
@@ -740,7 +740,7 @@ fn scenario_module(
             Some(ld) => {
                 let mut found = None;
                 for sl in &sub.limiters {
-                    let cand = crate::runtime_data::controller_data(sub, d, Some(&sl.name))
+                    let cand = crate::bridge::controller::controller_data(sub, d, Some(&sl.name))
                         .map_err(|e| err(e.to_string()))?;
                     if cand
                         .limiter()

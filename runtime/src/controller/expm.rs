@@ -2,7 +2,7 @@
 //! method for the matrix exponential revisited", Alg. 2.3 with the degree fixed at 13).
 //!
 //! The one matrix exponential of hac: the controller's discretisation here, and the synthesis's
-//! `hac_codegen::numeric::expm` (a validating wrapper) for the limiter bound and the ZOH, so that
+//! `hac_synth::numeric::expm` (a validating wrapper) for the limiter bound and the ZOH, so that
 //! the design and the runtime never disagree on `e^A`. Used once at construction to discretise
 //! the reference-model dynamics. The scaling brings
 //! `||A/2^s||_1 <= theta_13 = 5.37`, so stiff matrices (eigenvalues near -5e4 at `dt = 1e-3`,

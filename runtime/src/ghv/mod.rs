@@ -10,7 +10,7 @@
 //! at trim ([`linearise`]) reproduces Appendix A's inner-loop matrices. [`trim`] anchors and
 //! trims, [`modal`] is the modal analysis of Sec. 4.3.2.
 //!
-//! Every number comes from [`data::VehicleData`], which `hac_codegen::vehicle_data` fills from
+//! Every number comes from [`data::VehicleData`], which `hac_codegen::bridge::vehicle` fills from
 //! the spec's `vehicle` block: nothing about the vehicle is a constant here.
 
 pub mod actuators;

@@ -5,8 +5,8 @@ use nalgebra::{Complex, DMatrix};
 
 use hac_dsl::spec::Subsystem;
 
+use crate::error::{fmt_num, SynthError};
 use crate::numeric::{self, NumericError};
-use crate::synth::error::{fmt_num, SynthError};
 
 type Mat = DMatrix<f64>;
 

@@ -2,12 +2,15 @@
 //! `hac synth`. The cross-term equation of the stability proof is checked with the corrected
 //! formulas (THESIS-NOTES A), and the printed ones are shown to fail it on the pendulum.
 
-use hac_codegen::synth::{self, outer};
 use hac_dsl::Spec;
+use hac_synth::{self as synth, outer};
 
 fn load(name: &str) -> Spec {
-    hac_dsl::load(format!("{}/specs/{name}.spec", env!("CARGO_MANIFEST_DIR")))
-        .unwrap_or_else(|e| panic!("{e}"))
+    hac_dsl::load(format!(
+        "{}/../../specs/{name}.spec",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap_or_else(|e| panic!("{e}"))
 }
 
 #[test]
@@ -87,7 +90,7 @@ fn the_printed_formula_fails_the_cross_term_check_on_the_pendulum() {
 /// reproduces the same design.
 #[test]
 fn a_forward_gain_given_in_the_spec_replaces_the_lqr() {
-    let path = format!("{}/specs/pendulum.spec", env!("CARGO_MANIFEST_DIR"));
+    let path = format!("{}/../../specs/pendulum.spec", env!("CARGO_MANIFEST_DIR"));
     let src = std::fs::read_to_string(path).unwrap();
     let spec = hac_dsl::compile("pendulum.spec", &src).unwrap();
     let lqr = synth::synthesize_subsystem(&spec.subsystems[0]).unwrap();

@@ -87,9 +87,9 @@ mod tests;
 use nalgebra::{Complex, DMatrix};
 use thiserror::Error;
 
+use crate::lmi::{self, CrmGain, CrmLmi, LmiError, LmiOptions, PartialCrmGain};
 use crate::numeric::validate::{self, InputFault, SymmetryFault};
 use crate::numeric::{self, NumericError};
-use crate::synth::lmi::{self, CrmGain, CrmLmi, LmiError, LmiOptions, PartialCrmGain};
 
 pub use xd::XdSource;
 use xd::{abscissa, he, norm2, sym, F371};
@@ -308,7 +308,7 @@ pub struct ClosedLoop {
 }
 
 /// One certificate entry: a condition with its measured value and bound.
-pub use crate::synth::certificate::Check;
+pub use crate::certificate::Check;
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct OuterDesign {

@@ -2,12 +2,15 @@
 //! assumption. Golden numbers are the thesis's where it prints reproducible ones (GHV velocity K_x,
 //! the rule behind the printed X22); elsewhere the theorem's conditions are asserted.
 
-use hac_codegen::synth::{self, SynthError};
 use hac_dsl::Spec;
+use hac_synth::{self as synth, SynthError};
 
 fn load(name: &str) -> Spec {
-    hac_dsl::load(format!("{}/specs/{name}.spec", env!("CARGO_MANIFEST_DIR")))
-        .unwrap_or_else(|e| panic!("{e}"))
+    hac_dsl::load(format!(
+        "{}/../../specs/{name}.spec",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap_or_else(|e| panic!("{e}"))
 }
 
 fn rel(a: f64, b: f64) -> f64 {
@@ -175,7 +178,7 @@ fn wide_plant_is_rejected_as_unsupported() {
 /// so the LMI (2.20) with Q_x of (2.55) is infeasible.
 #[test]
 fn too_large_psi_max_makes_the_lmi_infeasible() {
-    let path = format!("{}/specs/pendulum.spec", env!("CARGO_MANIFEST_DIR"));
+    let path = format!("{}/../../specs/pendulum.spec", env!("CARGO_MANIFEST_DIR"));
     let src = std::fs::read_to_string(path)
         .unwrap()
         .replace("Psi_max = 10 }", "Psi_max = 1000 }");
@@ -303,7 +306,7 @@ fn square_plant_is_designed_and_certified() {
 /// Frobenius norm: its L has a spectral norm no larger than the `min_norm` design's.
 #[test]
 fn spectral_norm_objective_gives_a_smaller_spectral_norm() {
-    let path = format!("{}/specs/pendulum.spec", env!("CARGO_MANIFEST_DIR"));
+    let path = format!("{}/../../specs/pendulum.spec", env!("CARGO_MANIFEST_DIR"));
     let src = std::fs::read_to_string(path).unwrap();
     let spec_n = |s: &str| hac_dsl::compile("pendulum.spec", s).unwrap();
     let fro = synth::synthesize_subsystem(&spec_n(&src).subsystems[0]).unwrap();

@@ -17,9 +17,9 @@
 
 use nalgebra::DMatrix;
 
+use crate::lmi::{CrmGain, SolverReport};
 use crate::numeric::{self, symmetric_part as sym};
-use crate::synth::lmi::{CrmGain, SolverReport};
-use crate::synth::outer::sdp::{self, MatrixIneq, Sdp};
+use crate::outer::sdp::{self, MatrixIneq, Sdp};
 
 type Mat = DMatrix<f64>;
 

@@ -1,6 +1,6 @@
 use super::*;
-use crate::synth::outer::fixture::{self, m, Example};
-use crate::synth::outer::{design_outer, OuterDesign};
+use crate::outer::fixture::{self, m, Example};
+use crate::outer::{design_outer, OuterDesign};
 
 fn limits_of(ex: &Example, d: &OuterDesign, which: Option<&str>) -> (Vec<Limit>, Mat, Mat) {
     let sub = ex.sub.as_ref().unwrap();

@@ -6,8 +6,8 @@
 use nalgebra::DMatrix;
 
 use super::{Mat, OuterInput};
+use crate::lmi::{self, CrmLmi, LmiOptions};
 use crate::numeric;
-use crate::synth::lmi::{self, CrmLmi, LmiOptions};
 
 fn sym(m: &Mat) -> Mat {
     (m + m.transpose()) * 0.5

@@ -49,7 +49,7 @@ pub(crate) struct SdpFailure {
     pub iterations: u32,
 }
 
-use crate::synth::lmi::sdp::{svec_into, to_csc, tri};
+use crate::lmi::sdp::{svec_into, to_csc, tri};
 
 pub(crate) fn solve(p: &Sdp, tol: f64, max_iter: u32) -> Result<SdpSolution, SdpFailure> {
     let fail = |s: &str| SdpFailure {
@@ -122,7 +122,7 @@ pub(crate) fn solve(p: &Sdp, tol: f64, max_iter: u32) -> Result<SdpSolution, Sdp
         .map_err(|e| fail(&format!("settings rejected: {e}")))?;
     // A foreign library: a panic in it must not take the synthesis down.
     let outcome = catch_unwind(AssertUnwindSafe(|| {
-        crate::synth::blas::single_threaded();
+        crate::blas::single_threaded();
         let mut solver = DefaultSolver::new(&p_mat, &p.c, &a_csc, &b, &cones, settings)
             .map_err(|e| fail(&format!("setup rejected: {e}")))?;
         solver.solve();

@@ -54,7 +54,7 @@ use thiserror::Error;
 
 use crate::numeric::validate::{self, InputFault, SymmetryFault};
 use crate::numeric::{self, spectral_norm as norm2, symmetric_part as sym, NumericError};
-use crate::synth::outer::{Check, OuterDesign};
+use crate::outer::{Check, OuterDesign};
 
 type Mat = DMatrix<f64>;
 

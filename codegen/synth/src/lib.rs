@@ -1,5 +1,8 @@
 //! Synthesis: from a validated spec to a certified design (thesis ch. 2-3).
 //!
+//! [`numeric`] is the dense linear-algebra core every synthesis step is built on (LQR, Lyapunov
+//! and Riccati solvers, subspaces, zeros, the matrix exponential).
+//!
 //! Per subsystem: the integral-augmented plant (2.4), the checks of Assumption 1' (a failure is
 //! an error naming the assumption), the inner-loop procedure of Sec. 2.2.2, and the certificate
 //! that re-checks every condition of Theorem 2 on the final matrices. A design whose hard checks
@@ -13,6 +16,7 @@ pub mod inner;
 pub mod limiter;
 pub mod lmi;
 pub mod margins;
+pub mod numeric;
 pub mod outer;
 pub mod remark6;
 pub mod robust;
@@ -21,7 +25,7 @@ use nalgebra::{Complex, DMatrix};
 
 use hac_dsl::spec::{Dims, Spec, Subsystem};
 
-use crate::numeric::{self, symmetric_part as sym};
+use crate::numeric::symmetric_part as sym;
 pub use assumptions::{AssumptionReport, Augmented};
 pub use certificate::{Certificate, Check};
 pub use error::SynthError;

@@ -15,8 +15,8 @@ use hac_runtime::sim::{
 };
 use nalgebra::DMatrix;
 
-use crate::runtime_data::{controller_data, BridgeError};
-use crate::synth::SubsystemDesign;
+use crate::bridge::controller::{controller_data, BridgeError};
+use hac_synth::SubsystemDesign;
 
 /// Why a scenario cannot be set up.
 #[derive(Debug, thiserror::Error)]

@@ -207,7 +207,7 @@ pub(super) fn solve(inp: &SdpInput) -> LmiResult<(DVector<f64>, SolverReport)> {
     // Clarabel validates its input and returns errors, but it is a foreign library: a panic in
     // it must not take the synthesis down.
     let outcome = catch_unwind(AssertUnwindSafe(|| {
-        crate::synth::blas::single_threaded();
+        crate::blas::single_threaded();
         let mut solver = DefaultSolver::new(&p_mat, &q, &a_csc, &b, &cones, settings)
             .map_err(|e| failed(format!("setup rejected: {e}"), 0))?;
         solver.solve();

@@ -3,9 +3,9 @@
 
 use hac_dsl::ast::Span;
 
+use crate::certificate::Check;
+use crate::lmi::LmiError;
 use crate::numeric::NumericError;
-use crate::synth::certificate::Check;
-use crate::synth::lmi::LmiError;
 
 #[derive(Debug, thiserror::Error)]
 pub enum SynthError {
@@ -55,7 +55,7 @@ pub enum SynthError {
         subsystem: String,
         span: Span,
         #[source]
-        source: Box<crate::synth::outer::OuterError>,
+        source: Box<crate::outer::OuterError>,
     },
     #[error("subsystem `{subsystem}`: limiter `{limiter}`: {source}")]
     Limiter {
@@ -63,7 +63,7 @@ pub enum SynthError {
         span: Span,
         limiter: String,
         #[source]
-        source: Box<crate::synth::limiter::LimiterError>,
+        source: Box<crate::limiter::LimiterError>,
     },
     /// The final matrices fail a hard condition of the theorem: no design is produced.
     #[error("subsystem `{subsystem}`: the certificate fails: {}", failed.iter().map(|c| format!("{} ({} {} {})", c.name, fmt_num(c.value), c.relation, fmt_num(c.bound))).collect::<Vec<_>>().join("; "))]

@@ -6,13 +6,13 @@ use nalgebra::DMatrix;
 
 use hac_dsl::spec::{Choice, Remark6, Subsystem, XChoice};
 
+use crate::assumptions::Augmented;
+use crate::error::{fmt_num, SynthError};
+use crate::lmi::{self, CrmLmi, LmiOptions};
+use crate::max_eig;
 use crate::numeric::{self, NumericError};
 use crate::numeric::{spectral_norm as norm2, symmetric_part as sym};
-use crate::synth::assumptions::Augmented;
-use crate::synth::error::{fmt_num, SynthError};
-use crate::synth::lmi::{self, CrmLmi, LmiOptions};
-use crate::synth::max_eig;
-use crate::synth::remark6;
+use crate::remark6;
 
 type Mat = DMatrix<f64>;
 

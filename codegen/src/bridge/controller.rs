@@ -9,7 +9,7 @@ use hac_runtime::controller::{
 };
 use nalgebra::DVector;
 
-use crate::synth::SubsystemDesign;
+use hac_synth::SubsystemDesign;
 
 #[derive(Debug, thiserror::Error)]
 pub enum BridgeError {
