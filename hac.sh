@@ -14,6 +14,7 @@ setup() {
     local missing=()
     dpkg -s libopenblas-dev >/dev/null 2>&1 || missing+=(libopenblas-dev)
     command -v pkg-config >/dev/null 2>&1 || missing+=(pkg-config)
+    command -v readelf >/dev/null 2>&1 || missing+=(binutils)
     if ! ls /usr/lib/gcc/*/*/libgfortran.so >/dev/null 2>&1; then
         # The versioned libgfortran-N-dev that matches the installed compiler, whatever N is.
         local gf
@@ -29,6 +30,31 @@ setup() {
     fi
 }
 
+# The no_std consumer alone, so that no other member turns hac-runtime's `std` or hac-macros'
+# `solve` on: the generated controllers must build against hac-runtime with default features
+# off, from the committed design files (specs/*.design.json) with no SDP solver, and the proc
+# macro that made them must link no BLAS (docs/offline-designs.md).
+offline_consumer() {
+    cargo build --release -p hac-nostd-consumer
+    if cargo tree -p hac-nostd-consumer -e normal,build --prefix none | grep -Eq '^(clarabel|openblas)'; then
+        echo "hac.sh: the offline consumer's dependency tree has an SDP solver or a BLAS" >&2
+        exit 1
+    fi
+    local so
+    so=$(cargo build --release -p hac-nostd-consumer --message-format=json \
+        | grep -o '"filenames":\["[^"]*libhac_macros-[^"]*"' | sed 's/.*\["//; s/"$//')
+    if [ -z "$so" ] || [ ! -f "$so" ]; then
+        echo "hac.sh: cannot find the offline consumer's proc macro (got '$so')" >&2
+        exit 1
+    fi
+    if readelf -d "$so" | grep NEEDED | grep -Eiq 'blas|lapack|gfortran'; then
+        echo "hac.sh: $so links a BLAS:" >&2
+        readelf -d "$so" | grep NEEDED >&2
+        exit 1
+    fi
+    echo "hac.sh: offline consumer built from design files; $(basename "$so") links no BLAS"
+}
+
 # The SDPs are tiny: OpenBLAS's threads only contend with the test harness's.
 export OPENBLAS_NUM_THREADS="${OPENBLAS_NUM_THREADS:-1}"
 
@@ -42,9 +68,7 @@ case "${1:-}" in
     test)
         setup
         cargo test --workspace --release
-        # The no_std consumer alone, so that no other member turns hac-runtime's `std` on: the
-        # generated controllers must build against hac-runtime with default features off.
-        cargo build --release -p hac-nostd-consumer
+        offline_consumer
         ;;
     *)
         echo "usage: ./hac.sh ghv | test" >&2

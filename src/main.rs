@@ -48,6 +48,19 @@ enum Command {
     /// The nonlinear vehicle model of a spec: trim, linearisation against the spec's subsystems,
     /// modes (eigenvalues, sensitivity, classification) and the uncertainty cases.
     Analyze { spec: std::path::PathBuf },
+    /// Record a spec's certified design in `NAME.design.json` next to it (the spec's hash and the
+    /// answer of every SDP): `controller!` and the `Builder` replay it and build without an SDP
+    /// solver or a system BLAS (docs/offline-designs.md).
+    Design {
+        spec: std::path::PathBuf,
+        /// Where to write it (default: next to the spec, `NAME.design.json`).
+        #[arg(long)]
+        out: Option<std::path::PathBuf>,
+        /// Write nothing: replay the existing file without solving, exit 1 if it is missing,
+        /// stale or no longer certifies (for CI).
+        #[arg(long)]
+        check: bool,
+    },
     /// Print the generated fixed-size `no_std` controllers of a spec (the code `controller!` and
     /// the build.rs `Builder` emit), formatted; exit 1 on a spec error or a failing certificate.
     Gen {
@@ -88,6 +101,7 @@ fn main() -> ExitCode {
         Command::Check { specs, json } => check(&specs, json),
         Command::Synth { spec, json } => synth(&spec, json),
         Command::Gen { spec, simulation } => gen(&spec, simulation),
+        Command::Design { spec, out, check } => design(&spec, out.as_deref(), check),
         Command::Analyze { spec } => analyze(&spec),
         Command::Run { spec, out, every } => run(&spec, out.as_deref(), every as usize),
         Command::Sim {
@@ -219,6 +233,16 @@ fn designed(
     path: &std::path::Path,
     json: bool,
 ) -> Result<(hac_dsl::spec::Spec, hac_synth::Design), ExitCode> {
+    designed_by(path, json, |spec, _| hac_synth::synthesize(spec))
+}
+
+/// Load and design with `synthesize` (given the spec and its text); on failure, report (as text
+/// or JSON) and give the exit code.
+fn designed_by<T>(
+    path: &std::path::Path,
+    json: bool,
+    synthesize: impl FnOnce(&hac_dsl::spec::Spec, &str) -> Result<T, Vec<hac_synth::SynthError>>,
+) -> Result<(hac_dsl::spec::Spec, T), ExitCode> {
     let shown = path.display().to_string();
     let spec = match load(path) {
         Ok(s) => s,
@@ -234,10 +258,10 @@ fn designed(
             return Err(ExitCode::FAILURE);
         }
     };
-    match hac_synth::synthesize(&spec) {
+    let src = std::fs::read_to_string(path).unwrap_or_default();
+    match synthesize(&spec, &src) {
         Ok(design) => Ok((spec, design)),
         Err(errors) => {
-            let src = std::fs::read_to_string(path).unwrap_or_default();
             let located: Vec<hac_dsl::SpecError> = errors
                 .iter()
                 .map(|e| {
@@ -442,6 +466,74 @@ fn gen(path: &std::path::Path, simulation: bool) -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+fn design(path: &std::path::Path, out: Option<&std::path::Path>, check: bool) -> ExitCode {
+    use hac_synth::offline;
+    let shown = path.display().to_string();
+    let target = out.map_or_else(|| offline::design_path(path), std::path::Path::to_path_buf);
+    let target_shown = target.display().to_string();
+    if check {
+        let file = match offline::load(&target) {
+            Ok(Some(f)) => f,
+            Ok(None) => {
+                eprintln!(
+                    "error: no design file `{target_shown}`: make it with `hac design {shown}`"
+                );
+                return ExitCode::FAILURE;
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                return ExitCode::FAILURE;
+            }
+        };
+        let mut stale = None;
+        let replayed = designed_by(path, false, |spec, src| {
+            match offline::replay(&file, &target_shown, src, spec) {
+                Ok(r) => r,
+                Err(e) => {
+                    stale = Some(e);
+                    Ok(hac_synth::Design { subsystems: vec![] })
+                }
+            }
+        });
+        return match (replayed, stale) {
+            (Err(code), _) => code,
+            (Ok(_), Some(e)) => {
+                eprintln!("error: {e}");
+                ExitCode::FAILURE
+            }
+            (Ok((_, d)), None) => {
+                println!(
+                    "{target_shown}: current; {} subsystem{} replayed and certified without solving",
+                    d.subsystems.len(),
+                    if d.subsystems.len() == 1 { "" } else { "s" }
+                );
+                ExitCode::SUCCESS
+            }
+        };
+    }
+    let (_, (design, file)) =
+        match designed_by(path, false, |spec, src| offline::record(&shown, src, spec)) {
+            Ok(x) => x,
+            Err(code) => return code,
+        };
+    if let Err(e) = hac::atomic::write(&target, offline::to_json(&file)) {
+        eprintln!("error: {e}");
+        return ExitCode::FAILURE;
+    }
+    println!(
+        "wrote {target_shown}: {} subsystem{} certified, {} SDP{} recorded",
+        design.subsystems.len(),
+        if design.subsystems.len() == 1 {
+            ""
+        } else {
+            "s"
+        },
+        file.solves.len(),
+        if file.solves.len() == 1 { "" } else { "s" }
+    );
+    ExitCode::SUCCESS
 }
 
 fn analyze(path: &std::path::Path) -> ExitCode {

@@ -18,6 +18,21 @@ pub enum EmitError {
     /// A subsystem could not be designed or certified, located at the subsystem's name.
     #[error("{0}")]
     Synth(hac_dsl::SpecErrors),
+    /// The spec's design file cannot be used (unreadable, or stale where only replaying is
+    /// allowed).
+    #[error("{0}")]
+    Design(hac_synth::offline::OfflineError),
+    /// Only replaying is allowed and the spec has no design file.
+    #[error(
+        "no design file `{design}` for `{spec}`, and {why}: make it with `hac design {spec}` (and \
+         commit it), or enable hac-macros' `solve` feature to solve the SDPs in the build (it \
+         needs a system OpenBLAS)"
+    )]
+    NoDesign {
+        spec: String,
+        design: String,
+        why: &'static str,
+    },
     #[error("subsystem `{subsystem}`: {source}")]
     Bridge {
         subsystem: String,

@@ -35,6 +35,7 @@
 
 mod builder;
 mod controller;
+mod design;
 mod error;
 mod simulation;
 
@@ -46,9 +47,9 @@ use std::path::{Path, PathBuf};
 use proc_macro2::TokenStream;
 use quote::quote;
 
-use hac_dsl::spec::{Spec, Subsystem};
+use hac_dsl::spec::Subsystem;
 
-use hac_synth::{self as synth, SubsystemDesign};
+use hac_synth::SubsystemDesign;
 
 /// The emitted code of one spec.
 #[derive(Clone, Debug)]
@@ -59,6 +60,8 @@ pub struct Emitted {
     pub header: String,
     /// FNV-1a 64 of the spec's bytes.
     pub spec_hash: u64,
+    /// The recorded design file the designs were replayed from, if they were not solved.
+    pub design_file: Option<PathBuf>,
 }
 
 /// FNV-1a (64 bit) of the spec text, as in the header and `SPEC_HASH` (the same function as
@@ -70,8 +73,14 @@ pub fn spec_hash(bytes: &[u8]) -> u64 {
 /// Emits the controllers of a spec given as text. `shown` is the path as the user wrote it (for
 /// errors and the header; it does not affect the numbers).
 pub fn spec_tokens(shown: &str, src: &str) -> Result<Emitted, EmitError> {
+    controllers(shown, src, None)
+}
+
+/// The controllers of a spec, from the design file next to `file` when there is a current one
+/// (see [`design`]).
+fn controllers(shown: &str, src: &str, file: Option<&Path>) -> Result<Emitted, EmitError> {
     let spec = hac_dsl::compile(shown, src).map_err(EmitError::Spec)?;
-    let designs = synthesize_located(shown, src, &spec)?;
+    let (designs, design_file) = design::designs(shown, src, &spec, file)?;
     let hash = spec_hash(src.as_bytes());
     let mut modules = Vec::new();
     let mut summaries = Vec::new();
@@ -85,28 +94,27 @@ pub fn spec_tokens(shown: &str, src: &str) -> Result<Emitted, EmitError> {
         tokens: quote! { #(#modules)* },
         header: header(shown, src.len(), hash, &summaries),
         spec_hash: hash,
+        design_file,
     })
 }
 
-/// Reads and emits a spec file.
+/// Reads and emits a spec file (replaying its design file when it has a current one).
 pub fn file_tokens(path: &Path, shown: &str) -> Result<Emitted, EmitError> {
-    spec_tokens(shown, &read_spec(path)?)
+    controllers(shown, &read_spec(path)?, Some(path))
 }
+
+type EmitFn = fn(&str, &str, Option<&Path>) -> Result<Emitted, EmitError>;
 
 /// The controllers of a spec file as formatted Rust source (prettyplease) behind the header
 /// comment: what `hac gen SPEC` prints and what [`Builder`] writes.
 pub fn formatted(spec_path: impl AsRef<Path>) -> Result<String, EmitError> {
-    formatted_with(spec_path.as_ref(), spec_tokens, "code")
+    formatted_with(spec_path.as_ref(), controllers, "code")
 }
 
 /// A spec file emitted by `emit` as formatted Rust source behind the header comment; `what`
 /// names the emission in the error if it does not parse.
-fn formatted_with(
-    p: &Path,
-    emit: fn(&str, &str) -> Result<Emitted, EmitError>,
-    what: &str,
-) -> Result<String, EmitError> {
-    let e = emit(&p.display().to_string(), &read_spec(p)?)?;
+fn formatted_with(p: &Path, emit: EmitFn, what: &str) -> Result<String, EmitError> {
+    let e = emit(&p.display().to_string(), &read_spec(p)?, Some(p))?;
     let file: syn::File = syn::parse2(e.tokens).map_err(|err| EmitError::Internal {
         message: format!("emitted {what} does not parse: {err}"),
     })?;
@@ -118,26 +126,29 @@ fn formatted_with(
 /// of the spec, so that cargo rebuilds the caller when the spec changes. Errors come back as a
 /// `compile_error!` at the path literal naming `file:line:col` and the cause.
 pub fn expand_macro(path: &syn::LitStr) -> TokenStream {
-    expand_with(path, spec_tokens)
+    expand_with(path, controllers)
 }
 
 /// A macro's expansion: the spec read relative to the caller's manifest directory and emitted by
 /// `emit`, behind an `include_bytes!` of it (the rebuild trigger); errors as `compile_error!`.
-fn expand_with(
-    path: &syn::LitStr,
-    emit: fn(&str, &str) -> Result<Emitted, EmitError>,
-) -> TokenStream {
+fn expand_with(path: &syn::LitStr, emit: EmitFn) -> TokenStream {
     let shown = path.value();
     let abs = match std::env::var_os("CARGO_MANIFEST_DIR") {
         Some(dir) => PathBuf::from(dir).join(&shown),
         None => PathBuf::from(&shown),
     };
-    match read_spec(&abs).and_then(|src| emit(&shown, &src)) {
+    match read_spec(&abs).and_then(|src| emit(&shown, &src, Some(&abs))) {
         Ok(e) => {
             let abs_s = abs.display().to_string();
             let tokens = e.tokens;
+            // The design file replayed is an input too: refreshing it rebuilds the caller.
+            let design = e.design_file.map(|d| {
+                let d = d.display().to_string();
+                quote! { const _: &[u8] = include_bytes!(#d); }
+            });
             quote! {
                 const _: &[u8] = include_bytes!(#abs_s);
+                #design
                 #tokens
             }
         }
@@ -153,6 +164,11 @@ fn expand_with(
 /// simulation uses `std` (its outcome carries the divergence reason as a `String`); the
 /// controllers stay `no_std`.
 pub fn simulation_tokens(shown: &str, src: &str) -> Result<Emitted, EmitError> {
+    simulation(shown, src, None)
+}
+
+/// The specialised simulation of a spec, its designs from the spec's design file when current.
+fn simulation(shown: &str, src: &str, file: Option<&Path>) -> Result<Emitted, EmitError> {
     let spec = hac_dsl::compile(shown, src).map_err(EmitError::Spec)?;
     if spec.vehicle.is_none() {
         return Err(EmitError::Simulation {
@@ -162,7 +178,7 @@ pub fn simulation_tokens(shown: &str, src: &str) -> Result<Emitted, EmitError> {
             ),
         });
     }
-    let designs = synthesize_located(shown, src, &spec)?;
+    let (designs, design_file) = design::designs(shown, src, &spec, file)?;
     let hash = spec_hash(src.as_bytes());
     let sim = simulation::emit(&spec, &designs)?;
     let mut modules = Vec::new();
@@ -186,18 +202,19 @@ pub fn simulation_tokens(shown: &str, src: &str) -> Result<Emitted, EmitError> {
         },
         header,
         spec_hash: hash,
+        design_file,
     })
 }
 
 /// The simulation of a spec file as formatted Rust source behind the header comment: what
 /// `hac gen --simulation SPEC` prints and what [`Builder::simulation`] writes.
 pub fn simulation_formatted(spec_path: impl AsRef<Path>) -> Result<String, EmitError> {
-    formatted_with(spec_path.as_ref(), simulation_tokens, "simulation")
+    formatted_with(spec_path.as_ref(), simulation, "simulation")
 }
 
 /// The expansion of `hac_macros::simulation!`: as [`expand_macro`], with [`simulation_tokens`].
 pub fn expand_simulation_macro(path: &syn::LitStr) -> TokenStream {
-    expand_with(path, simulation_tokens)
+    expand_with(path, simulation)
 }
 
 fn read_spec(path: &Path) -> Result<String, EmitError> {
@@ -205,27 +222,6 @@ fn read_spec(path: &Path) -> Result<String, EmitError> {
         path: path.display().to_string(),
         source,
     })
-}
-
-/// Synthesis of every subsystem; failures located at the subsystem in the spec (as `hac synth`
-/// reports them).
-fn synthesize_located(
-    shown: &str,
-    src: &str,
-    spec: &Spec,
-) -> Result<Vec<SubsystemDesign>, EmitError> {
-    match synth::synthesize(spec) {
-        Ok(d) => Ok(d.subsystems),
-        Err(errors) => {
-            let located = errors
-                .iter()
-                .map(|e| hac_dsl::SpecError::new(e.code(), e.span(), e.to_string()))
-                .collect();
-            Err(EmitError::Synth(hac_dsl::SpecErrors::new(
-                shown, src, located,
-            )))
-        }
-    }
 }
 
 /// One line per certificate check, and a first line saying whether it holds.

@@ -9,14 +9,17 @@
 //! fail is an error, never a design.
 
 pub mod assumptions;
+#[cfg(feature = "solve")]
 mod blas;
 pub mod certificate;
+pub mod conic;
 pub mod error;
 pub mod inner;
 pub mod limiter;
 pub mod lmi;
 pub mod margins;
 pub mod numeric;
+pub mod offline;
 pub mod outer;
 pub mod remark6;
 pub mod robust;

@@ -8,13 +8,9 @@
 //! `sqrt(2)` so that `svec(S)' svec(T) = trace(S T)` (clarabel's SDP example uses exactly this,
 //! with `-sqrt(2)` coefficients on the off-diagonal slots).
 
-use std::panic::{catch_unwind, AssertUnwindSafe};
-
-use clarabel::algebra::CscMatrix;
-use clarabel::solver::{
-    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
-};
 use nalgebra::{DMatrix, DVector};
+
+use crate::conic::{self, Cone};
 
 use super::{LmiError, LmiOptions, LmiResult, Objective, SolverReport};
 
@@ -66,26 +62,6 @@ pub(crate) fn svec_into(s: &DMatrix<f64>, out: &mut [f64]) {
     }
 }
 
-/// Column-major dense to CSC, dropping exact zeros.
-pub(crate) fn to_csc(a: &DMatrix<f64>) -> CscMatrix<f64> {
-    let (m, n) = a.shape();
-    let mut colptr = Vec::with_capacity(n + 1);
-    let mut rowval = Vec::new();
-    let mut nzval = Vec::new();
-    colptr.push(0);
-    for j in 0..n {
-        for i in 0..m {
-            let v = a[(i, j)];
-            if v != 0.0 {
-                rowval.push(i);
-                nzval.push(v);
-            }
-        }
-        colptr.push(rowval.len());
-    }
-    CscMatrix::new(m, n, colptr, rowval, nzval)
-}
-
 fn failed(status: String, iterations: u32) -> LmiError {
     LmiError::SolverFailed {
         status,
@@ -121,8 +97,8 @@ pub(super) fn solve(inp: &SdpInput) -> LmiResult<(DVector<f64>, SolverReport)> {
 
     // Objective cone rows.
     let (obj_rows, obj_cone) = match inp.objective {
-        Objective::MinFrobenius => (1 + np, SupportedConeT::SecondOrderConeT(1 + np)),
-        Objective::MinSpectral => (tri(n + p), SupportedConeT::PSDTriangleConeT(n + p)),
+        Objective::MinFrobenius => (1 + np, Cone::SecondOrder(1 + np)),
+        Objective::MinSpectral => (tri(n + p), Cone::PsdTriangle(n + p)),
     };
     let m = inp.v.ncols();
     let lmi_rows = tri(m);
@@ -187,54 +163,35 @@ pub(super) fn solve(inp: &SdpInput) -> LmiResult<(DVector<f64>, SolverReport)> {
                 a[(obj_rows + k, 1 + l)] = *c;
             }
         }
-        cones.push(SupportedConeT::PSDTriangleConeT(m));
+        cones.push(Cone::PsdTriangle(m));
     }
 
-    let p_mat = CscMatrix::<f64>::zeros((nvar, nvar));
     let mut q = vec![0.0; nvar];
     q[0] = 1.0;
-    let a_csc = to_csc(&a);
-    let tol = inp.opts.solver_tol;
-    let settings = DefaultSettingsBuilder::<f64>::default()
-        .verbose(false)
-        .max_iter(inp.opts.max_iter)
-        .tol_gap_abs(tol)
-        .tol_gap_rel(tol)
-        .tol_feas(tol)
-        .build()
-        .map_err(|e| failed(format!("settings rejected: {e}"), 0))?;
-
-    // Clarabel validates its input and returns errors, but it is a foreign library: a panic in
-    // it must not take the synthesis down.
-    let outcome = catch_unwind(AssertUnwindSafe(|| {
-        crate::blas::single_threaded();
-        let mut solver = DefaultSolver::new(&p_mat, &q, &a_csc, &b, &cones, settings)
-            .map_err(|e| failed(format!("setup rejected: {e}"), 0))?;
-        solver.solve();
-        Ok::<_, LmiError>(solver.solution)
-    }));
-    let sol = match outcome {
-        Ok(r) => r?,
-        Err(_) => return Err(failed("panicked".to_string(), 0)),
-    };
-    let status = format!("{:?}", sol.status);
-    if !matches!(
-        sol.status,
-        SolverStatus::Solved | SolverStatus::AlmostSolved
-    ) {
+    let sol = conic::solve(&conic::Problem {
+        q: &q,
+        a: &a,
+        b: &b,
+        cones: &cones,
+        tol: inp.opts.solver_tol,
+        max_iter: inp.opts.max_iter,
+    })
+    .map_err(|r| failed(r.status(), 0))?;
+    let status = sol.status.clone();
+    if !sol.solved {
         return Err(LmiError::SolverFailed {
             status,
             iterations: sol.iterations,
-            primal_residual: sol.r_prim,
-            dual_residual: sol.r_dual,
+            primal_residual: sol.primal_residual,
+            dual_residual: sol.dual_residual,
         });
     }
     if sol.x.len() != nvar || sol.x.iter().any(|v| !v.is_finite()) {
         return Err(LmiError::SolverFailed {
             status: format!("{status} (non-finite solution)"),
             iterations: sol.iterations,
-            primal_residual: sol.r_prim,
-            dual_residual: sol.r_dual,
+            primal_residual: sol.primal_residual,
+            dual_residual: sol.dual_residual,
         });
     }
     let zeta = DVector::from_iterator(nf, sol.x[1..].iter().copied());
@@ -243,10 +200,10 @@ pub(super) fn solve(inp: &SdpInput) -> LmiResult<(DVector<f64>, SolverReport)> {
         SolverReport {
             status,
             iterations: sol.iterations,
-            primal_objective: sol.obj_val,
-            dual_objective: sol.obj_val_dual,
-            primal_residual: sol.r_prim,
-            dual_residual: sol.r_dual,
+            primal_objective: sol.primal_objective,
+            dual_objective: sol.dual_objective,
+            primal_residual: sol.primal_residual,
+            dual_residual: sol.dual_residual,
             solve_time: sol.solve_time,
             free_variables: nf,
         },

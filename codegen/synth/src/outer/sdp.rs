@@ -8,13 +8,9 @@
 //! `A` are `-svec(F_i)` and of `b` are `svec(F_0)`. A scalar inequality is a row of the
 //! nonnegative cone: `s = b - a' x >= 0`.
 
-use std::panic::{catch_unwind, AssertUnwindSafe};
-
-use clarabel::algebra::CscMatrix;
-use clarabel::solver::{
-    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
-};
 use nalgebra::DMatrix;
+
+use crate::conic::{self, Cone};
 
 /// `F_0 + sum_i x_i F_i >= 0`; every `F` is symmetric and of the same size.
 #[derive(Debug, Clone)]
@@ -49,7 +45,7 @@ pub(crate) struct SdpFailure {
     pub iterations: u32,
 }
 
-use crate::lmi::sdp::{svec_into, to_csc, tri};
+use crate::lmi::sdp::{svec_into, tri};
 
 pub(crate) fn solve(p: &Sdp, tol: f64, max_iter: u32) -> Result<SdpSolution, SdpFailure> {
     let fail = |s: &str| SdpFailure {
@@ -83,7 +79,7 @@ pub(crate) fn solve(p: &Sdp, tol: f64, max_iter: u32) -> Result<SdpSolution, Sdp
             }
             b[k] = *bk;
         }
-        cones.push(SupportedConeT::NonnegativeConeT(p.scalar.len()));
+        cones.push(Cone::Nonnegative(p.scalar.len()));
         r0 = p.scalar.len();
     }
     for l in &p.lmis {
@@ -100,7 +96,7 @@ pub(crate) fn solve(p: &Sdp, tol: f64, max_iter: u32) -> Result<SdpSolution, Sdp
                 a[(r0 + k, j)] = -v;
             }
         }
-        cones.push(SupportedConeT::PSDTriangleConeT(m));
+        cones.push(Cone::PsdTriangle(m));
         r0 += t;
     }
     if a.iter()
@@ -110,43 +106,24 @@ pub(crate) fn solve(p: &Sdp, tol: f64, max_iter: u32) -> Result<SdpSolution, Sdp
     {
         return Err(fail("non-finite problem data"));
     }
-    let p_mat = CscMatrix::<f64>::zeros((p.nvar, p.nvar));
-    let a_csc = to_csc(&a);
-    let settings = DefaultSettingsBuilder::<f64>::default()
-        .verbose(false)
-        .max_iter(max_iter)
-        .tol_gap_abs(tol)
-        .tol_gap_rel(tol)
-        .tol_feas(tol)
-        .build()
-        .map_err(|e| fail(&format!("settings rejected: {e}")))?;
-    // A foreign library: a panic in it must not take the synthesis down.
-    let outcome = catch_unwind(AssertUnwindSafe(|| {
-        crate::blas::single_threaded();
-        let mut solver = DefaultSolver::new(&p_mat, &p.c, &a_csc, &b, &cones, settings)
-            .map_err(|e| fail(&format!("setup rejected: {e}")))?;
-        solver.solve();
-        Ok::<_, SdpFailure>(solver.solution)
-    }));
-    let sol = match outcome {
-        Ok(r) => r?,
-        Err(_) => return Err(fail("panicked")),
-    };
-    let status = format!("{:?}", sol.status);
-    if !matches!(
-        sol.status,
-        SolverStatus::Solved | SolverStatus::AlmostSolved
-    ) || sol.x.len() != p.nvar
-        || sol.x.iter().any(|v| !v.is_finite())
-    {
+    let sol = conic::solve(&conic::Problem {
+        q: &p.c,
+        a: &a,
+        b: &b,
+        cones: &cones,
+        tol,
+        max_iter,
+    })
+    .map_err(|r| fail(&r.status()))?;
+    if !sol.solved || sol.x.len() != p.nvar || sol.x.iter().any(|v| !v.is_finite()) {
         return Err(SdpFailure {
-            status,
+            status: sol.status,
             iterations: sol.iterations,
         });
     }
     Ok(SdpSolution {
-        x: sol.x.clone(),
-        status,
+        x: sol.x,
+        status: sol.status,
         iterations: sol.iterations,
     })
 }
