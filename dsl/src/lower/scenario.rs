@@ -1,0 +1,665 @@
+//! `scenario` blocks: the run's settings (`duration`, `model`, `substeps`, `adaptation`, `robust`,
+//! `limiter`), the `command`s to regulated outputs, the timed events and their actions, the
+//! expectation, bounds and initial values.
+
+use nalgebra::DMatrix;
+
+use crate::ast::{self, Expr, ExprKind, Setting, Value};
+use crate::diag::suggest;
+use crate::spec::*;
+use crate::units::Dim;
+
+use super::{e, list, Lowerer, MAX_PLANT_STEPS};
+
+impl<'s> Lowerer<'s> {
+    pub(super) fn scenario(&mut self, s: &ast::Scenario, spec: &Spec) -> Option<Scenario> {
+        self.env.push();
+        let r = self.scenario_inner(s, spec);
+        self.env.pop();
+        r
+    }
+
+    fn find_state(&mut self, id: &ast::Ident, spec: &Spec) -> Option<Target> {
+        for (k, sub) in spec.subsystems.iter().enumerate() {
+            if let Some(index) = sub.state_index(&id.name) {
+                return Some(Target {
+                    subsystem: k,
+                    name: id.name.clone(),
+                    index,
+                });
+            }
+        }
+        let cands: Vec<&str> = spec
+            .subsystems
+            .iter()
+            .flat_map(|s| s.inner_states.iter().chain(s.outer_states.iter()))
+            .map(|s| s.name.as_str())
+            .collect();
+        let mut err = e(
+            "hac::unknown-name",
+            id.span,
+            format!("`{}` is not a state of any subsystem", id.name),
+        )
+        .label("unknown state");
+        err = err.help(
+            suggest(&id.name, cands.iter().copied())
+                .unwrap_or_else(|| format!("states are: {}", list(&cands))),
+        );
+        self.push(err);
+        None
+    }
+
+    /// Records a per-state scenario value (`bound`, `initial`), once per state.
+    fn per_state(
+        &mut self,
+        list: &mut Vec<(Target, f64)>,
+        state: &ast::Ident,
+        value: Option<f64>,
+        spec: &Spec,
+        verb: &str,
+    ) {
+        let (Some(tg), Some(v)) = (self.find_state(state, spec), value) else {
+            return;
+        };
+        if list.iter().any(|(t, _)| t.name == tg.name) {
+            self.push(
+                e(
+                    "hac::duplicate",
+                    state.span,
+                    format!("`{}` is {verb} twice", state.name),
+                )
+                .label("given again"),
+            );
+        } else {
+            list.push((tg, v));
+        }
+    }
+
+    fn find_subsystem(&mut self, id: &ast::Ident, spec: &Spec) -> Option<usize> {
+        if let Some(k) = spec.subsystems.iter().position(|s| s.name == id.name) {
+            return Some(k);
+        }
+        let cands: Vec<&str> = spec.subsystems.iter().map(|s| s.name.as_str()).collect();
+        let mut err = e(
+            "hac::unknown-name",
+            id.span,
+            format!("no subsystem named `{}`", id.name),
+        )
+        .label("unknown subsystem");
+        err = err.help(
+            suggest(&id.name, cands.iter().copied())
+                .unwrap_or_else(|| format!("subsystems are: {}", list(&cands))),
+        );
+        self.push(err);
+        None
+    }
+
+    fn scenario_inner(&mut self, s: &ast::Scenario, spec: &Spec) -> Option<Scenario> {
+        use ast::ScenItem as I;
+        let before = self.errors.len();
+        let here = format!("scenario `{}`", s.name.name);
+        for it in &s.items {
+            if let I::Param(p) = it {
+                self.param(p);
+            }
+        }
+        let settings: Vec<&Setting> = s.items.iter().filter_map(I::setting).collect();
+        let gs = self.keyed(
+            settings.iter().copied(),
+            &[
+                "duration",
+                "model",
+                "integrator",
+                "substeps",
+                "adaptation",
+                "robust",
+                "limiter",
+            ],
+            &here,
+        );
+        let (mut duration, mut model, mut substeps, mut adaptation) =
+            (None, Model::Linear, 1usize, false);
+        let mut robust = true;
+        let mut limiter_setting: Option<&Setting> = None;
+        let mut duration_span = s.name.span;
+        for g in &gs {
+            match g.key {
+                "duration" => {
+                    if let Some(x) = self.expr_of(g.setting) {
+                        duration = self.positive(x, "`duration`", Some(Dim::TIME));
+                        duration_span = x.span;
+                    }
+                }
+                "model" => {
+                    if let Some(w) = self.word(g.setting, &["linear", "uncoupled", "nonlinear"]) {
+                        model = match w {
+                            "linear" => Model::Linear,
+                            "uncoupled" => Model::Uncoupled,
+                            _ => Model::Nonlinear,
+                        };
+                        if model == Model::Nonlinear && spec.vehicle.is_none() {
+                            self.push(
+                                e("hac::missing", g.setting.value.span(), format!("{here} uses the nonlinear model but the spec has no `vehicle` block"))
+                                    .label("no vehicle data")
+                                    .help("add `vehicle NAME { ... }` with the evaluation model's data, or use `model = linear`"),
+                            );
+                        }
+                    }
+                }
+                "integrator" => {
+                    self.word(g.setting, &["rk4"]);
+                }
+                "substeps" => {
+                    if let Some(x) = self.expr_of(g.setting) {
+                        if let Some(v) = self.positive(x, "`substeps`", Some(Dim::NONE)) {
+                            if v.fract() != 0.0 || v > 1e6 {
+                                self.push(e("hac::range", x.span, format!("`substeps` must be a whole number from 1 to 1000000, found {}", crate::diag::num(v))).label("not a whole number"));
+                            } else {
+                                substeps = v as usize;
+                            }
+                        }
+                    }
+                }
+                "adaptation" => adaptation = self.word(g.setting, &["on", "off"]) == Some("on"),
+                "robust" => robust = self.word(g.setting, &["on", "off"]) != Some("off"),
+                _ => limiter_setting = Some(g.setting),
+            }
+        }
+        if duration.is_none() && !gs.iter().any(|g| g.key == "duration") {
+            self.push(
+                e(
+                    "hac::missing",
+                    s.name.span,
+                    format!("{here} has no `duration`"),
+                )
+                .label("scenario")
+                .help("add `duration = 30 s`"),
+            );
+        }
+        // The cost of a run, known before it starts: plant steps = duration * rate * substeps.
+        let rate = spec
+            .subsystems
+            .iter()
+            .map(|sub| sub.design.rate_hz)
+            .fold(0.0, f64::max);
+        if let Some(d) = duration {
+            let steps = d * rate * substeps as f64;
+            if steps > MAX_PLANT_STEPS {
+                self.push(
+                    e(
+                        "hac::cost",
+                        duration_span,
+                        format!(
+                            "{here} would take {steps:.3e} plant steps ({d} s at {rate} Hz, \
+                             {substeps} substep(s)), more than the limit of {MAX_PLANT_STEPS:e}"
+                        ),
+                    )
+                    .label("too long for this rate")
+                    .help("shorten the scenario or lower the rate or the substeps"),
+                );
+            }
+        }
+        let duration_v = duration.unwrap_or(f64::INFINITY);
+        let single = (spec.subsystems.len() == 1).then_some(0usize);
+
+        // The limiter selected at t = 0.
+        let mut limiter: Option<(usize, String)> = None;
+        if let Some(ls) = limiter_setting {
+            let word = match &ls.value {
+                Value::Expr(Expr {
+                    kind: ExprKind::Name(n),
+                    span,
+                }) => Some((n.clone(), *span)),
+                v => {
+                    self.push(
+                        e(
+                            "hac::word",
+                            v.span(),
+                            "`limiter` must be `off`, `on` or a limiter's name",
+                        )
+                        .label("not a limiter"),
+                    );
+                    None
+                }
+            };
+            if let Some((w, sp)) = word {
+                let all: Vec<(usize, &str)> = spec
+                    .subsystems
+                    .iter()
+                    .enumerate()
+                    .flat_map(|(k, s)| s.limiters.iter().map(move |l| (k, l.name.as_str())))
+                    .collect();
+                match w.as_str() {
+                    "off" => {}
+                    "on" => match all.as_slice() {
+                        [(k, n)] => limiter = Some((*k, n.to_string())),
+                        [] => self.push(
+                            e(
+                                "hac::missing",
+                                sp,
+                                format!("{here} turns a limiter on but no subsystem has one"),
+                            )
+                            .label("no limiter")
+                            .help("add `limiter { ... }` to a subsystem"),
+                        ),
+                        _ => self.push(
+                            e(
+                                "hac::ambiguous",
+                                sp,
+                                "`limiter = on` is ambiguous: the spec has several limiters",
+                            )
+                            .label("which one?")
+                            .help(format!(
+                                "name one: {}",
+                                list(&all.iter().map(|x| x.1).collect::<Vec<_>>())
+                            )),
+                        ),
+                    },
+                    name => match all
+                        .iter()
+                        .filter(|x| x.1 == name)
+                        .collect::<Vec<_>>()
+                        .as_slice()
+                    {
+                        [(k, n)] => limiter = Some((*k, n.to_string())),
+                        [] => {
+                            let mut names: Vec<&str> = all.iter().map(|x| x.1).collect();
+                            names.extend(["on", "off"]);
+                            let mut err = e(
+                                "hac::unknown-name",
+                                sp,
+                                format!("no limiter named `{name}`"),
+                            )
+                            .label("unknown limiter");
+                            err = err.help(
+                                suggest(name, names.iter().copied())
+                                    .unwrap_or_else(|| format!("use one of: {}", list(&names))),
+                            );
+                            self.push(err);
+                        }
+                        _ => self.push(
+                            e(
+                                "hac::ambiguous",
+                                sp,
+                                format!("two subsystems have a limiter named `{name}`"),
+                            )
+                            .label("ambiguous"),
+                        ),
+                    },
+                }
+            }
+        }
+
+        // Commands.
+        let mut commands: Vec<Command> = Vec::new();
+        for it in &s.items {
+            let I::Command {
+                target,
+                value,
+                span,
+            } = it
+            else {
+                continue;
+            };
+            let mut found = Vec::new();
+            for (k, sub) in spec.subsystems.iter().enumerate() {
+                if let Some(i) = sub.regulated.iter().position(|n| *n == target.name) {
+                    found.push((k, Loop::Inner, i));
+                }
+                if let Some(i) = sub.outer_regulated.iter().position(|n| *n == target.name) {
+                    found.push((k, Loop::Outer, i));
+                }
+            }
+            let (k, lp, i) = match found.as_slice() {
+                [one] => *one,
+                [] => {
+                    let cands: Vec<&str> = spec
+                        .subsystems
+                        .iter()
+                        .flat_map(|s| s.regulated.iter().chain(s.outer_regulated.iter()))
+                        .map(|s| s.as_str())
+                        .collect();
+                    let mut err = e(
+                        "hac::unknown-name",
+                        target.span,
+                        format!("`{}` is not a regulated output", target.name),
+                    )
+                    .label("cannot be commanded");
+                    err = err.help(
+                        suggest(&target.name, cands.iter().copied())
+                            .unwrap_or_else(|| format!("regulated outputs are: {}", list(&cands))),
+                    );
+                    self.push(err);
+                    continue;
+                }
+                _ => {
+                    self.push(
+                        e(
+                            "hac::ambiguous",
+                            target.span,
+                            format!(
+                                "`{}` is a regulated output of several subsystems",
+                                target.name
+                            ),
+                        )
+                        .label("ambiguous"),
+                    );
+                    continue;
+                }
+            };
+            if commands.iter().any(|c| c.name == target.name) {
+                self.push(
+                    e(
+                        "hac::duplicate",
+                        *span,
+                        format!("`{}` is commanded twice", target.name),
+                    )
+                    .label("second command"),
+                );
+                continue;
+            }
+            if let Some(c) = commands.iter().find(|c| c.subsystem == k && c.loop_ != lp) {
+                self.push(
+                    e("hac::conflict", *span, format!("`{}` and `{}` of subsystem `{}` are both commanded", target.name, c.name, spec.subsystems[k].name))
+                        .label("inner and outer commands")
+                        .help("commanding an inner regulated output opens that subsystem's outer loop; command one loop"),
+                );
+                continue;
+            }
+            if let Some(signal) = self.generator(value) {
+                commands.push(Command {
+                    subsystem: k,
+                    loop_: lp,
+                    output: i,
+                    name: target.name.clone(),
+                    signal,
+                });
+            }
+        }
+
+        // A limiter needs its subsystem's outer loop, which an inner command opens.
+        if let (Some((k, name)), Some(ls)) = (&limiter, limiter_setting) {
+            if let Some(c) = commands
+                .iter()
+                .find(|c| c.subsystem == *k && c.loop_ == Loop::Inner)
+            {
+                self.push(
+                    e(
+                        "hac::conflict",
+                        ls.value.span(),
+                        format!(
+                            "limiter `{name}` needs the outer loop of subsystem `{}`, but `{}` commands its inner loop, which opens it",
+                            spec.subsystems[*k].name, c.name
+                        ),
+                    )
+                    .label("limiter with the outer loop open")
+                    .help("command an outer regulated output, or remove the limiter"),
+                );
+            }
+        }
+
+        // Events.
+        let mut events = Vec::new();
+        for it in &s.items {
+            let I::Event { time, actions, .. } = it else {
+                continue;
+            };
+            let Some(t) = self.scalar_of(time, "an event time", Some(Dim::TIME)) else {
+                continue;
+            };
+            if t < 0.0 || t > duration_v {
+                self.push(
+                    e(
+                        "hac::range",
+                        time.span,
+                        format!("event at {t} s lies outside the scenario (0 to {duration_v} s)"),
+                    )
+                    .label("outside the run"),
+                );
+                continue;
+            }
+            for a in actions {
+                if let Some(act) = self.action(a, spec, model, single, &here) {
+                    events.push(Event {
+                        time: t,
+                        action: act,
+                    });
+                }
+            }
+        }
+        events.sort_by(|a, b| a.time.total_cmp(&b.time));
+
+        // Expectations, bounds, initial conditions.
+        let mut expect = Expect::Completes;
+        let mut expect_seen = false;
+        let mut bounds = Vec::new();
+        let mut initial = Vec::new();
+        for it in &s.items {
+            match it {
+                I::ExpectDiverges { span, .. } | I::ExpectCompletes(span) if expect_seen => {
+                    self.push(
+                        e(
+                            "hac::duplicate",
+                            *span,
+                            format!("{here} states its expectation twice"),
+                        )
+                        .label("second `expect`"),
+                    );
+                }
+                I::ExpectDiverges { before, .. } => {
+                    expect_seen = true;
+                    let b = match before {
+                        Some(x) => match self.positive(x, "`before`", Some(Dim::TIME)) {
+                            Some(v) if v <= duration_v => Some(v),
+                            Some(v) => {
+                                self.push(e("hac::range", x.span, format!("`before {v} s` is after the end of the scenario ({duration_v} s)")).label("after the end"));
+                                None
+                            }
+                            None => None,
+                        },
+                        None => None,
+                    };
+                    expect = Expect::Diverges { before: b };
+                }
+                I::ExpectCompletes(_) => expect_seen = true,
+                I::Bound { state, value, .. } => {
+                    let v = self.positive(value, "a bound", None);
+                    self.per_state(&mut bounds, state, v, spec, "bounded");
+                }
+                I::Initial { state, value, .. } => {
+                    let v = self.scalar_of(value, "an initial value", None);
+                    self.per_state(&mut initial, state, v, spec, "initialised");
+                }
+                _ => {}
+            }
+        }
+        if self.errors.len() > before {
+            return None;
+        }
+        Some(Scenario {
+            name: s.name.name.clone(),
+            description: s.description.clone(),
+            span: s.span,
+            duration: duration?,
+            model,
+            substeps,
+            adaptation,
+            robust,
+            limiter,
+            commands,
+            events,
+            expect,
+            bounds,
+            initial,
+        })
+    }
+
+    fn action(
+        &mut self,
+        a: &ast::Action,
+        spec: &Spec,
+        model: Model,
+        single: Option<usize>,
+        here: &str,
+    ) -> Option<EventAction> {
+        match a {
+            ast::Action::Switch {
+                what,
+                on,
+                subsystem,
+                span,
+            } => {
+                let k = match subsystem {
+                    Some(id) => Some(self.find_subsystem(id, spec)?),
+                    None => None,
+                };
+                match what {
+                    ast::SwitchKind::Adaptation => Some(EventAction::Adaptation {
+                        on: *on,
+                        subsystem: k,
+                    }),
+                    ast::SwitchKind::Limiter => {
+                        let has = |i: usize| !spec.subsystems[i].limiters.is_empty();
+                        let ok = match k {
+                            Some(i) => has(i),
+                            None => (0..spec.subsystems.len()).any(has),
+                        };
+                        if !ok {
+                            self.push(
+                                e(
+                                    "hac::missing",
+                                    *span,
+                                    format!(
+                                        "{here} switches a limiter but {} no limiter",
+                                        if k.is_some() {
+                                            "that subsystem has"
+                                        } else {
+                                            "the spec has"
+                                        }
+                                    ),
+                                )
+                                .label("no limiter"),
+                            );
+                            return None;
+                        }
+                        Some(EventAction::Limiter {
+                            on: *on,
+                            subsystem: k,
+                        })
+                    }
+                }
+            }
+            ast::Action::Uncertainty {
+                subsystem,
+                settings,
+                span,
+            } => {
+                if settings.is_empty() {
+                    self.push(
+                        e("hac::missing", *span, "this `uncertainty` sets nothing")
+                            .label("empty block"),
+                    );
+                    return None;
+                }
+                match model {
+                    Model::Nonlinear => {
+                        if let Some(id) = subsystem {
+                            self.push(
+                                e("hac::conflict", id.span, "nonlinear-model uncertainty is physical and applies to the whole vehicle")
+                                    .label("remove the subsystem name"),
+                            );
+                            return None;
+                        }
+                        let gs = self.keyed(
+                            settings,
+                            &[
+                                "surface_effectiveness",
+                                "cg_shift_aft",
+                                "roll_moment_scale",
+                                "cl_beta_scale",
+                            ],
+                            "a nonlinear-model `uncertainty`",
+                        );
+                        let mut u = PhysicalUncertainty::default();
+                        for g in &gs {
+                            let Some(x) = self.expr_of(g.setting) else {
+                                continue;
+                            };
+                            match g.key {
+                                "cg_shift_aft" => {
+                                    u.cg_shift_aft =
+                                        self.scalar_of(x, "`cg_shift_aft`", Some(Dim::LENGTH))
+                                }
+                                k => {
+                                    let v = self.positive(x, &format!("`{k}`"), Some(Dim::NONE));
+                                    match k {
+                                        "surface_effectiveness" => u.surface_effectiveness = v,
+                                        "roll_moment_scale" => u.roll_moment_scale = v,
+                                        _ => u.cl_beta_scale = v,
+                                    }
+                                }
+                            }
+                        }
+                        Some(EventAction::PhysicalUncertainty(u))
+                    }
+                    Model::Linear | Model::Uncoupled => {
+                        let k = match subsystem {
+                            Some(id) => self.find_subsystem(id, spec)?,
+                            None => {
+                                match single {
+                                    Some(k) => k,
+                                    None => {
+                                        self.push(
+                                        e("hac::ambiguous", *span, "which subsystem does this uncertainty act on?")
+                                            .label("no subsystem named")
+                                            .help(format!("write `uncertainty NAME {{ ... }}` with one of: {}", list(&spec.subsystems.iter().map(|s| s.name.as_str()).collect::<Vec<_>>()))),
+                                    );
+                                        return None;
+                                    }
+                                }
+                            }
+                        };
+                        let sub = &spec.subsystems[k];
+                        let (n_p, m) = (sub.plant.b_p.nrows(), sub.plant.b_p.ncols());
+                        let gs = self.keyed(
+                            settings,
+                            &["Lambda", "Psi_p"],
+                            "a linear-model `uncertainty`",
+                        );
+                        let (mut lambda, mut psi) =
+                            (Some(DMatrix::identity(m, m)), Some(DMatrix::zeros(n_p, m)));
+                        for g in &gs {
+                            let Some(x) = self.expr_of(g.setting) else {
+                                continue;
+                            };
+                            if g.key == "Lambda" {
+                                lambda = self.sized(
+                                    x,
+                                    "Lambda",
+                                    m,
+                                    m,
+                                    "one row and column per input",
+                                    true,
+                                );
+                            } else {
+                                psi = self.sized(
+                                    x,
+                                    "Psi_p",
+                                    n_p,
+                                    m,
+                                    "inner states by inputs, (1.6)",
+                                    false,
+                                );
+                            }
+                        }
+                        Some(EventAction::LinearUncertainty {
+                            subsystem: k,
+                            lambda: lambda?,
+                            psi_p: psi?,
+                        })
+                    }
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,60 @@
+//! The `vehicle` block: the evaluation model's data (settings and `NAME { ... }` blocks, such as
+//! `trim { ... }`), evaluated but not interpreted.
+
+use std::collections::HashMap;
+
+use crate::ast::{self, Setting, Span};
+use crate::spec::*;
+
+use super::{e, Lowerer};
+
+impl<'s> Lowerer<'s> {
+    pub(super) fn vehicle(&mut self, v: &ast::Vehicle) -> Vehicle {
+        self.env.push();
+        let mut values: Vec<(String, Mat)> = Vec::new();
+        let mut key_spans: Vec<Span> = Vec::new();
+        let mut seen: HashMap<String, Span> = HashMap::new();
+        let mut put = |l: &mut Self, key: String, s: &Setting| {
+            if let Some(prev) = seen.get(&key) {
+                let (line, _) = crate::diag::line_col(l.src, prev.start);
+                l.push(
+                    e(
+                        "hac::duplicate",
+                        s.key.span,
+                        format!("`{key}` is set twice"),
+                    )
+                    .label(format!("first set on line {line}")),
+                );
+                return;
+            }
+            seen.insert(key.clone(), s.key.span);
+            match l.expr_of(s).and_then(|x| l.eval(x)) {
+                Some(val) => {
+                    values.push((key, val.m));
+                    key_spans.push(s.key.span);
+                }
+                None => l.vehicle_failed.push(key),
+            }
+        };
+        for it in &v.items {
+            match it {
+                ast::VehicleItem::Param(p) => {
+                    self.param(p);
+                }
+                ast::VehicleItem::Setting(s) => put(self, s.key.name.clone(), s),
+                ast::VehicleItem::Block(b) => {
+                    for s in &b.settings {
+                        put(self, format!("{}.{}", b.name.name, s.key.name), s);
+                    }
+                }
+            }
+        }
+        self.env.pop();
+        Vehicle {
+            name: v.name.name.clone(),
+            span: v.name.span,
+            values,
+            key_spans,
+        }
+    }
+}
