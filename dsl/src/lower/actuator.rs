@@ -10,7 +10,7 @@ use crate::eval::shape;
 use crate::spec::*;
 use crate::units::Dim;
 
-use super::{e, list, tight, Lowerer};
+use super::{e, list, tight, Given, Lowerer};
 
 /// The settings of an `actuator` block.
 const ACTUATOR_KEYS: &[&str] = &["min", "max", "rate", "bandwidth", "damping", "absolute"];
@@ -66,6 +66,15 @@ fn per_second(unit: &str) -> String {
     } else {
         format!("{unit}/s")
     }
+}
+
+/// The position limits `min`, `max` of an actuator (each its value and the span of its setting),
+/// the dimension positions are in, and the limit that set it (`None` when it is the input's
+/// declared unit, or when no limit has a unit).
+struct Positions {
+    bounds: [Option<(f64, Span)>; 2],
+    dim: Option<Dim>,
+    from: Option<&'static str>,
 }
 
 impl<'s> Lowerer<'s> {
@@ -208,7 +217,9 @@ impl<'s> Lowerer<'s> {
         None
     }
 
-    /// `actuator NAME { min max rate bandwidth damping absolute }` for input `k`.
+    /// `actuator NAME { min max rate bandwidth damping absolute }` for input `k`: the steps
+    /// below, then the range about the trim, checked now (0) or once the vehicle is known
+    /// (`absolute = true`). `None` when any step failed.
     fn actuator(
         &mut self,
         b: &ast::ActuatorBlock,
@@ -223,101 +234,17 @@ impl<'s> Lowerer<'s> {
         let get = |key: &str| gs.iter().find(|g| g.key == key).map(|g| g.setting);
         let display = sig.display.as_ref();
         let unit = display.map(|d| d.text.as_str());
-        // Positions: in the input's declared unit, or else as the first of `min`, `max` written
-        // with a unit.
-        let mut pos_dim: Option<Dim> = decl.display_unit.map(|(u, _)| u.dim);
-        let mut pos_from: Option<&str> = None;
-        let mut bounds: [Option<(f64, Span)>; 2] = [None, None];
-        for (i, key) in ["min", "max"].into_iter().enumerate() {
-            let Some(st) = get(key) else { continue };
-            let Some(x) = self.expr_of(st) else { continue };
-            let what = format!("`{key}` of actuator `{name}`");
-            let Some((v, dim)) = self.actuator_scalar(x, &what) else {
-                continue;
-            };
-            let desc = match (unit, pos_from) {
-                (Some(u), _) => format!("in {u}, the unit of input `{name}`"),
-                (None, Some(other)) => format!(
-                    "of the dimension of `{other}` ({})",
-                    pos_dim.unwrap_or(Dim::NONE)
-                ),
-                (None, None) => String::new(),
-            };
-            if !self.actuator_dim(x, &what, dim, pos_dim, &desc) {
-                continue;
-            }
-            if pos_dim.is_none() && dim.is_some() {
-                pos_dim = dim;
-                pos_from = Some(key);
-            }
-            bounds[i] = Some((v, tight(st)));
-        }
+        let Positions {
+            bounds,
+            dim: pos_dim,
+            from: pos_from,
+        } = self.position_limits(&gs, decl, name, unit);
         let [min, max] = bounds;
-        let mut rate = f64::INFINITY;
-        if let Some(st) = get("rate") {
-            if let Some(x) = self.expr_of(st) {
-                let what = format!("`rate` of actuator `{name}`");
-                if let Some((v, dim)) = self.actuator_scalar(x, &what) {
-                    let want = pos_dim.map(|d| d.times(Dim::FREQUENCY));
-                    let desc = match (unit, pos_dim) {
-                        (Some(u), _) => format!(
-                            "in {}, the unit of input `{name}` per second",
-                            per_second(u)
-                        ),
-                        (None, Some(d)) => format!(
-                            "of dimension {} (that of `{}` per second)",
-                            d.times(Dim::FREQUENCY),
-                            pos_from.unwrap_or("min")
-                        ),
-                        (None, None) => String::new(),
-                    };
-                    if self.actuator_dim(x, &what, dim, want, &desc) {
-                        if v > 0.0 && v.is_finite() {
-                            rate = v;
-                        } else {
-                            self.push(
-                                e(
-                                    "hac::range",
-                                    x.span,
-                                    format!(
-                                        "a rate limit of zero or less would hold `{name}` still: \
-                                         `rate` must be positive, found {}",
-                                        show_rate(v, display)
-                                    ),
-                                )
-                                .label("not > 0")
-                                .help("leave `rate` out for an input without a rate limit"),
-                            );
-                        }
-                    }
-                }
-            }
-        }
-        let bandwidth = get("bandwidth").and_then(|st| {
-            self.actuator_positive(
-                st,
-                "bandwidth",
-                name,
-                Dim::FREQUENCY,
-                "a frequency (rad/s)",
-                Some("leave `bandwidth` out for an actuator without dynamics"),
-            )
-        });
-        let mut damping = None;
-        if let Some(st) = get("damping") {
-            damping = self.actuator_positive(st, "damping", name, Dim::NONE, "dimensionless", None);
-            if get("bandwidth").is_none() {
-                self.push(
-                    e(
-                        "hac::missing",
-                        st.key.span,
-                        format!("`damping` of actuator `{name}` is given without `bandwidth`"),
-                    )
-                    .label("no bandwidth")
-                    .help("a second-order actuator needs `bandwidth` (rad/s) and `damping`"),
-                );
-            }
-        }
+        let rate = match get("rate") {
+            Some(st) => self.rate_limit(st, name, display, pos_dim, pos_from),
+            None => f64::INFINITY,
+        };
+        let model = self.actuator_model(&gs, name);
         let mut absolute = None;
         if let Some(st) = get("absolute") {
             if let Some(w) = self.word(st, &["true", "false"]) {
@@ -365,11 +292,6 @@ impl<'s> Lowerer<'s> {
                 );
             }
         }
-        let model = match (bandwidth, damping) {
-            (Some(bandwidth), Some(damping)) => ActuatorModel::SecondOrder { bandwidth, damping },
-            (Some(bandwidth), None) => ActuatorModel::FirstOrder { bandwidth },
-            _ => ActuatorModel::Ideal,
-        };
         Some(Actuator {
             input: name.to_string(),
             span: b.span,
@@ -378,6 +300,143 @@ impl<'s> Lowerer<'s> {
             rate,
             model,
         })
+    }
+
+    /// `min` and `max` of an actuator, with the dimension positions are in and where it came
+    /// from: the input's declared unit, or else the first of `min`, `max` written with a unit.
+    /// Separate because the rate limit's unit follows from it (positions per second).
+    fn position_limits(
+        &mut self,
+        gs: &[Given],
+        decl: &ast::Signal,
+        name: &str,
+        unit: Option<&str>,
+    ) -> Positions {
+        let get = |key: &str| gs.iter().find(|g| g.key == key).map(|g| g.setting);
+        // Positions: in the input's declared unit, or else as the first of `min`, `max` written
+        // with a unit.
+        let mut pos_dim: Option<Dim> = decl.display_unit.map(|(u, _)| u.dim);
+        let mut pos_from: Option<&str> = None;
+        let mut bounds: [Option<(f64, Span)>; 2] = [None, None];
+        for (i, key) in ["min", "max"].into_iter().enumerate() {
+            let Some(st) = get(key) else { continue };
+            let Some(x) = self.expr_of(st) else { continue };
+            let what = format!("`{key}` of actuator `{name}`");
+            let Some((v, dim)) = self.actuator_scalar(x, &what) else {
+                continue;
+            };
+            let desc = match (unit, pos_from) {
+                (Some(u), _) => format!("in {u}, the unit of input `{name}`"),
+                (None, Some(other)) => format!(
+                    "of the dimension of `{other}` ({})",
+                    pos_dim.unwrap_or(Dim::NONE)
+                ),
+                (None, None) => String::new(),
+            };
+            if !self.actuator_dim(x, &what, dim, pos_dim, &desc) {
+                continue;
+            }
+            if pos_dim.is_none() && dim.is_some() {
+                pos_dim = dim;
+                pos_from = Some(key);
+            }
+            bounds[i] = Some((v, tight(st)));
+        }
+        Positions {
+            bounds,
+            dim: pos_dim,
+            from: pos_from,
+        }
+    }
+
+    /// `rate`, the rate limit of an actuator: positive and finite, in the positions' unit per
+    /// second; infinite (no limit) where it failed (already reported). Separate because its
+    /// unit is derived from the position limits'.
+    fn rate_limit(
+        &mut self,
+        st: &Setting,
+        name: &str,
+        display: Option<&DisplayUnit>,
+        pos_dim: Option<Dim>,
+        pos_from: Option<&str>,
+    ) -> f64 {
+        let unit = display.map(|d| d.text.as_str());
+        let mut rate = f64::INFINITY;
+        if let Some(x) = self.expr_of(st) {
+            let what = format!("`rate` of actuator `{name}`");
+            if let Some((v, dim)) = self.actuator_scalar(x, &what) {
+                let want = pos_dim.map(|d| d.times(Dim::FREQUENCY));
+                let desc = match (unit, pos_dim) {
+                    (Some(u), _) => format!(
+                        "in {}, the unit of input `{name}` per second",
+                        per_second(u)
+                    ),
+                    (None, Some(d)) => format!(
+                        "of dimension {} (that of `{}` per second)",
+                        d.times(Dim::FREQUENCY),
+                        pos_from.unwrap_or("min")
+                    ),
+                    (None, None) => String::new(),
+                };
+                if self.actuator_dim(x, &what, dim, want, &desc) {
+                    if v > 0.0 && v.is_finite() {
+                        rate = v;
+                    } else {
+                        self.push(
+                            e(
+                                "hac::range",
+                                x.span,
+                                format!(
+                                    "a rate limit of zero or less would hold `{name}` still: \
+                                     `rate` must be positive, found {}",
+                                    show_rate(v, display)
+                                ),
+                            )
+                            .label("not > 0")
+                            .help("leave `rate` out for an input without a rate limit"),
+                        );
+                    }
+                }
+            }
+        }
+        rate
+    }
+
+    /// The actuator model: ideal, first order (`bandwidth`) or second order (`bandwidth` and
+    /// `damping`). Separate because its settings are checked as a pair: `damping` needs
+    /// `bandwidth`.
+    fn actuator_model(&mut self, gs: &[Given], name: &str) -> ActuatorModel {
+        let get = |key: &str| gs.iter().find(|g| g.key == key).map(|g| g.setting);
+        let bandwidth = get("bandwidth").and_then(|st| {
+            self.actuator_positive(
+                st,
+                "bandwidth",
+                name,
+                Dim::FREQUENCY,
+                "a frequency (rad/s)",
+                Some("leave `bandwidth` out for an actuator without dynamics"),
+            )
+        });
+        let mut damping = None;
+        if let Some(st) = get("damping") {
+            damping = self.actuator_positive(st, "damping", name, Dim::NONE, "dimensionless", None);
+            if get("bandwidth").is_none() {
+                self.push(
+                    e(
+                        "hac::missing",
+                        st.key.span,
+                        format!("`damping` of actuator `{name}` is given without `bandwidth`"),
+                    )
+                    .label("no bandwidth")
+                    .help("a second-order actuator needs `bandwidth` (rad/s) and `damping`"),
+                );
+            }
+        }
+        match (bandwidth, damping) {
+            (Some(bandwidth), Some(damping)) => ActuatorModel::SecondOrder { bandwidth, damping },
+            (Some(bandwidth), None) => ActuatorModel::FirstOrder { bandwidth },
+            _ => ActuatorModel::Ideal,
+        }
     }
 
     /// `min < trim < max` (strictly), or a located error at the bound that fails.

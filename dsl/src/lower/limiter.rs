@@ -8,12 +8,37 @@ use crate::spec::*;
 use super::{e, list, Lowerer};
 
 impl<'s> Lowerer<'s> {
-    pub(super) fn limiter(
-        &mut self,
-        lb: &ast::LimiterBlock,
-        sub: &Subsystem,
-        here: &str,
-    ) -> Option<Limiter> {
+    /// The subsystem's `limiter` blocks, into `sub.limiters`, each name once. Separate from
+    /// [`Self::limiter`] because a limiter's name is checked against the others of its
+    /// subsystem, and a limiter reads the subsystem's design, so it comes after.
+    pub(super) fn limiters_of(&mut self, s: &ast::Subsystem, sub: &mut Subsystem, here: &str) {
+        use ast::SubItem as I;
+        for it in &s.items {
+            if let I::Limiter(lb) = it {
+                if let Some(lim) = self.limiter(lb, sub, here) {
+                    if sub.limiters.iter().any(|x| x.name == lim.name) {
+                        let sp = lb.name.as_ref().map_or(lb.span, |n| n.span);
+                        self.push(
+                            e(
+                                "hac::duplicate",
+                                sp,
+                                format!("{here} has two limiters named `{}`", lim.name),
+                            )
+                            .label("same name")
+                            .help("name each limiter: `limiter beta { ... }`"),
+                        );
+                        continue;
+                    }
+                    sub.limiters.push(lim);
+                }
+            }
+        }
+    }
+
+    /// A `limiter` block: the state limiter of Sec. 3.6 acting through the outer loop's
+    /// reference model, its knobs `Q_bar`, `k_r`, `R_lim` of (3.91)-(3.92) and its limits, of
+    /// which it needs at least one.
+    fn limiter(&mut self, lb: &ast::LimiterBlock, sub: &Subsystem, here: &str) -> Option<Limiter> {
         let name = lb
             .name
             .as_ref()
@@ -97,6 +122,31 @@ impl<'s> Lowerer<'s> {
                 );
             }
         }
+        let limits = self.limit_sets(lb, sub, here);
+        if lb.limits.is_empty() {
+            self.push(
+                e(
+                    "hac::missing",
+                    lb.span,
+                    format!("limiter `{name}` of {here} limits nothing"),
+                )
+                .label("no `limit`")
+                .help("add `limit STATE: inside A, outside B`"),
+            );
+        }
+        Some(Limiter {
+            name,
+            q_bar: q_bar?,
+            k_r: k_r?,
+            r_lim: r_lim?,
+            limits,
+        })
+    }
+
+    /// The `limit STATE: inside A, outside B` lines of a limiter: each a state of the
+    /// subsystem, with the annulus in which the limiter's gamma ramps from 0 to 1 not empty.
+    /// Separate from the knobs because each limit is checked against the subsystem's states.
+    fn limit_sets(&mut self, lb: &ast::LimiterBlock, sub: &Subsystem, here: &str) -> Vec<LimitSet> {
         let mut limits = Vec::new();
         for lm in &lb.limits {
             let Some(index) = sub.state_index(&lm.state.name) else {
@@ -147,23 +197,6 @@ impl<'s> Lowerer<'s> {
                 outside: b,
             });
         }
-        if lb.limits.is_empty() {
-            self.push(
-                e(
-                    "hac::missing",
-                    lb.span,
-                    format!("limiter `{name}` of {here} limits nothing"),
-                )
-                .label("no `limit`")
-                .help("add `limit STATE: inside A, outside B`"),
-            );
-        }
-        Some(Limiter {
-            name,
-            q_bar: q_bar?,
-            k_r: k_r?,
-            r_lim: r_lim?,
-            limits,
-        })
+        limits
     }
 }

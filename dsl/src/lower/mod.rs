@@ -3,14 +3,15 @@
 //! than returned at the first, so one run reports everything that is wrong.
 //!
 //! This module holds the `Lowerer`, the top level of a file and the evaluation helpers every part
-//! shares; each part of a spec is lowered in its own module: the subsystem's plant (`plant`), its
-//! `design` knobs, `limiter` and `actuator` blocks, the `vehicle`, and the `scenario`s with their
-//! command generators (`generator`).
+//! shares; each part of a spec is lowered in its own module: the subsystem's plant (`plant`) and
+//! outputs (`outputs`), its `design` knobs, `limiter` and `actuator` blocks, the `vehicle`, and
+//! the `scenario`s with their command generators (`generator`).
 
 mod actuator;
 mod design;
 mod generator;
 mod limiter;
+mod outputs;
 mod plant;
 mod scenario;
 mod vehicle;
