@@ -437,7 +437,7 @@ impl<'s> Lowerer<'s> {
             ],
             "the `inner` design block",
         );
-        let mut k = InnerKnobs {
+        let mut knobs = InnerKnobs {
             q: None,
             r: None,
             gamma: None,
@@ -461,7 +461,7 @@ impl<'s> Lowerer<'s> {
                     ""
                 }
             ));
-            self.inner_knob(g, &mut k, dims, &aug, lambda_min_given);
+            self.inner_knob(g, &mut knobs, dims, &aug, lambda_min_given);
         }
         let InnerKnobs {
             q,
@@ -476,7 +476,7 @@ impl<'s> Lowerer<'s> {
             x11,
             x12,
             x22,
-        } = k;
+        } = knobs;
         let x = self.x_choice(&gs, b, x, (x11, x12, x22));
         let mut inner = None;
         for (k, present) in [
@@ -539,12 +539,12 @@ impl<'s> Lowerer<'s> {
         inner
     }
 
-    /// One setting of the `inner` block, into `k`. Separate from the loop over the block so
+    /// One setting of the `inner` block, into `knobs`. Separate from the loop over the block so
     /// that each knob's rule reads on its own; the matrices are in [`Self::inner_matrix`].
     fn inner_knob(
         &mut self,
         g: &Given,
-        k: &mut InnerKnobs,
+        knobs: &mut InnerKnobs,
         dims: Dims,
         aug: &str,
         lambda_min_given: bool,
@@ -552,14 +552,14 @@ impl<'s> Lowerer<'s> {
         let m = dims.m;
         match g.key {
             "objective" => {
-                k.objective = self
+                knobs.objective = self
                     .word(g.setting, Objective::WORDS)
                     .map(Objective::from_word)
             }
-            "remark6" => k.remark6 = self.remark6(g.setting),
+            "remark6" => knobs.remark6 = self.remark6(g.setting),
             "projection" => {
-                k.projection = self.projection(g.setting, m);
-                if k.projection == Some(ProjectionChoice::Auto) && !lambda_min_given {
+                knobs.projection = self.projection(g.setting, m);
+                if knobs.projection == Some(ProjectionChoice::Auto) && !lambda_min_given {
                     self.push(
                         e(
                             "hac::missing",
@@ -573,30 +573,32 @@ impl<'s> Lowerer<'s> {
                              one per input",
                         ),
                     );
-                    k.projection = None;
+                    knobs.projection = None;
                 }
             }
-            "projection_tolerance" => k.projection_tolerance = self.projection_tolerance(g.setting),
+            "projection_tolerance" => {
+                knobs.projection_tolerance = self.projection_tolerance(g.setting)
+            }
             "saturation" => {
-                k.saturation = self
+                knobs.saturation = self
                     .word(g.setting, Saturation::WORDS)
                     .and_then(Saturation::from_word)
             }
             "X" | "X22" if matches!(g.setting.value, Value::Auto(_)) => {
                 if g.key == "X" {
-                    k.x = Some(XChoice::Auto)
+                    knobs.x = Some(XChoice::Auto)
                 } else {
-                    k.x22 = Some(Choice::Auto)
+                    knobs.x22 = Some(Choice::Auto)
                 }
             }
-            _ => self.inner_matrix(g, k, dims, aug),
+            _ => self.inner_matrix(g, knobs, dims, aug),
         }
     }
 
-    /// A matrix knob of the `inner` block, into `k`: `Q` and `R` of (2.7), `Gamma` of (2.57)
+    /// A matrix knob of the `inner` block, into `knobs`: `Q` and `R` of (2.7), `Gamma` of (2.57)
     /// (each symmetric and definite) or `X`, `X11`, `X12`, `X22` of (2.40). Separate because
     /// each is checked against a size of the augmented system, where the words are not.
-    fn inner_matrix(&mut self, g: &Given, k: &mut InnerKnobs, dims: Dims, aug: &str) {
+    fn inner_matrix(&mut self, g: &Given, knobs: &mut InnerKnobs, dims: Dims, aug: &str) {
         let (n, m, p) = (dims.n, dims.m, dims.p);
         let (pm, np) = (p.saturating_sub(m), n.saturating_sub(p));
         let Some(ex) = self.expr_of(g.setting) else {
@@ -605,18 +607,18 @@ impl<'s> Lowerer<'s> {
         match g.key {
             "Q" => {
                 let v = self.sized(ex, "Q", n, n, aug, true);
-                k.q = self.definite(v, ex, "Q", true)
+                knobs.q = self.definite(v, ex, "Q", true)
             }
             "R" => {
                 let v = self.sized(ex, "R", m, m, "one row and column per input", true);
-                k.r = self.definite(v, ex, "R", false)
+                knobs.r = self.definite(v, ex, "R", false)
             }
             "Gamma" => {
                 let v = self.sized(ex, "Gamma", n, n, aug, true);
-                k.gamma = self.definite(v, ex, "Gamma", false)
+                knobs.gamma = self.definite(v, ex, "Gamma", false)
             }
             "X" => {
-                k.x = self
+                knobs.x = self
                     .sized(
                         ex,
                         "X",
@@ -627,10 +629,10 @@ impl<'s> Lowerer<'s> {
                     )
                     .map(XChoice::Full)
             }
-            "X11" => k.x11 = self.sized(ex, "X11", pm, pm, "(2.40): p-m square", true),
-            "X12" => k.x12 = self.sized(ex, "X12", pm, np, "(2.40): p-m by n-p", false),
+            "X11" => knobs.x11 = self.sized(ex, "X11", pm, pm, "(2.40): p-m square", true),
+            "X12" => knobs.x12 = self.sized(ex, "X12", pm, np, "(2.40): p-m by n-p", false),
             _ => {
-                k.x22 = self
+                knobs.x22 = self
                     .sized(ex, "X22", np, np, "(2.40): n-p square", true)
                     .map(Choice::Given)
             }
@@ -687,7 +689,7 @@ impl<'s> Lowerer<'s> {
                 .label("X block"),
             );
         }
-        let x = if has_blocks {
+        if has_blocks {
             match (x11, x12, x22) {
                 (Some(a), Some(b2), Some(c)) => Some(XChoice::Blocks {
                     x11: a,
@@ -714,8 +716,7 @@ impl<'s> Lowerer<'s> {
             }
         } else {
             Some(x.unwrap_or(XChoice::Auto))
-        };
-        x
+        }
     }
 
     /// The `outer` design block: the forward-loop LQR weights `Q`, `R` of (3.16) or the

@@ -39,6 +39,7 @@ fn e(code: &'static str, span: Span, msg: impl Into<String>) -> SpecError {
 /// to run for good with memory growing by 14 MB/s.
 pub const MAX_PLANT_STEPS: f64 = 1e8;
 
+/// Lowers a parsed spec; `src` is its text. Every error found, in the order of the text.
 pub fn lower(file: &ast::File, src: &str) -> Result<Spec, Errs> {
     let mut l = Lowerer {
         errors: Vec::new(),
@@ -385,6 +386,9 @@ impl<'s> Lowerer<'s> {
         out
     }
 
+    /// The top level of a spec: the unit system first (numbers are converted with it), then the
+    /// items in order, the trims of `absolute = true` actuator ranges once the vehicle is known,
+    /// and the scenarios last, only when every subsystem lowered.
     fn file(&mut self, f: &ast::File) -> Spec {
         // The unit system must be known before any number is converted.
         let mut units_seen: Option<Span> = None;

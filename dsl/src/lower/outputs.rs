@@ -164,7 +164,7 @@ impl<'s> Lowerer<'s> {
         let (inner, outer) = (&d.inner, &d.outer);
         let side_of = |row: &Mat| side_of(row, n_p, nw);
         // (names, rows) per loop for measure and regulate.
-        let mut lists: [[Vec<(String, Mat, Span)>; 2]; 2] = Default::default(); // [measure|regulate][inner|outer]
+        let mut lists: Listed = Default::default();
         for it in &s.items {
             let (which, names) = match it {
                 I::Measure(v, _) => (0, v),
@@ -239,15 +239,12 @@ impl<'s> Lowerer<'s> {
             c_w_rows,
             mats,
         };
-        let outputs = |lp: Loop, which: usize, key: &str, prefix: &str, l: &mut Self| {
-            l.loop_outputs(d, &src, lp, which, key, prefix)
-        };
-        let yp = outputs(Loop::Inner, 0, "C_p", "y", self);
-        let zp = outputs(Loop::Inner, 1, "C_pz", "z", self);
+        let yp = self.loop_outputs(d, &src, Loop::Inner, 0, "C_p", "y");
+        let zp = self.loop_outputs(d, &src, Loop::Inner, 1, "C_pz", "z");
         let (yg, zg) = if has_outer {
             (
-                outputs(Loop::Outer, 0, "C_g", "yg", self),
-                outputs(Loop::Outer, 1, "C_gz", "zg", self),
+                self.loop_outputs(d, &src, Loop::Outer, 0, "C_g", "yg"),
+                self.loop_outputs(d, &src, Loop::Outer, 1, "C_gz", "zg"),
             )
         } else {
             for list in lists {
@@ -309,9 +306,8 @@ impl<'s> Lowerer<'s> {
             mats,
         } = *src;
         let (inner, outer) = (&d.inner, &d.outer);
-        let l = self;
         let states_of = |lp: Loop| -> Vec<String> {
-            let v = if lp == Loop::Inner { &inner } else { &outer };
+            let v = if lp == Loop::Inner { inner } else { outer };
             v.iter().map(|s| s.name.clone()).collect()
         };
         let (k, off, len) = if lp == Loop::Inner {
@@ -336,7 +332,7 @@ impl<'s> Lowerer<'s> {
         }
         if let Some((mat, sp)) = mats.get(key) {
             if !names.is_empty() {
-                l.push(
+                self.push(
                     e(
                         "hac::duplicate",
                         *sp,
@@ -352,11 +348,11 @@ impl<'s> Lowerer<'s> {
             }
             if mat.ncols() != len || mat.nrows() == 0 {
                 let desc = if lp == Loop::Inner {
-                    &inner_desc
+                    inner_desc
                 } else {
-                    &outer_desc
+                    outer_desc
                 };
-                l.push(
+                self.push(
                     e(
                         "hac::shape",
                         *sp,

@@ -70,6 +70,8 @@ fn state_list(v: &[Signal]) -> String {
 }
 
 impl<'s> Lowerer<'s> {
+    /// The signals of a `[...]` list, with their display units; `seen` catches a name declared
+    /// twice.
     fn signals(&mut self, list: &[ast::Signal], seen: &mut HashMap<String, Span>) -> Vec<Signal> {
         let mut out = Vec::new();
         for s in list {
@@ -96,6 +98,7 @@ impl<'s> Lowerer<'s> {
         out
     }
 
+    /// A `subsystem` block, its params in a scope of their own; `None` if it has any error.
     pub(super) fn subsystem(
         &mut self,
         s: &ast::Subsystem,
@@ -395,7 +398,7 @@ impl<'s> Lowerer<'s> {
         self.given_keys = given.iter().map(|g| g.key).collect();
         // After a misspelt key, "missing A_p" would only repeat the same mistake.
         self.misspelt_key = self.errors.len() > before_keys;
-        let mut mats: HashMap<&str, (Mat, Span)> = HashMap::new();
+        let mut mats: Mats = HashMap::new();
         for g in &given {
             if let Some(x) = self.expr_of(g.setting) {
                 if let Some(v) = self.eval(x) {
@@ -685,6 +688,8 @@ impl<'s> Lowerer<'s> {
         }
     }
 
+    /// The plant matrix `key` at its size `r`x`c`, or a located error: of its shape, or of its
+    /// absence (unless it was written and failed, or a key was misspelt).
     #[allow(clippy::too_many_arguments)]
     fn take_sized(
         &mut self,

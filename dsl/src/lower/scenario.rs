@@ -4,14 +4,31 @@
 
 use nalgebra::DMatrix;
 
-use crate::ast::{self, Expr, ExprKind, Setting, Value};
+use crate::ast::{self, Expr, ExprKind, Setting, Span, Value};
 use crate::diag::suggest;
 use crate::spec::*;
 use crate::units::Dim;
 
 use super::{e, list, Lowerer, MAX_PLANT_STEPS};
 
+/// A scenario's settings as read, with the defaults of those not set.
+struct RunSettings<'a> {
+    duration: Option<f64>,
+    /// Where a run too long for its cost is reported: the `duration` value, else the name.
+    duration_span: Span,
+    model: Model,
+    substeps: usize,
+    adaptation: bool,
+    robust: bool,
+    /// `limiter = ...`, the limiter the run starts with.
+    limiter_setting: Option<&'a Setting>,
+}
+
+/// Values given per state (`bound`, `initial`), each with its state.
+type PerState = Vec<(Target, f64)>;
+
 impl<'s> Lowerer<'s> {
+    /// A `scenario` block, its params in a scope of their own.
     pub(super) fn scenario(&mut self, s: &ast::Scenario, spec: &Spec) -> Option<Scenario> {
         self.env.push();
         let r = self.scenario_inner(s, spec);
@@ -19,6 +36,7 @@ impl<'s> Lowerer<'s> {
         r
     }
 
+    /// The subsystem and index of the state `id` names, or a located error.
     fn find_state(&mut self, id: &ast::Ident, spec: &Spec) -> Option<Target> {
         for (k, sub) in spec.subsystems.iter().enumerate() {
             if let Some(index) = sub.state_index(&id.name) {
@@ -75,6 +93,7 @@ impl<'s> Lowerer<'s> {
         }
     }
 
+    /// The index of the subsystem `id` names, or a located error.
     fn find_subsystem(&mut self, id: &ast::Ident, spec: &Spec) -> Option<usize> {
         if let Some(k) = spec.subsystems.iter().position(|s| s.name == id.name) {
             return Some(k);
@@ -94,6 +113,10 @@ impl<'s> Lowerer<'s> {
         None
     }
 
+    /// The steps of a `scenario` block, in the order their errors were always found: the
+    /// settings and the run's cost, the limiter at t = 0, the commands, the events, the
+    /// expectations. Every step runs even after an error, so one run reports them all; the
+    /// scenario is `None` if any was found.
     fn scenario_inner(&mut self, s: &ast::Scenario, spec: &Spec) -> Option<Scenario> {
         use ast::ScenItem as I;
         let before = self.errors.len();
@@ -103,6 +126,54 @@ impl<'s> Lowerer<'s> {
                 self.param(p);
             }
         }
+        let RunSettings {
+            duration,
+            duration_span,
+            model,
+            substeps,
+            adaptation,
+            robust,
+            limiter_setting,
+        } = self.run_settings(s, spec, &here);
+        self.run_cost(spec, duration, duration_span, substeps, &here);
+        let duration_v = duration.unwrap_or(f64::INFINITY);
+        let single = (spec.subsystems.len() == 1).then_some(0usize);
+        let limiter = self.initial_limiter(limiter_setting, spec, &here);
+        let commands = self.commands(s, spec);
+        self.limiter_loop_open(&limiter, limiter_setting, &commands, spec);
+        let events = self.events(s, spec, model, single, duration_v, &here);
+        let (expect, bounds, initial) = self.expectations(s, spec, duration_v, &here);
+        if self.errors.len() > before {
+            return None;
+        }
+        Some(Scenario {
+            name: s.name.name.clone(),
+            description: s.description.clone(),
+            span: s.span,
+            duration: duration?,
+            model,
+            substeps,
+            adaptation,
+            robust,
+            limiter,
+            commands,
+            events,
+            expect,
+            bounds,
+            initial,
+        })
+    }
+
+    /// The scenario's settings (`duration`, `model`, `integrator`, `substeps`, `adaptation`,
+    /// `robust`, `limiter`), each once and known; `duration` is required. Separate because the
+    /// later steps read them: events must lie within the duration, actions depend on the model.
+    fn run_settings<'a>(
+        &mut self,
+        s: &'a ast::Scenario,
+        spec: &Spec,
+        here: &str,
+    ) -> RunSettings<'a> {
+        use ast::ScenItem as I;
         let settings: Vec<&Setting> = s.items.iter().filter_map(I::setting).collect();
         let gs = self.keyed(
             settings.iter().copied(),
@@ -115,7 +186,7 @@ impl<'s> Lowerer<'s> {
                 "robust",
                 "limiter",
             ],
-            &here,
+            here,
         );
         let (mut duration, mut model, mut substeps, mut adaptation) =
             (None, Model::Linear, 1usize, false);
@@ -176,7 +247,28 @@ impl<'s> Lowerer<'s> {
                 .help("add `duration = 30 s`"),
             );
         }
-        // The cost of a run, known before it starts: plant steps = duration * rate * substeps.
+        RunSettings {
+            duration,
+            duration_span,
+            model,
+            substeps,
+            adaptation,
+            robust,
+            limiter_setting,
+        }
+    }
+
+    /// The cost of a run, known before it starts: plant steps = duration * rate * substeps (at
+    /// the fastest subsystem's rate), at most [`MAX_PLANT_STEPS`]. Separate because it is a limit
+    /// of the tool, not a rule of the spec.
+    fn run_cost(
+        &mut self,
+        spec: &Spec,
+        duration: Option<f64>,
+        duration_span: Span,
+        substeps: usize,
+        here: &str,
+    ) {
         let rate = spec
             .subsystems
             .iter()
@@ -199,10 +291,17 @@ impl<'s> Lowerer<'s> {
                 );
             }
         }
-        let duration_v = duration.unwrap_or(f64::INFINITY);
-        let single = (spec.subsystems.len() == 1).then_some(0usize);
+    }
 
-        // The limiter selected at t = 0.
+    /// `limiter = off | on | NAME`: the limiter selected at t = 0, as (subsystem, name). Separate
+    /// because `on` must find exactly one limiter in the spec, and a name exactly one subsystem
+    /// with it.
+    fn initial_limiter(
+        &mut self,
+        limiter_setting: Option<&Setting>,
+        spec: &Spec,
+        here: &str,
+    ) -> Option<(usize, String)> {
         let mut limiter: Option<(usize, String)> = None;
         if let Some(ls) = limiter_setting {
             let word = match &ls.value {
@@ -289,8 +388,14 @@ impl<'s> Lowerer<'s> {
                 }
             }
         }
+        limiter
+    }
 
-        // Commands.
+    /// `command OUTPUT = GENERATOR`: each a regulated output of one subsystem, commanded once,
+    /// and not an inner and an outer output of the same subsystem (an inner command opens its
+    /// outer loop). Separate because the limiter check after reads the commands.
+    fn commands(&mut self, s: &ast::Scenario, spec: &Spec) -> Vec<Command> {
+        use ast::ScenItem as I;
         let mut commands: Vec<Command> = Vec::new();
         for it in &s.items {
             let I::Command {
@@ -376,9 +481,19 @@ impl<'s> Lowerer<'s> {
                 });
             }
         }
+        commands
+    }
 
-        // A limiter needs its subsystem's outer loop, which an inner command opens.
-        if let (Some((k, name)), Some(ls)) = (&limiter, limiter_setting) {
+    /// A limiter needs its subsystem's outer loop, which an inner command opens. Separate
+    /// because it relates two steps: the limiter at t = 0 and the commands.
+    fn limiter_loop_open(
+        &mut self,
+        limiter: &Option<(usize, String)>,
+        limiter_setting: Option<&Setting>,
+        commands: &[Command],
+        spec: &Spec,
+    ) {
+        if let (Some((k, name)), Some(ls)) = (limiter, limiter_setting) {
             if let Some(c) = commands
                 .iter()
                 .find(|c| c.subsystem == *k && c.loop_ == Loop::Inner)
@@ -397,8 +512,20 @@ impl<'s> Lowerer<'s> {
                 );
             }
         }
+    }
 
-        // Events.
+    /// `at TIME: ACTION, ...`: events within the run, sorted by time. Separate because each
+    /// action is lowered against the model the scenario flies.
+    fn events(
+        &mut self,
+        s: &ast::Scenario,
+        spec: &Spec,
+        model: Model,
+        single: Option<usize>,
+        duration_v: f64,
+        here: &str,
+    ) -> Vec<Event> {
+        use ast::ScenItem as I;
         let mut events = Vec::new();
         for it in &s.items {
             let I::Event { time, actions, .. } = it else {
@@ -419,7 +546,7 @@ impl<'s> Lowerer<'s> {
                 continue;
             }
             for a in actions {
-                if let Some(act) = self.action(a, spec, model, single, &here) {
+                if let Some(act) = self.action(a, spec, model, single, here) {
                     events.push(Event {
                         time: t,
                         action: act,
@@ -428,8 +555,20 @@ impl<'s> Lowerer<'s> {
             }
         }
         events.sort_by(|a, b| a.time.total_cmp(&b.time));
+        events
+    }
 
-        // Expectations, bounds, initial conditions.
+    /// `expect diverges [before T]` or `expect completes` (once), `bound STATE = B` and
+    /// `initial STATE = X` (once per state). Separate because these are what a run is checked
+    /// against and started from, not what it does.
+    fn expectations(
+        &mut self,
+        s: &ast::Scenario,
+        spec: &Spec,
+        duration_v: f64,
+        here: &str,
+    ) -> (Expect, PerState, PerState) {
+        use ast::ScenItem as I;
         let mut expect = Expect::Completes;
         let mut expect_seen = false;
         let mut bounds = Vec::new();
@@ -473,27 +612,11 @@ impl<'s> Lowerer<'s> {
                 _ => {}
             }
         }
-        if self.errors.len() > before {
-            return None;
-        }
-        Some(Scenario {
-            name: s.name.name.clone(),
-            description: s.description.clone(),
-            span: s.span,
-            duration: duration?,
-            model,
-            substeps,
-            adaptation,
-            robust,
-            limiter,
-            commands,
-            events,
-            expect,
-            bounds,
-            initial,
-        })
+        (expect, bounds, initial)
     }
 
+    /// One action of an event: a switch (`adaptation on`, `limiter off for NAME`) or an
+    /// `uncertainty { ... }`.
     fn action(
         &mut self,
         a: &ast::Action,
@@ -508,47 +631,7 @@ impl<'s> Lowerer<'s> {
                 on,
                 subsystem,
                 span,
-            } => {
-                let k = match subsystem {
-                    Some(id) => Some(self.find_subsystem(id, spec)?),
-                    None => None,
-                };
-                match what {
-                    ast::SwitchKind::Adaptation => Some(EventAction::Adaptation {
-                        on: *on,
-                        subsystem: k,
-                    }),
-                    ast::SwitchKind::Limiter => {
-                        let has = |i: usize| !spec.subsystems[i].limiters.is_empty();
-                        let ok = match k {
-                            Some(i) => has(i),
-                            None => (0..spec.subsystems.len()).any(has),
-                        };
-                        if !ok {
-                            self.push(
-                                e(
-                                    "hac::missing",
-                                    *span,
-                                    format!(
-                                        "{here} switches a limiter but {} no limiter",
-                                        if k.is_some() {
-                                            "that subsystem has"
-                                        } else {
-                                            "the spec has"
-                                        }
-                                    ),
-                                )
-                                .label("no limiter"),
-                            );
-                            return None;
-                        }
-                        Some(EventAction::Limiter {
-                            on: *on,
-                            subsystem: k,
-                        })
-                    }
-                }
-            }
+            } => self.switch_action(*what, *on, subsystem.as_ref(), *span, spec, here),
             ast::Action::Uncertainty {
                 subsystem,
                 settings,
@@ -562,104 +645,172 @@ impl<'s> Lowerer<'s> {
                     return None;
                 }
                 match model {
-                    Model::Nonlinear => {
-                        if let Some(id) = subsystem {
-                            self.push(
-                                e("hac::conflict", id.span, "nonlinear-model uncertainty is physical and applies to the whole vehicle")
-                                    .label("remove the subsystem name"),
-                            );
-                            return None;
-                        }
-                        let gs = self.keyed(
-                            settings,
-                            &[
-                                "surface_effectiveness",
-                                "cg_shift_aft",
-                                "roll_moment_scale",
-                                "cl_beta_scale",
-                            ],
-                            "a nonlinear-model `uncertainty`",
-                        );
-                        let mut u = PhysicalUncertainty::default();
-                        for g in &gs {
-                            let Some(x) = self.expr_of(g.setting) else {
-                                continue;
-                            };
-                            match g.key {
-                                "cg_shift_aft" => {
-                                    u.cg_shift_aft =
-                                        self.scalar_of(x, "`cg_shift_aft`", Some(Dim::LENGTH))
-                                }
-                                k => {
-                                    let v = self.positive(x, &format!("`{k}`"), Some(Dim::NONE));
-                                    match k {
-                                        "surface_effectiveness" => u.surface_effectiveness = v,
-                                        "roll_moment_scale" => u.roll_moment_scale = v,
-                                        _ => u.cl_beta_scale = v,
-                                    }
-                                }
-                            }
-                        }
-                        Some(EventAction::PhysicalUncertainty(u))
-                    }
+                    Model::Nonlinear => self.physical_uncertainty(subsystem.as_ref(), settings),
                     Model::Linear | Model::Uncoupled => {
-                        let k = match subsystem {
-                            Some(id) => self.find_subsystem(id, spec)?,
-                            None => {
-                                match single {
-                                    Some(k) => k,
-                                    None => {
-                                        self.push(
-                                        e("hac::ambiguous", *span, "which subsystem does this uncertainty act on?")
-                                            .label("no subsystem named")
-                                            .help(format!("write `uncertainty NAME {{ ... }}` with one of: {}", list(&spec.subsystems.iter().map(|s| s.name.as_str()).collect::<Vec<_>>()))),
-                                    );
-                                        return None;
-                                    }
-                                }
-                            }
-                        };
-                        let sub = &spec.subsystems[k];
-                        let (n_p, m) = (sub.plant.b_p.nrows(), sub.plant.b_p.ncols());
-                        let gs = self.keyed(
-                            settings,
-                            &["Lambda", "Psi_p"],
-                            "a linear-model `uncertainty`",
-                        );
-                        let (mut lambda, mut psi) =
-                            (Some(DMatrix::identity(m, m)), Some(DMatrix::zeros(n_p, m)));
-                        for g in &gs {
-                            let Some(x) = self.expr_of(g.setting) else {
-                                continue;
-                            };
-                            if g.key == "Lambda" {
-                                lambda = self.sized(
-                                    x,
-                                    "Lambda",
-                                    m,
-                                    m,
-                                    "one row and column per input",
-                                    true,
-                                );
-                            } else {
-                                psi = self.sized(
-                                    x,
-                                    "Psi_p",
-                                    n_p,
-                                    m,
-                                    "inner states by inputs, (1.6)",
-                                    false,
-                                );
-                            }
-                        }
-                        Some(EventAction::LinearUncertainty {
-                            subsystem: k,
-                            lambda: lambda?,
-                            psi_p: psi?,
-                        })
+                        self.linear_uncertainty(subsystem.as_ref(), settings, *span, spec, single)
                     }
                 }
             }
         }
+    }
+
+    /// `adaptation on|off [for NAME]` and `limiter on|off [for NAME]`. Separate because a
+    /// limiter switch needs a limiter in the subsystem named, or in the spec.
+    fn switch_action(
+        &mut self,
+        what: ast::SwitchKind,
+        on: bool,
+        subsystem: Option<&ast::Ident>,
+        span: Span,
+        spec: &Spec,
+        here: &str,
+    ) -> Option<EventAction> {
+        let k = match subsystem {
+            Some(id) => Some(self.find_subsystem(id, spec)?),
+            None => None,
+        };
+        match what {
+            ast::SwitchKind::Adaptation => Some(EventAction::Adaptation { on, subsystem: k }),
+            ast::SwitchKind::Limiter => {
+                let has = |i: usize| !spec.subsystems[i].limiters.is_empty();
+                let ok = match k {
+                    Some(i) => has(i),
+                    None => (0..spec.subsystems.len()).any(has),
+                };
+                if !ok {
+                    self.push(
+                        e(
+                            "hac::missing",
+                            span,
+                            format!(
+                                "{here} switches a limiter but {} no limiter",
+                                if k.is_some() {
+                                    "that subsystem has"
+                                } else {
+                                    "the spec has"
+                                }
+                            ),
+                        )
+                        .label("no limiter"),
+                    );
+                    return None;
+                }
+                Some(EventAction::Limiter { on, subsystem: k })
+            }
+        }
+    }
+
+    /// An `uncertainty { ... }` of a scenario flown on the nonlinear model: physical changes to
+    /// the whole vehicle (`surface_effectiveness`, `cg_shift_aft`, `roll_moment_scale`,
+    /// `cl_beta_scale`). Separate because its settings are not those of the linear models.
+    fn physical_uncertainty(
+        &mut self,
+        subsystem: Option<&ast::Ident>,
+        settings: &[Setting],
+    ) -> Option<EventAction> {
+        if let Some(id) = subsystem {
+            self.push(
+                e(
+                    "hac::conflict",
+                    id.span,
+                    "nonlinear-model uncertainty is physical and applies to the whole vehicle",
+                )
+                .label("remove the subsystem name"),
+            );
+            return None;
+        }
+        let gs = self.keyed(
+            settings,
+            &[
+                "surface_effectiveness",
+                "cg_shift_aft",
+                "roll_moment_scale",
+                "cl_beta_scale",
+            ],
+            "a nonlinear-model `uncertainty`",
+        );
+        let mut u = PhysicalUncertainty::default();
+        for g in &gs {
+            let Some(x) = self.expr_of(g.setting) else {
+                continue;
+            };
+            match g.key {
+                "cg_shift_aft" => {
+                    u.cg_shift_aft = self.scalar_of(x, "`cg_shift_aft`", Some(Dim::LENGTH))
+                }
+                k => {
+                    let v = self.positive(x, &format!("`{k}`"), Some(Dim::NONE));
+                    match k {
+                        "surface_effectiveness" => u.surface_effectiveness = v,
+                        "roll_moment_scale" => u.roll_moment_scale = v,
+                        _ => u.cl_beta_scale = v,
+                    }
+                }
+            }
+        }
+        Some(EventAction::PhysicalUncertainty(u))
+    }
+
+    /// An `uncertainty [NAME] { Lambda = ...  Psi_p = ... }` of a scenario flown on a linear
+    /// model: the matched uncertainty of (1.6) in one subsystem (named, or the only one).
+    /// Separate because its sizes are those of that subsystem.
+    fn linear_uncertainty(
+        &mut self,
+        subsystem: Option<&ast::Ident>,
+        settings: &[Setting],
+        span: Span,
+        spec: &Spec,
+        single: Option<usize>,
+    ) -> Option<EventAction> {
+        let k = match subsystem {
+            Some(id) => self.find_subsystem(id, spec)?,
+            None => match single {
+                Some(k) => k,
+                None => {
+                    self.push(
+                        e(
+                            "hac::ambiguous",
+                            span,
+                            "which subsystem does this uncertainty act on?",
+                        )
+                        .label("no subsystem named")
+                        .help(format!(
+                            "write `uncertainty NAME {{ ... }}` with one of: {}",
+                            list(
+                                &spec
+                                    .subsystems
+                                    .iter()
+                                    .map(|s| s.name.as_str())
+                                    .collect::<Vec<_>>()
+                            )
+                        )),
+                    );
+                    return None;
+                }
+            },
+        };
+        let sub = &spec.subsystems[k];
+        let (n_p, m) = (sub.plant.b_p.nrows(), sub.plant.b_p.ncols());
+        let gs = self.keyed(
+            settings,
+            &["Lambda", "Psi_p"],
+            "a linear-model `uncertainty`",
+        );
+        let (mut lambda, mut psi) = (Some(DMatrix::identity(m, m)), Some(DMatrix::zeros(n_p, m)));
+        for g in &gs {
+            let Some(x) = self.expr_of(g.setting) else {
+                continue;
+            };
+            if g.key == "Lambda" {
+                lambda = self.sized(x, "Lambda", m, m, "one row and column per input", true);
+            } else {
+                psi = self.sized(x, "Psi_p", n_p, m, "inner states by inputs, (1.6)", false);
+            }
+        }
+        Some(EventAction::LinearUncertainty {
+            subsystem: k,
+            lambda: lambda?,
+            psi_p: psi?,
+        })
     }
 }

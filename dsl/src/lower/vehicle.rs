@@ -9,6 +9,8 @@ use crate::spec::*;
 use super::{e, Lowerer};
 
 impl<'s> Lowerer<'s> {
+    /// The `vehicle` block: each key (`NAME` or `BLOCK.NAME`) once, its params in a scope of
+    /// their own.
     pub(super) fn vehicle(&mut self, v: &ast::Vehicle) -> Vehicle {
         self.env.push();
         let mut values: Vec<(String, Mat)> = Vec::new();
