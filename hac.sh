@@ -32,7 +32,7 @@ setup() {
 
 # The no_std consumer alone, so that no other member turns hac-runtime's `std` or hac-macros'
 # `solve` on: the generated controllers must build against hac-runtime with default features
-# off, from the committed design files (specs/*.design.json) with no SDP solver, and the proc
+# off, from the committed design files (specs/*.offline.json) with no SDP solver, and the proc
 # macro that made them must link no BLAS (docs/offline-designs.md).
 offline_consumer() {
     cargo build --release -p hac-nostd-consumer

@@ -48,12 +48,12 @@ enum Command {
     /// The nonlinear vehicle model of a spec: trim, linearisation against the spec's subsystems,
     /// modes (eigenvalues, sensitivity, classification) and the uncertainty cases.
     Analyze { spec: std::path::PathBuf },
-    /// Record a spec's certified design in `NAME.design.json` next to it (the spec's hash and the
+    /// Record a spec's certified design in `NAME.offline.json` next to it (the spec's hash and the
     /// answer of every SDP): `controller!` and the `Builder` replay it and build without an SDP
     /// solver or a system BLAS (docs/offline-designs.md).
     Design {
         spec: std::path::PathBuf,
-        /// Where to write it (default: next to the spec, `NAME.design.json`).
+        /// Where to write it (default: next to the spec, `NAME.offline.json`).
         #[arg(long)]
         out: Option<std::path::PathBuf>,
         /// Write nothing: replay the existing file without solving, exit 1 if it is missing,

@@ -179,11 +179,16 @@ pub fn num_prec(v: f64, prec: usize) -> String {
     }
 }
 
+/// The closest candidate to a misspelt name as a help line (Jaro-Winkler similarity above 0.8).
+///
+/// Ties go to the name that sorts first: some callers' candidates come from hash maps, and the
+/// same mistake must get the same help on every run.
 pub fn suggest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<String> {
     let mut best: Option<(f64, &str)> = None;
     for c in candidates {
         let score = strsim::jaro_winkler(name, c);
-        if score > 0.8 && best.is_none_or(|(s, _)| score > s) {
+        let better = best.is_none_or(|(s, b)| score > s || (score == s && c < b));
+        if score > 0.8 && better {
             best = Some((score, c));
         }
     }
@@ -193,6 +198,14 @@ pub fn suggest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) ->
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn equally_close_names_suggest_the_same_one_in_any_order() {
+        let a = suggest("x_eq", ["h_eq", "g_eq"]);
+        let b = suggest("x_eq", ["g_eq", "h_eq"]);
+        assert_eq!(a, b);
+        assert_eq!(a.as_deref(), Some("did you mean `g_eq`?"));
+    }
 
     #[test]
     fn line_col_counts_from_one() {

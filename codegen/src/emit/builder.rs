@@ -82,6 +82,13 @@ impl Builder {
             }
             if self.cargo_directives {
                 println!("cargo::rerun-if-changed={}", spec.display());
+                // The recorded design is an input too, when there is one (a path that does not
+                // exist would rerun the build script on every build).
+                let recorded = hac_synth::offline::design_path(spec);
+                if recorded.exists() {
+                    println!("cargo::rerun-if-changed={}", recorded.display());
+                }
+                println!("cargo::rerun-if-env-changed=HAC_OFFLINE");
             }
             let text = super::formatted(spec)?;
             let stem = spec

@@ -1,6 +1,6 @@
 //! Where an emitted spec's designs come from: its recorded design file, or the SDP solver.
 //!
-//! A spec file `NAME.spec` may have `NAME.design.json` beside it (`hac design NAME.spec` writes
+//! A spec file `NAME.spec` may have `NAME.offline.json` beside it (`hac design NAME.spec` writes
 //! it; see `hac_synth::offline`). When it is current (same spec hash, same SDPs) the designs are
 //! replayed from it: no SDP is solved, so no system BLAS is needed, and the certificate is
 //! re-checked on the final matrices as always. Otherwise:
@@ -133,7 +133,7 @@ mod tests {
     fn offline_without_a_design_file_says_how_to_make_one() {
         let (path, src) = scratch("missing");
         let err = emit(&path, &src, Policy::Offline).unwrap_err().to_string();
-        assert!(err.contains("pendulum.design.json"), "{err}");
+        assert!(err.contains("pendulum.offline.json"), "{err}");
         assert!(err.contains("hac design pendulum.spec"), "{err}");
         // Solving is the fallback when allowed.
         assert_eq!(emit(&path, &src, Policy::ReplayOrSolve).unwrap(), None);
@@ -165,7 +165,7 @@ mod tests {
         let err = emit(&path, &src, Policy::ReplayOrSolve)
             .unwrap_err()
             .to_string();
-        assert!(err.contains("pendulum.design.json"), "{err}");
+        assert!(err.contains("pendulum.offline.json"), "{err}");
         assert!(err.contains("not a hac design file"), "{err}");
     }
 }

@@ -1,6 +1,6 @@
 //! Recorded designs: a spec's synthesis replayed without an SDP solver (issue 15 item 4).
 //!
-//! `hac design SPEC` synthesises with the solver and writes `SPEC_STEM.design.json` next to the
+//! `hac design SPEC` synthesises with the solver and writes `SPEC_STEM.offline.json` next to the
 //! spec: the spec's hash and, in order, each SDP the synthesis solved (the fingerprint of its data
 //! and the solver's answer). [`replay`] runs the same synthesis with those answers in place of
 //! the solver: every other step, the certificate of Theorem 2, the outer-loop and limiter
@@ -88,13 +88,13 @@ pub enum OfflineError {
     },
 }
 
-/// `dir/NAME.spec` -> `dir/NAME.design.json`: the design file belongs next to its spec.
+/// `dir/NAME.spec` -> `dir/NAME.offline.json`: the design file belongs next to its spec.
 pub fn design_path(spec_path: &Path) -> PathBuf {
     let stem = spec_path
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "spec".to_string());
-    spec_path.with_file_name(format!("{stem}.design.json"))
+    spec_path.with_file_name(format!("{stem}.offline.json"))
 }
 
 /// `0x...` of the FNV-1a 64 of the spec's bytes.
@@ -257,7 +257,7 @@ mod tests {
         let (shown, src, spec) = shipped("pendulum");
         let (_, file) = record(&shown, &src, &spec).unwrap();
         let edited = format!("{src}\n# an edit\n");
-        let err = replay(&file, "specs/pendulum.design.json", &edited, &spec).unwrap_err();
+        let err = replay(&file, "specs/pendulum.offline.json", &edited, &spec).unwrap_err();
         let msg = err.to_string();
         assert!(matches!(err, OfflineError::SpecChanged { .. }), "{msg}");
         assert!(msg.contains("hac design specs/pendulum.spec"), "{msg}");
@@ -268,7 +268,7 @@ mod tests {
         let (shown, src, spec) = shipped("pendulum");
         let (_, mut file) = record(&shown, &src, &spec).unwrap();
         file.solves[0].fingerprint = "0x0000000000000000".to_string();
-        let err = replay(&file, "p.design.json", &src, &spec).unwrap_err();
+        let err = replay(&file, "p.offline.json", &src, &spec).unwrap_err();
         assert!(matches!(err, OfflineError::SolvesChanged { .. }), "{err}");
         assert!(err.to_string().contains("SDP 0"), "{err}");
     }
@@ -286,22 +286,22 @@ mod tests {
                 }
             }
         }
-        let result = replay(&file, "p.design.json", &src, &spec).unwrap();
+        let result = replay(&file, "p.offline.json", &src, &spec).unwrap();
         assert!(result.is_err(), "a sign-flipped, scaled L must not certify");
     }
 
     #[test]
     fn bad_files_are_named_errors() {
-        let e = parse("x.design.json", "{").unwrap_err();
-        assert!(e.to_string().contains("x.design.json"), "{e}");
+        let e = parse("x.offline.json", "{").unwrap_err();
+        assert!(e.to_string().contains("x.offline.json"), "{e}");
         let (shown, src, spec) = shipped("pendulum");
         let (_, mut file) = record(&shown, &src, &spec).unwrap();
         file.format = "hac-design/0".to_string();
-        let e = parse("x.design.json", &to_json(&file)).unwrap_err();
+        let e = parse("x.offline.json", &to_json(&file)).unwrap_err();
         assert!(e.to_string().contains("hac-design/1"), "{e}");
         assert_eq!(
             design_path(Path::new("specs/ghv.spec")),
-            Path::new("specs/ghv.design.json")
+            Path::new("specs/ghv.offline.json")
         );
     }
 }

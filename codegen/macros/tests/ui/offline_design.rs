@@ -1,5 +1,5 @@
 // Built with HAC_OFFLINE=1 (tests/offline_ui.rs): the 747's controller comes from the committed
-// specs/b747.design.json, replayed and re-certified without an SDP solve.
+// specs/b747.offline.json, replayed and re-certified without an SDP solve.
 hac_macros::controller!("../../../../specs/b747.spec");
 
 fn main() {

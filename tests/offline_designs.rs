@@ -17,7 +17,7 @@ fn the_committed_design_files_are_current() {
         let Some(name) = path.file_name().and_then(|n| n.to_str()) else {
             continue;
         };
-        let Some(stem) = name.strip_suffix(".design.json") else {
+        let Some(stem) = name.strip_suffix(".offline.json") else {
             continue;
         };
         let spec = format!("specs/{stem}.spec");
@@ -37,7 +37,7 @@ fn a_design_file_is_remade_identically_and_goes_stale_when_its_spec_is_edited() 
     let spec = dir.join("b747.spec");
     std::fs::copy(root().join("specs/b747.spec"), &spec).unwrap();
     let spec_s = spec.display().to_string();
-    let design = dir.join("b747.design.json");
+    let design = dir.join("b747.offline.json");
 
     let (code, out, err) = hac(&["design", &spec_s]);
     assert_eq!(code, 0, "{err}");
@@ -86,6 +86,6 @@ fn a_spec_that_does_not_certify_gets_no_design_file() {
     let (code, _, err) = hac(&["design", &spec.display().to_string()]);
     assert_eq!(code, 1);
     assert!(err.contains("transmission zero"), "{err}");
-    assert!(!dir.join("zero.design.json").exists());
+    assert!(!dir.join("zero.offline.json").exists());
     std::fs::remove_dir_all(&dir).ok();
 }
