@@ -488,6 +488,130 @@ fn every_documented_design_knob_changes_the_design() {
     }
 }
 
+/// The settings named in the first column of the markdown table after `heading` in
+/// docs/spec-language.md (`| \`min\`, \`max\` | ...` gives `min` and `max`).
+fn documented_table_keys(heading: &str) -> Vec<String> {
+    let doc = std::fs::read_to_string(format!(
+        "{}/docs/spec-language.md",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap();
+    let start = doc
+        .find(heading)
+        .unwrap_or_else(|| panic!("no `{heading}`"));
+    let mut keys = Vec::new();
+    let mut in_table = false;
+    for line in doc[start..].lines() {
+        if line.starts_with('|') {
+            in_table = true;
+            let first = line.split('|').nth(1).unwrap_or("");
+            keys.extend(first.split('`').skip(1).step_by(2).map(str::to_string));
+        } else if in_table {
+            break;
+        }
+    }
+    keys
+}
+
+/// Everything a spec with actuators hands on: the design and controller data (as
+/// [`fingerprint`]) and the linear plant the scenarios fly, which carries the actuator models.
+fn fingerprint_with_plant(src: &str) -> Result<String, String> {
+    let mut out = fingerprint(src)?;
+    let spec = hac::dsl::compile("b747-actuators.spec", src).map_err(|e| e.to_string())?;
+    let plant =
+        hac::codegen::bridge::scenario::linear_plant(&spec, true).map_err(|e| e.to_string())?;
+    out.push_str(&format!("{plant:?}"));
+    Ok(out)
+}
+
+/// The knobs of the robust law and the actuator settings (docs/spec-language.md, "Robust
+/// adaptation knobs" and "Actuators") each change what the design hands on or the plant the
+/// scenarios fly, on specs/b747-actuators.spec (limited elevator, projection, hedging): a knob
+/// that is parsed and documented but reaches neither fails here, and so does a newly documented
+/// one without a row. `absolute` is not in the table: it needs a vehicle's trim, which this spec
+/// has not (dsl/tests/actuators.rs tests it against the GHV).
+#[test]
+fn every_robust_knob_and_actuator_setting_changes_the_design_or_the_plant() {
+    let base_src = std::fs::read_to_string(format!(
+        "{}/specs/b747-actuators.spec",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap();
+    let act = "rate = 40 deg/s }";
+    // (documented key, text in specs/b747-actuators.spec, replacement)
+    let table: Vec<(&str, &str, &str)> = vec![
+        (
+            "uncertainty.sign_Lambda",
+            "sign_Lambda = [1]",
+            "sign_Lambda = [-1]",
+        ),
+        ("uncertainty.Psi_max", "Psi_max = 1000", "Psi_max = 800"),
+        (
+            "uncertainty.Lambda_min",
+            "Lambda_min = 0.5",
+            "Lambda_min = 0.4",
+        ),
+        (
+            "uncertainty.Lambda_max",
+            "Lambda_min = 0.5",
+            "Lambda_min = 0.5  Lambda_max = 1.5",
+        ),
+        ("inner.Q", "Q = diag(0, 0, 1000)", "Q = diag(0, 0, 2000)"),
+        (
+            "inner.R",
+            "Q = diag(0, 0, 1000)  R = 1",
+            "Q = diag(0, 0, 1000)  R = 2",
+        ),
+        ("inner.Gamma", "Gamma = 1e6   ", "Gamma = 2e6   "),
+        ("inner.projection", "projection = auto", "projection = 5000"),
+        (
+            "inner.projection_tolerance",
+            "projection = auto",
+            "projection = auto  projection_tolerance = 0.5",
+        ),
+        (
+            "inner.saturation",
+            "saturation = hedge",
+            "saturation = freeze",
+        ),
+        ("min", "min = -20 deg", "min = -15 deg"),
+        ("max", "max = 20 deg", "max = 15 deg"),
+        ("rate", "rate = 40 deg/s", "rate = 30 deg/s"),
+        ("bandwidth", act, "rate = 40 deg/s  bandwidth = 50 rad/s }"),
+    ];
+    let mut documented = documented_keys("### Robust adaptation knobs");
+    documented.extend(documented_table_keys("### Actuators"));
+    for key in &documented {
+        assert!(
+            key == "absolute" || key == "damping" || table.iter().any(|(k, _, _)| k == key),
+            "documented setting `{key}` has no row in this test (documented: {documented:?})"
+        );
+    }
+    let base = fingerprint_with_plant(&base_src).unwrap();
+    for (key, from, to) in &table {
+        assert_eq!(
+            base_src.matches(from).count(),
+            1,
+            "`{from}` is not unique in b747-actuators.spec"
+        );
+        let src = base_src.replacen(from, to, 1);
+        let changed = fingerprint_with_plant(&src).unwrap_or_else(|e| panic!("{key}: {e}"));
+        assert_ne!(changed, base, "`{key}` ({to}) changes nothing");
+    }
+    // `damping` needs a bandwidth: it must change a second-order actuator from a first-order one.
+    let first = base_src.replacen(act, "rate = 40 deg/s  bandwidth = 50 rad/s }", 1);
+    let second = base_src.replacen(
+        act,
+        "rate = 40 deg/s  bandwidth = 50 rad/s  damping = 0.7 }",
+        1,
+    );
+    assert_ne!(
+        fingerprint_with_plant(&first).unwrap(),
+        fingerprint_with_plant(&second).unwrap(),
+        "`damping` changes nothing"
+    );
+}
+
 /// design.json carries the bases a given X is written in, and the recipe of
 /// docs/spec-language.md ("How to compute a valid X") applied to the JSON's own matrices
 /// reproduces hac's verdict on the pendulum's printed X: on the boundary of (2.43), inside it
