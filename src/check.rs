@@ -76,6 +76,11 @@ fn subsystem_json(s: &Subsystem) -> Value {
         "rate_hz": s.design.rate_hz,
         "given": s.given,
         "actuators": s.actuators.iter().map(actuator_json).collect::<Vec<_>>(),
+        "sensors": s.sensors.iter().map(|x| json!({
+            "output": x.output,
+            "min": x.min.is_finite().then_some(x.min),
+            "max": x.max.is_finite().then_some(x.max),
+        })).collect::<Vec<_>>(),
         "lambda_range": s.design.lambda_range.map(|(lo, hi)| json!([lo, hi])),
         "projection": match &s.design.inner.projection {
             ProjectionChoice::Off => json!("off"),
@@ -285,6 +290,24 @@ pub fn summary_text(path: &str, spec: &Spec) -> String {
                 let sig = s.inputs.iter().find(|i| i.name == a.input);
                 let _ = writeln!(o, "    actuator  {}", actuator_text(a, sig));
             }
+        }
+        for x in &s.sensors {
+            let sig = s
+                .inner_states
+                .iter()
+                .chain(&s.outer_states)
+                .find(|i| i.name == x.output);
+            let unit = sig
+                .and_then(|s| s.display.as_ref())
+                .map(|d| format!(" {}", d.text))
+                .unwrap_or_default();
+            let _ = writeln!(
+                o,
+                "    sensor    {} [{}, {}]{unit} about trim",
+                x.output,
+                in_unit(x.min, sig),
+                in_unit(x.max, sig)
+            );
         }
         let _ = writeln!(o, "    given     {}", s.given.join(", "));
         for l in &s.limiters {

@@ -220,6 +220,14 @@ pub struct ActuatorBlock {
     pub span: Span,
 }
 
+/// `sensor OUTPUT { ... }`: the range a measured or regulated output must lie in.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SensorBlock {
+    pub output: Ident,
+    pub settings: Vec<Setting>,
+    pub span: Span,
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub enum SubItem {
     Param(Param),
@@ -231,6 +239,7 @@ pub enum SubItem {
     Design(DesignBlock),
     Limiter(LimiterBlock),
     Actuator(ActuatorBlock),
+    Sensor(SensorBlock),
     Setting(Setting),
 }
 

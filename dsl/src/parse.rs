@@ -397,6 +397,7 @@ impl Builder {
                 Rule::design => SubItem::Design(self.design(s)),
                 Rule::limiter => SubItem::Limiter(self.limiter(s)),
                 Rule::actuator => SubItem::Actuator(self.actuator(s)),
+                Rule::sensor => SubItem::Sensor(self.sensor(s)),
                 Rule::setting => SubItem::Setting(self.setting(s)),
                 _ => continue,
             };
@@ -527,6 +528,19 @@ impl Builder {
         let settings = it.map(|s| self.setting(s)).collect();
         ActuatorBlock {
             input,
+            settings,
+            span,
+        }
+    }
+
+    fn sensor(&mut self, p: Pair<Rule>) -> SensorBlock {
+        let span = p.as_span().into();
+        let mut it = p.into_inner();
+        it.next(); // keyword
+        let output = ident(it.next().expect("grammar: sensor output"));
+        let settings = it.map(|s| self.setting(s)).collect();
+        SensorBlock {
+            output,
             settings,
             span,
         }

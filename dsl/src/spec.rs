@@ -71,8 +71,41 @@ pub struct Subsystem {
     /// One per input, in input order: position and rate limits and the actuator model
     /// ([`Actuator::unlimited`] for an input the spec declares no `actuator` for).
     pub actuators: Vec<Actuator>,
+    /// The measurement ranges (`sensor NAME { min max }`), at most one per output name.
+    pub sensors: Vec<Sensor>,
     /// Which matrices and knobs were written (as opposed to defaulted or `auto`), for `hac check`.
     pub given: Vec<String>,
+}
+
+/// A measurement's valid range (`sensor NAME { min = ...  max = ... }`), in base units and in the
+/// design's deviation coordinates (about the trim, as the controller receives it). A controller
+/// refuses a step whose measurement lies outside it: a sensor fault must not reach the adaptive
+/// law.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sensor {
+    /// A name of `measure` or `regulate` (an inner or outer measured output, or an inner
+    /// regulated one: what the controller's step reads).
+    pub output: String,
+    pub span: Span,
+    /// `-inf` when not given.
+    pub min: f64,
+    /// `+inf` when not given.
+    pub max: f64,
+}
+
+impl Subsystem {
+    /// The valid range of each of `names` (`(-inf, inf)` where no sensor is declared).
+    pub fn ranges(&self, names: &[String]) -> Vec<(f64, f64)> {
+        names
+            .iter()
+            .map(|n| {
+                self.sensors
+                    .iter()
+                    .find(|s| &s.output == n)
+                    .map_or((f64::NEG_INFINITY, f64::INFINITY), |s| (s.min, s.max))
+            })
+            .collect()
+    }
 }
 
 /// The partition (1.2): inner dynamics, and kinematics when there is an outer loop.

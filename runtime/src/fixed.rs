@@ -265,9 +265,25 @@ pub enum StepError {
         /// Entry.
         index: usize,
     },
+    /// A measurement lies outside its sensor range (the spec's `sensor` blocks).
+    Sensor {
+        /// Input name (`y_p`, `z_p`, `y_g`).
+        name: &'static str,
+        /// Entry.
+        index: usize,
+    },
     /// The updated state would not be finite or would exceed [`MAGNITUDE_LIMIT`] (e.g. Theta
     /// overflow); it is not committed, so later steps start from the last good state.
     StateNonFinite,
+}
+
+/// Position of the first entry of `v` outside `[min[i], max[i]]` (the spec's sensor ranges;
+/// NaN is caught before, by the finiteness check).
+#[inline(always)]
+pub fn first_outside(v: &[f64], min: &[f64], max: &[f64]) -> Option<usize> {
+    v.iter()
+        .zip(min.iter().zip(max))
+        .position(|(x, (lo, hi))| *x < *lo || *x > *hi)
 }
 
 impl fmt::Display for StepError {
@@ -278,6 +294,9 @@ impl fmt::Display for StepError {
             }
             StepError::OutOfRange { name, index } => {
                 write!(f, "input `{name}`[{index}] exceeds {MAGNITUDE_LIMIT:e} in magnitude")
+            }
+            StepError::Sensor { name, index } => {
+                write!(f, "input `{name}`[{index}] is outside its sensor range")
             }
             StepError::StateNonFinite => f.write_str(
                 "controller state would become non-finite or exceed 1e150 in magnitude (not committed)",

@@ -4,8 +4,8 @@
 use hac_dsl::spec::Saturation as SpecSaturation;
 use hac_dsl::spec::{StateRef, Subsystem};
 use hac_runtime::controller::{
-    ControllerData, DataError, InnerLoop, InputLimit, Limit, Limiter, OuterLoop, Projection,
-    Robust, Saturation,
+    Bounds, ControllerData, DataError, InnerLoop, InputLimit, Limit, Limiter, OuterLoop,
+    Projection, Ranges, Robust, Saturation,
 };
 use nalgebra::DVector;
 
@@ -100,5 +100,12 @@ pub fn controller_data(
             tolerance: p.tolerance,
         }),
     };
-    Ok(ControllerData::new(1.0 / sub.design.rate_hz, inner, outer, lim)?.with_robust(robust)?)
+    let ranges = Ranges {
+        y_p: Bounds::from_pairs(&sub.ranges(&sub.measured)),
+        z_p: Bounds::from_pairs(&sub.ranges(&sub.regulated)),
+        y_g: Bounds::from_pairs(&sub.ranges(&sub.outer_measured)),
+    };
+    Ok(ControllerData::new(1.0 / sub.design.rate_hz, inner, outer, lim)?
+        .with_robust(robust)?
+        .with_ranges(ranges)?)
 }

@@ -30,7 +30,7 @@ pub(super) struct PendingTrim {
 
 /// A number for a message, in the input's display unit when it has one (rounded to 12
 /// significant digits, so that `30 deg` does not come back as 30.000000000000004).
-fn show(v: f64, display: Option<&DisplayUnit>) -> String {
+pub(super) fn show(v: f64, display: Option<&DisplayUnit>) -> String {
     if !v.is_finite() {
         return crate::diag::num(v);
     }
@@ -131,7 +131,7 @@ impl<'s> Lowerer<'s> {
     }
 
     /// A scalar of an `actuator` block, with its dimension (`None`: written without a unit).
-    fn actuator_scalar(&mut self, x: &Expr, what: &str) -> Option<(f64, Option<Dim>)> {
+    pub(super) fn actuator_scalar(&mut self, x: &Expr, what: &str) -> Option<(f64, Option<Dim>)> {
         // `0.5 /s` reads as 0.5 divided by a parameter `s`: say how a per-second rate is written.
         let hint = |n: &str| -> Option<String> {
             crate::units::lookup(n).map(|_| {
@@ -161,7 +161,7 @@ impl<'s> Lowerer<'s> {
 
     /// Checks the dimension `found` of an actuator value against `want` (no check when either
     /// is unknown); `desc` says what is wanted ("in deg/s, ...").
-    fn actuator_dim(
+    pub(super) fn actuator_dim(
         &mut self,
         x: &Expr,
         what: &str,

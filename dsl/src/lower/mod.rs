@@ -8,6 +8,7 @@
 //! the `scenario`s with their command generators (`generator`).
 
 mod actuator;
+mod sensor;
 mod design;
 mod generator;
 mod limiter;

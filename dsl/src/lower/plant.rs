@@ -209,8 +209,10 @@ impl<'s> Lowerer<'s> {
             design: undesigned(),
             limiters: Vec::new(),
             actuators,
+            sensors: Vec::new(),
             given: given.iter().map(|g| g.key.to_string()).collect(),
         };
+        sub.sensors = self.sensors(s, &sub, &here);
         self.design_of(s, &mut sub, &here)?;
         self.limiters_of(s, &mut sub, &here);
         Some(sub)

@@ -320,6 +320,9 @@ pub enum DataError {
     /// The robust additions are malformed.
     #[error("robust law: {0}")]
     Robust(String),
+    /// The measurement ranges are malformed.
+    #[error("measurement ranges: {0}")]
+    Ranges(String),
     /// The matrix exponential failed (non-finite result).
     #[error(
         "discretisation failed: matrix exponential of the reference-model dynamics is not finite"
@@ -352,6 +355,14 @@ pub enum StepError {
     #[error("input `{name}`[{index}] exceeds 1e150 in magnitude")]
     OutOfRange {
         /// Input name.
+        name: &'static str,
+        /// Entry.
+        index: usize,
+    },
+    /// A measurement lies outside its sensor range ([`ControllerData::with_ranges`]).
+    #[error("input `{name}`[{index}] is outside its sensor range")]
+    Sensor {
+        /// Input name (`y_p`, `z_p`, `y_g`).
         name: &'static str,
         /// Entry.
         index: usize,
@@ -398,6 +409,7 @@ pub struct ControllerData {
     outer: Option<OuterLoop>,
     limiter: Option<Limiter>,
     robust: Robust,
+    ranges: Option<Ranges>,
     /// Gamma's eigenbasis (row-major) and eigenvalues, when the robust law projects.
     basis: Option<(Vec<f64>, Vec<f64>)>,
     dims: Dims,
@@ -541,6 +553,7 @@ impl ControllerData {
             outer,
             limiter,
             robust: Robust::none(),
+            ranges: None,
             basis: None,
             dims,
         })
@@ -602,6 +615,44 @@ impl ControllerData {
         Ok(self)
     }
 
+    /// Adds the valid range of each measurement (`sensor` blocks of the spec): a step with a
+    /// measurement outside its range is refused ([`StepError::Sensor`]) and leaves the state as
+    /// it was. Each range must contain the trim (0) and be ordered; NaN is refused.
+    pub fn with_ranges(mut self, ranges: Ranges) -> Result<Self, DataError> {
+        let d = self.dims;
+        for (name, r, want) in [
+            ("y_p", &ranges.y_p, d.l),
+            ("z_p", &ranges.z_p, d.n_e),
+            ("y_g", &ranges.y_g, d.p_g),
+        ] {
+            if r.min.len() != want || r.max.len() != want {
+                return Err(DataError::Ranges(format!(
+                    "{} and {} bounds for `{name}`, which has {want} entries",
+                    r.min.len(),
+                    r.max.len()
+                )));
+            }
+            if let Some((i, (lo, hi))) = r
+                .min
+                .iter()
+                .zip(&r.max)
+                .enumerate()
+                .find(|(_, (lo, hi))| lo.is_nan() || hi.is_nan() || !(**lo < 0.0 && 0.0 < **hi))
+            {
+                return Err(DataError::Ranges(format!(
+                    "`{name}`[{i}]: [{lo}, {hi}] does not contain the trim (0)"
+                )));
+            }
+        }
+        self.ranges = ranges.limits_anything().then_some(ranges);
+        Ok(self)
+    }
+
+    /// The measurement ranges, if any limits a measurement.
+    pub fn ranges(&self) -> Option<&Ranges> {
+        self.ranges.as_ref()
+    }
+
     /// Sample period.
     pub fn dt(&self) -> f64 {
         self.dt
@@ -625,6 +676,47 @@ impl ControllerData {
     /// The robust additions ([`Robust::none`] unless [`ControllerData::with_robust`] set them).
     pub fn robust(&self) -> &Robust {
         &self.robust
+    }
+}
+
+/// The valid range of every entry of each measured input of a step, about the trim (`-inf`,
+/// `+inf` for an entry without one).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Ranges {
+    /// Inner measured outputs (l).
+    pub y_p: Bounds,
+    /// Inner regulated outputs (n_e).
+    pub z_p: Bounds,
+    /// Outer measured outputs (p_g).
+    pub y_g: Bounds,
+}
+
+/// Lower and upper bounds, one of each per entry.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct Bounds {
+    /// Smallest valid value of each entry.
+    pub min: Vec<f64>,
+    /// Largest valid value of each entry.
+    pub max: Vec<f64>,
+}
+
+impl Bounds {
+    /// From `(min, max)` pairs.
+    pub fn from_pairs(pairs: &[(f64, f64)]) -> Bounds {
+        Bounds {
+            min: pairs.iter().map(|p| p.0).collect(),
+            max: pairs.iter().map(|p| p.1).collect(),
+        }
+    }
+}
+
+impl Ranges {
+    /// Does any entry have a finite bound?
+    pub fn limits_anything(&self) -> bool {
+        [&self.y_p, &self.z_p, &self.y_g]
+            .iter()
+            .flat_map(|b| b.min.iter().chain(&b.max))
+            .any(|v| v.is_finite())
     }
 }
 
