@@ -412,3 +412,38 @@ fn b747_limiter_keeps_the_pitch_rate_near_15_deg_per_s() {
     );
     golden("b747", &lim, GOLDEN_EVERY, GOLDEN_REL);
 }
+
+/// A sensor range (issue 14 item 7) in a flown scenario: the 747 pitch-rate loop of
+/// specs/b747-actuators.spec with `sensor q` at +-1 deg/s while the command is a 2 deg/s square
+/// wave. The controller refuses the first sample beyond the range and the run ends there, as a
+/// divergence that names the measurement, not as a run that goes on with a faulty sample. The
+/// same scenario without the sensor completes.
+#[test]
+fn a_measurement_beyond_its_sensor_range_ends_the_run_by_name() {
+    let path = format!("{}/specs/b747-actuators.spec", env!("CARGO_MANIFEST_DIR"));
+    let base = std::fs::read_to_string(&path).unwrap();
+    let fly = |src: &str| {
+        let spec = hac::dsl::compile("b747-actuators.spec", src).unwrap();
+        let design = synth::synthesize(&spec).unwrap();
+        hac::sim::fly(&spec, &design, spec.scenario("saturating").unwrap(), 100).unwrap()
+    };
+    let plain = fly(&base);
+    assert!(plain.outcome.completed, "{:?}", plain.outcome);
+    let anchor = "  measure  q\n";
+    assert_eq!(base.matches(anchor).count(), 1);
+    let sensed = base.replacen(
+        anchor,
+        "  sensor q { min = -1 deg/s  max = 1 deg/s }\n  measure  q\n",
+        1,
+    );
+    let f = fly(&sensed);
+    assert!(!f.outcome.completed);
+    let t = f.outcome.diverged_at.unwrap();
+    let why = f.outcome.reason.clone().unwrap();
+    assert!(
+        why.contains("y_p[0]") && why.contains("outside its sensor range"),
+        "{why}"
+    );
+    // q follows the 2 deg/s command within a second or so of the start.
+    assert!(t > 0.0 && t < 3.0, "refused at {t} s: {why}");
+}

@@ -79,7 +79,10 @@ fn a_sensor_for_something_the_controller_does_not_read_is_refused_with_a_suggest
 fn bad_ranges_are_located() {
     let (code, at, msg, help) = only_error(&with("sensor q { min = 10 deg/s  max = 100 deg/s }"));
     assert_eq!((code, at.as_str()), ("hac::range", "min = 10 deg/s"));
-    assert!(msg.contains("[10 deg/s, 100 deg/s]") && msg.contains("trim value 0"), "{msg}");
+    assert!(
+        msg.contains("[10 deg/s, 100 deg/s]") && msg.contains("trim value 0"),
+        "{msg}"
+    );
     assert!(help.contains("deviations from the trim"), "{help}");
 
     let (code, at, msg, _) = only_error(&with("sensor q { max = 100 m }"));
@@ -92,8 +95,9 @@ fn bad_ranges_are_located() {
     let (code, at, _, _) = only_error(&with("sensor q { maximum = 1 }"));
     assert_eq!((code, at.as_str()), ("hac::unknown-key", "maximum"));
 
-    let (code, at, msg, _) =
-        only_error(&with("sensor q { max = 1 deg/s }\n  sensor q { min = -1 deg/s }"));
+    let (code, at, msg, _) = only_error(&with(
+        "sensor q { max = 1 deg/s }\n  sensor q { min = -1 deg/s }",
+    ));
     assert_eq!((code, at.as_str()), ("hac::duplicate", "q"));
     assert!(msg.contains("two `sensor` blocks"), "{msg}");
 }

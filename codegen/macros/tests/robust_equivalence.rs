@@ -16,6 +16,10 @@ mod gen {
     hac_macros::controller!("tests/robust.spec");
 }
 
+mod gen_sensors {
+    hac_macros::controller!("tests/sensors.spec");
+}
+
 /// The signals of one step and the state after it, as plain vectors.
 #[derive(Debug, PartialEq)]
 struct Snapshot {
@@ -197,4 +201,57 @@ fn frozen_and_projected_controller_equals_the_runtime() {
     );
     let off = fly!("frozen", frozen, false, false, 20.0);
     assert!(off.frozen < on.frozen, "{off:?}");
+}
+
+/// The spec's sensor ranges (tests/sensors.spec) in both controllers: the same inputs are refused with the same error,
+/// neither state moves, and the next good sample gives the same numbers again. `x_dot` is both
+/// y_p and z_p; `x_pend` (y_g) has only an upper bound.
+#[test]
+fn sensor_ranges_refuse_the_same_steps_and_keep_the_state() {
+    use gen_sensors::cart as g;
+    let path = format!("{}/tests/sensors.spec", env!("CARGO_MANIFEST_DIR"));
+    let spec = hac_dsl::load(&path).unwrap();
+    let sub = spec.subsystem("cart").unwrap();
+    let d = synth::synthesize_subsystem(sub).unwrap();
+    let mut rt = Controller::new(controller::controller_data(sub, &d, None).unwrap()).unwrap();
+    let mut gc = g::Controller::new();
+    assert_eq!((g::Y_P_MIN, g::Y_P_MAX), ([-50.0], [50.0]));
+    assert_eq!((g::Y_G_MIN, g::Y_G_MAX), ([f64::NEG_INFINITY], [100.0]));
+    let cmd = [0.3; g::NC];
+    let good = |rt: &mut Controller, gc: &mut g::Controller, y: f64, yg: f64| {
+        let a = rt
+            .step(&[y], &[y], &[yg], &cmd[..rt.command_len()])
+            .unwrap();
+        let b = gc.step(&[y], &[y], &[yg], &cmd).unwrap();
+        assert_eq!(a.u.as_slice(), b.u.as_slice());
+        assert_eq!(rt.state().as_slice(), gc.state().as_slice());
+    };
+    for k in 0..50 {
+        good(&mut rt, &mut gc, 0.01 * k as f64, 0.02 * k as f64);
+    }
+    let before = (rt.state().clone(), gc.state().to_vec());
+    for (y, z, yg, name, index) in [
+        (50.5, 0.0, 0.0, "y_p", 0),
+        (0.0, -51.0, 0.0, "z_p", 0),
+        (0.0, 0.0, 100.1, "y_g", 0),
+    ] {
+        let a = rt
+            .step(&[y], &[z], &[yg], &cmd[..rt.command_len()])
+            .unwrap_err();
+        let b = gc.step(&[y], &[z], &[yg], &cmd).unwrap_err();
+        assert_eq!(a.to_string(), b.to_string());
+        assert_eq!(b, hac_runtime::fixed::StepError::Sensor { name, index });
+        assert_eq!(
+            a.to_string(),
+            format!("input `{name}`[{index}] is outside its sensor range")
+        );
+        assert_eq!(
+            (rt.state().clone(), gc.state().to_vec()),
+            before,
+            "a refused step moved a state"
+        );
+    }
+    // The bounds themselves are valid measurements; a very negative y_g has no lower bound.
+    good(&mut rt, &mut gc, 50.0, -1e3);
+    good(&mut rt, &mut gc, 0.0, 0.0);
 }

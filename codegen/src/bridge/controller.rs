@@ -105,7 +105,9 @@ pub fn controller_data(
         z_p: Bounds::from_pairs(&sub.ranges(&sub.regulated)),
         y_g: Bounds::from_pairs(&sub.ranges(&sub.outer_measured)),
     };
-    Ok(ControllerData::new(1.0 / sub.design.rate_hz, inner, outer, lim)?
-        .with_robust(robust)?
-        .with_ranges(ranges)?)
+    Ok(
+        ControllerData::new(1.0 / sub.design.rate_hz, inner, outer, lim)?
+            .with_robust(robust)?
+            .with_ranges(ranges)?,
+    )
 }

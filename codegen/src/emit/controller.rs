@@ -15,6 +15,14 @@ use hac_synth::SubsystemDesign;
 
 /// A float literal that parses back to the same `f64` (`{:?}` is the shortest round-trip form).
 pub(super) fn lit(v: f64) -> TokenStream {
+    // An absent limit or sensor bound is infinite: a constant, not a literal.
+    if v.is_infinite() {
+        return if v > 0.0 {
+            quote!(f64::INFINITY)
+        } else {
+            quote!(f64::NEG_INFINITY)
+        };
+    }
     let text = format!("{:?}", v.abs());
     // `{:?}` of a finite float always has a `.` or an exponent, so it is a float literal; the
     // data were checked finite by `ControllerData::new` and the discretisation.
@@ -487,6 +495,41 @@ pub(super) fn module(
             pub const U_RATE_STEP: [Real; M] = [#(#steps),*];
         });
     }
+    // The sensor ranges (runtime `Ranges`): constants and a check for each measured input with a
+    // finite bound, after the finiteness and magnitude checks, as in the runtime.
+    let mut sensor_check = TokenStream::new();
+    if let Some(r) = ctl.data().ranges() {
+        for (name, b, len) in [
+            ("y_p", &r.y_p, quote!(L)),
+            ("z_p", &r.z_p, quote!(NE)),
+            ("y_g", &r.y_g, quote!(PG)),
+        ] {
+            if !b.min.iter().chain(&b.max).any(|v| v.is_finite()) {
+                continue;
+            }
+            let upper = name.to_uppercase();
+            let min_id = format_ident!("{upper}_MIN");
+            let max_id = format_ident!("{upper}_MAX");
+            let mins = b.min.iter().map(|x| lit(*x));
+            let maxs = b.max.iter().map(|x| lit(*x));
+            let min_doc =
+                format!("Sensor ranges of `{name}`: lower bounds (about trim; -inf: none).");
+            let max_doc =
+                format!("Sensor ranges of `{name}`: upper bounds (about trim; inf: none).");
+            let input = format_ident!("{name}");
+            robust_consts.extend(quote! {
+                #[doc = #min_doc]
+                pub const #min_id: [Real; #len] = [#(#mins),*];
+                #[doc = #max_doc]
+                pub const #max_id: [Real; #len] = [#(#maxs),*];
+            });
+            sensor_check.extend(quote! {
+                if let Some(index) = hf::first_outside(#input, &#min_id, &#max_id) {
+                    return Err(hf::StepError::Sensor { name: #name, index });
+                }
+            });
+        }
+    }
     let projection = robust.projection.clone();
     if let Some(pj) = &projection {
         let (basis, eig) = ctl.projection_basis().ok_or_else(|| EmitError::Internal {
@@ -812,6 +855,7 @@ pub(super) fn module(
                     {
                         return Err(hf::StepError::OutOfRange { name: "command", index });
                     }
+                    #sensor_check
                     let mut gamma: Real = 0.0;
                     let mut c_g: [Real; NF] = [0.0; NF];
                     #c_r_decl

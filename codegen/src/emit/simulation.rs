@@ -894,6 +894,10 @@ fn scenario_module(
         let overflow = format!("controller `{}`: state would overflow", sub.name);
         let nonfin = format!("subsystem `{}`: {{}}[{{}}] is not finite", sub.name);
         let oorange = format!("subsystem `{}`: {{}}[{{}}] exceeds 1e150", sub.name);
+        let sensor = format!(
+            "subsystem `{}`: {{}}[{{}}] = {{:e}} is outside its sensor range",
+            sub.name
+        );
         let (u0_l, m_u) = (idx(u0), idx(dims.m));
         let zg_names = (0..z_g.len()).map(|k| quote!(z_g[#k]));
         let zp_names = (0..dims.n_e).map(|k| quote!(z_p[#k]));
@@ -920,6 +924,14 @@ fn scenario_module(
                     }
                     Err(::hac_runtime::fixed::StepError::OutOfRange { name, index }) => {
                         return diverged(t, format!(#oorange, name, index), k);
+                    }
+                    Err(::hac_runtime::fixed::StepError::Sensor { name, index }) => {
+                        let v = match name {
+                            "y_p" => y_p[index],
+                            "z_p" => z_p[index],
+                            _ => y_g[index],
+                        };
+                        return diverged(t, format!(#sensor, name, index, v), k);
                     }
                 }
                 s.#sid.command = cmd;

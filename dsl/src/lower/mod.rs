@@ -8,13 +8,13 @@
 //! the `scenario`s with their command generators (`generator`).
 
 mod actuator;
-mod sensor;
 mod design;
 mod generator;
 mod limiter;
 mod outputs;
 mod plant;
 mod scenario;
+mod sensor;
 mod vehicle;
 
 use std::collections::HashMap;

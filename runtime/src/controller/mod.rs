@@ -1146,6 +1146,17 @@ impl Controller {
                 return Err(StepError::OutOfRange { name, index });
             }
         }
+        if let Some(r) = &self.data.ranges {
+            for (name, v, b) in [
+                ("y_p", y_p, &r.y_p),
+                ("z_p", z_p, &r.z_p),
+                ("y_g", y_g, &r.y_g),
+            ] {
+                if let Some(index) = crate::fixed::first_outside(v, &b.min, &b.max) {
+                    return Err(StepError::Sensor { name, index });
+                }
+            }
+        }
         let lay = self.lay;
         let nn = d.n_state();
         let nbar = d.n_bar();

@@ -355,6 +355,24 @@ impl Scenario {
                             k,
                         ));
                     }
+                    Err(StepError::Sensor { name, index }) => {
+                        // A measurement outside its sensor range: the controller refuses it,
+                        // and a run cannot go on without a controller.
+                        let v = match name {
+                            "y_p" => y_p[index],
+                            "z_p" => z_p[index],
+                            _ => y_g[index],
+                        };
+                        return Ok(diverged(
+                            t,
+                            format!(
+                                "subsystem `{}`: {name}[{index}] = {v:e} is outside its sensor \
+                                 range",
+                                l.name
+                            ),
+                            k,
+                        ));
+                    }
                     Err(source) => {
                         return Err(SimError::Step {
                             scenario: self.name.clone(),
