@@ -285,7 +285,7 @@ impl Example {
 
 /// A subsystem of a shipped spec, with the spec's knobs.
 pub(crate) fn from_spec(file: &str, subsystem: &str) -> Example {
-    let path = format!("{}/../specs/{file}", env!("CARGO_MANIFEST_DIR"));
+    let path = format!("{}/../../specs/{file}", env!("CARGO_MANIFEST_DIR"));
     let spec = hac_dsl::load(&path).unwrap_or_else(|e| panic!("{path}: {e:?}"));
     let sub = spec.subsystem(subsystem).expect("subsystem").clone();
     let pl = &sub.plant;
