@@ -62,8 +62,8 @@
 use nalgebra::{Complex, DMatrix, DVector, Dyn, LU};
 use thiserror::Error;
 
-use crate::numeric::validate::{self, InputFault};
-use crate::numeric::{self, NumericError};
+use crate::numeric::validate;
+use crate::numeric::{self, InputFault, NumericError};
 
 /// Largest loop order accepted (the symmetric Lyapunov operator then has 1176 unknowns; its one
 /// dense LU takes well under a second).
@@ -124,22 +124,9 @@ pub struct InputMargin {
 /// Why margins could not be computed.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum MarginError {
-    /// Operands do not fit together.
-    #[error("{what}: expected {}x{}, found {}x{}", expected.0, expected.1, found.0, found.1)]
-    DimensionMismatch {
-        what: &'static str,
-        expected: (usize, usize),
-        found: (usize, usize),
-    },
-
-    /// An operand contains NaN or an infinity.
-    #[error("{what} has a non-finite entry {value} at ({row}, {col})")]
-    NonFinite {
-        what: &'static str,
-        row: usize,
-        col: usize,
-        value: f64,
-    },
+    /// Operands do not fit together, or one contains NaN or an infinity.
+    #[error(transparent)]
+    Input(#[from] InputFault),
 
     /// The loop has no states: a static loop has no stability margins to speak of.
     #[error("the loop has no states (A is 0x0)")]
@@ -242,29 +229,11 @@ pub fn input_margins(sys: &LoopSystem) -> MarginResult<Vec<InputMargin>> {
 // Validation helpers
 
 fn shape(what: &'static str, x: &DMatrix<f64>, rows: usize, cols: usize) -> MarginResult<()> {
-    validate::check_dims(what, x, rows, cols)
+    Ok(validate::check_dims(what, x, rows, cols)?)
 }
 
 fn finite(what: &'static str, x: &DMatrix<f64>) -> MarginResult<()> {
-    validate::check_finite(what, x)
-}
-
-impl InputFault for MarginError {
-    fn dimension(what: &'static str, expected: (usize, usize), found: (usize, usize)) -> Self {
-        MarginError::DimensionMismatch {
-            what,
-            expected,
-            found,
-        }
-    }
-    fn non_finite(what: &'static str, row: usize, col: usize, value: f64) -> Self {
-        MarginError::NonFinite {
-            what,
-            row,
-            col,
-            value,
-        }
-    }
+    Ok(validate::check_finite(what, x)?)
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1158,12 +1127,12 @@ impl SymLyapunov {
             }
         }
         if w.iter().any(|v| !v.is_finite()) {
-            return Err(NumericError::NonFinite {
+            return Err(NumericError::from(InputFault::NonFinite {
                 what: "critical-gain matrix",
                 row: 0,
                 col: 0,
                 value: f64::NAN,
-            }
+            })
             .into());
         }
         let ev = robust_eigenvalues(&w)?;
@@ -1868,17 +1837,20 @@ mod tests {
         s.b[(0, 0)] = f64::NAN;
         assert!(matches!(
             input_margins(&s),
-            Err(MarginError::NonFinite { what: "B_L", .. })
+            Err(MarginError::Input(InputFault::NonFinite {
+                what: "B_L",
+                ..
+            }))
         ));
         let mut s = ok.clone();
         s.c = m(1, 2, &[1.0, 2.0]);
         assert!(matches!(
             input_margins(&s),
-            Err(MarginError::DimensionMismatch {
+            Err(MarginError::Input(InputFault::DimensionMismatch {
                 what: "C_L",
                 expected: (1, 1),
                 found: (1, 2)
-            })
+            }))
         ));
         let s = LoopSystem {
             a: DMatrix::zeros(0, 0),
@@ -1923,12 +1895,15 @@ mod tests {
                 &m(2, 1, &[1.0, 1.0]),
                 &m(1, 1, &[0.0])
             ),
-            Err(MarginError::DimensionMismatch { what: "K_x", .. })
+            Err(MarginError::Input(InputFault::DimensionMismatch {
+                what: "K_x",
+                ..
+            }))
         ));
         let bad = state_feedback_loop(&ok.a, &ok.b, &m(2, 1, &[1.0, 1.0]));
         assert!(matches!(
             input_margins(&bad),
-            Err(MarginError::DimensionMismatch { .. })
+            Err(MarginError::Input(InputFault::DimensionMismatch { .. }))
         ));
     }
 

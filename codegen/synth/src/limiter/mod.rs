@@ -52,8 +52,10 @@ mod tests;
 use nalgebra::{Complex, DMatrix};
 use thiserror::Error;
 
-use crate::numeric::validate::{self, InputFault, SymmetryFault};
-use crate::numeric::{self, spectral_norm as norm2, symmetric_part as sym, NumericError};
+use crate::numeric::validate;
+use crate::numeric::{
+    self, spectral_norm as norm2, symmetric_part as sym, InputFault, NumericError,
+};
 use crate::outer::{Check, OuterDesign};
 
 type Mat = DMatrix<f64>;
@@ -291,23 +293,9 @@ impl LimiterDesign {
 /// Why no limiter could be designed.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum LimiterError {
-    #[error("{what}: expected {}x{}, found {}x{}", expected.0, expected.1, found.0, found.1)]
-    DimensionMismatch {
-        what: &'static str,
-        expected: (usize, usize),
-        found: (usize, usize),
-    },
-
-    #[error("{what} has a non-finite entry {value} at ({row}, {col})")]
-    NonFinite {
-        what: &'static str,
-        row: usize,
-        col: usize,
-        value: f64,
-    },
-
-    #[error("{what} must be symmetric; relative asymmetry {asymmetry:e}")]
-    NotSymmetric { what: &'static str, asymmetry: f64 },
+    /// An operand of the wrong shape, with NaN or an infinity, or not symmetric.
+    #[error(transparent)]
+    Input(#[from] InputFault),
 
     #[error("R_lim must be positive semidefinite (3.92); its smallest eigenvalue is {min_eig:e}")]
     RLimNotPsd { min_eig: f64 },
@@ -343,38 +331,14 @@ fn num(step: &'static str) -> impl Fn(NumericError) -> LimiterError {
 }
 
 fn shape(what: &'static str, m: &Mat, r: usize, c: usize) -> Result<(), LimiterError> {
-    validate::check_dims::<LimiterError>(what, m, r, c)?;
-    validate::check_finite(what, m)
+    validate::check_dims(what, m, r, c)?;
+    Ok(validate::check_finite(what, m)?)
 }
 
+/// Symmetric to a relative 1e-8 (the fault does not quote it), then symmetrised.
 fn symmetric(what: &'static str, m: &Mat) -> Result<Mat, LimiterError> {
-    validate::check_symmetric::<LimiterError>(what, m, 1e-8)?;
+    validate::check_symmetric_unquoted(what, m, 1e-8)?;
     Ok(sym(m))
-}
-
-impl InputFault for LimiterError {
-    fn dimension(what: &'static str, expected: (usize, usize), found: (usize, usize)) -> Self {
-        LimiterError::DimensionMismatch {
-            what,
-            expected,
-            found,
-        }
-    }
-    fn non_finite(what: &'static str, row: usize, col: usize, value: f64) -> Self {
-        LimiterError::NonFinite {
-            what,
-            row,
-            col,
-            value,
-        }
-    }
-}
-
-impl SymmetryFault for LimiterError {
-    /// Checked at a fixed 1e-8; the variant carries no tolerance.
-    fn asymmetric(what: &'static str, asymmetry: f64, _tol: f64) -> Self {
-        LimiterError::NotSymmetric { what, asymmetry }
-    }
 }
 
 fn min_max(m: &Mat) -> Result<(f64, f64), LimiterError> {
@@ -432,11 +396,12 @@ pub fn design_limiter(inp: &LimiterInput) -> Result<LimiterDesign, LimiterError>
     shape("C_g", inp.c_g, inp.c_g.nrows(), inp.c_g.ncols())?;
     shape("P_g", inp.p_g, inp.c_g.ncols(), inp.c_g.ncols())?;
     if nb == 0 {
-        return Err(LimiterError::DimensionMismatch {
+        return Err(InputFault::DimensionMismatch {
             what: "Abar_m (the reference model has no states)",
             expected: (1, 1),
             found: (0, 0),
-        });
+        }
+        .into());
     }
     for l in inp.limits {
         if l.c.len() != nb {

@@ -302,7 +302,7 @@ fn limiter_input_errors() {
     ));
     assert!(matches!(
         run(None, &m(1, 2, &[1.0, 1.0]), &one, &lim),
-        Err(LimiterError::DimensionMismatch { .. })
+        Err(LimiterError::Input(InputFault::DimensionMismatch { .. }))
     ));
     let short = [Limit::state("x", 0, 3, 1.0, 2.0).unwrap()];
     assert!(matches!(

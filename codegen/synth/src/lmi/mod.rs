@@ -72,7 +72,7 @@ mod tests;
 use nalgebra::DMatrix;
 use thiserror::Error;
 
-use crate::numeric::NumericError;
+use crate::numeric::{InputFault, NumericError};
 
 /// The data of one CRM LMI `He(P (A + L C)) + Q < 0`.
 #[derive(Debug, Clone, Copy)]
@@ -200,34 +200,13 @@ pub struct PartialCrmGain {
 /// Why no verified gain could be returned.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum LmiError {
-    /// Two operands do not fit together.
-    #[error("{what}: expected {}x{}, found {}x{}", expected.0, expected.1, found.0, found.1)]
-    DimensionMismatch {
-        what: &'static str,
-        expected: (usize, usize),
-        found: (usize, usize),
-    },
+    /// An operand of the wrong shape, with NaN or an infinity, or (`P`, `Q`) not symmetric.
+    #[error(transparent)]
+    Input(#[from] InputFault),
 
     /// The problem has no states.
     #[error("the LMI has no states (A is 0x0)")]
     Empty,
-
-    /// An operand contains NaN or an infinity.
-    #[error("{what} has a non-finite entry {value} at ({row}, {col})")]
-    NonFinite {
-        what: &'static str,
-        row: usize,
-        col: usize,
-        value: f64,
-    },
-
-    /// `P` or `Q` is not symmetric (relative asymmetry `||M - M^T||_F / ||M||_F`).
-    #[error("{what} must be symmetric; relative asymmetry {asymmetry:e} exceeds {tol:e}")]
-    NotSymmetric {
-        what: &'static str,
-        asymmetry: f64,
-        tol: f64,
-    },
 
     /// `P` is not (numerically) positive definite. The balanced test is the one that decides:
     /// `lambda_min(P_b) > tol * lambda_max(P_b)` with `P_b` of unit diagonal.
@@ -419,11 +398,12 @@ pub fn vanishing_directions(lmi: &CrmLmi, rel_tol: f64) -> LmiResult<DMatrix<f64
 pub fn crm_residual_max_eig(lmi: &CrmLmi, l: &DMatrix<f64>) -> LmiResult<f64> {
     let data = problem::Validated::new(lmi)?;
     if l.shape() != (data.n, data.p_out) {
-        return Err(LmiError::DimensionMismatch {
+        return Err(InputFault::DimensionMismatch {
             what: "L",
             expected: (data.n, data.p_out),
             found: l.shape(),
-        });
+        }
+        .into());
     }
     problem::check_finite("L", l)?;
     let w = problem::crm_matrix(&data, l);

@@ -9,7 +9,7 @@ use super::{
     LmiError, LmiOptions, LmiResult, Objective, SolverReport, PD_TOL, SYMMETRY_TOL, VERIFY_FRACTION,
 };
 use crate::numeric;
-use crate::numeric::validate::{self, InputFault, SymmetryFault};
+use crate::numeric::validate;
 
 /// Relative tolerance of "the vanishing directions lie in ker C" (`||C_b T_2b||_F / ||C_b||_F`).
 /// The directions come from an SVD or an eigen-decomposition of computed data, so they are in the
@@ -32,44 +32,16 @@ pub(super) struct Validated {
 }
 
 pub(super) fn check_finite(what: &'static str, m: &DMatrix<f64>) -> LmiResult<()> {
-    validate::check_finite(what, m)
+    Ok(validate::check_finite(what, m)?)
 }
 
 fn check_shape(what: &'static str, m: &DMatrix<f64>, rows: usize, cols: usize) -> LmiResult<()> {
-    validate::check_dims(what, m, rows, cols)
+    Ok(validate::check_dims(what, m, rows, cols)?)
 }
 
 fn check_symmetric(what: &'static str, m: &DMatrix<f64>) -> LmiResult<DMatrix<f64>> {
-    validate::check_symmetric::<LmiError>(what, m, SYMMETRY_TOL)?;
+    validate::check_symmetric(what, m, SYMMETRY_TOL)?;
     Ok(sym(m))
-}
-
-impl InputFault for LmiError {
-    fn dimension(what: &'static str, expected: (usize, usize), found: (usize, usize)) -> Self {
-        LmiError::DimensionMismatch {
-            what,
-            expected,
-            found,
-        }
-    }
-    fn non_finite(what: &'static str, row: usize, col: usize, value: f64) -> Self {
-        LmiError::NonFinite {
-            what,
-            row,
-            col,
-            value,
-        }
-    }
-}
-
-impl SymmetryFault for LmiError {
-    fn asymmetric(what: &'static str, asymmetry: f64, tol: f64) -> Self {
-        LmiError::NotSymmetric {
-            what,
-            asymmetry,
-            tol,
-        }
-    }
 }
 
 impl Validated {

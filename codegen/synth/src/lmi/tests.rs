@@ -658,7 +658,10 @@ fn input_errors_are_typed() {
             },
             &opts
         ),
-        Err(LmiError::DimensionMismatch { what: "C", .. })
+        Err(LmiError::Input(InputFault::DimensionMismatch {
+            what: "C",
+            ..
+        }))
     ));
     let mut a_nan = a.clone();
     a_nan[(1, 2)] = f64::NAN;
@@ -672,12 +675,12 @@ fn input_errors_are_typed() {
             },
             &opts
         ),
-        Err(LmiError::NonFinite {
+        Err(LmiError::Input(InputFault::NonFinite {
             what: "A",
             row: 1,
             col: 2,
             ..
-        })
+        }))
     ));
     let mut p_asym = pm.clone();
     p_asym[(0, 1)] += 0.5;
@@ -691,7 +694,7 @@ fn input_errors_are_typed() {
             },
             &opts
         ),
-        Err(LmiError::NotSymmetric { what: "P", .. })
+        Err(LmiError::Input(InputFault::NotSymmetric { what: "P", .. }))
     ));
     let p_indef = DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(&[1.0, -1.0, 1.0]));
     match solve_crm_gain(
@@ -734,7 +737,7 @@ fn input_errors_are_typed() {
             },
             &opts
         ),
-        Err(LmiError::NotSymmetric { what: "Q", .. })
+        Err(LmiError::Input(InputFault::NotSymmetric { what: "Q", .. }))
     ));
     let empty = DMatrix::zeros(0, 0);
     assert!(matches!(
@@ -774,7 +777,7 @@ fn input_errors_are_typed() {
             p: &pm,
             q: &q
         }),
-        Err(LmiError::DimensionMismatch { .. })
+        Err(LmiError::Input(InputFault::DimensionMismatch { .. }))
     ));
     // Errors render with their numbers.
     let msg = solve_crm_gain(

@@ -482,6 +482,7 @@ fn diagnose_axis(h: &DMatrix<f64>, reason: &'static str) -> NumericError {
 mod tests {
     use super::*;
     use crate::numeric::test_util::Rng;
+    use crate::numeric::InputFault;
 
     fn s(v: f64) -> DMatrix<f64> {
         DMatrix::from_element(1, 1, v)
@@ -724,13 +725,13 @@ mod tests {
         ));
         assert!(matches!(
             care(&a, &DMatrix::zeros(3, 1), &q, &s(1.0)),
-            Err(NumericError::DimensionMismatch { .. })
+            Err(NumericError::Input(InputFault::DimensionMismatch { .. }))
         ));
         let mut qn = q.clone();
         qn[(1, 1)] = f64::NAN;
         assert!(matches!(
             care(&a, &b, &qn, &s(1.0)),
-            Err(NumericError::NonFinite { .. })
+            Err(NumericError::Input(InputFault::NonFinite { .. }))
         ));
         assert!(matches!(
             care(&a, &b, &q, &s(-1.0)),
@@ -743,7 +744,7 @@ mod tests {
         let qa = DMatrix::from_row_slice(2, 2, &[1.0, 1.0, 0.0, 1.0]);
         assert!(matches!(
             care(&a, &b, &qa, &s(1.0)),
-            Err(NumericError::NotSymmetric { .. })
+            Err(NumericError::Input(InputFault::NotSymmetric { .. }))
         ));
         assert!(matches!(
             care(

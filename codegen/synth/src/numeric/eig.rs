@@ -9,7 +9,7 @@
 use hac_runtime::balance::{balance, BalanceError, MAX_SUM_OF_SQUARES};
 use nalgebra::{Complex, DMatrix, DVector, Schur, SymmetricEigen};
 
-use super::error::{NumResult, NumericError};
+use super::error::{InputFault, NumResult, NumericError};
 use super::validate;
 
 /// Iteration budget handed to nalgebra's QR iterations: generous (LAPACK uses about 30 sweeps per
@@ -58,12 +58,13 @@ pub fn eigenvalues(a: &DMatrix<f64>) -> NumResult<Vec<Complex<f64>>> {
                 iterations: sweeps,
                 change: reduction,
             },
-            BalanceError::NonFinite { row, col, value } => NumericError::NonFinite {
+            BalanceError::NonFinite { row, col, value } => InputFault::NonFinite {
                 what: "matrix for eigenvalues",
                 row,
                 col,
                 value,
-            },
+            }
+            .into(),
             BalanceError::TooLarge { n, .. } => NumericError::DecompositionFailed {
                 what: "balancing (entries too large)",
                 rows: n,
@@ -312,12 +313,16 @@ mod tests {
         nan[(1, 0)] = f64::NAN;
         assert!(matches!(
             eigenvalues(&nan),
-            Err(NumericError::NonFinite { row: 1, col: 0, .. })
+            Err(NumericError::Input(InputFault::NonFinite {
+                row: 1,
+                col: 0,
+                ..
+            }))
         ));
         let asym = DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 0.0, 1.0]);
         assert!(matches!(
             symmetric_eigenvalues(&asym),
-            Err(NumericError::NotSymmetric { .. })
+            Err(NumericError::Input(InputFault::NotSymmetric { .. }))
         ));
         assert!(eigenvalues(&DMatrix::<f64>::zeros(0, 0))
             .unwrap()

@@ -9,6 +9,11 @@ use thiserror::Error;
 /// Why a numeric routine refused its input or could not certify its output.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum NumericError {
+    /// A wrong shape, a NaN or an infinity, an asymmetric operand: the faults every routine's
+    /// input checks share with the LMI, the outer loop, the limiter and the margins.
+    #[error(transparent)]
+    Input(#[from] InputFault),
+
     /// A matrix that must be square is not.
     #[error("{what} must be square, but it is {rows}x{cols}")]
     NotSquare {
@@ -17,37 +22,12 @@ pub enum NumericError {
         cols: usize,
     },
 
-    /// Two operands do not fit together.
-    #[error("{what}: expected {}x{}, found {}x{}", expected.0, expected.1, found.0, found.1)]
-    DimensionMismatch {
-        what: &'static str,
-        expected: (usize, usize),
-        found: (usize, usize),
-    },
-
     /// An operand has no rows or no columns where the routine needs at least one.
     #[error("{what} is empty ({rows}x{cols})")]
     Empty {
         what: &'static str,
         rows: usize,
         cols: usize,
-    },
-
-    /// An operand contains NaN or an infinity.
-    #[error("{what} has a non-finite entry {value} at ({row}, {col})")]
-    NonFinite {
-        what: &'static str,
-        row: usize,
-        col: usize,
-        value: f64,
-    },
-
-    /// A matrix that must be symmetric is not (relative asymmetry `||M - M^T||_F / ||M||_F`).
-    #[error("{what} must be symmetric; relative asymmetry {asymmetry:e} exceeds {tol:e}")]
-    NotSymmetric {
-        what: &'static str,
-        asymmetry: f64,
-        tol: f64,
     },
 
     /// A matrix that must be positive definite is not.
@@ -153,6 +133,43 @@ pub enum NumericError {
         what: &'static str,
         rows: usize,
         cols: usize,
+    },
+}
+
+/// The input faults every routine's checks report. The numerics, the LMI, the outer loop, the
+/// limiter and the margins check the same things and name them the same way, so they share this
+/// one type and wrap it once (`#[error(transparent)]`): the message is the same whichever routine
+/// refused the operand, and a caller matches one fault, not five look-alikes.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum InputFault {
+    /// Two operands do not fit together.
+    #[error("{what}: expected {}x{}, found {}x{}", expected.0, expected.1, found.0, found.1)]
+    DimensionMismatch {
+        what: &'static str,
+        expected: (usize, usize),
+        found: (usize, usize),
+    },
+
+    /// An operand contains NaN or an infinity.
+    #[error("{what} has a non-finite entry {value} at ({row}, {col})")]
+    NonFinite {
+        what: &'static str,
+        row: usize,
+        col: usize,
+        value: f64,
+    },
+
+    /// A matrix that must be symmetric is not (relative asymmetry `||M - M^T||_F / ||M||_F`).
+    /// `tol` is `None` where the caller checks at a fixed tolerance that its message has never
+    /// quoted (the outer loop and the limiter, at 1e-8), so that their messages stay as they were.
+    #[error(
+        "{what} must be symmetric; relative asymmetry {asymmetry:e}{}",
+        tol.map_or(String::new(), |t| format!(" exceeds {t:e}"))
+    )]
+    NotSymmetric {
+        what: &'static str,
+        asymmetry: f64,
+        tol: Option<f64>,
     },
 }
 

@@ -10,7 +10,7 @@
 
 use nalgebra::DMatrix;
 
-use super::error::{NumResult, NumericError};
+use super::error::{InputFault, NumResult, NumericError};
 use super::validate;
 
 fn one_norm(m: &DMatrix<f64>) -> f64 {
@@ -25,12 +25,13 @@ pub fn expm(a: &DMatrix<f64>) -> NumResult<DMatrix<f64>> {
     validate::finite("matrix for the exponential", a)?;
     let norm = one_norm(a);
     if !norm.is_finite() {
-        return Err(NumericError::NonFinite {
+        return Err(InputFault::NonFinite {
             what: "1-norm of the matrix for the exponential (overflow)",
             row: 0,
             col: 0,
             value: norm,
-        });
+        }
+        .into());
     }
     hac_runtime::controller::expm::expm(a).ok_or_else(|| NumericError::Singular {
         what: "matrix exponential (singular Padé denominator or overflow)",
@@ -45,12 +46,13 @@ pub fn zoh(a: &DMatrix<f64>, b: &DMatrix<f64>, dt: f64) -> NumResult<(DMatrix<f6
     let n = validate::square("A (ZOH)", a)?;
     validate::rows("B (ZOH)", b, n)?;
     if !(dt.is_finite() && dt >= 0.0) {
-        return Err(NumericError::NonFinite {
+        return Err(InputFault::NonFinite {
             what: "ZOH sample time (must be finite and >= 0)",
             row: 0,
             col: 0,
             value: dt,
-        });
+        }
+        .into());
     }
     let m = b.ncols();
     let mut big = DMatrix::zeros(n + m, n + m);
@@ -196,7 +198,10 @@ mod tests {
     fn bad_inputs_are_errors() {
         let mut a = DMatrix::<f64>::identity(2, 2);
         a[(0, 1)] = f64::NAN;
-        assert!(matches!(expm(&a), Err(NumericError::NonFinite { .. })));
+        assert!(matches!(
+            expm(&a),
+            Err(NumericError::Input(InputFault::NonFinite { .. }))
+        ));
         assert!(matches!(
             expm(&DMatrix::zeros(2, 3)),
             Err(NumericError::NotSquare { .. })
@@ -207,7 +212,7 @@ mod tests {
         assert!(zoh(&i, &b, f64::NAN).is_err());
         assert!(matches!(
             zoh(&i, &DMatrix::zeros(3, 1), 0.1),
-            Err(NumericError::DimensionMismatch { .. })
+            Err(NumericError::Input(InputFault::DimensionMismatch { .. }))
         ));
         // Overflow is reported, not returned as inf.
         assert!(expm(&DMatrix::from_element(1, 1, 1000.0)).is_err());

@@ -7,7 +7,7 @@
 
 use nalgebra::DMatrix;
 
-use super::error::{NumResult, NumericError};
+use super::error::{InputFault, NumResult, NumericError};
 use super::subspace::default_rank_tol;
 use super::svd;
 use super::validate;
@@ -38,12 +38,13 @@ fn svd_inverse(
         None => default_rank_tol(r, c, sigma[0]),
         Some(t) if t.is_finite() && t >= 0.0 => t,
         Some(t) => {
-            return Err(NumericError::NonFinite {
+            return Err(InputFault::NonFinite {
                 what: "pseudo-inverse tolerance (must be finite and >= 0)",
                 row: 0,
                 col: 0,
                 value: t,
-            })
+            }
+            .into())
         }
     };
     let rank = sigma.iter().filter(|&&x| x > tol).count();

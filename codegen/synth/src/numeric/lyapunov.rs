@@ -194,6 +194,7 @@ fn kronecker_solve(
 mod tests {
     use super::*;
     use crate::numeric::test_util::Rng;
+    use crate::numeric::InputFault;
 
     #[test]
     fn scalar_lyapunov_closed_form() {
@@ -285,22 +286,22 @@ mod tests {
         ));
         assert!(matches!(
             lyapunov(&a, &DMatrix::identity(3, 3)),
-            Err(NumericError::DimensionMismatch { .. })
+            Err(NumericError::Input(InputFault::DimensionMismatch { .. }))
         ));
         let mut q = DMatrix::identity(2, 2);
         q[(0, 0)] = f64::NAN;
         assert!(matches!(
             lyapunov(&a, &q),
-            Err(NumericError::NonFinite { .. })
+            Err(NumericError::Input(InputFault::NonFinite { .. }))
         ));
         let asym = DMatrix::from_row_slice(2, 2, &[1.0, 1.0, 0.0, 1.0]);
         assert!(matches!(
             lyapunov(&a, &asym),
-            Err(NumericError::NotSymmetric { .. })
+            Err(NumericError::Input(InputFault::NotSymmetric { .. }))
         ));
         assert!(matches!(
             sylvester(&a, &a, &DMatrix::zeros(3, 2)),
-            Err(NumericError::DimensionMismatch { .. })
+            Err(NumericError::Input(InputFault::DimensionMismatch { .. }))
         ));
         let big = DMatrix::<f64>::identity(41, 41) * -1.0;
         assert!(matches!(

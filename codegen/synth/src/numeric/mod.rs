@@ -31,7 +31,7 @@ pub use eig::{
     symmetric_max_eigenvalue, symmetric_min_eigenvalue, symmetric_min_max, symmetric_part,
     HurwitzCheck,
 };
-pub use error::{NumResult, NumericError};
+pub use error::{InputFault, NumResult, NumericError};
 pub use expm::{expm, zoh};
 pub use inverses::{inverse, left_inverse, pseudo_inverse, pseudo_inverse_with_tol, right_inverse};
 pub use lqr::{lqr, lqr_with, LqrSolution};

@@ -14,7 +14,7 @@
 use nalgebra::{Complex, DMatrix};
 
 use super::eig;
-use super::error::{NumResult, NumericError};
+use super::error::{InputFault, NumResult};
 use super::subspace;
 use super::validate;
 
@@ -72,12 +72,13 @@ fn check_tol(tol: f64) -> NumResult<f64> {
     if tol.is_finite() && tol >= 0.0 {
         Ok(tol)
     } else {
-        Err(NumericError::NonFinite {
+        Err(InputFault::NonFinite {
             what: "structure tolerance (must be finite and >= 0)",
             row: 0,
             col: 0,
             value: tol,
-        })
+        }
+        .into())
     }
 }
 
@@ -256,6 +257,7 @@ pub fn observability_rank_with_tol(
 mod tests {
     use super::*;
     use crate::numeric::test_util::Rng;
+    use crate::numeric::NumericError;
 
     fn m(r: usize, c: usize, v: &[f64]) -> DMatrix<f64> {
         DMatrix::from_row_slice(r, c, v)
@@ -356,7 +358,7 @@ mod tests {
         let a = DMatrix::<f64>::identity(2, 2);
         assert!(matches!(
             controllability_pbh(&a, &DMatrix::zeros(3, 1)),
-            Err(NumericError::DimensionMismatch { .. })
+            Err(NumericError::Input(InputFault::DimensionMismatch { .. }))
         ));
         assert!(matches!(
             controllability_pbh(&DMatrix::zeros(2, 1), &DMatrix::zeros(2, 1)),
@@ -366,7 +368,7 @@ mod tests {
         b[(1, 0)] = f64::NAN;
         assert!(matches!(
             controllability_rank(&a, &b),
-            Err(NumericError::NonFinite { .. })
+            Err(NumericError::Input(InputFault::NonFinite { .. }))
         ));
         assert!(controllability_pbh_with_tol(&a, &DMatrix::zeros(2, 1), -1.0).is_err());
     }

@@ -20,7 +20,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::error::{NumResult, NumericError};
+use super::error::{InputFault, NumResult};
 use super::svd;
 use super::validate;
 
@@ -78,12 +78,13 @@ fn resolve_tol(m: &DMatrix<f64>, sigma_max: f64, tol: Option<f64>) -> NumResult<
     match tol {
         None => Ok(default_rank_tol(m.nrows(), m.ncols(), sigma_max)),
         Some(t) if t.is_finite() && t >= 0.0 => Ok(t),
-        Some(t) => Err(NumericError::NonFinite {
+        Some(t) => Err(InputFault::NonFinite {
             what: "rank tolerance (must be finite and >= 0)",
             row: 0,
             col: 0,
             value: t,
-        }),
+        }
+        .into()),
     }
 }
 
@@ -157,6 +158,7 @@ fn range_basis_impl(m: &DMatrix<f64>, tol: Option<f64>) -> NumResult<DMatrix<f64
 mod tests {
     use super::*;
     use crate::numeric::test_util::Rng;
+    use crate::numeric::NumericError;
 
     /// Orthonormality and annihilation are backward errors of a single SVD, so they hold to a
     /// small multiple of eps times the matrix norm; 1e-13 leaves two orders of headroom for n <= 12.
@@ -234,10 +236,13 @@ mod tests {
     fn bad_inputs_are_errors() {
         let mut m = DMatrix::<f64>::identity(2, 2);
         m[(0, 1)] = f64::INFINITY;
-        assert!(matches!(rank(&m), Err(NumericError::NonFinite { .. })));
+        assert!(matches!(
+            rank(&m),
+            Err(NumericError::Input(InputFault::NonFinite { .. }))
+        ));
         assert!(matches!(
             right_annihilator(&m),
-            Err(NumericError::NonFinite { .. })
+            Err(NumericError::Input(InputFault::NonFinite { .. }))
         ));
         assert!(rank_with_tol(&DMatrix::identity(2, 2), f64::NAN).is_err());
     }

@@ -4,72 +4,37 @@
 
 use nalgebra::DMatrix;
 
-use super::error::{NumResult, NumericError};
-
-/// The input faults every routine's checks report, each in its caller's own error type: the
-/// numerics, the LMI, the outer loop, the limiter and the margins check the same things and
-/// name them the same way, through the checks below.
-pub(crate) trait InputFault {
-    /// Wrong shape.
-    fn dimension(what: &'static str, expected: (usize, usize), found: (usize, usize)) -> Self;
-    /// NaN or an infinity at (row, col).
-    fn non_finite(what: &'static str, row: usize, col: usize, value: f64) -> Self;
-}
-
-/// The fault of a routine that takes symmetric operands.
-pub(crate) trait SymmetryFault: InputFault {
-    /// Relative asymmetry beyond `tol`.
-    fn asymmetric(what: &'static str, asymmetry: f64, tol: f64) -> Self;
-}
-
-impl InputFault for NumericError {
-    fn dimension(what: &'static str, expected: (usize, usize), found: (usize, usize)) -> Self {
-        NumericError::DimensionMismatch {
-            what,
-            expected,
-            found,
-        }
-    }
-    fn non_finite(what: &'static str, row: usize, col: usize, value: f64) -> Self {
-        NumericError::NonFinite {
-            what,
-            row,
-            col,
-            value,
-        }
-    }
-}
-
-impl SymmetryFault for NumericError {
-    fn asymmetric(what: &'static str, asymmetry: f64, tol: f64) -> Self {
-        NumericError::NotSymmetric {
-            what,
-            asymmetry,
-            tol,
-        }
-    }
-}
+use super::error::{InputFault, NumResult, NumericError};
 
 /// Exactly `rows x cols` (finiteness is not checked here).
-pub(crate) fn check_dims<E: InputFault>(
+pub(crate) fn check_dims(
     what: &'static str,
     m: &DMatrix<f64>,
     rows: usize,
     cols: usize,
-) -> Result<(), E> {
+) -> Result<(), InputFault> {
     if m.shape() != (rows, cols) {
-        return Err(E::dimension(what, (rows, cols), m.shape()));
+        return Err(InputFault::DimensionMismatch {
+            what,
+            expected: (rows, cols),
+            found: m.shape(),
+        });
     }
     Ok(())
 }
 
 /// No NaN or infinity; the first offending entry (column-major order) is reported.
-pub(crate) fn check_finite<E: InputFault>(what: &'static str, m: &DMatrix<f64>) -> Result<(), E> {
+pub(crate) fn check_finite(what: &'static str, m: &DMatrix<f64>) -> Result<(), InputFault> {
     for c in 0..m.ncols() {
         for r in 0..m.nrows() {
             let v = m[(r, c)];
             if !v.is_finite() {
-                return Err(E::non_finite(what, r, c, v));
+                return Err(InputFault::NonFinite {
+                    what,
+                    row: r,
+                    col: c,
+                    value: v,
+                });
             }
         }
     }
@@ -77,26 +42,49 @@ pub(crate) fn check_finite<E: InputFault>(what: &'static str, m: &DMatrix<f64>) 
 }
 
 /// Symmetric to a relative `tol` (a zero matrix is symmetric; a non-finite one is left to
-/// [`check_finite`]).
-pub(crate) fn check_symmetric<E: SymmetryFault>(
+/// [`check_finite`]); the fault quotes `tol`.
+pub(crate) fn check_symmetric(
     what: &'static str,
     m: &DMatrix<f64>,
     tol: f64,
-) -> Result<(), E> {
+) -> Result<(), InputFault> {
+    symmetric_within(what, m, tol, Some(tol))
+}
+
+/// [`check_symmetric`] for the callers whose fault does not quote their fixed tolerance (see
+/// [`InputFault::NotSymmetric`]).
+pub(crate) fn check_symmetric_unquoted(
+    what: &'static str,
+    m: &DMatrix<f64>,
+    tol: f64,
+) -> Result<(), InputFault> {
+    symmetric_within(what, m, tol, None)
+}
+
+fn symmetric_within(
+    what: &'static str,
+    m: &DMatrix<f64>,
+    tol: f64,
+    quoted: Option<f64>,
+) -> Result<(), InputFault> {
     let norm = m.norm();
     if norm == 0.0 {
         return Ok(());
     }
     let asymmetry = (m - m.transpose()).norm() / norm;
     if asymmetry > tol {
-        return Err(E::asymmetric(what, asymmetry, tol));
+        return Err(InputFault::NotSymmetric {
+            what,
+            asymmetry,
+            tol: quoted,
+        });
     }
     Ok(())
 }
 
 /// Reject NaN and infinities, reporting the first offending entry.
 pub(crate) fn finite(what: &'static str, m: &DMatrix<f64>) -> NumResult<()> {
-    check_finite(what, m)
+    Ok(check_finite(what, m)?)
 }
 
 /// Square and finite; returns the order.
@@ -150,7 +138,7 @@ pub(crate) fn cols(what: &'static str, m: &DMatrix<f64>, cols: usize) -> NumResu
 /// is exactly symmetric, but products like `C^T C` computed elsewhere carry rounding, so a small
 /// relative asymmetry is accepted and the caller symmetrises.
 pub(crate) fn symmetric(what: &'static str, m: &DMatrix<f64>, tol: f64) -> NumResult<()> {
-    check_symmetric(what, m, tol)
+    Ok(check_symmetric(what, m, tol)?)
 }
 
 /// `(M + M^T) / 2`.

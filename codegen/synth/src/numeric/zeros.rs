@@ -12,7 +12,7 @@
 use nalgebra::{Complex, DMatrix};
 
 use super::eig;
-use super::error::{NumResult, NumericError};
+use super::error::{InputFault, NumResult, NumericError};
 use super::inverses;
 use super::subspace;
 use super::validate;
@@ -67,12 +67,13 @@ pub fn transmission_zeros_with_tol(
         });
     }
     if !(tol.is_finite() && tol >= 0.0) {
-        return Err(NumericError::NonFinite {
+        return Err(InputFault::NonFinite {
             what: "zero tolerance (must be finite and >= 0)",
             row: 0,
             col: 0,
             value: tol,
-        });
+        }
+        .into());
     }
     if p < m {
         return Err(NumericError::RankDeficient {
@@ -403,11 +404,11 @@ mod tests {
         an[(0, 0)] = f64::NAN;
         assert!(matches!(
             transmission_zeros(&an, &b, &c),
-            Err(NumericError::NonFinite { .. })
+            Err(NumericError::Input(InputFault::NonFinite { .. }))
         ));
         assert!(matches!(
             transmission_zeros(&a, &b, &m(1, 3, &[1.0, 0.0, 0.0])),
-            Err(NumericError::DimensionMismatch { .. })
+            Err(NumericError::Input(InputFault::DimensionMismatch { .. }))
         ));
     }
 }

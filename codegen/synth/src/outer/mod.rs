@@ -88,8 +88,8 @@ use nalgebra::{Complex, DMatrix};
 use thiserror::Error;
 
 use crate::lmi::{self, CrmGain, CrmLmi, LmiError, LmiOptions, PartialCrmGain};
-use crate::numeric::validate::{self, InputFault, SymmetryFault};
-use crate::numeric::{self, NumericError};
+use crate::numeric::validate;
+use crate::numeric::{self, InputFault, NumericError};
 
 pub use xd::XdSource;
 use xd::{abscissa, he, norm2, sym, F371};
@@ -396,23 +396,9 @@ impl OuterDesign {
 /// Why no certified outer loop could be designed. Every variant carries the numbers.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum OuterError {
-    #[error("{what}: expected {}x{}, found {}x{}", expected.0, expected.1, found.0, found.1)]
-    DimensionMismatch {
-        what: &'static str,
-        expected: (usize, usize),
-        found: (usize, usize),
-    },
-
-    #[error("{what} has a non-finite entry {value} at ({row}, {col})")]
-    NonFinite {
-        what: &'static str,
-        row: usize,
-        col: usize,
-        value: f64,
-    },
-
-    #[error("{what} must be symmetric; relative asymmetry {asymmetry:e}")]
-    NotSymmetric { what: &'static str, asymmetry: f64 },
+    /// An operand of the wrong shape, with NaN or an infinity, or not symmetric.
+    #[error(transparent)]
+    Input(#[from] InputFault),
 
     #[error(
         "M must be an orthonormal basis of ker C (M = C^T perp of Sec. 2.2.1): relative ||C M|| \
@@ -565,38 +551,14 @@ pub(crate) fn num(step: &'static str) -> impl Fn(NumericError) -> OuterError {
 }
 
 fn shape(what: &'static str, m: &Mat, r: usize, c: usize) -> Result<(), OuterError> {
-    validate::check_dims::<OuterError>(what, m, r, c)?;
-    validate::check_finite(what, m)
+    validate::check_dims(what, m, r, c)?;
+    Ok(validate::check_finite(what, m)?)
 }
 
+/// Symmetric to a relative 1e-8 (the fault does not quote it), then symmetrised.
 fn symmetric(what: &'static str, m: &Mat) -> Result<Mat, OuterError> {
-    validate::check_symmetric::<OuterError>(what, m, 1e-8)?;
+    validate::check_symmetric_unquoted(what, m, 1e-8)?;
     Ok(sym(m))
-}
-
-impl InputFault for OuterError {
-    fn dimension(what: &'static str, expected: (usize, usize), found: (usize, usize)) -> Self {
-        OuterError::DimensionMismatch {
-            what,
-            expected,
-            found,
-        }
-    }
-    fn non_finite(what: &'static str, row: usize, col: usize, value: f64) -> Self {
-        OuterError::NonFinite {
-            what,
-            row,
-            col,
-            value,
-        }
-    }
-}
-
-impl SymmetryFault for OuterError {
-    /// Checked at a fixed 1e-8; the variant carries no tolerance.
-    fn asymmetric(what: &'static str, asymmetry: f64, _tol: f64) -> Self {
-        OuterError::NotSymmetric { what, asymmetry }
-    }
 }
 
 fn rel(num: f64, den: f64) -> f64 {
@@ -651,11 +613,12 @@ fn validate(inp: &OuterInput) -> Result<OuterDims, OuterError> {
     shape("B_cmd", inp.b_cmd, n, n_ep)?;
     shape("C", inp.c, p, n)?;
     if p > n || m > n {
-        return Err(OuterError::DimensionMismatch {
+        return Err(InputFault::DimensionMismatch {
             what: "C and B (p <= n and m <= n are needed)",
             expected: (n, n),
             found: (p, m),
-        });
+        }
+        .into());
     }
     shape("K_x", inp.k_x, n, m)?;
     shape("S_1", inp.s1, m, p)?;
@@ -682,12 +645,13 @@ fn validate(inp: &OuterInput) -> Result<OuterDims, OuterError> {
         shape("Q_g", x, n_g, n_g)?;
     }
     if n_g == 0 || n_eg == 0 {
-        return Err(OuterError::DimensionMismatch {
+        return Err(InputFault::DimensionMismatch {
             what:
                 "the outer loop needs n_g >= 1 states and n_eg >= 1 regulated outputs (A_g, C_gz)",
             expected: (1, 1),
             found: (n_g, n_eg),
-        });
+        }
+        .into());
     }
     Ok(d)
 }

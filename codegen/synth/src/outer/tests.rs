@@ -567,7 +567,7 @@ fn a_user_forward_gain_replaces_the_lqr() {
     };
     assert!(matches!(
         design_outer_with(&ex.input(), &bad),
-        Err(OuterError::DimensionMismatch { .. })
+        Err(OuterError::Input(InputFault::DimensionMismatch { .. }))
     ));
 }
 
@@ -578,13 +578,16 @@ fn bad_inputs_are_errors() {
     bad.plant.b_d[(0, 0)] = f64::NAN;
     assert!(matches!(
         design_outer(&bad.input()),
-        Err(OuterError::NonFinite { what: "B_d", .. })
+        Err(OuterError::Input(InputFault::NonFinite { what: "B_d", .. }))
     ));
     let mut bad = ex.clone();
     bad.plant.c_gz = Mat::zeros(1, 3);
     assert!(matches!(
         design_outer(&bad.input()),
-        Err(OuterError::DimensionMismatch { what: "C_gz", .. })
+        Err(OuterError::Input(InputFault::DimensionMismatch {
+            what: "C_gz",
+            ..
+        }))
     ));
     let mut bad = ex.clone();
     bad.inner.m = Mat::identity(3, 1);
