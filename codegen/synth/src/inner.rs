@@ -101,12 +101,17 @@ pub struct InnerDesign {
     pub steps: InnerSteps,
 }
 
-struct Ctx<'a> {
+/// The subsystem an inner design is for: every step's error names it and points at it in the
+/// spec, so the steps take it rather than the whole subsystem.
+pub(crate) struct Ctx<'a> {
     name: &'a str,
     span: hac_dsl::ast::Span,
 }
 
-impl Ctx<'_> {
+impl<'a> Ctx<'a> {
+    pub(crate) fn new(name: &'a str, span: hac_dsl::ast::Span) -> Self {
+        Ctx { name, span }
+    }
     fn num(&self, step: &'static str) -> impl Fn(NumericError) -> SynthError + '_ {
         move |source| SynthError::Numeric {
             subsystem: self.name.to_string(),
@@ -124,56 +129,240 @@ impl Ctx<'_> {
     }
 }
 
+/// The augmented plant (2.4) the procedure works on: `A`, `B`, `C` and `B_cmd`.
+#[derive(Clone, Copy)]
+pub(crate) struct Plant<'a> {
+    pub a: &'a Mat,
+    pub b: &'a Mat,
+    pub c: &'a Mat,
+    pub b_cmd: &'a Mat,
+}
+
+/// The spec's knobs of the inner loop: its `inner` block and `Psi_max` of (2.55).
+#[derive(Clone, Copy)]
+pub(crate) struct Knobs<'a> {
+    /// LQR weights of the baseline (2.7).
+    pub q: &'a Mat,
+    pub r: &'a Mat,
+    pub x: &'a XChoice,
+    pub objective: hac_dsl::spec::Objective,
+    pub remark6: Remark6,
+    pub psi_max: f64,
+    /// Passed through to the design (the adaptation gain of (2.57)).
+    pub gamma: &'a Mat,
+}
+
 /// Runs the 10-step procedure of Sec. 2.2.2 on the augmented plant.
 pub fn design(sub: &Subsystem, aug: &Augmented) -> Result<InnerDesign, SynthError> {
-    let cx = Ctx {
-        name: &sub.name,
-        span: sub.name_span,
-    };
-    let d = sub.dims();
-    let (n, m, p) = (d.n, d.m, d.p);
-    let (a, b, c, b_cmd) = (&aug.a, &aug.b, &aug.c, &aug.b_cmd);
     let kn = &sub.design.inner;
+    procedure(
+        &Ctx::new(&sub.name, sub.name_span),
+        &Plant {
+            a: &aug.a,
+            b: &aug.b,
+            c: &aug.c,
+            b_cmd: &aug.b_cmd,
+        },
+        &Knobs {
+            q: &kn.q,
+            r: &kn.r,
+            x: &kn.x,
+            objective: kn.objective,
+            remark6: kn.remark6,
+            psi_max: sub.design.psi_max,
+            gamma: &kn.gamma,
+        },
+    )
+}
 
+/// [`design`] on plain matrices: the outer loop's tests design their inner loops with it, so
+/// that they exercise the procedure the synthesis runs and not a copy of it.
+pub(crate) fn procedure(cx: &Ctx, pl: &Plant, kn: &Knobs) -> Result<InnerDesign, SynthError> {
     // Baseline LQR (2.7).
-    let lq = numeric::lqr(a, b, &kn.q, &kn.r).map_err(cx.num("LQR baseline (2.7)"))?;
-    let a_m = a + b * lq.k_x.transpose();
+    let lq = numeric::lqr(pl.a, pl.b, kn.q, kn.r).map_err(cx.num("LQR baseline (2.7)"))?;
+    let a_m = pl.a + pl.b * lq.k_x.transpose();
+    let st = Structure::new(cx, pl)?;
+    let qx = QxWeight::new(&st, pl.c, kn.psi_max);
+    let xb = choose_x(cx, kn.x, &st, pl.b_cmd, &qx.mtqm)?;
+    let (q_x_scale, x_condition) = back_off(cx, &st, &xb, &qx)?;
+    let x = assemble_x(&xb.x11, &xb.x12, &xb.x22);
+    let p_x = p_x_of(cx, &st, &qx.cs, &x)?;
+    let q_used = &qx.q_x * q_x_scale;
+    let (gain, remark6_note) = crm_gain(cx, pl, kn, &lq.k_x, &p_x, &q_used)?;
+    Ok(InnerDesign {
+        k_x: lq.k_x.clone(),
+        p_lqr: lq.p.clone(),
+        lqr_residual: lq.residual,
+        a_m,
+        s1: st.s1.clone(),
+        x,
+        x_source: xb.source.clone(),
+        p_x,
+        q_x: qx.q_x,
+        q_x_scale,
+        psi_max_certified: kn.psi_max * q_x_scale,
+        x_condition,
+        l: gain.l.clone(),
+        lmi: gain,
+        gamma: kn.gamma.clone(),
+        remark6_note,
+        steps: st.into_steps(xb),
+    })
+}
 
-    // Step 1: S_1 (2.17).
-    let cb = c * b;
-    let s1 = numeric::left_inverse(&cb).map_err(cx.num("S_1 (2.17)"))?;
+/// The sizes of the inner loop: `n` states, `m` inputs, `p` measurements.
+#[derive(Clone, Copy)]
+struct Dims3 {
+    n: usize,
+    m: usize,
+    p: usize,
+}
 
-    // Step 2: annihilators.
-    let b_perp_t = numeric::left_annihilator(b).map_err(cx.num("B annihilator"))?; // (n-m) x n
-    let mm = if p == n {
-        Mat::zeros(n, 0)
-    } else {
-        numeric::right_annihilator(c).map_err(cx.num("C annihilator"))? // n x (n-p)
-    };
-    let (nm, np_) = (n - m, n - p);
-    let pm = p - m;
+impl Dims3 {
+    fn of(pl: &Plant) -> Dims3 {
+        Dims3 {
+            n: pl.a.nrows(),
+            m: pl.b.ncols(),
+            p: pl.c.nrows(),
+        }
+    }
 
-    // Step 3: G, H and U.
-    let (g, h, u, u_note, k) = if np_ == 0 {
-        (
-            Mat::zeros(0, 0),
-            Mat::zeros(nm, 0),
-            Mat::zeros(0, nm),
-            "n = p (state feedback): no A32 block".to_string(),
-            Mat::zeros(0, nm),
-        )
-    } else {
-        let t = &b_perp_t * &mm; // (n-m) x (n-p), full column rank by 1'C
+    /// `n - m`, the order of `X`.
+    fn nm(self) -> usize {
+        self.n - self.m
+    }
+
+    /// `p - m`, the order of `X11`.
+    fn pm(self) -> usize {
+        self.p - self.m
+    }
+
+    /// `n - p`, the order of `X22` and of `A32`.
+    fn np_(self) -> usize {
+        self.n - self.p
+    }
+}
+
+/// Steps 1-5 of Sec. 2.2.2: `S_1`, the annihilators, `G`, `H`, `U`, `K`, `F`, `N_2`, `Xi` and
+/// `N`. They depend on the plant alone, and fix the coordinates `N x` in which `X` is chosen.
+struct Structure {
+    dims: Dims3,
+    /// `C B`, kept for `P_x` (2.24).
+    cb: Mat,
+    s1: Mat,
+    b_perp_t: Mat,
+    mm: Mat,
+    step3: Step3,
+    f: Mat,
+    xi: Mat,
+    nmat: Mat,
+    n1: Mat,
+    n2: Mat,
+    a22: Mat,
+    a32: Mat,
+}
+
+impl Structure {
+    /// Steps 1 and 2 here: `S_1` (2.17) is the left inverse of `C B`, which Assumption 1'C makes
+    /// full rank, and the annihilators are orthonormal (Appendix B) so that `X` is chosen in
+    /// well-conditioned coordinates; steps 3-5 follow in their own steps.
+    fn new(cx: &Ctx, pl: &Plant) -> Result<Structure, SynthError> {
+        let (b, c) = (pl.b, pl.c);
+        let dims = Dims3::of(pl);
+        let (n, p) = (dims.n, dims.p);
+        // Step 1: S_1 (2.17).
+        let cb = c * b;
+        let s1 = numeric::left_inverse(&cb).map_err(cx.num("S_1 (2.17)"))?;
+        // Step 2: annihilators.
+        let b_perp_t = numeric::left_annihilator(b).map_err(cx.num("B annihilator"))?; // (n-m) x n
+        let mm = if p == n {
+            Mat::zeros(n, 0)
+        } else {
+            numeric::right_annihilator(c).map_err(cx.num("C annihilator"))? // n x (n-p)
+        };
+        let step3 = Step3::new(cx, pl, &b_perp_t, &mm)?;
+        let (f, n2_formula) = f_and_n2(cx, dims, &step3.k, &b_perp_t)?;
+        let s5 = Step5::new(cx, pl, &f, &mm, &n2_formula)?;
+        Ok(Structure {
+            dims,
+            cb,
+            s1,
+            b_perp_t,
+            mm,
+            step3,
+            f,
+            xi: s5.xi,
+            nmat: s5.nmat,
+            n1: s5.n1,
+            n2: s5.n2,
+            a22: s5.a22,
+            a32: s5.a32,
+        })
+    }
+
+    fn into_steps(self, xb: XBlocks) -> InnerSteps {
+        InnerSteps {
+            s1: self.s1,
+            b_perp_t: self.b_perp_t,
+            m: self.mm,
+            g: self.step3.g,
+            h: self.step3.h,
+            u: self.step3.u,
+            u_note: self.step3.u_note,
+            k: self.step3.k,
+            f: self.f,
+            n2: self.n2,
+            xi: self.xi,
+            n: self.nmat,
+            n1: self.n1,
+            a22: self.a22,
+            a32: self.a32,
+            x12: xb.x12,
+            x22: xb.x22,
+            x11: xb.x11,
+            qbar_x: xb.qbar_x,
+        }
+    }
+}
+
+/// Step 3 and the first part of step 4: `G` (2.53), `H` (2.54), a `U` that makes
+/// `A32 = G + U H` (2.52) Hurwitz, and `K` (2.50).
+struct Step3 {
+    g: Mat,
+    h: Mat,
+    u: Mat,
+    /// Why U was chosen as it was.
+    u_note: String,
+    k: Mat,
+}
+
+impl Step3 {
+    /// `U = 0` when `G` is Hurwitz already (THESIS-NOTES B: it keeps `F = [0; F_1]` (2.28) and
+    /// `N_2 B_cmd = 0`, which Lemma 1 needs); else LQR on `(G^T, H^T)`, stabilisable by
+    /// Assumption 1'D, whose failure (`H = 0` with `G` unstable) is reported as that assumption.
+    fn new(cx: &Ctx, pl: &Plant, b_perp_t: &Mat, mm: &Mat) -> Result<Step3, SynthError> {
+        let a = pl.a;
+        let (nm, np_) = (Dims3::of(pl).nm(), Dims3::of(pl).np_());
+        if np_ == 0 {
+            return Ok(Step3 {
+                g: Mat::zeros(0, 0),
+                h: Mat::zeros(nm, 0),
+                u: Mat::zeros(0, nm),
+                u_note: "n = p (state feedback): no A32 block".to_string(),
+                k: Mat::zeros(0, nm),
+            });
+        }
+        let t = b_perp_t * mm; // (n-m) x (n-p), full column rank by 1'C
         let t_pinv = numeric::pseudo_inverse(&t).map_err(cx.num("(B^perp^T C^T^perp)^+ (2.50)"))?;
         let j = &t * &t_pinv;
-        let bam = &b_perp_t * a * &mm;
+        let bam = b_perp_t * a * mm;
         let g = &t_pinv * &bam;
         let i_j = Mat::identity(nm, nm) - &j;
         let h = &i_j * &bam;
         let g_check = numeric::is_hurwitz(&g).map_err(cx.num("eigenvalues of G"))?;
         let h_norm = norm2(&h);
         let scale = norm2(&bam).max(f64::MIN_POSITIVE);
-        let (u, note) = if g_check.hurwitz {
+        let (u, u_note) = if g_check.hurwitz {
             // THESIS-NOTES B: U = 0 keeps F = [0; F_1] (2.28) and N_2 B_cmd = 0 (Lemma 1).
             (
                 Mat::zeros(np_, nm),
@@ -185,8 +374,8 @@ pub fn design(sub: &Subsystem, aug: &Augmented) -> Result<InnerDesign, SynthErro
             )
         } else if h_norm <= 1e-12 * scale {
             return Err(SynthError::Assumption {
-                subsystem: sub.name.clone(),
-                span: sub.name_span,
+                subsystem: cx.name.to_string(),
+                span: cx.span,
                 id: "1'D",
                 message: format!(
                     "A32 = G cannot be made Hurwitz (H = 0, eigenvalues of G: {}): the plant has an unstable transmission zero",
@@ -212,14 +401,19 @@ pub fn design(sub: &Subsystem, aug: &Augmented) -> Result<InnerDesign, SynthErro
         };
         // Step 4 (first part): K (2.50).
         let k = &t_pinv + &u * &i_j;
-        (g, h, u, note, k)
-    };
+        Ok(Step3 { g, h, u, u_note, k })
+    }
+}
 
-    // Step 4: F (2.47) and N_2 (2.46).
+/// Step 4: `F = B^perp K^perp` (2.47) and `N_2 = K B^{perp T}` (2.46). `F` must have the `p - m`
+/// columns that complete `[B F M]` to a basis, which fails when `K` lost rank: a knob error
+/// rather than a singular `Xi` later.
+fn f_and_n2(cx: &Ctx, dims: Dims3, k: &Mat, b_perp_t: &Mat) -> Result<(Mat, Mat), SynthError> {
+    let (nm, pm, np_) = (dims.nm(), dims.pm(), dims.np_());
     let k_perp = if k.nrows() == 0 {
         Mat::identity(nm, nm)
     } else {
-        numeric::right_annihilator(&k).map_err(cx.num("K annihilator (2.47)"))?
+        numeric::right_annihilator(k).map_err(cx.num("K annihilator (2.47)"))?
     };
     let f = b_perp_t.transpose() * &k_perp; // n x (p-m)
     if f.ncols() != pm {
@@ -229,193 +423,257 @@ pub fn design(sub: &Subsystem, aug: &Augmented) -> Result<InnerDesign, SynthErro
             nm - f.ncols()
         )));
     }
-    let n2_formula = &k * &b_perp_t;
+    Ok((f, k * b_perp_t))
+}
 
-    // Step 5: Xi (2.26), N = N_0 Xi^-1 (2.36), M = C^{T perp}.
-    let mut xi = Mat::zeros(n, n);
-    xi.view_mut((0, 0), (n, m)).copy_from(b);
-    xi.view_mut((0, m), (n, pm)).copy_from(&f);
-    xi.view_mut((0, p), (n, np_)).copy_from(&mm);
-    let xi_inv = numeric::inverse(&xi).map_err(cx.num("Xi of (2.26) is singular"))?;
-    let nmat = xi_inv.rows(m, nm).into_owned();
-    let n1 = xi_inv.rows(m, pm).into_owned();
-    let n2 = xi_inv.rows(p, np_).into_owned();
-    // N_2 from Xi^-1 must be the K B^{perp T} of (2.46): (2.30) says so.
-    if np_ > 0 {
-        let dn = norm2(&(&n2 - &n2_formula)) / norm2(&n2).max(f64::MIN_POSITIVE);
-        if dn > 1e-8 {
-            return Err(cx.knob(format!(
-                "N_2 from Xi^-1 differs from K B^perp^T (2.46) by {} relative",
-                fmt_num(dn)
-            )));
-        }
-    }
-    let a22 = &n1 * a * &mm;
-    let a32 = &n2 * a * &mm;
+/// Step 5: `Xi = [B F M]` (2.26), `N = N_0 Xi^-1` (2.36) with its blocks `N_1`, `N_2`, and the
+/// blocks `A22 = N_1 A M`, `A32 = N_2 A M` of `Xi^-1 A Xi` that (2.43) is written in.
+struct Step5 {
+    xi: Mat,
+    nmat: Mat,
+    n1: Mat,
+    n2: Mat,
+    a22: Mat,
+    a32: Mat,
+}
 
-    // Step 7's Q_x (2.55).
-    let cs = &s1 * c;
-    let cs_norm = norm2(&cs);
-    let psi = sub.design.psi_max;
-    let q_x = Mat::identity(n, n) * (2.0 * psi * cs_norm);
-    let mtqm = mm.transpose() * &q_x * &mm; // (2.55) in the M basis: q I
-
-    // Steps 6-8: X.
-    let (x11, x12, x22, qbar_x, x_source) =
-        choose_x(&cx, &kn.x, &n1, b_cmd, &a22, &a32, &mtqm, pm, np_)?;
-
-    // (2.43) with the full Q_x, and the back-off of THESIS-NOTES B when X is on its boundary.
-    let z = if np_ > 0 {
-        a32.transpose() * &x22 + &x22 * &a32 + a22.transpose() * &x12 + x12.transpose() * &a22
-    } else {
-        Mat::zeros(0, 0)
-    };
-    let q_scalar = 2.0 * psi * cs_norm;
-    let (q_x_scale, x_condition) = if np_ == 0 {
-        (1.0, f64::NEG_INFINITY)
-    } else {
-        let lz = max_eig(&z);
-        let full = max_eig(&(&z + &mtqm));
-        if full < -1e-9 * q_scalar.max(f64::MIN_POSITIVE) {
-            (1.0, full)
-        } else if lz < 0.0 && q_scalar > 0.0 {
-            // Largest s with lambda_max(Z + s q I) < 0 is -lz / q; stay 0.1 % inside it.
-            let s = ((-lz / q_scalar) * (1.0 - 1e-3)).min(1.0);
-            if s < 0.99 {
+impl Step5 {
+    /// `N_2` read off `Xi^-1` must be the `K B^{perp T}` of (2.46), as (2.30) says; a mismatch
+    /// means the annihilators are numerically inconsistent, and is refused before `X` is built
+    /// on them.
+    fn new(cx: &Ctx, pl: &Plant, f: &Mat, mm: &Mat, n2_formula: &Mat) -> Result<Step5, SynthError> {
+        let (a, b) = (pl.a, pl.b);
+        let Dims3 { n, m, p } = Dims3::of(pl);
+        let (nm, pm, np_) = (n - m, p - m, n - p);
+        let mut xi = Mat::zeros(n, n);
+        xi.view_mut((0, 0), (n, m)).copy_from(b);
+        xi.view_mut((0, m), (n, pm)).copy_from(f);
+        xi.view_mut((0, p), (n, np_)).copy_from(mm);
+        let xi_inv = numeric::inverse(&xi).map_err(cx.num("Xi of (2.26) is singular"))?;
+        let nmat = xi_inv.rows(m, nm).into_owned();
+        let n1 = xi_inv.rows(m, pm).into_owned();
+        let n2 = xi_inv.rows(p, np_).into_owned();
+        // N_2 from Xi^-1 must be the K B^{perp T} of (2.46): (2.30) says so.
+        if np_ > 0 {
+            let dn = norm2(&(&n2 - n2_formula)) / norm2(&n2).max(f64::MIN_POSITIVE);
+            if dn > 1e-8 {
                 return Err(cx.knob(format!(
-                    "the given X satisfies (2.43) only for Psi_max < {} (requested {}): the LMI (2.20) with Q_x of (2.55) is infeasible; use `X = auto`, a larger X22, or a smaller Psi_max",
-                    fmt_num(psi * (-lz / q_scalar)),
-                    fmt_num(psi)
+                    "N_2 from Xi^-1 differs from K B^perp^T (2.46) by {} relative",
+                    fmt_num(dn)
                 )));
             }
-            (s, lz + s * q_scalar)
-        } else {
-            return Err(cx.knob(format!(
-                "X is not admissible: the left side of (2.43) has eigenvalue {} >= 0 even without Q_x (A32^T X22 + X22 A32 + A22^T X12 + X12^T A22 must be negative definite); use `X = auto` or a larger X22",
-                fmt_num(lz)
-            )));
         }
-    };
-    let x = assemble_x(&x11, &x12, &x22);
-
-    // Step 9: P_x (2.24).
-    let scb = &s1 * &cb;
-    let scb_inv_t = numeric::inverse(&scb.transpose()).map_err(cx.num("(S_1 C B)^-T in (2.24)"))?;
-    let p_x = sym(&(cs.transpose() * scb_inv_t * &cs + nmat.transpose() * &x * &nmat));
-
-    // Step 10: L from the LMI (2.20) with the Q_x the design certifies. With `remark6 = on` the
-    // minimum-norm L is kept when it satisfies Remark 6 already; otherwise (2.20) is solved again
-    // with Remark 6 folded into its Q (`remark6_bound`).
-    let q_used = &q_x * q_x_scale;
-    let solve = |q: &Mat, step: &'static str| {
-        let problem = CrmLmi { a, c, p: &p_x, q };
-        solve_with_achievable_margin(&problem, lmi_objective(kn.objective)).map_err(|source| {
-            SynthError::Lmi {
-                subsystem: sub.name.clone(),
-                span: sub.name_span,
-                step,
-                source: Box::new(source),
-            }
-        })
-    };
-    let mut gain = solve(&q_used, "CRM gain L from the LMI (2.20)")?;
-    let mut remark6_note = None;
-    if let Remark6::Enforce { decay } = kn.remark6 {
-        let r6 = a + &gain.l * c + b * lq.k_x.transpose();
-        let held = numeric::spectral_abscissa(&r6).map_err(cx.num("Remark 6 eigenvalues"))?;
-        if held < -decay {
-            remark6_note = Some(format!(
-                "Remark 6 holds for the L of the LMI (2.20) alone (spectral abscissa {})",
-                fmt_num(held)
-            ));
-        } else {
-            let q6 = &q_used + remark6_bound(&p_x, &q_used, b, &lq.k_x, decay);
-            let folded = solve(&q6, "Remark 6 folded into (2.20)");
-            let (g, route) = match folded {
-                Ok(g) => (
-                    g,
-                    "(2.20) solved again with Q_x + [He(P_x B K_x^T) + 2 decay P_x - Q_x]_+",
-                ),
-                Err(_) => {
-                    let g = remark6::solve_joint(a, b, c, &lq.k_x, &p_x, &q_used, decay).map_err(
-                        |f| {
-                            cx.knob(format!(
-                                "Remark 6 cannot be enforced (remark6 = {}): no L satisfies both \
-                                 He(P_x (A + L C)) + Q_x < 0 (2.20) and He(P_x (A + L C + B \
-                                 K_x^T)) + 2 decay P_x < 0 with this P_x (the SDP reports {}{}); \
-                                 the L of (2.20) alone has spectral abscissa {} of A + L C + B \
-                                 K_x^T. Lower the decay rate, give (2.43) more room (a larger X22 \
-                                 or a smaller Psi_max), change the LQR weights, or set \
-                                 remark6 = off",
-                                if decay == 0.0 {
-                                    "on".to_string()
-                                } else {
-                                    format!("{decay} 1/s")
-                                },
-                                f.status,
-                                f.max_eigs.map_or(String::new(), |(m1, m2)| format!(
-                                    ", max eigenvalues {} and {}",
-                                    fmt_num(m1),
-                                    fmt_num(m2)
-                                )),
-                                fmt_num(held)
-                            ))
-                        },
-                    )?;
-                    (
-                        g,
-                        "one SDP with both inequalities (minimum spectral norm of L)",
-                    )
-                }
-            };
-            gain = g;
-            remark6_note = Some(format!(
-                "Remark 6 enforced: the L of the LMI (2.20) alone had spectral abscissa {} of A + \
-                 L C + B K_x^T; {route}",
-                fmt_num(held)
-            ));
-        }
-    }
-
-    Ok(InnerDesign {
-        k_x: lq.k_x.clone(),
-        p_lqr: lq.p.clone(),
-        lqr_residual: lq.residual,
-        a_m,
-        s1: s1.clone(),
-        x,
-        x_source,
-        p_x,
-        q_x,
-        q_x_scale,
-        psi_max_certified: psi * q_x_scale,
-        x_condition,
-        l: gain.l.clone(),
-        lmi: gain,
-        gamma: kn.gamma.clone(),
-        remark6_note,
-        steps: InnerSteps {
-            s1,
-            b_perp_t,
-            m: mm,
-            g,
-            h,
-            u,
-            u_note,
-            k,
-            f,
-            n2,
+        let a22 = &n1 * a * mm;
+        let a32 = &n2 * a * mm;
+        Ok(Step5 {
             xi,
-            n: nmat,
+            nmat,
             n1,
+            n2,
             a22,
             a32,
-            x12,
-            x22,
-            x11,
-            qbar_x,
-        },
-    })
+        })
+    }
+}
+
+/// Step 7's `Q_x = 2 Psi_max ||S_1 C|| I` (2.55): the weight that makes the LMI (2.20) absorb
+/// an uncertainty `||Psi||_2 < Psi_max` (Theorem 1); `M^T Q_x M` is the form (2.43)-(2.45) use.
+struct QxWeight {
+    psi: f64,
+    /// `S_1 C`, kept for `P_x` (2.24).
+    cs: Mat,
+    /// `2 Psi_max ||S_1 C||`.
+    q_scalar: f64,
+    q_x: Mat,
+    mtqm: Mat,
+}
+
+impl QxWeight {
+    fn new(st: &Structure, c: &Mat, psi: f64) -> QxWeight {
+        let cs = &st.s1 * c;
+        let cs_norm = norm2(&cs);
+        let n = st.dims.n;
+        let q_x = Mat::identity(n, n) * (2.0 * psi * cs_norm);
+        let mtqm = st.mm.transpose() * &q_x * &st.mm; // (2.55) in the M basis: q I
+        QxWeight {
+            psi,
+            cs,
+            q_scalar: 2.0 * psi * cs_norm,
+            q_x,
+            mtqm,
+        }
+    }
+}
+
+/// (2.43) with the full `Q_x`, and the back-off of THESIS-NOTES B: a given `X` on the boundary
+/// of (2.43) (the thesis's printed pendulum `X`) is kept with `Q_x` scaled by `s < 1`, 0.1 %
+/// inside the largest admissible, and so certifies `s Psi_max` instead of `Psi_max`; a loss of
+/// more than 1 %, or an `X` outside (2.43) even without `Q_x`, is a knob error. Returns `s` and
+/// `lambda_max` of the left side of (2.43) with the `Q_x` used.
+fn back_off(
+    cx: &Ctx,
+    st: &Structure,
+    xb: &XBlocks,
+    qx: &QxWeight,
+) -> Result<(f64, f64), SynthError> {
+    let np_ = st.dims.np_();
+    let (a22, a32, x12, x22) = (&st.a22, &st.a32, &xb.x12, &xb.x22);
+    let (psi, q_scalar) = (qx.psi, qx.q_scalar);
+    if np_ == 0 {
+        return Ok((1.0, f64::NEG_INFINITY));
+    }
+    let z = a32.transpose() * x22 + x22 * a32 + a22.transpose() * x12 + x12.transpose() * a22;
+    let lz = max_eig(&z);
+    let full = max_eig(&(&z + &qx.mtqm));
+    if full < -1e-9 * q_scalar.max(f64::MIN_POSITIVE) {
+        Ok((1.0, full))
+    } else if lz < 0.0 && q_scalar > 0.0 {
+        // Largest s with lambda_max(Z + s q I) < 0 is -lz / q; stay 0.1 % inside it.
+        let s = ((-lz / q_scalar) * (1.0 - 1e-3)).min(1.0);
+        if s < 0.99 {
+            return Err(cx.knob(format!(
+                "the given X satisfies (2.43) only for Psi_max < {} (requested {}): the LMI (2.20) with Q_x of (2.55) is infeasible; use `X = auto`, a larger X22, or a smaller Psi_max",
+                fmt_num(psi * (-lz / q_scalar)),
+                fmt_num(psi)
+            )));
+        }
+        Ok((s, lz + s * q_scalar))
+    } else {
+        Err(cx.knob(format!(
+            "X is not admissible: the left side of (2.43) has eigenvalue {} >= 0 even without Q_x (A32^T X22 + X22 A32 + A22^T X12 + X12^T A22 must be negative definite); use `X = auto` or a larger X22",
+            fmt_num(lz)
+        )))
+    }
+}
+
+/// Step 9: `P_x = (S_1 C)^T (S_1 C B)^-T S_1 C + N^T X N` (2.24), the `P_x` of the KYP
+/// conditions (2.16) for which the LMI (2.20) is feasible whenever `X` satisfies (2.43).
+fn p_x_of(cx: &Ctx, st: &Structure, cs: &Mat, x: &Mat) -> Result<Mat, SynthError> {
+    let scb = &st.s1 * &st.cb;
+    let scb_inv_t = numeric::inverse(&scb.transpose()).map_err(cx.num("(S_1 C B)^-T in (2.24)"))?;
+    Ok(sym(
+        &(cs.transpose() * scb_inv_t * cs + st.nmat.transpose() * x * &st.nmat)
+    ))
+}
+
+/// The LMI (2.20) of one design: `A`, `C` and `P_x` are fixed, `Q` is the certified `Q_x` or,
+/// for Remark 6, that `Q_x` with the Remark 6 bound folded in.
+struct Lmi220<'a> {
+    cx: &'a Ctx<'a>,
+    a: &'a Mat,
+    c: &'a Mat,
+    p_x: &'a Mat,
+    objective: lmi::Objective,
+}
+
+impl Lmi220<'_> {
+    fn solve(&self, q: &Mat, step: &'static str) -> Result<lmi::CrmGain, SynthError> {
+        let problem = CrmLmi {
+            a: self.a,
+            c: self.c,
+            p: self.p_x,
+            q,
+        };
+        solve_with_achievable_margin(&problem, self.objective).map_err(|source| SynthError::Lmi {
+            subsystem: self.cx.name.to_string(),
+            span: self.cx.span,
+            step,
+            source: Box::new(source),
+        })
+    }
+}
+
+/// Step 10: `L` from the LMI (2.20) with the `Q_x` the design certifies. With `remark6 = on` the
+/// minimum-norm `L` is kept when it satisfies Remark 6 already; otherwise (2.20) is solved again
+/// with Remark 6 folded into its `Q` ([`remark6_bound`]). Returns the gain and, under
+/// `remark6 = on`, how Remark 6 was met.
+fn crm_gain(
+    cx: &Ctx,
+    pl: &Plant,
+    kn: &Knobs,
+    k_x: &Mat,
+    p_x: &Mat,
+    q_used: &Mat,
+) -> Result<(lmi::CrmGain, Option<String>), SynthError> {
+    let lmi220 = Lmi220 {
+        cx,
+        a: pl.a,
+        c: pl.c,
+        p_x,
+        objective: lmi_objective(kn.objective),
+    };
+    let gain = lmi220.solve(q_used, "CRM gain L from the LMI (2.20)")?;
+    match kn.remark6 {
+        Remark6::Report => Ok((gain, None)),
+        Remark6::Enforce { decay } => enforce_remark6(&lmi220, pl.b, k_x, q_used, decay, gain),
+    }
+}
+
+/// Remark 6 (`A + L C + B K_x^T` Hurwitz with the spec's decay) made to hold when the spec
+/// enforces it: first by the `L` of (2.20) alone, then by (2.20) with [`remark6_bound`] folded
+/// into its `Q` (sufficient, one solve), and last by the joint SDP of [`remark6::solve_joint`],
+/// which is exact for this `P_x`; only when that fails too is Remark 6 a knob error.
+fn enforce_remark6(
+    lmi220: &Lmi220,
+    b: &Mat,
+    k_x: &Mat,
+    q_used: &Mat,
+    decay: f64,
+    gain: lmi::CrmGain,
+) -> Result<(lmi::CrmGain, Option<String>), SynthError> {
+    let (cx, a, c, p_x) = (lmi220.cx, lmi220.a, lmi220.c, lmi220.p_x);
+    let r6 = a + &gain.l * c + b * k_x.transpose();
+    let held = numeric::spectral_abscissa(&r6).map_err(cx.num("Remark 6 eigenvalues"))?;
+    if held < -decay {
+        let note = format!(
+            "Remark 6 holds for the L of the LMI (2.20) alone (spectral abscissa {})",
+            fmt_num(held)
+        );
+        return Ok((gain, Some(note)));
+    }
+    let q6 = q_used + remark6_bound(p_x, q_used, b, k_x, decay);
+    let folded = lmi220.solve(&q6, "Remark 6 folded into (2.20)");
+    let (g, route) = match folded {
+        Ok(g) => (
+            g,
+            "(2.20) solved again with Q_x + [He(P_x B K_x^T) + 2 decay P_x - Q_x]_+",
+        ),
+        Err(_) => {
+            let g = remark6::solve_joint(a, b, c, k_x, p_x, q_used, decay).map_err(|f| {
+                cx.knob(format!(
+                    "Remark 6 cannot be enforced (remark6 = {}): no L satisfies both \
+                     He(P_x (A + L C)) + Q_x < 0 (2.20) and He(P_x (A + L C + B \
+                     K_x^T)) + 2 decay P_x < 0 with this P_x (the SDP reports {}{}); \
+                     the L of (2.20) alone has spectral abscissa {} of A + L C + B \
+                     K_x^T. Lower the decay rate, give (2.43) more room (a larger X22 \
+                     or a smaller Psi_max), change the LQR weights, or set \
+                     remark6 = off",
+                    if decay == 0.0 {
+                        "on".to_string()
+                    } else {
+                        format!("{decay} 1/s")
+                    },
+                    f.status,
+                    f.max_eigs.map_or(String::new(), |(m1, m2)| format!(
+                        ", max eigenvalues {} and {}",
+                        fmt_num(m1),
+                        fmt_num(m2)
+                    )),
+                    fmt_num(held)
+                ))
+            })?;
+            (
+                g,
+                "one SDP with both inequalities (minimum spectral norm of L)",
+            )
+        }
+    };
+    let note = format!(
+        "Remark 6 enforced: the L of the LMI (2.20) alone had spectral abscissa {} of A + \
+         L C + B K_x^T; {route}",
+        fmt_num(held)
+    );
+    Ok((g, Some(note)))
 }
 
 /// Remark 6 as a bound on the LMI's Q: with `S = He(P_x B K_x^T) + 2 decay P_x`, the LMI (2.20)
@@ -507,28 +765,36 @@ fn x22_from_lyapunov(
     Ok((sym(&sol.p), qbar))
 }
 
-#[allow(clippy::too_many_arguments)]
+/// The blocks of `X` (2.40) and how they were obtained.
+struct XBlocks {
+    x11: Mat,
+    x12: Mat,
+    x22: Mat,
+    /// Qbar_x of (2.44)-(2.45), when X22 was computed.
+    qbar_x: Option<Mat>,
+    source: XSource,
+}
+
+/// Steps 6-8: `X` as the spec gives it, by blocks with `X22` from (2.44), or chosen whole.
 fn choose_x(
     cx: &Ctx,
     xc: &XChoice,
-    n1: &Mat,
+    st: &Structure,
     b_cmd: &Mat,
-    a22: &Mat,
-    a32: &Mat,
     mtqm: &Mat,
-    pm: usize,
-    np_: usize,
-) -> Result<(Mat, Mat, Mat, Option<Mat>, XSource), SynthError> {
+) -> Result<XBlocks, SynthError> {
+    let (pm, np_) = (st.dims.pm(), st.dims.np_());
+    let (n1, a22, a32) = (&st.n1, &st.a22, &st.a32);
     match xc {
         XChoice::Full(x) => {
             let x = sym(x);
-            Ok((
-                x.view((0, 0), (pm, pm)).into_owned(),
-                x.view((0, pm), (pm, np_)).into_owned(),
-                x.view((pm, pm), (np_, np_)).into_owned(),
-                None,
-                XSource::Given,
-            ))
+            Ok(XBlocks {
+                x11: x.view((0, 0), (pm, pm)).into_owned(),
+                x12: x.view((0, pm), (pm, np_)).into_owned(),
+                x22: x.view((pm, pm), (np_, np_)).into_owned(),
+                qbar_x: None,
+                source: XSource::Given,
+            })
         }
         XChoice::Blocks { x11, x12, x22 } => {
             let (x22, qbar, from) = match x22 {
@@ -538,15 +804,15 @@ fn choose_x(
                     (v, Some(q), true)
                 }
             };
-            Ok((
-                sym(x11),
-                x12.clone(),
+            Ok(XBlocks {
+                x11: sym(x11),
+                x12: x12.clone(),
                 x22,
-                qbar,
-                XSource::Blocks {
+                qbar_x: qbar,
+                source: XSource::Blocks {
                     x22_from_lyapunov: from,
                 },
-            ))
+            })
         }
         XChoice::Auto => {
             // X12 along N_1 B_cmd so that X12^T N_1 B_cmd has full rank (step 6, Remark 4);
@@ -575,7 +841,13 @@ fn choose_x(
             } else {
                 Mat::identity(pm, pm)
             };
-            Ok((x11, x12, x22, qbar, XSource::Auto))
+            Ok(XBlocks {
+                x11,
+                x12,
+                x22,
+                qbar_x: qbar,
+                source: XSource::Auto,
+            })
         }
     }
 }

@@ -1,24 +1,15 @@
 //! Test fixtures: the augmented plant (2.4) with its outer part (3.1), and an inner design by the
-//! procedure of Sec. 2.2.2 (U = 0 when G is Hurwitz, THESIS-NOTES B; the LMI (2.20) with Q_x
-//! backed off when the given X lies on the boundary of (2.43)), so that the outer loop can be
-//! tested before and independently of `synth::inner`.
+//! procedure of Sec. 2.2.2 as `synth::inner` runs it (U = 0 when G is Hurwitz, THESIS-NOTES B;
+//! the LMI (2.20) with Q_x backed off when the given X lies on the boundary of (2.43)), so that
+//! the outer loop can be tested on plain matrices, without a spec.
 
 use nalgebra::DMatrix;
 
+use hac_dsl::ast::Span;
+use hac_dsl::spec::{Objective, Remark6, XChoice};
+
 use super::{Mat, OuterInput};
-use crate::lmi::{self, CrmLmi, LmiOptions};
-use crate::numeric;
-
-fn sym(m: &Mat) -> Mat {
-    (m + m.transpose()) * 0.5
-}
-
-fn norm2(m: &Mat) -> f64 {
-    if m.is_empty() {
-        return 0.0;
-    }
-    numeric::singular_values(m).unwrap()[0]
-}
+use crate::inner;
 
 /// The augmented plant with the outer loop.
 #[derive(Debug, Clone)]
@@ -97,142 +88,44 @@ pub(crate) struct Inner {
     pub q_x_scale: f64,
 }
 
-/// Sec. 2.2.2, steps 1-10. `x = None`: X12 along N_1 B_cmd (unit norm), X22 from (2.44) with
-/// Qbar_x 10 % above the bound (2.45), X11 = I + X12 X22^-1 X12^T.
+/// Sec. 2.2.2, steps 1-10, by the synthesis's own procedure ([`crate::inner::procedure`]) with
+/// the minimum-norm objective and Remark 6 reported, not enforced. `x = None`: `X = auto` (X12
+/// along N_1 B_cmd, unit norm, X22 from (2.44) with Qbar_x 10 % above the bound (2.45),
+/// X11 = I + X12 X22^-1 X12^T).
 pub(crate) fn inner_design(pl: &Plant, q: &Mat, r: &Mat, x: Option<&Mat>, psi_max: f64) -> Inner {
-    let (a, b, c, b_cmd) = (&pl.a, &pl.b, &pl.c, &pl.b_cmd);
-    let n = a.nrows();
-    let m = b.ncols();
-    let p = c.nrows();
-    let lq = numeric::lqr(a, b, q, r).expect("inner LQR");
-    let cb = c * b;
-    let s1 = numeric::left_inverse(&cb).expect("S_1");
-    let b_perp_t = numeric::left_annihilator(b).unwrap();
-    let mm = numeric::right_annihilator(c).unwrap();
-    let (nm, np_, pm) = (n - m, n - p, p - m);
-    let t = &b_perp_t * &mm;
-    let t_pinv = numeric::pseudo_inverse(&t).unwrap();
-    let j = &t * &t_pinv;
-    let bam = &b_perp_t * a * &mm;
-    let g = &t_pinv * &bam;
-    let i_j = Mat::identity(nm, nm) - &j;
-    let h = &i_j * &bam;
-    let u = if np_ == 0 || numeric::is_hurwitz(&g).unwrap().hurwitz {
-        Mat::zeros(np_, nm)
-    } else {
-        numeric::lqr(
-            &g.transpose(),
-            &h.transpose(),
-            &Mat::identity(np_, np_),
-            &Mat::identity(nm, nm),
-        )
-        .unwrap()
-        .k_x
+    let x = match x {
+        Some(x) => XChoice::Full(x.clone()),
+        None => XChoice::Auto,
     };
-    let k = &t_pinv + &u * &i_j;
-    let k_perp = if k.nrows() == 0 {
-        Mat::identity(nm, nm)
-    } else {
-        numeric::right_annihilator(&k).unwrap()
-    };
-    let f = b_perp_t.transpose() * &k_perp;
-    assert_eq!(f.ncols(), pm);
-    let mut xi = Mat::zeros(n, n);
-    xi.view_mut((0, 0), (n, m)).copy_from(b);
-    xi.view_mut((0, m), (n, pm)).copy_from(&f);
-    xi.view_mut((0, p), (n, np_)).copy_from(&mm);
-    let xi_inv = numeric::inverse(&xi).unwrap();
-    let nmat = xi_inv.rows(m, nm).into_owned();
-    let n1 = xi_inv.rows(m, pm).into_owned();
-    let n2 = xi_inv.rows(p, np_).into_owned();
-    let a22 = &n1 * a * &mm;
-    let a32 = &n2 * a * &mm;
-    let cs = &s1 * c;
-    let q_scalar = 2.0 * psi_max * norm2(&cs);
-    let mtqm = Mat::identity(np_, np_) * q_scalar;
-    let xm = match x {
-        Some(x) => sym(x),
-        None => {
-            let nb = &n1 * b_cmd;
-            let mut x12 = Mat::zeros(pm, np_);
-            for jj in 0..np_.min(nb.ncols()) {
-                x12.column_mut(jj).copy_from(&nb.column(jj));
-            }
-            let nrm = norm2(&x12);
-            if nrm > 0.0 {
-                x12 /= nrm;
-            }
-            let w = sym(&(&mtqm + a22.transpose() * &x12 + x12.transpose() * &a22));
-            let (wmin, wmax) = numeric::symmetric_min_max(&w).unwrap();
-            let delta = 0.1 * wmax.abs().max(wmin.abs());
-            let shift = if wmin + delta > 0.0 {
-                delta
-            } else {
-                delta - wmin
-            };
-            let qbar = &w + Mat::identity(np_, np_) * shift;
-            let x22 = sym(&numeric::lyapunov(&a32, &qbar).unwrap().p);
-            let x11 =
-                Mat::identity(pm, pm) + &x12 * numeric::inverse(&x22).unwrap() * x12.transpose();
-            let mut xx = Mat::zeros(nm, nm);
-            xx.view_mut((0, 0), (pm, pm)).copy_from(&x11);
-            xx.view_mut((0, pm), (pm, np_)).copy_from(&x12);
-            xx.view_mut((pm, 0), (np_, pm)).copy_from(&x12.transpose());
-            xx.view_mut((pm, pm), (np_, np_)).copy_from(&x22);
-            xx
-        }
-    };
-    // (2.43) and the back-off of THESIS-NOTES B.
-    let x12 = xm.view((0, pm), (pm, np_)).into_owned();
-    let x22 = xm.view((pm, pm), (np_, np_)).into_owned();
-    let zz = a32.transpose() * &x22 + &x22 * &a32 + a22.transpose() * &x12 + x12.transpose() * &a22;
-    let q_x_scale = if np_ == 0 {
-        1.0
-    } else {
-        let lz = numeric::symmetric_max_eigenvalue(&sym(&zz)).unwrap();
-        let full = numeric::symmetric_max_eigenvalue(&sym(&(&zz + &mtqm))).unwrap();
-        if full < -1e-9 * q_scalar {
-            1.0
-        } else {
-            assert!(lz < 0.0, "X not admissible for (2.43)");
-            ((-lz / q_scalar) * (1.0 - 1e-3)).min(1.0)
-        }
-    };
-    let scb = &s1 * &cb;
-    let p_x = sym(
-        &(cs.transpose() * numeric::inverse(&scb.transpose()).unwrap() * &cs
-            + nmat.transpose() * &xm * &nmat),
-    );
-    let q_x = Mat::identity(n, n) * (q_scalar * q_x_scale);
-    let problem = CrmLmi {
-        a,
-        c,
-        p: &p_x,
-        q: &q_x,
-    };
-    // As synth::inner: lower the margin once when the backed-off X leaves less than the default.
-    let opts = LmiOptions::default();
-    let gain = match lmi::solve_crm_gain(&problem, &opts) {
-        Err(lmi::LmiError::Infeasible {
-            balanced_max_eig,
-            required_below,
-            ..
-        }) if balanced_max_eig < 0.0 && required_below < 0.0 => {
-            let margin = opts.margin * 0.25 * (balanced_max_eig / required_below);
-            lmi::solve_crm_gain(&problem, &LmiOptions { margin, ..opts })
-        }
-        other => other,
-    }
-    .expect("inner LMI (2.20)");
+    let n = pl.a.nrows();
+    let d = inner::procedure(
+        &inner::Ctx::new("fixture", Span::default()),
+        &inner::Plant {
+            a: &pl.a,
+            b: &pl.b,
+            c: &pl.c,
+            b_cmd: &pl.b_cmd,
+        },
+        &inner::Knobs {
+            q,
+            r,
+            x: &x,
+            objective: Objective::MinNorm,
+            remark6: Remark6::Report,
+            psi_max,
+            gamma: &Mat::identity(n, n),
+        },
+    )
+    .unwrap_or_else(|e| panic!("inner design: {e}"));
     Inner {
-        k_x: lq.k_x,
-        s1,
-        p_x,
-        l: gain.l,
-        n: nmat,
-        m: mm,
-        x: xm,
-        q_x_scale,
+        k_x: d.k_x,
+        s1: d.s1,
+        p_x: d.p_x,
+        l: d.l,
+        n: d.steps.n,
+        m: d.steps.m,
+        x: d.x,
+        q_x_scale: d.q_x_scale,
     }
 }
 
