@@ -767,23 +767,16 @@ struct Parametrised {
     cl: Classified,
 }
 
-#[allow(clippy::too_many_arguments)]
-fn parametrised(
-    inp: &OuterInput,
-    pi_a: &Mat,
-    pi_b: &Mat,
-    pi_c: &Mat,
-    stack: &Mat,
-    a: usize,
-    b: usize,
-    c_blk: usize,
-    rate_scale: f64,
-    opts: &OuterOptions,
-) -> Result<Parametrised, OuterError> {
+/// The parametrisation of Sec. 3.2 when (3.44) has full row rank: `P` (3.48), `Pbar` (3.60),
+/// `X_D12` (3.53) and Theorem 5's classification, whose failure ends the design here.
+fn parametrised(s: &Setup) -> Result<Parametrised, OuterError> {
+    let (inp, st) = (s.inp, &s.st);
+    let (pi_a, pi_b, pi_c) = (&st.pi_a, &st.pi_b, &st.pi_c);
+    let (a, b, c_blk) = (st.a, st.b, st.c_blk);
     let n_g = pi_a.ncols();
     // (3.46)-(3.48).
     let n_perp_t = if c_blk > 0 {
-        numeric::left_annihilator(&stack.transpose()).map_err(num("[Pi_A^T Pi_B]^perp"))?
+        numeric::left_annihilator(&st.stack.transpose()).map_err(num("[Pi_A^T Pi_B]^perp"))?
     } else {
         Mat::zeros(0, n_g)
     };
@@ -796,7 +789,7 @@ fn parametrised(
     // (3.53).
     let x12 = &pl.p_a * pi_c * pl.p_b.transpose();
     // Theorem 5's (3.76)/(3.81).
-    let cl = classify(&p_bar22, &p_bar21, &x12, rate_scale, opts.strict_tol)?;
+    let cl = classify(&p_bar22, &p_bar21, &x12, s.rate_scale, s.opts.strict_tol)?;
     if cl.strictness == Strictness::Failing {
         return Err(OuterError::Theorem5 {
             cond_376: cl.cond_376,
@@ -983,14 +976,188 @@ fn generalised_rates(e: &Mat, g: &Mat) -> Result<(Vec<f64>, Mat), OuterError> {
     Ok((rates, v))
 }
 
-/// The full design.
+/// The full design: Sec. 3.5.1's procedure, each step below in the order the proof needs its
+/// results, then the certificate, which recomputes the conditions of Theorems 5 and 6 from the
+/// final matrices.
 pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterDesign, OuterError> {
-    let d = validate(inp)?;
-    let (n, p, n_ep, n_g, p_g) = (d.n, d.p, d.n_ep, d.n_g, d.p_g);
-    let a = n - p;
-    let mut notes = Vec::new();
+    let s = Setup::new(inp, opts)?;
+    let mut notes: Vec<String> = s.deficient_note().into_iter().collect();
+    let param = if s.st.deficient_344 {
+        None
+    } else {
+        Some(parametrised(&s)?)
+    };
+    let cl = match &param {
+        Some(pr) => pr.cl.clone(),
+        None => Classified::direct(s.rate_scale * opts.strict_tol),
+    };
+    let mut theorem5 = s.theorem5(&cl);
+    let sgm = SgMap::new(&s)?;
+    let (x_d, x_d_source, p_g) = s.choose_p_g(param.as_ref(), &cl, &sgm, &mut notes)?;
+    let (pg_min, p_g_cond) = p_g_usable(&p_g, opts)?;
+    let r342 = s.rates_342(&p_g)?;
+    let (q_g, vanishing) = s.choose_q_g(&p_g, &r342, &mut notes)?;
+    if theorem5.route == Theorem5Route::Direct && vanishing.ncols() > 0 {
+        theorem5.strictness = Strictness::NonStrict;
+    }
+    if vanishing.ncols() > 0 {
+        notes.push(format!(
+            "non-strict case (Remarks 12, 13, 16): (3.26) holds with equality on {} direction(s) \
+             of ker C_g, so e_gy -> 0 is guaranteed but e_g -> 0 is not",
+            vanishing.ncols()
+        ));
+    }
+    let s_g = s.s_g(&p_g, &sgm);
+    let l_g_solve = s.solve_l_g(&p_g, &q_g, &vanishing)?;
+    let l_g = match &l_g_solve {
+        LgSolve::Strict(g) => g.l.clone(),
+        LgSolve::Partial(g) => g.l.clone(),
+    };
+    let l_y = s.l_y(&p_g, &s_g, pg_min, p_g_cond)?;
 
-    // The annihilator M of the inner procedure must span ker C.
+    // The nominal closed loop.
+    let closed_loop = closed_loop(inp, &s.d, &s.forward, &s_g, &l_g, &l_y)?;
+    let (ag_abs, a_g_lg_eigenvalues) = abscissa(&(inp.a_g + &l_g * inp.c_g))?;
+
+    let (checks, cross_term_residual) = certificate(
+        &s,
+        &Outcome {
+            p_g: &p_g,
+            pg_min,
+            p_g_cond,
+            rates: &r342.rates,
+            rate_tol: r342.rate_tol,
+            vanishing: vanishing.ncols(),
+            l_g_solve: &l_g_solve,
+            ag_abs,
+            closed_loop: &closed_loop,
+            cl: &cl,
+            mx_sigma: sgm.mx_sigma,
+            s_g: &s_g,
+            l_y: &l_y,
+        },
+    );
+    let empty = || Mat::zeros(0, 0);
+    let (p_mat, p_bar, p_a, p_b, p_n) = match param {
+        Some(pr) => (pr.p_mat, pr.p_bar, pr.pl.p_a, pr.pl.p_b, pr.pl.p_n),
+        None => (empty(), empty(), empty(), empty(), empty()),
+    };
+    let Setup { d, st, forward, .. } = s;
+    let design = OuterDesign {
+        dims: d,
+        formulas: opts.formulas,
+        forward,
+        case: st.case,
+        theorem5,
+        pi_a: st.pi_a,
+        pi_b: st.pi_b,
+        pi_c: st.pi_c,
+        p_a,
+        p_b,
+        p_n,
+        p_lambda_given: inp.p_lambda.is_some(),
+        p: p_mat,
+        p_bar,
+        x_d,
+        x_d_source,
+        p_g,
+        p_g_cond,
+        outer_rates: r342.rates,
+        vanishing,
+        q_g,
+        q_g_given: inp.q_g.is_some(),
+        s_g,
+        l_g,
+        l_g_solve,
+        l_y,
+        a_g_lg_eigenvalues,
+        b_d: inp.b_d.clone(),
+        b_g: inp.b_g.clone(),
+        a_g: inp.a_g.clone(),
+        c_g: inp.c_g.clone(),
+        c_gz: inp.c_gz.clone(),
+        closed_loop,
+        cross_term_residual,
+        checks,
+        notes,
+    };
+    let failed = design.failed_hard();
+    if failed.is_empty() {
+        Ok(design)
+    } else {
+        Err(OuterError::CertificateFailed {
+            failed,
+            design: Box::new(design),
+        })
+    }
+}
+
+/// The sizes, ranks and matrices of Sec. 3.1-3.2 that every later step uses: the case of
+/// Sec. 3.1.3, `Pi_A`, `Pi_B`, `Pi_C` (3.40) and the stack `[Pi_A; Pi_B^T]` of (3.44).
+struct Structure {
+    /// `n - p` (rows of `Pi_A`), `n_g - p_g` (columns of `Pi_B`) and the remaining
+    /// `n_g - (n - p) - (n_g - p_g)` rows of `P` (3.48).
+    a: usize,
+    b: usize,
+    c_blk: usize,
+    case: OuterCase,
+    /// `n - p >= n_g`: the case of Appendix C (Lemma 5, Remark 14).
+    appendix_c: bool,
+    /// `P_x`, symmetrised, and `M^T`.
+    p_x: Mat,
+    mt: Mat,
+    pi_a: Mat,
+    pi_b: Mat,
+    pi_c: Mat,
+    stack: Mat,
+    rank_344: usize,
+    sigma_344: f64,
+    /// No full row rank of (3.44): no `P` (3.48) and no `X_D`.
+    deficient_344: bool,
+}
+
+impl Structure {
+    /// The inner design must be the one the outer loop's algebra assumes (`M` an orthonormal
+    /// basis of `ker C`, `P_x` symmetric), and the sizes must fall in a case Theorem 5 covers,
+    /// before any matrix of the outer loop is formed; the checks run in that order.
+    fn new(inp: &OuterInput, d: &OuterDims, opts: &OuterOptions) -> Result<Structure, OuterError> {
+        let a = d.n - d.p;
+        check_annihilator(inp, a)?;
+        let p_x = symmetric("P_x", inp.p_x)?;
+        let (case, appendix_c) = size_case(inp, d)?;
+        check_ranks(inp, d)?;
+        // (3.40).
+        let mt = inp.m.transpose();
+        let pi_a = &mt * inp.b_g.transpose();
+        let pi_b = numeric::right_annihilator(inp.c_g).map_err(num("C_g^T perp"))?;
+        let b = pi_b.ncols();
+        let pi_c = match opts.formulas {
+            Formulas::Corrected => -(&mt * &p_x * inp.b_d * &pi_b),
+            Formulas::Printed => -(&mt * inp.b_d * &pi_b),
+        };
+        let (stack, rank_344, sigma_344, deficient_344) = rank_344(inp, &pi_a, &pi_b)?;
+        Ok(Structure {
+            a,
+            b,
+            c_blk: d.n_g.saturating_sub(a + b),
+            case,
+            appendix_c,
+            p_x,
+            mt,
+            pi_a,
+            pi_b,
+            pi_c,
+            stack,
+            rank_344,
+            sigma_344,
+            deficient_344,
+        })
+    }
+}
+
+/// `M` must span `ker C` with orthonormal columns: (3.28)-(3.40) use `C M = 0` and `M^T M = I`
+/// to eliminate the inner loop's terms, so a stale or foreign `M` would give a wrong `S_g`.
+fn check_annihilator(inp: &OuterInput, a: usize) -> Result<(), OuterError> {
     let cm = rel((inp.c * inp.m).norm(), inp.c.norm() * inp.m.norm().max(1.0));
     let orth = (inp.m.transpose() * inp.m - Mat::identity(a, a)).norm();
     if cm > 1e-9 || orth > 1e-9 {
@@ -999,9 +1166,14 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
             orthonormality: orth,
         });
     }
-    let p_x = symmetric("P_x", inp.p_x)?;
+    Ok(())
+}
 
-    // Sizes: Case I/II/III and Appendix C.
+/// The size cases of Sec. 3.1.3: Case III (`n - p > n_ep`) leaves `S_g` too few degrees of
+/// freedom for (3.30), and a given `X_D` cannot be used in the case of Appendix C, which has no
+/// `P` (3.48).
+fn size_case(inp: &OuterInput, d: &OuterDims) -> Result<(OuterCase, bool), OuterError> {
+    let (a, n_ep, n_g) = (d.n - d.p, d.n_ep, d.n_g);
     if a > n_ep {
         return Err(OuterError::CaseIII { n_minus_p: a, n_ep });
     }
@@ -1014,38 +1186,45 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
     if appendix_c && inp.x_d.is_some() {
         return Err(OuterError::AppendixC { n_minus_p: a, n_g });
     }
+    Ok((case, appendix_c))
+}
+
+/// `C_g` and `C` must have full row rank: their right inverses appear in `S_g` (3.35)/(3.38)
+/// and `L_y` (3.82).
+fn check_ranks(inp: &OuterInput, d: &OuterDims) -> Result<(), OuterError> {
     let rank_cg = numeric::rank(inp.c_g).map_err(num("rank of C_g"))?;
-    if rank_cg < p_g {
+    if rank_cg < d.p_g {
         return Err(OuterError::RankDeficient {
             what: "C_g",
-            rows: p_g,
-            cols: n_g,
+            rows: d.p_g,
+            cols: d.n_g,
             rank: rank_cg,
         });
     }
     let rank_c = numeric::rank(inp.c).map_err(num("rank of C"))?;
-    if rank_c < p {
+    if rank_c < d.p {
         return Err(OuterError::RankDeficient {
             what: "C",
-            rows: p,
-            cols: n,
+            rows: d.p,
+            cols: d.n,
             rank: rank_c,
         });
     }
+    Ok(())
+}
 
-    // (3.40).
-    let mt = inp.m.transpose();
-    let pi_a = &mt * inp.b_g.transpose();
-    let pi_b = numeric::right_annihilator(inp.c_g).map_err(num("C_g^T perp"))?;
-    let b = pi_b.ncols();
-    let pi_c = match opts.formulas {
-        Formulas::Corrected => -(&mt * &p_x * inp.b_d * &pi_b),
-        Formulas::Printed => -(&mt * inp.b_d * &pi_b),
-    };
-
-    // (3.44).
+/// The rank condition (3.44) on `[Pi_A; Pi_B^T]`: `(stack, rank, relative smallest singular
+/// value, deficient)`. Without full row rank there is no `P` (3.48) and no `X_D`; the conditions
+/// the proof uses, (3.41)-(3.42) with `P_g > 0`, are then solved for `P_g` directly (direct.rs),
+/// which a given `X_D` cannot take part in.
+fn rank_344(
+    inp: &OuterInput,
+    pi_a: &Mat,
+    pi_b: &Mat,
+) -> Result<(Mat, usize, f64, bool), OuterError> {
+    let (a, b, n_g) = (pi_a.nrows(), pi_b.ncols(), pi_a.ncols());
     let mut stack = Mat::zeros(a + b, n_g);
-    stack.view_mut((0, 0), (a, n_g)).copy_from(&pi_a);
+    stack.view_mut((0, 0), (a, n_g)).copy_from(pi_a);
     stack
         .view_mut((a, 0), (b, n_g))
         .copy_from(&pi_b.transpose());
@@ -1055,8 +1234,6 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
     } else {
         relative_smallest(&rr)
     };
-    // Without full row rank of (3.44) there is no P (3.48) and no X_D; the conditions the proof
-    // uses, (3.41)-(3.42) with P_g > 0, are then solved for P_g directly (direct.rs).
     let deficient_344 = a + b > n_g || rr.rank < a + b;
     if deficient_344 && inp.x_d.is_some() {
         return Err(OuterError::RankCondition344 {
@@ -1066,108 +1243,137 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
             sigma: sigma_344,
         });
     }
+    Ok((stack, rr.rank, sigma_344, deficient_344))
+}
 
-    // Forward loop and Abar_m.
-    let forward = forward_loop(inp, &d, opts.forward_gain.as_ref())?;
-    let rate_scale = norm2(inp.a_g)
-        .max(
-            forward
-                .eigenvalues
-                .iter()
-                .map(|z| z.norm())
-                .fold(0.0, f64::max),
-        )
-        .max(f64::MIN_POSITIVE);
-    let balance = direct::balancing(&forward.a_bar_m, &forward.b_bar_m, n, n_g);
-    let bd_zero = inp.b_d.iter().all(|&v| v == 0.0);
-    if deficient_344 {
-        notes.push(format!(
+/// What the steps after the structure share: the input, the options, the structure, the forward
+/// loop (3.16)-(3.18) and the scales that the tolerances and the direct route are relative to.
+struct Setup<'a> {
+    inp: &'a OuterInput<'a>,
+    opts: &'a OuterOptions,
+    d: OuterDims,
+    st: Structure,
+    forward: ForwardLoop,
+    /// The largest rate of the problem (`||A_g||`, `|lambda(Abar_m)|`): what the strictness
+    /// tolerances are relative to, so that they do not depend on the spec's time unit.
+    rate_scale: f64,
+    /// The outer states' magnitudes in the reference model (direct.rs), so that the direct
+    /// route's choice does not depend on the spec's units.
+    balance: Mat,
+    bd_zero: bool,
+}
+
+impl<'a> Setup<'a> {
+    /// The forward loop is designed before `P_g` because the rates of `Abar_m` set the
+    /// tolerances and the automatic `Q_g`, and its gains the scale of the direct `P_g`.
+    fn new(inp: &'a OuterInput<'a>, opts: &'a OuterOptions) -> Result<Setup<'a>, OuterError> {
+        let d = validate(inp)?;
+        let st = Structure::new(inp, &d, opts)?;
+        let forward = forward_loop(inp, &d, opts.forward_gain.as_ref())?;
+        let rate_scale = norm2(inp.a_g)
+            .max(
+                forward
+                    .eigenvalues
+                    .iter()
+                    .map(|z| z.norm())
+                    .fold(0.0, f64::max),
+            )
+            .max(f64::MIN_POSITIVE);
+        let balance = direct::balancing(&forward.a_bar_m, &forward.b_bar_m, d.n, d.n_g);
+        let bd_zero = inp.b_d.iter().all(|&v| v == 0.0);
+        Ok(Setup {
+            inp,
+            opts,
+            d,
+            st,
+            forward,
+            rate_scale,
+            balance,
+            bd_zero,
+        })
+    }
+
+    /// The report says why a rank-deficient (3.44) takes the direct route, and when that is
+    /// Appendix C's case.
+    fn deficient_note(&self) -> Option<String> {
+        let st = &self.st;
+        if !st.deficient_344 {
+            return None;
+        }
+        Some(format!(
             "(3.44) is rank deficient (rank {} of {}x{}{}), so P (3.48) and X_D do not exist; \
              P_g is found directly from (3.41)-(3.42), which is all the proof uses",
-            rr.rank,
-            a + b,
-            n_g,
-            if appendix_c {
+            st.rank_344,
+            st.a + st.b,
+            self.d.n_g,
+            if st.appendix_c {
                 "; n - p >= n_g, the case of Appendix C"
             } else {
                 ""
             }
-        ));
+        ))
     }
-    let c_blk = n_g.saturating_sub(a + b);
-    let param = if deficient_344 {
-        None
-    } else {
-        Some(parametrised(
-            inp, &pi_a, &pi_b, &pi_c, &stack, a, b, c_blk, rate_scale, opts,
-        )?)
-    };
-    let cl = match &param {
-        Some(pr) => pr.cl.clone(),
-        None => Classified::direct(rate_scale * opts.strict_tol),
-    };
-    let mut theorem5 = Theorem5 {
-        n_minus_p: a,
-        n_ep,
-        n_g,
-        p_g,
-        rank_344: rr.rank,
-        shape_344: (a + b, n_g),
-        sigma_344,
-        cond_376: cl.cond_376,
-        eig_376: cl.eig_376.clone(),
-        cond_381: cl.cond_381,
-        tol_376: cl.tol_376,
-        tol_381: cl.tol_381,
-        strictness: cl.strictness,
-        route: cl.route,
-    };
 
-    // M^T P_x B_cmd of (3.35)/(3.38): needed by S_g, and by the automatic scale of P_g.
-    let mx = match opts.formulas {
-        Formulas::Corrected => &mt * &p_x * inp.b_cmd,
-        Formulas::Printed => &mt * inp.n.transpose() * inp.x * inp.n * inp.b_cmd,
-    };
-    let mx_rep = numeric::rank_report(&mx, None).map_err(num("M^T P_x B_cmd"))?;
-    let mx_sigma = if a == 0 {
-        1.0
-    } else {
-        relative_smallest(&mx_rep)
-    };
-    if mx_rep.rank < a {
-        return Err(OuterError::Lemma1 {
-            rows: a,
-            cols: n_ep,
-            rank: mx_rep.rank,
-            sigma: mx_sigma,
-            hint: if d.p == d.m {
-                ". The plant is square (p = m): X12 is empty, so M^T P_x B_cmd = M^T N^T X22 N \
-                 B_cmd = 0 (N_2 B_cmd = 0). On a square plant the outer loop needs every inner \
-                 state measured (n = p); measure more inner states, or add an input-free \
-                 measurement so that p > m"
-            } else {
-                ""
-            },
-        });
+    /// Theorem 5's conditions with the numbers that decided them, for the report.
+    fn theorem5(&self, cl: &Classified) -> Theorem5 {
+        let (d, st) = (&self.d, &self.st);
+        Theorem5 {
+            n_minus_p: st.a,
+            n_ep: d.n_ep,
+            n_g: d.n_g,
+            p_g: d.p_g,
+            rank_344: st.rank_344,
+            shape_344: (st.a + st.b, d.n_g),
+            sigma_344: st.sigma_344,
+            cond_376: cl.cond_376,
+            eig_376: cl.eig_376.clone(),
+            cond_381: cl.cond_381,
+            tol_376: cl.tol_376,
+            tol_381: cl.tol_381,
+            strictness: cl.strictness,
+            route: cl.route,
+        }
     }
-    let mx_inv = match case {
-        OuterCase::I => numeric::inverse(&mx),
-        OuterCase::II => numeric::right_inverse(&mx),
-    }
-    .map_err(num("(M^T N^T X N B_cmd)^-1 of (3.35)/(3.38)"))?;
-    let cg_r = numeric::right_inverse(inp.c_g).map_err(num("C_g right inverse"))?;
 
-    // X_D (3.72) and P_g (3.50), or P_g directly.
-    let use_direct = deficient_344 || (inp.x_d.is_none() && bd_zero);
-    let (x_d, x_d_source, p_g) = if use_direct {
+    /// `X_D` (3.72) and `P_g` (3.50), or `P_g` directly from (3.41)-(3.42) (direct.rs) when
+    /// (3.44) is rank deficient or, with `B_d = 0` and `X_D = auto`, nothing anchors `X_D`.
+    /// Returns `(X_D, its source, P_g)`.
+    fn choose_p_g(
+        &self,
+        param: Option<&Parametrised>,
+        cl: &Classified,
+        sgm: &SgMap,
+        notes: &mut Vec<String>,
+    ) -> Result<(Mat, XdSource, Mat), OuterError> {
+        let use_direct = self.st.deficient_344 || (self.inp.x_d.is_none() && self.bd_zero);
+        if use_direct {
+            return self.direct_p_g(param, sgm, notes);
+        }
+        let st = &self.st;
+        let pr = param.expect("parametrised route when (3.44) has full rank");
+        let (x_d, src) = pr.choose_x_d(self.inp, st.a, st.b, st.c_blk, cl, notes)?;
+        let p_g = sym(&(&pr.pinv * &x_d * pr.pinv.transpose()));
+        Ok((x_d, src, p_g))
+    }
+
+    /// The direct route (direct.rs): `P_g` balanced by the outer states' magnitudes, of least
+    /// condition number, scaled by [`Setup::direct_scale`]; `X_D` is reported as `P P_g P^T`
+    /// where `P` exists.
+    fn direct_p_g(
+        &self,
+        param: Option<&Parametrised>,
+        sgm: &SgMap,
+        notes: &mut Vec<String>,
+    ) -> Result<(Mat, XdSource, Mat), OuterError> {
+        let (inp, st, balance) = (self.inp, &self.st, &self.balance);
         let dp = direct::direct_p_g(
-            &pi_a,
-            &pi_b,
-            &pi_c,
+            &st.pi_a,
+            &st.pi_b,
+            &st.pi_c,
             inp.a_g,
-            &balance,
-            rate_scale,
-            opts.strict_tol,
+            balance,
+            self.rate_scale,
+            self.opts.strict_tol,
         )?;
         if inp.p_lambda.is_some() {
             notes.push(
@@ -1176,32 +1382,7 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
                     .to_string(),
             );
         }
-        let mut p_g = dp.p_g.clone();
-        // The scale of P_g is free when (3.41) is homogeneous, and S_g grows with it: with B_d = 0
-        // S_g is linear in P_g, so it is chosen to give the outer-error feedback S_g C_g the size
-        // of the reference model's own feedback of the outer states, D_f2 of Kbar (3.17), which
-        // the forward-loop weights set in the spec's units; both measured in balanced units.
-        let mut scale_rule = if dp.homogeneous {
-            "lambda_min(D P_g D) = 1".to_string()
-        } else {
-            "anchored by (3.41) (Pi_C != 0): the smallest P_g within twice the least condition \
-             number"
-                .to_string()
-        };
-        if dp.homogeneous && bd_zero {
-            let (_, d_f2, _) = forward.blocks(&d);
-            let d_inv = Mat::from_diagonal(&balance.diagonal().map(|v| 1.0 / v));
-            let sg1 = -(&mx_inv * &mt * inp.b_g.transpose() * &p_g * &cg_r);
-            let (num_, den) = (norm2(&(&d_f2 * &d_inv)), norm2(&(&sg1 * inp.c_g * &d_inv)));
-            if num_ > 0.0 && den > 0.0 && (num_ / den).is_finite() {
-                p_g *= num_ / den;
-                scale_rule = format!(
-                    "||S_g C_g D^-1|| = ||D_f2 D^-1|| = {} (the forward loop's feedback of the \
-                     outer states)",
-                    fmt_num(num_)
-                );
-            }
-        }
+        let (p_g, scale_rule) = self.direct_scale(&dp, sgm);
         let source = XdSource::Direct {
             balancing: balance.diagonal().iter().map(|v| 1.0 / v).collect(),
             min_cond: dp.min_cond,
@@ -1210,7 +1391,7 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
             scale: scale_rule.clone(),
             status: dp.status.clone(),
         };
-        let decay = if pi_b.ncols() == 0 {
+        let decay = if st.pi_b.ncols() == 0 {
             "(3.42) is empty (C_g has full column rank)".to_string()
         } else {
             format!(
@@ -1230,33 +1411,292 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
                 .collect::<Vec<_>>(),
             fmt_num(dp.min_cond),
         ));
-        let x_d = match &param {
+        let x_d = match param {
             Some(pr) => sym(&(&pr.p_mat * &p_g * pr.p_mat.transpose())),
             None => Mat::zeros(0, 0),
         };
-        (x_d, source, sym(&p_g))
-    } else {
-        let pr = param
-            .as_ref()
-            .expect("parametrised route when (3.44) has full rank");
-        let (x_d, src) = pr.choose_x_d(inp, a, b, c_blk, &cl, &mut notes)?;
-        let p_g = sym(&(&pr.pinv * &x_d * pr.pinv.transpose()));
-        (x_d, src, p_g)
-    };
-    let empty = || Mat::zeros(0, 0);
-    let (p_mat, p_bar, p_a, p_b, p_n) = match &param {
-        Some(pr) => (
-            pr.p_mat.clone(),
-            pr.p_bar.clone(),
-            pr.pl.p_a.clone(),
-            pr.pl.p_b.clone(),
-            pr.pl.p_n.clone(),
-        ),
-        None => (empty(), empty(), empty(), empty(), empty()),
-    };
+        Ok((x_d, source, sym(&p_g)))
+    }
 
-    // P_g (3.50) is usable.
-    let (pg_min, pg_max) = sym_min_max(&p_g)?;
+    /// The scale of the direct `P_g` and the rule that set it. The scale is free when (3.41) is
+    /// homogeneous, and `S_g` grows with it: with `B_d = 0` `S_g` is linear in `P_g`, so it is
+    /// chosen to give the outer-error feedback `S_g C_g` the size of the reference model's own
+    /// feedback of the outer states, `D_f2` of `Kbar` (3.17), which the forward-loop weights set
+    /// in the spec's units; both measured in balanced units.
+    fn direct_scale(&self, dp: &direct::DirectPg, sgm: &SgMap) -> (Mat, String) {
+        let inp = self.inp;
+        let mut p_g = dp.p_g.clone();
+        let mut scale_rule = if dp.homogeneous {
+            "lambda_min(D P_g D) = 1".to_string()
+        } else {
+            "anchored by (3.41) (Pi_C != 0): the smallest P_g within twice the least condition \
+             number"
+                .to_string()
+        };
+        if dp.homogeneous && self.bd_zero {
+            let (_, d_f2, _) = self.forward.blocks(&self.d);
+            let d_inv = Mat::from_diagonal(&self.balance.diagonal().map(|v| 1.0 / v));
+            let sg1 = -(&sgm.mx_inv * &self.st.mt * inp.b_g.transpose() * &p_g * &sgm.cg_r);
+            let (num_, den) = (norm2(&(&d_f2 * &d_inv)), norm2(&(&sg1 * inp.c_g * &d_inv)));
+            if num_ > 0.0 && den > 0.0 && (num_ / den).is_finite() {
+                p_g *= num_ / den;
+                scale_rule = format!(
+                    "||S_g C_g D^-1|| = ||D_f2 D^-1|| = {} (the forward loop's feedback of the \
+                     outer states)",
+                    fmt_num(num_)
+                );
+            }
+        }
+        (p_g, scale_rule)
+    }
+
+    /// (3.42): the rates of `e^T P_g e` on `ker C_g`, the generalised eigenvalues of
+    /// `(Pi_B^T He(P_g A_g) Pi_B, Pi_B^T P_g Pi_B)` (1/s, independent of the states' units). A
+    /// positive rate beyond the tolerance fails (3.42) whatever `L_g` is; the rates at zero are
+    /// the vanishing directions of the non-strict case.
+    fn rates_342(&self, p_g: &Mat) -> Result<Rates342, OuterError> {
+        let (pi_b, a_g) = (&self.st.pi_b, self.inp.a_g);
+        let e342 = sym(&(pi_b.transpose() * he(&(p_g * a_g)) * pi_b));
+        let g342 = sym(&(pi_b.transpose() * p_g * pi_b));
+        let (rates, gvec) = generalised_rates(&e342, &g342)?;
+        let rate_tol = self.opts.strict_tol * self.rate_scale;
+        if let Some(&worst) = rates.last() {
+            if worst > rate_tol {
+                return Err(OuterError::Condition342 {
+                    rate: worst,
+                    tol: rate_tol,
+                });
+            }
+        }
+        let vanish_idx: Vec<usize> = (0..rates.len())
+            .filter(|&i| rates[i] >= -rate_tol)
+            .collect();
+        Ok(Rates342 {
+            g342,
+            rates,
+            gvec,
+            rate_tol,
+            vanish_idx,
+        })
+    }
+
+    /// `Q_g` of (3.26) and the vanishing directions `T_2`: automatic (module docs, "`Q_g` chosen
+    /// automatically"), or the user's with `T_2` read off the LMI's data, since a given `Q_g`
+    /// decides itself where (3.26) can only hold with equality.
+    fn choose_q_g(
+        &self,
+        p_g: &Mat,
+        r342: &Rates342,
+        notes: &mut Vec<String>,
+    ) -> Result<(Mat, Mat), OuterError> {
+        let inp = self.inp;
+        match inp.q_g {
+            None => self.auto_q_g(p_g, r342, notes),
+            Some(q) => {
+                let q = symmetric("Q_g", q)?;
+                let lmi_data = CrmLmi {
+                    a: inp.a_g,
+                    c: inp.c_g,
+                    p: p_g,
+                    q: &q,
+                };
+                let t2 = lmi::vanishing_directions(&lmi_data, self.opts.strict_tol).map_err(
+                    |source| OuterError::Lmi {
+                        step: "vanishing directions of (3.26) with the given Q_g",
+                        source,
+                    },
+                )?;
+                Ok((q, t2))
+            }
+        }
+    }
+
+    /// The automatic `Q_g` (module docs): zero on the vanishing directions (where (3.26) can only
+    /// hold with equality), at most half of what `A_g` offers elsewhere on `ker C_g`, and the
+    /// slowest reference-model rate off it, which `L_g` provides.
+    fn auto_q_g(
+        &self,
+        p_g: &Mat,
+        r342: &Rates342,
+        notes: &mut Vec<String>,
+    ) -> Result<(Mat, Mat), OuterError> {
+        let (pi_b, n_g, b) = (&self.st.pi_b, self.d.n_g, self.st.b);
+        let (rates, rate_tol, g342) = (&r342.rates, r342.rate_tol, &r342.g342);
+        let t2_raw = if r342.vanish_idx.is_empty() {
+            Mat::zeros(n_g, 0)
+        } else {
+            let mut v = Mat::zeros(b, r342.vanish_idx.len());
+            for (c, &i) in r342.vanish_idx.iter().enumerate() {
+                v.set_column(c, &r342.gvec.column(i));
+            }
+            pi_b * v
+        };
+        let t2 = if t2_raw.ncols() > 0 {
+            numeric::range_basis(&t2_raw).map_err(num("basis of the vanishing directions"))?
+        } else {
+            t2_raw
+        };
+        let mut w_ref = self.forward.spectral_abscissa.abs();
+        if !(w_ref.is_finite() && w_ref > 0.0) {
+            w_ref = self.rate_scale * 1e-3;
+        }
+        // Rates on ker C_g: 0 on the vanishing directions, min(w_ref, |rho_i| / 2) else.
+        let w_ker: Vec<f64> = rates
+            .iter()
+            .map(|&r| {
+                if r >= -rate_tol {
+                    0.0
+                } else {
+                    w_ref.min(0.5 * r.abs())
+                }
+            })
+            .collect();
+        let q_g = if b == 0 {
+            p_g * w_ref
+        } else {
+            // D = G V diag(w_ker) V^T G (V^T G V = I): the ker C_g block of Q_g.
+            let gv = g342 * &r342.gvec;
+            let dm = &gv
+                * Mat::from_diagonal(&nalgebra::DVector::from_vec(w_ker.clone()))
+                * gv.transpose();
+            let g_inv = numeric::inverse(g342).map_err(num("Pi_B^T P_g Pi_B"))?;
+            let pb = p_g * pi_b;
+            let inner_blk = &g_inv * (g342 * w_ref - &dm) * &g_inv;
+            sym(&(p_g * w_ref - &pb * inner_blk * pb.transpose()))
+        };
+        notes.push(format!(
+            "Q_g auto: w_ref = {} 1/s (|spectral abscissa of Abar_m|) off ker C_g; on ker C_g \
+             rates {:?} 1/s ({} vanishing direction(s))",
+            fmt_num(w_ref),
+            w_ker.iter().map(|w| fmt_num(*w)).collect::<Vec<_>>(),
+            t2.ncols()
+        ));
+        Ok((q_g, t2))
+    }
+
+    /// `S_g` (3.35)/(3.38) in the corrected form of THESIS-NOTES A (with `P_x B_d`), or the
+    /// printed one: what makes the cross term (3.87) vanish on `ker C`.
+    fn s_g(&self, p_g: &Mat, sgm: &SgMap) -> Mat {
+        let inp = self.inp;
+        let inner_term = match self.opts.formulas {
+            Formulas::Corrected => inp.b_g.transpose() * p_g + &self.st.p_x * inp.b_d,
+            Formulas::Printed => inp.b_g.transpose() * p_g + inp.b_d,
+        };
+        -(&sgm.mx_inv * &self.st.mt * inner_term * &sgm.cg_r)
+    }
+
+    /// `L_g` from the LMI (3.26): strict, or, with vanishing directions, the partial problem of
+    /// Remarks 12, 13 and 16 (`W T_2 = 0`, `W < 0` on the complement).
+    fn solve_l_g(&self, p_g: &Mat, q_g: &Mat, vanishing: &Mat) -> Result<LgSolve, OuterError> {
+        let (inp, opts) = (self.inp, self.opts);
+        let lmi_data = CrmLmi {
+            a: inp.a_g,
+            c: inp.c_g,
+            p: p_g,
+            q: q_g,
+        };
+        Ok(if vanishing.ncols() == 0 {
+            LgSolve::Strict(lmi::solve_crm_gain(&lmi_data, &opts.lmi).map_err(|source| {
+                OuterError::Lmi {
+                    step: "L_g from the LMI (3.26)",
+                    source,
+                }
+            })?)
+        } else {
+            LgSolve::Partial(
+                lmi::solve_crm_gain_partial(&lmi_data, vanishing, &opts.lmi).map_err(|source| {
+                    OuterError::Lmi {
+                        step: "L_g from the non-strict LMI (3.26) (Remarks 12, 13, 16)",
+                        source,
+                    }
+                })?,
+            )
+        })
+    }
+
+    /// `L_y` (3.82), corrected (THESIS-NOTES A) or printed: the rest of the cross term (3.87),
+    /// off `ker C`, cancelled through `C`'s right inverse.
+    fn l_y(&self, p_g: &Mat, s_g: &Mat, pg_min: f64, p_g_cond: f64) -> Result<Mat, OuterError> {
+        let (inp, p_x) = (self.inp, &self.st.p_x);
+        let pg_chol = nalgebra::Cholesky::new(p_g.clone()).ok_or(OuterError::PgConditioning {
+            min_eig: pg_min,
+            cond: p_g_cond,
+            max_cond: self.opts.max_cond_p_g,
+        })?;
+        let c_r = numeric::right_inverse(inp.c).map_err(num("C right inverse"))?;
+        let coupling = inp.b_cmd * s_g * inp.c_g + inp.b_d; // n x n_g
+        let l_y_c = match self.opts.formulas {
+            Formulas::Corrected => -(inp.b_g + pg_chol.solve(&(coupling.transpose() * p_x))),
+            Formulas::Printed => {
+                -(pg_chol
+                    .solve(&(inp.c_g.transpose() * s_g.transpose() * inp.b_cmd.transpose() * p_x))
+                    + inp.b_g
+                    + pg_chol.solve(&inp.b_d.transpose()))
+            }
+        };
+        Ok(&l_y_c * &c_r)
+    }
+}
+
+/// `(M^T P_x B_cmd)^{-1 | -1 right}` of (3.35)/(3.38) and `C_g^{-1 right}`: the maps `S_g` is
+/// made of, needed also by the automatic scale of the direct `P_g`.
+struct SgMap {
+    mx_inv: Mat,
+    cg_r: Mat,
+    /// The relative smallest singular value of `M^T P_x B_cmd` (Lemma 1's margin).
+    mx_sigma: f64,
+}
+
+impl SgMap {
+    /// Lemma 1 (Remark 4) needs `M^T P_x B_cmd` of full row rank; on a square plant it is zero
+    /// by construction, which the error explains, since the fix is in the inner loop's spec.
+    fn new(s: &Setup) -> Result<SgMap, OuterError> {
+        let (inp, d, st) = (s.inp, &s.d, &s.st);
+        let (a, mt, p_x) = (st.a, &st.mt, &st.p_x);
+        let mx = match s.opts.formulas {
+            Formulas::Corrected => mt * p_x * inp.b_cmd,
+            Formulas::Printed => mt * inp.n.transpose() * inp.x * inp.n * inp.b_cmd,
+        };
+        let mx_rep = numeric::rank_report(&mx, None).map_err(num("M^T P_x B_cmd"))?;
+        let mx_sigma = if a == 0 {
+            1.0
+        } else {
+            relative_smallest(&mx_rep)
+        };
+        if mx_rep.rank < a {
+            return Err(OuterError::Lemma1 {
+                rows: a,
+                cols: d.n_ep,
+                rank: mx_rep.rank,
+                sigma: mx_sigma,
+                hint: if d.p == d.m {
+                    ". The plant is square (p = m): X12 is empty, so M^T P_x B_cmd = M^T N^T X22 \
+                     N B_cmd = 0 (N_2 B_cmd = 0). On a square plant the outer loop needs every \
+                     inner state measured (n = p); measure more inner states, or add an \
+                     input-free measurement so that p > m"
+                } else {
+                    ""
+                },
+            });
+        }
+        let mx_inv = match st.case {
+            OuterCase::I => numeric::inverse(&mx),
+            OuterCase::II => numeric::right_inverse(&mx),
+        }
+        .map_err(num("(M^T N^T X N B_cmd)^-1 of (3.35)/(3.38)"))?;
+        let cg_r = numeric::right_inverse(inp.c_g).map_err(num("C_g right inverse"))?;
+        Ok(SgMap {
+            mx_inv,
+            cg_r,
+            mx_sigma,
+        })
+    }
+}
+
+/// `P_g` (3.50) must be positive definite and not so ill-conditioned that the LMI (3.26), which
+/// refuses worse, cannot use it. Returns `(lambda_min, cond)`.
+fn p_g_usable(p_g: &Mat, opts: &OuterOptions) -> Result<(f64, f64), OuterError> {
+    let (pg_min, pg_max) = sym_min_max(p_g)?;
     let p_g_cond = if pg_min > 0.0 {
         pg_max / pg_min
     } else {
@@ -1269,168 +1709,61 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
             max_cond: opts.max_cond_p_g,
         });
     }
+    Ok((pg_min, p_g_cond))
+}
 
-    // (3.42): rates of e^T P_g e on ker C_g.
-    let e342 = sym(&(pi_b.transpose() * he(&(&p_g * inp.a_g)) * &pi_b));
-    let g342 = sym(&(pi_b.transpose() * &p_g * &pi_b));
-    let (rates, gvec) = generalised_rates(&e342, &g342)?;
-    let rate_tol = opts.strict_tol * rate_scale;
-    if let Some(&worst) = rates.last() {
-        if worst > rate_tol {
-            return Err(OuterError::Condition342 {
-                rate: worst,
-                tol: rate_tol,
-            });
-        }
-    }
-    let vanish_idx: Vec<usize> = (0..rates.len())
-        .filter(|&i| rates[i] >= -rate_tol)
-        .collect();
+/// The rates of (3.42) and what the automatic `Q_g` needs of their decomposition.
+struct Rates342 {
+    /// `G = Pi_B^T P_g Pi_B`.
+    g342: Mat,
+    /// Ascending (1/s), with their `G`-orthonormal eigenvectors as columns.
+    rates: Vec<f64>,
+    gvec: Mat,
+    rate_tol: f64,
+    /// The rates at zero within `rate_tol`: the vanishing directions.
+    vanish_idx: Vec<usize>,
+}
 
-    // Q_g and the vanishing directions.
-    let alpha_m = forward.spectral_abscissa;
-    let (q_g, vanishing) = match inp.q_g {
-        None => {
-            let t2_raw = if vanish_idx.is_empty() {
-                Mat::zeros(n_g, 0)
-            } else {
-                let mut v = Mat::zeros(b, vanish_idx.len());
-                for (c, &i) in vanish_idx.iter().enumerate() {
-                    v.set_column(c, &gvec.column(i));
-                }
-                &pi_b * v
-            };
-            let t2 = if t2_raw.ncols() > 0 {
-                numeric::range_basis(&t2_raw).map_err(num("basis of the vanishing directions"))?
-            } else {
-                t2_raw
-            };
-            let mut w_ref = alpha_m.abs();
-            if !(w_ref.is_finite() && w_ref > 0.0) {
-                w_ref = rate_scale * 1e-3;
-            }
-            // Rates on ker C_g: 0 on the vanishing directions, min(w_ref, |rho_i| / 2) else.
-            let w_ker: Vec<f64> = rates
-                .iter()
-                .map(|&r| {
-                    if r >= -rate_tol {
-                        0.0
-                    } else {
-                        w_ref.min(0.5 * r.abs())
-                    }
-                })
-                .collect();
-            let q_g = if b == 0 {
-                &p_g * w_ref
-            } else {
-                // D = G V diag(w_ker) V^T G (V^T G V = I): the ker C_g block of Q_g.
-                let gv = &g342 * &gvec;
-                let dm = &gv
-                    * Mat::from_diagonal(&nalgebra::DVector::from_vec(w_ker.clone()))
-                    * gv.transpose();
-                let g_inv = numeric::inverse(&g342).map_err(num("Pi_B^T P_g Pi_B"))?;
-                let pb = &p_g * &pi_b;
-                let inner_blk = &g_inv * (&g342 * w_ref - &dm) * &g_inv;
-                sym(&(&p_g * w_ref - &pb * inner_blk * pb.transpose()))
-            };
-            notes.push(format!(
-                "Q_g auto: w_ref = {} 1/s (|spectral abscissa of Abar_m|) off ker C_g; on ker C_g \
-                 rates {:?} 1/s ({} vanishing direction(s))",
-                fmt_num(w_ref),
-                w_ker.iter().map(|w| fmt_num(*w)).collect::<Vec<_>>(),
-                t2.ncols()
-            ));
-            (q_g, t2)
-        }
-        Some(q) => {
-            let q = symmetric("Q_g", q)?;
-            let lmi_data = CrmLmi {
-                a: inp.a_g,
-                c: inp.c_g,
-                p: &p_g,
-                q: &q,
-            };
-            let t2 = lmi::vanishing_directions(&lmi_data, opts.strict_tol).map_err(|source| {
-                OuterError::Lmi {
-                    step: "vanishing directions of (3.26) with the given Q_g",
-                    source,
-                }
-            })?;
-            (q, t2)
-        }
-    };
-    if theorem5.route == Theorem5Route::Direct && vanishing.ncols() > 0 {
-        theorem5.strictness = Strictness::NonStrict;
-    }
-    if vanishing.ncols() > 0 {
-        notes.push(format!(
-            "non-strict case (Remarks 12, 13, 16): (3.26) holds with equality on {} direction(s) \
-             of ker C_g, so e_gy -> 0 is guaranteed but e_g -> 0 is not",
-            vanishing.ncols()
-        ));
-    }
+/// The quantities the certificate re-checks, as the steps produced them.
+struct Outcome<'a> {
+    p_g: &'a Mat,
+    pg_min: f64,
+    p_g_cond: f64,
+    rates: &'a [f64],
+    rate_tol: f64,
+    /// The number of vanishing directions.
+    vanishing: usize,
+    l_g_solve: &'a LgSolve,
+    /// Spectral abscissa of `A_g + L_g C_g`.
+    ag_abs: f64,
+    closed_loop: &'a ClosedLoop,
+    cl: &'a Classified,
+    mx_sigma: f64,
+    s_g: &'a Mat,
+    l_y: &'a Mat,
+}
 
-    // S_g (3.35)/(3.38).
-    let inner_term = match opts.formulas {
-        Formulas::Corrected => inp.b_g.transpose() * &p_g + &p_x * inp.b_d,
-        Formulas::Printed => inp.b_g.transpose() * &p_g + inp.b_d,
-    };
-    let s_g = -(&mx_inv * &mt * inner_term * &cg_r);
+/// The outer-loop certificate: every condition of Theorem 5 and of the stability argument
+/// (3.83)-(3.88), recomputed from the final matrices rather than trusted from the steps, in the
+/// order the report lists them. Returns the checks and the relative cross-term residual.
+fn certificate(s: &Setup, o: &Outcome) -> (Vec<Check>, f64) {
+    let mut checks = size_checks(s);
+    let cross_term_residual = coupling_checks(s, o, &mut checks);
+    p_g_checks(s.opts, o, &mut checks);
+    l_g_checks(s.opts, o, &mut checks);
+    stability_checks(s, o, &mut checks);
+    theorem5_checks(o.cl, &mut checks);
+    inner_checks(s, o, &mut checks);
+    (checks, cross_term_residual)
+}
 
-    // L_g from (3.26).
-    let lmi_data = CrmLmi {
-        a: inp.a_g,
-        c: inp.c_g,
-        p: &p_g,
-        q: &q_g,
-    };
-    let l_g_solve = if vanishing.ncols() == 0 {
-        LgSolve::Strict(lmi::solve_crm_gain(&lmi_data, &opts.lmi).map_err(|source| {
-            OuterError::Lmi {
-                step: "L_g from the LMI (3.26)",
-                source,
-            }
-        })?)
-    } else {
-        LgSolve::Partial(
-            lmi::solve_crm_gain_partial(&lmi_data, &vanishing, &opts.lmi).map_err(|source| {
-                OuterError::Lmi {
-                    step: "L_g from the non-strict LMI (3.26) (Remarks 12, 13, 16)",
-                    source,
-                }
-            })?,
-        )
-    };
-    let l_g = match &l_g_solve {
-        LgSolve::Strict(g) => g.l.clone(),
-        LgSolve::Partial(g) => g.l.clone(),
-    };
-
-    // L_y (3.82).
-    let pg_chol = nalgebra::Cholesky::new(p_g.clone()).ok_or(OuterError::PgConditioning {
-        min_eig: pg_min,
-        cond: p_g_cond,
-        max_cond: opts.max_cond_p_g,
-    })?;
-    let c_r = numeric::right_inverse(inp.c).map_err(num("C right inverse"))?;
-    let coupling = inp.b_cmd * &s_g * inp.c_g + inp.b_d; // n x n_g
-    let l_y_c = match opts.formulas {
-        Formulas::Corrected => -(inp.b_g + pg_chol.solve(&(coupling.transpose() * &p_x))),
-        Formulas::Printed => {
-            -(pg_chol
-                .solve(&(inp.c_g.transpose() * s_g.transpose() * inp.b_cmd.transpose() * &p_x))
-                + inp.b_g
-                + pg_chol.solve(&inp.b_d.transpose()))
-        }
-    };
-    let l_y = &l_y_c * &c_r;
-
-    // The nominal closed loop.
-    let closed_loop = closed_loop(inp, &d, &forward, &s_g, &l_g, &l_y)?;
-    let (ag_abs, a_g_lg_eigenvalues) = abscissa(&(inp.a_g + &l_g * inp.c_g))?;
-
-    // Certificate.
-    let mut checks = vec![
+/// Theorem 5's size conditions (Sec. 3.1.3, Remark 14) and the rank (3.44), with the note that
+/// a rank-deficient (3.44) is certified by the direct route's checks instead.
+fn size_checks(s: &Setup) -> Vec<Check> {
+    let (st, d) = (&s.st, &s.d);
+    let (a, n_ep, n_g) = (st.a, d.n_ep, d.n_g);
+    let (b, deficient_344) = (st.b, st.deficient_344);
+    vec![
         Check::new(
             "Theorem 5: (n - p) - n_ep",
             "Theorem 5, Sec. 3.1.3",
@@ -1439,7 +1772,7 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
             0.0,
             true,
         )
-        .with_note(format!("{case:?}")),
+        .with_note(format!("{:?}", st.case)),
         Check::new(
             "Theorem 5: (n - p) - n_g",
             "Theorem 5, Remark 14",
@@ -1448,7 +1781,7 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
             0.0,
             !deficient_344,
         )
-        .with_note(if appendix_c {
+        .with_note(if st.appendix_c {
             "Appendix C: P_g from (3.41)-(3.42) directly, certified by the checks below"
         } else {
             ""
@@ -1456,7 +1789,7 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
         Check::new(
             "rank (3.44): relative smallest singular value of [Pi_A; Pi_B^T]",
             "(3.44)",
-            sigma_344,
+            st.sigma_344,
             ">",
             1e-12,
             !deficient_344,
@@ -1465,18 +1798,26 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
             format!(
                 "rank {} of {}x{}: needed only by the parametrisation (3.48); P_g from \
                  (3.41)-(3.42) directly",
-                rr.rank,
+                st.rank_344,
                 a + b,
                 n_g
             )
         } else {
-            format!("rank {} of {}x{}", rr.rank, a + b, n_g)
+            format!("rank {} of {}x{}", st.rank_344, a + b, n_g)
         }),
-    ];
-    let t1 = inp.b_g.transpose() * &p_g;
-    let t2 = inp.c.transpose() * l_y.transpose() * &p_g;
-    let t3 = &p_x * inp.b_cmd * &s_g * inp.c_g;
-    let t4 = &p_x * inp.b_d;
+    ]
+}
+
+/// The cross term of (3.87), whose vanishing is the point of the corrected formulas
+/// (THESIS-NOTES A), and the equality (3.41) `P_g` was chosen to satisfy. Returns the relative
+/// cross-term residual.
+fn coupling_checks(s: &Setup, o: &Outcome, checks: &mut Vec<Check>) -> f64 {
+    let (inp, st) = (s.inp, &s.st);
+    let (p_g, p_x) = (o.p_g, &st.p_x);
+    let t1 = inp.b_g.transpose() * p_g;
+    let t2 = inp.c.transpose() * o.l_y.transpose() * p_g;
+    let t3 = p_x * inp.b_cmd * o.s_g * inp.c_g;
+    let t4 = p_x * inp.b_d;
     let resid = (&t1 + &t2 + &t3 + &t4).norm();
     let cross_term_residual = rel(resid, t1.norm() + t2.norm() + t3.norm() + t4.norm());
     checks.push(
@@ -1485,27 +1826,34 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
             "(3.87), THESIS-NOTES A",
             cross_term_residual,
             "<=",
-            opts.cross_term_tol,
+            s.opts.cross_term_tol,
             true,
         )
         .with_note("relative to the sum of the norms of the four terms"),
     );
-    let lhs = &pi_a * &p_g * &pi_b;
+    let (pi_a, pi_b, pi_c) = (&st.pi_a, &st.pi_b, &st.pi_c);
+    let lhs = pi_a * p_g * pi_b;
     checks.push(Check::new(
         "Pi_A P_g Pi_B = Pi_C (relative residual)",
         "(3.41)",
         rel(
-            (&lhs - &pi_c).norm(),
-            norm2(&pi_a) * norm2(&p_g) * norm2(&pi_b) + pi_c.norm(),
+            (&lhs - pi_c).norm(),
+            norm2(pi_a) * norm2(p_g) * norm2(pi_b) + pi_c.norm(),
         ),
         "<=",
         1e-9,
         true,
     ));
+    cross_term_residual
+}
+
+/// `P_g > 0` and usable (3.50), and (3.42): strict, or non-strict within the tolerance with the
+/// vanishing directions (Remark 12).
+fn p_g_checks(opts: &OuterOptions, o: &Outcome, checks: &mut Vec<Check>) {
     checks.push(Check::new(
         "lambda_min(P_g)",
         "(3.50)",
-        pg_min,
+        o.pg_min,
         ">",
         0.0,
         true,
@@ -1513,13 +1861,13 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
     checks.push(Check::new(
         "cond(P_g)",
         "(3.50)",
-        p_g_cond,
+        o.p_g_cond,
         "<=",
         opts.max_cond_p_g,
         true,
     ));
-    let worst_rate = rates.last().copied().unwrap_or(f64::NEG_INFINITY);
-    if vanishing.ncols() == 0 {
+    let worst_rate = o.rates.last().copied().unwrap_or(f64::NEG_INFINITY);
+    if o.vanishing == 0 {
         checks.push(
             Check::new(
                 "largest rate of Pi_B^T He(P_g A_g) Pi_B relative to P_g",
@@ -1538,13 +1886,18 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
                 "(3.42), Remark 12",
                 worst_rate,
                 "<=",
-                rate_tol,
+                o.rate_tol,
                 true,
             )
             .with_note("generalised eigenvalue, 1/s; zero on the vanishing directions"),
         );
     }
-    match &l_g_solve {
+}
+
+/// The LMI (3.26) as the solver verified it: strictly, or on the complement of the vanishing
+/// directions with `W T_2 = 0` on them (Remark 16).
+fn l_g_checks(opts: &OuterOptions, o: &Outcome, checks: &mut Vec<Check>) {
+    match o.l_g_solve {
         LgSolve::Strict(g) => {
             checks.push(
                 Check::new(
@@ -1594,11 +1947,17 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
             );
         }
     }
-    if vanishing.ncols() == 0 {
+}
+
+/// The spectra the stability argument ends in: `A_g + L_g C_g` (only `e_gy -> 0` in the
+/// non-strict case, Remark 16), `Abar_m` (3.14), the nominal closed loop (3.15) and the error
+/// dynamics (3.83).
+fn stability_checks(s: &Setup, o: &Outcome, checks: &mut Vec<Check>) {
+    if o.vanishing == 0 {
         checks.push(Check::new(
             "spectral abscissa of A_g + L_g C_g",
             "(3.26)",
-            ag_abs,
+            o.ag_abs,
             "<",
             0.0,
             true,
@@ -1608,9 +1967,9 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
             Check::new(
                 "spectral abscissa of A_g + L_g C_g",
                 "(3.26), Remark 16",
-                ag_abs,
+                o.ag_abs,
                 "<=",
-                rate_tol,
+                o.rate_tol,
                 false,
             )
             .with_note("non-strict case: only e_gy -> 0 is guaranteed (Remark 16)"),
@@ -1619,7 +1978,7 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
     checks.push(Check::new(
         "spectral abscissa of Abar_m",
         "(3.14)",
-        forward.spectral_abscissa,
+        s.forward.spectral_abscissa,
         "<",
         0.0,
         true,
@@ -1628,7 +1987,7 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
         Check::new(
             "spectral abscissa of the nominal closed loop [x; x_g; x_m; x_gm; x_fm]",
             "(3.15), (3.83)",
-            closed_loop.spectral_abscissa,
+            o.closed_loop.spectral_abscissa,
             "<",
             0.0,
             true,
@@ -1638,11 +1997,16 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
     checks.push(Check::new(
         "spectral abscissa of the error dynamics (3.83), Psi = 0",
         "(3.83)",
-        closed_loop.error_spectral_abscissa,
+        o.closed_loop.error_spectral_abscissa,
         "<",
         0.0,
         false,
     ));
+}
+
+/// Theorem 5's (3.76) and (3.81) as classified, with the case that decided (the direct route
+/// has no `Pbar`, so neither is defined there).
+fn theorem5_checks(cl: &Classified, checks: &mut Vec<Check>) {
     if cl.route != Theorem5Route::Direct {
         checks.push(
             Check::new(
@@ -1697,17 +2061,23 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
         ),
         _ => {}
     }
+}
+
+/// What the outer loop assumed of the inner design: Lemma 1's rank, `P_x` of the form (2.24) on
+/// `ker C` (which the corrected `S_g` relies on), and the forward loop's Riccati residual.
+fn inner_checks(s: &Setup, o: &Outcome, checks: &mut Vec<Check>) {
+    let (inp, st) = (s.inp, &s.st);
     checks.push(Check::new(
         "M^T P_x B_cmd full row rank (relative smallest singular value)",
         "Lemma 1, Remark 4",
-        mx_sigma,
+        o.mx_sigma,
         ">",
         1e-12,
         true,
     ));
-    if a > 0 {
-        let mxn = &mt * inp.n.transpose() * inp.x * inp.n;
-        let mpx = &mt * &p_x;
+    if st.a > 0 {
+        let mxn = &st.mt * inp.n.transpose() * inp.x * inp.n;
+        let mpx = &st.mt * &st.p_x;
         checks.push(
             Check::new(
                 "P_x of the form (2.24) on ker C: ||M^T (P_x - N^T X N)|| (relative)",
@@ -1720,7 +2090,7 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
             .with_note("the corrected S_g uses M^T P_x, which is what the cross term needs"),
         );
     }
-    if let Some(res) = forward.lqr_residual {
+    if let Some(res) = s.forward.lqr_residual {
         checks.push(Check::new(
             "forward-loop LQR Riccati residual (relative)",
             "(3.16)",
@@ -1729,54 +2099,6 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
             1e-9,
             false,
         ));
-    }
-
-    let design = OuterDesign {
-        dims: d,
-        formulas: opts.formulas,
-        forward,
-        case,
-        theorem5,
-        pi_a,
-        pi_b,
-        pi_c,
-        p_a,
-        p_b,
-        p_n,
-        p_lambda_given: inp.p_lambda.is_some(),
-        p: p_mat,
-        p_bar,
-        x_d,
-        x_d_source,
-        p_g,
-        p_g_cond,
-        outer_rates: rates,
-        vanishing,
-        q_g,
-        q_g_given: inp.q_g.is_some(),
-        s_g,
-        l_g,
-        l_g_solve,
-        l_y,
-        a_g_lg_eigenvalues,
-        b_d: inp.b_d.clone(),
-        b_g: inp.b_g.clone(),
-        a_g: inp.a_g.clone(),
-        c_g: inp.c_g.clone(),
-        c_gz: inp.c_gz.clone(),
-        closed_loop,
-        cross_term_residual,
-        checks,
-        notes,
-    };
-    let failed = design.failed_hard();
-    if failed.is_empty() {
-        Ok(design)
-    } else {
-        Err(OuterError::CertificateFailed {
-            failed,
-            design: Box::new(design),
-        })
     }
 }
 
