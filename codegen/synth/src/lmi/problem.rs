@@ -233,6 +233,20 @@ impl Balanced {
         })
     }
 
+    /// The balanced vanishing directions projected onto `ker C'` exactly, so that adding any
+    /// multiple of the Finsler term `-rho Pi_{im C'^T}` leaves `W T_2` untouched; a direction
+    /// lost in the projection (a rank drop) is refused.
+    fn project_on_kernel(&self, yb: &DMatrix<f64>) -> LmiResult<DMatrix<f64>> {
+        let proj = range(&(&self.kc * (self.kc.transpose() * yb)))?;
+        if proj.ncols() < yb.ncols() {
+            return Err(LmiError::VanishingRankDeficient {
+                columns: yb.ncols(),
+                rank: proj.ncols(),
+            });
+        }
+        Ok(proj)
+    }
+
     pub fn vanishing_directions(&self, rel_tol: f64) -> LmiResult<DMatrix<f64>> {
         let k = self.kc.ncols();
         if k == 0 {
@@ -389,7 +403,9 @@ fn original_elimination(d: &Validated, t2: Option<&DMatrix<f64>>) -> LmiResult<f
     sym_max_eig(&(m.transpose() * w0 * &m))
 }
 
-/// The common solver of the strict (`vanishing = None` or empty) and partial problems.
+/// The common solver of the strict (`vanishing = None` or empty) and partial problems: the
+/// steps of the module docs of [`super`], each in balanced coordinates, then the verification
+/// from the caller's matrices.
 pub(super) fn solve(
     lmi: &super::CrmLmi,
     vanishing: Option<&DMatrix<f64>>,
@@ -402,128 +418,21 @@ pub(super) fn solve(
     let margin = opts.margin;
     let sigma = b.sigma;
 
-    // --- the vanishing directions, in balanced coordinates -----------------------------------
-    if let Some(t) = vanishing {
-        check_shape("vanishing directions T_2", t, n, t.ncols())?;
-    }
-    let (t2_user, y2_user) = match vanishing {
-        Some(t) if t.ncols() > 0 => {
-            check_shape("vanishing directions T_2", t, n, t.ncols())?;
-            check_finite("vanishing directions T_2", t)?;
-            let yb = range(&b.to_balanced_basis(t))?;
-            if yb.ncols() < t.ncols() {
-                return Err(LmiError::VanishingRankDeficient {
-                    columns: t.ncols(),
-                    rank: yb.ncols(),
-                });
-            }
-            let cnorm = b.cp.norm();
-            let residual = if cnorm > 0.0 {
-                (&b.cp * &yb).norm() / cnorm
-            } else {
-                0.0
-            };
-            if residual > KERNEL_TOL {
-                return Err(LmiError::VanishingNotInKernel {
-                    residual,
-                    tol: KERNEL_TOL,
-                });
-            }
-            (Some(range(t)?), Some(yb))
-        }
-        _ => (None, None),
+    let given = balanced_vanishing(&b, vanishing)?;
+    let (t2_user, y2_user) = match &given {
+        Some(v) => (Some(&v.t2), Some(&v.yb)),
+        None => (None, None),
     };
-    // Inside the solver the directions are projected onto ker C' exactly, so that adding any
-    // multiple of the Finsler term -rho Pi_{im C'^T} leaves W T_2 untouched.
-    let y2 = match &y2_user {
-        Some(yb) => {
-            let proj = range(&(&b.kc * (b.kc.transpose() * yb)))?;
-            if proj.ncols() < yb.ncols() {
-                return Err(LmiError::VanishingRankDeficient {
-                    columns: yb.ncols(),
-                    rank: proj.ncols(),
-                });
-            }
-            proj
-        }
+    let y2 = match y2_user {
+        Some(yb) => b.project_on_kernel(yb)?,
         None => DMatrix::zeros(n, 0),
     };
     let q = y2.ncols();
-
-    // --- a-priori tests: equality consistency and the elimination condition -------------------
-    if q > 0 {
-        let residual = (b.kc.transpose() * &b.g0 * &y2).norm();
-        if residual > opts.equality_tol {
-            return Err(LmiError::EqualityInconsistent {
-                residual,
-                tol: opts.equality_tol,
-            });
-        }
-    }
-    // K1: the part of ker C' orthogonal to the vanishing directions.
-    let k1 = if q > 0 {
-        &b.kc * kernel(&(y2.transpose() * &b.kc))?
-    } else {
-        b.kc.clone()
-    };
-    let bal_elim = sym_max_eig(&(k1.transpose() * &b.g0 * &k1))?;
-    if bal_elim >= -margin {
-        return Err(LmiError::Infeasible {
-            elimination_max_eig: original_elimination(&d, t2_user.as_ref())?,
-            balanced_max_eig: bal_elim * sigma,
-            required_below: -margin * sigma,
-        });
-    }
-
-    // --- the equality W T_2 = 0 as E vec(X) = f, eliminated ----------------------------------
-    let np = n * p;
-    let (x0, null) = if q > 0 {
-        // W'' Y2 = G0 Y2 + He(P_b X C') Y2 with C' Y2 = 0: the X-term is C'^T X^T P_b Y2.
-        let pby = b.pb.transpose() * &y2; // n x q, row i = P_b[:, i]^T Y2
-        let mut e_mat = DMatrix::zeros(n * q, np);
-        for j in 0..p {
-            for i in 0..n {
-                let col = b.cp.row(j).transpose() * pby.row(i); // n x q
-                e_mat.column_mut(i + n * j).copy_from_slice(col.as_slice());
-            }
-        }
-        let f = -vec_of(&(&b.g0 * &y2));
-        let x0 = numeric::pseudo_inverse(&e_mat)? * &f;
-        let residual = (&e_mat * &x0 - &f).norm();
-        if residual > opts.equality_tol {
-            return Err(LmiError::EqualityInconsistent {
-                residual,
-                tol: opts.equality_tol,
-            });
-        }
-        (x0, kernel(&e_mat)?)
-    } else {
-        (DVector::zeros(np), DMatrix::identity(np, np))
-    };
+    let k1 = a_priori(&d, &b, &y2, t2_user, opts)?;
+    let (x0, null) = eliminate_equality(&b, &y2, opts)?;
     let x0m = mat_of(&x0, n, p);
     let g1 = &b.g0 + b.h_of(&x0m);
-
-    // --- an explicit feasible point: its size sets the scale of the unknown ------------------
-    let nu = if b.u1.ncols() > 0 {
-        let g1m = &g1 + DMatrix::identity(n, n) * margin;
-        let a11 = b.u1.transpose() * &g1m * &b.u1;
-        let schur = if k1.ncols() > 0 {
-            let a12 = b.u1.transpose() * &g1m * &k1;
-            let a22 = k1.transpose() * &g1m * &k1;
-            let a22_inv = spd_inverse("-K1^T G K1", &(-sym(&a22)))? * -1.0;
-            &a11 - &a12 * a22_inv * a12.transpose()
-        } else {
-            a11
-        };
-        let lambda = sym_max_eig(&schur)?;
-        let rho = 2.0 * lambda.max(0.0) + 1.0;
-        let pb_inv = spd_inverse("balanced P", &b.pb)?;
-        let cp_pinv = numeric::pseudo_inverse(&b.cp)?;
-        let xf = &x0m - pb_inv * cp_pinv * (rho / 2.0);
-        xf.norm().max(1.0)
-    } else {
-        1.0
-    };
+    let nu = feasible_scale(&b, &g1, &k1, &x0m, margin)?;
 
     // --- the SDP ------------------------------------------------------------------------------
     let v = if q > 0 {
@@ -561,12 +470,188 @@ pub(super) fn solve(
     let x = &x0 + &null * zeta * nu;
     let l = b.unscale(&mat_of(&x, n, p));
 
-    // --- verification from the caller's matrices ----------------------------------------------
-    let w = crm_matrix(&d, &l);
+    let (strict_max_eig, full_max_eig, equality_residual) = verify(&d, &b, &l, y2_user, opts)?;
+    let norm = objective_norm(opts.objective, &l)?;
+    Ok(Solution {
+        l,
+        strict_max_eig,
+        full_max_eig,
+        equality_residual,
+        vanishing_dim: q,
+        norm,
+        margin_used: margin * sigma,
+        scale: sigma,
+        solver: report,
+    })
+}
+
+/// The caller's vanishing directions `T_2`, orthonormalised, and their balanced image `Y_2b`.
+struct GivenVanishing {
+    t2: DMatrix<f64>,
+    yb: DMatrix<f64>,
+}
+
+/// The caller's vanishing directions in both coordinates (`None` for the strict problem). Both
+/// must be meaningful before anything is solved: `T_2` of full column rank (else `W T_2 =
+/// 0` counts a direction twice) and inside `ker C` (the module docs: only there can `W` vanish
+/// whatever `L` is), to [`KERNEL_TOL`].
+fn balanced_vanishing(
+    b: &Balanced,
+    vanishing: Option<&DMatrix<f64>>,
+) -> LmiResult<Option<GivenVanishing>> {
+    let t = match vanishing {
+        Some(t) => t,
+        None => return Ok(None),
+    };
+    check_shape("vanishing directions T_2", t, b.n, t.ncols())?;
+    if t.ncols() == 0 {
+        return Ok(None);
+    }
+    check_finite("vanishing directions T_2", t)?;
+    let yb = range(&b.to_balanced_basis(t))?;
+    if yb.ncols() < t.ncols() {
+        return Err(LmiError::VanishingRankDeficient {
+            columns: t.ncols(),
+            rank: yb.ncols(),
+        });
+    }
+    let cnorm = b.cp.norm();
+    let residual = if cnorm > 0.0 {
+        (&b.cp * &yb).norm() / cnorm
+    } else {
+        0.0
+    };
+    if residual > KERNEL_TOL {
+        return Err(LmiError::VanishingNotInKernel {
+            residual,
+            tol: KERNEL_TOL,
+        });
+    }
+    Ok(Some(GivenVanishing { t2: range(t)?, yb }))
+}
+
+/// The a-priori tests of the module docs: the equality `W T_2 = 0` must be consistent
+/// (`M^T W_0 T_2 = 0` does not depend on `L`), and the elimination condition (Lemma 4 / (2.23))
+/// must hold with the margin on the rest of `ker C`, so that an infeasible problem is reported
+/// with its numbers instead of as a solver failure. Returns `K_1`, that rest of `ker C'`.
+fn a_priori(
+    d: &Validated,
+    b: &Balanced,
+    y2: &DMatrix<f64>,
+    t2_user: Option<&DMatrix<f64>>,
+    opts: &LmiOptions,
+) -> LmiResult<DMatrix<f64>> {
+    let (q, margin, sigma) = (y2.ncols(), opts.margin, b.sigma);
+    if q > 0 {
+        let residual = (b.kc.transpose() * &b.g0 * y2).norm();
+        if residual > opts.equality_tol {
+            return Err(LmiError::EqualityInconsistent {
+                residual,
+                tol: opts.equality_tol,
+            });
+        }
+    }
+    // K1: the part of ker C' orthogonal to the vanishing directions.
+    let k1 = if q > 0 {
+        &b.kc * kernel(&(y2.transpose() * &b.kc))?
+    } else {
+        b.kc.clone()
+    };
+    let bal_elim = sym_max_eig(&(k1.transpose() * &b.g0 * &k1))?;
+    if bal_elim >= -margin {
+        return Err(LmiError::Infeasible {
+            elimination_max_eig: original_elimination(d, t2_user)?,
+            balanced_max_eig: bal_elim * sigma,
+            required_below: -margin * sigma,
+        });
+    }
+    Ok(k1)
+}
+
+/// The equality `W T_2 = 0` of the partial problem as `E vec(X) = f`, eliminated exactly: a
+/// particular solution `x0` and a basis of `ker E`, so that the SDP's unknown cannot violate it.
+/// The strict problem has `x0 = 0` and every direction free.
+fn eliminate_equality(
+    b: &Balanced,
+    y2: &DMatrix<f64>,
+    opts: &LmiOptions,
+) -> LmiResult<(DVector<f64>, DMatrix<f64>)> {
+    let (n, p, q) = (b.n, b.p_out, y2.ncols());
+    let np = n * p;
+    if q == 0 {
+        return Ok((DVector::zeros(np), DMatrix::identity(np, np)));
+    }
+    // W'' Y2 = G0 Y2 + He(P_b X C') Y2 with C' Y2 = 0: the X-term is C'^T X^T P_b Y2.
+    let pby = b.pb.transpose() * y2; // n x q, row i = P_b[:, i]^T Y2
+    let mut e_mat = DMatrix::zeros(n * q, np);
+    for j in 0..p {
+        for i in 0..n {
+            let col = b.cp.row(j).transpose() * pby.row(i); // n x q
+            e_mat.column_mut(i + n * j).copy_from_slice(col.as_slice());
+        }
+    }
+    let f = -vec_of(&(&b.g0 * y2));
+    let x0 = numeric::pseudo_inverse(&e_mat)? * &f;
+    let residual = (&e_mat * &x0 - &f).norm();
+    if residual > opts.equality_tol {
+        return Err(LmiError::EqualityInconsistent {
+            residual,
+            tol: opts.equality_tol,
+        });
+    }
+    Ok((x0, kernel(&e_mat)?))
+}
+
+/// The size of an explicit feasible point (the Finsler/Schur-complement construction of the
+/// module docs), at least 1: the unknown is divided by it so that the interior-point method sees
+/// a solution of order one whatever the units of the gain.
+fn feasible_scale(
+    b: &Balanced,
+    g1: &DMatrix<f64>,
+    k1: &DMatrix<f64>,
+    x0m: &DMatrix<f64>,
+    margin: f64,
+) -> LmiResult<f64> {
+    let n = b.n;
+    if b.u1.ncols() == 0 {
+        return Ok(1.0);
+    }
+    let g1m = g1 + DMatrix::identity(n, n) * margin;
+    let a11 = b.u1.transpose() * &g1m * &b.u1;
+    let schur = if k1.ncols() > 0 {
+        let a12 = b.u1.transpose() * &g1m * k1;
+        let a22 = k1.transpose() * &g1m * k1;
+        let a22_inv = spd_inverse("-K1^T G K1", &(-sym(&a22)))? * -1.0;
+        &a11 - &a12 * a22_inv * a12.transpose()
+    } else {
+        a11
+    };
+    let lambda = sym_max_eig(&schur)?;
+    let rho = 2.0 * lambda.max(0.0) + 1.0;
+    let pb_inv = spd_inverse("balanced P", &b.pb)?;
+    let cp_pinv = numeric::pseudo_inverse(&b.cp)?;
+    let xf = x0m - pb_inv * cp_pinv * (rho / 2.0);
+    Ok(xf.norm().max(1.0))
+}
+
+/// The verification of the module docs, from the caller's matrices and not the solver's: `-W`
+/// negative definite by its Cholesky factor (strict problem), `lambda_max(W_b) <= -margin_used /
+/// 2` on the complement of the vanishing directions, and, for the partial problem, `W T_2 = 0`
+/// to the equality tolerance plus the rounding that forming `W` commits. Returns
+/// `(strict_max_eig, full_max_eig, equality_residual)`.
+fn verify(
+    d: &Validated,
+    b: &Balanced,
+    l: &DMatrix<f64>,
+    y2_user: Option<&DMatrix<f64>>,
+    opts: &LmiOptions,
+) -> LmiResult<(f64, f64, f64)> {
+    let (n, p, sigma) = (d.n, d.p_out, b.sigma);
+    let w = crm_matrix(d, l);
     let (full_max_eig, certified) = graded_max_eig(&w)?;
     let wb = congruence_diag(&w, &b.dh);
-    let required_below = -VERIFY_FRACTION * margin * sigma;
-    let (strict_max_eig, equality_residual) = match &y2_user {
+    let required_below = -VERIFY_FRACTION * opts.margin * sigma;
+    let (strict_max_eig, equality_residual) = match y2_user {
         None => (sym_max_eig(&wb)?, 0.0),
         Some(yb) => {
             let vb = kernel(&yb.transpose())?;
@@ -602,16 +687,5 @@ pub(super) fn solve(
             });
         }
     }
-    let norm = objective_norm(opts.objective, &l)?;
-    Ok(Solution {
-        l,
-        strict_max_eig,
-        full_max_eig,
-        equality_residual,
-        vanishing_dim: q,
-        norm,
-        margin_used: margin * sigma,
-        scale: sigma,
-        solver: report,
-    })
+    Ok((strict_max_eig, full_max_eig, equality_residual))
 }
