@@ -379,8 +379,90 @@ pub fn design_limiter_for(
     })
 }
 
-/// The limiter of Sec. 3.6, certified.
+/// The limiter of Sec. 3.6, certified: (3.93), (3.92), the ingredients of (3.107) and
+/// Corollary 3's `z'_g,cmd,max` (3.108), then the checks that `V = xbar_m^T Pbar xbar_m`
+/// decreases for every modulation.
 pub fn design_limiter(inp: &LimiterInput) -> Result<LimiterDesign, LimiterError> {
+    let nb = check_input(inp)?;
+    let (r_lim, r_min, r_scale) = r_lim_psd(inp)?;
+    let hc = numeric::is_hurwitz(inp.a_bar_m).map_err(num("eigenvalues of Abar_m"))?;
+    if !hc.hurwitz {
+        return Err(LimiterError::NotHurwitz {
+            abscissa: hc.spectral_abscissa,
+        });
+    }
+    let (q_bar, p_bar, q_bar_auto) = p_bar_393(inp, nb)?;
+    let (pmin, pmax) = min_max(&p_bar)?;
+    let lyap_res = numeric::lyapunov_residual(inp.a_bar_m, &q_bar, &p_bar);
+    let k = KLim::new(inp, &r_lim, &p_bar)?;
+    let bound = bound_107(inp, &q_bar, &k.q_bar_lim, pmax)?;
+    let rows: Vec<Mat> = inp
+        .limits
+        .iter()
+        .map(|l| Mat::from_row_slice(1, nb, &l.c))
+        .collect();
+    let beta = bound.lambda_min_q0 / pmax;
+    let kappa = pmax / pmin;
+    let l1 = impulse_l1(inp.a_bar_m, inp.b_bar_m, &rows, beta, kappa)?;
+    let zg_by: Vec<f64> = inp
+        .limits
+        .iter()
+        .zip(&l1.per_row)
+        .map(|(l, &h)| if h > 0.0 { l.inside / h } else { f64::INFINITY })
+        .collect();
+    let zg_cmd_max = zg_by.iter().copied().fold(f64::INFINITY, f64::min);
+    let checks = limiter_checks(
+        inp,
+        &Evidence {
+            pmin,
+            lyap_res,
+            limited_abscissa: k.lc.spectral_abscissa,
+            he1_max: k.he1_max,
+            r_min,
+            r_scale,
+            accuracy: &l1.accuracy,
+            zg_cmd_max,
+        },
+    );
+    let design = LimiterDesign {
+        p_bar,
+        q_bar,
+        q_bar_auto,
+        k_r: inp.k_r.clone(),
+        r_lim,
+        g: k.g,
+        k_lim: k.k_lim,
+        limited: k.limited,
+        limited_eigenvalues: k.lc.eigenvalues,
+        limited_abscissa: k.lc.spectral_abscissa,
+        limits: inp.limits.to_vec(),
+        bound,
+        h_m_l1: l1.full,
+        limit_l1: l1.per_row,
+        zg_cmd_max_by_limit: zg_by,
+        zg_cmd_max,
+        l1_accuracy: l1.accuracy,
+        checks,
+    };
+    let failed: Vec<Check> = design
+        .checks
+        .iter()
+        .filter(|c| c.hard && !c.holds)
+        .cloned()
+        .collect();
+    if failed.is_empty() {
+        Ok(design)
+    } else {
+        Err(LimiterError::CertificateFailed {
+            failed,
+            design: Box::new(design),
+        })
+    }
+}
+
+/// The shapes of every operand and the limits (whose fields are public, so they are validated
+/// again here); the reference model must have states. Returns `n + n_g + n_f`.
+fn check_input(inp: &LimiterInput) -> Result<usize, LimiterError> {
     let nb = inp.a_bar_m.nrows();
     shape("Abar_m", inp.a_bar_m, nb, nb)?;
     let n_ep = inp.b_bar.ncols();
@@ -416,21 +498,28 @@ pub fn design_limiter(inp: &LimiterInput) -> Result<LimiterDesign, LimiterError>
         // Re-validate (the fields are public).
         Limit::output(l.name.clone(), l.c.clone(), l.inside, l.outside)?;
     }
+    Ok(nb)
+}
+
+/// `R_lim >= 0` (3.92), to a rounding allowance relative to its norm: it is what makes the
+/// limiter's term `-2 gamma Pbar G R_lim G^T Pbar` of (3.105) nonpositive. Returns the
+/// symmetrised `R_lim`, its smallest eigenvalue and its norm.
+fn r_lim_psd(inp: &LimiterInput) -> Result<(Mat, f64, f64), LimiterError> {
+    let n_eg = inp.b_bar_m.ncols();
     let r_lim = symmetric("R_lim", inp.r_lim)?;
     let r_min = min_max(&r_lim)?.0;
     let r_scale = norm2(&r_lim);
     if n_eg > 0 && r_min < -1e-12 * r_scale.max(f64::MIN_POSITIVE) {
         return Err(LimiterError::RLimNotPsd { min_eig: r_min });
     }
-    let hc = numeric::is_hurwitz(inp.a_bar_m).map_err(num("eigenvalues of Abar_m"))?;
-    if !hc.hurwitz {
-        return Err(LimiterError::NotHurwitz {
-            abscissa: hc.spectral_abscissa,
-        });
-    }
+    Ok((r_lim, r_min, r_scale))
+}
 
-    // (3.93).
-    let (q_bar, p_bar, q_bar_auto) = match inp.q_bar {
+/// `Pbar` from the Lyapunov equation (3.93) with the user's `Qbar > 0`, or with `Qbar = q I`
+/// scaled to `lambda_max(Pbar) = 1` (module docs: the scale of `Qbar` only rescales the
+/// limiter, whose strength is left to `R_lim` and `k_r`). Returns `(Qbar, Pbar, auto)`.
+fn p_bar_393(inp: &LimiterInput, nb: usize) -> Result<(Mat, Mat, bool), LimiterError> {
+    match inp.q_bar {
         Some(q) => {
             shape("Qbar", q, nb, nb)?;
             let q = symmetric("Qbar", q)?;
@@ -439,7 +528,7 @@ pub fn design_limiter(inp: &LimiterInput) -> Result<LimiterDesign, LimiterError>
                 return Err(LimiterError::QBarNotPd { min_eig: qmin });
             }
             let s = numeric::lyapunov(inp.a_bar_m, &q).map_err(num("Pbar from (3.93)"))?;
-            (q, sym(&s.p), false)
+            Ok((q, sym(&s.p), false))
         }
         None => {
             let eye = Mat::identity(nb, nb);
@@ -449,27 +538,56 @@ pub fn design_limiter(inp: &LimiterInput) -> Result<LimiterDesign, LimiterError>
             if !(pmax > 0.0 && pmax.is_finite()) {
                 return Err(LimiterError::QBarNotPd { min_eig: pmax });
             }
-            (eye / pmax, p1 / pmax, true)
+            Ok((eye / pmax, p1 / pmax, true))
         }
-    };
-    let (pmin, pmax) = min_max(&p_bar)?;
-    let lyap_res = numeric::lyapunov_residual(inp.a_bar_m, &q_bar, &p_bar);
+    }
+}
 
-    // (3.92).
-    let g = inp.b_bar_m + inp.b_bar * inp.k_r;
-    let k_lim = -(&r_lim * g.transpose() * &p_bar);
-    let limited = inp.a_bar_m + &g * &k_lim;
-    let lc = numeric::is_hurwitz(&limited).map_err(num("eigenvalues of the limited model"))?;
-    let he1 = sym(&(&p_bar * &limited + limited.transpose() * &p_bar));
-    let he1_max = min_max(&he1)?.1;
-    let q_bar_lim = sym(&(&p_bar * &g * &r_lim * g.transpose() * &p_bar * 2.0));
+/// `G = Bbar_m + Bbar k_r` and `K_lim = -R_lim G^T Pbar` (3.92), with the fully limited model
+/// `Abar_m + G K_lim` (gamma = 1) and the two numbers that show `V` decreasing for every gamma:
+/// `lambda_max(He(Pbar (Abar_m + G K_lim)))` (3.104)-(3.106) and `Qbar_lim` (3.105).
+struct KLim {
+    g: Mat,
+    k_lim: Mat,
+    limited: Mat,
+    lc: numeric::HurwitzCheck,
+    he1_max: f64,
+    q_bar_lim: Mat,
+}
 
-    // (3.107) ingredients.
-    let (q0, _) = min_max(&q_bar)?;
-    let (q1, _) = min_max(&(&q_bar + &q_bar_lim))?;
+impl KLim {
+    fn new(inp: &LimiterInput, r_lim: &Mat, p_bar: &Mat) -> Result<KLim, LimiterError> {
+        let g = inp.b_bar_m + inp.b_bar * inp.k_r;
+        let k_lim = -(r_lim * g.transpose() * p_bar);
+        let limited = inp.a_bar_m + &g * &k_lim;
+        let lc = numeric::is_hurwitz(&limited).map_err(num("eigenvalues of the limited model"))?;
+        let he1 = sym(&(p_bar * &limited + limited.transpose() * p_bar));
+        let he1_max = min_max(&he1)?.1;
+        let q_bar_lim = sym(&(p_bar * &g * r_lim * g.transpose() * p_bar * 2.0));
+        Ok(KLim {
+            g,
+            k_lim,
+            limited,
+            lc,
+            he1_max,
+            q_bar_lim,
+        })
+    }
+}
+
+/// The ingredients of the bound (3.107) on `Edelta`, with the error bounds (3.100) of the inner
+/// and outer loops through `lambda_min(P_x)` and `lambda_min(P_g)`.
+fn bound_107(
+    inp: &LimiterInput,
+    q_bar: &Mat,
+    q_bar_lim: &Mat,
+    pmax: f64,
+) -> Result<Bound107, LimiterError> {
+    let (q0, _) = min_max(q_bar)?;
+    let (q1, _) = min_max(&(q_bar + q_bar_lim))?;
     let px_min = min_max(inp.p_x)?.0;
     let pg_min = min_max(inp.p_g)?.0;
-    let bound = Bound107 {
+    Ok(Bound107 {
         lambda_max_p_bar: pmax,
         lambda_min_q0: q0,
         lambda_min_q1: q1,
@@ -478,33 +596,34 @@ pub fn design_limiter(inp: &LimiterInput) -> Result<LimiterDesign, LimiterError>
         norm_l_bar_g: norm2(inp.l_bar_g),
         e_y_factor: norm2(inp.c) / px_min.max(0.0).sqrt(),
         e_gy_factor: norm2(inp.c_g) / pg_min.max(0.0).sqrt(),
-        q_bar_lim,
+        q_bar_lim: q_bar_lim.clone(),
         q_bar: q_bar.clone(),
-    };
+    })
+}
 
-    // Corollary 3.
-    let rows: Vec<Mat> = inp
-        .limits
-        .iter()
-        .map(|l| Mat::from_row_slice(1, nb, &l.c))
-        .collect();
-    let beta = q0 / pmax;
-    let kappa = pmax / pmin;
-    let l1 = impulse_l1(inp.a_bar_m, inp.b_bar_m, &rows, beta, kappa)?;
-    let zg_by: Vec<f64> = inp
-        .limits
-        .iter()
-        .zip(&l1.per_row)
-        .map(|(l, &h)| if h > 0.0 { l.inside / h } else { f64::INFINITY })
-        .collect();
-    let zg_cmd_max = zg_by.iter().copied().fold(f64::INFINITY, f64::min);
+/// The numbers the limiter's certificate checks, as the steps produced them.
+struct Evidence<'a> {
+    pmin: f64,
+    lyap_res: f64,
+    limited_abscissa: f64,
+    he1_max: f64,
+    r_min: f64,
+    r_scale: f64,
+    accuracy: &'a L1Accuracy,
+    zg_cmd_max: f64,
+}
 
+/// The limiter's certificate: `Pbar > 0` solving (3.93), the fully limited model (3.98) stable,
+/// `V` decreasing for every gamma (3.104)-(3.106), `R_lim >= 0` (3.92), and, as soft checks, the
+/// accuracy of the L1 norms behind Corollary 3 (3.108) and its command bound.
+fn limiter_checks(inp: &LimiterInput, e: &Evidence) -> Vec<Check> {
+    let n_eg = inp.b_bar_m.ncols();
     let mut checks = vec![
-        Check::new("lambda_min(Pbar)", "(3.93)", pmin, ">", 0.0, true),
+        Check::new("lambda_min(Pbar)", "(3.93)", e.pmin, ">", 0.0, true),
         Check::new(
             "Lyapunov residual of (3.93) (relative)",
             "(3.93)",
-            lyap_res,
+            e.lyap_res,
             "<=",
             1e-9,
             true,
@@ -512,7 +631,7 @@ pub fn design_limiter(inp: &LimiterInput) -> Result<LimiterDesign, LimiterError>
         Check::new(
             "spectral abscissa of the fully limited model Abar_m + Bbar k_r K_lim + Bbar_m K_lim",
             "(3.98), gamma = 1",
-            lc.spectral_abscissa,
+            e.limited_abscissa,
             "<",
             0.0,
             true,
@@ -520,7 +639,7 @@ pub fn design_limiter(inp: &LimiterInput) -> Result<LimiterDesign, LimiterError>
         Check::new(
             "lambda_max(He(Pbar (Abar_m + G K_lim))) (decrease of V for every gamma in [0, 1])",
             "(3.104)-(3.106)",
-            he1_max,
+            e.he1_max,
             "<",
             0.0,
             true,
@@ -528,15 +647,15 @@ pub fn design_limiter(inp: &LimiterInput) -> Result<LimiterDesign, LimiterError>
         Check::new(
             "lambda_min(R_lim)",
             "(3.92)",
-            if n_eg > 0 { r_min } else { 0.0 },
+            if n_eg > 0 { e.r_min } else { 0.0 },
             ">=",
-            -1e-12 * r_scale,
+            -1e-12 * e.r_scale,
             true,
         ),
         Check::new(
             "impulse-response L1 norm: relative quadrature error estimate",
             "(3.108)",
-            l1.accuracy.discretisation,
+            e.accuracy.discretisation,
             "<=",
             1e-6,
             false,
@@ -544,7 +663,7 @@ pub fn design_limiter(inp: &LimiterInput) -> Result<LimiterDesign, LimiterError>
         Check::new(
             "impulse-response L1 norm: relative tail bound",
             "(3.108)",
-            l1.accuracy.tail,
+            e.accuracy.tail,
             "<=",
             1e-6,
             false,
@@ -555,7 +674,7 @@ pub fn design_limiter(inp: &LimiterInput) -> Result<LimiterDesign, LimiterError>
             Check::new(
                 "z'_g,cmd,max (Corollary 3)",
                 "(3.108)",
-                zg_cmd_max,
+                e.zg_cmd_max,
                 ">",
                 0.0,
                 false,
@@ -563,40 +682,7 @@ pub fn design_limiter(inp: &LimiterInput) -> Result<LimiterDesign, LimiterError>
             .with_note("componentwise reading: min over the limits of inside / ||c h_m||_1"),
         );
     }
-    let design = LimiterDesign {
-        p_bar,
-        q_bar,
-        q_bar_auto,
-        k_r: inp.k_r.clone(),
-        r_lim,
-        g,
-        k_lim,
-        limited,
-        limited_eigenvalues: lc.eigenvalues,
-        limited_abscissa: lc.spectral_abscissa,
-        limits: inp.limits.to_vec(),
-        bound,
-        h_m_l1: l1.full,
-        limit_l1: l1.per_row,
-        zg_cmd_max_by_limit: zg_by,
-        zg_cmd_max,
-        l1_accuracy: l1.accuracy,
-        checks,
-    };
-    let failed: Vec<Check> = design
-        .checks
-        .iter()
-        .filter(|c| c.hard && !c.holds)
-        .cloned()
-        .collect();
-    if failed.is_empty() {
-        Ok(design)
-    } else {
-        Err(LimiterError::CertificateFailed {
-            failed,
-            design: Box::new(design),
-        })
-    }
+    checks
 }
 
 /// L1 norms of `h(t) = e^{A t} B` (spectral norm) and of `c_i h(t)`.
