@@ -321,11 +321,32 @@ fn min_eig(m: &Mat) -> f64 {
 /// relies on, recomputed from the final matrices (not taken from the steps that produced them).
 pub fn certify_inner(sub: &Subsystem, pl: &Augmented, d: &InnerDesign) -> (Certificate, Modes) {
     let mut c = Certificate::default();
-    let (a, b, cm) = (&pl.a, &pl.b, &pl.c);
-    let n = a.nrows();
-    let st = &d.steps;
+    let reference_model = baseline_checks(&mut c, sub, pl, d);
+    similarity_checks(&mut c, pl, d);
+    p_x_checks(&mut c, pl, d);
+    let acl = &pl.a + &d.l * &pl.c;
+    lmi_checks(&mut c, sub, d, &acl);
+    let (error_dynamics, remark6) = loop_checks(&mut c, sub, pl, d, &acl);
+    let coupled = coupled_check(&mut c, pl, d);
+    remark4_checks(&mut c, pl, d);
+    let modes = Modes {
+        reference_model,
+        error_dynamics,
+        remark6,
+        coupled,
+    };
+    (c, modes)
+}
 
-    // Baseline.
+/// The baseline (2.7): the LQR's Riccati residual and `A_m = A + B K_x^T` Hurwitz, which the
+/// reference model (2.8) needs. Returns the eigenvalues of `A_m`.
+fn baseline_checks(
+    c: &mut Certificate,
+    sub: &Subsystem,
+    pl: &Augmented,
+    d: &InnerDesign,
+) -> Vec<Complex<f64>> {
+    let (a, b) = (&pl.a, &pl.b);
     let lqr_res = numeric::care_residual(a, b, &sub.design.inner.q, &sub.design.inner.r, &d.p_lqr)
         .unwrap_or(f64::NAN);
     c.at_most(
@@ -343,8 +364,13 @@ pub fn certify_inner(sub: &Subsystem, pl: &Augmented, d: &InnerDesign) -> (Certi
         0.0,
         true,
     );
+    am
+}
 
-    // Annihilators and the similarity transform.
+/// The annihilators and the similarity transform of steps 2-5: `N B = 0`, `C M = 0` (2.19),
+/// `N M = [0; I]` (2.38) and `A32` Hurwitz (2.49), on which (2.43) and `P_x` (2.24) rest.
+fn similarity_checks(c: &mut Certificate, pl: &Augmented, d: &InnerDesign) {
+    let (b, cm, st) = (&pl.b, &pl.c, &d.steps);
     let nb = fro(&(&st.n * b)) / fro(b).max(f64::MIN_POSITIVE);
     c.at_most("N B = 0 (relative)", "(2.19)", nb, 1e-10, true);
     if st.m.ncols() > 0 {
@@ -365,12 +391,16 @@ pub fn certify_inner(sub: &Subsystem, pl: &Augmented, d: &InnerDesign) -> (Certi
             true,
         );
     }
+}
 
-    // X and P_x.
+/// `X > 0` (2.40) inside the set (2.43), and `P_x` (2.24) positive definite with the KYP
+/// equality `P_x B = (S_1 C)^T` (2.16) that makes the error dynamics SPR.
+fn p_x_checks(c: &mut Certificate, pl: &Augmented, d: &InnerDesign) {
+    let (b, cm) = (&pl.b, &pl.c);
     if !d.x.is_empty() {
         c.greater("X > 0 (min eigenvalue)", "(2.40)", min_eig(&d.x), 0.0, true);
     }
-    if st.m.ncols() > 0 {
+    if d.steps.m.ncols() > 0 {
         c.less(
             "(2.43) with the certified Q_x (max eigenvalue)",
             "(2.43)",
@@ -396,10 +426,13 @@ pub fn certify_inner(sub: &Subsystem, pl: &Augmented, d: &InnerDesign) -> (Certi
         1e-9,
         true,
     );
+}
 
-    // The LMI (2.20), recomputed with the returned L.
-    let acl = a + &d.l * cm;
-    let he = &d.p_x * &acl + acl.transpose() * &d.p_x;
+/// The LMI (2.20), recomputed with the returned `L` (`acl = A + L C`), and the uncertainty
+/// bound it certifies (Theorem 1): with `Q_x` backed off (THESIS-NOTES B) the requested `Q_x`
+/// is reported as a soft check and the certified `Psi_max` must stay within 1 % of the request.
+fn lmi_checks(c: &mut Certificate, sub: &Subsystem, d: &InnerDesign, acl: &Mat) {
+    let he = &d.p_x * acl + acl.transpose() * &d.p_x;
     let full = max_eig(&(&he + &d.q_x));
     let used = max_eig(&(&he + &d.q_x * d.q_x_scale));
     if d.q_x_scale < 1.0 {
@@ -431,9 +464,19 @@ pub fn certify_inner(sub: &Subsystem, pl: &Augmented, d: &InnerDesign) -> (Certi
         "certifies ||Psi||_2 < {:.6} (requested {})",
         d.psi_max_certified, sub.design.psi_max
     ));
+}
 
-    // Loops.
-    let err = eigs(&acl);
+/// The error dynamics `A + L C` (2.12) Hurwitz, and Remark 6 (`A + L C + B K_x^T` Hurwitz):
+/// reported when the spec leaves it (`remark6 = off`), a hard check with the decay when it
+/// enforces it. Returns the two spectra.
+fn loop_checks(
+    c: &mut Certificate,
+    sub: &Subsystem,
+    pl: &Augmented,
+    d: &InnerDesign,
+    acl: &Mat,
+) -> (Vec<Complex<f64>>, Vec<Complex<f64>>) {
+    let err = eigs(acl);
     c.less(
         "A + L C Hurwitz (spectral abscissa)",
         "(2.12)",
@@ -441,7 +484,7 @@ pub fn certify_inner(sub: &Subsystem, pl: &Augmented, d: &InnerDesign) -> (Certi
         0.0,
         true,
     );
-    let r6 = eigs(&(&acl + b * d.k_x.transpose()));
+    let r6 = eigs(&(acl + &pl.b * d.k_x.transpose()));
     match sub.design.inner.remark6 {
         hac_dsl::spec::Remark6::Report => {
             c.less(
@@ -467,7 +510,20 @@ pub fn certify_inner(sub: &Subsystem, pl: &Augmented, d: &InnerDesign) -> (Certi
             ));
         }
     }
-    let coupled = pl.outer.as_ref().map(|o| {
+    (err, r6)
+}
+
+/// The nominal loop with `B_gd` and the kinematics put back, the outer loop still open: outside
+/// what the inner-loop theorem covers (it neglects `B_gd`), so a soft check, with the marginal
+/// kinematic integrators allowed. Returns its spectrum when the subsystem has an outer loop.
+fn coupled_check(
+    c: &mut Certificate,
+    pl: &Augmented,
+    d: &InnerDesign,
+) -> Option<Vec<Complex<f64>>> {
+    let (a, b, cm) = (&pl.a, &pl.b, &pl.c);
+    let n = a.nrows();
+    pl.outer.as_ref().map(|o| {
         let ng = o.a_g.nrows();
         let mut m = Mat::zeros(2 * n + ng, 2 * n + ng);
         m.view_mut((0, 0), (n, n)).copy_from(a);
@@ -493,9 +549,13 @@ pub fn certify_inner(sub: &Subsystem, pl: &Augmented, d: &InnerDesign) -> (Certi
         );
         c.note("the inner-loop theorem neglects B_gd; the outer-loop design closes this loop");
         e
-    });
+    })
+}
 
-    // Remark 4: needed by the outer loop.
+/// Remark 4 and Lemma 1, which the outer loop needs: `X12^T N_1 B_cmd` of full rank (else
+/// `S_g` (3.35) does not exist) and `N_2 B_cmd = 0`.
+fn remark4_checks(c: &mut Certificate, pl: &Augmented, d: &InnerDesign) {
+    let st = &d.steps;
     if pl.outer.is_some() && st.x12.nrows() > 0 && st.x12.ncols() > 0 {
         let t = st.x12.transpose() * &st.n1 * &pl.b_cmd;
         let smin = numeric::singular_values(&t)
@@ -511,11 +571,4 @@ pub fn certify_inner(sub: &Subsystem, pl: &Augmented, d: &InnerDesign) -> (Certi
         let n2b = fro(&(&st.n2 * &pl.b_cmd));
         c.at_most("N_2 B_cmd = 0", "Lemma 1", n2b, 1e-9, false);
     }
-    let modes = Modes {
-        reference_model: am,
-        error_dynamics: err,
-        remark6: r6,
-        coupled,
-    };
-    (c, modes)
 }
