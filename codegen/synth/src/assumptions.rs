@@ -117,41 +117,78 @@ fn fmt_c(z: &Complex<f64>) -> String {
     }
 }
 
-/// Checks Assumption 1'A-F (and 1D's rank condition) on the augmented plant.
-pub fn check(sub: &Subsystem, aug: &Augmented) -> Result<AssumptionReport, SynthError> {
-    let name = sub.name.clone();
-    let span = sub.name_span;
-    let d = sub.dims();
-    let (m, p) = (d.m, d.p);
-    let fail = |id: &'static str, message: String| SynthError::Assumption {
-        subsystem: name.clone(),
-        span,
-        id,
-        message,
-    };
-    let num = |step: &'static str| {
-        let name = name.clone();
+/// The subsystem the assumptions are checked for, for the errors of every check.
+struct Ctx<'a> {
+    name: &'a str,
+    span: hac_dsl::ast::Span,
+}
+
+impl Ctx<'_> {
+    fn fail(&self, id: &'static str, message: String) -> SynthError {
+        SynthError::Assumption {
+            subsystem: self.name.to_string(),
+            span: self.span,
+            id,
+            message,
+        }
+    }
+    fn num(&self, step: &'static str) -> impl Fn(NumericError) -> SynthError + '_ {
         move |source: NumericError| SynthError::Numeric {
-            subsystem: name,
-            span,
+            subsystem: self.name.to_string(),
+            span: self.span,
             step,
             source: Box::new(source),
         }
-    };
-    let mut items = Vec::new();
+    }
+}
 
+/// Checks Assumption 1'A-F (and 1D's rank condition) on the augmented plant.
+pub fn check(sub: &Subsystem, aug: &Augmented) -> Result<AssumptionReport, SynthError> {
+    let cx = Ctx {
+        name: &sub.name,
+        span: sub.name_span,
+    };
+    let d = sub.dims();
+    let mut items = Vec::new();
     // F first: the rest of the procedure is for tall (or square) plants.
+    let (square, shape) = tall_or_square(&cx, d.m, d.p)?;
+    items.push(shape);
+    items.push(full_ranks(&cx, aug, d.m, d.p)?);
+    integral_action(&cx, sub)?;
+    items.extend(controllable_observable(&cx, aug)?);
+    let (zeros, zeros_item) = stable_zeros(&cx, aug)?;
+    items.push(zeros_item);
+    items.push(AssumptionItem {
+        id: "1'E",
+        statement: "sign of diagonal Lambda known; ||Psi||_2 < Psi_max known",
+        detail: format!(
+            "sign(Lambda) = {:?}, Psi_max = {}",
+            sub.design.sign_lambda,
+            fmt_num(sub.design.psi_max)
+        ),
+    });
+    Ok(AssumptionReport {
+        items,
+        zeros,
+        square,
+    })
+}
+
+/// Assumption 1'F: the procedure of Sec. 2.2 is for tall plants (and square ones by Reference
+/// [50]'s route); a wide plant is refused as unsupported, since the thesis covers it only by
+/// duality. Returns whether the plant is square, and the item.
+fn tall_or_square(cx: &Ctx, m: usize, p: usize) -> Result<(bool, AssumptionItem), SynthError> {
     if p < m {
         return Err(SynthError::Unsupported {
-            subsystem: name.clone(),
-            span,
+            subsystem: cx.name.to_string(),
+            span: cx.span,
             message: format!(
                 "the augmented plant is wide (p = {p} measured outputs < m = {m} inputs; Assumption 1'F asks p > m); the thesis covers wide plants by duality, which hac does not implement: measure more outputs"
             ),
         });
     }
     let square = p == m;
-    items.push(AssumptionItem {
+    let item = AssumptionItem {
         id: "1'F",
         statement: "(A, B, C, 0) is tall (p > m) or square (p = m, the route of Reference [50])",
         detail: if square {
@@ -159,12 +196,17 @@ pub fn check(sub: &Subsystem, aug: &Augmented) -> Result<AssumptionReport, Synth
         } else {
             format!("p = {p} > m = {m}: tall")
         },
-    });
+    };
+    Ok((square, item))
+}
 
-    // C: ranks of B, C and CB.
-    let rank_b = numeric::rank_report(&aug.b, None).map_err(num("rank of B"))?;
+/// Assumption 1'C: `B`, `C` and `C B` of full rank. `S_1` (2.17) is the left inverse of `C B`,
+/// and a redundant measurement or an input the outputs do not see at relative degree one has no
+/// such inverse; the singular values say which.
+fn full_ranks(cx: &Ctx, aug: &Augmented, m: usize, p: usize) -> Result<AssumptionItem, SynthError> {
+    let rank_b = numeric::rank_report(&aug.b, None).map_err(cx.num("rank of B"))?;
     if rank_b.rank < m {
-        return Err(fail(
+        return Err(cx.fail(
             "1'C",
             format!(
                 "B has rank {} < m = {m} (singular values {})",
@@ -173,9 +215,9 @@ pub fn check(sub: &Subsystem, aug: &Augmented) -> Result<AssumptionReport, Synth
             ),
         ));
     }
-    let rank_c = numeric::rank_report(&aug.c, None).map_err(num("rank of C"))?;
+    let rank_c = numeric::rank_report(&aug.c, None).map_err(cx.num("rank of C"))?;
     if rank_c.rank < p {
-        return Err(fail(
+        return Err(cx.fail(
             "1'C",
             format!(
                 "C has rank {} < p = {p}: two measurements are redundant (singular values {})",
@@ -185,9 +227,9 @@ pub fn check(sub: &Subsystem, aug: &Augmented) -> Result<AssumptionReport, Synth
         ));
     }
     let cb = &aug.c * &aug.b;
-    let rank_cb = numeric::rank_report(&cb, None).map_err(num("rank of CB"))?;
+    let rank_cb = numeric::rank_report(&cb, None).map_err(cx.num("rank of CB"))?;
     if rank_cb.rank < m {
-        return Err(fail(
+        return Err(cx.fail(
             "1'C",
             format!(
                 "CB has rank {} < m = {m} (singular values {}): the measured outputs do not see every input at relative degree one",
@@ -196,7 +238,7 @@ pub fn check(sub: &Subsystem, aug: &Augmented) -> Result<AssumptionReport, Synth
             ),
         ));
     }
-    items.push(AssumptionItem {
+    Ok(AssumptionItem {
         id: "1'C",
         statement: "B, C and CB have full rank",
         detail: format!(
@@ -209,27 +251,30 @@ pub fn check(sub: &Subsystem, aug: &Augmented) -> Result<AssumptionReport, Synth
                     .fold(f64::INFINITY, f64::min)
             )
         ),
-    });
+    })
+}
 
-    // 1D: rank [A_p B_p; C_pz D_pz] = n_p + n_e (integral action is possible). Checked before
-    // 1'A: a plant that fails it has a zero at s = 0 between inputs and regulated outputs, which
-    // makes the integrators' mode at s = 0 uncontrollable, so 1'A would fail too and hide the
-    // specific cause.
+/// 1D: rank `[A_p B_p; C_pz D_pz] = n_p + n_e` (integral action is possible). Checked before
+/// 1'A: a plant that fails it has a zero at s = 0 between inputs and regulated outputs, which
+/// makes the integrators' mode at s = 0 uncontrollable, so 1'A would fail too and hide the
+/// specific cause.
+fn integral_action(cx: &Ctx, sub: &Subsystem) -> Result<(), SynthError> {
     let pl = &sub.plant;
-    let (n_p, n_e) = (d.n_p, d.n_e);
+    let d = sub.dims();
+    let (n_p, n_e, m) = (d.n_p, d.n_e, d.m);
     let mut rose = Mat::zeros(n_p + n_e, n_p + m);
     rose.view_mut((0, 0), (n_p, n_p)).copy_from(&pl.a_p);
     rose.view_mut((0, n_p), (n_p, m)).copy_from(&pl.b_p);
     rose.view_mut((n_p, 0), (n_e, n_p)).copy_from(&pl.c_pz);
     rose.view_mut((n_p, n_p), (n_e, m)).copy_from(&pl.d_pz);
-    let rr = numeric::rank_report(&rose, None).map_err(num("rank of [A_p B_p; C_pz D_pz]"))?;
+    let rr = numeric::rank_report(&rose, None).map_err(cx.num("rank of [A_p B_p; C_pz D_pz]"))?;
     if rr.rank < n_p + n_e {
         let cause = if n_e > m {
             format!("there are more regulated outputs (n_e = {n_e}) than inputs (m = {m})")
         } else {
             "the plant has a transmission zero at s = 0 from the inputs to the regulated outputs (a regulated output that the inputs can only move transiently, e.g. a rate whose integral is not regulated)".to_string()
         };
-        return Err(fail(
+        return Err(cx.fail(
             "1D",
             format!(
                 "rank [A_p B_p; C_pz D_pz] = {} < n_p + n_e = {}: {cause}, so the regulated outputs cannot all be held at a constant command and the integrators' mode at s = 0 is uncontrollable (singular values {})",
@@ -239,10 +284,15 @@ pub fn check(sub: &Subsystem, aug: &Augmented) -> Result<AssumptionReport, Synth
             ),
         ));
     }
-    // A, B: PBH with the offending mode named.
-    let ctrb = numeric::controllability_pbh(&aug.a, &aug.b).map_err(num("controllability"))?;
+    Ok(())
+}
+
+/// Assumptions 1'A and 1'B by the PBH tests, so that a failure names the offending mode and its
+/// margin rather than only a rank.
+fn controllable_observable(cx: &Ctx, aug: &Augmented) -> Result<[AssumptionItem; 2], SynthError> {
+    let ctrb = numeric::controllability_pbh(&aug.a, &aug.b).map_err(cx.num("controllability"))?;
     if let Some(mode) = ctrb.failing().next() {
-        return Err(fail(
+        return Err(cx.fail(
             "1'A",
             format!(
                 "(A, B) is not controllable: the mode at {} has sigma_min([A - sI, B]) = {} (relative tolerance {})",
@@ -252,14 +302,14 @@ pub fn check(sub: &Subsystem, aug: &Augmented) -> Result<AssumptionReport, Synth
             ),
         ));
     }
-    items.push(AssumptionItem {
+    let controllable = AssumptionItem {
         id: "1'A",
         statement: "(A, B) is controllable",
         detail: weakest(&ctrb, "[A - sI, B]"),
-    });
-    let obsv = numeric::observability_pbh(&aug.a, &aug.c).map_err(num("observability"))?;
+    };
+    let obsv = numeric::observability_pbh(&aug.a, &aug.c).map_err(cx.num("observability"))?;
     if let Some(mode) = obsv.failing().next() {
-        return Err(fail(
+        return Err(cx.fail(
             "1'B",
             format!(
                 "(A, C) is not observable: the mode at {} has sigma_min([A - sI; C]) = {} (relative tolerance {})",
@@ -269,21 +319,29 @@ pub fn check(sub: &Subsystem, aug: &Augmented) -> Result<AssumptionReport, Synth
             ),
         ));
     }
-    items.push(AssumptionItem {
+    let observable = AssumptionItem {
         id: "1'B",
         statement: "(A, C) is observable",
         detail: weakest(&obsv, "[A - sI; C]"),
-    });
+    };
+    Ok([controllable, observable])
+}
 
-    // D: finite transmission zeros strictly stable.
-    let zr =
-        numeric::transmission_zeros(&aug.a, &aug.b, &aug.c).map_err(num("transmission zeros"))?;
+/// Assumption 1'D: the finite transmission zeros of `(A, B, C, 0)` strictly stable (they are the
+/// eigenvalues of `A32`, which (2.43) needs Hurwitz), to a tolerance relative to `||A||`.
+/// Returns the zeros and the item.
+fn stable_zeros(
+    cx: &Ctx,
+    aug: &Augmented,
+) -> Result<(Vec<Complex<f64>>, AssumptionItem), SynthError> {
+    let zr = numeric::transmission_zeros(&aug.a, &aug.b, &aug.c)
+        .map_err(cx.num("transmission zeros"))?;
     let scale = numeric::symmetric_max_eigenvalue(&(aug.a.transpose() * &aug.a))
-        .map_err(num("norm of A"))?
+        .map_err(cx.num("norm of A"))?
         .sqrt()
         .max(1.0);
     if let Some(z) = zr.zeros.iter().find(|z| z.re >= -1e-12 * scale) {
-        return Err(fail(
+        return Err(cx.fail(
             "1'D",
             format!(
                 "transmission zero at {} is not stable (zeros of (A, B, C, 0): {})",
@@ -292,7 +350,7 @@ pub fn check(sub: &Subsystem, aug: &Augmented) -> Result<AssumptionReport, Synth
             ),
         ));
     }
-    items.push(AssumptionItem {
+    let item = AssumptionItem {
         id: "1'D",
         statement: "finite transmission zeros of (A, B, C, 0) strictly stable; rank [A_p B_p; C_pz D_pz] = n_p + n_e",
         detail: if zr.zeros.is_empty() {
@@ -300,21 +358,8 @@ pub fn check(sub: &Subsystem, aug: &Augmented) -> Result<AssumptionReport, Synth
         } else {
             format!("zeros {}", zr.zeros.iter().map(fmt_c).collect::<Vec<_>>().join(", "))
         },
-    });
-    items.push(AssumptionItem {
-        id: "1'E",
-        statement: "sign of diagonal Lambda known; ||Psi||_2 < Psi_max known",
-        detail: format!(
-            "sign(Lambda) = {:?}, Psi_max = {}",
-            sub.design.sign_lambda,
-            fmt_num(sub.design.psi_max)
-        ),
-    });
-    Ok(AssumptionReport {
-        items,
-        zeros: zr.zeros,
-        square,
-    })
+    };
+    Ok((zr.zeros, item))
 }
 
 fn weakest(r: &numeric::PbhReport, what: &str) -> String {
