@@ -257,63 +257,123 @@ pub(super) fn auto_xd_sdp(
     tol: f64,
     max_iter: u32,
 ) -> Result<AutoXd, OuterError> {
-    let k = a + b + c;
-    let z = |r: usize, cc: usize| Mat::zeros(r, cc);
-    let x_fixed = assemble_xd(&z(a, a), x12, &z(b, b), &z(c, c));
-    let pg0 = sym(&(pinv * &x_fixed * pinv.transpose()));
-    let s0_raw = norm2(&pg0);
-    let anchored = !(s0_raw > 0.0 && s0_raw.is_finite());
-    let s0 = if anchored { 1.0 } else { s0_raw };
-    // Everything in units of s0: P_g / s0, X_D / s0.
-    let pg0s = &pg0 / s0;
-    let x12s = x12 / s0;
-    let mut blocks: Vec<(usize, Mat)> = Vec::new();
-    for (off, size) in [(0, a), (a, b), (a + b, c)] {
-        for e in sym_basis(size) {
-            blocks.push((off, e));
+    let pr = XdProblem::new(pinv, x12, (a, b, c), p_bar22, p_bar21, f371);
+    let kappa_star = pr.min_cond(tol, max_iter)?;
+    pr.smallest_scale(kappa_star, tol, max_iter)
+}
+
+/// The data both SDPs share: `P_g` affine in the free blocks of `X_D`, everything in units of
+/// the fixed part's size `s0` (so that clarabel sees a problem of order one whatever the units
+/// of the coupling), and the coefficients of the (3.71) constraint.
+struct XdProblem {
+    /// `n_g` and the size `b` of the block `X_D22` of (3.52).
+    k: usize,
+    b: usize,
+    /// `X_D` with only `X_D12` (3.53) filled in, and its `P_g` in units of `s0`.
+    x_fixed: Mat,
+    pg0s: Mat,
+    s0: f64,
+    /// `X12 = 0`: nothing fixes the scale, which stage 2 then anchors at `lambda_min(P_g) >= 1`.
+    anchored: bool,
+    /// The free entries of `X_D` (offset, symmetric basis element) and their `P_g`.
+    blocks: Vec<(usize, Mat)>,
+    pg_basis: Vec<Mat>,
+    /// (3.71): its coefficients, its constant term and its scale, and whether it is imposed.
+    f_coeffs: Vec<Mat>,
+    c0: Mat,
+    fscale: f64,
+    use_f: bool,
+}
+
+impl XdProblem {
+    fn new(
+        pinv: &Mat,
+        x12: &Mat,
+        (a, b, c): (usize, usize, usize),
+        p_bar22: &Mat,
+        p_bar21: &Mat,
+        f371: F371,
+    ) -> XdProblem {
+        let k = a + b + c;
+        let z = |r: usize, cc: usize| Mat::zeros(r, cc);
+        let x_fixed = assemble_xd(&z(a, a), x12, &z(b, b), &z(c, c));
+        let pg0 = sym(&(pinv * &x_fixed * pinv.transpose()));
+        let s0_raw = norm2(&pg0);
+        let anchored = !(s0_raw > 0.0 && s0_raw.is_finite());
+        let s0 = if anchored { 1.0 } else { s0_raw };
+        // Everything in units of s0: P_g / s0, X_D / s0.
+        let pg0s = &pg0 / s0;
+        let x12s = x12 / s0;
+        let mut blocks: Vec<(usize, Mat)> = Vec::new();
+        for (off, size) in [(0, a), (a, b), (a + b, c)] {
+            for e in sym_basis(size) {
+                blocks.push((off, e));
+            }
+        }
+        let pg_basis: Vec<Mat> = blocks
+            .iter()
+            .map(|(off, e)| sym(&(pinv * embed(k, *off, e) * pinv.transpose())))
+            .collect();
+        let zb = Mat::zeros(b, b);
+
+        // (3.71): -(He(A22 X22) + t He(Pbar_21 X12s) + t m I) >= 0, t = 1 (stage 2) or the
+        // homogenising variable (stage 1, index nx).
+        let (shift, margin) = match f371 {
+            F371::None => (0.0, 0.0),
+            F371::Shifted { w } => (w, 0.0),
+            F371::Margin { d } => (0.0, d / s0),
+            F371::NonStrict => (0.0, 0.0),
+        };
+        let a22 = p_bar22 + Mat::identity(b, b) * shift;
+        let c0 = he(&(p_bar21 * &x12s)) + Mat::identity(b, b) * margin;
+        let fscale = (norm2(&a22) + norm2(&c0)).max(f64::MIN_POSITIVE);
+        let use_f = b > 0 && f371 != F371::None;
+        let f_coeffs: Vec<Mat> = blocks
+            .iter()
+            .map(|(off, e)| {
+                if *off == a && e.nrows() == b {
+                    -he(&(&a22 * e)) / fscale
+                } else {
+                    zb.clone()
+                }
+            })
+            .collect();
+        XdProblem {
+            k,
+            b,
+            x_fixed,
+            pg0s,
+            s0,
+            anchored,
+            blocks,
+            pg_basis,
+            f_coeffs,
+            c0,
+            fscale,
+            use_f,
         }
     }
-    let nx = blocks.len();
-    let nvar = nx + 2;
-    let pg_basis: Vec<Mat> = blocks
-        .iter()
-        .map(|(off, e)| sym(&(pinv * embed(k, *off, e) * pinv.transpose())))
-        .collect();
-    let ng = pinv.nrows();
-    let eye = Mat::identity(ng, ng);
-    let zb = Mat::zeros(b, b);
-    let zg = Mat::zeros(ng, ng);
 
-    // (3.71): -(He(A22 X22) + t He(Pbar_21 X12s) + t m I) >= 0, t = 1 (stage 2) or the
-    // homogenising variable (stage 1, index nx).
-    let (shift, margin) = match f371 {
-        F371::None => (0.0, 0.0),
-        F371::Shifted { w } => (w, 0.0),
-        F371::Margin { d } => (0.0, d / s0),
-        F371::NonStrict => (0.0, 0.0),
-    };
-    let a22 = p_bar22 + Mat::identity(b, b) * shift;
-    let c0 = he(&(p_bar21 * &x12s)) + Mat::identity(b, b) * margin;
-    let fscale = (norm2(&a22) + norm2(&c0)).max(f64::MIN_POSITIVE);
-    let use_f = b > 0 && f371 != F371::None;
-    let f_coeffs: Vec<Mat> = blocks
-        .iter()
-        .map(|(off, e)| {
-            if *off == a && e.nrows() == b {
-                -he(&(&a22 * e)) / fscale
-            } else {
-                zb.clone()
-            }
-        })
-        .collect();
+    /// Unknowns: the free entries of `X_D`, then two scalars (`t`, `kappa` in stage 1; `mu`,
+    /// `nu` in stage 2).
+    fn nvar(&self) -> (usize, usize) {
+        let nx = self.blocks.len();
+        (nx, nx + 2)
+    }
 
-    // Stage 1: inf cond(P_g) = min kappa s.t. I <= Pinv (Y + t X12s) Pinv^T <= kappa I, t >= 0.
-    let stage1 = {
-        let mut lo_fi = pg_basis.clone();
-        lo_fi.push(pg0s.clone());
+    /// Stage 1: `kappa* = inf cond(P_g) = min kappa` s.t. `I <= Pinv (Y + t X12s) Pinv^T <=
+    /// kappa I`, `t >= 0`, homogenised so that the limit `X_D -> infinity` (`t -> 0`), where the
+    /// infimum often lies, is included.
+    fn min_cond(&self, tol: f64, max_iter: u32) -> Result<f64, OuterError> {
+        let (nx, nvar) = self.nvar();
+        let ng = self.pg0s.nrows();
+        let eye = Mat::identity(ng, ng);
+        let (zb, zg) = (Mat::zeros(self.b, self.b), Mat::zeros(ng, ng));
+        let mut lo_fi = self.pg_basis.clone();
+        lo_fi.push(self.pg0s.clone());
         lo_fi.push(zg.clone());
-        let mut hi_fi: Vec<Mat> = pg_basis.iter().map(|m| -m).collect();
-        hi_fi.push(-&pg0s);
+        let mut hi_fi: Vec<Mat> = self.pg_basis.iter().map(|m| -m).collect();
+        hi_fi.push(-&self.pg0s);
         hi_fi.push(eye.clone());
         let mut lmis = vec![
             MatrixIneq {
@@ -325,9 +385,9 @@ pub(super) fn auto_xd_sdp(
                 fi: hi_fi,
             },
         ];
-        if use_f {
-            let mut fi = f_coeffs.clone();
-            fi.push(-&c0 / fscale);
+        if self.use_f {
+            let mut fi = self.f_coeffs.clone();
+            fi.push(-&self.c0 / self.fscale);
             fi.push(zb.clone());
             lmis.push(MatrixIneq { f0: zb.clone(), fi });
         }
@@ -341,14 +401,14 @@ pub(super) fn auto_xd_sdp(
         let mut t_up = vec![0.0; nvar];
         t_up[nx] = 1.0;
         let mut scalar = vec![(t_up, 1e6)];
-        if anchored {
+        if self.anchored {
             // X12 = 0: t plays no role; pin it.
             let mut t_up = vec![0.0; nvar];
             t_up[nx] = 1.0;
             scalar.push((t_up, 0.0));
         }
         scalar.push((t_nonneg, 0.0));
-        sdp::solve(
+        let stage1 = sdp::solve(
             &Sdp {
                 nvar,
                 c: cvec,
@@ -357,88 +417,99 @@ pub(super) fn auto_xd_sdp(
             },
             tol,
             max_iter,
-        )
-    };
-    let kappa_star = match stage1 {
-        Ok(sol) => sol.x[nx + 1].max(1.0),
-        Err(f) => {
-            return Err(OuterError::XdAuto {
+        );
+        match stage1 {
+            Ok(sol) => Ok(sol.x[nx + 1].max(1.0)),
+            Err(f) => Err(OuterError::XdAuto {
                 status: format!("stage 1 (smallest condition number): {}", f.status),
                 iterations: f.iterations,
-                lower_bound: s0,
-            })
+                lower_bound: self.s0,
+            }),
         }
-    };
-    let kappa_2 = COND_SLACK * kappa_star;
-
-    // Stage 2: min nu s.t. mu I <= P_g <= nu I, nu <= kappa_2 mu, (3.71) with t = 1.
-    let mut lo_fi = pg_basis.clone();
-    lo_fi.push(-&eye);
-    lo_fi.push(zg.clone());
-    let mut hi_fi: Vec<Mat> = pg_basis.iter().map(|m| -m).collect();
-    hi_fi.push(zg.clone());
-    hi_fi.push(eye.clone());
-    let mut lmis = vec![
-        MatrixIneq {
-            f0: pg0s.clone(),
-            fi: lo_fi,
-        },
-        MatrixIneq {
-            f0: -&pg0s,
-            fi: hi_fi,
-        },
-    ];
-    if use_f {
-        let mut fi = f_coeffs.clone();
-        fi.push(zb.clone());
-        fi.push(zb.clone());
-        lmis.push(MatrixIneq {
-            f0: -&c0 / fscale,
-            fi,
-        });
     }
-    let mut cvec = vec![0.0; nvar];
-    cvec[nx + 1] = 1.0;
-    let mut ratio = vec![0.0; nvar];
-    ratio[nx] = -kappa_2;
-    ratio[nx + 1] = 1.0;
-    let mut mu_lo = vec![0.0; nvar];
-    mu_lo[nx] = -1.0;
-    let scalar = vec![
-        (ratio, 0.0),
-        // X12 = 0: the scale is free, anchor lambda_min(P_g) >= 1.
-        (mu_lo, if anchored { -1.0 } else { 0.0 }),
-    ];
-    match sdp::solve(
-        &Sdp {
-            nvar,
-            c: cvec,
-            lmis,
-            scalar,
-        },
-        tol,
-        max_iter,
-    ) {
-        Ok(sol) => {
-            let mut xd = x_fixed.clone();
-            for (i, (off, e)) in blocks.iter().enumerate() {
-                xd += embed(k, *off, e) * (sol.x[i] * s0);
-            }
-            Ok(AutoXd {
-                x_d: sym(&xd),
-                source: XdSource::AutoSdp {
-                    min_cond: kappa_star,
-                    cond_bound: kappa_2,
-                    status: sol.status,
-                    iterations: sol.iterations,
-                },
-            })
+
+    /// Stage 2: the smallest `P_g` (`min nu` s.t. `mu I <= P_g <= nu I`) within [`COND_SLACK`]
+    /// of the least condition number, with (3.71) at `t = 1`: the scale of `P_g` matters because
+    /// `S_g` (3.35) grows with it.
+    fn smallest_scale(
+        &self,
+        kappa_star: f64,
+        tol: f64,
+        max_iter: u32,
+    ) -> Result<AutoXd, OuterError> {
+        let (nx, nvar) = self.nvar();
+        let ng = self.pg0s.nrows();
+        let eye = Mat::identity(ng, ng);
+        let (zb, zg) = (Mat::zeros(self.b, self.b), Mat::zeros(ng, ng));
+        let kappa_2 = COND_SLACK * kappa_star;
+        let mut lo_fi = self.pg_basis.clone();
+        lo_fi.push(-&eye);
+        lo_fi.push(zg.clone());
+        let mut hi_fi: Vec<Mat> = self.pg_basis.iter().map(|m| -m).collect();
+        hi_fi.push(zg.clone());
+        hi_fi.push(eye.clone());
+        let mut lmis = vec![
+            MatrixIneq {
+                f0: self.pg0s.clone(),
+                fi: lo_fi,
+            },
+            MatrixIneq {
+                f0: -&self.pg0s,
+                fi: hi_fi,
+            },
+        ];
+        if self.use_f {
+            let mut fi = self.f_coeffs.clone();
+            fi.push(zb.clone());
+            fi.push(zb.clone());
+            lmis.push(MatrixIneq {
+                f0: -&self.c0 / self.fscale,
+                fi,
+            });
         }
-        Err(f) => Err(OuterError::XdAuto {
-            status: format!("stage 2 (smallest scale): {}", f.status),
-            iterations: f.iterations,
-            lower_bound: s0,
-        }),
+        let mut cvec = vec![0.0; nvar];
+        cvec[nx + 1] = 1.0;
+        let mut ratio = vec![0.0; nvar];
+        ratio[nx] = -kappa_2;
+        ratio[nx + 1] = 1.0;
+        let mut mu_lo = vec![0.0; nvar];
+        mu_lo[nx] = -1.0;
+        let scalar = vec![
+            (ratio, 0.0),
+            // X12 = 0: the scale is free, anchor lambda_min(P_g) >= 1.
+            (mu_lo, if self.anchored { -1.0 } else { 0.0 }),
+        ];
+        match sdp::solve(
+            &Sdp {
+                nvar,
+                c: cvec,
+                lmis,
+                scalar,
+            },
+            tol,
+            max_iter,
+        ) {
+            Ok(sol) => {
+                let mut xd = self.x_fixed.clone();
+                for (i, (off, e)) in self.blocks.iter().enumerate() {
+                    xd += embed(self.k, *off, e) * (sol.x[i] * self.s0);
+                }
+                Ok(AutoXd {
+                    x_d: sym(&xd),
+                    source: XdSource::AutoSdp {
+                        min_cond: kappa_star,
+                        cond_bound: kappa_2,
+                        status: sol.status,
+                        iterations: sol.iterations,
+                    },
+                })
+            }
+            Err(f) => Err(OuterError::XdAuto {
+                status: format!("stage 2 (smallest scale): {}", f.status),
+                iterations: f.iterations,
+                lower_bound: self.s0,
+            }),
+        }
     }
 }
 
