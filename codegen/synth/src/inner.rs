@@ -219,6 +219,7 @@ struct Dims3 {
 }
 
 impl Dims3 {
+    /// Read off the plant's matrices, as the rest of the procedure indexes them.
     fn of(pl: &Plant) -> Dims3 {
         Dims3 {
             n: pl.a.nrows(),
@@ -300,6 +301,8 @@ impl Structure {
         })
     }
 
+    /// Every intermediate goes into the design, so that the report and the tests can show each
+    /// step of the procedure.
     fn into_steps(self, xb: XBlocks) -> InnerSteps {
         InnerSteps {
             s1: self.s1,
@@ -489,6 +492,8 @@ struct QxWeight {
 }
 
 impl QxWeight {
+    /// `Q_x` is a multiple of the identity, so `M^T Q_x M` is too for the orthonormal `M` of
+    /// step 2; it is formed as the product all the same, which is what (2.43) is written in.
     fn new(st: &Structure, c: &Mat, psi: f64) -> QxWeight {
         let cs = &st.s1 * c;
         let cs_norm = norm2(&cs);
@@ -567,6 +572,8 @@ struct Lmi220<'a> {
 }
 
 impl Lmi220<'_> {
+    /// One solve of (2.20) with the margin fallback of [`solve_with_achievable_margin`]; a
+    /// failure names the step that asked for it.
     fn solve(&self, q: &Mat, step: &'static str) -> Result<lmi::CrmGain, SynthError> {
         let problem = CrmLmi {
             a: self.a,

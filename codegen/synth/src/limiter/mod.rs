@@ -556,6 +556,8 @@ struct KLim {
 }
 
 impl KLim {
+    /// The limited model is checked at `gamma = 1` because `He(Pbar (Abar_m + gamma G K_lim))`
+    /// is affine in gamma and equals `-Qbar` at `gamma = 0`: both ends negative is every gamma.
     fn new(inp: &LimiterInput, r_lim: &Mat, p_bar: &Mat) -> Result<KLim, LimiterError> {
         let g = inp.b_bar_m + inp.b_bar * inp.k_r;
         let k_lim = -(r_lim * g.transpose() * p_bar);

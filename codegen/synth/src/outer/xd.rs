@@ -286,6 +286,8 @@ struct XdProblem {
 }
 
 impl XdProblem {
+    /// The fixed part `X_D12` (3.53) sets the unit `s0`; with `X12 = 0` there is none and the
+    /// problem is `anchored` instead. The (3.71) rows are scaled by `fscale` for the solver.
     fn new(
         pinv: &Mat,
         x12: &Mat,
