@@ -52,8 +52,10 @@ mod tests;
 use nalgebra::{Complex, DMatrix};
 use thiserror::Error;
 
-use crate::numeric::validate::{self, InputFault, SymmetryFault};
-use crate::numeric::{self, spectral_norm as norm2, symmetric_part as sym, NumericError};
+use crate::numeric::validate;
+use crate::numeric::{
+    self, spectral_norm as norm2, symmetric_part as sym, InputFault, NumericError,
+};
 use crate::outer::{Check, OuterDesign};
 
 type Mat = DMatrix<f64>;
@@ -291,23 +293,9 @@ impl LimiterDesign {
 /// Why no limiter could be designed.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum LimiterError {
-    #[error("{what}: expected {}x{}, found {}x{}", expected.0, expected.1, found.0, found.1)]
-    DimensionMismatch {
-        what: &'static str,
-        expected: (usize, usize),
-        found: (usize, usize),
-    },
-
-    #[error("{what} has a non-finite entry {value} at ({row}, {col})")]
-    NonFinite {
-        what: &'static str,
-        row: usize,
-        col: usize,
-        value: f64,
-    },
-
-    #[error("{what} must be symmetric; relative asymmetry {asymmetry:e}")]
-    NotSymmetric { what: &'static str, asymmetry: f64 },
+    /// An operand of the wrong shape, with NaN or an infinity, or not symmetric.
+    #[error(transparent)]
+    Input(#[from] InputFault),
 
     #[error("R_lim must be positive semidefinite (3.92); its smallest eigenvalue is {min_eig:e}")]
     RLimNotPsd { min_eig: f64 },
@@ -343,38 +331,14 @@ fn num(step: &'static str) -> impl Fn(NumericError) -> LimiterError {
 }
 
 fn shape(what: &'static str, m: &Mat, r: usize, c: usize) -> Result<(), LimiterError> {
-    validate::check_dims::<LimiterError>(what, m, r, c)?;
-    validate::check_finite(what, m)
+    validate::check_dims(what, m, r, c)?;
+    Ok(validate::check_finite(what, m)?)
 }
 
+/// Symmetric to a relative 1e-8 (the fault does not quote it), then symmetrised.
 fn symmetric(what: &'static str, m: &Mat) -> Result<Mat, LimiterError> {
-    validate::check_symmetric::<LimiterError>(what, m, 1e-8)?;
+    validate::check_symmetric_unquoted(what, m, 1e-8)?;
     Ok(sym(m))
-}
-
-impl InputFault for LimiterError {
-    fn dimension(what: &'static str, expected: (usize, usize), found: (usize, usize)) -> Self {
-        LimiterError::DimensionMismatch {
-            what,
-            expected,
-            found,
-        }
-    }
-    fn non_finite(what: &'static str, row: usize, col: usize, value: f64) -> Self {
-        LimiterError::NonFinite {
-            what,
-            row,
-            col,
-            value,
-        }
-    }
-}
-
-impl SymmetryFault for LimiterError {
-    /// Checked at a fixed 1e-8; the variant carries no tolerance.
-    fn asymmetric(what: &'static str, asymmetry: f64, _tol: f64) -> Self {
-        LimiterError::NotSymmetric { what, asymmetry }
-    }
 }
 
 fn min_max(m: &Mat) -> Result<(f64, f64), LimiterError> {
@@ -415,115 +379,29 @@ pub fn design_limiter_for(
     })
 }
 
-/// The limiter of Sec. 3.6, certified.
+/// The limiter of Sec. 3.6, certified: (3.93), (3.92), the ingredients of (3.107) and
+/// Corollary 3's `z'_g,cmd,max` (3.108), then the checks that `V = xbar_m^T Pbar xbar_m`
+/// decreases for every modulation.
 pub fn design_limiter(inp: &LimiterInput) -> Result<LimiterDesign, LimiterError> {
-    let nb = inp.a_bar_m.nrows();
-    shape("Abar_m", inp.a_bar_m, nb, nb)?;
-    let n_ep = inp.b_bar.ncols();
-    let n_eg = inp.b_bar_m.ncols();
-    shape("Bbar", inp.b_bar, nb, n_ep)?;
-    shape("Bbar_m", inp.b_bar_m, nb, n_eg)?;
-    shape("k_r", inp.k_r, n_ep, n_eg)?;
-    shape("R_lim", inp.r_lim, n_eg, n_eg)?;
-    shape("Lbar_y", inp.l_bar_y, nb, inp.l_bar_y.ncols())?;
-    shape("Lbar_g", inp.l_bar_g, nb, inp.l_bar_g.ncols())?;
-    shape("C", inp.c, inp.c.nrows(), inp.c.ncols())?;
-    shape("P_x", inp.p_x, inp.c.ncols(), inp.c.ncols())?;
-    shape("C_g", inp.c_g, inp.c_g.nrows(), inp.c_g.ncols())?;
-    shape("P_g", inp.p_g, inp.c_g.ncols(), inp.c_g.ncols())?;
-    if nb == 0 {
-        return Err(LimiterError::DimensionMismatch {
-            what: "Abar_m (the reference model has no states)",
-            expected: (1, 1),
-            found: (0, 0),
-        });
-    }
-    for l in inp.limits {
-        if l.c.len() != nb {
-            return Err(LimiterError::InvalidLimit {
-                name: l.name.clone(),
-                reason: format!(
-                    "row of length {} for {nb} reference-model states",
-                    l.c.len()
-                ),
-            });
-        }
-        // Re-validate (the fields are public).
-        Limit::output(l.name.clone(), l.c.clone(), l.inside, l.outside)?;
-    }
-    let r_lim = symmetric("R_lim", inp.r_lim)?;
-    let r_min = min_max(&r_lim)?.0;
-    let r_scale = norm2(&r_lim);
-    if n_eg > 0 && r_min < -1e-12 * r_scale.max(f64::MIN_POSITIVE) {
-        return Err(LimiterError::RLimNotPsd { min_eig: r_min });
-    }
+    let nb = check_input(inp)?;
+    let (r_lim, r_min, r_scale) = r_lim_psd(inp)?;
     let hc = numeric::is_hurwitz(inp.a_bar_m).map_err(num("eigenvalues of Abar_m"))?;
     if !hc.hurwitz {
         return Err(LimiterError::NotHurwitz {
             abscissa: hc.spectral_abscissa,
         });
     }
-
-    // (3.93).
-    let (q_bar, p_bar, q_bar_auto) = match inp.q_bar {
-        Some(q) => {
-            shape("Qbar", q, nb, nb)?;
-            let q = symmetric("Qbar", q)?;
-            let qmin = min_max(&q)?.0;
-            if qmin <= 0.0 {
-                return Err(LimiterError::QBarNotPd { min_eig: qmin });
-            }
-            let s = numeric::lyapunov(inp.a_bar_m, &q).map_err(num("Pbar from (3.93)"))?;
-            (q, sym(&s.p), false)
-        }
-        None => {
-            let eye = Mat::identity(nb, nb);
-            let s = numeric::lyapunov(inp.a_bar_m, &eye).map_err(num("Pbar from (3.93)"))?;
-            let p1 = sym(&s.p);
-            let pmax = min_max(&p1)?.1;
-            if !(pmax > 0.0 && pmax.is_finite()) {
-                return Err(LimiterError::QBarNotPd { min_eig: pmax });
-            }
-            (eye / pmax, p1 / pmax, true)
-        }
-    };
+    let (q_bar, p_bar, q_bar_auto) = p_bar_393(inp, nb)?;
     let (pmin, pmax) = min_max(&p_bar)?;
     let lyap_res = numeric::lyapunov_residual(inp.a_bar_m, &q_bar, &p_bar);
-
-    // (3.92).
-    let g = inp.b_bar_m + inp.b_bar * inp.k_r;
-    let k_lim = -(&r_lim * g.transpose() * &p_bar);
-    let limited = inp.a_bar_m + &g * &k_lim;
-    let lc = numeric::is_hurwitz(&limited).map_err(num("eigenvalues of the limited model"))?;
-    let he1 = sym(&(&p_bar * &limited + limited.transpose() * &p_bar));
-    let he1_max = min_max(&he1)?.1;
-    let q_bar_lim = sym(&(&p_bar * &g * &r_lim * g.transpose() * &p_bar * 2.0));
-
-    // (3.107) ingredients.
-    let (q0, _) = min_max(&q_bar)?;
-    let (q1, _) = min_max(&(&q_bar + &q_bar_lim))?;
-    let px_min = min_max(inp.p_x)?.0;
-    let pg_min = min_max(inp.p_g)?.0;
-    let bound = Bound107 {
-        lambda_max_p_bar: pmax,
-        lambda_min_q0: q0,
-        lambda_min_q1: q1,
-        norm_b_bar_m: norm2(inp.b_bar_m),
-        norm_l_bar_y: norm2(inp.l_bar_y),
-        norm_l_bar_g: norm2(inp.l_bar_g),
-        e_y_factor: norm2(inp.c) / px_min.max(0.0).sqrt(),
-        e_gy_factor: norm2(inp.c_g) / pg_min.max(0.0).sqrt(),
-        q_bar_lim,
-        q_bar: q_bar.clone(),
-    };
-
-    // Corollary 3.
+    let k = KLim::new(inp, &r_lim, &p_bar)?;
+    let bound = bound_107(inp, &q_bar, &k.q_bar_lim, pmax)?;
     let rows: Vec<Mat> = inp
         .limits
         .iter()
         .map(|l| Mat::from_row_slice(1, nb, &l.c))
         .collect();
-    let beta = q0 / pmax;
+    let beta = bound.lambda_min_q0 / pmax;
     let kappa = pmax / pmin;
     let l1 = impulse_l1(inp.a_bar_m, inp.b_bar_m, &rows, beta, kappa)?;
     let zg_by: Vec<f64> = inp
@@ -533,82 +411,30 @@ pub fn design_limiter(inp: &LimiterInput) -> Result<LimiterDesign, LimiterError>
         .map(|(l, &h)| if h > 0.0 { l.inside / h } else { f64::INFINITY })
         .collect();
     let zg_cmd_max = zg_by.iter().copied().fold(f64::INFINITY, f64::min);
-
-    let mut checks = vec![
-        Check::new("lambda_min(Pbar)", "(3.93)", pmin, ">", 0.0, true),
-        Check::new(
-            "Lyapunov residual of (3.93) (relative)",
-            "(3.93)",
+    let checks = limiter_checks(
+        inp,
+        &Evidence {
+            pmin,
             lyap_res,
-            "<=",
-            1e-9,
-            true,
-        ),
-        Check::new(
-            "spectral abscissa of the fully limited model Abar_m + Bbar k_r K_lim + Bbar_m K_lim",
-            "(3.98), gamma = 1",
-            lc.spectral_abscissa,
-            "<",
-            0.0,
-            true,
-        ),
-        Check::new(
-            "lambda_max(He(Pbar (Abar_m + G K_lim))) (decrease of V for every gamma in [0, 1])",
-            "(3.104)-(3.106)",
-            he1_max,
-            "<",
-            0.0,
-            true,
-        ),
-        Check::new(
-            "lambda_min(R_lim)",
-            "(3.92)",
-            if n_eg > 0 { r_min } else { 0.0 },
-            ">=",
-            -1e-12 * r_scale,
-            true,
-        ),
-        Check::new(
-            "impulse-response L1 norm: relative quadrature error estimate",
-            "(3.108)",
-            l1.accuracy.discretisation,
-            "<=",
-            1e-6,
-            false,
-        ),
-        Check::new(
-            "impulse-response L1 norm: relative tail bound",
-            "(3.108)",
-            l1.accuracy.tail,
-            "<=",
-            1e-6,
-            false,
-        ),
-    ];
-    if !inp.limits.is_empty() {
-        checks.push(
-            Check::new(
-                "z'_g,cmd,max (Corollary 3)",
-                "(3.108)",
-                zg_cmd_max,
-                ">",
-                0.0,
-                false,
-            )
-            .with_note("componentwise reading: min over the limits of inside / ||c h_m||_1"),
-        );
-    }
+            limited_abscissa: k.lc.spectral_abscissa,
+            he1_max: k.he1_max,
+            r_min,
+            r_scale,
+            accuracy: &l1.accuracy,
+            zg_cmd_max,
+        },
+    );
     let design = LimiterDesign {
         p_bar,
         q_bar,
         q_bar_auto,
         k_r: inp.k_r.clone(),
         r_lim,
-        g,
-        k_lim,
-        limited,
-        limited_eigenvalues: lc.eigenvalues,
-        limited_abscissa: lc.spectral_abscissa,
+        g: k.g,
+        k_lim: k.k_lim,
+        limited: k.limited,
+        limited_eigenvalues: k.lc.eigenvalues,
+        limited_abscissa: k.lc.spectral_abscissa,
         limits: inp.limits.to_vec(),
         bound,
         h_m_l1: l1.full,
@@ -632,6 +458,233 @@ pub fn design_limiter(inp: &LimiterInput) -> Result<LimiterDesign, LimiterError>
             design: Box::new(design),
         })
     }
+}
+
+/// The shapes of every operand and the limits (whose fields are public, so they are validated
+/// again here); the reference model must have states. Returns `n + n_g + n_f`.
+fn check_input(inp: &LimiterInput) -> Result<usize, LimiterError> {
+    let nb = inp.a_bar_m.nrows();
+    shape("Abar_m", inp.a_bar_m, nb, nb)?;
+    let n_ep = inp.b_bar.ncols();
+    let n_eg = inp.b_bar_m.ncols();
+    shape("Bbar", inp.b_bar, nb, n_ep)?;
+    shape("Bbar_m", inp.b_bar_m, nb, n_eg)?;
+    shape("k_r", inp.k_r, n_ep, n_eg)?;
+    shape("R_lim", inp.r_lim, n_eg, n_eg)?;
+    shape("Lbar_y", inp.l_bar_y, nb, inp.l_bar_y.ncols())?;
+    shape("Lbar_g", inp.l_bar_g, nb, inp.l_bar_g.ncols())?;
+    shape("C", inp.c, inp.c.nrows(), inp.c.ncols())?;
+    shape("P_x", inp.p_x, inp.c.ncols(), inp.c.ncols())?;
+    shape("C_g", inp.c_g, inp.c_g.nrows(), inp.c_g.ncols())?;
+    shape("P_g", inp.p_g, inp.c_g.ncols(), inp.c_g.ncols())?;
+    if nb == 0 {
+        return Err(InputFault::DimensionMismatch {
+            what: "Abar_m (the reference model has no states)",
+            expected: (1, 1),
+            found: (0, 0),
+        }
+        .into());
+    }
+    for l in inp.limits {
+        if l.c.len() != nb {
+            return Err(LimiterError::InvalidLimit {
+                name: l.name.clone(),
+                reason: format!(
+                    "row of length {} for {nb} reference-model states",
+                    l.c.len()
+                ),
+            });
+        }
+        // Re-validate (the fields are public).
+        Limit::output(l.name.clone(), l.c.clone(), l.inside, l.outside)?;
+    }
+    Ok(nb)
+}
+
+/// `R_lim >= 0` (3.92), to a rounding allowance relative to its norm: it is what makes the
+/// limiter's term `-2 gamma Pbar G R_lim G^T Pbar` of (3.105) nonpositive. Returns the
+/// symmetrised `R_lim`, its smallest eigenvalue and its norm.
+fn r_lim_psd(inp: &LimiterInput) -> Result<(Mat, f64, f64), LimiterError> {
+    let n_eg = inp.b_bar_m.ncols();
+    let r_lim = symmetric("R_lim", inp.r_lim)?;
+    let r_min = min_max(&r_lim)?.0;
+    let r_scale = norm2(&r_lim);
+    if n_eg > 0 && r_min < -1e-12 * r_scale.max(f64::MIN_POSITIVE) {
+        return Err(LimiterError::RLimNotPsd { min_eig: r_min });
+    }
+    Ok((r_lim, r_min, r_scale))
+}
+
+/// `Pbar` from the Lyapunov equation (3.93) with the user's `Qbar > 0`, or with `Qbar = q I`
+/// scaled to `lambda_max(Pbar) = 1` (module docs: the scale of `Qbar` only rescales the
+/// limiter, whose strength is left to `R_lim` and `k_r`). Returns `(Qbar, Pbar, auto)`.
+fn p_bar_393(inp: &LimiterInput, nb: usize) -> Result<(Mat, Mat, bool), LimiterError> {
+    match inp.q_bar {
+        Some(q) => {
+            shape("Qbar", q, nb, nb)?;
+            let q = symmetric("Qbar", q)?;
+            let qmin = min_max(&q)?.0;
+            if qmin <= 0.0 {
+                return Err(LimiterError::QBarNotPd { min_eig: qmin });
+            }
+            let s = numeric::lyapunov(inp.a_bar_m, &q).map_err(num("Pbar from (3.93)"))?;
+            Ok((q, sym(&s.p), false))
+        }
+        None => {
+            let eye = Mat::identity(nb, nb);
+            let s = numeric::lyapunov(inp.a_bar_m, &eye).map_err(num("Pbar from (3.93)"))?;
+            let p1 = sym(&s.p);
+            let pmax = min_max(&p1)?.1;
+            if !(pmax > 0.0 && pmax.is_finite()) {
+                return Err(LimiterError::QBarNotPd { min_eig: pmax });
+            }
+            Ok((eye / pmax, p1 / pmax, true))
+        }
+    }
+}
+
+/// `G = Bbar_m + Bbar k_r` and `K_lim = -R_lim G^T Pbar` (3.92), with the fully limited model
+/// `Abar_m + G K_lim` (gamma = 1) and the two numbers that show `V` decreasing for every gamma:
+/// `lambda_max(He(Pbar (Abar_m + G K_lim)))` (3.104)-(3.106) and `Qbar_lim` (3.105).
+struct KLim {
+    g: Mat,
+    k_lim: Mat,
+    limited: Mat,
+    lc: numeric::HurwitzCheck,
+    he1_max: f64,
+    q_bar_lim: Mat,
+}
+
+impl KLim {
+    /// The limited model is checked at `gamma = 1` because `He(Pbar (Abar_m + gamma G K_lim))`
+    /// is affine in gamma and equals `-Qbar` at `gamma = 0`: both ends negative is every gamma.
+    fn new(inp: &LimiterInput, r_lim: &Mat, p_bar: &Mat) -> Result<KLim, LimiterError> {
+        let g = inp.b_bar_m + inp.b_bar * inp.k_r;
+        let k_lim = -(r_lim * g.transpose() * p_bar);
+        let limited = inp.a_bar_m + &g * &k_lim;
+        let lc = numeric::is_hurwitz(&limited).map_err(num("eigenvalues of the limited model"))?;
+        let he1 = sym(&(p_bar * &limited + limited.transpose() * p_bar));
+        let he1_max = min_max(&he1)?.1;
+        let q_bar_lim = sym(&(p_bar * &g * r_lim * g.transpose() * p_bar * 2.0));
+        Ok(KLim {
+            g,
+            k_lim,
+            limited,
+            lc,
+            he1_max,
+            q_bar_lim,
+        })
+    }
+}
+
+/// The ingredients of the bound (3.107) on `Edelta`, with the error bounds (3.100) of the inner
+/// and outer loops through `lambda_min(P_x)` and `lambda_min(P_g)`.
+fn bound_107(
+    inp: &LimiterInput,
+    q_bar: &Mat,
+    q_bar_lim: &Mat,
+    pmax: f64,
+) -> Result<Bound107, LimiterError> {
+    let (q0, _) = min_max(q_bar)?;
+    let (q1, _) = min_max(&(q_bar + q_bar_lim))?;
+    let px_min = min_max(inp.p_x)?.0;
+    let pg_min = min_max(inp.p_g)?.0;
+    Ok(Bound107 {
+        lambda_max_p_bar: pmax,
+        lambda_min_q0: q0,
+        lambda_min_q1: q1,
+        norm_b_bar_m: norm2(inp.b_bar_m),
+        norm_l_bar_y: norm2(inp.l_bar_y),
+        norm_l_bar_g: norm2(inp.l_bar_g),
+        e_y_factor: norm2(inp.c) / px_min.max(0.0).sqrt(),
+        e_gy_factor: norm2(inp.c_g) / pg_min.max(0.0).sqrt(),
+        q_bar_lim: q_bar_lim.clone(),
+        q_bar: q_bar.clone(),
+    })
+}
+
+/// The numbers the limiter's certificate checks, as the steps produced them.
+struct Evidence<'a> {
+    pmin: f64,
+    lyap_res: f64,
+    limited_abscissa: f64,
+    he1_max: f64,
+    r_min: f64,
+    r_scale: f64,
+    accuracy: &'a L1Accuracy,
+    zg_cmd_max: f64,
+}
+
+/// The limiter's certificate: `Pbar > 0` solving (3.93), the fully limited model (3.98) stable,
+/// `V` decreasing for every gamma (3.104)-(3.106), `R_lim >= 0` (3.92), and, as soft checks, the
+/// accuracy of the L1 norms behind Corollary 3 (3.108) and its command bound.
+fn limiter_checks(inp: &LimiterInput, e: &Evidence) -> Vec<Check> {
+    let n_eg = inp.b_bar_m.ncols();
+    let mut checks = vec![
+        Check::new("lambda_min(Pbar)", "(3.93)", e.pmin, ">", 0.0, true),
+        Check::new(
+            "Lyapunov residual of (3.93) (relative)",
+            "(3.93)",
+            e.lyap_res,
+            "<=",
+            1e-9,
+            true,
+        ),
+        Check::new(
+            "spectral abscissa of the fully limited model Abar_m + Bbar k_r K_lim + Bbar_m K_lim",
+            "(3.98), gamma = 1",
+            e.limited_abscissa,
+            "<",
+            0.0,
+            true,
+        ),
+        Check::new(
+            "lambda_max(He(Pbar (Abar_m + G K_lim))) (decrease of V for every gamma in [0, 1])",
+            "(3.104)-(3.106)",
+            e.he1_max,
+            "<",
+            0.0,
+            true,
+        ),
+        Check::new(
+            "lambda_min(R_lim)",
+            "(3.92)",
+            if n_eg > 0 { e.r_min } else { 0.0 },
+            ">=",
+            -1e-12 * e.r_scale,
+            true,
+        ),
+        Check::new(
+            "impulse-response L1 norm: relative quadrature error estimate",
+            "(3.108)",
+            e.accuracy.discretisation,
+            "<=",
+            1e-6,
+            false,
+        ),
+        Check::new(
+            "impulse-response L1 norm: relative tail bound",
+            "(3.108)",
+            e.accuracy.tail,
+            "<=",
+            1e-6,
+            false,
+        ),
+    ];
+    if !inp.limits.is_empty() {
+        checks.push(
+            Check::new(
+                "z'_g,cmd,max (Corollary 3)",
+                "(3.108)",
+                e.zg_cmd_max,
+                ">",
+                0.0,
+                false,
+            )
+            .with_note("componentwise reading: min over the limits of inside / ||c h_m||_1"),
+        );
+    }
+    checks
 }
 
 /// L1 norms of `h(t) = e^{A t} B` (spectral norm) and of `c_i h(t)`.
