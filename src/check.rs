@@ -5,7 +5,7 @@ use std::fmt::Write as _;
 
 use hac_dsl::spec::{
     Actuator, ActuatorModel, Choice, Design, EventAction, Expect, Model, PlantForm,
-    ProjectionChoice, Scenario, Signal, Spec, Subsystem, XChoice,
+    ProjectionChoice, Scenario, Sensor, Signal, Spec, Subsystem, XChoice,
 };
 use serde_json::{json, Value};
 
@@ -124,6 +124,25 @@ fn in_unit(v: f64, sig: Option<&Signal>) -> String {
         Some(d) => six(v * d.per_base),
         None => six(v),
     }
+}
+
+/// `q [-100, 100] deg/s about trim`, in the unit of the state it names, if it names one.
+fn sensor_text(s: &Subsystem, x: &Sensor) -> String {
+    let sig = s
+        .inner_states
+        .iter()
+        .chain(&s.outer_states)
+        .find(|i| i.name == x.output);
+    let unit = sig
+        .and_then(|s| s.display.as_ref())
+        .map(|d| format!(" {}", d.text))
+        .unwrap_or_default();
+    format!(
+        "{} [{}, {}]{unit} about trim",
+        x.output,
+        in_unit(x.min, sig),
+        in_unit(x.max, sig)
+    )
 }
 
 /// `elevator [-30, 30] deg about trim, rate 100 deg/s, second order 150 rad/s damping 0.7`.
@@ -292,22 +311,7 @@ pub fn summary_text(path: &str, spec: &Spec) -> String {
             }
         }
         for x in &s.sensors {
-            let sig = s
-                .inner_states
-                .iter()
-                .chain(&s.outer_states)
-                .find(|i| i.name == x.output);
-            let unit = sig
-                .and_then(|s| s.display.as_ref())
-                .map(|d| format!(" {}", d.text))
-                .unwrap_or_default();
-            let _ = writeln!(
-                o,
-                "    sensor    {} [{}, {}]{unit} about trim",
-                x.output,
-                in_unit(x.min, sig),
-                in_unit(x.max, sig)
-            );
+            let _ = writeln!(o, "    sensor    {}", sensor_text(s, x));
         }
         let _ = writeln!(o, "    given     {}", s.given.join(", "));
         for l in &s.limiters {
