@@ -1,5 +1,5 @@
 # an expression that ends in an operator
-# expect: 7:19 syntax error: expected `actuator`, `design`, `inputs`, `limiter`, `measure`, `output`, `param` or `const`, `regulate`, `states`, `}`, a name or an operator, found `=`
+# expect: 7:19 syntax error: expected `actuator`, `design`, `inputs`, `limiter`, `measure`, `output`, `param` or `const`, `regulate`, `sensor`, `states`, `}`, a name or an operator, found `=`
 units si
 subsystem s {
   states inner [v] outer [x]

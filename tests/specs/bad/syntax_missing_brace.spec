@@ -1,5 +1,5 @@
 # the subsystem's `}` deleted
-# expect: 17:1 syntax error: expected `actuator`, `design`, `inputs`, `limiter`, `measure`, `output`, `param` or `const`, `regulate`, `states` or a name, found `scenario`
+# expect: 17:1 syntax error: expected `actuator`, `design`, `inputs`, `limiter`, `measure`, `output`, `param` or `const`, `regulate`, `sensor`, `states` or a name, found `scenario`
 units si
 subsystem s {
   states inner [v] outer [x]
