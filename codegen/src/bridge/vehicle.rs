@@ -200,6 +200,15 @@ impl Reader<'_> {
         }
         Ok(m[(0, 0)])
     }
+    /// A scalar of [`SCALARS`], described as it is there when missing.
+    fn known_scalar(&self, key: &str) -> Result<f64, VehicleError> {
+        let what = SCALARS
+            .iter()
+            .find(|(n, _)| *n == key)
+            .map(|(_, w)| *w)
+            .unwrap_or("");
+        self.scalar(key, what)
+    }
     fn shape(&self, key: &str, m: &Mat, want: &'static str) -> VehicleError {
         VehicleError::Shape {
             vehicle: self.v.name.clone(),
@@ -220,122 +229,19 @@ fn deck_key(key: &str) -> Option<(usize, usize)> {
 }
 
 /// The GHV-like model's data from a `vehicle` block in the unit system `units` (the spec's).
+///
+/// The keys are checked first (every key of a closed block known), then the steady trim, the
+/// allocation and the deck, then the scalars in the order of [`VehicleData`]'s fields: the
+/// first error found is the one reported.
 pub fn vehicle_data(v: &Vehicle, unit_system: UnitSystem) -> Result<VehicleData, VehicleError> {
     let rd = Reader { v };
-    let name = || v.name.clone();
-    // Closed blocks: every key known.
     for (key, _) in &v.values {
-        let block = key.split_once('.').map(|(b, _)| b);
-        match block {
-            Some("aero") => {
-                if deck_key(key).is_none() {
-                    let deck: Vec<String> = DECK_OUTPUTS
-                        .iter()
-                        .flat_map(|o| DECK_VARIABLES.iter().map(move |v| format!("aero.{o}_{v}")))
-                        .collect();
-                    return Err(VehicleError::Unknown {
-                        vehicle: name(),
-                        key: key.clone(),
-                        hint: hint_for(
-                            key,
-                            deck.iter().map(|k| k.as_str()),
-                            format!(
-                                "deck keys are <{}>_<{}>",
-                                DECK_OUTPUTS.join("|"),
-                                DECK_VARIABLES.join("|")
-                            ),
-                        ),
-                    });
-                }
-                if key == "aero.Z_0" || key == "aero.M_0" {
-                    return Err(VehicleError::Unknown {
-                        vehicle: name(),
-                        key: key.clone(),
-                        hint: "the zero-order lift and pitching moment are anchored to the trim \
-                               by the model, not given"
-                            .into(),
-                    });
-                }
-            }
-            Some(b) if CLOSED.contains(&b) => {
-                let known: Vec<&str> = SCALARS
-                    .iter()
-                    .map(|(k, _)| *k)
-                    .chain(OPTIONAL.iter().copied())
-                    .filter(|k| k.starts_with(&format!("{b}.")))
-                    .collect();
-                if !known.contains(&key.as_str()) {
-                    return Err(VehicleError::Unknown {
-                        vehicle: name(),
-                        key: key.clone(),
-                        hint: hint_for(
-                            key,
-                            known.iter().copied(),
-                            format!("`{b}` takes {}", known.join(", ")),
-                        ),
-                    });
-                }
-            }
-            Some(_) => {}
-            None => {
-                if !TOP.contains(&key.as_str()) {
-                    return Err(VehicleError::Unknown {
-                        vehicle: name(),
-                        key: key.clone(),
-                        hint: hint_for(
-                            key,
-                            TOP.iter().copied(),
-                            format!("top-level keys are {}", TOP.join(", ")),
-                        ),
-                    });
-                }
-            }
-        }
+        check_key(v, key)?;
     }
-    let s = |k: &str| {
-        let what = SCALARS
-            .iter()
-            .find(|(n, _)| *n == k)
-            .map(|(_, w)| *w)
-            .unwrap_or("");
-        rd.scalar(k, what)
-    };
-    for k in ["trim.p", "trim.q", "trim.r"] {
-        let val = s(k)?;
-        if val != 0.0 {
-            return Err(VehicleError::Value {
-                vehicle: name(),
-                key: k.into(),
-                value: val,
-                why: "the trim is steady level flight: rates relative to the vehicle-carried \
-                      frame are zero"
-                    .into(),
-            });
-        }
-    }
-    let alloc_m = rd.get("allocation", "control allocation U = M U_5 (4x5)")?;
-    if alloc_m.nrows() != 4 || alloc_m.ncols() != 5 {
-        return Err(rd.shape(
-            "allocation",
-            alloc_m,
-            "4x5 (U = [th, elv, ail, rud] from U_5)",
-        ));
-    }
-    let mut allocation = [[0.0; 5]; 4];
-    for (i, r) in allocation.iter_mut().enumerate() {
-        for (j, e) in r.iter_mut().enumerate() {
-            *e = alloc_m[(i, j)];
-        }
-    }
-    let mut coef = [[0.0; 9]; 6];
-    for (key, m) in &v.values {
-        if let Some((r, c)) = deck_key(key) {
-            if m.nrows() != 1 || m.ncols() != 1 {
-                return Err(rd.shape(key, m, "a scalar"));
-            }
-            coef[r][c] = m[(0, 0)];
-        }
-    }
+    let s = |k: &str| rd.known_scalar(k);
+    check_steady_trim(&rd)?;
+    let allocation = allocation(&rd)?;
+    let coef = deck_coefficients(&rd)?;
     Ok(VehicleData {
         units: units(unit_system),
         earth: Earth {
@@ -375,6 +281,135 @@ pub fn vehicle_data(v: &Vehicle, unit_system: UnitSystem) -> Result<VehicleData,
             x_throttle: s("propulsion.X_throttle")?,
         },
     })
+}
+
+/// One key of the block against what the model reads: in a closed block (`aero`, `trim`, ...)
+/// and at the top level it must be known, since a misspelt derivative must not silently read
+/// as zero; other blocks are free text. The error carries a did-you-mean.
+fn check_key(v: &Vehicle, key: &str) -> Result<(), VehicleError> {
+    let name = || v.name.clone();
+    let block = key.split_once('.').map(|(b, _)| b);
+    match block {
+        Some("aero") => {
+            if deck_key(key).is_none() {
+                let deck: Vec<String> = DECK_OUTPUTS
+                    .iter()
+                    .flat_map(|o| DECK_VARIABLES.iter().map(move |v| format!("aero.{o}_{v}")))
+                    .collect();
+                return Err(VehicleError::Unknown {
+                    vehicle: name(),
+                    key: key.to_string(),
+                    hint: hint_for(
+                        key,
+                        deck.iter().map(|k| k.as_str()),
+                        format!(
+                            "deck keys are <{}>_<{}>",
+                            DECK_OUTPUTS.join("|"),
+                            DECK_VARIABLES.join("|")
+                        ),
+                    ),
+                });
+            }
+            if key == "aero.Z_0" || key == "aero.M_0" {
+                return Err(VehicleError::Unknown {
+                    vehicle: name(),
+                    key: key.to_string(),
+                    hint: "the zero-order lift and pitching moment are anchored to the trim \
+                           by the model, not given"
+                        .into(),
+                });
+            }
+        }
+        Some(b) if CLOSED.contains(&b) => {
+            let known: Vec<&str> = SCALARS
+                .iter()
+                .map(|(k, _)| *k)
+                .chain(OPTIONAL.iter().copied())
+                .filter(|k| k.starts_with(&format!("{b}.")))
+                .collect();
+            if !known.contains(&key) {
+                return Err(VehicleError::Unknown {
+                    vehicle: name(),
+                    key: key.to_string(),
+                    hint: hint_for(
+                        key,
+                        known.iter().copied(),
+                        format!("`{b}` takes {}", known.join(", ")),
+                    ),
+                });
+            }
+        }
+        Some(_) => {}
+        None => {
+            if !TOP.contains(&key) {
+                return Err(VehicleError::Unknown {
+                    vehicle: name(),
+                    key: key.to_string(),
+                    hint: hint_for(
+                        key,
+                        TOP.iter().copied(),
+                        format!("top-level keys are {}", TOP.join(", ")),
+                    ),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// `trim.p`, `trim.q`, `trim.r` are zero: the model trims in steady level flight, so rates
+/// relative to the vehicle-carried frame other than zero would be a trim it cannot hold.
+fn check_steady_trim(rd: &Reader) -> Result<(), VehicleError> {
+    for k in ["trim.p", "trim.q", "trim.r"] {
+        let val = rd.known_scalar(k)?;
+        if val != 0.0 {
+            return Err(VehicleError::Value {
+                vehicle: rd.v.name.clone(),
+                key: k.into(),
+                value: val,
+                why: "the trim is steady level flight: rates relative to the vehicle-carried \
+                      frame are zero"
+                    .into(),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// The control allocation `U = M U_5` (4x5): the thrust and three surfaces from the five
+/// effectors, the one matrix-valued key of the block.
+fn allocation(rd: &Reader) -> Result<[[f64; 5]; 4], VehicleError> {
+    let alloc_m = rd.get("allocation", "control allocation U = M U_5 (4x5)")?;
+    if alloc_m.nrows() != 4 || alloc_m.ncols() != 5 {
+        return Err(rd.shape(
+            "allocation",
+            alloc_m,
+            "4x5 (U = [th, elv, ail, rud] from U_5)",
+        ));
+    }
+    let mut allocation = [[0.0; 5]; 4];
+    for (i, r) in allocation.iter_mut().enumerate() {
+        for (j, e) in r.iter_mut().enumerate() {
+            *e = alloc_m[(i, j)];
+        }
+    }
+    Ok(allocation)
+}
+
+/// The aerodynamic deck (6 outputs x 9 variables) from the `aero.<out>_<var>` keys, in the
+/// block's order; a coefficient not given is zero (the keys were checked known, so that is a
+/// choice, not a misspelling).
+fn deck_coefficients(rd: &Reader) -> Result<[[f64; 9]; 6], VehicleError> {
+    let mut coef = [[0.0; 9]; 6];
+    for (key, m) in &rd.v.values {
+        if let Some((r, c)) = deck_key(key) {
+            if m.nrows() != 1 || m.ncols() != 1 {
+                return Err(rd.shape(key, m, "a scalar"));
+            }
+            coef[r][c] = m[(0, 0)];
+        }
+    }
+    Ok(coef)
 }
 
 /// The GHV-like model of a spec (anchored and trimmed), with the flight condition checked.
