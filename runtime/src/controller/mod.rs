@@ -1109,6 +1109,11 @@ impl Controller {
     /// z'_g,cmd (n_eg) with the outer loop closed, z_p,cmd (n_e) otherwise. Returns the signals at
     /// this instant (apply `u` over the sample) and advances the state by `dt`. On error the state
     /// is untouched.
+    ///
+    /// The stages, in this order (the generated `step` repeats them operation for operation):
+    /// the input checks, the held signals `zeta = [z; w]`, the commands (3.19)-(3.20) /
+    /// (3.90)-(3.96), the control law (2.9) with the output limiter, the hedge, the discretised
+    /// reference model, the update law (2.57), the commit.
     pub fn step(
         &mut self,
         y_p: &[f64],
@@ -1118,6 +1123,57 @@ impl Controller {
     ) -> Result<Output, StepError> {
         let d = self.data.dims;
         let closed = self.outer_loop_closed();
+        self.check_inputs(y_p, z_p, y_g, command)?;
+        let lay = self.lay;
+        let nn = d.n_state();
+        let mut zeta = self.measured_zeta(y_p, z_p, y_g);
+        let gamma = self.held_commands(&mut zeta, command, closed);
+        let x_m = self.z.rows(lay.xm, d.n).into_owned();
+        let (u_cmd, u) = self.control_law(&x_m);
+        if self.robust_on {
+            for j in 0..d.n_h {
+                zeta[lay.h + j] = u_cmd[j] - u[j];
+            }
+        }
+        let md = self.mode();
+        let e_y = &self.ey * &zeta;
+        let r = &md.r * &zeta;
+        let z_p_cmd = &md.zc * &zeta;
+        let z_g_cmd = if closed {
+            zeta.rows(lay.cg, d.n_f).into_owned()
+        } else {
+            DVector::zeros(0)
+        };
+        let w = zeta.rows(nn, lay.total - nn).into_owned();
+        let z_next = &md.phi * &self.z + &md.g * &w;
+        let theta_next = if self.adaptation {
+            self.adapted_theta(&x_m, &z_next, &w, &u, &u_cmd)
+        } else {
+            self.theta.clone()
+        };
+        self.commit(z_next, theta_next, &u, &u_cmd)?;
+        Ok(Output {
+            u,
+            u_cmd,
+            r,
+            z_p_cmd,
+            z_g_cmd,
+            gamma,
+            e_y,
+        })
+    }
+
+    /// The arguments' lengths, then finiteness, then the range limit, in argument order: before
+    /// anything is computed, so that a refused sample leaves the state untouched and names the
+    /// first offending entry.
+    fn check_inputs(
+        &self,
+        y_p: &[f64],
+        z_p: &[f64],
+        y_g: &[f64],
+        command: &[f64],
+    ) -> Result<(), StepError> {
+        let d = self.data.dims;
         let want_cmd = self.command_len();
         for (name, v, want) in [
             ("y_p", y_p, d.l),
@@ -1157,14 +1213,32 @@ impl Controller {
                 }
             }
         }
+        Ok(())
+    }
+
+    /// `zeta = [z; y_p; z_p; y_g; c_g; c_r; h]` with the state and the measurements filled in and
+    /// the commands and the hedge still zero: the vector every row map of the sample (e_y, r,
+    /// z_p,cmd) is applied to, assembled once.
+    fn measured_zeta(&self, y_p: &[f64], z_p: &[f64], y_g: &[f64]) -> DVector<f64> {
+        let d = self.data.dims;
         let lay = self.lay;
         let nn = d.n_state();
-        let nbar = d.n_bar();
         let mut zeta = DVector::<f64>::zeros(lay.total);
         zeta.rows_mut(0, nn).copy_from(&self.z);
         zeta.rows_mut(lay.yp, d.l).copy_from_slice(y_p);
         zeta.rows_mut(lay.zp, d.n_e).copy_from_slice(z_p);
         zeta.rows_mut(lay.yg, d.p_g).copy_from_slice(y_g);
+        zeta
+    }
+
+    /// The commands held over the sample, written into `zeta`; returns the limiter's gamma.
+    /// Outer loop closed: c_g = (1 - gamma) z'_g,cmd + v of (3.94)-(3.96) and c_r = k_r v of
+    /// (3.91), with v = (K_lim xbar_m) gamma of the limiter when it is on; open: c_r = z_p,cmd =
+    /// `command`. Apart because it is the only stage the limiter and the outer-loop switch reach.
+    fn held_commands(&self, zeta: &mut DVector<f64>, command: &[f64], closed: bool) -> f64 {
+        let d = self.data.dims;
+        let lay = self.lay;
+        let nbar = d.n_bar();
         let mut gamma = 0.0;
         if closed {
             let mut v = DVector::<f64>::zeros(d.n_e);
@@ -1185,8 +1259,15 @@ impl Controller {
         } else {
             zeta.rows_mut(lay.cr, d.n_e).copy_from_slice(command);
         }
-        let x_m = self.z.rows(lay.xm, d.n).into_owned();
-        let u_cmd = (&self.data.inner.k_x + &self.theta).transpose() * &x_m;
+        gamma
+    }
+
+    /// The control law (2.9), `u_cmd = (K_x + Theta)^T x_m`, and the output `u` after the output
+    /// limiter (position and rate, the rate limit per sample `rate * dt`). Returns
+    /// `(u_cmd, u)`: both are signals of the sample, and the robust additions compare them.
+    fn control_law(&self, x_m: &DVector<f64>) -> (DVector<f64>, DVector<f64>) {
+        let d = self.data.dims;
+        let u_cmd = (&self.data.inner.k_x + &self.theta).transpose() * x_m;
         let robust = &self.data.robust;
         let u = if robust.limits.is_empty() {
             u_cmd.clone()
@@ -1205,83 +1286,108 @@ impl Controller {
                 }),
             )
         };
-        if self.robust_on {
-            for j in 0..d.n_h {
-                zeta[lay.h + j] = u_cmd[j] - u[j];
+        (u_cmd, u)
+    }
+
+    /// Theta after the sample by the update law (2.57): the exact integral of e_y over the sample
+    /// from the discretisation's `(W_z, W_w)`, x_m averaged over the sample, `s = sgn(Lambda)
+    /// S_1 int e_y`, then `Theta - (Gamma x_avg) s^T`, or the column-by-column form of
+    /// [`Controller::robust_theta`] when freezing or projection is on. Apart because it runs
+    /// only with adaptation on.
+    fn adapted_theta(
+        &self,
+        x_m: &DVector<f64>,
+        z_next: &DVector<f64>,
+        w: &DVector<f64>,
+        u: &DVector<f64>,
+        u_cmd: &DVector<f64>,
+    ) -> DMatrix<f64> {
+        let d = self.data.dims;
+        let lay = self.lay;
+        let nn = d.n_state();
+        let md = self.mode();
+        let robust = &self.data.robust;
+        let int_z = &md.wz * &self.z + &md.ww * w;
+        let mut int_zeta = DVector::<f64>::zeros(lay.total);
+        int_zeta.rows_mut(0, nn).copy_from(&int_z);
+        int_zeta
+            .rows_mut(nn, lay.total - nn)
+            .copy_from(&(w * self.data.dt));
+        let int_ey = &self.ey * int_zeta;
+        let x_avg = (x_m + z_next.rows(lay.xm, d.n)) * 0.5;
+        let mut s = &self.data.inner.s1 * int_ey;
+        for (si, sg) in s.iter_mut().zip(self.data.inner.sign_lambda.iter()) {
+            *si *= sg;
+        }
+        let freeze = self.robust_on && robust.saturation == Saturation::Freeze;
+        let projection = robust.projection.as_ref().filter(|_| self.robust_on);
+        match (projection, &self.data.basis) {
+            (None, _) if !freeze => &self.theta - &self.data.inner.gamma * x_avg * s.transpose(),
+            (pj, _) => self.robust_theta(x_avg, &s, u, u_cmd, freeze, pj),
+        }
+    }
+
+    /// The robust form of the update, column by column: column j is held while input j is
+    /// limited (`freeze`), and with a projection its increment is smoothly projected and the
+    /// result kept inside the ball by the safeguard ([`crate::fixed::smooth_projection`],
+    /// [`crate::fixed::ball_projection`]). Apart because the thesis's law never takes it.
+    fn robust_theta(
+        &self,
+        x_avg: DVector<f64>,
+        s: &DVector<f64>,
+        u: &DVector<f64>,
+        u_cmd: &DVector<f64>,
+        freeze: bool,
+        pj: Option<&Projection>,
+    ) -> DMatrix<f64> {
+        let d = self.data.dims;
+        let basis = &self.data.basis;
+        // Column by column: freeze, smooth projection, safeguard.
+        let gx = &self.data.inner.gamma * x_avg;
+        let mut next = self.theta.clone();
+        let mut delta = vec![0.0; d.n];
+        let mut phi = vec![0.0; d.n];
+        for j in 0..d.m {
+            if freeze && u[j] != u_cmd[j] {
+                continue;
+            }
+            for (di, gi) in delta.iter_mut().zip(gx.iter()) {
+                *di = -(*gi * s[j]);
+            }
+            let theta_j = self.theta.column(j).into_owned();
+            if let (Some(pj), Some((v, ev))) = (pj, basis) {
+                let gt = &self.data.inner.gamma * &theta_j;
+                let radius = pj.radius[j];
+                crate::fixed::smooth_projection(
+                    theta_j.as_slice(),
+                    &mut delta,
+                    gt.as_slice(),
+                    radius,
+                    pj.tolerance,
+                );
+                let mut col: Vec<f64> = theta_j.iter().zip(&delta).map(|(t, di)| t + di).collect();
+                crate::fixed::ball_projection(&mut col, radius, v, ev, &mut phi);
+                next.column_mut(j).copy_from_slice(&col);
+            } else {
+                for (i, di) in delta.iter().enumerate() {
+                    next[(i, j)] = theta_j[i] + di;
+                }
             }
         }
-        let md = self.mode();
-        let e_y = &self.ey * &zeta;
-        let r = &md.r * &zeta;
-        let z_p_cmd = &md.zc * &zeta;
-        let z_g_cmd = if closed {
-            zeta.rows(lay.cg, d.n_f).into_owned()
-        } else {
-            DVector::zeros(0)
-        };
-        let w = zeta.rows(nn, lay.total - nn).into_owned();
-        let z_next = &md.phi * &self.z + &md.g * &w;
-        let theta_next = if self.adaptation {
-            let int_z = &md.wz * &self.z + &md.ww * &w;
-            let mut int_zeta = DVector::<f64>::zeros(lay.total);
-            int_zeta.rows_mut(0, nn).copy_from(&int_z);
-            int_zeta
-                .rows_mut(nn, lay.total - nn)
-                .copy_from(&(&w * self.data.dt));
-            let int_ey = &self.ey * int_zeta;
-            let x_avg = (&x_m + z_next.rows(lay.xm, d.n)) * 0.5;
-            let mut s = &self.data.inner.s1 * int_ey;
-            for (si, sg) in s.iter_mut().zip(self.data.inner.sign_lambda.iter()) {
-                *si *= sg;
-            }
-            let freeze = self.robust_on && robust.saturation == Saturation::Freeze;
-            let projection = robust.projection.as_ref().filter(|_| self.robust_on);
-            match (projection, &self.data.basis) {
-                (None, _) if !freeze => {
-                    &self.theta - &self.data.inner.gamma * x_avg * s.transpose()
-                }
-                (pj, basis) => {
-                    // Column by column: freeze, smooth projection, safeguard.
-                    let gx = &self.data.inner.gamma * x_avg;
-                    let mut next = self.theta.clone();
-                    let mut delta = vec![0.0; d.n];
-                    let mut phi = vec![0.0; d.n];
-                    for j in 0..d.m {
-                        if freeze && u[j] != u_cmd[j] {
-                            continue;
-                        }
-                        for (di, gi) in delta.iter_mut().zip(gx.iter()) {
-                            *di = -(*gi * s[j]);
-                        }
-                        let theta_j = self.theta.column(j).into_owned();
-                        if let (Some(pj), Some((v, ev))) = (pj, basis) {
-                            let gt = &self.data.inner.gamma * &theta_j;
-                            let radius = pj.radius[j];
-                            crate::fixed::smooth_projection(
-                                theta_j.as_slice(),
-                                &mut delta,
-                                gt.as_slice(),
-                                radius,
-                                pj.tolerance,
-                            );
-                            let mut col: Vec<f64> =
-                                theta_j.iter().zip(&delta).map(|(t, di)| t + di).collect();
-                            crate::fixed::ball_projection(&mut col, radius, v, ev, &mut phi);
-                            next.column_mut(j).copy_from_slice(&col);
-                        } else {
-                            for (i, di) in delta.iter().enumerate() {
-                                next[(i, j)] = theta_j[i] + di;
-                            }
-                        }
-                    }
-                    next
-                }
-            }
-        } else {
-            self.theta.clone()
-        };
-        // A state beyond the limit is refused, not committed: one outlier must not leave a
-        // state that every later step overflows on.
+        next
+    }
+
+    /// Store the next state, Theta and the output as the rate limiter's reference, unless the
+    /// state or Theta is beyond the range limit or the output not finite: a state beyond the
+    /// limit is refused, not committed, since one outlier must not leave a state that every
+    /// later step overflows on.
+    fn commit(
+        &mut self,
+        z_next: DVector<f64>,
+        theta_next: DMatrix<f64>,
+        u: &DVector<f64>,
+        u_cmd: &DVector<f64>,
+    ) -> Result<(), StepError> {
         if z_next
             .iter()
             .chain(theta_next.iter())
@@ -1292,15 +1398,7 @@ impl Controller {
         }
         self.z = z_next;
         self.theta = theta_next;
-        self.u_prev.copy_from(&u);
-        Ok(Output {
-            u,
-            u_cmd,
-            r,
-            z_p_cmd,
-            z_g_cmd,
-            gamma,
-            e_y,
-        })
+        self.u_prev.copy_from(u);
+        Ok(())
     }
 }

@@ -213,11 +213,79 @@ impl Scenario {
     }
 
     /// Fly the scenario on `plant`, calling `log` at every controller sample.
+    ///
+    /// The set-up (checks, the controllers' switches, the initial state, the events in time
+    /// order, the buffers) comes first and once; then at each sample the events due, the
+    /// bounds, every loop's step, the log, and RK4 over the sample with `u` held.
     pub fn run(
         &mut self,
         plant: &mut dyn Plant,
         log: &mut dyn FnMut(&Sample),
     ) -> Result<Outcome, SimError> {
+        let (dt, m_total) = self.check_setup(plant)?;
+        self.start_loops()?;
+        let mut x = self.initial_state(plant)?;
+        let mut events: Vec<(f64, Action)> = self
+            .events
+            .iter()
+            .map(|e| (e.time, e.action.clone()))
+            .collect();
+        events.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut next_event = 0;
+        let steps = (self.duration / dt).round() as usize;
+        let mut buf = Buffers::new(&self.loops, m_total);
+        let mut rk = Rk4::new(plant.state_len());
+        for k in 0..=steps {
+            let t = k as f64 * dt;
+            while next_event < events.len() && events[next_event].0 <= t + dt / 2.0 {
+                self.apply(plant, &events[next_event].1)?;
+                next_event += 1;
+            }
+            for (li, (xp, xg)) in buf.design.iter_mut().enumerate() {
+                plant.design_states(&x, li, xp, xg);
+            }
+            if let Some(reason) = self.check_bounds(&buf.design) {
+                return Ok(diverged(t, reason, k));
+            }
+            if let Some(out) = self.step_loops(&mut buf, t, k)? {
+                return Ok(out);
+            }
+            plant.achieved_inputs(&x, &buf.u, &mut buf.achieved);
+            log(&Sample {
+                t,
+                x: &x,
+                u: &buf.u,
+                achieved: &buf.achieved,
+                commands: &buf.commands,
+                outputs: &buf.outputs,
+                regulated: &buf.regulated,
+                references: &buf.references,
+            });
+            if k == steps {
+                break;
+            }
+            rk.advance(plant, &mut x, &buf.u, dt, self.substeps);
+            buf.u_prev.copy_from_slice(&buf.u);
+            if let Some(i) = x.iter().position(|v| !v.is_finite()) {
+                let names = plant.state_names();
+                return Ok(diverged(
+                    t + dt,
+                    format!("plant state `{}` is not finite", names[i]),
+                    k + 1,
+                ));
+            }
+        }
+        Ok(Outcome {
+            completed: true,
+            diverged_at: None,
+            reason: None,
+            samples: steps + 1,
+        })
+    }
+
+    /// The sample period, the substeps and the loops' inputs against the plant's: set-up errors,
+    /// found before anything runs. Returns `(dt, m_total)`.
+    fn check_setup(&self, plant: &dyn Plant) -> Result<(f64, usize), SimError> {
         let dt = self.dt()?;
         if self.substeps == 0 {
             return Err(self.setup_err("substeps must be at least 1".into()));
@@ -233,6 +301,13 @@ impl Scenario {
                 plant.input_len()
             )));
         }
+        Ok((dt, m_total))
+    }
+
+    /// Every controller reset and switched as its loop says at t = 0 (outer loop, adaptation,
+    /// limiter, robust additions), and its command slots checked against the mode: a run starts
+    /// from the same state however often the scenario is flown.
+    fn start_loops(&mut self) -> Result<(), SimError> {
         for l in &mut self.loops {
             l.controller.reset();
             l.controller.set_outer_loop(l.outer_closed);
@@ -251,6 +326,12 @@ impl Scenario {
                 });
             }
         }
+        Ok(())
+    }
+
+    /// The plant's initial state with the scenario's initial design-state perturbations set,
+    /// which the plant may refuse.
+    fn initial_state(&self, plant: &dyn Plant) -> Result<Vec<f64>, SimError> {
         let mut x = plant.initial_state();
         for &(sub, outer, index, value) in &self.initial {
             plant
@@ -260,163 +341,100 @@ impl Scenario {
                     source,
                 })?;
         }
-        let mut events: Vec<(f64, Action)> = self
-            .events
-            .iter()
-            .map(|e| (e.time, e.action.clone()))
-            .collect();
-        events.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let mut next_event = 0;
-        let steps = (self.duration / dt).round() as usize;
-        let mut u = vec![0.0; m_total];
-        let mut u_prev = vec![0.0; m_total];
-        let mut achieved = vec![0.0; m_total];
-        let mut commands: Vec<Vec<f64>> = self.loops.iter().map(|_| Vec::new()).collect();
-        let mut regulated: Vec<Vec<f64>> = self.loops.iter().map(|_| Vec::new()).collect();
-        let mut references: Vec<Vec<f64>> = self
-            .loops
-            .iter()
-            .map(|l| Vec::with_capacity(l.controller.data().dims().n_bar()))
-            .collect();
-        let mut outputs = Vec::with_capacity(self.loops.len());
-        let mut rk = Rk4::new(plant.state_len());
-        let diverged = |t: f64, reason: String, k: usize| Outcome {
-            completed: false,
-            diverged_at: Some(t),
-            reason: Some(reason),
-            samples: k,
-        };
-        // Per loop, the design states (x_p, x_g) at this sample: read once, then bounded and
-        // measured.
-        let mut design: Vec<(Vec<f64>, Vec<f64>)> = self
-            .loops
-            .iter()
-            .map(|l| (vec![0.0; l.c_p.ncols()], vec![0.0; l.c_g.ncols()]))
-            .collect();
-        for k in 0..=steps {
-            let t = k as f64 * dt;
-            while next_event < events.len() && events[next_event].0 <= t + dt / 2.0 {
-                self.apply(plant, &events[next_event].1)?;
-                next_event += 1;
-            }
-            for (li, (xp, xg)) in design.iter_mut().enumerate() {
-                plant.design_states(&x, li, xp, xg);
-            }
-            if let Some(reason) = self.check_bounds(&design) {
-                return Ok(diverged(t, reason, k));
-            }
-            outputs.clear();
-            let mut u0 = 0;
-            for (li, l) in self.loops.iter_mut().enumerate() {
-                let d = l.controller.data().dims();
-                let (xp, xg) = &design[li];
-                let xp = DVector::from_column_slice(xp);
-                let y_p = &l.c_p * &xp;
-                // D_pz u: the u of this sample is not known before the step, so the feedthrough
-                // uses the held u of the previous sample (D_pz = 0 in every shipped spec).
-                let up = DVector::from_column_slice(&u_prev[u0..u0 + d.m]);
-                let z_p = &l.c_pz * &xp + &l.d_pz * up;
-                let xg = DVector::from_column_slice(xg);
-                let y_g = &l.c_g * &xg;
-                let z_g = &l.c_gz * &xg;
-                let cmd: Vec<f64> = l
-                    .commands
-                    .iter()
-                    .map(|c| c.as_ref().map_or(0.0, |s| s.value(t)))
-                    .collect();
-                references[li].clear();
-                references[li].extend_from_slice(&l.controller.state().as_slice()[..d.n_bar()]);
-                match l
-                    .controller
-                    .step(y_p.as_slice(), z_p.as_slice(), y_g.as_slice(), &cmd)
-                {
-                    Ok(out) => {
-                        u[u0..u0 + d.m].copy_from_slice(out.u.as_slice());
-                        outputs.push(out);
-                    }
-                    Err(StepError::StateNonFinite) => {
-                        return Ok(diverged(
-                            t,
-                            format!("controller `{}`: state would overflow", l.name),
-                            k,
-                        ));
-                    }
-                    Err(StepError::NonFinite { name, index }) => {
-                        return Ok(diverged(
-                            t,
-                            format!("subsystem `{}`: {name}[{index}] is not finite", l.name),
-                            k,
-                        ));
-                    }
-                    Err(StepError::OutOfRange { name, index }) => {
-                        return Ok(diverged(
-                            t,
-                            format!("subsystem `{}`: {name}[{index}] exceeds 1e150", l.name),
-                            k,
-                        ));
-                    }
-                    Err(StepError::Sensor { name, index }) => {
-                        // A measurement outside its sensor range: the controller refuses it,
-                        // and a run cannot go on without a controller.
-                        let v = match name {
-                            "y_p" => y_p[index],
-                            "z_p" => z_p[index],
-                            _ => y_g[index],
-                        };
-                        return Ok(diverged(
-                            t,
-                            format!(
-                                "subsystem `{}`: {name}[{index}] = {v:e} is outside its sensor \
-                                 range",
-                                l.name
-                            ),
-                            k,
-                        ));
-                    }
-                    Err(source) => {
-                        return Err(SimError::Step {
-                            scenario: self.name.clone(),
-                            subsystem: l.name.clone(),
-                            source,
-                        })
-                    }
+        Ok(x)
+    }
+
+    /// Every loop's step at sample `k` (time `t`), in spec order: measurements from the design
+    /// states in `buf`, the commands, the controller's step (its output lands in `buf.u` at the
+    /// loop's offset), and the logged signals. `Some(outcome)` when a controller refuses the
+    /// sample (divergence); a length error is a set-up error.
+    fn step_loops(
+        &mut self,
+        buf: &mut Buffers,
+        t: f64,
+        k: usize,
+    ) -> Result<Option<Outcome>, SimError> {
+        buf.outputs.clear();
+        let mut u0 = 0;
+        for (li, l) in self.loops.iter_mut().enumerate() {
+            let d = l.controller.data().dims();
+            let (xp, xg) = &buf.design[li];
+            let xp = DVector::from_column_slice(xp);
+            let y_p = &l.c_p * &xp;
+            // D_pz u: the u of this sample is not known before the step, so the feedthrough
+            // uses the held u of the previous sample (D_pz = 0 in every shipped spec).
+            let up = DVector::from_column_slice(&buf.u_prev[u0..u0 + d.m]);
+            let z_p = &l.c_pz * &xp + &l.d_pz * up;
+            let xg = DVector::from_column_slice(xg);
+            let y_g = &l.c_g * &xg;
+            let z_g = &l.c_gz * &xg;
+            let cmd: Vec<f64> = l
+                .commands
+                .iter()
+                .map(|c| c.as_ref().map_or(0.0, |s| s.value(t)))
+                .collect();
+            buf.references[li].clear();
+            buf.references[li].extend_from_slice(&l.controller.state().as_slice()[..d.n_bar()]);
+            match l
+                .controller
+                .step(y_p.as_slice(), z_p.as_slice(), y_g.as_slice(), &cmd)
+            {
+                Ok(out) => {
+                    buf.u[u0..u0 + d.m].copy_from_slice(out.u.as_slice());
+                    buf.outputs.push(out);
                 }
-                commands[li] = cmd;
-                regulated[li].clear();
-                regulated[li].extend(z_p.iter().chain(z_g.iter()));
-                u0 += d.m;
+                Err(StepError::StateNonFinite) => {
+                    return Ok(Some(diverged(
+                        t,
+                        format!("controller `{}`: state would overflow", l.name),
+                        k,
+                    )));
+                }
+                Err(StepError::NonFinite { name, index }) => {
+                    return Ok(Some(diverged(
+                        t,
+                        format!("subsystem `{}`: {name}[{index}] is not finite", l.name),
+                        k,
+                    )));
+                }
+                Err(StepError::OutOfRange { name, index }) => {
+                    return Ok(Some(diverged(
+                        t,
+                        format!("subsystem `{}`: {name}[{index}] exceeds 1e150", l.name),
+                        k,
+                    )));
+                }
+                Err(StepError::Sensor { name, index }) => {
+                    // A measurement outside its sensor range: the controller refuses it, and a
+                    // run cannot go on without a controller.
+                    let v = match name {
+                        "y_p" => y_p[index],
+                        "z_p" => z_p[index],
+                        _ => y_g[index],
+                    };
+                    return Ok(Some(diverged(
+                        t,
+                        format!(
+                            "subsystem `{}`: {name}[{index}] = {v:e} is outside its sensor range",
+                            l.name
+                        ),
+                        k,
+                    )));
+                }
+                Err(source) => {
+                    return Err(SimError::Step {
+                        scenario: self.name.clone(),
+                        subsystem: l.name.clone(),
+                        source,
+                    })
+                }
             }
-            plant.achieved_inputs(&x, &u, &mut achieved);
-            log(&Sample {
-                t,
-                x: &x,
-                u: &u,
-                achieved: &achieved,
-                commands: &commands,
-                outputs: &outputs,
-                regulated: &regulated,
-                references: &references,
-            });
-            if k == steps {
-                break;
-            }
-            rk.advance(plant, &mut x, &u, dt, self.substeps);
-            u_prev.copy_from_slice(&u);
-            if let Some(i) = x.iter().position(|v| !v.is_finite()) {
-                let names = plant.state_names();
-                return Ok(diverged(
-                    t + dt,
-                    format!("plant state `{}` is not finite", names[i]),
-                    k + 1,
-                ));
-            }
+            buf.commands[li] = cmd;
+            buf.regulated[li].clear();
+            buf.regulated[li].extend(z_p.iter().chain(z_g.iter()));
+            u0 += d.m;
         }
-        Ok(Outcome {
-            completed: true,
-            diverged_at: None,
-            reason: None,
-            samples: steps + 1,
-        })
+        Ok(None)
     }
 
     fn apply(&mut self, plant: &mut dyn Plant, action: &Action) -> Result<(), SimError> {
@@ -470,6 +488,52 @@ impl Scenario {
             }
         }
         None
+    }
+}
+
+/// A run that stopped at time `t` after `k` samples, for `reason`.
+fn diverged(t: f64, reason: String, k: usize) -> Outcome {
+    Outcome {
+        completed: false,
+        diverged_at: Some(t),
+        reason: Some(reason),
+        samples: k,
+    }
+}
+
+/// What a run reuses from sample to sample, allocated once before the first: the inputs, the
+/// logged signals per loop and the design states per loop.
+struct Buffers {
+    u: Vec<f64>,
+    u_prev: Vec<f64>,
+    achieved: Vec<f64>,
+    commands: Vec<Vec<f64>>,
+    regulated: Vec<Vec<f64>>,
+    references: Vec<Vec<f64>>,
+    outputs: Vec<Output>,
+    /// Per loop, the design states (x_p, x_g) at this sample: read once, then bounded and
+    /// measured.
+    design: Vec<(Vec<f64>, Vec<f64>)>,
+}
+
+impl Buffers {
+    fn new(loops: &[Loop], m_total: usize) -> Buffers {
+        Buffers {
+            u: vec![0.0; m_total],
+            u_prev: vec![0.0; m_total],
+            achieved: vec![0.0; m_total],
+            commands: loops.iter().map(|_| Vec::new()).collect(),
+            regulated: loops.iter().map(|_| Vec::new()).collect(),
+            references: loops
+                .iter()
+                .map(|l| Vec::with_capacity(l.controller.data().dims().n_bar()))
+                .collect(),
+            outputs: Vec::with_capacity(loops.len()),
+            design: loops
+                .iter()
+                .map(|l| (vec![0.0; l.c_p.ncols()], vec![0.0; l.c_g.ncols()]))
+                .collect(),
+        }
     }
 }
 
