@@ -234,54 +234,32 @@ fn answer(
     Err(Refusal::Stale { index })
 }
 
-/// FNV-1a 64 over everything that defines the problem: two problems with one fingerprint are the
-/// same bits, so a recorded outcome is the outcome the solver would give.
+/// FNV-1a 64 (`hac_runtime::fixed::fnv1a64`, the spec hash's function) over everything that
+/// defines the problem: two problems with one fingerprint are the same bits, so a recorded
+/// outcome is the outcome the solver would give.
 fn fingerprint(p: &Problem) -> String {
-    let mut h = Fnv::default();
-    h.usize(p.q.len());
-    h.usize(p.a.nrows());
-    h.usize(p.a.ncols());
-    h.usize(p.b.len());
+    let mut bytes = Vec::with_capacity(8 * (p.q.len() + p.a.len() + p.b.len() + 8));
+    let mut word = |v: u64| bytes.extend_from_slice(&v.to_le_bytes());
+    for n in [p.q.len(), p.a.nrows(), p.a.ncols(), p.b.len()] {
+        word(n as u64);
+    }
     for c in p.cones {
         let (k, n) = match c {
             Cone::Nonnegative(n) => (1, n),
             Cone::SecondOrder(n) => (2, n),
             Cone::PsdTriangle(n) => (3, n),
         };
-        h.usize(k);
-        h.usize(*n);
+        word(k);
+        word(*n as u64);
     }
+    // -0.0 and 0.0 are the same problem for the solver.
+    let bits = |v: f64| if v == 0.0 { 0 } else { v.to_bits() };
     for v in p.q.iter().chain(p.a.iter()).chain(p.b.iter()) {
-        h.f64(*v);
+        word(bits(*v));
     }
-    h.f64(p.tol);
-    h.usize(p.max_iter as usize);
-    format!("{:#018x}", h.0)
-}
-
-struct Fnv(u64);
-
-impl Default for Fnv {
-    fn default() -> Self {
-        Fnv(0xcbf2_9ce4_8422_2325)
-    }
-}
-
-impl Fnv {
-    fn bytes(&mut self, bytes: &[u8]) {
-        for b in bytes {
-            self.0 ^= u64::from(*b);
-            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    }
-    fn usize(&mut self, v: usize) {
-        self.bytes(&(v as u64).to_le_bytes());
-    }
-    fn f64(&mut self, v: f64) {
-        // -0.0 and 0.0 are the same problem for the solver.
-        let v = if v == 0.0 { 0.0 } else { v };
-        self.bytes(&v.to_bits().to_le_bytes());
-    }
+    word(bits(p.tol));
+    word(u64::from(p.max_iter));
+    format!("{:#018x}", hac_runtime::fixed::fnv1a64(&bytes))
 }
 
 #[cfg(feature = "solve")]
