@@ -30,7 +30,7 @@ pub(super) struct PendingTrim {
 
 /// A number for a message, in the input's display unit when it has one (rounded to 12
 /// significant digits, so that `30 deg` does not come back as 30.000000000000004).
-pub(super) fn show(v: f64, display: Option<&DisplayUnit>) -> String {
+fn show(v: f64, display: Option<&DisplayUnit>) -> String {
     if !v.is_finite() {
         return crate::diag::num(v);
     }
@@ -440,7 +440,7 @@ impl<'s> Lowerer<'s> {
     }
 
     /// `min < trim < max` (strictly), or a located error at the bound that fails.
-    fn contains_trim(
+    pub(super) fn contains_trim(
         &mut self,
         name: &str,
         min: Option<(f64, Span)>,

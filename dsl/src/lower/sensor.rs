@@ -9,7 +9,6 @@ use crate::diag::suggest;
 use crate::spec::*;
 use crate::units::Dim;
 
-use super::actuator::show;
 use super::{e, list, tight, Lowerer};
 
 /// The settings of a `sensor` block.
@@ -123,38 +122,23 @@ impl<'s> Lowerer<'s> {
         if self.errors.len() > before {
             return None;
         }
-        let lo = bounds[0].map_or(f64::NEG_INFINITY, |b| b.0);
-        let hi = bounds[1].map_or(f64::INFINITY, |b| b.0);
-        if !(lo < 0.0 && 0.0 < hi) {
-            let span = match bounds {
-                [Some((v, sp)), _] if v >= 0.0 => sp,
-                [_, Some((_, sp))] => sp,
-                [Some((_, sp)), None] => sp,
-                [None, None] => b.output.span,
-            };
-            self.push(
-                e(
-                    "hac::range",
-                    span,
-                    format!(
-                        "the range [{}, {}] of sensor `{name}` does not contain its trim value 0",
-                        show(lo, display),
-                        show(hi, display)
-                    ),
-                )
-                .label("the trim lies outside")
-                .help(
-                    "`min` and `max` are deviations from the trim (what the controller receives), \
-                     where the measurement is 0",
-                ),
-            );
+        let [min, max] = bounds;
+        if !self.contains_trim(
+            name,
+            min,
+            max,
+            0.0,
+            display,
+            "`min` and `max` are deviations from the trim (what the controller receives), where \
+             the measurement is 0",
+        ) {
             return None;
         }
         Some(Sensor {
             output: name.to_string(),
             span: b.span,
-            min: lo,
-            max: hi,
+            min: min.map_or(f64::NEG_INFINITY, |m| m.0),
+            max: max.map_or(f64::INFINITY, |m| m.0),
         })
     }
 }
