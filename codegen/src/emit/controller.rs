@@ -377,11 +377,12 @@ pub(super) fn module(
         .unwrap_or_default();
     let lim_consts = limiter_consts(&md.limiters);
     let robust_consts = robust_consts(&md, &sub.name, &sz)?;
+    let (sensor_consts, sensor_checks) = sensors(&md);
     let limiter_enum = limiter_enum(&md.limiters);
     let state = state_struct();
     let switches = mode_switches();
     let accessors = accessors(&sz);
-    let step = step_method(&md, &sz);
+    let step = step_method(&md, &sz, sensor_checks);
 
     Ok(quote! {
         #[doc = #doc]
@@ -409,6 +410,7 @@ pub(super) fn module(
             #closed_consts
             #lim_consts
             #robust_consts
+            #sensor_consts
 
             #limiter_enum
 
@@ -618,7 +620,6 @@ fn robust_consts(md: &ModuleData, sub_name: &str, sz: &Sizes) -> Result<TokenStr
             pub const GAMMA_EIGENVALUES: [Real; N] = [#(#eig),*];
         });
     }
-    robust_consts.extend(sensors(md).0);
     Ok(robust_consts)
 }
 
@@ -846,13 +847,13 @@ fn accessors(sz: &Sizes) -> TokenStream {
 /// law (2.9) with the output limiter, the reference model (2.8) / (3.15), the update law
 /// (2.57), and the commit. Each stage is rendered by its own function so that it can be read
 /// next to the runtime stage it mirrors.
-fn step_method(md: &ModuleData, sz: &Sizes) -> TokenStream {
+fn step_method(md: &ModuleData, sz: &Sizes, sensor_checks: TokenStream) -> TokenStream {
     let u_cmd_doc = format!(
         " `command`: z'_g,cmd in its first {} entries with the outer loop closed, z_p,cmd in \
          its first {} entries otherwise (NC = {}).",
         sz.n_f, sz.n_e, sz.nc
     );
-    let checks = step_input_checks(md);
+    let checks = step_input_checks(sensor_checks);
     let commands = step_commands(md, sz);
     let law = step_control_law(md, sz);
     let model = step_reference_model(md, sz);
@@ -885,8 +886,7 @@ fn step_method(md: &ModuleData, sz: &Sizes) -> TokenStream {
 /// The runtime's input checks (non-finite first, then beyond the range limit, in argument
 /// order, then the sensor ranges), before anything is computed: a refused step must leave the
 /// state untouched. The array types make the runtime's length checks unnecessary.
-fn step_input_checks(md: &ModuleData) -> TokenStream {
-    let sensor_checks = sensors(md).1;
+fn step_input_checks(sensor_checks: TokenStream) -> TokenStream {
     quote! {
         let closed = self.outer_loop_closed();
         let used = self.command_len();
