@@ -1,15 +1,23 @@
 //! Eigenvalues of general and symmetric real matrices.
 //!
+//! Symmetric matrices go through faer's self-adjoint eigensolver (tridiagonalisation, then divide
+//! and conquer), which reports a failure to converge as an error.
+//!
 //! General matrices go through nalgebra's real Schur form after a Parlett-Reinsch balancing: the
 //! plants here mix entries from 1e-4 to 1e3 (GHV lateral), and balancing by powers of two is an
 //! exact similarity that makes the Schur iteration's backward error small relative to the
 //! *balanced* norm, which is what keeps small eigenvalues (slow modes, zeros near the origin)
-//! accurate.
+//! accurate. This one stays on nalgebra: faer 0.24 keeps its real Schur form crate-private, and
+//! its public `eigenvalues` drops the QR iteration's convergence flag (`multishift_qr`'s `info`
+//! is ignored in `evd_imp`), so a non-converged iteration would come back as numbers instead of
+//! the [`NumericError::DecompositionFailed`] that callers rely on. nalgebra's `Schur::try_new`
+//! with an explicit iteration budget keeps that contract.
 
 use hac_runtime::balance::{balance, BalanceError, MAX_SUM_OF_SQUARES};
-use nalgebra::{Complex, DMatrix, DVector, Schur, SymmetricEigen};
+use nalgebra::{Complex, DMatrix, DVector, Schur};
 
 use super::error::{InputFault, NumResult, NumericError};
+use super::faer_bridge;
 use super::validate;
 
 /// Iteration budget handed to nalgebra's QR iterations: generous (LAPACK uses about 30 sweeps per
@@ -139,14 +147,18 @@ pub fn symmetric_eigenvalues(a: &DMatrix<f64>) -> NumResult<DVector<f64>> {
         return Ok(DVector::zeros(0));
     }
     let s = validate::symmetrise(a);
-    let eig = SymmetricEigen::try_new(s, f64::EPSILON, iteration_budget(n)).ok_or(
-        NumericError::DecompositionFailed {
-            what: "symmetric eigen",
-            rows: n,
-            cols: n,
-        },
-    )?;
-    let mut v: Vec<f64> = eig.eigenvalues.iter().copied().collect();
+    let failed = NumericError::DecompositionFailed {
+        what: "symmetric eigen (faer)",
+        rows: n,
+        cols: n,
+    };
+    let mut v = faer_bridge::to_faer(&s)
+        .self_adjoint_eigenvalues(faer::Side::Lower)
+        .map_err(|_| failed.clone())?;
+    if v.iter().any(|x| !x.is_finite()) {
+        return Err(failed);
+    }
+    // faer returns them nondecreasing already; sorting keeps the contract explicit.
     v.sort_by(f64::total_cmp);
     Ok(DVector::from_vec(v))
 }

@@ -4,6 +4,19 @@
 //! All three are formed from one SVD, `V Sigma^{-1} U^T`, which equals (B.2)/(B.4) exactly in
 //! exact arithmetic when the rank is full but never squares the condition number as the normal
 //! equations would (the GHV's `B` columns differ by five orders of magnitude).
+//!
+//! # Why this SVD stays the hand-written one-sided Jacobi ([`svd::jacobi`])
+//! Everything else in the numerics takes faer's SVD; the inverses do not, because the synthesis
+//! depends on an accuracy faer's SVD does not give. One-sided Jacobi is *columnwise* backward
+//! stable (Demmel-Veselic: its error in each column is relative to that column's own norm) and
+//! never rotates a pair of columns that are already orthogonal to rounding. The inner-loop
+//! procedure inverts `Xi = [B, F, M]` (2.26), whose blocks are orthogonal by construction and
+//! whose column scales differ (the GHV longitudinal `B` has norm 10.6 next to unit columns), and
+//! its certificate (2.16) checks `P_x B = (S_1 C)^T`, in which the rows `N` of `Xi^{-1}` must
+//! annihilate `B` and are then multiplied by `X` (norm 3e5 there). With Jacobi `||N B||` is
+//! 9e-19 and the check reads 2.4e-12; with faer's bidiagonalising SVD, backward stable only in
+//! norm, `||N B||` is the normwise `eps ||N|| ||B||` = 3.4e-15 and the check reads 1.1e-8,
+//! above its 1e-9 bound. faer 0.24 has no one-sided Jacobi SVD, so this one stays.
 
 use nalgebra::DMatrix;
 
@@ -32,7 +45,7 @@ fn svd_inverse(
         }
         return Ok(DMatrix::zeros(c, r));
     }
-    let s = svd::svd(m)?;
+    let s = svd::jacobi::svd(m)?;
     let sigma = &s.s;
     let tol = match tol {
         None => default_rank_tol(r, c, sigma[0]),

@@ -1,13 +1,16 @@
 //! Lyapunov and Sylvester equations.
 //!
-//! Method: the Kronecker form `(I_m (x) A + B^T (x) I_n) vec X = vec C` solved by LU with partial
-//! pivoting plus one step of iterative refinement. For the sizes in this project (inner loops of
+//! Method: the Kronecker form `(I_m (x) A + B^T (x) I_n) vec X = vec C` solved by faer's LU with
+//! partial pivoting plus one step of iterative refinement. For the sizes in this project (inner loops of
 //! order <= 12, so at most 144 unknowns; full closed loops of a few dozen states for a one-off
 //! certificate) this is a few milliseconds, it has no 2x2-block bookkeeping to get wrong, and LU's
 //! backward error gives relative residuals near 1e-15 (checked below). Bartels-Stewart on a real
 //! Schur form would be O(n^3) instead of O(n^6) and is the method to switch to if sizes ever grow
 //! past [`MAX_UNKNOWNS`], which is enforced so that a mistaken call on a large model fails loudly
-//! instead of stalling.
+//! instead of stalling. It is not used yet because faer 0.24, where the crate's dense
+//! decompositions come from, keeps its real Schur form crate-private (only the Hessenberg
+//! reduction is public), and a Bartels-Stewart on a Hessenberg form alone does not decouple; the
+//! LU is faer's, which makes the largest admitted system (1600 unknowns) a fraction of a second.
 //!
 //! Conventions:
 //! - [`lyapunov`] solves `A^T P + P A + Q = 0` (the form of (B.5), of the thesis's `P_x`, and of
@@ -15,7 +18,8 @@
 //! - [`lyapunov_dual`] solves `A X + X A^T + Q = 0` (controllability-Gramian form).
 //! - [`sylvester`] solves `A X + X B = C`.
 
-use nalgebra::{DMatrix, DVector};
+use faer::linalg::solvers::Solve;
+use nalgebra::DMatrix;
 
 use super::eig;
 use super::error::{NumResult, NumericError};
@@ -159,7 +163,7 @@ fn kronecker_solve(
         }
     }
 
-    let mut k = DMatrix::<f64>::zeros(size, size);
+    let mut k = faer::Mat::<f64>::zeros(size, size);
     for j in 0..m {
         for i in 0..n {
             let row = i + j * n;
@@ -171,23 +175,24 @@ fn kronecker_solve(
             }
         }
     }
-    let rhs = DVector::from_column_slice(c.as_slice());
-    let lu = k.clone().lu();
+    let rhs = faer::Mat::<f64>::from_fn(size, 1, |i, _| c.as_slice()[i]);
+    let lu = k.partial_piv_lu();
     let singular = || NumericError::Singular {
         what,
         detail: format!("zero pivot in the {size}x{size} Kronecker system"),
     };
-    let mut x = lu.solve(&rhs).ok_or_else(singular)?;
+    let mut x = lu.solve(&rhs);
     // One step of iterative refinement in working precision: it does not change the
     // backward-stability argument but removes most of the growth-factor noise.
     let r = &rhs - &k * &x;
-    if let Some(dx) = lu.solve(&r) {
+    let dx = lu.solve(&r);
+    if dx.col(0).iter().all(|v| v.is_finite()) {
         x += dx;
     }
-    if x.iter().any(|v| !v.is_finite()) {
+    if x.col(0).iter().any(|v| !v.is_finite()) {
         return Err(singular());
     }
-    Ok(DMatrix::from_column_slice(n, m, x.as_slice()))
+    Ok(DMatrix::from_fn(n, m, |i, j| x[(i + j * n, 0)]))
 }
 
 #[cfg(test)]

@@ -11,6 +11,7 @@ pub mod care;
 pub mod eig;
 pub mod error;
 pub mod expm;
+pub(crate) mod faer_bridge;
 pub mod inverses;
 pub mod lqr;
 pub mod lyapunov;
@@ -18,6 +19,9 @@ pub mod marginal;
 pub mod structure;
 pub mod subspace;
 mod svd;
+
+#[cfg(test)]
+mod faer_compare;
 pub mod zeros;
 
 pub(crate) mod validate;

@@ -12,11 +12,11 @@
 //! - [`left_annihilator`]`(B)` returns `B^perp^T` (rows orthonormal, `B^perp^T B = 0`), and
 //! - [`right_annihilator`]`(C)` returns `C^{T perp}` (columns orthonormal, `C C^{T perp} = 0`).
 //!
-//! The SVD is the crate's own one-sided Jacobi ([`super::svd`]; nalgebra's is unreliable on
-//! rank-deficient input). A full orthonormal complement comes from the full `V` of a square
-//! problem: a wide matrix is padded with zero rows to `c x c`, which changes neither its right
-//! singular vectors nor its nonzero singular values. The bases are orthonormal to rounding because
-//! they are accumulated products of plane rotations.
+//! The SVD is faer's ([`super::svd`], which also says why nalgebra's is not used: it is unreliable
+//! on rank-deficient input). A full orthonormal complement comes from the full `V`: for a wide
+//! matrix the last `c - r` columns of the full SVD's `V`, which is what padding with zero rows to
+//! `c x c` would give. The bases are orthonormal to rounding because they are products of
+//! Householder reflections.
 
 use nalgebra::{DMatrix, DVector};
 
