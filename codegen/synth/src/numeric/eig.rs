@@ -1,7 +1,14 @@
 //! Eigenvalues of general and symmetric real matrices.
 //!
-//! Symmetric matrices go through faer's self-adjoint eigensolver (tridiagonalisation, then divide
-//! and conquer), which reports a failure to converge as an error.
+//! Both stay on nalgebra, each for a reason of its own (issue 15 asked for faer wherever it has
+//! the decomposition; these are the exceptions).
+//!
+//! Symmetric matrices: nalgebra's `SymmetricEigen`. faer's self-adjoint solver was tried and is
+//! as accurate, but the shipped GHV designs are sensitive to the *rounding* of these eigenvalues
+//! (the extreme eigenvalues decide the Q_x back-off scaling and enter the certificates): with
+//! faer's, the GHV flights leave their golden traces by 1-8 times their tolerance (e.g. the
+//! lateral doublet's V by 1.4e-8 against 1.1e-8), with everything else unchanged. The goldens
+//! were not re-blessed; the solver stays until that sensitivity is understood.
 //!
 //! General matrices go through nalgebra's real Schur form after a Parlett-Reinsch balancing: the
 //! plants here mix entries from 1e-4 to 1e3 (GHV lateral), and balancing by powers of two is an
@@ -14,10 +21,9 @@
 //! with an explicit iteration budget keeps that contract.
 
 use hac_runtime::balance::{balance, BalanceError, MAX_SUM_OF_SQUARES};
-use nalgebra::{Complex, DMatrix, DVector, Schur};
+use nalgebra::{Complex, DMatrix, DVector, Schur, SymmetricEigen};
 
 use super::error::{InputFault, NumResult, NumericError};
-use super::faer_bridge;
 use super::validate;
 
 /// Iteration budget handed to nalgebra's QR iterations: generous (LAPACK uses about 30 sweeps per
@@ -147,18 +153,14 @@ pub fn symmetric_eigenvalues(a: &DMatrix<f64>) -> NumResult<DVector<f64>> {
         return Ok(DVector::zeros(0));
     }
     let s = validate::symmetrise(a);
-    let failed = NumericError::DecompositionFailed {
-        what: "symmetric eigen (faer)",
-        rows: n,
-        cols: n,
-    };
-    let mut v = faer_bridge::to_faer(&s)
-        .self_adjoint_eigenvalues(faer::Side::Lower)
-        .map_err(|_| failed.clone())?;
-    if v.iter().any(|x| !x.is_finite()) {
-        return Err(failed);
-    }
-    // faer returns them nondecreasing already; sorting keeps the contract explicit.
+    let eig = SymmetricEigen::try_new(s, f64::EPSILON, iteration_budget(n)).ok_or(
+        NumericError::DecompositionFailed {
+            what: "symmetric eigen",
+            rows: n,
+            cols: n,
+        },
+    )?;
+    let mut v: Vec<f64> = eig.eigenvalues.iter().copied().collect();
     v.sort_by(f64::total_cmp);
     Ok(DVector::from_vec(v))
 }

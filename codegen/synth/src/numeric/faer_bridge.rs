@@ -2,9 +2,9 @@
 //!
 //! The numerics keep `nalgebra::DMatrix<f64>` at every module boundary (the synthesis, the
 //! certificates and the runtime speak nalgebra); the dense decompositions themselves come from
-//! faer: the SVD ([`super::svd`]), the self-adjoint eigenvalues ([`super::eig`]), the orthogonal
-//! Hessenberg form of the PBH tests ([`super::structure`]) and the LU of the Kronecker systems
-//! ([`super::lyapunov`]). The conversions copy (the matrices are small next to the
+//! faer: the SVD ([`super::svd`]: singular values, ranks, range bases, least squares, complex
+//! singular values), the orthogonal Hessenberg form of the PBH tests ([`super::structure`]) and
+//! the LU of the Kronecker systems ([`super::lyapunov`]). The conversions copy (the matrices are small next to the
 //! decompositions' own cost) and every faer call runs sequentially ([`PAR`]): the sizes here are
 //! tens to a few hundred, and the machines the designs are built on share their cores.
 //!

@@ -12,11 +12,21 @@
 //! - [`left_annihilator`]`(B)` returns `B^perp^T` (rows orthonormal, `B^perp^T B = 0`), and
 //! - [`right_annihilator`]`(C)` returns `C^{T perp}` (columns orthonormal, `C C^{T perp} = 0`).
 //!
-//! The SVD is faer's ([`super::svd`], which also says why nalgebra's is not used: it is unreliable
-//! on rank-deficient input). A full orthonormal complement comes from the full `V`: for a wide
-//! matrix the last `c - r` columns of the full SVD's `V`, which is what padding with zero rows to
-//! `c x c` would give. The bases are orthonormal to rounding because they are products of
-//! Householder reflections.
+//! Singular values, ranks and [`range_basis`] come from faer's SVD ([`super::svd`], which also says
+//! why nalgebra's is not used: it is unreliable on rank-deficient input).
+//!
+//! The annihilators stay on the hand-written one-sided Jacobi SVD ([`super::svd::jacobi`]), on
+//! purpose: their *bases*, not only the subspaces, are an interface. A spec's given `X` is
+//! written in the coordinates of `B^perp^T` and `C^{T perp}` ([`crate::inner::BASES`]; the
+//! thesis's printed X of the GHV, `[1, 1; 1, 318660]`, is one), so another orthonormal basis of
+//! the same kernel, equally valid (faer's flips signs and rotates within the kernel), changes what
+//! that `X` means and with it the design: with faer's bases the GHV flights leave their golden
+//! traces. Jacobi starts from `V = I` and never rotates columns that are already orthogonal, so
+//! for the structured `B` and `C` of the specs (`C = [C_p 0; 0 I]`) the kernel basis is made of
+//! the coordinate vectors the thesis writes `X` in. A full orthonormal complement comes from the
+//! full `V` of a square problem: a wide matrix is padded with zero rows to `c x c`, which changes
+//! neither its right singular vectors nor its nonzero singular values. The tests compare faer's
+//! kernels with these (angles between the subspaces, `svd::faer_vs_jacobi`).
 
 use nalgebra::{DMatrix, DVector};
 
@@ -112,7 +122,7 @@ pub fn right_annihilator_with_tol(m: &DMatrix<f64>, tol: f64) -> NumResult<DMatr
 fn right_annihilator_impl(m: &DMatrix<f64>, tol: Option<f64>) -> NumResult<DMatrix<f64>> {
     validate::finite("matrix to annihilate", m)?;
     let c = m.ncols();
-    let (sv, v) = svd::full_v(m)?;
+    let (sv, v) = svd::jacobi::full_v(m)?;
     let sigma_max = sv.get(0).copied().unwrap_or(0.0);
     let tol = resolve_tol(m, sigma_max, tol)?;
     // Only the first min(r, c) singular values are real; the rest are the zeros of padding.

@@ -7,14 +7,16 @@
 //! products of rank-k factors), so the crate used a hand-written one-sided (Hestenes) Jacobi SVD,
 //! and faer was out of reach because its releases then needed a newer compiler. faer 0.24 builds
 //! with the workspace's `rust-version`, reconstructs the same 2000 products to a few eps, and is
-//! `O(n^3)` with a small constant where Jacobi's sweeps cost several times more: ranks, ranges,
-//! annihilators, the zero recursion, the Riccati solver's least squares and the PBH fallback use
+//! `O(n^3)` with a small constant where Jacobi's sweeps cost several times more: singular values,
+//! ranks, range bases, the Riccati solver's least squares and the PBH tests' complex SVD use
 //! faer's.
 //!
-//! The Jacobi code stays ([`jacobi`]) for two reasons. It is the SVD of the inverses
+//! The Jacobi code stays ([`jacobi`]) for three reasons. It is the SVD of the inverses
 //! ([`super::inverses`]), whose callers need its columnwise relative accuracy, which faer's
 //! normwise-stable SVD does not have (the module docs there give the certificate that fails
-//! otherwise). And it is the tests' oracle: they compare both on rank-deficient products, on
+//! otherwise). It is the SVD of the annihilators, whose bases (not only their subspaces) are an
+//! interface: a spec's given `X` is written in them (see [`super::subspace`]). And it is the
+//! tests' oracle: they compare both on rank-deficient products, on
 //! matrices of condition 1e12 and on the shipped specs' matrices (singular values relative to
 //! `sigma_max`, reconstructions, angles between null spaces; never raw vectors, whose signs and
 //! rotations within clusters legitimately differ).
@@ -80,7 +82,9 @@ pub(crate) fn svd(m: &DMatrix<f64>) -> NumResult<Svd> {
 
 /// Singular values (length `c`, descending, zero-padded for wide matrices) and a full orthogonal
 /// `V` (`c x c`). For a wide matrix the last `c - r` columns of `V` lie in the kernel, exactly as
-/// for the matrix padded with zero rows to square.
+/// for the matrix padded with zero rows to square. Test-only: the annihilators take Jacobi's
+/// (see [`super::subspace`]); the tests compare the kernels of both.
+#[cfg(test)]
 pub(crate) fn full_v(m: &DMatrix<f64>) -> NumResult<(DVector<f64>, DMatrix<f64>)> {
     let (r, c) = m.shape();
     if c == 0 {
@@ -249,7 +253,6 @@ pub(crate) mod jacobi {
         }
     }
 
-    #[cfg(test)]
     /// Singular values (length `c`, descending, zero-padded for wide matrices) and a full orthogonal
     /// `V` (`c x c`). A wide matrix is padded with zero rows to square, which changes neither its
     /// right singular vectors nor its nonzero singular values.
