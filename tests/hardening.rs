@@ -478,7 +478,9 @@ fn divergence_messages_name_the_state() {
 }
 
 /// Item 4: a 200-state plant spent ten minutes in controllability checks before it was refused
-/// for size; the size limits now come first.
+/// for size; the size limits now come first. The plant is also uncontrollable (`B_p = 0`), so a
+/// check that ran before the size limit would answer with its own error instead (after minutes):
+/// the order is asserted by the error, not by a clock (speed is the synth bench's).
 #[test]
 fn size_limits_are_checked_before_any_work() {
     let n = 200;
@@ -488,7 +490,7 @@ fn size_limits_are_checked_before_any_work() {
 subsystem big {{
   states inner [{}]
   inputs [u]
-  A_p = -eye({n})  B_p = ones({n}, 1)
+  A_p = -eye({n})  B_p = zeros({n}, 1)
   measure s0
   regulate s0
   design {{
@@ -502,13 +504,7 @@ subsystem big {{
         n + 1
     );
     let spec = compile(&src).unwrap_or_else(|e| panic!("{}", e.plain()));
-    let started = std::time::Instant::now();
     let err = hac::synth::synthesize(&spec).unwrap_err();
-    assert!(
-        started.elapsed().as_secs_f64() < 2.0,
-        "{:?}",
-        started.elapsed()
-    );
     let text = format!("{err:?}");
     assert!(text.contains("more than the 24 hac designs for"), "{text}");
 }

@@ -3,17 +3,23 @@
 //! and without it (`robust = off`: the thesis's law on the same limited actuators).
 //!
 //! Measured with `gamma_window` (Gamma of the longitudinal and lateral loops together, the
-//! Sec. 4.6 uncertainty at 5 s), on climb_adaptive and turn_adaptive ("turn" = turn_adaptive
-//! departs, the climb flies):
+//! Sec. 4.6 uncertainty at 5 s), on climb_adaptive and turn_adaptive, on a grid of 14 values from
+//! 2e8 to 1e11 and on two builds whose outer-loop SDP answers differ by 1e-5 relative (the nalgebra
+//! and the faer numerics):
 //!
-//! | Gamma        | 1e8, 2e8 | 3e8 | 1e9 | 3e9 | 1e10              | 3e10              | 1e11             |
-//! | thesis's law | depart   | fly | fly | fly | turn departs 35 s | turn departs 17 s | turn departs 14 s |
-//! | robust law   | depart   | fly | fly | fly | fly               | turn departs 18 s | fly              |
+//! | Gamma        | 2e8    | 3e8 ... 7e9 | 1e10 ... 1e11                                         |
+//! | thesis's law | depart | fly         | the turn departs every time (35 s at 1e10, 14 s at 1e11) |
+//! | robust law   | depart | fly         | the turn departs or flies by chance                    |
 //!
-//! ("depart": both depart 4 to 6 s after the uncertainty, at the same time with either law: the
-//! adaptation is too slow for the +8.3 1/s short period, which no saturation handling changes.)
-//! The window in which every run flies grows from 3e8-3e9 to 3e8-1e10: half a decade, not the two
-//! decades issue 16 hoped for. Above it the runs are sensitive (3e10 departs, 1e11 flies).
+//! ("depart": both depart at 11.0 s, at the same time with either law: the adaptation is too slow
+//! for the +8.3 1/s short period, which no saturation handling changes.) Below 1e10 the two laws
+//! fly the same trajectories (projection and freezing never act). Above it the robust law's turn
+//! is chaotic in the design: which of 1e10, 1.5e10, 2e10, 3e10 and 1e11 fly changes between the
+//! two builds, so no single Gamma there is a claim. The window in which every run flies is
+//! 3e8-7e9 with either law, 1.4 decades; the robust law does not widen it reliably, short of the
+//! two decades issue 16 hoped for. Surfaces ten times as fast as Table 4.4's (rate limit
+//! 1000 deg/s, bandwidth 1500 rad/s) do not change that: the robust turn flew at all five of
+//! 1e10 ... 5e10 on one build and at two of them on the other; the thesis's law departed at each.
 
 mod common;
 
@@ -23,7 +29,15 @@ use hac::synth;
 
 /// The shipped GHV spec with Gamma of the longitudinal and lateral loops set to `gamma`.
 fn ghv(gamma: f64) -> Spec {
-    let mut spec = hac::dsl::load(root().join("specs/ghv.spec")).unwrap();
+    let path = root().join("specs/ghv.spec");
+    let src = std::fs::read_to_string(&path).unwrap();
+    with_gamma(
+        hac::dsl::compile(&path.to_string_lossy(), &src).unwrap(),
+        gamma,
+    )
+}
+
+fn with_gamma(mut spec: Spec, gamma: f64) -> Spec {
     for sub in &mut spec.subsystems {
         if sub.name != "velocity" {
             let n = sub.design.inner.gamma.nrows();
@@ -39,29 +53,53 @@ fn fly(spec: &Spec, design: &synth::Design, name: &str, robust: bool) -> hac::si
     hac::sim::fly(spec, design, &sc, 100).unwrap()
 }
 
-/// Gamma = 1e10, ten times the shipped value: the adaptive turn departs with the thesis's law
-/// and completes with the robust law (measured: departs at 35.3 s; completes).
+/// The window's edges, asserted with margin on both sides of each: at 3e8 and 7e9 (the ends of
+/// the window, 2.3 and 0.7 times the shipped Gamma) both adaptive runs complete with either law;
+/// at 2e8 both depart (at 11.0 s); at 1e10 the thesis's law departs in the turn (35.3 s measured).
+/// The robust law above 1e10 is not asserted: it flies or departs by chance (see the top).
 #[test]
-fn the_robust_law_flies_the_adaptive_turn_at_ten_times_the_shipped_gamma() {
+fn the_gamma_window_of_the_adaptive_runs_is_3e8_to_7e9() {
+    for gamma in [3e8, 7e9] {
+        let spec = ghv(gamma);
+        let design = synth::synthesize(&spec).unwrap();
+        for robust in [true, false] {
+            for name in ["climb_adaptive", "turn_adaptive"] {
+                let f = fly(&spec, &design, name, robust);
+                eprintln!("Gamma {gamma:.0e} robust {robust} {name}: {}", f.verdict());
+                assert!(
+                    f.outcome.completed,
+                    "Gamma {gamma:e} {name}: {}",
+                    f.verdict()
+                );
+            }
+        }
+    }
+    let spec = ghv(2e8);
+    let design = synth::synthesize(&spec).unwrap();
+    for robust in [true, false] {
+        let f = fly(&spec, &design, "climb_adaptive", robust);
+        assert!(!f.outcome.completed, "Gamma 2e8 climb: {}", f.verdict());
+    }
     let spec = ghv(1e10);
     let design = synth::synthesize(&spec).unwrap();
-    let with = fly(&spec, &design, "turn_adaptive", true);
-    let without = fly(&spec, &design, "turn_adaptive", false);
-    eprintln!(
-        "Gamma 1e10 turn_adaptive: robust {}; thesis's law {}",
-        with.verdict(),
-        without.verdict()
+    let f = fly(&spec, &design, "turn_adaptive", false);
+    assert!(
+        !f.outcome.completed,
+        "Gamma 1e10 turn, thesis's law: {}",
+        f.verdict()
     );
-    assert!(with.outcome.completed, "{}", with.verdict());
-    assert!(!without.outcome.completed, "{}", without.verdict());
 }
 
 #[test]
-#[ignore = "measurement: about a minute per run; run with --ignored --nocapture"]
+#[ignore = "measurement: about 40 s in release; run with --ignored --nocapture"]
 fn gamma_window() {
     let gammas: Vec<f64> = std::env::var("HAC_GAMMAS")
         .map(|s| s.split(',').map(|x| x.parse().unwrap()).collect())
-        .unwrap_or_else(|_| vec![1e8, 2e8, 3e8, 1e9, 3e9, 1e10, 3e10, 1e11]);
+        .unwrap_or_else(|_| {
+            vec![
+                2e8, 3e8, 5e8, 1e9, 2e9, 3e9, 5e9, 7e9, 1e10, 1.5e10, 2e10, 3e10, 5e10, 1e11,
+            ]
+        });
     for &g in &gammas {
         let spec = ghv(g);
         let design = synth::synthesize(&spec).unwrap();

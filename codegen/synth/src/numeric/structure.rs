@@ -34,7 +34,7 @@
 use nalgebra::{Complex, DMatrix};
 
 use super::eig;
-use super::error::{InputFault, NumResult, NumericError};
+use super::error::{InputFault, NumResult};
 use super::faer_bridge;
 use super::subspace;
 use super::svd;
