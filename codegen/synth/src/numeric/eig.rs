@@ -1,10 +1,24 @@
 //! Eigenvalues of general and symmetric real matrices.
 //!
+//! Both stay on nalgebra, each for a reason of its own (issue 15 asked for faer wherever it has
+//! the decomposition; these are the exceptions).
+//!
+//! Symmetric matrices: nalgebra's `SymmetricEigen`. faer's self-adjoint solver was tried and is
+//! as accurate, but the shipped GHV designs are sensitive to the *rounding* of these eigenvalues
+//! (the extreme eigenvalues decide the Q_x back-off scaling and enter the certificates): with
+//! faer's, the GHV flights leave their golden traces by 1-8 times their tolerance (e.g. the
+//! lateral doublet's V by 1.4e-8 against 1.1e-8), with everything else unchanged. The goldens
+//! were not re-blessed; the solver stays until that sensitivity is understood.
+//!
 //! General matrices go through nalgebra's real Schur form after a Parlett-Reinsch balancing: the
 //! plants here mix entries from 1e-4 to 1e3 (GHV lateral), and balancing by powers of two is an
 //! exact similarity that makes the Schur iteration's backward error small relative to the
 //! *balanced* norm, which is what keeps small eigenvalues (slow modes, zeros near the origin)
-//! accurate.
+//! accurate. This one stays on nalgebra: faer 0.24 keeps its real Schur form crate-private, and
+//! its public `eigenvalues` drops the QR iteration's convergence flag (`multishift_qr`'s `info`
+//! is ignored in `evd_imp`), so a non-converged iteration would come back as numbers instead of
+//! the [`NumericError::DecompositionFailed`] that callers rely on. nalgebra's `Schur::try_new`
+//! with an explicit iteration budget keeps that contract.
 
 use hac_runtime::balance::{balance, BalanceError, MAX_SUM_OF_SQUARES};
 use nalgebra::{Complex, DMatrix, DVector, Schur, SymmetricEigen};
