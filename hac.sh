@@ -2,6 +2,7 @@
 # One entry point for a fresh Debian/Ubuntu machine with a Rust toolchain:
 #   ./hac.sh ghv    set up, then run the main job on specs/ghv.spec (hac run: out/ghv/report.html)
 #   ./hac.sh test   set up, then run the test suite (what CI runs)
+#   ./hac.sh setup  set up only: system packages and the JSBSim venv (.venv/jsbsim)
 set -euo pipefail
 cd "$(dirname "$0")"
 
@@ -28,6 +29,23 @@ setup() {
         $sudo apt-get update -qq
         DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq "${missing[@]}" >/dev/null
     fi
+}
+
+# JSBSim, for `hac import jsbsim` and its tests: the official Python package in a venv of the
+# repository's own (docs/jsbsim.md). Idempotent: an existing venv with the pinned version is kept.
+JSBSIM_VERSION=1.3.3
+jsbsim_venv() {
+    local py=.venv/jsbsim/bin/python
+    if [ -x "$py" ] && "$py" -c "import jsbsim, sys; sys.exit(jsbsim.__version__ != '$JSBSIM_VERSION')" 2>/dev/null; then
+        return
+    fi
+    if ! command -v python3 >/dev/null 2>&1; then
+        echo "hac.sh: python3 not found; install Python 3.10 or later for JSBSim" >&2
+        exit 1
+    fi
+    echo "hac.sh: making .venv/jsbsim (pip install jsbsim==$JSBSIM_VERSION)" >&2
+    python3 -m venv .venv/jsbsim
+    .venv/jsbsim/bin/pip install --quiet --disable-pip-version-check "jsbsim==$JSBSIM_VERSION"
 }
 
 # The no_std consumer alone, so that no other member turns hac-runtime's `std` or hac-macros'
@@ -59,6 +77,10 @@ offline_consumer() {
 export OPENBLAS_NUM_THREADS="${OPENBLAS_NUM_THREADS:-1}"
 
 case "${1:-}" in
+    setup)
+        setup
+        jsbsim_venv
+        ;;
     ghv)
         setup
         # Check, synthesise and certify, fly every scenario on the nonlinear GHV-like model and
@@ -67,11 +89,12 @@ case "${1:-}" in
         ;;
     test)
         setup
+        jsbsim_venv
         cargo test --workspace --release
         offline_consumer
         ;;
     *)
-        echo "usage: ./hac.sh ghv | test" >&2
+        echo "usage: ./hac.sh ghv | test | setup" >&2
         exit 2
         ;;
 esac

@@ -11,6 +11,8 @@ pub use hac_synth as synth;
 pub mod analyze;
 pub mod atomic;
 pub mod check;
+pub mod import;
+pub mod jsbsim;
 pub mod plot;
 pub mod report;
 pub mod run;

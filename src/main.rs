@@ -70,6 +70,12 @@ enum Command {
         #[arg(long)]
         simulation: bool,
     },
+    /// Write a spec from an outside model: `hac import jsbsim` trims and linearises a JSBSim
+    /// aircraft and writes its longitudinal partition with default scenarios (docs/jsbsim.md).
+    Import {
+        #[command(subcommand)]
+        from: ImportFrom,
+    },
     /// Fly scenarios: write `DIR/NAME.csv` per scenario (exit 1 when one does not behave as the
     /// spec expects).
     Sim {
@@ -95,6 +101,59 @@ enum Command {
     },
 }
 
+#[derive(Subcommand)]
+enum ImportFrom {
+    /// Trim and linearise a JSBSim aircraft (the official `jsbsim` Python package, set up by
+    /// `./hac.sh setup`) and write the thesis's longitudinal partition as a spec; then design it,
+    /// close the designed inner loop on JSBSim's whole linear model and print its modes (exit 1
+    /// when the design does not certify or that loop is unstable; the spec is written anyway).
+    Jsbsim {
+        /// JSBSim's aircraft directory name (B747, c172p, 737, ...).
+        #[arg(long)]
+        aircraft: String,
+        /// Altitude above sea level: `20000ft` (ft when no unit is given).
+        #[arg(long, value_parser = parse_feet)]
+        altitude: f64,
+        /// Calibrated airspeed, JSBSim's `ic/vc-kts`: `300kt` (kt when no unit is given).
+        #[arg(long, value_parser = parse_knots, required_unless_present = "mach", conflicts_with = "mach")]
+        speed: Option<f64>,
+        /// Mach number instead of `--speed`.
+        #[arg(long)]
+        mach: Option<f64>,
+        /// Which axis to partition: only `longitudinal` is implemented.
+        #[arg(long, default_value = "longitudinal", value_parser = ["longitudinal"])]
+        axis: String,
+        /// The controller's sample rate in Hz. The default knobs give the 747's closed outer
+        /// loop modes near 480 rad/s, beyond what 120 Hz resolves (the certificate's sampled
+        /// check refuses it), hence 1 kHz, the rate of the shipped specs.
+        #[arg(long, default_value_t = 1000.0)]
+        rate: f64,
+        /// Where to write the spec.
+        #[arg(long)]
+        out: std::path::PathBuf,
+    },
+}
+
+/// A number with an optional unit suffix (`20000ft`, `20000 ft`, `20000`).
+fn parse_with_unit(s: &str, unit: &str) -> Result<f64, String> {
+    let t = s.trim();
+    let t = t.strip_suffix(unit).unwrap_or(t).trim();
+    match t.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!(
+            "expected a positive number in {unit}, like `300{unit}`; got `{s}`"
+        )),
+    }
+}
+
+fn parse_feet(s: &str) -> Result<f64, String> {
+    parse_with_unit(s, "ft")
+}
+
+fn parse_knots(s: &str) -> Result<f64, String> {
+    parse_with_unit(s, "kt")
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
@@ -103,6 +162,33 @@ fn main() -> ExitCode {
         Command::Gen { spec, simulation } => gen(&spec, simulation),
         Command::Design { spec, out, check } => design(&spec, out.as_deref(), check),
         Command::Analyze { spec } => analyze(&spec),
+        Command::Import {
+            from:
+                ImportFrom::Jsbsim {
+                    aircraft,
+                    altitude,
+                    speed,
+                    mach,
+                    axis: _,
+                    rate,
+                    out,
+                },
+        } => {
+            let speed = match (speed, mach) {
+                (_, Some(m)) => hac::jsbsim::Speed::Mach(m),
+                (Some(v), None) => hac::jsbsim::Speed::CalibratedKts(v),
+                (None, None) => unreachable!("clap requires --speed or --mach"),
+            };
+            let req = hac::import::Request {
+                aircraft,
+                condition: hac::jsbsim::Condition {
+                    altitude_ft: altitude,
+                    speed,
+                },
+                rate_hz: rate,
+            };
+            import_jsbsim(&req, &out)
+        }
         Command::Run { spec, out, every } => run(&spec, out.as_deref(), every as usize),
         Command::Sim {
             spec,
@@ -553,5 +639,27 @@ fn analyze(path: &std::path::Path) -> ExitCode {
             eprintln!("error: {}: {e}", path.display());
             ExitCode::FAILURE
         }
+    }
+}
+
+fn import_jsbsim(req: &hac::import::Request, out: &std::path::Path) -> ExitCode {
+    let imported = match hac::import::jsbsim(req) {
+        Ok(i) => i,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    if let Err(e) = hac::atomic::write(out, imported.spec.as_bytes()) {
+        eprintln!("error: {e}");
+        return ExitCode::FAILURE;
+    }
+    println!("wrote {}", out.display());
+    let (text, ok) = hac::import::assess(&imported, out);
+    print!("{text}");
+    if ok {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
     }
 }

@@ -66,7 +66,7 @@ pub enum SynthError {
         source: Box<crate::limiter::LimiterError>,
     },
     /// The final matrices fail a hard condition of the theorem: no design is produced.
-    #[error("subsystem `{subsystem}`: the certificate fails: {}", failed.iter().map(|c| format!("{} ({} {} {})", c.name, fmt_num(c.value), c.relation, fmt_num(c.bound))).collect::<Vec<_>>().join("; "))]
+    #[error("subsystem `{subsystem}`: the certificate fails: {}", failed.iter().map(|c| format!("{} ({} {} {}){}", c.name, fmt_num(c.value), c.relation, fmt_num(c.bound), c.note.as_ref().map(|n| format!(": {n}")).unwrap_or_default())).collect::<Vec<_>>().join("; "))]
     Certificate {
         subsystem: String,
         span: Span,

@@ -23,6 +23,7 @@ pub mod offline;
 pub mod outer;
 pub mod remark6;
 pub mod robust;
+pub mod sampled;
 
 use nalgebra::{Complex, DMatrix};
 
@@ -194,6 +195,7 @@ pub fn synthesize_subsystem(sub: &Subsystem) -> Result<SubsystemDesign, SynthErr
                     ..c.clone()
                 });
             }
+            sampled_outer_check(&mut certificate, sub, &o);
             Some(o)
         }
         None => None,
@@ -331,6 +333,7 @@ pub fn certify_inner(sub: &Subsystem, pl: &Augmented, d: &InnerDesign) -> (Certi
     lmi_checks(&mut c, sub, d, &acl);
     let (error_dynamics, remark6) = loop_checks(&mut c, sub, pl, d, &acl);
     let coupled = coupled_check(&mut c, pl, d);
+    sampled_inner_check(&mut c, sub, pl, d);
     remark4_checks(&mut c, pl, d);
     let modes = Modes {
         reference_model,
@@ -553,6 +556,47 @@ fn coupled_check(
         c.note("the inner-loop theorem neglects B_gd; the outer-loop design closes this loop");
         e
     })
+}
+
+/// The closed outer loop (Theorem 5's nominal loop, `[x; x_g; x_m; x_gm; x_fm]`) sampled at
+/// the spec's rate; its plant states are `x_p` (the first `n_p` of `x`) and `x_g`.
+fn sampled_outer_check(c: &mut Certificate, sub: &Subsystem, o: &outer::OuterDesign) {
+    let cl = &o.closed_loop;
+    let (n, ng) = (cl.layout[0].1, cl.layout[1].1);
+    let plant: Vec<usize> = (0..sub.dims().n_p).chain(n..n + ng).collect();
+    sampled_check(c, "outer loop closed", &cl.a, &plant, sub.design.rate_hz);
+}
+
+/// Theorem 2's loop (Remark 6's, no `B_gd`) as it is flown, sampled at the spec's rate with
+/// its inputs and output held ([`sampled`]): the continuous conditions above do not see the rate.
+fn sampled_inner_check(c: &mut Certificate, sub: &Subsystem, pl: &Augmented, d: &InnerDesign) {
+    let m = sampled::inner_loop(&pl.a, &pl.b, &pl.c, &d.k_x, &d.l, &d.a_m);
+    let plant: Vec<usize> = (0..sub.dims().n_p).collect();
+    sampled_check(c, "inner loop", &m, &plant, sub.design.rate_hz);
+}
+
+/// The sampled loop's spectral radius below one, a hard check, with the fastest continuous mode
+/// against the Nyquist frequency as the note that says what to change.
+fn sampled_check(c: &mut Certificate, what: &str, m: &Mat, plant: &[usize], rate_hz: f64) {
+    let (radius, note) = match sampled::sampled(m, plant, 1.0 / rate_hz) {
+        Ok(s) => (
+            s.radius,
+            format!(
+                "fastest continuous mode {:.4} rad/s, Nyquist frequency {:.4} rad/s at {rate_hz} \
+                 Hz; where this fails, raise the rate or slow the design",
+                s.fastest, s.nyquist,
+            ),
+        ),
+        Err(e) => (f64::NAN, format!("not computed: {e}")),
+    };
+    c.less(
+        format!("nominal {what} sampled at the spec's rate, inputs held (spectral radius)"),
+        "DESIGN.md section 3",
+        radius,
+        1.0,
+        true,
+    );
+    c.note(note);
 }
 
 /// Remark 4 and Lemma 1, which the outer loop needs: `X12^T N_1 B_cmd` of full rank (else

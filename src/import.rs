@@ -1,0 +1,458 @@
+//! `hac import jsbsim`: a spec from a JSBSim aircraft. JSBSim trims the aircraft and linearises
+//! it (`crate::jsbsim`); this module cuts the thesis's partition out of the full linearisation,
+//! writes the spec with its sources in the header, and checks what the partition leaves out: the
+//! inner loop designed on the partition is closed on JSBSim's whole linear model (every state
+//! `FGLinearization` has) and the modes of that loop are reported beside the design model's.
+//!
+//! Longitudinal only: x_p = [alpha, q] (short period), x_g = [theta, h], the elevator command.
+//! Airspeed (`Vt`) is left out of the design model, as in the thesis's 747 (Sec. 2.4.2); the
+//! whole-model check shows what that costs.
+
+use std::fmt::Write as _;
+
+use nalgebra::{Complex, DMatrix};
+
+use crate::jsbsim::{self, Condition, Linearisation, Speed};
+
+/// What `hac import jsbsim` was asked for.
+#[derive(Debug, Clone)]
+pub struct Request {
+    pub aircraft: String,
+    pub condition: Condition,
+    /// The controller's sample rate.
+    pub rate_hz: f64,
+}
+
+/// The spec and what was found on the way.
+#[derive(Debug, Clone)]
+pub struct Imported {
+    pub spec: String,
+    pub linearisation: Linearisation,
+    /// The short-period numbers, for the header and the CLI.
+    pub partition: Partition,
+}
+
+/// The thesis's partition of the longitudinal linearisation, in base units (ft, s, rad) and per
+/// unit of JSBSim's normalised elevator command.
+#[derive(Debug, Clone)]
+pub struct Partition {
+    pub a_p: DMatrix<f64>,
+    pub b_p: DMatrix<f64>,
+    /// Outer states into the short period (the thesis's B_gd).
+    pub b_gd: DMatrix<f64>,
+    pub a_g: DMatrix<f64>,
+    /// Short period into the kinematics (B_gp).
+    pub b_gp: DMatrix<f64>,
+    /// The elevator command straight into the kinematics: left out of (1.1), so reported.
+    pub b_g: DMatrix<f64>,
+    /// Radians of elevator per unit of command about this trim (`fcs/elevator-pos-rad` over
+    /// the summed command `fcs/elevator-cmd-norm + fcs/pitch-trim-cmd-norm`).
+    pub elevator_rad_per_unit: f64,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ImportError {
+    #[error(transparent)]
+    Jsbsim(#[from] jsbsim::JsbsimError),
+    #[error("the imported spec does not compile (a bug in the importer): {0}")]
+    Spec(String),
+}
+
+/// JSBSim's state names of the partition, in the order of the spec.
+const INNER: [&str; 2] = ["Alpha", "Q"];
+const OUTER: [&str; 2] = ["Theta", "Alt"];
+const ELEVATOR: &str = "DeCmd";
+
+/// Trim, linearise and write the spec.
+pub fn jsbsim(req: &Request) -> Result<Imported, ImportError> {
+    let lin = jsbsim::linearise(&req.aircraft, req.condition)?;
+    let partition = partition(&lin)?;
+    let spec = render(req, &lin, &partition);
+    hac_dsl::compile("imported.spec", &spec).map_err(|e| ImportError::Spec(e.plain()))?;
+    Ok(Imported {
+        spec,
+        linearisation: lin,
+        partition,
+    })
+}
+
+/// The sub-blocks of A and B for the partition.
+pub fn partition(lin: &Linearisation) -> Result<Partition, jsbsim::JsbsimError> {
+    let idx = |names: &[&str]| -> Result<Vec<usize>, jsbsim::JsbsimError> {
+        names.iter().map(|n| lin.state(n)).collect()
+    };
+    let (p, g) = (idx(&INNER)?, idx(&OUTER)?);
+    let de = lin.input(ELEVATOR)?;
+    let a = |rows: &[usize], cols: &[usize]| {
+        DMatrix::from_fn(rows.len(), cols.len(), |i, j| lin.a[rows[i]][cols[j]])
+    };
+    let b = |rows: &[usize]| DMatrix::from_fn(rows.len(), 1, |i, _| lin.b[rows[i]][de]);
+    let summed =
+        lin.property("fcs/elevator-cmd-norm")? + lin.property("fcs/pitch-trim-cmd-norm")?;
+    let surface = lin.property("fcs/elevator-pos-rad")?;
+    let elevator_rad_per_unit = if summed.abs() > 1e-9 {
+        (surface / summed).abs()
+    } else {
+        f64::NAN
+    };
+    Ok(Partition {
+        a_p: a(&p, &p),
+        b_p: b(&p),
+        b_gd: a(&p, &g),
+        a_g: a(&g, &g),
+        b_gp: a(&g, &p),
+        b_g: b(&g),
+        elevator_rad_per_unit,
+    })
+}
+
+/// A matrix literal of the spec language, every entry in shortest round-trip form.
+fn literal(m: &DMatrix<f64>) -> String {
+    let rows: Vec<String> = (0..m.nrows())
+        .map(|i| {
+            (0..m.ncols())
+                .map(|j| format!("{:?}", clean(m[(i, j)])))
+                .collect::<Vec<_>>()
+                .join(", ")
+        })
+        .collect();
+    format!("[{}]", rows.join("; "))
+}
+
+/// Central differences leave 1e-12-level noise where an entry is structurally zero (theta into
+/// alpha-dot at level flight, say): flush it so the spec says zero.
+fn clean(v: f64) -> f64 {
+    if v.abs() < 1e-10 {
+        0.0
+    } else {
+        v
+    }
+}
+
+fn render(req: &Request, lin: &Linearisation, p: &Partition) -> String {
+    let mut s = String::new();
+    header(&mut s, req, lin, p);
+    plant(&mut s, req, p);
+    scenarios(&mut s, p);
+    s
+}
+
+fn header(s: &mut String, req: &Request, lin: &Linearisation, p: &Partition) {
+    let prop = |n: &str| lin.property(n).unwrap_or(f64::NAN);
+    let cond = jsbsim::describe(req.condition);
+    let speed_arg = match req.condition.speed {
+        Speed::CalibratedKts(v) => format!("--speed {v}kt"),
+        Speed::Mach(m) => format!("--mach {m}"),
+    };
+    let _ = writeln!(
+        s,
+        "# {aircraft} longitudinal, imported from JSBSim {ver} by\n\
+         #   hac import jsbsim --aircraft {aircraft} --altitude {alt}ft {speed_arg}\n\
+         # Trimmed by JSBSim (FGFDMExec::DoTrim, full trim, engines running, wings level, gamma 0) at\n\
+         # {cond}: V = {v:.2} ft/s, Mach {mach:.4}, qbar {qbar:.1} psf, alpha = {alpha:.3} deg,\n\
+         # theta = {theta:.3} deg, fcs/pitch-trim-cmd-norm = {trim:.4}, fcs/elevator-pos-rad = {epos:.4},\n\
+         # fcs/throttle-cmd-norm = {thr:.4}, weight {w:.0} lb, CG x {cg:.1} in.",
+        aircraft = lin.aircraft,
+        ver = lin.jsbsim,
+        alt = req.condition.altitude_ft,
+        v = prop("velocities/vtrue-fps"),
+        mach = prop("velocities/mach"),
+        qbar = prop("aero/qbar-psf"),
+        alpha = prop("aero/alpha-rad").to_degrees(),
+        theta = prop("attitude/theta-rad").to_degrees(),
+        trim = prop("fcs/pitch-trim-cmd-norm"),
+        epos = prop("fcs/elevator-pos-rad"),
+        thr = prop("fcs/throttle-cmd-norm"),
+        w = prop("inertia/weight-lbs"),
+        cg = prop("inertia/cg-x-in"),
+    );
+    let _ = writeln!(
+        s,
+        "#\n\
+         # Matrices: jsbsim.FGLinearization about that trim (central differences of JSBSim's own\n\
+         # equations, the FCS run statically):\n\
+         #   states {states}\n\
+         #   inputs {inputs}\n\
+         # The partition takes x_p = [Alpha, Q], x_g = [Theta, Alt] and the input DeCmd: A_p, B_gd,\n\
+         # A_g, B_gp are blocks of its A, B_p of its B (alpha-dot effects are folded into A, as in\n\
+         # the thesis's (2.68)). Vt is left out of the design model (the thesis's 747 leaves\n\
+         # airspeed out too); `hac import` closes the designed inner loop on the whole model and\n\
+         # prints its modes.\n\
+         #\n\
+         # The input `elevator` is JSBSim's DeCmd, `fcs/elevator-cmd-norm` (normalised, -1 to 1),\n\
+         # which the FCS adds to the pitch trim (fcs/pitch-trim-cmd-norm) before mapping it to the\n\
+         # surface; about this trim one unit is {rad:.4} rad ({deg:.2} deg) of elevator\n\
+         # (fcs/elevator-pos-rad over the summed command). FGLinearization runs the FCS statically:\n\
+         # its filters, integrators and rate limits are not in A and B.\n\
+         # {dynamics}",
+        states = lin.x_names.join(", "),
+        inputs = lin.u_names.join(", "),
+        dynamics = fcs_dynamics_text(lin).replace('\n', "\n# "),
+        rad = p.elevator_rad_per_unit,
+        deg = p.elevator_rad_per_unit.to_degrees(),
+    );
+    let per_rad = p.elevator_rad_per_unit;
+    let _ = writeln!(
+        s,
+        "#\n\
+         # Short period here against the thesis's 747 (Sec. 2.4.2, (2.68): 40,000 ft, Mach 0.9):\n\
+         #   A_p = {ap}   thesis [-0.40069, 1; -1.5943, -0.54]\n\
+         #   B_p = {bp} per unit = [{ba:.6}; {bq:.4}] per rad   thesis [-0.021355; -1.22]\n\
+         #   B_g (elevator into theta, h; not in the form (1.1), left out) = {bg}",
+        ap = literal(&p.a_p),
+        bp = literal(&p.b_p),
+        ba = p.b_p[(0, 0)] / per_rad,
+        bq = p.b_p[(1, 0)] / per_rad,
+        bg = literal(&p.b_g),
+    );
+}
+
+/// What the method assumes of the FCS and whether this aircraft's pitch channel meets it.
+pub fn fcs_dynamics_text(lin: &Linearisation) -> String {
+    if lin.fcs_dynamics.is_empty() {
+        "The aircraft's pitch channel has no component with dynamics (no actuator, filter,\n\
+         integrator or rate limit): the relative degree from command to pitch rate is one, as\n\
+         the method assumes."
+            .to_string()
+    } else {
+        let list: Vec<String> = lin
+            .fcs_dynamics
+            .iter()
+            .map(|c| format!("{} `{}` ({})", c.kind, c.name, c.channel))
+            .collect();
+        format!(
+            "WARNING: the aircraft's pitch channel has components with dynamics: {}.\n\
+             They lie between DeCmd and the surface, outside this design model: DeCmd is not a\n\
+             surface command, the relative degree may exceed one, and a design certified here\n\
+             says nothing about them.",
+            list.join(", ")
+        )
+    }
+}
+
+/// The uncertainty the scenarios fly: the elevator at half its effectiveness (Lambda = 0.5) and
+/// `Psi` that, through it, removes the static stability (A_p(2,1) moves to zero), as the
+/// thesis's 747 uncertainty does (Sec. 2.4.2). Returns (Psi_p, Psi_max for the design).
+fn uncertainty(p: &Partition) -> (DMatrix<f64>, f64) {
+    let lambda = 0.5;
+    let psi_alpha = -p.a_p[(1, 0)] / (p.b_p[(1, 0)] * lambda);
+    let psi = DMatrix::from_column_slice(2, 1, &[psi_alpha, 0.0]);
+    // A bound with room: twice the flown ||Psi||, to one significant figure.
+    let bound = 2.0 * psi.norm();
+    let mag = 10f64.powf(bound.log10().floor());
+    (psi, (bound / mag).ceil() * mag)
+}
+
+fn plant(s: &mut String, req: &Request, p: &Partition) {
+    let r_per_unit = |r_per_rad2: f64| r_per_rad2 * p.elevator_rad_per_unit.powi(2);
+    let (_, psi_max) = uncertainty(p);
+    let _ = writeln!(
+        s,
+        "\ntitle \"{title}\"\nunits us\n\n\
+         subsystem longitudinal {{\n  \
+           states inner [alpha: deg, q: deg/s] outer [theta: deg, h: ft]\n  \
+           inputs [elevator]                    # DeCmd: fcs/elevator-cmd-norm\n\n  \
+           A_p  = {ap}\n  \
+           B_p  = {bp}\n  \
+           B_gd = {bgd}\n  \
+           A_g  = {ag}\n  \
+           B_gp = {bgp}\n\n  \
+           measure  q, h\n  \
+           regulate q, h\n\n  \
+           design {{\n    \
+             rate = {rate} Hz\n    \
+             uncertainty {{ sign_Lambda = [1]  Psi_max = {psi_max} }}   # the scenarios' Psi with room (import)\n    \
+             inner {{\n      \
+               Q = diag(0, 0, 1000)  R = {r_in:?}   # the thesis's 747 weights (R = 1 per rad^2 of elevator)\n      \
+               X = auto\n      \
+               Gamma = 1e6                      # ours: measured on the 747 import (docs/jsbsim.md)\n    \
+             }}\n    \
+             outer {{\n      \
+               Q = diag(0, 10, 0, 0, 10, 10)  R = {r_out:?}   # Sec. 3.7.2's weights (R = 1e8 per rad^2)\n      \
+               X_D = auto  P_Lambda = eye(2)  Q_g = auto\n    \
+             }}\n  \
+           }}\n}}",
+        title = format!(
+            "JSBSim {} longitudinal at {} (imported)",
+            req.aircraft,
+            jsbsim::describe(req.condition)
+        ),
+        ap = literal(&p.a_p),
+        bp = literal(&p.b_p),
+        bgd = literal(&p.b_gd),
+        ag = literal(&p.a_g),
+        bgp = literal(&p.b_gp),
+        rate = req.rate_hz,
+        r_in = r_per_unit(1.0),
+        r_out = r_per_unit(1e8),
+    );
+}
+
+fn scenarios(s: &mut String, p: &Partition) {
+    let (psi, _) = uncertainty(p);
+    let unc = format!("uncertainty {{ Lambda = 0.5  Psi_p = {} }}", literal(&psi));
+    let _ = writeln!(
+        s,
+        "\n# Default scenarios of `hac import`, on the linear model of this spec: the inner loop\n\
+         # tracks a pitch-rate square wave; the outer loop a 500 ft altitude step; the same\n\
+         # pitch-rate command under the uncertainty (elevator at half its effectiveness, the static\n\
+         # stability removed: A_p(2,1) to zero) with the baseline alone and with adaptation.\n\
+         scenario inner \"pitch-rate tracking, inner loop\" {{\n  \
+           duration = 60 s\n  model = linear\n  \
+           command q = square(1 deg/s, period = 20 s)\n}}\n\n\
+         scenario outer \"500 ft altitude step through the outer loop\" {{\n  \
+           duration = 120 s\n  model = linear\n  \
+           command h = step(500 ft, at = 10 s)\n}}\n\n\
+         scenario inner_uncertain_baseline \"pitch-rate tracking, uncertainty at 10 s, baseline\" {{\n  \
+           duration = 60 s\n  model = linear\n  \
+           command q = square(1 deg/s, period = 20 s)\n  \
+           at 10 s: {unc}\n}}\n\n\
+         scenario inner_uncertain_adaptive \"pitch-rate tracking, uncertainty at 10 s, adaptive\" {{\n  \
+           duration = 60 s\n  model = linear\n  adaptation = on\n  \
+           command q = square(1 deg/s, period = 20 s)\n  \
+           at 10 s: {unc}\n}}"
+    );
+}
+
+/// The designed inner loop (baseline, adaptation off, outer loop open) closed on JSBSim's whole
+/// linear model: states `[x_full; x_e; x_m]`, `u = K_x^T x_m`, `x_e' = -C_pz x_p`, and the CRM
+/// `x_m' = A_m x_m + L (C x_m - y)` with `y = C [x_p; x_e]`, `x_p` read off the whole state.
+/// The design model's own version of this loop is `Modes::coupled`.
+pub fn whole_model_loop(
+    lin: &Linearisation,
+    d: &hac_synth::SubsystemDesign,
+) -> Result<DMatrix<f64>, jsbsim::JsbsimError> {
+    let nf = lin.x_names.len();
+    let p_idx: Vec<usize> = INNER
+        .iter()
+        .map(|n| lin.state(n))
+        .collect::<Result<_, _>>()?;
+    let de = lin.input(ELEVATOR)?;
+    let pl = &d.plant;
+    let (n, n_p) = (pl.a.nrows(), p_idx.len());
+    let n_e = n - n_p;
+    let k_t = d.inner.k_x.transpose();
+    let (l, c, a_m) = (&d.inner.l, &pl.c, &d.inner.a_m);
+    let sel = DMatrix::from_fn(n_p, nf, |i, j| f64::from(u8::from(p_idx[i] == j)));
+    let a_f = DMatrix::from_fn(nf, nf, |i, j| lin.a[i][j]);
+    let b_f = DMatrix::from_fn(nf, 1, |i, _| lin.b[i][de]);
+    let size = nf + n_e + n;
+    let mut m = DMatrix::zeros(size, size);
+    m.view_mut((0, 0), (nf, nf)).copy_from(&a_f);
+    m.view_mut((0, nf + n_e), (nf, n)).copy_from(&(&b_f * &k_t));
+    let to_e = pl.a.view((n_p, 0), (n_e, n_p)) * &sel;
+    m.view_mut((nf, 0), (n_e, nf)).copy_from(&to_e);
+    let b_e = pl.b.view((n_p, 0), (n_e, pl.b.ncols())) * &k_t;
+    m.view_mut((nf, nf + n_e), (n_e, n)).copy_from(&b_e);
+    let c1 = c.view((0, 0), (c.nrows(), n_p)) * &sel;
+    let c2 = c.view((0, n_p), (c.nrows(), n_e)).into_owned();
+    m.view_mut((nf + n_e, 0), (n, nf)).copy_from(&(-(l * c1)));
+    m.view_mut((nf + n_e, nf), (n, n_e)).copy_from(&(-(l * c2)));
+    m.view_mut((nf + n_e, nf + n_e), (n, n))
+        .copy_from(&(a_m + l * c));
+    Ok(m)
+}
+
+/// Natural frequency and damping of an eigenvalue, for a mode table.
+pub fn mode(z: Complex<f64>) -> (f64, f64) {
+    let w = z.norm();
+    (w, if w > 0.0 { -z.re / w } else { f64::NAN })
+}
+
+/// Design the imported spec and close its inner loop on the whole model: the text `hac import`
+/// prints, and whether the design certified and that loop is stable.
+pub fn assess(imported: &Imported, path: &std::path::Path) -> (String, bool) {
+    let mut s = String::new();
+    let shown = path.display().to_string();
+    let spec = match hac_dsl::compile(&shown, &imported.spec) {
+        Ok(spec) => spec,
+        Err(e) => return (format!("{}\n", e.plain()), false),
+    };
+    let lin = &imported.linearisation;
+    let open = hac_synth::numeric::eigenvalues(&DMatrix::from_fn(
+        lin.x_names.len(),
+        lin.x_names.len(),
+        |i, j| lin.a[i][j],
+    ))
+    .unwrap_or_default();
+    modes_table(&mut s, "JSBSim's whole linear model, open loop", &open);
+    if !lin.fcs_dynamics.is_empty() {
+        let _ = writeln!(s, "{}", fcs_dynamics_text(lin).replace('\n', " "));
+    }
+    let design = match hac_synth::synthesize(&spec) {
+        Ok(d) => d,
+        Err(errors) => {
+            let _ = writeln!(s, "the imported design does not certify:");
+            for e in errors {
+                let _ = writeln!(s, "  {e}");
+            }
+            let _ = writeln!(s, "tune the knobs in {shown} (docs/jsbsim.md)");
+            return (s, false);
+        }
+    };
+    let sub = &design.subsystems[0];
+    let _ = writeln!(
+        s,
+        "design certified ({} checks)",
+        sub.certificate.checks.len()
+    );
+    if let Some(coupled) = &sub.modes.coupled {
+        modes_table(
+            &mut s,
+            "design model, inner loop closed (outer open)",
+            coupled,
+        );
+    }
+    let whole = match whole_model_loop(lin, sub) {
+        Ok(m) => hac_synth::numeric::eigenvalues(&m).unwrap_or_default(),
+        Err(e) => return (format!("{s}{e}\n"), false),
+    };
+    modes_table(
+        &mut s,
+        "JSBSim's whole model, inner loop closed (outer open)",
+        &whole,
+    );
+    let tol = 1e-6;
+    let unstable: Vec<_> = whole.iter().filter(|z| z.re > tol).collect();
+    if unstable.is_empty() {
+        let _ = writeln!(
+            s,
+            "the designed inner loop is stable on the whole model (no eigenvalue right of {tol:e}; \
+             the zeros are the kinematics the inner loop does not close: heading, position, altitude)"
+        );
+        (s, true)
+    } else {
+        let _ = writeln!(
+            s,
+            "the designed inner loop is UNSTABLE on the whole model: {} (modes the partition \
+             leaves out couple back; see docs/jsbsim.md)",
+            unstable
+                .iter()
+                .map(|z| format!(
+                    "{:.4}{:+.4}i (doubling in {:.0} s)",
+                    z.re,
+                    z.im,
+                    std::f64::consts::LN_2 / z.re
+                ))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        (s, false)
+    }
+}
+
+/// Eigenvalues with frequency and damping, one per line, conjugate pairs once.
+fn modes_table(s: &mut String, title: &str, e: &[Complex<f64>]) {
+    let mut e: Vec<_> = e.iter().filter(|z| z.im >= 0.0).copied().collect();
+    e.sort_by(|a, b| b.re.total_cmp(&a.re));
+    let _ = writeln!(s, "{title}:");
+    for z in e {
+        let (w, zeta) = mode(z);
+        let pair = if z.im > 0.0 { " (pair)" } else { "" };
+        let _ = writeln!(
+            s,
+            "  {:>11.5} {:+.5}i   wn {:>9.5} rad/s   zeta {:>8.4}{pair}",
+            z.re, z.im, w, zeta
+        );
+    }
+}
