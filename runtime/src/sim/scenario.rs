@@ -212,6 +212,18 @@ impl Scenario {
         Ok(dt)
     }
 
+    /// Controller samples a run that completes takes: `round(duration / dt) + 1`, at
+    /// `t_k = k dt`. A recorder that folds samples as they come (the last 20 % of a run, a
+    /// figure's buckets) needs to know where a completed run will end before it starts.
+    pub fn samples(&self) -> Result<usize, SimError> {
+        Ok(self.steps(self.dt()?) + 1)
+    }
+
+    /// The index of the last sample of a completed run.
+    fn steps(&self, dt: f64) -> usize {
+        (self.duration / dt).round() as usize
+    }
+
     /// Fly the scenario on `plant`, calling `log` at every controller sample.
     ///
     /// The set-up (checks, the controllers' switches, the initial state, the events in time
@@ -232,7 +244,7 @@ impl Scenario {
             .collect();
         events.sort_by(|a, b| a.0.total_cmp(&b.0));
         let mut next_event = 0;
-        let steps = (self.duration / dt).round() as usize;
+        let steps = self.steps(dt);
         let mut buf = Buffers::new(&self.loops, m_total);
         let mut rk = Rk4::new(plant.state_len());
         for k in 0..=steps {

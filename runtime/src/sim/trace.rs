@@ -263,30 +263,18 @@ impl Trace {
     pub fn record(&mut self, s: &Sample) {
         let keep = self.seen % self.every == 0;
         self.seen += 1;
-        if !keep {
-            return;
+        if keep {
+            push_row(&self.layout, s, &mut self.data);
         }
-        self.data.push(s.t);
-        self.data.extend_from_slice(s.x);
-        self.data.extend_from_slice(s.u);
-        for &(u0, m) in &self.layout.achieved {
-            self.data.extend_from_slice(&s.achieved[u0..u0 + m]);
-        }
-        for &(li, k) in &self.layout.outputs {
-            self.data.push(s.regulated[li][k]);
-        }
-        for (li, l) in self.layout.loops.iter().enumerate() {
-            let (cmd, out) = (&s.commands[li], &s.outputs[li]);
-            self.data.extend(l.slots.iter().map(|&(k, x0)| x0 + cmd[k]));
-            self.data.extend(out.r.iter());
-            self.data.extend(out.z_p_cmd.iter());
-            if l.gamma {
-                self.data.push(out.gamma);
-            }
-            let xbar = &s.references[li];
-            self.data
-                .extend(l.limited.iter().map(|&(i, x0)| x0 + xbar[i]));
-        }
+    }
+
+    /// The row [`Self::record`] would append for `s`, written into `row` (cleared first), in
+    /// base units and column order. A recorder that does not keep every row (it streams them to
+    /// a file, or folds them into metrics) builds its rows here, so that they are the trace's
+    /// exactly.
+    pub fn row(&self, s: &Sample, row: &mut Vec<f64>) {
+        row.clear();
+        push_row(&self.layout, s, row);
     }
 
     /// Every `k`-th row of this trace (for golden files and plots of long runs).
@@ -331,21 +319,64 @@ impl Trace {
     /// [`Self::write_csv`] of every `k`-th recorded row (the rows [`Self::decimated`] keeps),
     /// without copying the trace.
     pub fn write_csv_every(&self, w: &mut dyn Write, k: usize) -> io::Result<()> {
-        let names: Vec<&str> = self.columns.iter().map(|c| c.name.as_str()).collect();
-        writeln!(w, "{}", names.join(","))?;
+        self.write_csv_header(w)?;
         let mut line = String::new();
         for row in self.data.chunks_exact(self.columns.len()).step_by(k.max(1)) {
-            line.clear();
-            for (j, (v, c)) in row.iter().zip(&self.columns).enumerate() {
-                if j > 0 {
-                    line.push(',');
-                }
-                let d = v * c.per_base;
-                line.push_str(&format!("{d:?}"));
-            }
-            writeln!(w, "{line}")?;
+            self.write_csv_row(w, row, &mut line)?;
         }
         Ok(())
+    }
+
+    /// The CSV header line of [`Self::write_csv`]: the column names.
+    pub fn write_csv_header(&self, w: &mut dyn Write) -> io::Result<()> {
+        let names: Vec<&str> = self.columns.iter().map(|c| c.name.as_str()).collect();
+        writeln!(w, "{}", names.join(","))
+    }
+
+    /// One CSV line of [`Self::write_csv`] for `row` (base units, one value per column), built in
+    /// `line` (a buffer the caller keeps between rows). A recorder that streams its rows writes
+    /// them here, so that its file is byte for byte the one [`Self::write_csv_every`] writes.
+    pub fn write_csv_row(
+        &self,
+        w: &mut dyn Write,
+        row: &[f64],
+        line: &mut String,
+    ) -> io::Result<()> {
+        use std::fmt::Write as _;
+        line.clear();
+        for (j, (v, c)) in row.iter().zip(&self.columns).enumerate() {
+            if j > 0 {
+                line.push(',');
+            }
+            let d = v * c.per_base;
+            let _ = write!(line, "{d:?}");
+        }
+        writeln!(w, "{line}")
+    }
+}
+
+/// Append the row of sample `s` to `out` as `layout` says: `t`, the plant's states, the inputs,
+/// the achieved inputs, the outputs that are no state, then each loop's controller signals.
+fn push_row(layout: &Layout, s: &Sample, out: &mut Vec<f64>) {
+    out.push(s.t);
+    out.extend_from_slice(s.x);
+    out.extend_from_slice(s.u);
+    for &(u0, m) in &layout.achieved {
+        out.extend_from_slice(&s.achieved[u0..u0 + m]);
+    }
+    for &(li, k) in &layout.outputs {
+        out.push(s.regulated[li][k]);
+    }
+    for (li, l) in layout.loops.iter().enumerate() {
+        let (cmd, o) = (&s.commands[li], &s.outputs[li]);
+        out.extend(l.slots.iter().map(|&(k, x0)| x0 + cmd[k]));
+        out.extend(o.r.iter());
+        out.extend(o.z_p_cmd.iter());
+        if l.gamma {
+            out.push(o.gamma);
+        }
+        let xbar = &s.references[li];
+        out.extend(l.limited.iter().map(|&(i, x0)| x0 + xbar[i]));
     }
 }
 
@@ -412,6 +443,46 @@ mod tests {
         // Without the limiter flying there is nothing to log.
         let tr = Trace::new(&states, &x0, &[names(false)], 1, &|_| None).unwrap();
         assert!(tr.index("ref_phi").is_none() && tr.references.is_empty());
+    }
+
+    /// A row built by [`Trace::row`] and written by [`Trace::write_csv_row`] is the kept trace's
+    /// row and CSV line, byte for byte: a recorder that streams its rows writes the same file.
+    #[test]
+    fn streamed_rows_are_the_kept_rows() {
+        let states: Vec<String> = ["r", "phi", "psi"].iter().map(|s| s.to_string()).collect();
+        let unit = |n: &str| (n == "phi").then(|| ("deg".to_string(), 57.29577951308232));
+        let mut kept = Trace::new(&states, &[0.0, 0.3, 0.1], &[names(true)], 2, &unit).unwrap();
+        let header = kept.clone();
+        let (mut streamed, mut row, mut line) = (Vec::new(), Vec::new(), String::new());
+        header.write_csv_header(&mut streamed).unwrap();
+        for k in 0..7 {
+            let out = one_output(0.1 * k as f64);
+            let x = [0.01 * k as f64, 0.3 - 1e-3 * k as f64, 1.0 / 3.0];
+            let s = Sample {
+                t: k as f64 * 0.01,
+                x: &x,
+                u: &[0.2],
+                achieved: &[0.2],
+                commands: &[vec![0.4]],
+                outputs: &[out],
+                regulated: &[vec![0.01, 0.12]],
+                references: &[vec![0.0, 0.0, 0.0, 0.05, -0.02, 0.7]],
+            };
+            kept.record(&s);
+            if k % 2 == 0 {
+                header.row(&s, &mut row);
+                header
+                    .write_csv_row(&mut streamed, &row, &mut line)
+                    .unwrap();
+            }
+        }
+        let mut whole = Vec::new();
+        kept.write_csv(&mut whole).unwrap();
+        assert_eq!(kept.rows(), 4);
+        assert_eq!(
+            String::from_utf8(streamed).unwrap(),
+            String::from_utf8(whole).unwrap()
+        );
     }
 
     /// A loop whose actuators act logs what the plant got next to what was commanded, in the
