@@ -31,26 +31,82 @@ pub fn name_file(path: &Path, error: std::io::Error) -> std::io::Error {
     std::io::Error::new(error.kind(), format!("{}: {error}", path.display()))
 }
 
+/// A file being written under its temporary sibling ([`partial_path`]): [`Partial::commit`]
+/// syncs it and renames it over the target; dropped without a commit (an error, a panic), it is
+/// removed. A writer that produces its content piece by piece (a CSV streamed while a scenario
+/// flies) thus keeps the rule of this module without holding the content in memory.
+pub struct Partial {
+    path: PathBuf,
+    tmp: PathBuf,
+    /// `None` once committed.
+    w: Option<std::io::BufWriter<std::fs::File>>,
+}
+
+impl Partial {
+    /// Create the temporary sibling of `path` (errors name `path`).
+    pub fn create(path: &Path) -> std::io::Result<Self> {
+        let tmp = partial_path(path);
+        let file = std::fs::File::create(&tmp).map_err(|e| name_file(path, e))?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            tmp,
+            w: Some(std::io::BufWriter::new(file)),
+        })
+    }
+
+    /// The file this will become.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Flush, sync and rename over the target. On failure the temporary file is removed and the
+    /// target keeps its previous content.
+    pub fn commit(mut self) -> std::io::Result<()> {
+        let result = (|| {
+            let Some(w) = self.w.take() else {
+                return Ok(());
+            };
+            let file = w.into_inner().map_err(|e| e.into_error())?;
+            file.sync_all()?;
+            drop(file);
+            std::fs::rename(&self.tmp, &self.path)
+        })();
+        if result.is_err() {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+        result.map_err(|e| name_file(&self.path, e))
+    }
+}
+
+impl Write for Partial {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        match &mut self.w {
+            Some(w) => w.write(buf),
+            None => Err(std::io::Error::other("write after commit")),
+        }
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.w.as_mut().map_or(Ok(()), |w| w.flush())
+    }
+}
+
+impl Drop for Partial {
+    fn drop(&mut self) {
+        if self.w.take().is_some() {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
 /// Writes `path` through `fill` into its temporary sibling, syncs it, and renames it over
 /// `path`. On failure the temporary file is removed and `path` keeps its previous content.
 pub fn write_with(
     path: &Path,
     fill: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
 ) -> std::io::Result<()> {
-    let tmp = partial_path(path);
-    let result = (|| {
-        let file = std::fs::File::create(&tmp)?;
-        let mut w = std::io::BufWriter::new(file);
-        fill(&mut w)?;
-        let file = w.into_inner().map_err(|e| e.into_error())?;
-        file.sync_all()?;
-        drop(file);
-        std::fs::rename(&tmp, path)
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result.map_err(|e| name_file(path, e))
+    let mut file = Partial::create(path)?;
+    fill(&mut file).map_err(|e| name_file(path, e))?;
+    file.commit()
 }
 
 /// [`write_with`] for bytes in memory.
@@ -105,6 +161,39 @@ mod tests {
             png,
             "temporaries must be unique"
         );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// A file streamed through [`Partial`] appears under its name only when committed; dropped
+    /// before (a failed flight), it leaves neither the file nor its temporary.
+    #[test]
+    fn a_partial_file_is_whole_or_absent() {
+        let dir = std::env::temp_dir().join(format!("hac-atomic-partial-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("s.csv");
+        let mut p = Partial::create(&path).unwrap();
+        writeln!(p, "t,x").unwrap();
+        assert!(!path.exists(), "the final name exists before the commit");
+        drop(p);
+        let names = || -> Vec<String> {
+            let mut v: Vec<String> = std::fs::read_dir(&dir)
+                .unwrap()
+                .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+                .collect();
+            v.sort();
+            v
+        };
+        assert!(names().is_empty(), "{:?}", names());
+        let mut p = Partial::create(&path).unwrap();
+        for i in 0..100_000 {
+            writeln!(p, "{i},{}", 2 * i).unwrap();
+        }
+        assert!(!path.exists());
+        p.commit().unwrap();
+        assert_eq!(names(), vec!["s.csv".to_string()]);
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(text.lines().count(), 100_000);
+        assert_eq!(text.lines().last(), Some("99999,199998"));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
