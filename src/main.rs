@@ -41,7 +41,8 @@ enum Command {
         /// Output directory (default `out/<spec-stem>/`).
         #[arg(long)]
         out: Option<std::path::PathBuf>,
-        /// Keep every k-th controller sample in the CSV files (figures use all).
+        /// Keep every k-th controller sample in the CSV files (metrics use all, figures all
+        /// within 4002 points per curve, peaks kept).
         #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..))]
         every: u32,
     },
@@ -350,26 +351,31 @@ fn sim(
     };
     let dir = hac::sim::out_dir(path, out);
     let mut ok = true;
+    // Every `every`-th sample is recorded, streamed to the CSV (and the figure) as it is made.
+    let streams = hac::sim::Streams {
+        every,
+        csv: Some((&dir, 1)),
+        metrics: false,
+        figure: plot,
+    };
     for sc in picked {
-        match hac::sim::fly(&spec, &design, sc, every) {
+        match hac::sim::fly_streamed(&spec, &design, sc, &streams) {
+            Err(hac::sim::FlyError::Csv(e)) => {
+                eprintln!(
+                    "error: cannot write the trace of `{}` to {}: {e}",
+                    sc.name,
+                    dir.display()
+                );
+                return ExitCode::FAILURE;
+            }
             Ok(flight) => {
-                let csv = match hac::sim::write_csv(&dir, &flight) {
-                    Ok(p) => p,
-                    Err(e) => {
-                        eprintln!(
-                            "error: cannot write the trace of `{}` to {}: {e}",
-                            sc.name,
-                            dir.display()
-                        );
-                        return ExitCode::FAILURE;
-                    }
-                };
+                let csv = flight.csv.as_ref().map(|c| c.0.clone()).unwrap_or_default();
                 ok &= flight.as_expected();
                 let mut figure = None;
-                if plot {
+                if let Some(fig) = &flight.figure {
                     let stem = dir.join(&flight.name);
                     let title = sc.description.as_deref().unwrap_or(&sc.name);
-                    match hac::plot::write(&flight.trace, title, &stem) {
+                    match hac::plot::write(fig, title, &stem) {
                         Ok(_) => figure = Some(stem.with_extension("png").display().to_string()),
                         Err(e) => {
                             eprintln!("error: cannot draw `{}`: {e}", sc.name);

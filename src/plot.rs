@@ -2,12 +2,14 @@
 //! time, commands dashed over the output they command, limiter sets shaded (with the reference
 //! model's value of the limited state dashed), events marked.
 //! PNG and SVG files, or an SVG string to inline in the HTML report. The font is embedded
-//! (DejaVu Sans Condensed, assets/fonts) so rendering needs no system font library.
+//! (DejaVu Sans Condensed, assets/fonts) so rendering needs no system font library. The data is
+//! a [`Figure`], gathered as the scenario flies: at most 4002 points per curve, peaks kept
+//! ([`crate::figure`]).
 
 use std::path::Path;
 use std::sync::OnceLock;
 
-use hac_runtime::sim::Trace;
+use crate::figure::Figure;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -25,31 +27,19 @@ fn register_font() -> Result<(), String> {
     .clone()
 }
 
-/// At most this many points per curve: beyond it a figure only grows, it does not sharpen.
-const MAX_POINTS: usize = 4000;
-
-/// The trace thinned to [`MAX_POINTS`] rows for drawing.
-fn thinned(trace: &Trace) -> Trace {
-    trace.decimated(trace.rows().div_ceil(MAX_POINTS).max(1))
-}
-
 /// One panel: a signal (and dashed over it its command, the reference model's value when it is
-/// limited, or both), in display units.
+/// limited, or both), in display units, as (t, value) points.
 struct Panel {
     label: String,
-    main: Vec<f64>,
-    overlays: Vec<Vec<f64>>,
+    main: Vec<(f64, f64)>,
+    overlays: Vec<Vec<(f64, f64)>>,
     /// Limiter annulus (centre, inside, outside) in display units.
     band: Option<(f64, f64, f64)>,
 }
 
-/// The panels of a trace: every plant state (or those in `trace_plot`), every input, gamma.
-fn panels(trace: &Trace, only: &[String]) -> Vec<Panel> {
-    let w = trace.columns.len();
-    let col = |j: usize| -> Vec<f64> {
-        let s = trace.columns[j].per_base;
-        trace.data.chunks_exact(w).map(|r| r[j] * s).collect()
-    };
+/// The panels of a figure: every plant state (or those in `only`), every input, gamma.
+fn panels(fig: &Figure, only: &[String]) -> Vec<Panel> {
+    let trace = &fig.header;
     let mut out = Vec::new();
     for (j, c) in trace.columns.iter().enumerate().skip(1) {
         let n = c.name.as_str();
@@ -67,7 +57,7 @@ fn panels(trace: &Trace, only: &[String]) -> Vec<Panel> {
             .chain(&trace.references)
             .filter(|(_, s)| s == n)
             .filter_map(|(over, _)| trace.index(over))
-            .map(col)
+            .map(|j| fig.curve(j))
             .collect();
         let band = trace.bands.iter().find(|b| b.column == n).map(|b| {
             (
@@ -82,7 +72,7 @@ fn panels(trace: &Trace, only: &[String]) -> Vec<Panel> {
         };
         out.push(Panel {
             label,
-            main: col(j),
+            main: fig.curve(j),
             overlays,
             band,
         });
@@ -92,7 +82,7 @@ fn panels(trace: &Trace, only: &[String]) -> Vec<Panel> {
 
 fn draw<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
-    trace: &Trace,
+    fig: &Figure,
     title: &str,
     only: &[String],
 ) -> Result<(), String>
@@ -101,12 +91,13 @@ where
 {
     let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
     root.fill(&WHITE).map_err(e)?;
-    let t: Vec<f64> = trace.column("t").unwrap_or_default();
+    let trace = &fig.header;
+    let span = fig.time_span();
     let (t0, t1) = (
-        t.first().copied().unwrap_or(0.0),
-        t.last().copied().unwrap_or(1.0).max(1e-9),
+        span.map_or(0.0, |s| s.0),
+        span.map_or(1.0, |s| s.1).max(1e-9),
     );
-    let ps = panels(trace, only);
+    let ps = panels(fig, only);
     let title = crate::report::xml_safe(title);
     let root = root.titled(&title, (FAMILY, 22)).map_err(e)?;
     let root = if trace.events.is_empty() {
@@ -128,7 +119,7 @@ where
             .main
             .iter()
             .chain(p.overlays.iter().flatten())
-            .copied()
+            .map(|p| p.1)
             .filter(|v| v.is_finite());
         let (mut lo, mut hi) = finite.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
             (a.min(v), b.max(v))
@@ -182,14 +173,14 @@ where
         }
         chart
             .draw_series(LineSeries::new(
-                t.iter().copied().zip(p.main.iter().copied()),
+                p.main.iter().copied(),
                 BLUE.stroke_width(2),
             ))
             .map_err(e)?;
         for c in &p.overlays {
             chart
                 .draw_series(DashedLineSeries::new(
-                    t.iter().copied().zip(c.iter().copied()),
+                    c.iter().copied(),
                     8,
                     5,
                     RED.stroke_width(2),
@@ -201,38 +192,37 @@ where
 }
 
 /// The figure as an SVG document.
-fn svg(trace: &Trace, title: &str, only: &[String]) -> Result<String, String> {
+fn svg(fig: &Figure, title: &str, only: &[String]) -> Result<String, String> {
     register_font()?;
     let mut s = String::new();
     {
-        let h = height(trace, only);
+        let h = height(fig, only);
         let root = SVGBackend::with_string(&mut s, (WIDTH, h)).into_drawing_area();
-        draw(root, trace, title, only)?;
+        draw(root, fig, title, only)?;
     }
     Ok(s)
 }
 
-fn height(trace: &Trace, only: &[String]) -> u32 {
-    let n = panels(trace, only).len();
+fn height(fig: &Figure, only: &[String]) -> u32 {
+    let n = panels(fig, only).len();
     let rows = n.div_ceil(if n > 4 { 2 } else { 1 }).max(1) as u32;
     70 + rows * PANEL_H
 }
 
-/// Write `stem.png` and `stem.svg` (at most [`MAX_POINTS`] rows, the trace's `plot` columns)
-/// and return the SVG text, for a report to inline.
-pub fn write(trace: &Trace, title: &str, stem: &Path) -> Result<String, String> {
+/// Write `stem.png` and `stem.svg` (the figure's `plot` columns) and return the SVG text, for a
+/// report to inline.
+pub fn write(fig: &Figure, title: &str, stem: &Path) -> Result<String, String> {
     register_font()?;
-    let thin = thinned(trace);
-    let only = &thin.plot;
-    let svg_text = svg(&thin, title, only)?;
+    let only = &fig.header.plot;
+    let svg_text = svg(fig, title, only)?;
     crate::atomic::write(&stem.with_extension("svg"), &svg_text).map_err(|e| e.to_string())?;
-    let h = height(&thin, only);
+    let h = height(fig, only);
     // Drawn to a temporary sibling and renamed: a figure is whole or absent.
     let png = stem.with_extension("png");
     let tmp = crate::atomic::partial_path(&png);
     let drawn = {
         let root = BitMapBackend::new(&tmp, (WIDTH, h)).into_drawing_area();
-        draw(root, &thin, title, only)
+        draw(root, fig, title, only)
     };
     if let Err(e) = drawn {
         let _ = std::fs::remove_file(&tmp);
@@ -247,6 +237,7 @@ mod tests {
     use hac_runtime::sim::{Column, Trace};
 
     use super::panels;
+    use crate::figure::Figure;
 
     fn column(name: &str) -> Column {
         Column {
@@ -265,8 +256,11 @@ mod tests {
         tr.derived = vec!["cmd_h".into(), "ref_h".into()];
         tr.tracks = vec![("cmd_h".into(), "h".into())];
         tr.references = vec![("ref_h".into(), "h".into())];
-        let ps = panels(&tr, &[]);
+        let ps = panels(&Figure::of_trace(&tr), &[]);
         assert_eq!(ps.len(), 1, "overlays are not panels of their own");
-        assert_eq!(ps[0].overlays, vec![vec![2.0, 2.5], vec![3.0, 3.5]]);
+        assert_eq!(
+            ps[0].overlays,
+            vec![vec![(0.0, 2.0), (1.0, 2.5)], vec![(0.0, 3.0), (1.0, 3.5)]]
+        );
     }
 }

@@ -5,10 +5,9 @@
 
 use std::fmt::Write;
 
-use hac_runtime::sim::Trace;
 use serde_json::Value;
 
-use crate::sim::Flight;
+use crate::sim::Flown;
 
 /// Escape text for HTML/XML; characters XML 1.0 forbids (controls other than tab, CR, LF, and
 /// U+FFFE/U+FFFF), which a spec's strings may hold, become U+FFFD.
@@ -38,117 +37,12 @@ pub fn xml_safe(s: &str) -> String {
         .collect()
 }
 
-/// Summary numbers of one flown scenario, in display units.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Metrics {
-    /// Per commanded output: (name, unit, rms error over the run, rms error over its last 20 %).
-    pub tracking: Vec<(String, String, f64, f64)>,
-    /// Per plotted signal: (name, unit, peak |value|).
-    pub peaks: Vec<(String, String, f64)>,
-    /// Per limiter flown: (gamma column, fraction of samples with gamma > 0, max gamma).
-    pub limiter: Vec<(String, f64, f64)>,
-    /// Per limited state: (name, unit, outer edge of its set, peak |deviation from the operating
-    /// point| of the reference model and of the plant). The limiter acts on the first; the plant
-    /// follows with its tracking error, so a reader needs both.
-    pub limited: Vec<(String, String, f64, f64, f64)>,
-}
-
-/// The metrics of a trace.
-pub fn metrics(trace: &Trace) -> Metrics {
-    let w = trace.columns.len();
-    let rows = trace.rows();
-    let t = trace.column("t").unwrap_or_default();
-    let t_end = t.last().copied().unwrap_or(0.0);
-    let t_late =
-        t.first().copied().unwrap_or(0.0) + 0.8 * (t_end - t.first().copied().unwrap_or(0.0));
-    let unit = |j: usize| trace.columns[j].unit.clone().unwrap_or_default();
-    let mut tracking = Vec::new();
-    for (cmd, out) in &trace.tracks {
-        let (Some(jc), Some(jo)) = (trace.index(cmd), trace.index(out)) else {
-            continue;
-        };
-        let s = trace.columns[jo].per_base;
-        let (mut all, mut n_all, mut late, mut n_late) = (0.0, 0usize, 0.0, 0usize);
-        for (i, r) in trace.data.chunks_exact(w).enumerate() {
-            let e = (r[jo] - r[jc]) * s;
-            all += e * e;
-            n_all += 1;
-            if t[i] >= t_late {
-                late += e * e;
-                n_late += 1;
-            }
-        }
-        let rms = |s: f64, n: usize| {
-            if n == 0 {
-                f64::NAN
-            } else {
-                (s / n as f64).sqrt()
-            }
-        };
-        tracking.push((out.clone(), unit(jo), rms(all, n_all), rms(late, n_late)));
-    }
-    let mut peaks = Vec::new();
-    for (j, c) in trace.columns.iter().enumerate().skip(1) {
-        if trace.derived.contains(&c.name) {
-            continue;
-        }
-        let p = trace
-            .data
-            .chunks_exact(w)
-            .map(|r| (r[j] * c.per_base).abs())
-            .fold(0.0, f64::max);
-        peaks.push((c.name.clone(), unit(j), p));
-    }
-    let limiter = trace
-        .gamma_columns
-        .iter()
-        .filter_map(|name| trace.index(name).map(|j| (name, j)))
-        .map(|(name, j)| {
-            let g: Vec<f64> = trace.data.chunks_exact(w).map(|r| r[j]).collect();
-            let active = g.iter().filter(|&&x| x > 0.0).count();
-            (
-                name.clone(),
-                active as f64 / rows.max(1) as f64,
-                g.iter().copied().fold(0.0, f64::max),
-            )
-        })
-        .collect();
-    let mut limited = Vec::new();
-    for (reference, state) in &trace.references {
-        let (Some(jr), Some(js)) = (trace.index(reference), trace.index(state)) else {
-            continue;
-        };
-        let Some(band) = trace.bands.iter().find(|b| &b.column == state) else {
-            continue;
-        };
-        let s = trace.columns[js].per_base;
-        let peak = |j: usize| {
-            trace
-                .data
-                .chunks_exact(w)
-                .map(|r| ((r[j] - band.centre) * s).abs())
-                .fold(0.0, f64::max)
-        };
-        limited.push((
-            state.clone(),
-            unit(js),
-            band.outside * s,
-            peak(jr),
-            peak(js),
-        ));
-    }
-    Metrics {
-        tracking,
-        peaks,
-        limiter,
-        limited,
-    }
-}
+pub use crate::metrics::{metrics, Metrics};
 
 /// A flown scenario as the report shows it.
 pub struct ScenarioEntry<'a> {
     /// The flight (None: it could not be set up; `error` says why).
-    pub flight: Option<&'a Flight>,
+    pub flight: Option<&'a Flown>,
     /// Scenario name and description.
     pub name: String,
     /// Description from the spec.
@@ -527,7 +421,22 @@ fn scenario(s: &mut String, e: &ScenarioEntry) {
         s.push_str(svg);
         s.push_str("</div>");
     }
-    let m = metrics(&f.trace);
+    // Folded while the scenario flew, from every recorded sample ([`crate::metrics`]).
+    if let Some(m) = &f.metrics {
+        metric_tables(s, m);
+    }
+    if !e.files.is_empty() {
+        let links: Vec<String> = e
+            .files
+            .iter()
+            .map(|f| format!("<a href=\"{0}\">{0}</a>", esc(f)))
+            .collect();
+        let _ = write!(s, "<p class=\"small\">files: {}</p>", links.join(", "));
+    }
+}
+
+/// A scenario's metrics: tracking errors, limiter activity, limited states, peaks.
+fn metric_tables(s: &mut String, m: &Metrics) {
     if !m.tracking.is_empty() {
         s.push_str("<table><tr><th>commanded output</th><th>rms error</th><th>rms error, last 20 %</th></tr>");
         for (n, u, all, late) in &m.tracking {
@@ -576,12 +485,4 @@ fn scenario(s: &mut String, e: &ScenarioEntry) {
         );
     }
     s.push_str("</table>");
-    if !e.files.is_empty() {
-        let links: Vec<String> = e
-            .files
-            .iter()
-            .map(|f| format!("<a href=\"{0}\">{0}</a>", esc(f)))
-            .collect();
-        let _ = write!(s, "<p class=\"small\">files: {}</p>", links.join(", "));
-    }
 }

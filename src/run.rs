@@ -8,7 +8,7 @@ use hac_dsl::spec::Spec;
 use hac_synth::Design;
 
 use crate::report::{self, ScenarioEntry};
-use crate::sim::{self, Flight};
+use crate::sim::{self, Flown, FlyError};
 
 /// What a run produced.
 #[derive(Debug)]
@@ -68,7 +68,10 @@ impl Progress {
 }
 
 /// Fly every scenario of a certified design and write the outputs. `every` decimates the CSV
-/// files; the metrics use every sample, the figures at most 4000 points per curve.
+/// files; the metrics use every sample, the figures at most 4002 points per curve with every
+/// peak ([`crate::figure`]). Each scenario is streamed ([`sim::fly_streamed`]): its CSV is
+/// written, its metrics folded and its figure gathered as it flies, and no sample is kept, so
+/// the memory of a run does not grow with its scenarios' duration or rate.
 ///
 /// Every file is written whole or not at all ([`crate::atomic`]). `report.html`, which describes
 /// the whole directory, is removed first and written last, so that a run that fails part-way
@@ -123,30 +126,45 @@ fn run_writing(
     )?;
     written.push("design.json".to_string());
     let mut progress = Progress::new(spec.scenarios.len());
-    let mut flights: Vec<(usize, Result<Flight, String>)> = Vec::new();
+    let mut flights: Vec<(usize, Result<Flown, String>)> = Vec::new();
     let mut svgs = Vec::new();
     let mut reasons = Vec::new();
+    let streams = sim::Streams {
+        every: 1,
+        csv: Some((dir, every)),
+        metrics: true,
+        figure: true,
+    };
     for (i, sc) in spec.scenarios.iter().enumerate() {
         progress.start(&sc.name);
-        let res = sim::fly(spec, design, sc, 1).map_err(|e| e.to_string());
+        let res = match sim::fly_streamed(spec, design, sc, &streams) {
+            // A CSV that cannot be written stops the run; a scenario that cannot be flown does
+            // not.
+            Err(FlyError::Csv(e)) => return Err(e),
+            res => res.map_err(|e| e.to_string()),
+        };
         let line = match &res {
             Ok(f) => {
-                // Decimated as it is written, without a second copy of the trace.
-                let csv = sim::write_csv_every(dir, f, every)?;
+                let csv = f.csv.as_ref().map(|c| c.0.display().to_string());
                 written.push(format!("{}.csv", sc.name));
                 let title = sc.description.as_deref().unwrap_or(&sc.name);
                 let stem = dir.join(&sc.name);
-                match crate::plot::write(&f.trace, title, &stem) {
-                    Ok(svg) => svgs.push(Some(svg)),
-                    Err(e) => {
+                let drawn = f
+                    .figure
+                    .as_ref()
+                    .map(|fig| crate::plot::write(fig, title, &stem));
+                match drawn {
+                    Some(Ok(svg)) => svgs.push(Some(svg)),
+                    Some(Err(e)) => {
                         reasons.push(format!("scenario `{}`: figure: {e}", sc.name));
                         svgs.push(None);
                     }
+                    None => svgs.push(None),
                 }
                 if !f.as_expected() {
                     reasons.push(format!("scenario `{}`: {}", sc.name, f.verdict()));
                 }
-                format!("{}: {} ({})", sc.name, f.verdict(), csv.display())
+                format!("{}: {} ({})", sc.name, f.verdict(), csv.unwrap_or_default())
             }
             Err(e) => {
                 reasons.push(format!("scenario `{}` not flown: {e}", sc.name));
@@ -155,6 +173,8 @@ fn run_writing(
             }
         };
         progress.done(&line);
+        // The figure is drawn: only the outcome and the metrics stay for the report.
+        let res = res.map(|f| Flown { figure: None, ..f });
         flights.push((i, res));
     }
     progress.finish();

@@ -1,4 +1,9 @@
 //! Flying a spec's scenarios: plant selection, the scenario engine, traces and CSV files.
+//!
+//! Two ways to fly: [`fly`] keeps every recorded row in a [`Trace`] (for tests and library users
+//! who want the numbers; its memory grows with the run), [`fly_streamed`] hands each row to a
+//! [`Recorder`] that writes the CSV, folds the metrics and gathers the figure as the scenario
+//! flies (what `hac run` and `hac sim` do; memory bounded by the number of columns).
 
 use std::path::{Path, PathBuf};
 
@@ -6,6 +11,10 @@ use hac_codegen::bridge::scenario::{self, ScenarioError};
 use hac_dsl::spec::{Expect, Model, Scenario, Spec};
 use hac_runtime::sim::{Outcome, Plant, SimError, Trace};
 use hac_synth::Design;
+
+use crate::figure::Figure;
+use crate::metrics::Metrics;
+use crate::record::Recorder;
 
 /// A flown scenario.
 #[derive(Debug)]
@@ -23,33 +32,77 @@ pub struct Flight {
 impl Flight {
     /// Did the run do what the spec says it should (complete, or diverge in time)?
     pub fn as_expected(&self) -> bool {
-        match (self.expect, self.outcome.diverged_at) {
-            (Expect::Completes, None) => true,
-            (Expect::Completes, Some(_)) => false,
-            (Expect::Diverges { .. }, None) => false,
-            (Expect::Diverges { before }, Some(t)) => before.is_none_or(|b| t <= b),
-        }
+        as_expected(self.expect, &self.outcome)
     }
 
     /// One line for people: completed, or diverged at t and why.
     pub fn verdict(&self) -> String {
-        let what = match (&self.outcome.diverged_at, &self.outcome.reason) {
-            (None, _) => "completed".to_string(),
-            (Some(t), Some(r)) => format!("diverged at t = {t:.3} s ({r})"),
-            (Some(t), None) => format!("diverged at t = {t:.3} s"),
-        };
-        let expected = match self.expect {
-            Expect::Completes => "expected to complete".to_string(),
-            Expect::Diverges { before: None } => "expected to diverge".to_string(),
-            Expect::Diverges { before: Some(b) } => format!("expected to diverge before {b} s"),
-        };
-        let ok = if self.as_expected() {
-            "as expected"
-        } else {
-            "NOT as expected"
-        };
-        format!("{what}; {expected}: {ok}")
+        verdict(self.expect, &self.outcome)
     }
+}
+
+/// A scenario flown by [`fly_streamed`]: its outcome and what the recorder gathered, no rows.
+#[derive(Debug)]
+pub struct Flown {
+    /// Scenario name.
+    pub name: String,
+    /// How the run ended.
+    pub outcome: Outcome,
+    /// What the spec expects.
+    pub expect: Expect,
+    /// The columns (no rows).
+    pub header: Trace,
+    /// Rows recorded (every `every`-th sample), of which the CSV holds every `k`-th.
+    pub rows: usize,
+    /// The CSV written and its data rows.
+    pub csv: Option<(PathBuf, usize)>,
+    /// The metrics of every recorded row.
+    pub metrics: Option<Metrics>,
+    /// The figure data (bounded, peaks kept: [`crate::figure`]).
+    pub figure: Option<Figure>,
+    /// Values the recorder's buffers held at the end ([`Recorder::retained_values`]): at most
+    /// [`crate::record::RETAINED_VALUES_PER_COLUMN`] per column.
+    pub retained: usize,
+}
+
+impl Flown {
+    /// Did the run do what the spec says it should (complete, or diverge in time)?
+    pub fn as_expected(&self) -> bool {
+        as_expected(self.expect, &self.outcome)
+    }
+
+    /// One line for people: completed, or diverged at t and why.
+    pub fn verdict(&self) -> String {
+        verdict(self.expect, &self.outcome)
+    }
+}
+
+fn as_expected(expect: Expect, outcome: &Outcome) -> bool {
+    match (expect, outcome.diverged_at) {
+        (Expect::Completes, None) => true,
+        (Expect::Completes, Some(_)) => false,
+        (Expect::Diverges { .. }, None) => false,
+        (Expect::Diverges { before }, Some(t)) => before.is_none_or(|b| t <= b),
+    }
+}
+
+fn verdict(expect: Expect, outcome: &Outcome) -> String {
+    let what = match (&outcome.diverged_at, &outcome.reason) {
+        (None, _) => "completed".to_string(),
+        (Some(t), Some(r)) => format!("diverged at t = {t:.3} s ({r})"),
+        (Some(t), None) => format!("diverged at t = {t:.3} s"),
+    };
+    let expected = match expect {
+        Expect::Completes => "expected to complete".to_string(),
+        Expect::Diverges { before: None } => "expected to diverge".to_string(),
+        Expect::Diverges { before: Some(b) } => format!("expected to diverge before {b} s"),
+    };
+    let ok = if as_expected(expect, outcome) {
+        "as expected"
+    } else {
+        "NOT as expected"
+    };
+    format!("{what}; {expected}: {ok}")
 }
 
 /// Why a scenario could not be flown (as opposed to diverging, which is an outcome).
@@ -67,10 +120,10 @@ pub enum FlyError {
     /// The plant is too stiff for RK4 at the controller's rate.
     #[error("scenario `{0}`: {1}")]
     Stiff(String, hac_runtime::sim::stiffness::StiffnessError),
-    /// The trace would not fit in the memory limit.
+    /// The trace would exceed the size limit.
     #[error(
         "scenario `{scenario}`: its trace would hold {rows:.3e} samples ({:.2} GB), more than \
-         the {:.0} GB limit; record fewer samples (`hac sim --every K`) or fly a shorter scenario",
+         the {:.0} GB limit; record fewer samples (`--every K`) or fly a shorter scenario",
         bytes / 1e9,
         MAX_TRACE_BYTES / 1e9
     )]
@@ -85,13 +138,36 @@ pub enum FlyError {
     /// Trace columns collide.
     #[error("scenario `{0}`: {1}")]
     Trace(String, hac_runtime::sim::trace::DuplicateColumn),
+    /// The CSV could not be written (the error names the file): the run cannot go on.
+    #[error("{0}")]
+    Csv(std::io::Error),
 }
 
-/// Largest trace (bytes of samples in memory) a flight may keep: 2 GB.
+/// Largest trace a flight may record: 2 GB of samples (rows times columns times 8 bytes). For
+/// [`fly`] that is memory; for [`fly_streamed`], whose memory is bounded, it is the CSV it
+/// writes (about 2.5 times as many bytes of text), sized before the run as a cost limit.
 pub const MAX_TRACE_BYTES: f64 = 2e9;
 
 /// Size above which a flight warns before it starts: 200 MB.
 pub const WARN_TRACE_BYTES: f64 = 2e8;
+
+/// Where a flight's recorded rows go, for the size check's words.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Kept {
+    /// Kept in memory ([`fly`]).
+    Memory,
+    /// Written to the CSV file ([`fly_streamed`]).
+    Csv,
+}
+
+/// A scenario set up to fly: the engine, the plant and the trace's columns.
+struct Prepared {
+    sim: hac_runtime::sim::Scenario,
+    plant: Box<dyn Plant>,
+    /// The columns and what to draw (no rows).
+    header: Trace,
+    dt: f64,
+}
 
 /// The plant a scenario flies.
 fn plant_for(spec: &Spec, sc: &Scenario) -> Result<Box<dyn Plant>, FlyError> {
@@ -106,25 +182,71 @@ fn plant_for(spec: &Spec, sc: &Scenario) -> Result<Box<dyn Plant>, FlyError> {
     }
 }
 
-/// Fly one scenario, recording every `every`-th controller sample.
-pub fn fly(spec: &Spec, design: &Design, sc: &Scenario, every: usize) -> Result<Flight, FlyError> {
+/// Set `sc` up to fly, recording every `every`-th sample: the engine, the plant, the columns,
+/// the events and bands, the plotted subset, the RK4 substeps (said on stderr where they exceed
+/// the spec's, unless `quiet`). `size`: the recorded rows are sized against [`MAX_TRACE_BYTES`]
+/// first, counting one row per `stride` samples.
+fn prepare(
+    spec: &Spec,
+    design: &Design,
+    sc: &Scenario,
+    every: usize,
+    size: Option<(usize, Kept)>,
+    quiet: bool,
+) -> Result<Prepared, FlyError> {
     let (mut sim, names) = scenario::scenario(spec, &design.subsystems, sc)?;
-    let mut plant = plant_for(spec, sc)?;
+    let plant = plant_for(spec, sc)?;
     let units = scenario::display_units(spec);
     let lookup = |n: &str| units.get(n).cloned();
     let (states, x0) = (plant.state_names(), plant.initial_state());
-    let mut trace = Trace::new(&states, &x0, &names, every, &lookup)
+    let mut header = Trace::new(&states, &x0, &names, every, &lookup)
         .map_err(|e| FlyError::Trace(sc.name.clone(), e))?;
-    trace.events = sim
+    header.events = sim
         .events
         .iter()
         .map(|e| (e.time, e.label.clone()))
         .collect();
-    trace.bands = scenario::bands(spec, sc, &states, &x0);
-    // The trace's size is known before the run: refuse what memory cannot hold, warn when large.
+    header.bands = scenario::bands(spec, sc, &states, &x0);
     let dt = sim.dt()?;
-    let rows = ((sc.duration / dt).ceil() + 1.0) / every.max(1) as f64;
-    let bytes = rows * (trace.columns.len() * std::mem::size_of::<f64>()) as f64;
+    if let Some((stride, kept)) = size {
+        check_size(sc, dt, header.columns.len(), stride, kept)?;
+    }
+    if sc.model == Model::Nonlinear {
+        header.plot = plotted(spec, &header);
+    }
+    // RK4 substeps from the plant's fastest mode: more than the spec asks where it is needed.
+    let zeros = vec![0.0; plant.input_len()];
+    let stiff = hac_runtime::sim::stiffness::substeps_for(plant.as_ref(), &x0, &zeros, dt)
+        .map_err(|e| FlyError::Stiff(sc.name.clone(), e))?;
+    if stiff.substeps > sim.substeps {
+        if !quiet {
+            eprintln!(
+                "hac: scenario `{}`: {} RK4 substeps per sample instead of {} (the plant's \
+                 fastest mode, {:.4e} 1/s, is unstable for RK4 at fewer)",
+                sc.name, stiff.substeps, sim.substeps, stiff.fastest
+            );
+        }
+        sim.substeps = stiff.substeps;
+    }
+    Ok(Prepared {
+        sim,
+        plant,
+        header,
+        dt,
+    })
+}
+
+/// The trace's size is known before the run (one row per `stride` samples): refuse what the
+/// limit does not allow, warn when large.
+fn check_size(
+    sc: &Scenario,
+    dt: f64,
+    columns: usize,
+    stride: usize,
+    kept: Kept,
+) -> Result<(), FlyError> {
+    let rows = ((sc.duration / dt).ceil() + 1.0) / stride.max(1) as f64;
+    let bytes = rows * (columns * std::mem::size_of::<f64>()) as f64;
     if bytes > MAX_TRACE_BYTES {
         return Err(FlyError::TooLarge {
             scenario: sc.name.clone(),
@@ -133,58 +255,155 @@ pub fn fly(spec: &Spec, design: &Design, sc: &Scenario, every: usize) -> Result<
         });
     }
     if bytes > WARN_TRACE_BYTES {
+        let whither = match kept {
+            Kept::Memory => "keep",
+            Kept::Csv => "write to its CSV",
+        };
         eprintln!(
-            "hac: scenario `{}` will keep {rows:.0} samples in memory ({:.0} MB)",
+            "hac: scenario `{}` will {whither} {rows:.0} samples ({:.0} MB of numbers)",
             sc.name,
             bytes / 1e6
         );
     }
-    if sc.model == Model::Nonlinear {
-        // The design states, inputs, commanded outputs and gamma: what the thesis's figures show.
-        trace.plot = trace
-            .columns
-            .iter()
-            .map(|c| c.name.clone())
-            .filter(|n| {
-                n.starts_with("u_")
-                    || trace.gamma_columns.contains(n)
-                    || trace.tracks.iter().any(|(_, o)| o == n)
-                    || spec.subsystems.iter().any(|s| {
-                        s.inner_states
-                            .iter()
-                            .chain(&s.outer_states)
-                            .any(|x| &x.name == n)
-                    })
-            })
-            .collect();
+    Ok(())
+}
+
+/// The columns a nonlinear flight draws: the design states, inputs, commanded outputs and gamma
+/// (what the thesis's figures show; the vehicle has more states than a reader wants).
+fn plotted(spec: &Spec, header: &Trace) -> Vec<String> {
+    header
+        .columns
+        .iter()
+        .map(|c| c.name.clone())
+        .filter(|n| {
+            n.starts_with("u_")
+                || header.gamma_columns.contains(n)
+                || header.tracks.iter().any(|(_, o)| o == n)
+                || spec.subsystems.iter().any(|s| {
+                    s.inner_states
+                        .iter()
+                        .chain(&s.outer_states)
+                        .any(|x| &x.name == n)
+                })
+        })
+        .collect()
+}
+
+/// A flight that took a rate-limited state far past its limit is not a completed flight,
+/// whatever else it did.
+fn mark_rate_exceeded(outcome: &mut Outcome, why: Option<(f64, String)>) {
+    if let Some((t, reason)) = why {
+        outcome.completed = false;
+        outcome.diverged_at = Some(t);
+        outcome.reason = Some(reason);
     }
-    // RK4 substeps from the plant's fastest mode: more than the spec asks where it is needed.
-    let zeros = vec![0.0; plant.input_len()];
-    let stiff = hac_runtime::sim::stiffness::substeps_for(plant.as_ref(), &x0, &zeros, dt)
-        .map_err(|e| FlyError::Stiff(sc.name.clone(), e))?;
-    if stiff.substeps > sim.substeps {
-        eprintln!(
-            "hac: scenario `{}`: {} RK4 substeps per sample instead of {} (the plant's fastest \
-             mode, {:.4e} 1/s, is unstable for RK4 at fewer)",
-            sc.name, stiff.substeps, sim.substeps, stiff.fastest
-        );
-        sim.substeps = stiff.substeps;
-    }
+}
+
+/// Fly one scenario, keeping every `every`-th controller sample in memory (refused beyond
+/// [`MAX_TRACE_BYTES`]).
+pub fn fly(spec: &Spec, design: &Design, sc: &Scenario, every: usize) -> Result<Flight, FlyError> {
+    let Prepared {
+        mut sim,
+        mut plant,
+        header: mut trace,
+        ..
+    } = prepare(spec, design, sc, every, Some((every, Kept::Memory)), false)?;
     let mut outcome = sim.run(plant.as_mut(), &mut |s| trace.record(s))?;
     if sc.model == Model::Nonlinear {
-        if let Some(why) = rate_limit_exceeded(spec, &trace) {
-            // An integration that took a rate-limited state far past its limit is not a
-            // completed flight, whatever else it did.
-            outcome.completed = false;
-            outcome.diverged_at = Some(why.0);
-            outcome.reason = Some(why.1);
-        }
+        mark_rate_exceeded(&mut outcome, rate_limit_exceeded(spec, &trace));
     }
     Ok(Flight {
         name: sc.name.clone(),
         outcome,
         expect: sc.expect,
         trace,
+    })
+}
+
+/// What [`fly_streamed`] records and where it goes.
+#[derive(Clone, Debug)]
+pub struct Streams<'a> {
+    /// Record every `every`-th controller sample: the rows every consumer below sees.
+    pub every: usize,
+    /// Write `DIR/<scenario>.csv` with every `k`-th recorded row: (DIR, k).
+    pub csv: Option<(&'a Path, usize)>,
+    /// Fold the metrics of every recorded row (the late window's rms may fly a diverged
+    /// scenario a second time: [`crate::metrics`]).
+    pub metrics: bool,
+    /// Gather the figure of the recorded rows.
+    pub figure: bool,
+}
+
+/// Fly one scenario, streaming each recorded row to the CSV, the metrics and the figure as it is
+/// made ([`crate::record`]): memory bounded whatever the run's length. The CSV is written under a
+/// temporary name and renamed when whole ([`crate::atomic`]). Its rows are those of [`fly`] with
+/// `every` written by [`Trace::write_csv_every`] with `k`, byte for byte. The CSV rows are sized
+/// against [`MAX_TRACE_BYTES`] before the run.
+pub fn fly_streamed(
+    spec: &Spec,
+    design: &Design,
+    sc: &Scenario,
+    streams: &Streams,
+) -> Result<Flown, FlyError> {
+    let every = streams.every.max(1);
+    let stride = every * streams.csv.map_or(1, |(_, k)| k.max(1));
+    let size = streams.csv.is_some().then_some((stride, Kept::Csv));
+    let Prepared {
+        mut sim,
+        mut plant,
+        header,
+        dt,
+    } = prepare(spec, design, sc, every, size, false)?;
+    let mut rec = Recorder::new(&header, every);
+    if streams.metrics {
+        // Where a completed run's last recorded row falls (`t_k = k dt`, as the engine computes
+        // it): the late window is summed from there on the fly.
+        let last = (sim.samples()? - 1) / every * every;
+        rec = rec.with_metrics(Some(last as f64 * dt));
+    }
+    if streams.figure {
+        rec = rec.with_figure();
+    }
+    if sc.model == Model::Nonlinear {
+        rec = rec.with_rate_check(RateCheck::new(spec, &header));
+    }
+    if let Some((dir, k)) = streams.csv {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| FlyError::Csv(crate::atomic::name_file(dir, e)))?;
+        let path = dir.join(format!("{}.csv", sc.name));
+        let file = crate::atomic::Partial::create(&path).map_err(FlyError::Csv)?;
+        rec = rec
+            .with_csv(file, k)
+            .map_err(|e| FlyError::Csv(crate::atomic::name_file(&path, e)))?;
+    }
+    let mut outcome = sim.run(plant.as_mut(), &mut |s| rec.sample(s))?;
+    if rec.begin_replay() {
+        // The flight ended before its expected end (it diverged): fly it again for the exact
+        // late window of its rms errors. The engine is deterministic; a replay that ends
+        // elsewhere leaves that number unknown rather than wrong.
+        let mut again = prepare(spec, design, sc, every, None, true)?;
+        let replayed = again
+            .sim
+            .run(again.plant.as_mut(), &mut |s| rec.sample(s))?;
+        if replayed != outcome {
+            rec.abandon_replay();
+        }
+    }
+    let retained = rec.retained_values();
+    let got = rec.finish().map_err(FlyError::Csv)?;
+    if sc.model == Model::Nonlinear {
+        mark_rate_exceeded(&mut outcome, got.rate_exceeded);
+    }
+    Ok(Flown {
+        name: sc.name.clone(),
+        outcome,
+        expect: sc.expect,
+        header: got.header,
+        rows: got.rows,
+        csv: got.csv,
+        metrics: got.metrics.map(|m| m.finish()),
+        figure: got.figure,
+        retained,
     })
 }
 
@@ -215,30 +434,69 @@ pub fn safe_stem(stem: &str) -> String {
 /// 1 kHz) is an unstable integration.
 pub const RATE_LIMIT_SLACK: f64 = 1.25;
 
-/// The first sample at which a `surface_rate.*` state exceeds [`RATE_LIMIT_SLACK`] times the
-/// vehicle's `actuators.rate_limit`, with a reason.
-pub fn rate_limit_exceeded(spec: &Spec, trace: &Trace) -> Option<(f64, String)> {
-    let limit = spec.vehicle.as_ref()?.get("actuators.rate_limit")?[(0, 0)];
-    let w = trace.columns.len();
-    let cols: Vec<usize> = (0..w)
-        .filter(|&j| trace.columns[j].name.starts_with("surface_rate."))
-        .collect();
-    for row in trace.data.chunks_exact(w) {
-        for &j in &cols {
-            let rate = row[j];
+/// The first row at which a `surface_rate.*` state exceeds [`RATE_LIMIT_SLACK`] times the
+/// vehicle's `actuators.rate_limit`, folded one row at a time.
+#[derive(Clone, Debug)]
+pub struct RateCheck {
+    limit: f64,
+    /// The `surface_rate.*` columns: (index, name).
+    cols: Vec<(usize, String)>,
+    found: Option<(f64, String)>,
+}
+
+impl RateCheck {
+    /// The check of `header`'s columns against `spec`'s vehicle (`None`: it has no rate limit).
+    pub fn new(spec: &Spec, header: &Trace) -> Option<Self> {
+        let limit = spec.vehicle.as_ref()?.get("actuators.rate_limit")?[(0, 0)];
+        let cols = (header.columns.iter().enumerate())
+            .filter(|(_, c)| c.name.starts_with("surface_rate."))
+            .map(|(j, c)| (j, c.name.clone()))
+            .collect();
+        Some(Self {
+            limit,
+            cols,
+            found: None,
+        })
+    }
+
+    /// Check one row (base units; `t` first); only the first excess is kept.
+    pub fn push(&mut self, row: &[f64]) {
+        if self.found.is_some() {
+            return;
+        }
+        let limit = self.limit;
+        for (j, name) in &self.cols {
+            let rate = row[*j];
             if rate.abs() > RATE_LIMIT_SLACK * limit {
-                return Some((
+                self.found = Some((
                     row[0],
                     format!(
-                        "integration inaccurate: `{}` reached {rate:.4e} rad/s, beyond its rate \
-                         limit {limit:.4e} rad/s (more substeps are needed)",
-                        trace.columns[j].name
+                        "integration inaccurate: `{name}` reached {rate:.4e} rad/s, beyond its \
+                         rate limit {limit:.4e} rad/s (more substeps are needed)"
                     ),
                 ));
+                return;
             }
         }
     }
-    None
+
+    /// The first excess: (time, why).
+    pub fn found(self) -> Option<(f64, String)> {
+        self.found
+    }
+}
+
+/// The first sample at which a `surface_rate.*` state exceeds [`RATE_LIMIT_SLACK`] times the
+/// vehicle's `actuators.rate_limit`, with a reason.
+pub fn rate_limit_exceeded(spec: &Spec, trace: &Trace) -> Option<(f64, String)> {
+    let mut check = RateCheck::new(spec, trace)?;
+    for row in trace.data.chunks_exact(trace.columns.len()) {
+        check.push(row);
+        if check.found.is_some() {
+            break;
+        }
+    }
+    check.found()
 }
 
 /// `out/<spec-stem>` unless a directory is given (the stem made safe by [`safe_stem`]).

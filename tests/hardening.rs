@@ -333,7 +333,9 @@ fn paths_are_sanitised_before_they_name_directories_or_enter_code() {
 
 /// Item 3: `duration = 1e9 s` or `rate = 1e7 Hz` ran for good with memory growing by 14 MB/s.
 /// The plant steps of a scenario are known before it starts and capped at 1e8 (located error),
-/// and a trace that would not fit in 2 GB is refused before the run.
+/// and a trace of more than 2 GB is refused before the run. (`hac run` and `hac sim` stream
+/// their rows, so their memory is bounded whatever the length, `tests/streaming.rs`; the 2 GB
+/// limit is then on the samples the CSV would hold.)
 #[test]
 fn the_cost_of_a_run_is_bounded_before_it_starts() {
     let long = spec_with("-1", "1").replace("duration = 10 s", "duration = 1e9 s");
@@ -343,8 +345,8 @@ fn the_cost_of_a_run_is_bounded_before_it_starts() {
     let fast = spec_with("-1", "1").replace("rate = 100 Hz", "rate = 1e7 Hz");
     let (code, _, msg) = only_error(&fast.replace("duration = 10 s", "duration = 60 s"));
     assert_eq!(code, "hac::cost", "{msg}");
-    // 1e5 s at 100 Hz is 1e7 steps, within the cap, but `hac run` keeps every sample for its
-    // metrics: the trace is sized first and refused, without flying.
+    // 1e7 s at 10 Hz is 1e8 steps, within the cap, but `hac run --every 1` would write every
+    // sample to its CSV: the trace is sized first and refused, without flying.
     let dir = scratch("costly_run");
     let path = dir.join("long.spec");
     std::fs::write(
@@ -359,13 +361,18 @@ fn the_cost_of_a_run_is_bounded_before_it_starts() {
         &[
             "run",
             path.to_str().unwrap(),
+            "--every",
+            "1",
             "--out",
             dir.to_str().unwrap(),
         ],
         &[],
     );
     assert_eq!(code, 1, "{err}");
-    assert!(err.contains("GB limit"), "{err}");
+    assert!(
+        err.contains("GB limit") && err.contains("--every K"),
+        "{err}"
+    );
     assert!(started.elapsed().as_secs() < 60, "it flew");
 }
 
