@@ -248,7 +248,7 @@ fn plant(s: &mut String, req: &Request, p: &Partition) {
     let (_, psi_max) = uncertainty(p);
     let _ = writeln!(
         s,
-        "\ntitle \"{title}\"\nunits us\n\n\
+        "\ntitle \"JSBSim {aircraft} longitudinal at {condition} (imported)\"\nunits us\n\n\
          subsystem longitudinal {{\n  \
            states inner [alpha: deg, q: deg/s] outer [theta: deg, h: ft]\n  \
            inputs [elevator]                    # DeCmd: fcs/elevator-cmd-norm\n\n  \
@@ -272,11 +272,8 @@ fn plant(s: &mut String, req: &Request, p: &Partition) {
                X_D = auto  P_Lambda = eye(2)  Q_g = auto\n    \
              }}\n  \
            }}\n}}",
-        title = format!(
-            "JSBSim {} longitudinal at {} (imported)",
-            req.aircraft,
-            jsbsim::describe(req.condition)
-        ),
+        aircraft = req.aircraft,
+        condition = jsbsim::describe(req.condition),
         ap = literal(&p.a_p),
         bp = literal(&p.b_p),
         bgd = literal(&p.b_gd),
