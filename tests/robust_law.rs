@@ -168,3 +168,44 @@ fn the_robust_law_tracks_through_a_saturating_elevator_where_the_thesis_law_wind
         "Theta: thesis's law {th_th}, robust {th_rob}"
     );
 }
+
+/// Issue 16: the trace shows the law's command beside what the output limiter let through.
+/// On the saturating 747 run, `ucmd_elevator` leaves the +-20 deg limits while `u_elevator`
+/// stays inside them; where the two differ the elevator is at a limit or moving at its full rate
+/// step (40 deg/s over a 1 ms sample), and elsewhere they are equal to the bit (measured: the
+/// command beyond the limits on 26,525 samples, the output limited on 32,986 of 60,001). A spec
+/// without actuators has no `ucmd_` column.
+#[test]
+fn the_trace_logs_the_law_command_beside_the_limited_output() {
+    let path = format!("{}/specs/b747-actuators.spec", env!("CARGO_MANIFEST_DIR"));
+    let spec = hac::dsl::load(&path).unwrap();
+    let design = synth::synthesize(&spec).unwrap();
+    let f = hac::sim::fly(&spec, &design, spec.scenario("saturating").unwrap(), 1).unwrap();
+    let u_cmd = f.trace.column("ucmd_elevator").unwrap();
+    let u = f.trace.column("u_elevator").unwrap();
+    let limit = 20f64.to_radians();
+    let step = 40f64.to_radians() * 1e-3;
+    let mut limited = 0;
+    for k in 1..u.len() {
+        assert!(u[k].abs() <= limit * (1.0 + 1e-12), "u {} at {k}", u[k]);
+        if u[k] != u_cmd[k] {
+            limited += 1;
+            let at_limit = (u[k].abs() - limit).abs() <= 1e-12 * limit;
+            let full_step = ((u[k] - u[k - 1]).abs() - step).abs() <= 1e-9 * step;
+            assert!(
+                at_limit || full_step,
+                "sample {k}: u {} u_cmd {}",
+                u[k],
+                u_cmd[k]
+            );
+        }
+    }
+    let beyond = u_cmd.iter().filter(|v| v.abs() > limit).count();
+    eprintln!("747 saturating: {limited} limited samples, u_cmd beyond the limits on {beyond}");
+    assert!(beyond > 100 && limited >= beyond, "{limited} {beyond}");
+
+    let plain = hac::dsl::load(format!("{}/specs/b747.spec", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    let d = synth::synthesize(&plain).unwrap();
+    let f = hac::sim::fly(&plain, &d, plain.scenario("inner").unwrap(), 100).unwrap();
+    assert!(f.trace.columns.iter().all(|c| !c.name.starts_with("ucmd_")));
+}

@@ -108,6 +108,14 @@ fn logs_achieved(sc: &Scenario, sub: &Subsystem) -> bool {
     is_linear(sc) && sub.actuators.iter().any(|a| actuator(a).acts())
 }
 
+/// Does the controller of `sub` limit its output (an `actuator` block with a position or rate
+/// limit)? Only then can `u_cmd` differ from `u`, and the trace logs it.
+fn limits_output(sub: &Subsystem) -> bool {
+    sub.actuators
+        .iter()
+        .any(|a| a.min.is_finite() || a.max.is_finite() || a.rate.is_finite())
+}
+
 /// Display units of every named state and input of the spec: name -> (unit text, per base).
 pub fn display_units(spec: &Spec) -> HashMap<String, (String, f64)> {
     let mut out = HashMap::new();
@@ -370,6 +378,7 @@ fn one_loop(
         subsystem: sub.name.clone(),
         inputs: sub.inputs.iter().map(|s| s.name.clone()).collect(),
         achieved: logs_achieved(sc, sub),
+        commanded: limits_output(sub),
         regulated: sub.regulated.clone(),
         commands: command_names,
         slot_offset: if outer_closed { sub.regulated.len() } else { 0 },

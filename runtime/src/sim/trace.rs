@@ -55,6 +55,13 @@ pub struct LoopNames {
     /// Offset of the command slots in the loop's `[z_p; z_g]`: 0 when the slots are z_p (outer
     /// loop open or absent), n_e when they are z_g.
     pub slot_offset: usize,
+    /// Log the law's command before the output limiter ([`Output::u_cmd`]) as `ucmd_<input>`:
+    /// set it where the controller limits its output (actuator limits in the spec), so that a
+    /// reader sees how far the command went beyond what was applied (`u_<input>`); elsewhere the
+    /// two are equal and the traces keep their columns.
+    ///
+    /// [`Output::u_cmd`]: crate::controller::Output::u_cmd
+    pub commanded: bool,
     /// Log gamma (the scenario flies this loop with a limiter).
     pub limiter: bool,
     /// The limiter's states, as (index in the reference model's `xbar_m`, state name): logged
@@ -68,6 +75,8 @@ pub struct LoopNames {
 struct LoopLayout {
     /// Command slots, with the operating point of the commanded state added to each.
     slots: Vec<(usize, f64)>,
+    /// Log `u_cmd`.
+    commanded: bool,
     /// Log gamma.
     gamma: bool,
     /// Limited states: index in `xbar_m`, operating point.
@@ -205,6 +214,9 @@ impl Trace {
             for z in &l.regulated {
                 columns.push(col(format!("zpcmd_{z}"), z));
             }
+            if l.commanded {
+                columns.extend(l.inputs.iter().map(|i| col(format!("ucmd_{i}"), i)));
+            }
             if l.limiter {
                 let mut name = if with_limiter > 1 {
                     format!("gamma_{}", l.subsystem)
@@ -229,6 +241,7 @@ impl Trace {
             }
             layout.loops.push(LoopLayout {
                 slots,
+                commanded: l.commanded,
                 gamma: l.limiter,
                 limited,
             });
@@ -356,7 +369,8 @@ impl Trace {
 }
 
 /// Append the row of sample `s` to `out` as `layout` says: `t`, the plant's states, the inputs,
-/// the achieved inputs, the outputs that are no state, then each loop's controller signals.
+/// the achieved inputs, the outputs that are no state, then each loop's controller signals
+/// (commands, `r`, `z_p,cmd`, `u_cmd`, gamma, the limited states' references).
 fn push_row(layout: &Layout, s: &Sample, out: &mut Vec<f64>) {
     out.push(s.t);
     out.extend_from_slice(s.x);
@@ -372,6 +386,9 @@ fn push_row(layout: &Layout, s: &Sample, out: &mut Vec<f64>) {
         out.extend(l.slots.iter().map(|&(k, x0)| x0 + cmd[k]));
         out.extend(o.r.iter());
         out.extend(o.z_p_cmd.iter());
+        if l.commanded {
+            out.extend(o.u_cmd.iter());
+        }
         if l.gamma {
             out.push(o.gamma);
         }
@@ -395,6 +412,7 @@ mod tests {
             regulated: vec!["r".into()],
             commands: vec![Some("psi".into())],
             slot_offset: 1,
+            commanded: false,
             limiter,
             // phi is the first outer state: index n = 3 of xbar_m = [x_m (3); x_gm (2); x_fm].
             limited: vec![(3, "phi".into())],
@@ -512,5 +530,33 @@ mod tests {
         assert!(!tr.derived.contains(&"lateral.aileron.actual".to_string()));
         let tr = Trace::new(&states, &[0.0; 3], &[names(false)], 1, &unit).unwrap();
         assert!(tr.columns.iter().all(|c| !c.name.ends_with(".actual")));
+    }
+
+    /// `ucmd_` columns appear only where asked, after the loop's `zpcmd_` columns and before
+    /// gamma, holding the law's command, not the limited output.
+    #[test]
+    fn the_law_command_is_logged_only_where_asked() {
+        let plain = Trace::new(&["q".into()], &[0.0], &[names(true)], 1, &|_| None).unwrap();
+        assert!(plain.index("ucmd_aileron").is_none());
+        let mut with = names(true);
+        with.commanded = true;
+        let mut tr = Trace::new(&["q".into()], &[0.0], &[with], 1, &|_| None).unwrap();
+        let j = tr.index("ucmd_aileron").unwrap();
+        assert_eq!(j, tr.index("zpcmd_r").unwrap() + 1);
+        assert_eq!(j + 1, tr.index("gamma").unwrap());
+        let mut out = one_output(0.5);
+        out.u_cmd = DVector::from_vec(vec![0.9]);
+        tr.record(&Sample {
+            t: 0.0,
+            x: &[0.1],
+            u: &[0.2],
+            achieved: &[0.2],
+            commands: &[vec![0.0]],
+            outputs: &[out],
+            regulated: &[vec![0.0, 0.0]],
+            references: &[vec![0.0; 6]],
+        });
+        assert_eq!(tr.column("ucmd_aileron").unwrap(), vec![0.9]);
+        assert_eq!(tr.column("u_aileron").unwrap(), vec![0.2]);
     }
 }
