@@ -350,6 +350,84 @@ pub fn whole_model_loop(
     Ok(m)
 }
 
+/// The designed closed outer loop (Theorem 5's nominal loop, states `[x; x_g; x_m; x_gm; x_fm]`)
+/// with its plant states `x_p`, `x_g` replaced by JSBSim's whole state: the plant rows become
+/// `x_full' = A x_full + B u` with `u = K_x^T x_m` (the law, no adaptation), and every controller
+/// row reads `x_p`, `x_g` off the whole state. `None` without an outer loop.
+pub fn whole_model_outer_loop(
+    lin: &Linearisation,
+    d: &hac_synth::SubsystemDesign,
+) -> Option<Result<DMatrix<f64>, jsbsim::JsbsimError>> {
+    let o = d.outer.as_ref()?;
+    Some((|| {
+        let cl = &o.closed_loop;
+        let (n, ng) = (cl.layout[0].1, cl.layout[1].1);
+        let n_p = INNER.len();
+        let names: Vec<&str> = INNER.iter().chain(OUTER.iter()).copied().collect();
+        let full: Vec<usize> = names
+            .iter()
+            .map(|s| lin.state(s))
+            .collect::<Result<_, _>>()?;
+        // The design's plant states, in the order of `names`, and the controller's.
+        let plant: Vec<usize> = (0..n_p).chain(n..n + ng).collect();
+        let ctrl: Vec<usize> = (0..cl.a.nrows()).filter(|i| !plant.contains(i)).collect();
+        let de = lin.input(ELEVATOR)?;
+        let nf = lin.x_names.len();
+        let nc = ctrl.len();
+        let sel = DMatrix::from_fn(plant.len(), nf, |i, j| f64::from(u8::from(full[i] == j)));
+        // u = K_x^T x_m: x_m starts at n + ng in the loop's state.
+        let k_t = d.inner.k_x.transpose();
+        let mut u = DMatrix::zeros(k_t.nrows(), nc);
+        for (c, &i) in ctrl.iter().enumerate() {
+            if (n + ng..2 * n + ng).contains(&i) {
+                u.column_mut(c).copy_from(&k_t.column(i - n - ng));
+            }
+        }
+        let a_f = DMatrix::from_fn(nf, nf, |i, j| lin.a[i][j]);
+        let b_f = DMatrix::from_fn(nf, 1, |i, _| lin.b[i][de]);
+        let m_cp = DMatrix::from_fn(nc, plant.len(), |i, j| cl.a[(ctrl[i], plant[j])]);
+        let m_cc = DMatrix::from_fn(nc, nc, |i, j| cl.a[(ctrl[i], ctrl[j])]);
+        let mut m = DMatrix::zeros(nf + nc, nf + nc);
+        m.view_mut((0, 0), (nf, nf)).copy_from(&a_f);
+        m.view_mut((0, nf), (nf, nc)).copy_from(&(&b_f * &u));
+        m.view_mut((nf, 0), (nc, nf)).copy_from(&(&m_cp * &sel));
+        m.view_mut((nf, nf), (nc, nc)).copy_from(&m_cc);
+        Ok(m)
+    })())
+}
+
+/// One loop's verdict on the whole model: its modes, and the eigenvalues right of `1e-6` with
+/// their doubling times. Returns whether it is stable.
+fn verdict(s: &mut String, what: &str, zeros: &str, e: &[Complex<f64>]) -> bool {
+    modes_table(s, &format!("JSBSim's whole model, {what}"), e);
+    let tol = 1e-6;
+    let unstable: Vec<_> = e.iter().filter(|z| z.re > tol && z.im >= 0.0).collect();
+    if unstable.is_empty() {
+        let _ = writeln!(
+            s,
+            "the designed {what} is stable on the whole model (no eigenvalue right of {tol:e}{zeros})"
+        );
+        true
+    } else {
+        let _ = writeln!(
+            s,
+            "the designed {what} is UNSTABLE on the whole model: {} (modes the partition \
+             leaves out couple back; see docs/jsbsim.md)",
+            unstable
+                .iter()
+                .map(|z| format!(
+                    "{:.4}{:+.4}i (doubling in {:.0} s)",
+                    z.re,
+                    z.im,
+                    std::f64::consts::LN_2 / z.re
+                ))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        false
+    }
+}
+
 /// Natural frequency and damping of an eigenvalue, for a mode table.
 pub fn mode(z: Complex<f64>) -> (f64, f64) {
     let w = z.norm();
@@ -404,38 +482,26 @@ pub fn assess(imported: &Imported, path: &std::path::Path) -> (String, bool) {
         Ok(m) => hac_synth::numeric::eigenvalues(&m).unwrap_or_default(),
         Err(e) => return (format!("{s}{e}\n"), false),
     };
-    modes_table(
+    let inner_ok = verdict(
         &mut s,
-        "JSBSim's whole model, inner loop closed (outer open)",
+        "inner loop closed (outer open)",
+        "; the zeros are the kinematics the inner loop does not close: heading, position, altitude",
         &whole,
     );
-    let tol = 1e-6;
-    let unstable: Vec<_> = whole.iter().filter(|z| z.re > tol).collect();
-    if unstable.is_empty() {
-        let _ = writeln!(
-            s,
-            "the designed inner loop is stable on the whole model (no eigenvalue right of {tol:e}; \
-             the zeros are the kinematics the inner loop does not close: heading, position, altitude)"
-        );
-        (s, true)
-    } else {
-        let _ = writeln!(
-            s,
-            "the designed inner loop is UNSTABLE on the whole model: {} (modes the partition \
-             leaves out couple back; see docs/jsbsim.md)",
-            unstable
-                .iter()
-                .map(|z| format!(
-                    "{:.4}{:+.4}i (doubling in {:.0} s)",
-                    z.re,
-                    z.im,
-                    std::f64::consts::LN_2 / z.re
-                ))
-                .collect::<Vec<_>>()
-                .join(", ")
-        );
-        (s, false)
-    }
+    let outer_ok = match whole_model_outer_loop(lin, sub) {
+        None => true,
+        Some(Err(e)) => return (format!("{s}{e}\n"), false),
+        Some(Ok(m)) => {
+            let e = hac_synth::numeric::eigenvalues(&m).unwrap_or_default();
+            verdict(
+                &mut s,
+                "outer loop closed",
+                "; the zeros are heading and position, which the longitudinal loops do not close",
+                &e,
+            )
+        }
+    };
+    (s, inner_ok && outer_ok)
 }
 
 /// Eigenvalues with frequency and damping, one per line, conjugate pairs once.
@@ -450,6 +516,67 @@ fn modes_table(s: &mut String, title: &str, e: &[Complex<f64>]) {
             s,
             "  {:>11.5} {:+.5}i   wn {:>9.5} rad/s   zeta {:>8.4}{pair}",
             z.re, z.im, w, zeta
+        );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The whole-model loops, given a "whole model" that is the partition itself (states Alpha,
+    /// Q, Theta, Alt; no Vt, nothing lateral), must be the design's own loops: the same
+    /// eigenvalues as `Modes::coupled` (inner loop closed, outer open) and as the outer design's
+    /// closed loop. This checks the re-wiring (which rows read which states, `u = K_x^T x_m`)
+    /// without JSBSim.
+    #[test]
+    fn on_the_partition_itself_the_whole_model_loops_are_the_designs() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/specs/b747-jsbsim.spec");
+        let spec = hac_dsl::load(path).unwrap();
+        let design = hac_synth::synthesize(&spec).unwrap();
+        let d = &design.subsystems[0];
+        let pl = &spec.subsystems[0].plant;
+        let mut a = DMatrix::zeros(4, 4);
+        a.view_mut((0, 0), (2, 2)).copy_from(&pl.a_p);
+        let og = pl.outer.as_ref().unwrap();
+        a.view_mut((0, 2), (2, 2)).copy_from(&og.b_gd);
+        a.view_mut((2, 0), (2, 2)).copy_from(&og.b_gp);
+        a.view_mut((2, 2), (2, 2)).copy_from(&og.a_g);
+        let rows = |m: &DMatrix<f64>| -> Vec<Vec<f64>> {
+            (0..m.nrows())
+                .map(|i| m.row(i).iter().copied().collect())
+                .collect()
+        };
+        let mut b = DMatrix::zeros(4, 1);
+        b.view_mut((0, 0), (2, 1)).copy_from(&pl.b_p);
+        let lin: Linearisation = serde_json::from_value(serde_json::json!({
+            "jsbsim": "none", "aircraft": "partition", "properties": {},
+            "x_names": ["Alpha", "Q", "Theta", "Alt"], "x_units": ["rad", "rad/s", "rad", "ft"],
+            "u_names": ["DeCmd"], "u_units": ["norm"], "x0": [0.0, 0.0, 0.0, 0.0], "u0": [0.0],
+            "A": rows(&a), "B": rows(&b),
+        }))
+        .unwrap();
+        let sorted = |mut e: Vec<Complex<f64>>| {
+            e.sort_by(|x, y| x.re.total_cmp(&y.re).then(x.im.total_cmp(&y.im)));
+            e
+        };
+        let same = |got: Vec<Complex<f64>>, want: Vec<Complex<f64>>| {
+            let (got, want) = (sorted(got), sorted(want));
+            assert_eq!(got.len(), want.len());
+            let scale = want.iter().map(|z| z.norm()).fold(1.0, f64::max);
+            for (g, w) in got.iter().zip(&want) {
+                assert!((g - w).norm() <= 1e-9 * scale, "{g} vs {w}");
+            }
+        };
+        let inner = whole_model_loop(&lin, d).unwrap();
+        same(
+            hac_synth::numeric::eigenvalues(&inner).unwrap(),
+            d.modes.coupled.clone().unwrap(),
+        );
+        let outer = whole_model_outer_loop(&lin, d).unwrap().unwrap();
+        same(
+            hac_synth::numeric::eigenvalues(&outer).unwrap(),
+            d.outer.as_ref().unwrap().closed_loop.eigenvalues.clone(),
         );
     }
 }

@@ -84,7 +84,8 @@ fn the_shipped_imports_are_current() {
 }
 
 /// The 747's numbers, at the condition and at the thesis's, and its verdicts: the
-/// design certifies and the designed inner loop is stable on JSBSim's whole 12-state model.
+/// design certifies, and the designed inner loop and the closed outer loop are stable on
+/// JSBSim's whole 12-state model.
 #[test]
 fn the_747_imports_with_jsbsims_short_period_and_certifies() {
     let text = std::fs::read_to_string(root().join("specs/b747-jsbsim.spec")).unwrap();
@@ -103,7 +104,14 @@ fn the_747_imports_with_jsbsims_short_period_and_certifies() {
     );
     assert_eq!(code, 0, "{stdout}{err}");
     assert!(stdout.contains("design certified"), "{stdout}");
-    assert!(stdout.contains("stable on the whole model"), "{stdout}");
+    assert!(
+        stdout.contains("inner loop closed (outer open) is stable on the whole model"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("outer loop closed is stable on the whole model"),
+        "{stdout}"
+    );
     let text = std::fs::read_to_string(&out).unwrap();
     let a = matrix(&text, "A_p");
     let b = matrix(&text, "B_p");
@@ -114,8 +122,9 @@ fn the_747_imports_with_jsbsims_short_period_and_certifies() {
 }
 
 /// What the whole-model check finds on the c172p: closing the pitch-rate loop designed without
-/// airspeed destabilises a slow mode (+0.0012 1/s, doubling in about 570 s): reported with its
-/// numbers and exit 1, the spec written anyway. On the f16, whose pitch channel is a g-command
+/// airspeed destabilises a slow mode (+0.0012 1/s, doubling in about 570 s; +0.0002 1/s, about
+/// 3000 s, with the outer loop closed too): reported with its numbers and exit 1, the spec
+/// written anyway. On the f16, whose pitch channel is a g-command
 /// SAS, the importer warns that DeCmd is not a surface command.
 #[test]
 fn modes_the_partition_leaves_out_and_fcs_dynamics_are_reported() {
@@ -133,8 +142,17 @@ fn modes_the_partition_leaves_out_and_fcs_dynamics_are_reported() {
     );
     assert_eq!(code, 1, "{stdout}");
     assert!(out.is_file());
-    let line = stdout.lines().find(|l| l.contains("UNSTABLE")).unwrap();
+    let line = stdout
+        .lines()
+        .find(|l| l.contains("inner loop closed (outer open) is UNSTABLE"))
+        .unwrap();
     assert!(line.contains("0.0012+0.0000i (doubling in 57"), "{line}");
+    // With the outer loop closed too, the slow mode remains, slower (+0.0002 1/s).
+    let line = stdout
+        .lines()
+        .find(|l| l.contains("outer loop closed is UNSTABLE"))
+        .unwrap();
+    assert!(line.contains("0.0002+0.0000i (doubling in 30"), "{line}");
 
     let out = scratch("f16.spec");
     let (_, stdout, _) = import(
