@@ -312,88 +312,70 @@ fn scenarios(s: &mut String, p: &Partition) {
 }
 
 /// The designed inner loop (baseline, adaptation off, outer loop open) closed on JSBSim's whole
-/// linear model: states `[x_full; x_e; x_m]`, `u = K_x^T x_m`, `x_e' = -C_pz x_p`, and the CRM
-/// `x_m' = A_m x_m + L (C x_m - y)` with `y = C [x_p; x_e]`, `x_p` read off the whole state.
-/// The design model's own version of this loop is `Modes::coupled`.
+/// linear model: the certificate's coupled loop (`[x; x_g; x_m]`, [`hac_synth::sampled::inner_loop`])
+/// with its plant states read off the whole state ([`rewired`]). The design model's own
+/// spectrum of this loop is `Modes::coupled`.
 pub fn whole_model_loop(
     lin: &Linearisation,
     d: &hac_synth::SubsystemDesign,
 ) -> Result<DMatrix<f64>, jsbsim::JsbsimError> {
-    let nf = lin.x_names.len();
-    let p_idx: Vec<usize> = INNER
-        .iter()
-        .map(|n| lin.state(n))
-        .collect::<Result<_, _>>()?;
-    let de = lin.input(ELEVATOR)?;
     let pl = &d.plant;
-    let (n, n_p) = (pl.a.nrows(), p_idx.len());
-    let n_e = n - n_p;
-    let k_t = d.inner.k_x.transpose();
-    let (l, c, a_m) = (&d.inner.l, &pl.c, &d.inner.a_m);
-    let sel = DMatrix::from_fn(n_p, nf, |i, j| f64::from(u8::from(p_idx[i] == j)));
-    let a_f = DMatrix::from_fn(nf, nf, |i, j| lin.a[i][j]);
-    let b_f = DMatrix::from_fn(nf, 1, |i, _| lin.b[i][de]);
-    let size = nf + n_e + n;
-    let mut m = DMatrix::zeros(size, size);
-    m.view_mut((0, 0), (nf, nf)).copy_from(&a_f);
-    m.view_mut((0, nf + n_e), (nf, n)).copy_from(&(&b_f * &k_t));
-    let to_e = pl.a.view((n_p, 0), (n_e, n_p)) * &sel;
-    m.view_mut((nf, 0), (n_e, nf)).copy_from(&to_e);
-    let b_e = pl.b.view((n_p, 0), (n_e, pl.b.ncols())) * &k_t;
-    m.view_mut((nf, nf + n_e), (n_e, n)).copy_from(&b_e);
-    let c1 = c.view((0, 0), (c.nrows(), n_p)) * &sel;
-    let c2 = c.view((0, n_p), (c.nrows(), n_e)).into_owned();
-    m.view_mut((nf + n_e, 0), (n, nf)).copy_from(&(-(l * c1)));
-    m.view_mut((nf + n_e, nf), (n, n_e)).copy_from(&(-(l * c2)));
-    m.view_mut((nf + n_e, nf + n_e), (n, n))
-        .copy_from(&(a_m + l * c));
-    Ok(m)
+    let ng = pl.outer.as_ref().map_or(0, |o| o.a_g.nrows());
+    let m = hac_synth::sampled::inner_loop(pl, &d.inner, true);
+    rewired(lin, d, &m, pl.a.nrows(), ng)
 }
 
-/// The designed closed outer loop (Theorem 5's nominal loop, states `[x; x_g; x_m; x_gm; x_fm]`)
-/// with its plant states `x_p`, `x_g` replaced by JSBSim's whole state: the plant rows become
-/// `x_full' = A x_full + B u` with `u = K_x^T x_m` (the law, no adaptation), and every controller
-/// row reads `x_p`, `x_g` off the whole state. `None` without an outer loop.
+/// The designed closed outer loop (Theorem 5's nominal loop, `[x; x_g; x_m; x_gm; x_fm]`) on
+/// JSBSim's whole linear model ([`rewired`]). `None` without an outer loop.
 pub fn whole_model_outer_loop(
     lin: &Linearisation,
     d: &hac_synth::SubsystemDesign,
 ) -> Option<Result<DMatrix<f64>, jsbsim::JsbsimError>> {
-    let o = d.outer.as_ref()?;
-    Some((|| {
-        let cl = &o.closed_loop;
-        let (n, ng) = (cl.layout[0].1, cl.layout[1].1);
-        let n_p = INNER.len();
-        let names: Vec<&str> = INNER.iter().chain(OUTER.iter()).copied().collect();
-        let full: Vec<usize> = names
-            .iter()
-            .map(|s| lin.state(s))
-            .collect::<Result<_, _>>()?;
-        // The design's plant states, in the order of `names`, and the controller's.
-        let plant: Vec<usize> = (0..n_p).chain(n..n + ng).collect();
-        let ctrl: Vec<usize> = (0..cl.a.nrows()).filter(|i| !plant.contains(i)).collect();
-        let de = lin.input(ELEVATOR)?;
-        let nf = lin.x_names.len();
-        let nc = ctrl.len();
-        let sel = DMatrix::from_fn(plant.len(), nf, |i, j| f64::from(u8::from(full[i] == j)));
-        // u = K_x^T x_m: x_m starts at n + ng in the loop's state.
-        let k_t = d.inner.k_x.transpose();
-        let mut u = DMatrix::zeros(k_t.nrows(), nc);
-        for (c, &i) in ctrl.iter().enumerate() {
-            if (n + ng..2 * n + ng).contains(&i) {
-                u.column_mut(c).copy_from(&k_t.column(i - n - ng));
-            }
+    let cl = &d.outer.as_ref()?.closed_loop;
+    Some(rewired(lin, d, &cl.a, cl.layout[0].1, cl.layout[1].1))
+}
+
+/// A designed loop `m` in a state that starts `[x (n: x_p, x_e); x_g (ng); x_m (n); ...]`, with
+/// its plant states `x_p`, `x_g` replaced by JSBSim's whole state: the plant rows become
+/// `x_full' = A x_full + B u` with `u = K_x^T x_m` (the law, no adaptation), and every
+/// controller row reads `x_p`, `x_g` off the whole state.
+fn rewired(
+    lin: &Linearisation,
+    d: &hac_synth::SubsystemDesign,
+    m: &DMatrix<f64>,
+    n: usize,
+    ng: usize,
+) -> Result<DMatrix<f64>, jsbsim::JsbsimError> {
+    let n_p = INNER.len();
+    let full: Vec<usize> = INNER
+        .iter()
+        .chain(OUTER[..ng].iter())
+        .map(|s| lin.state(s))
+        .collect::<Result<_, _>>()?;
+    // The design's plant states, in the order of `full`, and the controller's.
+    let plant: Vec<usize> = (0..n_p).chain(n..n + ng).collect();
+    let ctrl: Vec<usize> = (0..m.nrows()).filter(|i| !plant.contains(i)).collect();
+    let de = lin.input(ELEVATOR)?;
+    let (nf, nc) = (lin.x_names.len(), ctrl.len());
+    let sel = DMatrix::from_fn(plant.len(), nf, |i, j| f64::from(u8::from(full[i] == j)));
+    // u = K_x^T x_m: x_m starts at n + ng in the loop's state.
+    let k_t = d.inner.k_x.transpose();
+    let mut u = DMatrix::zeros(k_t.nrows(), nc);
+    for (c, &i) in ctrl.iter().enumerate() {
+        if (n + ng..2 * n + ng).contains(&i) {
+            u.column_mut(c).copy_from(&k_t.column(i - n - ng));
         }
-        let a_f = DMatrix::from_fn(nf, nf, |i, j| lin.a[i][j]);
-        let b_f = DMatrix::from_fn(nf, 1, |i, _| lin.b[i][de]);
-        let m_cp = DMatrix::from_fn(nc, plant.len(), |i, j| cl.a[(ctrl[i], plant[j])]);
-        let m_cc = DMatrix::from_fn(nc, nc, |i, j| cl.a[(ctrl[i], ctrl[j])]);
-        let mut m = DMatrix::zeros(nf + nc, nf + nc);
-        m.view_mut((0, 0), (nf, nf)).copy_from(&a_f);
-        m.view_mut((0, nf), (nf, nc)).copy_from(&(&b_f * &u));
-        m.view_mut((nf, 0), (nc, nf)).copy_from(&(&m_cp * &sel));
-        m.view_mut((nf, nf), (nc, nc)).copy_from(&m_cc);
-        Ok(m)
-    })())
+    }
+    let a_f = DMatrix::from_fn(nf, nf, |i, j| lin.a[i][j]);
+    let b_f = DMatrix::from_fn(nf, 1, |i, _| lin.b[i][de]);
+    let m_cp = DMatrix::from_fn(nc, plant.len(), |i, j| m[(ctrl[i], plant[j])]);
+    let m_cc = DMatrix::from_fn(nc, nc, |i, j| m[(ctrl[i], ctrl[j])]);
+    let mut out = DMatrix::zeros(nf + nc, nf + nc);
+    out.view_mut((0, 0), (nf, nf)).copy_from(&a_f);
+    out.view_mut((0, nf), (nf, nc)).copy_from(&(&b_f * &u));
+    out.view_mut((nf, 0), (nc, nf)).copy_from(&(&m_cp * &sel));
+    out.view_mut((nf, nf), (nc, nc)).copy_from(&m_cc);
+    Ok(out)
 }
 
 /// One loop's verdict on the whole model: its modes, and the eigenvalues right of `1e-6` with

@@ -527,20 +527,8 @@ fn coupled_check(
     pl: &Augmented,
     d: &InnerDesign,
 ) -> Option<Vec<Complex<f64>>> {
-    let (a, b, cm) = (&pl.a, &pl.b, &pl.c);
-    let n = a.nrows();
-    pl.outer.as_ref().map(|o| {
-        let ng = o.a_g.nrows();
-        let mut m = Mat::zeros(2 * n + ng, 2 * n + ng);
-        m.view_mut((0, 0), (n, n)).copy_from(a);
-        m.view_mut((0, n), (n, ng)).copy_from(&o.b_d);
-        m.view_mut((0, n + ng), (n, n))
-            .copy_from(&(b * d.k_x.transpose()));
-        m.view_mut((n, 0), (ng, n)).copy_from(&o.b_g);
-        m.view_mut((n, n), (ng, ng)).copy_from(&o.a_g);
-        m.view_mut((n + ng, 0), (n, n)).copy_from(&(-(&d.l * cm)));
-        m.view_mut((n + ng, n + ng), (n, n))
-            .copy_from(&(&d.a_m + &d.l * cm));
+    pl.outer.as_ref().map(|_| {
+        let m = sampled::inner_loop(pl, d, true);
         let e = eigs(&m);
         // Pure kinematic integrators (x_g with no feedback yet) sit at 0: marginal, not unstable.
         // A chain of them (a double integrator) is a Jordan block whose computed eigenvalues
@@ -570,7 +558,7 @@ fn sampled_outer_check(c: &mut Certificate, sub: &Subsystem, o: &outer::OuterDes
 /// Theorem 2's loop (Remark 6's, no `B_gd`) as it is flown, sampled at the spec's rate with
 /// its inputs and output held ([`sampled`]): the continuous conditions above do not see the rate.
 fn sampled_inner_check(c: &mut Certificate, sub: &Subsystem, pl: &Augmented, d: &InnerDesign) {
-    let m = sampled::inner_loop(&pl.a, &pl.b, &pl.c, &d.k_x, &d.l, &d.a_m);
+    let m = sampled::inner_loop(pl, d, false);
     let plant: Vec<usize> = (0..sub.dims().n_p).collect();
     sampled_check(c, "inner loop", &m, &plant, sub.design.rate_hz);
 }

@@ -16,6 +16,8 @@
 
 use nalgebra::{Complex, DMatrix};
 
+use crate::assumptions::Augmented;
+use crate::inner::InnerDesign;
 use crate::numeric::{self, NumResult};
 
 type Mat = DMatrix<f64>;
@@ -65,16 +67,28 @@ pub fn sampled(m: &Mat, plant: &[usize], dt: f64) -> NumResult<Sampled> {
     })
 }
 
-/// The inner loop of Theorem 2 (Remark 6's loop, no `B_gd`): `[x; x_m]` with `u = K_x^T x_m`
-/// and the CRM `x_m' = A_m x_m - L C (x - x_m)`. Its plant states are `x_p`, the first `n_p`.
-pub fn inner_loop(a: &Mat, b: &Mat, c: &Mat, k_x: &Mat, l: &Mat, a_m: &Mat) -> Mat {
-    let n = a.nrows();
-    let lc = l * c;
-    let mut m = Mat::zeros(2 * n, 2 * n);
-    m.view_mut((0, 0), (n, n)).copy_from(a);
-    m.view_mut((0, n), (n, n)).copy_from(&(b * k_x.transpose()));
-    m.view_mut((n, 0), (n, n)).copy_from(&(-&lc));
-    m.view_mut((n, n), (n, n)).copy_from(&(a_m + &lc));
+/// The nominal inner loop, `u = K_x^T x_m` and the CRM `x_m' = A_m x_m - L C (x - x_m)`, in the
+/// state `[x; x_g; x_m]`. With `kinematics` (and an outer loop in the subsystem), `B_gd` and the
+/// outer kinematics are put back with the outer loop open: the certificate's coupled check and
+/// the import's whole-model loop. Without, `x_g` is absent and this is Theorem 2's loop (Remark
+/// 6's), `[x; x_m]`. Its plant states are `x_p` (the first `n_p`) and `x_g`.
+pub fn inner_loop(pl: &Augmented, d: &InnerDesign, kinematics: bool) -> Mat {
+    let n = pl.a.nrows();
+    let outer = pl.outer.as_ref().filter(|_| kinematics);
+    let ng = outer.map_or(0, |o| o.a_g.nrows());
+    let lc = &d.l * &pl.c;
+    let mut m = Mat::zeros(2 * n + ng, 2 * n + ng);
+    m.view_mut((0, 0), (n, n)).copy_from(&pl.a);
+    m.view_mut((0, n + ng), (n, n))
+        .copy_from(&(&pl.b * d.k_x.transpose()));
+    if let Some(o) = outer {
+        m.view_mut((0, n), (n, ng)).copy_from(&o.b_d);
+        m.view_mut((n, 0), (ng, n)).copy_from(&o.b_g);
+        m.view_mut((n, n), (ng, ng)).copy_from(&o.a_g);
+    }
+    m.view_mut((n + ng, 0), (n, n)).copy_from(&(-&lc));
+    m.view_mut((n + ng, n + ng), (n, n))
+        .copy_from(&(&d.a_m + &lc));
     m
 }
 
