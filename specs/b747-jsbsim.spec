@@ -90,3 +90,56 @@ scenario inner_uncertain_adaptive "pitch-rate tracking, uncertainty at 10 s, ada
   command q = square(1 deg/s, period = 20 s)
   at 10 s: uncertainty { Lambda = 0.5  Psi_p = [-7.461474202995043; 0.0] }
 }
+
+# The aircraft itself: `model = nonlinear` scenarios fly it in JSBSim 1.3.3 (the official
+# Python package) in lockstep with the controller: one JSBSim step per controller sample, the
+# trim above, the design states read from these properties, the elevator written as its trim
+# value plus the command (docs/jsbsim.md).
+vehicle jsbsim {
+  aircraft = "B747"
+  altitude = 20000.0 ft
+  speed = 300.0 kt              # calibrated (ic/vc-kts)
+  steps = 1                          # JSBSim steps per controller sample
+  properties {
+    alpha = "aero/alpha-rad"
+    q = "velocities/q-rad_sec"
+    theta = "attitude/theta-rad"
+    h = "position/h-sl-ft"
+    elevator = "fcs/elevator-cmd-norm"
+  }
+  log { vc = "velocities/vc-kts"  elevator_rad = "fcs/elevator-pos-rad" }
+}
+
+# The scenarios above, flown in JSBSim. The altitude step is 100 ft, not 500: on the B747 the
+# 500 ft step asks for more elevator than the aircraft has (docs/jsbsim.md). A flight that
+# leaves the bounds (alpha 10 deg, theta 20 deg from the trim) has departed.
+scenario jsbsim_inner "pitch-rate tracking in JSBSim" {
+  duration = 60 s
+  model = nonlinear
+  command q = square(1 deg/s, period = 20 s)
+  bound alpha = 10 deg  bound theta = 20 deg
+}
+
+scenario jsbsim_outer "100 ft altitude step in JSBSim" {
+  duration = 120 s
+  model = nonlinear
+  command h = step(100 ft, at = 10 s)
+  bound alpha = 10 deg  bound theta = 20 deg
+}
+
+scenario jsbsim_uncertain_baseline "pitch-rate tracking in JSBSim, uncertainty at 10 s, baseline" {
+  duration = 60 s
+  model = nonlinear
+  command q = square(1 deg/s, period = 20 s)
+  at 10 s: uncertainty { Lambda = 0.5  Psi_p = [-7.461474202995043; 0.0] }
+  bound alpha = 10 deg  bound theta = 20 deg
+}
+
+scenario jsbsim_uncertain_adaptive "pitch-rate tracking in JSBSim, uncertainty at 10 s, adaptive" {
+  duration = 60 s
+  model = nonlinear
+  adaptation = on
+  command q = square(1 deg/s, period = 20 s)
+  at 10 s: uncertainty { Lambda = 0.5  Psi_p = [-7.461474202995043; 0.0] }
+  bound alpha = 10 deg  bound theta = 20 deg
+}

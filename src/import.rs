@@ -134,8 +134,84 @@ fn render(req: &Request, lin: &Linearisation, p: &Partition) -> String {
     header(&mut s, req, lin, p);
     plant(&mut s, req, p);
     scenarios(&mut s, p);
+    vehicle(&mut s, req, p);
     s
 }
+
+/// The aircraft itself as the spec's vehicle, and the scenarios that fly it in JSBSim.
+fn vehicle(s: &mut String, req: &Request, p: &Partition) {
+    let speed = match req.condition.speed {
+        Speed::CalibratedKts(v) => {
+            format!("speed = {v:?} kt              # calibrated (ic/vc-kts)")
+        }
+        Speed::Mach(m) => format!("mach = {m:?}"),
+    };
+    let (psi, _) = uncertainty(p);
+    let unc = format!("uncertainty {{ Lambda = 0.5  Psi_p = {} }}", literal(&psi));
+    let text = VEHICLE
+        .replace("{version}", jsbsim::JSBSIM_VERSION)
+        .replace("{aircraft}", &req.aircraft)
+        .replace("{altitude}", &format!("{:?}", req.condition.altitude_ft))
+        .replace("{speed}", &speed)
+        .replace("{unc}", &unc);
+    s.push_str(&text);
+}
+
+/// The `vehicle jsbsim` block and its scenarios, with `{...}` filled in by [`vehicle`].
+const VEHICLE: &str = r#"
+# The aircraft itself: `model = nonlinear` scenarios fly it in JSBSim {version} (the official
+# Python package) in lockstep with the controller: one JSBSim step per controller sample, the
+# trim above, the design states read from these properties, the elevator written as its trim
+# value plus the command (docs/jsbsim.md).
+vehicle jsbsim {
+  aircraft = "{aircraft}"
+  altitude = {altitude} ft
+  {speed}
+  steps = 1                          # JSBSim steps per controller sample
+  properties {
+    alpha = "aero/alpha-rad"
+    q = "velocities/q-rad_sec"
+    theta = "attitude/theta-rad"
+    h = "position/h-sl-ft"
+    elevator = "fcs/elevator-cmd-norm"
+  }
+  log { vc = "velocities/vc-kts"  elevator_rad = "fcs/elevator-pos-rad" }
+}
+
+# The scenarios above, flown in JSBSim. The altitude step is 100 ft, not 500: on the B747 the
+# 500 ft step asks for more elevator than the aircraft has (docs/jsbsim.md). A flight that
+# leaves the bounds (alpha 10 deg, theta 20 deg from the trim) has departed.
+scenario jsbsim_inner "pitch-rate tracking in JSBSim" {
+  duration = 60 s
+  model = nonlinear
+  command q = square(1 deg/s, period = 20 s)
+  bound alpha = 10 deg  bound theta = 20 deg
+}
+
+scenario jsbsim_outer "100 ft altitude step in JSBSim" {
+  duration = 120 s
+  model = nonlinear
+  command h = step(100 ft, at = 10 s)
+  bound alpha = 10 deg  bound theta = 20 deg
+}
+
+scenario jsbsim_uncertain_baseline "pitch-rate tracking in JSBSim, uncertainty at 10 s, baseline" {
+  duration = 60 s
+  model = nonlinear
+  command q = square(1 deg/s, period = 20 s)
+  at 10 s: {unc}
+  bound alpha = 10 deg  bound theta = 20 deg
+}
+
+scenario jsbsim_uncertain_adaptive "pitch-rate tracking in JSBSim, uncertainty at 10 s, adaptive" {
+  duration = 60 s
+  model = nonlinear
+  adaptation = on
+  command q = square(1 deg/s, period = 20 s)
+  at 10 s: {unc}
+  bound alpha = 10 deg  bound theta = 20 deg
+}
+"#;
 
 fn header(s: &mut String, req: &Request, lin: &Linearisation, p: &Partition) {
     let prop = |n: &str| lin.property(n).unwrap_or(f64::NAN);

@@ -21,3 +21,4 @@ pub mod report;
 pub mod run;
 pub mod sim;
 pub mod synth_report;
+pub mod vehicle;

@@ -216,7 +216,7 @@ fn main() -> ExitCode {
 /// vehicle's name for a missing key), as for any other mistake in the spec.
 fn load(path: &std::path::Path) -> Result<hac_dsl::spec::Spec, hac_dsl::LoadError> {
     let spec = hac_dsl::load(path)?;
-    match hac_codegen::bridge::vehicle::check_vehicle(&spec) {
+    match hac::vehicle::check(&spec) {
         Ok(()) => Ok(spec),
         Err(e) => {
             let span = match (&spec.vehicle, e.key()) {
@@ -636,7 +636,7 @@ fn analyze(path: &std::path::Path) -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
-    match hac::analyze::report(&spec) {
+    match hac::vehicle::report(&spec, hac::vehicle::sample(&spec)) {
         Ok(text) => {
             print!("{text}");
             ExitCode::SUCCESS

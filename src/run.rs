@@ -205,10 +205,10 @@ fn run_writing(
         .collect();
     // A spec whose vehicle model cannot be analysed has already failed its nonlinear scenarios,
     // which say why; the report then shows the reason here too.
-    let vehicle = spec
-        .vehicle
-        .as_ref()
-        .map(|_| crate::analyze::report(spec).unwrap_or_else(|e| format!("vehicle model: {e}")));
+    let vehicle = spec.vehicle.as_ref().map(|_| {
+        crate::vehicle::report(spec, crate::vehicle::sample(spec))
+            .unwrap_or_else(|e| format!("vehicle model: {e}"))
+    });
     let html = report::html(
         &shown,
         spec.title.as_deref(),

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 use hac_codegen::bridge::scenario::{self, ScenarioError};
 use hac_dsl::spec::{Expect, Model, Scenario, Spec};
-use hac_runtime::sim::{Outcome, Plant, SimError, Trace};
+use hac_runtime::sim::{Integration, Outcome, Plant, SimError, Trace};
 use hac_synth::Design;
 
 use crate::figure::Figure;
@@ -169,15 +169,14 @@ struct Prepared {
     dt: f64,
 }
 
-/// The plant a scenario flies.
-fn plant_for(spec: &Spec, sc: &Scenario) -> Result<Box<dyn Plant>, FlyError> {
+/// The plant a scenario flies, for controller samples of `dt`.
+fn plant_for(spec: &Spec, sc: &Scenario, dt: f64) -> Result<Box<dyn Plant>, FlyError> {
     match sc.model {
         Model::Linear | Model::Uncoupled => Ok(Box::new(
             scenario::linear_plant(spec, sc.model == Model::Linear)
                 .map_err(ScenarioError::Plant)?,
         )),
-        Model::Nonlinear => hac_codegen::bridge::vehicle::ghv_plant(spec)
-            .map(|p| Box::new(p) as Box<dyn Plant>)
+        Model::Nonlinear => crate::vehicle::plant(spec, dt)
             .map_err(|e| FlyError::Nonlinear(sc.name.clone(), e.to_string())),
     }
 }
@@ -195,7 +194,8 @@ fn prepare(
     quiet: bool,
 ) -> Result<Prepared, FlyError> {
     let (mut sim, names) = scenario::scenario(spec, &design.subsystems, sc)?;
-    let plant = plant_for(spec, sc)?;
+    let dt = sim.dt()?;
+    let plant = plant_for(spec, sc, dt)?;
     let units = scenario::display_units(spec);
     let lookup = |n: &str| units.get(n).cloned();
     let (states, x0) = (plant.state_names(), plant.initial_state());
@@ -207,14 +207,22 @@ fn prepare(
         .map(|e| (e.time, e.label.clone()))
         .collect();
     header.bands = scenario::bands(spec, sc, &states, &x0);
-    let dt = sim.dt()?;
     if let Some((stride, kept)) = size {
         check_size(sc, dt, header.columns.len(), stride, kept)?;
     }
     if sc.model == Model::Nonlinear {
         header.plot = plotted(spec, &header);
     }
-    // RK4 substeps from the plant's fastest mode: more than the spec asks where it is needed.
+    // RK4 substeps from the plant's fastest mode: more than the spec asks where it is needed
+    // (a plant that integrates itself has none).
+    if plant.integration() == Integration::Own {
+        return Ok(Prepared {
+            sim,
+            plant,
+            header,
+            dt,
+        });
+    }
     let zeros = vec![0.0; plant.input_len()];
     let stiff = hac_runtime::sim::stiffness::substeps_for(plant.as_ref(), &x0, &zeros, dt)
         .map_err(|e| FlyError::Stiff(sc.name.clone(), e))?;

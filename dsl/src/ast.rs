@@ -124,13 +124,15 @@ pub struct Arg {
 #[derive(Debug, Clone, PartialEq)]
 pub enum Value {
     Auto(Span),
+    /// A quoted string (its contents, and where it is written with its quotes).
+    Text(String, Span),
     Expr(Expr),
 }
 
 impl Value {
     pub fn span(&self) -> Span {
         match self {
-            Value::Auto(s) => *s,
+            Value::Auto(s) | Value::Text(_, s) => *s,
             Value::Expr(e) => e.span,
         }
     }

@@ -567,6 +567,7 @@ impl Builder {
         let inner = v.into_inner().next().expect("grammar: value");
         let value = match inner.as_rule() {
             Rule::k_auto => Value::Auto(inner.as_span().into()),
+            Rule::string => Value::Text(string_of(inner.clone()), inner.as_span().into()),
             _ => Value::Expr(self.expr(inner)),
         };
         Setting { key, value, span }
@@ -989,8 +990,8 @@ mod unit_names {
     #[test]
     fn every_unit_name_parses() {
         for u in [
-            "slug", "kHz", "deg", "rad", "min", "lbm", "lbf", "psf", "Hz", "ms", "km", "ft", "in",
-            "mm", "cm", "kg", "Pa", "s", "m", "N",
+            "slug", "kHz", "deg", "rad", "min", "lbm", "lbf", "psf", "Hz", "ms", "km", "kt", "ft",
+            "in", "mm", "cm", "kg", "Pa", "s", "m", "N",
         ] {
             let f = super::parse(&format!("param x = 2 {u}"))
                 .unwrap_or_else(|e| panic!("{u}: {}", e[0].message));

@@ -39,6 +39,8 @@ pub struct Signal {
 pub struct DisplayUnit {
     /// As written, e.g. `deg/s`.
     pub text: String,
+    /// Its dimension (angles are dimensionless: `deg/s` is a frequency).
+    pub dim: crate::units::Dim,
     /// Base value times `per_base` is the displayed value.
     pub per_base: f64,
 }
@@ -506,20 +508,38 @@ pub struct Vehicle {
     /// Where each key of `values` is written (same order), so that the model's checks of its
     /// keys are located errors.
     pub key_spans: Vec<Span>,
+    /// The keys set to a string (`aircraft = "B747"`, property paths): each with its text and
+    /// where the key is written. A key is in `values` or here, never both.
+    pub texts: Vec<(String, String, Span)>,
 }
 
 impl Vehicle {
+    /// The string a key is set to.
+    pub fn text(&self, key: &str) -> Option<&str> {
+        self.texts
+            .iter()
+            .find(|(k, ..)| k == key)
+            .map(|(_, t, _)| t.as_str())
+    }
+
+    /// Every key, numeric and string, with where it is written (spec order within each kind).
+    pub fn keys(&self) -> impl Iterator<Item = (&str, Span)> {
+        self.values
+            .iter()
+            .zip(&self.key_spans)
+            .map(|((k, _), s)| (k.as_str(), *s))
+            .chain(self.texts.iter().map(|(k, _, s)| (k.as_str(), *s)))
+    }
+
     pub fn get(&self, key: &str) -> Option<&Mat> {
         self.values.iter().find(|(k, _)| k == key).map(|(_, v)| v)
     }
 
     /// Where `key` is written, or the block's name when it is not (a missing key).
     pub fn span_of(&self, key: &str) -> Span {
-        self.values
-            .iter()
-            .zip(&self.key_spans)
-            .find(|((k, _), _)| k == key)
-            .map_or(self.span, |(_, s)| *s)
+        self.keys()
+            .find(|(k, _)| *k == key)
+            .map_or(self.span, |(_, s)| s)
     }
 }
 

@@ -125,6 +125,8 @@ pub fn lookup(name: &str) -> Option<Unit> {
         "min" => u(60.0, Dim::TIME),
         "s" => u(1.0, Dim::TIME),
         "km" => u(1e3, Dim::LENGTH),
+        // The knot, 1852 m per hour exactly (aircraft speeds; JSBSim's `-kts` properties).
+        "kt" => u(1852.0 / 3600.0, d(1, 0, -1)),
         "ft" => u(FT, Dim::LENGTH),
         "in" => u(0.0254, Dim::LENGTH),
         "mm" => u(1e-3, Dim::LENGTH),

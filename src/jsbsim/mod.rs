@@ -22,7 +22,10 @@ pub const JSBSIM_VERSION: &str = "1.3.3";
 pub const INSTALL: &str = "run `./hac.sh setup` (it makes .venv/jsbsim with `pip install \
                            jsbsim==1.3.3`), or point HAC_JSBSIM_PYTHON at a Python that has it";
 
-const SCRIPT: &str = include_str!("linearise.py");
+pub mod lockstep;
+pub mod vehicle;
+
+const SCRIPT: &str = concat!(include_str!("session.py"), include_str!("linearise.py"));
 
 /// The flight condition to trim at: altitude and calibrated airspeed or Mach number.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -119,6 +122,9 @@ pub enum JsbsimError {
         condition: String,
         reason: String,
     },
+    /// A property the aircraft does not have, or an input it cannot write.
+    #[error("JSBSim: {0}")]
+    Property(String),
     #[error("talking to JSBSim: {0}")]
     Protocol(String),
 }
@@ -149,22 +155,30 @@ pub fn linearise(aircraft: &str, condition: Condition) -> Result<Linearisation, 
         Speed::Mach(m) => req["mach"] = m.into(),
     }
     let answer = ask(&python()?, &req)?;
-    let kind = answer["kind"].as_str().unwrap_or_default().to_string();
-    let message = answer["message"].as_str().unwrap_or_default().to_string();
     match answer["ok"].as_bool() {
         Some(true) => serde_json::from_value(answer)
             .map_err(|e| JsbsimError::Protocol(format!("unexpected answer: {e}"))),
-        _ if kind == "no_jsbsim" => Err(JsbsimError::Missing(message)),
-        _ if kind == "unknown_aircraft" => Err(JsbsimError::UnknownAircraft {
+        _ => Err(failure(aircraft, condition, &answer)),
+    }
+}
+
+/// The error a child's `{"ok": false, "kind": ..., "message": ...}` answer stands for.
+fn failure(aircraft: &str, condition: Condition, answer: &serde_json::Value) -> JsbsimError {
+    let kind = answer["kind"].as_str().unwrap_or_default();
+    let message = answer["message"].as_str().unwrap_or_default().to_string();
+    match kind {
+        "no_jsbsim" => JsbsimError::Missing(message),
+        "unknown_aircraft" => JsbsimError::UnknownAircraft {
             name: aircraft.to_string(),
             available: serde_json::from_value(answer["available"].clone()).unwrap_or_default(),
-        }),
-        _ if kind == "trim" => Err(JsbsimError::Trim {
+        },
+        "trim" => JsbsimError::Trim {
             aircraft: aircraft.to_string(),
             condition: describe(condition),
             reason: message,
-        }),
-        _ => Err(JsbsimError::Protocol(message)),
+        },
+        "property" => JsbsimError::Property(message),
+        _ => JsbsimError::Protocol(message),
     }
 }
 

@@ -886,6 +886,7 @@ impl<'s> Lowerer<'s> {
     fn projection(&mut self, s: &Setting, m: usize) -> Option<ProjectionChoice> {
         let x = match &s.value {
             Value::Auto(_) => return Some(ProjectionChoice::Auto),
+            Value::Text(..) => return self.expr_of(s).map(|_| ProjectionChoice::Off),
             Value::Expr(x) => x,
         };
         if let ExprKind::Name(n) = &x.kind {

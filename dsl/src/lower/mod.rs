@@ -153,6 +153,18 @@ impl<'s> Lowerer<'s> {
                 );
                 None
             }
+            Value::Text(_, sp) => {
+                self.push(
+                    e(
+                        "hac::string",
+                        *sp,
+                        format!("`{}` takes a number, not a string", s.key.name),
+                    )
+                    .label("a string")
+                    .help("strings are values only in a `vehicle` block (names, property paths)"),
+                );
+                None
+            }
         }
     }
 

@@ -88,6 +88,7 @@ impl<'s> Lowerer<'s> {
             }
             let display = s.display_unit.map(|(u, sp)| DisplayUnit {
                 text: self.text(sp).to_string(),
+                dim: u.dim,
                 per_base: 1.0 / u.to_base(self.units),
             });
             out.push(Signal {

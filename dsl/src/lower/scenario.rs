@@ -644,11 +644,16 @@ impl<'s> Lowerer<'s> {
                     );
                     return None;
                 }
+                // The physical cases of Sec. 4.6 are the GHV model's (`vehicle ghv`); any other
+                // vehicle (a JSBSim aircraft) takes the matched uncertainty (1.6) at its command
+                // input, in the linear models' form, and an unknown kind is the vehicle check's
+                // error, not this block's.
+                let ghv = spec.vehicle.as_ref().is_some_and(|v| v.name == "ghv");
                 match model {
-                    Model::Nonlinear => self.physical_uncertainty(subsystem.as_ref(), settings),
-                    Model::Linear | Model::Uncoupled => {
-                        self.linear_uncertainty(subsystem.as_ref(), settings, *span, spec, single)
+                    Model::Nonlinear if ghv => {
+                        self.physical_uncertainty(subsystem.as_ref(), settings)
                     }
+                    _ => self.linear_uncertainty(subsystem.as_ref(), settings, *span, spec, single),
                 }
             }
         }

@@ -15,6 +15,7 @@ impl<'s> Lowerer<'s> {
         self.env.push();
         let mut values: Vec<(String, Mat)> = Vec::new();
         let mut key_spans: Vec<Span> = Vec::new();
+        let mut texts: Vec<(String, String, Span)> = Vec::new();
         let mut seen: HashMap<String, Span> = HashMap::new();
         let mut put = |l: &mut Self, key: String, s: &Setting| {
             if let Some(prev) = seen.get(&key) {
@@ -30,6 +31,10 @@ impl<'s> Lowerer<'s> {
                 return;
             }
             seen.insert(key.clone(), s.key.span);
+            if let ast::Value::Text(t, _) = &s.value {
+                texts.push((key, t.clone(), s.key.span));
+                return;
+            }
             match l.expr_of(s).and_then(|x| l.eval(x)) {
                 Some(val) => {
                     values.push((key, val.m));
@@ -57,6 +62,7 @@ impl<'s> Lowerer<'s> {
             span: v.name.span,
             values,
             key_spans,
+            texts,
         }
     }
 }

@@ -7,7 +7,7 @@ pub use actuator::{Actuator, ActuatorModel};
 /// The spec language's command generators, defined by `hac-signal` (owned by the language).
 pub use hac_signal as signal;
 pub use hac_signal::Signal;
-pub use plant::{Plant, PlantError, PlantEvent};
+pub use plant::{Integration, Plant, PlantError, PlantEvent};
 pub mod linear;
 pub use linear::{LinearPlant, LinearSubsystem};
 pub mod scenario;

@@ -35,6 +35,17 @@ pub enum PlantEvent {
 #[error("{0}")]
 pub struct PlantError(pub String);
 
+/// How the engine advances a plant over one controller sample.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Integration {
+    /// The engine integrates [`Plant::derivative`] by RK4 with `u` held.
+    Rk4,
+    /// The plant advances itself ([`Plant::advance`]): a co-simulated model that integrates
+    /// its own equations with its own integrators (JSBSim), whose derivative the engine cannot
+    /// evaluate at states of its choosing. RK4 substeps and the stiffness check do not apply.
+    Own,
+}
+
 /// A plant flown by the scenario engine.
 ///
 /// Inputs: the concatenation of every subsystem's `u` in spec order (the plant does the
@@ -49,8 +60,21 @@ pub trait Plant {
     fn initial_state(&self) -> Vec<f64>;
     /// Number of inputs (sum of the subsystems' m).
     fn input_len(&self) -> usize;
-    /// `dx = f(x, u)`.
+    /// `dx = f(x, u)`. A plant that advances itself ([`Integration::Own`]) is never asked.
     fn derivative(&self, x: &[f64], u: &[f64], dx: &mut [f64]);
+    /// Who integrates this plant: the engine by RK4 (the default), or the plant itself.
+    fn integration(&self) -> Integration {
+        Integration::Rk4
+    }
+    /// Advance `x` over `dt` with `u` held, for a plant that integrates itself
+    /// ([`Integration::Own`]). An error (the co-simulation failed, not the flight) stops the
+    /// run as a set-up error; a flight that diverges shows it in `x` (non-finite values).
+    fn advance(&mut self, x: &mut [f64], u: &[f64], dt: f64) -> Result<(), PlantError> {
+        let _ = (x, u, dt);
+        Err(PlantError(
+            "this plant is integrated by the engine (RK4) and does not advance itself".into(),
+        ))
+    }
     /// The inputs the plant's dynamics see at `x` with the command `u` held (`input_len()` of
     /// them, like `u`), which actuators make differ from `u`: a trace logs both, so that a
     /// reader sees what the controller asked for and what it got. The default is `u` itself: a

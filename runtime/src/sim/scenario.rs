@@ -9,7 +9,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::plant::{Plant, PlantError, PlantEvent};
+use super::plant::{Integration, Plant, PlantError, PlantEvent};
 use crate::controller::{Controller, Output, StepError};
 use hac_signal::Signal;
 
@@ -276,7 +276,17 @@ impl Scenario {
             if k == steps {
                 break;
             }
-            rk.advance(plant, &mut x, &buf.u, dt, self.substeps);
+            match plant.integration() {
+                Integration::Rk4 => rk.advance(plant, &mut x, &buf.u, dt, self.substeps),
+                Integration::Own => {
+                    plant
+                        .advance(&mut x, &buf.u, dt)
+                        .map_err(|source| SimError::Plant {
+                            scenario: self.name.clone(),
+                            source,
+                        })?
+                }
+            }
             buf.u_prev.copy_from_slice(&buf.u);
             if let Some(i) = x.iter().position(|v| !v.is_finite()) {
                 let names = plant.state_names();

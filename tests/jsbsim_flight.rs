@@ -1,0 +1,259 @@
+//! `vehicle jsbsim` (issue 17 item 2): the shipped imports' `model = nonlinear` scenarios fly
+//! the aircraft in JSBSim itself (the official Python package, 1.3.3, from the venv
+//! `./hac.sh setup` makes), in lockstep with the controller.
+//!
+//! What is asserted, and why it could fail:
+//! - the same flight twice gives the same trace bit for bit (a fresh FDM per flight, no pacing);
+//! - the trim holds: with no command the design states stay at their trim (a wrong trim value
+//!   written back, or a property read in the wrong unit, moves them at once);
+//! - the sign and size of the elevator's effect on pitch rate in the first 50 ms match the
+//!   linearisation in the spec (B_p, per unit of command): wrong scaling or sign of the command
+//!   fails it;
+//! - the designed loops track in JSBSim as the linear model predicts (rms pitch-rate error within
+//!   15 % of the linear model's; measured 0.271 vs 0.254 deg/s for the B747, 0.122 vs 0.121 for
+//!   the c172p), and under the uncertainty at the command input the adaptive law tracks better
+//!   than the baseline (B747: 0.263 vs 0.360 deg/s);
+//! - mistakes in the block are located spec errors before JSBSim runs, and JSBSim's own refusals
+//!   (no such aircraft, no such property) name the cause.
+
+mod common;
+
+use common::{hac, load, root, window};
+use hac::dsl::spec::Spec;
+use hac::jsbsim::vehicle::{Config, JsbsimPlant};
+use hac::runtime::sim::Plant;
+
+fn rms_q_error(fl: &hac::sim::Flight) -> f64 {
+    window(fl, 10.0, 60.0, |g| g("q") - g("cmd_q")).0
+}
+
+#[test]
+fn the_same_flight_twice_is_identical_bit_for_bit() {
+    let (spec, design) = load("b747-jsbsim.spec");
+    let mut sc = spec.scenario("jsbsim_uncertain_adaptive").unwrap().clone();
+    sc.duration = 15.0;
+    let a = hac::sim::fly(&spec, &design, &sc, 1).unwrap();
+    let b = hac::sim::fly(&spec, &design, &sc, 1).unwrap();
+    assert!(a.outcome.completed, "{:?}", a.outcome);
+    assert_eq!(a.trace.columns.len(), b.trace.columns.len());
+    let same = a
+        .trace
+        .data
+        .iter()
+        .zip(&b.trace.data)
+        .all(|(x, y)| x.to_bits() == y.to_bits());
+    assert!(same && a.trace.data.len() == b.trace.data.len());
+}
+
+fn plant(spec: &Spec) -> JsbsimPlant {
+    let dt = hac::vehicle::sample(spec);
+    JsbsimPlant::new(spec, Config::of(spec).unwrap(), dt).unwrap()
+}
+
+/// Trim hold and the elevator's first effect, against the spec's own linearisation.
+#[test]
+fn the_trim_holds_and_the_elevator_acts_as_linearised() {
+    for name in ["b747-jsbsim.spec", "c172p-jsbsim.spec"] {
+        let (spec, _) = load(name);
+        let dt = hac::vehicle::sample(&spec);
+        let b_q = spec.subsystems[0].plant.b_p[(1, 0)];
+        let mut p = plant(&spec);
+        let mut x = p.initial_state();
+        let (mut xp, mut xg) = ([0.0; 2], [0.0; 2]);
+        p.design_states(&x, 0, &mut xp, &mut xg);
+        assert_eq!(xp, [0.0; 2], "{name}: the run starts at the trim");
+        for _ in 0..1000 {
+            p.advance(&mut x, &[0.0], dt).unwrap();
+        }
+        p.design_states(&x, 0, &mut xp, &mut xg);
+        // One second at trim: alpha and q stay within 1e-3 deg(/s), h within 0.01 ft (JSBSim's
+        // trim is to 1e-9 or so; the Earth's curvature pitches the path by V/R, 2e-3 deg/s, and
+        // a straight path rises above the ground by V^2 t^2 / 2R: 0.011 ft for the 747).
+        assert!(
+            xp.iter().all(|v| v.abs() < 1e-3_f64.to_radians()),
+            "{name}: {xp:?}"
+        );
+        assert!(xg[1].abs() < 0.05, "{name}: h moved {} ft", xg[1]);
+        // A step of 0.05 units: after 50 ms, q has moved by about B_q * 0.05 * t (the short
+        // period has barely responded; within 20 %).
+        let q0 = xp[1];
+        let u = 0.05;
+        for _ in 0..50 {
+            p.advance(&mut x, &[u], dt).unwrap();
+        }
+        p.design_states(&x, 0, &mut xp, &mut xg);
+        let want = b_q * u * 0.05;
+        let got = xp[1] - q0;
+        assert!(
+            (got - want).abs() < 0.2 * want.abs(),
+            "{name}: q moved {got:e} rad/s, the linearisation says {want:e}"
+        );
+    }
+}
+
+#[test]
+fn the_designed_loops_track_in_jsbsim_as_on_the_linear_model() {
+    for (name, ratio_max) in [("b747-jsbsim.spec", 1.15), ("c172p-jsbsim.spec", 1.15)] {
+        let (spec, design) = load(name);
+        let fly = |s: &str| {
+            let f = hac::sim::fly(&spec, &design, spec.scenario(s).unwrap(), 10).unwrap();
+            assert!(f.outcome.completed, "{name} {s}: {:?}", f.outcome);
+            f
+        };
+        let linear = rms_q_error(&fly("inner"));
+        let jsbsim = rms_q_error(&fly("jsbsim_inner"));
+        assert!(
+            jsbsim < ratio_max * linear,
+            "{name}: rms q error {jsbsim} in JSBSim, {linear} on the linear model"
+        );
+        if name.starts_with("b747") {
+            let base = rms_q_error(&fly("jsbsim_uncertain_baseline"));
+            let adaptive = rms_q_error(&fly("jsbsim_uncertain_adaptive"));
+            assert!(
+                adaptive < 0.8 * base,
+                "{name}: adaptive {adaptive}, baseline {base}"
+            );
+        }
+    }
+}
+
+/// The altitude step reaches 100 ft in JSBSim (the outer loop closed on the aircraft).
+#[test]
+fn the_altitude_step_is_held_in_jsbsim() {
+    let (spec, design) = load("b747-jsbsim.spec");
+    let f = hac::sim::fly(&spec, &design, spec.scenario("jsbsim_outer").unwrap(), 10).unwrap();
+    assert!(f.outcome.completed, "{:?}", f.outcome);
+    let h = f.trace.column("h").unwrap();
+    let dh = h.last().unwrap() - h[0];
+    assert!((dh - 100.0).abs() < 2.0, "h moved {dh} ft");
+}
+
+fn with_vehicle(block: &str) -> String {
+    let text = std::fs::read_to_string(root().join("specs/b747-jsbsim.spec")).unwrap();
+    let at = text.find("vehicle jsbsim {").unwrap();
+    let end = at + text[at..].find("\n}\n").unwrap() + 3;
+    format!("{}{block}\n{}", &text[..at], &text[end..])
+}
+
+fn check_text(name: &str, text: &str) -> (i32, String) {
+    let dir = std::env::temp_dir().join(format!("hac-jsbsim-flight-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    let (code, out, err) = hac(&["check", path.to_str().unwrap()]);
+    (code, format!("{out}{err}"))
+}
+
+const GOOD: &str = r#"vehicle jsbsim {
+  aircraft = "B747"
+  altitude = 20000 ft
+  speed = 300 kt
+  properties {
+    alpha = "aero/alpha-rad"
+    q = "velocities/q-rad_sec"
+    theta = "attitude/theta-rad"
+    h = "position/h-sl-ft"
+    elevator = "fcs/elevator-cmd-norm"
+  }
+}"#;
+
+#[test]
+fn mistakes_in_the_block_are_located_errors() {
+    let (code, out) = check_text("good.spec", &with_vehicle(GOOD));
+    assert_eq!(code, 0, "{out}");
+    let cases: [(&str, &str, &str); 8] = [
+        ("kind", "vehicle jsbsm {", "unknown vehicle kind `jsbsm`"),
+        (
+            "missing",
+            "    h = \"position/h-sl-ft\"\n",
+            "`properties.h` is missing",
+        ),
+        (
+            "suffix",
+            "\"position/h-sl-ft\"",
+            "its unit cannot be told from its name",
+        ),
+        ("dimension", "\"position/h-sl-ft\"", "has dimension"),
+        ("both", "speed = 300 kt", "and `speed` are both given"),
+        ("typo", "speed = 300 kt", "did you mean `speed`?"),
+        (
+            "number",
+            "aircraft = \"B747\"",
+            "`aircraft` must be a string",
+        ),
+        ("steps", "speed = 300 kt", "a whole number from 1 to 1000"),
+    ];
+    for (what, find, want) in cases {
+        let replace = match what {
+            "kind" => "vehicle jsbsm {".to_string(),
+            "missing" => String::new(),
+            "suffix" => "\"position/h-sl\"".into(),
+            "dimension" => "\"aero/alpha-rad\"".into(),
+            "both" => "speed = 300 kt  mach = 0.65".into(),
+            "typo" => "sped = 300 kt".into(),
+            "number" => "aircraft = 747".into(),
+            _ => "speed = 300 kt  steps = 2.5".into(),
+        };
+        let block = if what == "kind" {
+            GOOD.replace("vehicle jsbsim {", &replace)
+        } else {
+            GOOD.replacen(find, &replace, 1)
+        };
+        let (code, out) = check_text(&format!("{what}.spec"), &with_vehicle(&block));
+        assert_ne!(code, 0, "{what}: accepted\n{out}");
+        assert!(out.contains(want), "{what}: {out}");
+        // Located: file:line:col of the key (or of the block's name).
+        assert!(
+            out.contains(&format!("{what}.spec:")),
+            "{what}: not located: {out}"
+        );
+    }
+    // A string where a number is meant, outside a vehicle block.
+    let text = with_vehicle(GOOD).replace("rate = 1000 Hz", "rate = \"fast\"");
+    let (code, out) = check_text("string.spec", &text);
+    assert_ne!(code, 0);
+    assert!(out.contains("`rate` takes a number, not a string"), "{out}");
+    // The GHV's physical cases are not a JSBSim aircraft's.
+    let text = with_vehicle(GOOD).replace(
+        "at 10 s: uncertainty { Lambda = 0.5",
+        "at 10 s: uncertainty { surface_effectiveness = 0.5  Lambda = 0.5",
+    );
+    let (code, out) = check_text("physical.spec", &text);
+    assert_ne!(code, 0);
+    assert!(out.contains("surface_effectiveness"), "{out}");
+}
+
+#[test]
+fn jsbsims_refusals_name_the_cause() {
+    let fly = |block: &str, file: &str| {
+        let dir = std::env::temp_dir().join(format!("hac-jsbsim-refusal-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join(file);
+        std::fs::write(&path, with_vehicle(block)).unwrap();
+        let out = dir.join("out");
+        let (code, o, e) = hac(&[
+            "sim",
+            path.to_str().unwrap(),
+            "-s",
+            "jsbsim_inner",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        (code, format!("{o}{e}"))
+    };
+    let (code, out) = fly(&GOOD.replace("\"B747\"", "\"B7470\""), "aircraft.spec");
+    assert_ne!(code, 0);
+    assert!(
+        out.contains("JSBSim has no aircraft `B7470`") && out.contains("B747"),
+        "{out}"
+    );
+    let (code, out) = fly(
+        &GOOD.replace("velocities/q-rad_sec", "velocities/qq-rad_sec"),
+        "property.spec",
+    );
+    assert_ne!(code, 0);
+    assert!(
+        out.contains("B747 has no property velocities/qq-rad_sec"),
+        "{out}"
+    );
+}
