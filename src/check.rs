@@ -23,6 +23,7 @@ pub fn summary_json(path: &str, spec: &Spec) -> Value {
         "vehicle": spec.vehicle.as_ref().map(|v| json!({
             "name": v.name,
             "keys": v.values.iter().map(|(k, _)| k.clone()).collect::<Vec<_>>(),
+            "texts": v.texts.iter().map(|(k, t, _)| json!({"key": k, "value": t})).collect::<Vec<_>>(),
         })),
     })
 }
@@ -331,7 +332,13 @@ pub fn summary_text(path: &str, spec: &Spec) -> String {
         }
     }
     if let Some(v) = &spec.vehicle {
-        let _ = writeln!(o, "\n  vehicle {} ({} values)", v.name, v.values.len());
+        let _ = writeln!(
+            o,
+            "\n  vehicle {} ({} values, {} strings)",
+            v.name,
+            v.values.len(),
+            v.texts.len()
+        );
     }
     if !spec.scenarios.is_empty() {
         let _ = writeln!(o, "\n  scenarios");

@@ -221,6 +221,14 @@ fn mistakes_in_the_block_are_located_errors() {
     let (code, out) = check_text("physical.spec", &text);
     assert_ne!(code, 0);
     assert!(out.contains("surface_effectiveness"), "{out}");
+    // The generated simulation is the GHV model's: a JSBSim spec says so instead of misreading
+    // its block as GHV data.
+    let (code, _, err) = hac(&["gen", "--simulation", "specs/b747-jsbsim.spec"]);
+    assert_ne!(code, 0);
+    assert!(
+        err.contains("vehicle `jsbsim` is not the GHV-like model"),
+        "{err}"
+    );
 }
 
 #[test]

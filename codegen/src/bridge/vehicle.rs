@@ -23,6 +23,13 @@ pub enum VehicleError {
     /// The spec has no `vehicle` block.
     #[error("the spec has no `vehicle` block: the nonlinear model needs one")]
     NoVehicle,
+    /// The block is another kind of vehicle (its name is its kind).
+    #[error(
+        "vehicle `{0}` is not the GHV-like model (`vehicle ghv {{ ... }}`): the GHV's evaluation \
+         model, its analysis and its generated simulation need one; `{0}` flies through \
+         `hac sim` and `hac run`"
+    )]
+    NotGhv(String),
     /// A key the model needs is absent.
     #[error("vehicle `{vehicle}`: `{key}` is missing ({what})")]
     Missing {
@@ -415,6 +422,9 @@ fn deck_coefficients(rd: &Reader) -> Result<[[f64; 9]; 6], VehicleError> {
 /// The GHV-like model of a spec (anchored and trimmed), with the flight condition checked.
 pub fn ghv_model(spec: &Spec) -> Result<GhvModel, VehicleError> {
     let v = spec.vehicle.as_ref().ok_or(VehicleError::NoVehicle)?;
+    if v.name != "ghv" {
+        return Err(VehicleError::NotGhv(v.name.clone()));
+    }
     let model = GhvModel::new(vehicle_data(v, spec.units)?)?;
     let x = &model.trim_state;
     let checks = [
