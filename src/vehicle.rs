@@ -52,6 +52,14 @@ pub enum VehicleError {
     JsbsimConfig(#[from] ConfigError),
     #[error(transparent)]
     Jsbsim(#[from] JsbsimError),
+    /// JSBSim refused a property of the block: where it is written, and JSBSim's reason.
+    #[error("vehicle jsbsim: `{key}` (line {line}, column {col}): {reason}")]
+    Property {
+        key: String,
+        line: usize,
+        col: usize,
+        reason: String,
+    },
 }
 
 impl VehicleError {
@@ -101,8 +109,37 @@ pub fn plant(spec: &Spec, dt: f64) -> Result<Box<dyn Plant>, VehicleError> {
     let v = spec.vehicle.as_ref().ok_or(ghv::VehicleError::NoVehicle)?;
     Ok(match kind(v)? {
         Kind::Ghv => Box::new(ghv::ghv_plant(spec)?),
-        Kind::Jsbsim => Box::new(JsbsimPlant::new(spec, jsbsim::Config::of(spec)?, dt)?),
+        Kind::Jsbsim => {
+            let config = jsbsim::Config::of(spec)?;
+            Box::new(JsbsimPlant::new(spec, config.clone(), dt).map_err(|e| locate(v, &config, e))?)
+        }
     })
+}
+
+/// A property JSBSim refused, located at the key that names it.
+fn locate(v: &Vehicle, c: &jsbsim::Config, e: JsbsimError) -> VehicleError {
+    let JsbsimError::Property(reason) = &e else {
+        return e.into();
+    };
+    let bound = c.states.iter().chain(&c.inputs);
+    let found = bound
+        .filter(|b| reason.contains(&b.property))
+        .find_map(|b| {
+            let key = [format!("properties.{}", b.name), format!("log.{}", b.name)]
+                .into_iter()
+                .find(|k| v.text(k) == Some(b.property.as_str()))?;
+            let (line, col) = v.line_col(&key)?;
+            Some((key, line, col))
+        });
+    match found {
+        Some((key, line, col)) => VehicleError::Property {
+            key,
+            line,
+            col,
+            reason: reason.clone(),
+        },
+        None => e.into(),
+    }
 }
 
 /// The vehicle's trim (and, where the model offers it, its linearisation and modes) as text:

@@ -264,4 +264,14 @@ fn jsbsims_refusals_name_the_cause() {
         out.contains("B747 has no property velocities/qq-rad_sec"),
         "{out}"
     );
+    // Located at the key that names it.
+    let text = with_vehicle(&GOOD.replace("velocities/q-rad_sec", "velocities/qq-rad_sec"));
+    let line = 1 + text
+        .lines()
+        .position(|l| l.contains("velocities/qq-rad_sec"))
+        .unwrap();
+    assert!(
+        out.contains(&format!("`properties.q` (line {line}, column 5)")),
+        "{out}"
+    );
 }

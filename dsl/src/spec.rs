@@ -511,6 +511,9 @@ pub struct Vehicle {
     /// The keys set to a string (`aircraft = "B747"`, property paths): each with its text and
     /// where the key is written. A key is in `values` or here, never both.
     pub texts: Vec<(String, String, Span)>,
+    /// Line and column (1-based) of every key, for errors found after lowering, where the
+    /// source is gone (a property JSBSim does not have).
+    pub line_cols: Vec<(String, usize, usize)>,
 }
 
 impl Vehicle {
@@ -520,6 +523,14 @@ impl Vehicle {
             .iter()
             .find(|(k, ..)| k == key)
             .map(|(_, t, _)| t.as_str())
+    }
+
+    /// Line and column (1-based) where `key` is written.
+    pub fn line_col(&self, key: &str) -> Option<(usize, usize)> {
+        self.line_cols
+            .iter()
+            .find(|(k, ..)| k == key)
+            .map(|(_, l, c)| (*l, *c))
     }
 
     /// Every key, numeric and string, with where it is written (spec order within each kind).

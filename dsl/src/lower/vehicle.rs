@@ -57,12 +57,23 @@ impl<'s> Lowerer<'s> {
             }
         }
         self.env.pop();
+        let line_cols = key_spans
+            .iter()
+            .zip(&values)
+            .map(|(sp, (k, _))| (k, sp))
+            .chain(texts.iter().map(|(k, _, sp)| (k, sp)))
+            .map(|(k, sp)| {
+                let (l, c) = crate::diag::line_col(self.src, sp.start);
+                (k.clone(), l, c)
+            })
+            .collect();
         Vehicle {
             name: v.name.name.clone(),
             span: v.name.span,
             values,
             key_spans,
             texts,
+            line_cols,
         }
     }
 }
