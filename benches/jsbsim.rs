@@ -64,7 +64,7 @@ fn shares(c: &mut Criterion) {
     g.bench_function("start only (spawn, import jsbsim, load, trim)", |b| {
         b.iter(|| {
             let config = hac::jsbsim::vehicle::Config::of(&s).expect("block");
-            hac::jsbsim::vehicle::JsbsimPlant::new(&s, config, dt).expect("starts")
+            hac::jsbsim::vehicle::JsbsimPlant::new(&s, config, dt, false).expect("starts")
         })
     });
     g.finish();

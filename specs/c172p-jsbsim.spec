@@ -111,13 +111,14 @@ vehicle jsbsim {
 }
 
 # The scenarios above, flown in JSBSim. The altitude step is 100 ft, not 500: on the B747 the
-# 500 ft step asks for more elevator than the aircraft has (docs/jsbsim.md). A flight that
-# leaves the bounds (alpha 10 deg, theta 20 deg from the trim) has departed.
+# 500 ft step asks for more elevator than the aircraft has (docs/jsbsim.md). A flight whose
+# alpha leaves 10 deg from the trim has departed (and one whose theta leaves 20 deg, where the
+# altitude is held; a pitch-rate command lets theta wander by design).
 scenario jsbsim_inner "pitch-rate tracking in JSBSim" {
   duration = 60 s
   model = nonlinear
   command q = square(1 deg/s, period = 20 s)
-  bound alpha = 10 deg  bound theta = 20 deg
+  bound alpha = 10 deg
 }
 
 scenario jsbsim_outer "100 ft altitude step in JSBSim" {
@@ -132,7 +133,7 @@ scenario jsbsim_uncertain_baseline "pitch-rate tracking in JSBSim, uncertainty a
   model = nonlinear
   command q = square(1 deg/s, period = 20 s)
   at 10 s: uncertainty { Lambda = 0.5  Psi_p = [-6.139929218361951; 0.0] }
-  bound alpha = 10 deg  bound theta = 20 deg
+  bound alpha = 10 deg
 }
 
 scenario jsbsim_uncertain_adaptive "pitch-rate tracking in JSBSim, uncertainty at 10 s, adaptive" {
@@ -141,5 +142,25 @@ scenario jsbsim_uncertain_adaptive "pitch-rate tracking in JSBSim, uncertainty a
   adaptation = on
   command q = square(1 deg/s, period = 20 s)
   at 10 s: uncertainty { Lambda = 0.5  Psi_p = [-6.139929218361951; 0.0] }
-  bound alpha = 10 deg  bound theta = 20 deg
+  bound alpha = 10 deg
+}
+
+# The aircraft itself changed at 10 s: every surface at half its effectiveness, and the CG 5 % of
+# the mean aerodynamic chord (58.8 in) aft, the weight unchanged. JSBSim flies a generated copy of
+# the aircraft for these (a gain after each surface, a point mass that moves: docs/jsbsim.md).
+scenario jsbsim_physical_baseline "pitch-rate tracking in JSBSim, half elevator and CG aft at 10 s, baseline" {
+  duration = 60 s
+  model = nonlinear
+  command q = square(1 deg/s, period = 20 s)
+  at 10 s: uncertainty { surface_effectiveness = 0.5  cg_shift_aft = 2.9 in }
+  bound alpha = 10 deg
+}
+
+scenario jsbsim_physical_adaptive "pitch-rate tracking in JSBSim, half elevator and CG aft at 10 s, adaptive" {
+  duration = 60 s
+  model = nonlinear
+  adaptation = on
+  command q = square(1 deg/s, period = 20 s)
+  at 10 s: uncertainty { surface_effectiveness = 0.5  cg_shift_aft = 2.9 in }
+  bound alpha = 10 deg
 }

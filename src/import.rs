@@ -134,12 +134,12 @@ fn render(req: &Request, lin: &Linearisation, p: &Partition) -> String {
     header(&mut s, req, lin, p);
     plant(&mut s, req, p);
     scenarios(&mut s, p);
-    vehicle(&mut s, req, p);
+    vehicle(&mut s, req, lin, p);
     s
 }
 
 /// The aircraft itself as the spec's vehicle, and the scenarios that fly it in JSBSim.
-fn vehicle(s: &mut String, req: &Request, p: &Partition) {
+fn vehicle(s: &mut String, req: &Request, lin: &Linearisation, p: &Partition) {
     let speed = match req.condition.speed {
         Speed::CalibratedKts(v) => {
             format!("speed = {v:?} kt              # calibrated (ic/vc-kts)")
@@ -153,8 +153,21 @@ fn vehicle(s: &mut String, req: &Request, p: &Partition) {
         .replace("{aircraft}", &req.aircraft)
         .replace("{altitude}", &format!("{:?}", req.condition.altitude_ft))
         .replace("{speed}", &speed)
-        .replace("{unc}", &unc);
+        .replace("{unc}", &unc)
+        .replace("{cg}", &format!("{:.1}", cg_shift_in(lin)))
+        .replace(
+            "{mac}",
+            &format!(
+                "{:.1}",
+                12.0 * lin.property("metrics/cbarw-ft").unwrap_or(f64::NAN)
+            ),
+        );
     s.push_str(&text);
+}
+
+/// The CG shift of the physical scenarios: 5 % of the mean aerodynamic chord, aft, in inches.
+fn cg_shift_in(lin: &Linearisation) -> f64 {
+    0.05 * 12.0 * lin.property("metrics/cbarw-ft").unwrap_or(f64::NAN)
 }
 
 /// The `vehicle jsbsim` block and its scenarios, with `{...}` filled in by [`vehicle`].
@@ -179,13 +192,14 @@ vehicle jsbsim {
 }
 
 # The scenarios above, flown in JSBSim. The altitude step is 100 ft, not 500: on the B747 the
-# 500 ft step asks for more elevator than the aircraft has (docs/jsbsim.md). A flight that
-# leaves the bounds (alpha 10 deg, theta 20 deg from the trim) has departed.
+# 500 ft step asks for more elevator than the aircraft has (docs/jsbsim.md). A flight whose
+# alpha leaves 10 deg from the trim has departed (and one whose theta leaves 20 deg, where the
+# altitude is held; a pitch-rate command lets theta wander by design).
 scenario jsbsim_inner "pitch-rate tracking in JSBSim" {
   duration = 60 s
   model = nonlinear
   command q = square(1 deg/s, period = 20 s)
-  bound alpha = 10 deg  bound theta = 20 deg
+  bound alpha = 10 deg
 }
 
 scenario jsbsim_outer "100 ft altitude step in JSBSim" {
@@ -200,7 +214,7 @@ scenario jsbsim_uncertain_baseline "pitch-rate tracking in JSBSim, uncertainty a
   model = nonlinear
   command q = square(1 deg/s, period = 20 s)
   at 10 s: {unc}
-  bound alpha = 10 deg  bound theta = 20 deg
+  bound alpha = 10 deg
 }
 
 scenario jsbsim_uncertain_adaptive "pitch-rate tracking in JSBSim, uncertainty at 10 s, adaptive" {
@@ -209,7 +223,27 @@ scenario jsbsim_uncertain_adaptive "pitch-rate tracking in JSBSim, uncertainty a
   adaptation = on
   command q = square(1 deg/s, period = 20 s)
   at 10 s: {unc}
-  bound alpha = 10 deg  bound theta = 20 deg
+  bound alpha = 10 deg
+}
+
+# The aircraft itself changed at 10 s: every surface at half its effectiveness, and the CG 5 % of
+# the mean aerodynamic chord ({mac} in) aft, the weight unchanged. JSBSim flies a generated copy of
+# the aircraft for these (a gain after each surface, a point mass that moves: docs/jsbsim.md).
+scenario jsbsim_physical_baseline "pitch-rate tracking in JSBSim, half elevator and CG aft at 10 s, baseline" {
+  duration = 60 s
+  model = nonlinear
+  command q = square(1 deg/s, period = 20 s)
+  at 10 s: uncertainty { surface_effectiveness = 0.5  cg_shift_aft = {cg} in }
+  bound alpha = 10 deg
+}
+
+scenario jsbsim_physical_adaptive "pitch-rate tracking in JSBSim, half elevator and CG aft at 10 s, adaptive" {
+  duration = 60 s
+  model = nonlinear
+  adaptation = on
+  command q = square(1 deg/s, period = 20 s)
+  at 10 s: uncertainty { surface_effectiveness = 0.5  cg_shift_aft = {cg} in }
+  bound alpha = 10 deg
 }
 "#;
 

@@ -176,7 +176,7 @@ fn plant_for(spec: &Spec, sc: &Scenario, dt: f64) -> Result<Box<dyn Plant>, FlyE
             scenario::linear_plant(spec, sc.model == Model::Linear)
                 .map_err(ScenarioError::Plant)?,
         )),
-        Model::Nonlinear => crate::vehicle::plant(spec, dt)
+        Model::Nonlinear => crate::vehicle::plant(spec, sc, dt)
             .map_err(|e| FlyError::Nonlinear(sc.name.clone(), e.to_string())),
     }
 }

@@ -9,7 +9,7 @@
 //! module behind these three functions and one arm in each (docs/vehicles.md).
 
 use hac_codegen::bridge::vehicle as ghv;
-use hac_dsl::spec::{Spec, Vehicle};
+use hac_dsl::spec::{EventAction, Scenario, Spec, Vehicle};
 use hac_runtime::sim::Plant;
 
 use crate::jsbsim::vehicle::{self as jsbsim, ConfigError, JsbsimPlant};
@@ -52,6 +52,9 @@ pub enum VehicleError {
     JsbsimConfig(#[from] ConfigError),
     #[error(transparent)]
     Jsbsim(#[from] JsbsimError),
+    /// A scenario asks the vehicle for what it cannot represent.
+    #[error("scenario `{scenario}`: {why}")]
+    Scenario { scenario: String, why: String },
     /// JSBSim refused a property of the block: where it is written, and JSBSim's reason.
     #[error("vehicle jsbsim: `{key}` (line {line}, column {col}): {reason}")]
     Property {
@@ -99,19 +102,41 @@ pub fn check(spec: &Spec) -> Result<(), VehicleError> {
     };
     match kind(v)? {
         Kind::Ghv => Ok(ghv::check_vehicle(spec)?),
-        Kind::Jsbsim => jsbsim::Config::of(spec).map(|_| ()).map_err(Into::into),
+        Kind::Jsbsim => {
+            jsbsim::Config::of(spec)?;
+            for sc in &spec.scenarios {
+                for e in &sc.events {
+                    if let EventAction::PhysicalUncertainty(p) = &e.action {
+                        if p.roll_moment_scale.is_some() || p.cl_beta_scale.is_some() {
+                            return Err(VehicleError::Scenario {
+                                scenario: sc.name.clone(),
+                                why: jsbsim::UNSUPPORTED.into(),
+                            });
+                        }
+                    }
+                }
+            }
+            Ok(())
+        }
     }
 }
 
-/// The plant a `model = nonlinear` scenario flies, for controller samples of `dt` (a
+/// The plant a `model = nonlinear` scenario `sc` flies, for controller samples of `dt` (a
 /// co-simulated vehicle steps at an integer fraction of it).
-pub fn plant(spec: &Spec, dt: f64) -> Result<Box<dyn Plant>, VehicleError> {
+pub fn plant(spec: &Spec, sc: &Scenario, dt: f64) -> Result<Box<dyn Plant>, VehicleError> {
     let v = spec.vehicle.as_ref().ok_or(ghv::VehicleError::NoVehicle)?;
     Ok(match kind(v)? {
         Kind::Ghv => Box::new(ghv::ghv_plant(spec)?),
         Kind::Jsbsim => {
             let config = jsbsim::Config::of(spec)?;
-            Box::new(JsbsimPlant::new(spec, config.clone(), dt).map_err(|e| locate(v, &config, e))?)
+            let physical = sc
+                .events
+                .iter()
+                .any(|e| matches!(e.action, EventAction::PhysicalUncertainty(_)));
+            Box::new(
+                JsbsimPlant::new(spec, config.clone(), dt, physical)
+                    .map_err(|e| locate(v, &config, e))?,
+            )
         }
     })
 }
@@ -151,7 +176,7 @@ pub fn report(spec: &Spec, dt: f64) -> Result<String, VehicleError> {
         Kind::Ghv => Ok(crate::analyze::report(spec)?),
         Kind::Jsbsim => {
             let config = jsbsim::Config::of(spec)?;
-            let plant = JsbsimPlant::new(spec, config.clone(), dt)?;
+            let plant = JsbsimPlant::new(spec, config.clone(), dt, false)?;
             Ok(jsbsim_report(&config, &plant, dt))
         }
     }

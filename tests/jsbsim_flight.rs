@@ -13,6 +13,8 @@
 //!   15 % of the linear model's; measured 0.271 vs 0.254 deg/s for the B747, 0.122 vs 0.121 for
 //!   the c172p), and under the uncertainty at the command input the adaptive law tracks better
 //!   than the baseline (B747: 0.263 vs 0.360 deg/s);
+//! - the physical copy of the aircraft (for `surface_effectiveness` and `cg_shift_aft`) flies
+//!   like the stock one until the event, then moves the CG by exactly the shift asked;
 //! - mistakes in the block are located spec errors before JSBSim runs, and JSBSim's own refusals
 //!   (no such aircraft, no such property) name the cause.
 
@@ -47,7 +49,76 @@ fn the_same_flight_twice_is_identical_bit_for_bit() {
 
 fn plant(spec: &Spec) -> JsbsimPlant {
     let dt = hac::vehicle::sample(spec);
-    JsbsimPlant::new(spec, Config::of(spec).unwrap(), dt).unwrap()
+    JsbsimPlant::new(spec, Config::of(spec).unwrap(), dt, false).unwrap()
+}
+
+/// The B747 spec with the CG and the elevator's position logged.
+fn logging_cg() -> Spec {
+    let text = std::fs::read_to_string(root().join("specs/b747-jsbsim.spec")).unwrap();
+    let text = text.replace(
+        "log { vc = \"velocities/vc-kts\"",
+        "log { cg = \"inertia/cg-x-in\"  weight = \"inertia/weight-lbs\"  vc = \"velocities/vc-kts\"",
+    );
+    hac::dsl::compile("b747-cg.spec", &text).unwrap()
+}
+
+/// The physical copy of the aircraft (a gain after each surface, a point mass taken from the
+/// empty weight) flies like the stock aircraft until an event changes it; then the CG moves aft
+/// by exactly the shift asked, the weight stays, and the elevator's deflection halves.
+#[test]
+fn the_physical_copy_flies_as_the_aircraft_until_the_event_changes_it() {
+    use hac::runtime::sim::PlantEvent;
+    let spec = logging_cg();
+    let dt = hac::vehicle::sample(&spec);
+    let config = Config::of(&spec).unwrap();
+    let at = |n: &str| config.states.iter().position(|b| b.name == n).unwrap();
+    let (cg, weight, epos) = (at("cg"), at("weight"), at("elevator_rad"));
+    let mut stock = JsbsimPlant::new(&spec, config.clone(), dt, false).unwrap();
+    let mut copy = JsbsimPlant::new(&spec, config.clone(), dt, true).unwrap();
+    let (mut xs, mut xc) = (stock.initial_state(), copy.initial_state());
+    let mut worst = 0.0_f64;
+    for k in 0..2000 {
+        let u = [0.05 * (k as f64 * 0.005).sin()];
+        stock.advance(&mut xs, &u, dt).unwrap();
+        copy.advance(&mut xc, &u, dt).unwrap();
+        let q = at("q");
+        worst = worst.max((xs[q] - xc[q]).abs());
+    }
+    // Measured 1e-14 deg/s over 2 s: the point mass changes the inertia by W r^2 about a CG it
+    // does not move, which is rounding here.
+    assert!(worst < 1e-9, "q differs by {worst:e} rad/s");
+    let (w0, cg0, e0) = (xc[weight], xc[cg], xc[epos]);
+    copy.apply(&PlantEvent::Physical {
+        surface_effectiveness: Some(0.5),
+        cg_shift_aft: Some(20.0 / 12.0), // ft: the spec's base length
+        roll_moment_scale: None,
+        cl_beta_scale: None,
+    })
+    .unwrap();
+    copy.advance(&mut xc, &[0.0], dt).unwrap();
+    assert!((xc[cg] - cg0 - 20.0).abs() < 1e-6, "CG {cg0} -> {}", xc[cg]);
+    assert!(
+        (xc[weight] - w0).abs() < 1e-6 * w0,
+        "weight {w0} -> {}",
+        xc[weight]
+    );
+    // With no command, the deflection is half the trim deflection (the summed command is the
+    // trim's; the gain acts after the surface's map).
+    let e_trim = copy.initial_state()[epos];
+    assert!(
+        (xc[epos] - 0.5 * e_trim).abs() < 1e-12,
+        "elevator {e0} -> {}, trim {e_trim}",
+        xc[epos]
+    );
+    let err = copy
+        .apply(&PlantEvent::Physical {
+            surface_effectiveness: None,
+            cg_shift_aft: None,
+            roll_moment_scale: Some(0.5),
+            cl_beta_scale: None,
+        })
+        .unwrap_err();
+    assert!(err.0.contains("roll_moment_scale"), "{err}");
 }
 
 /// Trim hold and the elevator's first effect, against the spec's own linearisation.
@@ -112,6 +183,14 @@ fn the_designed_loops_track_in_jsbsim_as_on_the_linear_model() {
             assert!(
                 adaptive < 0.8 * base,
                 "{name}: adaptive {adaptive}, baseline {base}"
+            );
+            // The aircraft itself changed (half elevator, CG 5 % MAC aft): measured 0.326
+            // baseline, 0.279 adaptive.
+            let base = rms_q_error(&fly("jsbsim_physical_baseline"));
+            let adaptive = rms_q_error(&fly("jsbsim_physical_adaptive"));
+            assert!(
+                adaptive < 0.9 * base,
+                "{name} physical: adaptive {adaptive}, baseline {base}"
             );
         }
     }
@@ -221,6 +300,17 @@ fn mistakes_in_the_block_are_located_errors() {
     let (code, out) = check_text("physical.spec", &text);
     assert_ne!(code, 0);
     assert!(out.contains("surface_effectiveness"), "{out}");
+    // A physical case a JSBSim aircraft has no model of.
+    let text = with_vehicle(GOOD).replace(
+        "uncertainty { surface_effectiveness = 0.5 ",
+        "uncertainty { roll_moment_scale = 0.5 ",
+    );
+    let (code, out) = check_text("roll.spec", &text);
+    assert_ne!(code, 0);
+    assert!(
+        out.contains("`roll_moment_scale` and `cl_beta_scale` are the GHV model's"),
+        "{out}"
+    );
     // The generated simulation is the GHV model's: a JSBSim spec says so instead of misreading
     // its block as GHV data.
     let (code, _, err) = hac(&["gen", "--simulation", "specs/b747-jsbsim.spec"]);

@@ -1,10 +1,11 @@
-# Fly the aircraft trimmed by session.py in lockstep with hac's controller (src/jsbsim/fly.rs).
+# Fly the aircraft trimmed by session.py in lockstep with hac's controller (src/jsbsim/lockstep.rs).
 #
 # Request fields beyond session.py's: "inputs" (properties hac writes, e.g.
 # fcs/elevator-cmd-norm), "outputs" (properties hac reads), "steps" (JSBSim steps per controller
-# sample). First answer, one JSON line: {"ok": true, "jsbsim": version, "inputs": [values at the
-# trim], "outputs": [values at the trim], "properties": {...}}, or a failure (kind "property":
-# a property the aircraft does not have, or an input it cannot write).
+# sample), and "physical" (fly the copy session.py makes, for physical uncertainty). First
+# answer, one JSON line: {"ok": true, "jsbsim": version, "inputs": [values at the trim],
+# "outputs": [values at the trim], "properties": {...}}, or a failure (kind "property": a
+# property the aircraft does not have, or an input it cannot write).
 #
 # Then frames, little-endian f64, no pacing: hac writes one value per input (absolute property
 # values), the child writes them, runs JSBSim `steps` times and answers one value per output
@@ -42,15 +43,27 @@ say({
     "outputs": [n.get_double_value() for n in out_nodes],
 })
 
-frame_in = struct.Struct("<%dd" % len(inputs))
+# With "physical", each frame carries two more values after the inputs: the surface
+# effectiveness (1 nominal) and the CG shift aft in inches (0 nominal), applied when they change.
+extra = 2 if physical else 0
+frame_in = struct.Struct("<%dd" % (len(inputs) + extra))
+applied = (1.0, 0.0)
 frame_out = struct.Struct("<%dd" % len(outputs))
 stdin = sys.stdin.buffer
 while True:
     data = stdin.read(frame_in.size)
     if len(data) < frame_in.size:
         break
-    for node, value in zip(in_nodes, frame_in.unpack(data)):
+    values = frame_in.unpack(data)
+    for node, value in zip(in_nodes, values):
         node.set_double_value(value)
+    if extra and values[-2:] != applied:
+        applied = values[-2:]
+        index, weight, x0 = physical
+        fdm["hac/surface-effectiveness"] = applied[0]
+        # The CG moves by weight * dx / total weight: the mass moves by shift * total / weight.
+        total = fdm["inertia/weight-lbs"]
+        fdm["inertia/pointmass-location-X-inches[%d]" % index] = x0 + applied[1] * total / weight
     for _ in range(steps):
         fdm.run()
     answer.write(frame_out.pack(*[n.get_double_value() for n in out_nodes]))

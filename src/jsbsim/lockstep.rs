@@ -35,6 +35,9 @@ pub struct Request {
     pub inputs: Vec<String>,
     /// Properties read after each frame.
     pub outputs: Vec<String>,
+    /// Fly the copy of the aircraft that takes physical uncertainty (`session.py`): each frame
+    /// then carries the surface effectiveness and the CG shift aft (in) after the inputs.
+    pub physical: bool,
 }
 
 /// The trim the child found, before the first frame.
@@ -98,6 +101,7 @@ impl Lockstep {
             "steps": req.steps,
             "inputs": req.inputs,
             "outputs": req.outputs,
+            "physical": req.physical,
         });
         match req.condition.speed {
             Speed::CalibratedKts(v) => json["vc_kts"] = v.into(),
@@ -108,7 +112,7 @@ impl Lockstep {
             stdin: None,
             stdout,
             tail,
-            frame_in: vec![0; 8 * req.inputs.len()],
+            frame_in: vec![0; 8 * (req.inputs.len() + if req.physical { 2 } else { 0 })],
             frame_out: vec![0; 8 * req.outputs.len()],
             n_out: req.outputs.len(),
             trimmed: Trimmed {
@@ -144,7 +148,8 @@ impl Lockstep {
         Ok(s)
     }
 
-    /// One frame: write `inputs` (absolute property values), run, read the outputs into `out`.
+    /// One frame: write `inputs` (absolute property values; with `physical`, followed by the
+    /// surface effectiveness and the CG shift aft in inches), run, read the outputs into `out`.
     pub fn frame(&mut self, inputs: &[f64], out: &mut [f64]) -> Result<(), JsbsimError> {
         for (c, v) in self.frame_in.chunks_exact_mut(8).zip(inputs) {
             c.copy_from_slice(&v.to_le_bytes());

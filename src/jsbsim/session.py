@@ -81,9 +81,85 @@ available = sorted(
 if aircraft not in available:
     reply({"ok": False, "kind": "unknown_aircraft", "message": aircraft, "available": available})
 
+# "physical": fly a generated copy of the aircraft that can take hac's physical uncertainty
+# (docs/jsbsim.md): a point mass of PHYSICAL_SHARE of the empty weight, taken from the empty
+# weight and placed at the empty CG (so the mass and the CG are unchanged until it moves), whose
+# X is moved to shift the CG; and a gain `hac/surface-effectiveness` (1 until changed) between
+# each surface's FCS component and the position the aerodynamics reads.
+PHYSICAL_SHARE = 0.05
+SURFACES = ("fcs/elevator-pos-rad", "fcs/left-aileron-pos-rad", "fcs/right-aileron-pos-rad",
+            "fcs/rudder-pos-rad")
+physical = None
+
+
+def physical_copy():
+    """Write the copy into a scratch directory; return (aircraft root, point mass index,
+    point mass weight in lb, its X in inches)."""
+    import shutil
+    import tempfile
+    import xml.etree.ElementTree as ET
+
+    scratch = tempfile.mkdtemp(prefix="hac-jsbsim-")
+    shutil.copytree(os.path.join(root, "aircraft", aircraft), os.path.join(scratch, aircraft))
+    path = os.path.join(scratch, aircraft, aircraft + ".xml")
+    tree = ET.parse(path)
+    top = tree.getroot()
+    mb = top.find("mass_balance")
+    empty = mb.find("emptywt") if mb is not None else None
+    cg = mb.find("location[@name='CG']") if mb is not None else None
+    if empty is None or cg is None:
+        reply({"ok": False, "kind": "request",
+               "message": f"{aircraft}: no <emptywt> and CG <location> in its mass_balance"})
+    to_lb = {"LBS": 1.0, "KG": 2.20462262185}[empty.get("unit", "LBS").upper()]
+    to_in = {"IN": 1.0, "FT": 12.0, "M": 39.37007874}[cg.get("unit", "IN").upper()]
+    empty_lb = float(empty.text) * to_lb
+    weight = PHYSICAL_SHARE * empty_lb
+    empty.text = repr((empty_lb - weight) / to_lb)
+    xyz = [float(cg.find(a).text) * to_in for a in ("x", "y", "z")]
+    index = len(mb.findall("pointmass"))
+    pm = ET.SubElement(mb, "pointmass", name="hac-cg")
+    ET.SubElement(pm, "weight", unit="LBS").text = repr(weight)
+    loc = ET.SubElement(pm, "location", unit="IN")
+    for a, v in zip(("x", "y", "z"), xyz):
+        ET.SubElement(loc, a).text = repr(v)
+    fcs = top.find("flight_control")
+    if fcs is None:
+        reply({"ok": False, "kind": "request", "message": f"{aircraft}: no <flight_control>"})
+    found = 0
+    for channel in fcs.iter("channel"):
+        for k, comp in enumerate(list(channel)):
+            out = comp.find("output")
+            if out is None or out.text is None or out.text.strip() not in SURFACES:
+                continue
+            surface = out.text.strip()
+            raw = "hac/" + surface.split("/")[1] + "-unscaled"
+            out.text = raw
+            gain = ET.Element("pure_gain", name="hac-effectiveness-" + surface.split("/")[1])
+            ET.SubElement(gain, "input").text = raw
+            ET.SubElement(gain, "gain").text = "hac/surface-effectiveness"
+            ET.SubElement(gain, "output").text = surface
+            channel.insert(list(channel).index(comp) + 1, gain)
+            found += 1
+    if found == 0:
+        reply({"ok": False, "kind": "request",
+               "message": f"{aircraft}: its FCS writes none of " + ", ".join(SURFACES)})
+    decl = ET.Element("property", value="1")
+    decl.text = "hac/surface-effectiveness"
+    fcs.insert(0, decl)
+    tree.write(path)
+    return scratch, index, weight, xyz[0]
+
+
 fdm = jsbsim.FGFDMExec(root)
 fdm.set_debug_level(0)
-if not fdm.load_model(aircraft):
+if req.get("physical"):
+    scratch, pm_index, pm_weight, pm_x = physical_copy()
+    loaded = fdm.load_model_with_paths(aircraft, scratch, os.path.join(root, "engine"),
+                                       os.path.join(root, "systems"))
+    physical = (pm_index, pm_weight, pm_x)
+else:
+    loaded = fdm.load_model(aircraft)
+if not loaded:
     reply({
         "ok": False,
         "kind": "unknown_aircraft",
@@ -126,6 +202,7 @@ props = [
     "fcs/throttle-cmd-norm",
     "inertia/weight-lbs",
     "inertia/cg-x-in",
+    "metrics/cbarw-ft",
 ]
 pm = fdm.get_property_manager()
 read = {p: fdm[p] for p in props if pm.hasNode(p)}

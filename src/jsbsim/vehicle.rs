@@ -17,8 +17,11 @@
 //!
 //! Uncertainty: a scenario's `uncertainty { Lambda = ...  Psi_p = ... }` acts at the command
 //! input, `u_JSBSim = Lambda (u + Psi_p^T x_p)` with `x_p` read from JSBSim: exactly the matched
-//! uncertainty (1.6) the theorems cover, on the nonlinear aircraft. Physical cases (CG, surface
-//! effectiveness in the aircraft's XML) are not implemented for JSBSim.
+//! uncertainty (1.6) the theorems cover, on the nonlinear aircraft. A physical one,
+//! `uncertainty { surface_effectiveness = E  cg_shift_aft = D }`, acts on the aircraft itself: a
+//! scenario that has one flies a generated copy of the aircraft's XML (`session.py`) with a gain
+//! between every surface's FCS component and the position the aerodynamics reads, and a point
+//! mass that moves aft to shift the CG by `D` with the weight unchanged (docs/jsbsim.md).
 
 use hac_dsl::spec::{Mat, Spec, Vehicle};
 use hac_dsl::units::{lookup, Dim, Unit, UnitSystem};
@@ -233,8 +236,9 @@ impl Config {
         })
     }
 
-    /// The lockstep request for a controller sample `dt`.
-    pub fn request(&self, dt: f64) -> Request {
+    /// The lockstep request for a controller sample `dt` (`physical`: the aircraft's copy that
+    /// takes physical uncertainty).
+    pub fn request(&self, dt: f64, physical: bool) -> Request {
         Request {
             aircraft: self.aircraft.clone(),
             condition: self.condition,
@@ -242,6 +246,7 @@ impl Config {
             steps: self.steps,
             inputs: self.inputs.iter().map(|b| b.property.clone()).collect(),
             outputs: self.states.iter().map(|b| b.property.clone()).collect(),
+            physical,
         }
     }
 }
@@ -348,6 +353,11 @@ fn condition(v: &Vehicle, units: UnitSystem) -> Result<Condition, ConfigError> {
     Ok(Condition { altitude_ft, speed })
 }
 
+/// The physical cases a JSBSim aircraft cannot take.
+pub const UNSUPPORTED: &str = "a JSBSim aircraft takes `surface_effectiveness` and `cg_shift_aft` \
+                               (or the matched uncertainty, `Lambda` and `Psi_p`); \
+                               `roll_moment_scale` and `cl_beta_scale` are the GHV model's";
+
 /// A JSBSim aircraft flown in lockstep.
 pub struct JsbsimPlant {
     config: Config,
@@ -359,15 +369,25 @@ pub struct JsbsimPlant {
     subs: Vec<(usize, usize, usize)>,
     /// Per subsystem: the matched uncertainty in force, `(Lambda, Psi_p)`.
     uncertainty: Vec<Option<(Mat, Mat)>>,
+    /// Flying the physical copy: the surface effectiveness and the CG shift aft (in) in force.
+    physical: Option<(f64, f64)>,
+    /// Inches per base length unit.
+    per_inch: f64,
     raw: Vec<f64>,
     cmd: Vec<f64>,
     applied: Vec<f64>,
 }
 
 impl JsbsimPlant {
-    /// Start JSBSim and trim it for controller samples of `dt`.
-    pub fn new(spec: &Spec, config: Config, dt: f64) -> Result<JsbsimPlant, JsbsimError> {
-        let session = Lockstep::start(&config.request(dt))?;
+    /// Start JSBSim and trim it for controller samples of `dt`; `physical`: fly the copy of the
+    /// aircraft that takes physical uncertainty (a scenario with a physical `uncertainty`).
+    pub fn new(
+        spec: &Spec,
+        config: Config,
+        dt: f64,
+        physical: bool,
+    ) -> Result<JsbsimPlant, JsbsimError> {
+        let session = Lockstep::start(&config.request(dt, physical))?;
         let x0 = session
             .trimmed
             .outputs
@@ -383,9 +403,11 @@ impl JsbsimPlant {
         }
         Ok(JsbsimPlant {
             raw: vec![0.0; config.states.len()],
-            cmd: vec![0.0; config.inputs.len()],
+            cmd: vec![0.0; config.inputs.len() + if physical { 2 } else { 0 }],
             applied: vec![0.0; config.inputs.len()],
             uncertainty: vec![None; spec.subsystems.len()],
+            physical: physical.then_some((1.0, 0.0)),
+            per_inch: lookup("in").expect("known unit").to_base(spec.units),
             config,
             session,
             dt,
@@ -467,6 +489,11 @@ impl Plant for JsbsimPlant {
             *c = t + a / b.to_base;
         }
         self.applied = applied;
+        if let Some((effectiveness, cg_in)) = self.physical {
+            let n = self.config.inputs.len();
+            self.cmd[n] = effectiveness;
+            self.cmd[n + 1] = cg_in;
+        }
         self.session
             .frame(&self.cmd, &mut self.raw)
             .map_err(|e| PlantError(e.to_string()))?;
@@ -512,12 +539,30 @@ impl Plant for JsbsimPlant {
                 self.uncertainty[*subsystem] = Some((lambda.clone(), psi_p.clone()));
                 Ok(())
             }
-            PlantEvent::Physical { .. } => Err(PlantError(
-                "a JSBSim aircraft takes the matched uncertainty at its command input \
-                 (`uncertainty { Lambda = ...  Psi_p = ... }`); the physical cases are the GHV \
-                 model's"
-                    .into(),
-            )),
+            PlantEvent::Physical {
+                surface_effectiveness,
+                cg_shift_aft,
+                roll_moment_scale,
+                cl_beta_scale,
+            } => {
+                if roll_moment_scale.is_some() || cl_beta_scale.is_some() {
+                    return Err(PlantError(UNSUPPORTED.into()));
+                }
+                let Some((effectiveness, cg_in)) = &mut self.physical else {
+                    return Err(PlantError(
+                        "JSBSim was started without the aircraft's physical copy (a scenario \
+                         with a physical uncertainty starts it)"
+                            .into(),
+                    ));
+                };
+                if let Some(e) = surface_effectiveness {
+                    *effectiveness = *e;
+                }
+                if let Some(d) = cg_shift_aft {
+                    *cg_in = d / self.per_inch;
+                }
+                Ok(())
+            }
         }
     }
 }

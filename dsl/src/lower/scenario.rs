@@ -644,13 +644,18 @@ impl<'s> Lowerer<'s> {
                     );
                     return None;
                 }
-                // The physical cases of Sec. 4.6 are the GHV model's (`vehicle ghv`); any other
-                // vehicle (a JSBSim aircraft) takes the matched uncertainty (1.6) at its command
-                // input, in the linear models' form, and an unknown kind is the vehicle check's
-                // error, not this block's.
+                // The GHV model (`vehicle ghv`) takes the physical cases of Sec. 4.6 only. Any
+                // other vehicle (a JSBSim aircraft) takes either the matched uncertainty (1.6) at
+                // its command input, in the linear models' form (a block that sets `Lambda` or
+                // `Psi_p`), or physical cases (any other block; which of them it can represent
+                // is its own check, as is an unknown kind).
                 let ghv = spec.vehicle.as_ref().is_some_and(|v| v.name == "ghv");
+                let linear_form = settings
+                    .iter()
+                    .any(|s| matches!(s.key.name.as_str(), "Lambda" | "Psi_p"));
+                let physical = ghv || !linear_form;
                 match model {
-                    Model::Nonlinear if ghv => {
+                    Model::Nonlinear if physical => {
                         self.physical_uncertainty(subsystem.as_ref(), settings)
                     }
                     _ => self.linear_uncertainty(subsystem.as_ref(), settings, *span, spec, single),
