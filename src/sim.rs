@@ -114,8 +114,8 @@ pub enum FlyError {
     /// The engine refused the scenario.
     #[error(transparent)]
     Sim(#[from] SimError),
-    /// The nonlinear model is not available for this spec.
-    #[error("scenario `{0}`: `model = nonlinear` needs a vehicle model: {1}")]
+    /// The vehicle the nonlinear scenario flies could not be set up.
+    #[error("scenario `{0}`: the vehicle cannot fly it: {1}")]
     Nonlinear(String, String),
     /// The plant is too stiff for RK4 at the controller's rate.
     #[error("scenario `{0}`: {1}")]

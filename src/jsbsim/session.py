@@ -157,6 +157,9 @@ if req.get("physical"):
     loaded = fdm.load_model_with_paths(aircraft, scratch, os.path.join(root, "engine"),
                                        os.path.join(root, "systems"))
     physical = (pm_index, pm_weight, pm_x)
+    # JSBSim has read every file it needs: the copy is not left behind.
+    import shutil
+    shutil.rmtree(scratch, ignore_errors=True)
 else:
     loaded = fdm.load_model(aircraft)
 if not loaded:
