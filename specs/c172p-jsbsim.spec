@@ -80,7 +80,7 @@ scenario inner_uncertain_baseline "pitch-rate tracking, uncertainty at 10 s, bas
   duration = 60 s
   model = linear
   command q = square(1 deg/s, period = 20 s)
-  at 10 s: uncertainty { Lambda = 0.5  Psi_p = [-6.139929218361951; 0.0] }
+  at 10 s: uncertainty { Lambda = 0.5  Psi_p = [-3.0699646091809756; 0.0] }
 }
 
 scenario inner_uncertain_adaptive "pitch-rate tracking, uncertainty at 10 s, adaptive" {
@@ -88,7 +88,7 @@ scenario inner_uncertain_adaptive "pitch-rate tracking, uncertainty at 10 s, ada
   model = linear
   adaptation = on
   command q = square(1 deg/s, period = 20 s)
-  at 10 s: uncertainty { Lambda = 0.5  Psi_p = [-6.139929218361951; 0.0] }
+  at 10 s: uncertainty { Lambda = 0.5  Psi_p = [-3.0699646091809756; 0.0] }
 }
 
 # The aircraft itself: `model = nonlinear` scenarios fly it in JSBSim 1.3.3 (the official
@@ -132,7 +132,7 @@ scenario jsbsim_uncertain_baseline "pitch-rate tracking in JSBSim, uncertainty a
   duration = 60 s
   model = nonlinear
   command q = square(1 deg/s, period = 20 s)
-  at 10 s: uncertainty { Lambda = 0.5  Psi_p = [-6.139929218361951; 0.0] }
+  at 10 s: uncertainty { Lambda = 0.5  Psi_p = [-3.0699646091809756; 0.0] }
   bound alpha = 10 deg
 }
 
@@ -141,7 +141,7 @@ scenario jsbsim_uncertain_adaptive "pitch-rate tracking in JSBSim, uncertainty a
   model = nonlinear
   adaptation = on
   command q = square(1 deg/s, period = 20 s)
-  at 10 s: uncertainty { Lambda = 0.5  Psi_p = [-6.139929218361951; 0.0] }
+  at 10 s: uncertainty { Lambda = 0.5  Psi_p = [-3.0699646091809756; 0.0] }
   bound alpha = 10 deg
 }
 

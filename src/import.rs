@@ -341,16 +341,21 @@ pub fn fcs_dynamics_text(lin: &Linearisation) -> String {
 }
 
 /// The uncertainty the scenarios fly: the elevator at half its effectiveness (Lambda = 0.5) and
-/// `Psi` that, through it, removes the static stability (A_p(2,1) moves to zero), as the
-/// thesis's 747 uncertainty does (Sec. 2.4.2). Returns (Psi_p, Psi_max for the design).
+/// `Psi` that removes the static stability: in (1.6), `x_p' = A_p x_p + B_p (Lambda u + Psi_p^T
+/// x_p)`, so `A_p(2,1) + B_p(2) psi_alpha = 0`. Returns (Psi_p, Psi_max for the design).
 fn uncertainty(p: &Partition) -> (DMatrix<f64>, f64) {
-    let lambda = 0.5;
-    let psi_alpha = -p.a_p[(1, 0)] / (p.b_p[(1, 0)] * lambda);
+    let psi_alpha = -p.a_p[(1, 0)] / p.b_p[(1, 0)];
     let psi = DMatrix::from_column_slice(2, 1, &[psi_alpha, 0.0]);
-    // A bound with room: twice the flown ||Psi||, to one significant figure.
-    let bound = 2.0 * psi.norm();
+    // A bound with room: four times the flown ||Psi||, up to 1, 2 or 5 times a power of ten.
+    // The physical scenarios' uncertainty is not of the form (1.6) and is larger in effect;
+    // with less room (8 or 10 for the 747) its altitude loop in JSBSim departs (docs/jsbsim.md).
+    let bound = 4.0 * psi.norm();
     let mag = 10f64.powf(bound.log10().floor());
-    (psi, (bound / mag).ceil() * mag)
+    let step = [1.0, 2.0, 5.0, 10.0]
+        .into_iter()
+        .find(|k| k * mag >= bound)
+        .unwrap_or(10.0);
+    (psi, step * mag)
 }
 
 fn plant(s: &mut String, req: &Request, p: &Partition) {

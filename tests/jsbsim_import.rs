@@ -260,10 +260,10 @@ fn bad_imports_say_what_is_wrong() {
 }
 
 /// The 747 import's default scenarios on its linear model: under the uncertainty (elevator at
-/// half its effectiveness, static stability removed) the baseline's pitch-rate error over 40-60 s
-/// grows from 0.254 deg/s rms (nominal, the reference model's lag on the square wave) to 0.374;
-/// with adaptation it is 0.259 (measured). Asserted with room: baseline at least 1.3 times the
-/// nominal, adaptive within 1.1 times it.
+/// half its effectiveness, static stability removed: (1.6) with Psi_p = [-A_p(2,1)/B_p(2); 0])
+/// the baseline's pitch-rate error over 40-60 s grows from 0.254 deg/s rms (nominal, the
+/// reference model's lag on the square wave) to 0.324; with adaptation it is 0.258 (measured).
+/// Asserted with room: baseline at least 1.2 times the nominal, adaptive within 1.05 times it.
 #[test]
 fn the_747_import_flies_its_scenarios_and_adaptation_restores_tracking() {
     let (spec, design) = common::load("b747-jsbsim.spec");
@@ -285,8 +285,8 @@ fn the_747_import_flies_its_scenarios_and_adaptation_restores_tracking() {
     let baseline = rms("inner_uncertain_baseline");
     let adaptive = rms("inner_uncertain_adaptive");
     eprintln!("rms 40-60 s: nominal {nominal:.4}, baseline {baseline:.4}, adaptive {adaptive:.4}");
-    assert!(baseline > 1.3 * nominal, "{baseline} vs {nominal}");
-    assert!(adaptive < 1.1 * nominal, "{adaptive} vs {nominal}");
+    assert!(baseline > 1.2 * nominal, "{baseline} vs {nominal}");
+    assert!(adaptive < 1.05 * nominal, "{adaptive} vs {nominal}");
     let f = hac::sim::fly(&spec, &design, spec.scenario("outer").unwrap(), 10).unwrap();
     assert!(f.as_expected(), "outer: {}", f.verdict());
 }

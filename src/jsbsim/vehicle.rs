@@ -16,7 +16,7 @@
 //! than the state's declared unit too.
 //!
 //! Uncertainty: a scenario's `uncertainty { Lambda = ...  Psi_p = ... }` acts at the command
-//! input, `u_JSBSim = Lambda (u + Psi_p^T x_p)` with `x_p` read from JSBSim: exactly the matched
+//! input, `u_JSBSim = Lambda u + Psi_p^T x_p` with `x_p` read from JSBSim: exactly the matched
 //! uncertainty (1.6) the theorems cover, on the nonlinear aircraft. A physical one,
 //! `uncertainty { surface_effectiveness = E  cg_shift_aft = D }`, acts on the aircraft itself: a
 //! scenario that has one flies a generated copy of the aircraft's XML (`session.py`) with a gain
@@ -421,8 +421,8 @@ impl JsbsimPlant {
         &self.session.trimmed
     }
 
-    /// The input JSBSim gets for the command `u` at `x`: `Lambda (u + Psi_p^T x_p)` where an
-    /// uncertainty is in force, `u` elsewhere.
+    /// The input JSBSim gets for the command `u` at `x`: `Lambda u + Psi_p^T x_p` where an
+    /// uncertainty is in force (1.6), `u` elsewhere.
     fn applied(&self, x: &[f64], u: &[f64], out: &mut [f64]) {
         out.copy_from_slice(u);
         for (k, unc) in self.uncertainty.iter().enumerate() {
@@ -432,11 +432,10 @@ impl JsbsimPlant {
             for r in 0..m {
                 let mut acc = 0.0;
                 for c in 0..m {
-                    let mut v = u[off + c];
-                    for (i, &xi) in inner.iter().enumerate().take(n_p) {
-                        v += psi[(i, c)] * (x[xi] - self.x0[xi]);
-                    }
-                    acc += lambda[(r, c)] * v;
+                    acc += lambda[(r, c)] * u[off + c];
+                }
+                for (i, &xi) in inner.iter().enumerate().take(n_p) {
+                    acc += psi[(i, r)] * (x[xi] - self.x0[xi]);
                 }
                 out[off + r] = acc;
             }
