@@ -2,7 +2,8 @@
 # One entry point for a fresh Debian/Ubuntu machine with a Rust toolchain:
 #   ./hac.sh ghv    set up, then run the main job on specs/ghv.spec (hac run: out/ghv/report.html)
 #   ./hac.sh test   set up, then run the test suite (what CI runs)
-#   ./hac.sh setup  set up only: system packages and the JSBSim venv (.venv/jsbsim)
+#   ./hac.sh setup  set up only: system packages, the JSBSim venv (.venv/jsbsim) and the Python
+#                   venv (.venv/python: maturin, numpy, pytest, python-control, and hac itself)
 set -euo pipefail
 cd "$(dirname "$0")"
 
@@ -48,6 +49,35 @@ jsbsim_venv() {
     .venv/jsbsim/bin/pip install --quiet --disable-pip-version-check "jsbsim==$JSBSIM_VERSION"
 }
 
+# The Python package's venv (python/, docs/python.md): the build backend and what the tests and
+# the example use, pinned. Idempotent: an existing venv with these versions is kept.
+PY_PACKAGES=(maturin==1.16.0 numpy==2.4.6 pytest==9.2.0 control==0.10.2)
+python_venv() {
+    local py=.venv/python/bin/python
+    if [ -x "$py" ] && "$py" - "${PY_PACKAGES[@]}" <<'PY' 2>/dev/null; then
+import sys
+from importlib.metadata import version
+sys.exit(any(version(p.split("==")[0]) != p.split("==")[1] for p in sys.argv[1:]))
+PY
+        return
+    fi
+    echo "hac.sh: making .venv/python (pip install ${PY_PACKAGES[*]})" >&2
+    python3 -m venv .venv/python
+    .venv/python/bin/pip install --quiet --disable-pip-version-check "${PY_PACKAGES[@]}"
+}
+
+# Build and install hac into .venv/python (`pip install ./python`, with the venv's maturin), then
+# its tests and the example, against the release binary the Rust tests built.
+python_package() {
+    PATH="$PWD/.venv/python/bin:$PATH" .venv/python/bin/pip install --quiet \
+        --disable-pip-version-check --no-build-isolation ./python
+}
+python_tests() {
+    python_package
+    HAC_BIN="$PWD/target/release/hac" .venv/python/bin/python -m pytest -q python/tests
+    .venv/python/bin/python examples/python/b747.py
+}
+
 # The no_std consumer alone, so that no other member turns hac-runtime's `std` or hac-macros'
 # `solve` on: the generated controllers must build against hac-runtime with default features
 # off, from the committed design files (specs/*.offline.json) with no SDP solver, and the proc
@@ -80,6 +110,9 @@ case "${1:-}" in
     setup)
         setup
         jsbsim_venv
+        python_venv
+        cargo build --release
+        python_package
         ;;
     ghv)
         setup
@@ -90,8 +123,10 @@ case "${1:-}" in
     test)
         setup
         jsbsim_venv
+        python_venv
         cargo test --workspace --release
         offline_consumer
+        python_tests
         ;;
     *)
         echo "usage: ./hac.sh ghv | test | setup" >&2

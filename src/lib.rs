@@ -1,3 +1,4 @@
+#![recursion_limit = "256"]
 //! hac: hierarchical adaptive flight controllers from a declarative spec.
 //!
 //! This crate is the `hac` command-line tool; it re-exports the libraries it is built on so a

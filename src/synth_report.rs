@@ -113,6 +113,9 @@ pub fn subsystem_json(
             "S1": matrix_json(&i.s1), "X": matrix_json(&i.x), "Px": matrix_json(&i.p_x),
             "Qx": matrix_json(&i.q_x), "Qx_scale": i.q_x_scale, "Psi_max_certified": i.psi_max_certified,
             "L": matrix_json(&i.l), "Gamma": matrix_json(&i.gamma),
+            // The LQR weights of (2.7), as the spec gives them: K_x = -P B R^{-1}.
+            "Q": sub.map(|s| matrix_json(&s.design.inner.q)),
+            "R": sub.map(|s| matrix_json(&s.design.inner.r)),
             "x_source": format!("{:?}", i.x_source),
             "lmi": {
                 "max_eig": i.lmi.max_eig, "norm": i.lmi.norm, "margin": i.lmi.margin_used,

@@ -984,6 +984,10 @@ impl Controller {
     pub fn set_adaptation(&mut self, on: bool) {
         self.adaptation = on;
     }
+    /// Is adaptation on?
+    pub fn adaptation(&self) -> bool {
+        self.adaptation
+    }
     /// The robust additions to the adaptation on (the default) or off: off, the law is the
     /// thesis's (no hedging, no freezing, no projection) while the output limiter, which stands
     /// for the actuator, still limits `u`. For comparisons (a scenario's `robust = off`).
@@ -997,6 +1001,10 @@ impl Controller {
     /// Limiter on/off (no effect without limiter data or with the outer loop open).
     pub fn set_limiter(&mut self, on: bool) {
         self.limiter_on = on;
+    }
+    /// Is the limiter switched on (it acts only with limiter data and the outer loop closed)?
+    pub fn limiter_on(&self) -> bool {
+        self.limiter_on
     }
     /// Outer loop closed/open (no effect without outer-loop data). Open: the inner-loop law of
     /// Sec. 2 alone, `r = z_p,cmd = command`, with `x_gm` and `x_fm` frozen until it is closed.
