@@ -9,8 +9,9 @@ use pyo3::create_exception;
 use pyo3::exceptions::{PyException, PyValueError};
 use pyo3::prelude::*;
 
-use hac::dsl::spec::Spec;
+use hac::dsl::spec::{Model, Scenario, Spec};
 use hac::runtime::controller::{Controller, StepError};
+use hac::runtime::sim::{LinearPlant, Plant, PlantEvent, Rk4};
 
 create_exception!(
     _hac,
@@ -108,6 +109,22 @@ fn synth(py: Python<'_>, spec: &str) -> PyResult<RawDesign> {
     })
 }
 
+impl RawDesign {
+    fn scenario(&self, name: &str) -> PyResult<&Scenario> {
+        self.spec.scenario(name).ok_or_else(|| {
+            PyValueError::new_err(format!(
+                "no scenario `{name}`; the spec has {}",
+                self.spec
+                    .scenarios
+                    .iter()
+                    .map(|s| s.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ))
+        })
+    }
+}
+
 #[pymethods]
 impl RawDesign {
     /// `hac synth --json` of the design.
@@ -145,20 +162,44 @@ impl RawDesign {
         })
     }
 
+    /// The linear plant scenario `scenario` flies, and the RK4 substeps per sample it uses
+    /// (the spec's, or more where the plant's fastest mode needs them, as `hac sim` chooses).
+    fn linear_plant(&self, scenario: &str) -> PyResult<(RawPlant, usize)> {
+        let sc = self.scenario(scenario)?;
+        if sc.model == Model::Nonlinear {
+            return Err(PyValueError::new_err(format!(
+                "scenario `{scenario}` flies the vehicle, not a linear plant"
+            )));
+        }
+        let plant =
+            hac::codegen::bridge::scenario::linear_plant(&self.spec, sc.model == Model::Linear)
+                .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let x = plant.initial_state();
+        let dt = hac::vehicle::sample(&self.spec);
+        let zeros = vec![0.0; plant.input_len()];
+        let stiff = hac::runtime::sim::stiffness::substeps_for(&plant, &x, &zeros, dt)
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let dims = self
+            .spec
+            .subsystems
+            .iter()
+            .map(|s| (s.inner_states.len(), s.outer_states.len()))
+            .collect();
+        Ok((
+            RawPlant {
+                rk: Rk4::new(plant.state_len()),
+                x,
+                plant,
+                dims,
+            },
+            sc.substeps.max(stiff.substeps),
+        ))
+    }
+
     /// Fly one scenario: (column names, display units, display value per base value, data rows
     /// x columns in base units, outcome JSON). Base value times the factor is the CSV's value.
     fn sim<'py>(&self, py: Python<'py>, scenario: &str) -> PyResult<Flown<'py>> {
-        let sc = self.spec.scenario(scenario).ok_or_else(|| {
-            PyValueError::new_err(format!(
-                "no scenario `{scenario}`; the spec has {}",
-                self.spec
-                    .scenarios
-                    .iter()
-                    .map(|s| s.name.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            ))
-        })?;
+        let sc = self.scenario(scenario)?;
         let flight = py
             .allow_threads(|| hac::sim::fly(&self.spec, &self.design, sc, 1))
             .map_err(|e| RawFlyError::new_err(e.to_string()))?;
@@ -182,6 +223,74 @@ impl RawDesign {
             data,
             outcome.to_string(),
         ))
+    }
+}
+
+/// Two numpy vectors (x_p, x_g).
+type Pair<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
+
+/// The linear plant a `model = linear` (or `uncoupled`) scenario flies, with the engine's own
+/// RK4, for loops written in Python.
+#[pyclass(module = "hac._hac")]
+struct RawPlant {
+    plant: LinearPlant,
+    rk: Rk4,
+    x: Vec<f64>,
+    /// Inner and outer state counts per subsystem.
+    dims: Vec<(usize, usize)>,
+}
+
+#[pymethods]
+impl RawPlant {
+    /// The integrated state (every subsystem's [x_p; x_g], actuator states after).
+    #[getter]
+    fn state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.x)
+    }
+    /// Subsystem `sub`'s design states (x_p, x_g), as the engine reads them.
+    fn design_states<'py>(&self, py: Python<'py>, sub: usize) -> PyResult<Pair<'py>> {
+        let &(np, ng) = self
+            .dims
+            .get(sub)
+            .ok_or_else(|| PyValueError::new_err(format!("no subsystem {sub}")))?;
+        let (mut xp, mut xg) = (vec![0.0; np], vec![0.0; ng]);
+        self.plant.design_states(&self.x, sub, &mut xp, &mut xg);
+        Ok((PyArray1::from_vec(py, xp), PyArray1::from_vec(py, xg)))
+    }
+    /// Advance over `dt` with every subsystem's `u` (concatenated) held, in `substeps` RK4
+    /// steps: the engine's integration, operation for operation.
+    fn advance(&mut self, u: PyReadonlyArray1<'_, f64>, dt: f64, substeps: usize) -> PyResult<()> {
+        let u = u.as_slice()?;
+        if u.len() != self.plant.input_len() || substeps == 0 {
+            return Err(PyValueError::new_err(format!(
+                "u has {} entries (the plant takes {}), substeps {substeps} (at least 1)",
+                u.len(),
+                self.plant.input_len()
+            )));
+        }
+        self.rk.advance(&self.plant, &mut self.x, u, dt, substeps);
+        Ok(())
+    }
+    /// The matched uncertainty (1.6) of subsystem `sub` from now on: Lambda (m x m), Psi_p
+    /// (n_p x m).
+    fn set_uncertainty(
+        &mut self,
+        sub: usize,
+        lambda: Vec<Vec<f64>>,
+        psi_p: Vec<Vec<f64>>,
+    ) -> PyResult<()> {
+        let m = |rows: &[Vec<f64>]| {
+            let r = rows.len();
+            let c = rows.first().map_or(0, Vec::len);
+            nalgebra::DMatrix::from_fn(r, c, |i, j| rows[i].get(j).copied().unwrap_or(f64::NAN))
+        };
+        self.plant
+            .apply(&PlantEvent::LinearUncertainty {
+                subsystem: sub,
+                lambda: m(&lambda),
+                psi_p: m(&psi_p),
+            })
+            .map_err(|e| PyValueError::new_err(e.to_string()))
     }
 }
 
@@ -299,6 +408,7 @@ fn _hac(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(synth, m)?)?;
     m.add_class::<RawDesign>()?;
     m.add_class::<RawController>()?;
+    m.add_class::<RawPlant>()?;
     m.add("RawSpecError", m.py().get_type::<RawSpecError>())?;
     m.add("RawSynthError", m.py().get_type::<RawSynthError>())?;
     m.add("RawFlyError", m.py().get_type::<RawFlyError>())?;

@@ -6,8 +6,9 @@ What is checked, and why it can fail:
 - K_x is python-control's LQR on the augmented plant (A, B of (2.4), the spec's Q and R), with
   the sign convention stated: hac's u = K_x^T x, control's u = -K x, so K_x = -K^T; relative
   1e-6 (two independent Riccati solvers; measured agreement about 1e-12);
-- a Python loop of Controller.step, fed the measurements of `hac sim`'s 747 trace, gives the
-  trace's u bit for bit (the Python controller is the runtime's own);
+- a Python loop of Controller.step on the 747 linear plant (the engine's plant and RK4, exposed
+  as design.linear_plant) gives `hac sim`'s trace bit for bit, states and u; and fed the
+  measurements of the CLI's CSV it gives the CSV's u (the Python controller is the runtime's);
 - errors: a malformed spec raises SpecError with the CLI's place and text; a failing design
   raises SynthesisError naming the assumption; NaN or a wrong shape raises ValueError and leaves
   the controller's state untouched.
@@ -111,6 +112,40 @@ def test_a_python_loop_of_step_is_hac_sims_trace_bit_for_bit(tmp_path):
         got[k] = c.step([q[k]], [q[k]], [h[k]], [cmd[k]])[0]
     assert np.array_equal(got, u_want), np.max(np.abs(got - u_want))
     assert trace.outcome["completed"] and trace.outcome["as_expected"]
+
+
+def test_a_python_loop_on_the_747_linear_plant_is_hac_sims_trace_bit_for_bit():
+    # The whole closed loop in Python: the engine's plant and RK4, the runtime controller, and
+    # the scenario's events (uncertainty at 10 s, adaptation at 30 s) applied as the engine
+    # applies them, before the first sample within half a sample of their time.
+    spec = str(ROOT / "specs" / "b747.spec")
+    design = hac.synth(spec)
+    trace = design.sim("inner")
+    plant = design.linear_plant("inner")
+    c = design.controller("longitudinal")
+    c.outer_loop = False
+    c.adaptation = False
+    dt = c.dt
+    n = len(trace["t"])
+    q, u_log = np.empty(n), np.empty(n)
+    uncertain = False
+    for k in range(n):
+        t = k * dt
+        if t + dt / 2 >= 10.0 and not uncertain:
+            plant.set_uncertainty(0, [[0.5]], [[4.0], [-4.0]])
+            uncertain = True
+        if t + dt / 2 >= 30.0:
+            c.adaptation = True
+        x_p, x_g = plant.design_states(0)
+        # C_p, C_pz and C_g select q, q and h: the engine's products give them exactly. The
+        # command is the spec's square wave as the engine evaluated it (the trace's cmd_q).
+        cmd = trace.base["cmd_q"][k]
+        u = c.step(x_p[1:2], x_p[1:2], x_g[1:2], np.array([cmd]))
+        q[k], u_log[k] = x_p[1], u[0]
+        if k < n - 1:
+            plant.advance(u, dt)
+    assert np.array_equal(q, trace.base["q"]), np.max(np.abs(q - trace.base["q"]))
+    assert np.array_equal(u_log, trace.base["u_elevator"])
 
 
 def test_spec_errors_carry_the_clis_place_and_text(tmp_path):

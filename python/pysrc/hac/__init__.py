@@ -29,6 +29,7 @@ __all__ = [
     "Summary",
     "Design",
     "Controller",
+    "LinearPlant",
     "Trace",
     "check",
     "synth",
@@ -206,6 +207,13 @@ class Design:
         """The runtime controller of ``subsystem`` (with the named state limiter, if any)."""
         return Controller(self._raw.controller(subsystem, limiter), subsystem)
 
+    def linear_plant(self, scenario: str) -> "LinearPlant":
+        """The linear plant (1.6) that ``scenario`` flies (coupled or not, as its ``model``),
+        integrated by the engine's own RK4 with the engine's substeps: for loops written in
+        Python that must match ``hac sim`` exactly."""
+        raw, substeps = self._raw.linear_plant(scenario)
+        return LinearPlant(raw, substeps)
+
     def sim(self, scenario: str) -> "Trace":
         """Fly one of the spec's scenarios with this design."""
         try:
@@ -222,6 +230,33 @@ class Design:
             kx = s["inner"]["Kx"]
             parts.append(f"{name}: certified {holds}, K_x {kx.shape[0]}x{kx.shape[1]}")
         return f"<hac.Design {self.json['spec']}: " + "; ".join(parts) + ">"
+
+
+class LinearPlant:
+    """The design model (1.6) of every subsystem, as a scenario flies it. ``state`` is the
+    integrated state, ``design_states(k)`` subsystem ``k``'s ``(x_p, x_g)``, ``advance(u, dt)``
+    integrates over ``dt`` with ``u`` (every subsystem's, concatenated) held, in ``substeps`` RK4
+    steps, and ``set_uncertainty(k, Lambda, Psi_p)`` switches the matched uncertainty on."""
+
+    def __init__(self, raw: Any, substeps: int):
+        self._raw = raw
+        self.substeps = substeps
+
+    @property
+    def state(self) -> np.ndarray:
+        return self._raw.state
+
+    def design_states(self, sub: int = 0) -> Tuple[np.ndarray, np.ndarray]:
+        return self._raw.design_states(sub)
+
+    def advance(self, u: Any, dt: float) -> None:
+        self._raw.advance(np.ascontiguousarray(u, dtype=float).reshape(-1), dt, self.substeps)
+
+    def set_uncertainty(self, sub: int, lam: Any, psi_p: Any) -> None:
+        lam = np.atleast_2d(np.asarray(lam, dtype=float))
+        psi = np.asarray(psi_p, dtype=float)
+        psi = psi.reshape(psi.shape[0], -1)
+        self._raw.set_uncertainty(sub, lam.tolist(), psi.tolist())
 
 
 class Trace(dict):

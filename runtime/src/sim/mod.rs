@@ -11,7 +11,7 @@ pub use plant::{Integration, Plant, PlantError, PlantEvent};
 pub mod linear;
 pub use linear::{LinearPlant, LinearSubsystem};
 pub mod scenario;
-pub use scenario::{Action, Bound, Event, Loop, Outcome, Sample, Scenario, SimError};
+pub use scenario::{Action, Bound, Event, Loop, Outcome, Rk4, Sample, Scenario, SimError};
 pub mod stiffness;
 pub mod trace;
 pub use trace::{Band, Column, LoopNames, Trace};

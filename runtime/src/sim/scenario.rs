@@ -559,21 +559,31 @@ impl Buffers {
     }
 }
 
-/// Classical RK4 with scratch buffers, so a run allocates once.
-struct Rk4 {
+/// Classical RK4 with scratch buffers, so a run allocates once. Public so that a loop outside
+/// the engine (the Python package's) integrates a plant exactly as a scenario does.
+pub struct Rk4 {
     k: [Vec<f64>; 4],
     tmp: Vec<f64>,
 }
 
 impl Rk4 {
-    fn new(n: usize) -> Self {
+    /// Scratch for a plant of `n` states.
+    pub fn new(n: usize) -> Self {
         Self {
             k: std::array::from_fn(|_| vec![0.0; n]),
             tmp: vec![0.0; n],
         }
     }
 
-    fn advance(&mut self, plant: &dyn Plant, x: &mut [f64], u: &[f64], dt: f64, substeps: usize) {
+    /// `x` over `dt` with `u` held, in `substeps` classical RK4 steps.
+    pub fn advance(
+        &mut self,
+        plant: &dyn Plant,
+        x: &mut [f64],
+        u: &[f64],
+        dt: f64,
+        substeps: usize,
+    ) {
         let h = dt / substeps as f64;
         for _ in 0..substeps {
             let [k1, k2, k3, k4] = &mut self.k;
