@@ -32,10 +32,11 @@ create_exception!(
     "A scenario that cannot be flown."
 );
 
-/// A spec from a path (an existing file) or from its text (`<string>` in messages).
+/// A spec from a path or from its text (`<string>` in messages). One line without a brace is a
+/// path, so that a misspelt file name is "cannot read", not a syntax error in the name.
 fn load(spec: &str) -> PyResult<(String, Spec)> {
     let as_path = std::path::Path::new(spec);
-    let (name, res) = if !spec.contains('\n') && as_path.is_file() {
+    let (name, res) = if !spec.contains('\n') && !spec.contains('{') {
         (spec.to_string(), hac::dsl::load(as_path))
     } else {
         (

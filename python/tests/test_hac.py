@@ -161,6 +161,8 @@ def test_spec_errors_carry_the_clis_place_and_text(tmp_path):
     with pytest.raises(hac.SpecError) as e:
         hac.check("subsystem {")
     assert e.value.file == "<string>" and e.value.line == 1
+    with pytest.raises(hac.SpecError, match="cannot read spec"):
+        hac.check(str(tmp_path / "no-such.spec"))
 
 
 def test_a_failed_assumption_is_a_synthesis_error():
