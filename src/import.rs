@@ -4,9 +4,10 @@
 //! inner loop designed on the partition is closed on JSBSim's whole linear model (every state
 //! `FGLinearization` has) and the modes of that loop are reported beside the design model's.
 //!
-//! Longitudinal only: x_p = [alpha, q] (short period), x_g = [theta, h], the elevator command.
-//! Airspeed (`Vt`) is left out of the design model, as in the thesis's 747 (Sec. 2.4.2); the
-//! whole-model check shows what that costs.
+//! Two axes. Longitudinal: x_p = [alpha, q] (short period), x_g = [theta, h], the elevator
+//! command; airspeed (`Vt`) is left out of the design model, as in the thesis's 747 (Sec. 2.4.2).
+//! Lateral: x_p = [beta, p, r], x_g = [phi, psi], the aileron and rudder commands, as the thesis's
+//! GHV lateral subsystem (Appendix A.3). The whole-model check shows what each leaves out.
 
 use std::fmt::Write as _;
 
@@ -21,6 +22,56 @@ pub struct Request {
     pub condition: Condition,
     /// The controller's sample rate.
     pub rate_hz: f64,
+    pub axis: Axis,
+}
+
+/// Which partition of the aircraft the spec is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Axis {
+    Longitudinal,
+    Lateral,
+}
+
+impl Axis {
+    /// By its name on the command line.
+    pub fn parse(name: &str) -> Option<Axis> {
+        match name {
+            "longitudinal" => Some(Axis::Longitudinal),
+            "lateral" => Some(Axis::Lateral),
+            _ => None,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Axis::Longitudinal => "longitudinal",
+            Axis::Lateral => "lateral",
+        }
+    }
+
+    /// JSBSim's state names of x_p, in the order of the spec.
+    pub fn inner(self) -> &'static [&'static str] {
+        match self {
+            Axis::Longitudinal => &["Alpha", "Q"],
+            Axis::Lateral => &["Beta", "P", "R"],
+        }
+    }
+
+    /// JSBSim's state names of x_g.
+    pub fn outer(self) -> &'static [&'static str] {
+        match self {
+            Axis::Longitudinal => &["Theta", "Alt"],
+            Axis::Lateral => &["Phi", "Psi"],
+        }
+    }
+
+    /// JSBSim's input names of u.
+    pub fn inputs(self) -> &'static [&'static str] {
+        match self {
+            Axis::Longitudinal => &["DeCmd"],
+            Axis::Lateral => &["DaCmd", "DrCmd"],
+        }
+    }
 }
 
 /// The spec and what was found on the way.
@@ -36,6 +87,7 @@ pub struct Imported {
 /// unit of JSBSim's normalised elevator command.
 #[derive(Debug, Clone)]
 pub struct Partition {
+    pub axis: Axis,
     pub a_p: DMatrix<f64>,
     pub b_p: DMatrix<f64>,
     /// Outer states into the short period (the thesis's B_gd).
@@ -46,7 +98,8 @@ pub struct Partition {
     /// The elevator command straight into the kinematics: left out of (1.1), so reported.
     pub b_g: DMatrix<f64>,
     /// Radians of elevator per unit of command about this trim (`fcs/elevator-pos-rad` over
-    /// the summed command `fcs/elevator-cmd-norm + fcs/pitch-trim-cmd-norm`).
+    /// the summed command `fcs/elevator-cmd-norm + fcs/pitch-trim-cmd-norm`); NaN for the
+    /// lateral axis.
     pub elevator_rad_per_unit: f64,
 }
 
@@ -58,15 +111,10 @@ pub enum ImportError {
     Spec(String),
 }
 
-/// JSBSim's state names of the partition, in the order of the spec.
-const INNER: [&str; 2] = ["Alpha", "Q"];
-const OUTER: [&str; 2] = ["Theta", "Alt"];
-const ELEVATOR: &str = "DeCmd";
-
 /// Trim, linearise and write the spec.
 pub fn jsbsim(req: &Request) -> Result<Imported, ImportError> {
     let lin = jsbsim::linearise(&req.aircraft, req.condition)?;
-    let partition = partition(&lin)?;
+    let partition = partition(&lin, req.axis)?;
     let spec = render(req, &lin, &partition);
     hac_dsl::compile("imported.spec", &spec).map_err(|e| ImportError::Spec(e.plain()))?;
     Ok(Imported {
@@ -77,25 +125,35 @@ pub fn jsbsim(req: &Request) -> Result<Imported, ImportError> {
 }
 
 /// The sub-blocks of A and B for the partition.
-pub fn partition(lin: &Linearisation) -> Result<Partition, jsbsim::JsbsimError> {
+pub fn partition(lin: &Linearisation, axis: Axis) -> Result<Partition, jsbsim::JsbsimError> {
     let idx = |names: &[&str]| -> Result<Vec<usize>, jsbsim::JsbsimError> {
         names.iter().map(|n| lin.state(n)).collect()
     };
-    let (p, g) = (idx(&INNER)?, idx(&OUTER)?);
-    let de = lin.input(ELEVATOR)?;
+    let (p, g) = (idx(axis.inner())?, idx(axis.outer())?);
+    let us: Vec<usize> = axis
+        .inputs()
+        .iter()
+        .map(|n| lin.input(n))
+        .collect::<Result<_, _>>()?;
     let a = |rows: &[usize], cols: &[usize]| {
         DMatrix::from_fn(rows.len(), cols.len(), |i, j| lin.a[rows[i]][cols[j]])
     };
-    let b = |rows: &[usize]| DMatrix::from_fn(rows.len(), 1, |i, _| lin.b[rows[i]][de]);
-    let summed =
-        lin.property("fcs/elevator-cmd-norm")? + lin.property("fcs/pitch-trim-cmd-norm")?;
-    let surface = lin.property("fcs/elevator-pos-rad")?;
-    let elevator_rad_per_unit = if summed.abs() > 1e-9 {
-        (surface / summed).abs()
-    } else {
-        f64::NAN
+    let b = |rows: &[usize]| DMatrix::from_fn(rows.len(), us.len(), |i, j| lin.b[rows[i]][us[j]]);
+    let elevator_rad_per_unit = match axis {
+        Axis::Longitudinal => {
+            let summed =
+                lin.property("fcs/elevator-cmd-norm")? + lin.property("fcs/pitch-trim-cmd-norm")?;
+            let surface = lin.property("fcs/elevator-pos-rad")?;
+            if summed.abs() > 1e-9 {
+                (surface / summed).abs()
+            } else {
+                f64::NAN
+            }
+        }
+        Axis::Lateral => f64::NAN,
     };
     Ok(Partition {
+        axis,
         a_p: a(&p, &p),
         b_p: b(&p),
         b_gd: a(&p, &g),
@@ -107,7 +165,7 @@ pub fn partition(lin: &Linearisation) -> Result<Partition, jsbsim::JsbsimError> 
 }
 
 /// A matrix literal of the spec language, every entry in shortest round-trip form.
-fn literal(m: &DMatrix<f64>) -> String {
+pub(crate) fn literal(m: &DMatrix<f64>) -> String {
     let rows: Vec<String> = (0..m.nrows())
         .map(|i| {
             (0..m.ncols())
@@ -131,10 +189,15 @@ fn clean(v: f64) -> f64 {
 
 fn render(req: &Request, lin: &Linearisation, p: &Partition) -> String {
     let mut s = String::new();
-    header(&mut s, req, lin, p);
-    plant(&mut s, req, p);
-    scenarios(&mut s, p);
-    vehicle(&mut s, req, lin, p);
+    match p.axis {
+        Axis::Longitudinal => {
+            header(&mut s, req, lin, p);
+            plant(&mut s, req, p);
+            scenarios(&mut s, p);
+            vehicle(&mut s, req, lin, p);
+        }
+        Axis::Lateral => crate::import_lateral::render(&mut s, req, lin, p),
+    }
     s
 }
 
@@ -297,7 +360,7 @@ fn header(s: &mut String, req: &Request, lin: &Linearisation, p: &Partition) {
          # {dynamics}",
         states = lin.x_names.join(", "),
         inputs = lin.u_names.join(", "),
-        dynamics = fcs_dynamics_text(lin).replace('\n', "\n# "),
+        dynamics = fcs_dynamics_text(lin, Axis::Longitudinal).replace('\n', "\n# "),
         rad = p.elevator_rad_per_unit,
         deg = p.elevator_rad_per_unit.to_degrees(),
     );
@@ -317,24 +380,37 @@ fn header(s: &mut String, req: &Request, lin: &Linearisation, p: &Partition) {
     );
 }
 
-/// What the method assumes of the FCS and whether this aircraft's pitch channel meets it.
-pub fn fcs_dynamics_text(lin: &Linearisation) -> String {
-    if lin.fcs_dynamics.is_empty() {
-        "The aircraft's pitch channel has no component with dynamics (no actuator, filter,\n\
-         integrator or rate limit): the relative degree from command to pitch rate is one, as\n\
-         the method assumes."
-            .to_string()
+/// What the method assumes of the FCS and whether this aircraft's channels of `axis` meet it.
+pub fn fcs_dynamics_text(lin: &Linearisation, axis: Axis) -> String {
+    let (channels, command, rate) = match axis {
+        Axis::Longitudinal => ("pitch channel", "DeCmd", "pitch rate"),
+        Axis::Lateral => (
+            "roll and yaw channels",
+            "DaCmd and DrCmd",
+            "roll and yaw rate",
+        ),
+    };
+    let mine: Vec<&jsbsim::FcsComponent> = lin
+        .fcs_dynamics
+        .iter()
+        .filter(|c| c.axis == axis.name() || (c.axis.is_empty() && axis == Axis::Longitudinal))
+        .collect();
+    if mine.is_empty() {
+        format!(
+            "The aircraft's {channels} has no component with dynamics (no actuator, filter,\n\
+             integrator or rate limit): the relative degree from command to {rate} is one, as\n\
+             the method assumes."
+        )
     } else {
-        let list: Vec<String> = lin
-            .fcs_dynamics
+        let list: Vec<String> = mine
             .iter()
             .map(|c| format!("{} `{}` ({})", c.kind, c.name, c.channel))
             .collect();
         format!(
-            "WARNING: the aircraft's pitch channel has components with dynamics: {}.\n\
-             They lie between DeCmd and the surface, outside this design model: DeCmd is not a\n\
-             surface command, the relative degree may exceed one, and a design certified here\n\
-             says nothing about them.",
+            "WARNING: the aircraft's {channels} has components with dynamics: {}.\n\
+             They lie between {command} and the surface, outside this design model: the command\n\
+             is not a surface command, the relative degree may exceed one, and a design\n\
+             certified here says nothing about them.",
             list.join(", ")
         )
     }
@@ -432,22 +508,24 @@ fn scenarios(s: &mut String, p: &Partition) {
 /// spectrum of this loop is `Modes::coupled`.
 pub fn whole_model_loop(
     lin: &Linearisation,
+    axis: Axis,
     d: &hac_synth::SubsystemDesign,
 ) -> Result<DMatrix<f64>, jsbsim::JsbsimError> {
     let pl = &d.plant;
     let ng = pl.outer.as_ref().map_or(0, |o| o.a_g.nrows());
     let m = hac_synth::sampled::inner_loop(pl, &d.inner, true);
-    rewired(lin, d, &m, pl.a.nrows(), ng)
+    rewired(lin, axis, d, &m, pl.a.nrows(), ng)
 }
 
 /// The designed closed outer loop (Theorem 5's nominal loop, `[x; x_g; x_m; x_gm; x_fm]`) on
 /// JSBSim's whole linear model ([`rewired`]). `None` without an outer loop.
 pub fn whole_model_outer_loop(
     lin: &Linearisation,
+    axis: Axis,
     d: &hac_synth::SubsystemDesign,
 ) -> Option<Result<DMatrix<f64>, jsbsim::JsbsimError>> {
     let cl = &d.outer.as_ref()?.closed_loop;
-    Some(rewired(lin, d, &cl.a, cl.layout[0].1, cl.layout[1].1))
+    Some(rewired(lin, axis, d, &cl.a, cl.layout[0].1, cl.layout[1].1))
 }
 
 /// A designed loop `m` in a state that starts `[x (n: x_p, x_e); x_g (ng); x_m (n); ...]`, with
@@ -456,21 +534,27 @@ pub fn whole_model_outer_loop(
 /// controller row reads `x_p`, `x_g` off the whole state.
 fn rewired(
     lin: &Linearisation,
+    axis: Axis,
     d: &hac_synth::SubsystemDesign,
     m: &DMatrix<f64>,
     n: usize,
     ng: usize,
 ) -> Result<DMatrix<f64>, jsbsim::JsbsimError> {
-    let n_p = INNER.len();
-    let full: Vec<usize> = INNER
+    let (inner, outer) = (axis.inner(), axis.outer());
+    let n_p = inner.len();
+    let full: Vec<usize> = inner
         .iter()
-        .chain(OUTER[..ng].iter())
+        .chain(outer[..ng].iter())
         .map(|s| lin.state(s))
         .collect::<Result<_, _>>()?;
     // The design's plant states, in the order of `full`, and the controller's.
     let plant: Vec<usize> = (0..n_p).chain(n..n + ng).collect();
     let ctrl: Vec<usize> = (0..m.nrows()).filter(|i| !plant.contains(i)).collect();
-    let de = lin.input(ELEVATOR)?;
+    let us: Vec<usize> = axis
+        .inputs()
+        .iter()
+        .map(|n| lin.input(n))
+        .collect::<Result<_, _>>()?;
     let (nf, nc) = (lin.x_names.len(), ctrl.len());
     let sel = DMatrix::from_fn(plant.len(), nf, |i, j| f64::from(u8::from(full[i] == j)));
     // u = K_x^T x_m: x_m starts at n + ng in the loop's state.
@@ -482,7 +566,7 @@ fn rewired(
         }
     }
     let a_f = DMatrix::from_fn(nf, nf, |i, j| lin.a[i][j]);
-    let b_f = DMatrix::from_fn(nf, 1, |i, _| lin.b[i][de]);
+    let b_f = DMatrix::from_fn(nf, us.len(), |i, j| lin.b[i][us[j]]);
     let m_cp = DMatrix::from_fn(nc, plant.len(), |i, j| m[(ctrl[i], plant[j])]);
     let m_cc = DMatrix::from_fn(nc, nc, |i, j| m[(ctrl[i], ctrl[j])]);
     let mut out = DMatrix::zeros(nf + nc, nf + nc);
@@ -548,8 +632,10 @@ pub fn assess(imported: &Imported, path: &std::path::Path) -> (String, bool) {
     ))
     .unwrap_or_default();
     modes_table(&mut s, "JSBSim's whole linear model, open loop", &open);
-    if !lin.fcs_dynamics.is_empty() {
-        let _ = writeln!(s, "{}", fcs_dynamics_text(lin).replace('\n', " "));
+    let axis = imported.partition.axis;
+    let text = fcs_dynamics_text(lin, axis);
+    if text.starts_with("WARNING") {
+        let _ = writeln!(s, "{}", text.replace('\n', " "));
     }
     let design = match hac_synth::synthesize(&spec) {
         Ok(d) => d,
@@ -575,27 +661,32 @@ pub fn assess(imported: &Imported, path: &std::path::Path) -> (String, bool) {
             coupled,
         );
     }
-    let whole = match whole_model_loop(lin, sub) {
+    let (inner_zeros, outer_zeros) = match axis {
+        Axis::Longitudinal => (
+            "; the zeros are the kinematics the inner loop does not close: heading, position, altitude",
+            "; the zeros are heading and position, which the longitudinal loops do not close",
+        ),
+        Axis::Lateral => (
+            "; the zeros are the kinematics the inner loop does not close: heading, position, altitude",
+            "; the zeros are position and altitude, which the lateral loops do not close",
+        ),
+    };
+    let whole = match whole_model_loop(lin, axis, sub) {
         Ok(m) => hac_synth::numeric::eigenvalues(&m).unwrap_or_default(),
         Err(e) => return (format!("{s}{e}\n"), false),
     };
     let inner_ok = verdict(
         &mut s,
         "inner loop closed (outer open)",
-        "; the zeros are the kinematics the inner loop does not close: heading, position, altitude",
+        inner_zeros,
         &whole,
     );
-    let outer_ok = match whole_model_outer_loop(lin, sub) {
+    let outer_ok = match whole_model_outer_loop(lin, axis, sub) {
         None => true,
         Some(Err(e)) => return (format!("{s}{e}\n"), false),
         Some(Ok(m)) => {
             let e = hac_synth::numeric::eigenvalues(&m).unwrap_or_default();
-            verdict(
-                &mut s,
-                "outer loop closed",
-                "; the zeros are heading and position, which the longitudinal loops do not close",
-                &e,
-            )
+            verdict(&mut s, "outer loop closed", outer_zeros, &e)
         }
     };
     (s, inner_ok && outer_ok)
@@ -665,12 +756,14 @@ mod tests {
                 assert!((g - w).norm() <= 1e-9 * scale, "{g} vs {w}");
             }
         };
-        let inner = whole_model_loop(&lin, d).unwrap();
+        let inner = whole_model_loop(&lin, Axis::Longitudinal, d).unwrap();
         same(
             hac_synth::numeric::eigenvalues(&inner).unwrap(),
             d.modes.coupled.clone().unwrap(),
         );
-        let outer = whole_model_outer_loop(&lin, d).unwrap().unwrap();
+        let outer = whole_model_outer_loop(&lin, Axis::Longitudinal, d)
+            .unwrap()
+            .unwrap();
         same(
             hac_synth::numeric::eigenvalues(&outer).unwrap(),
             d.outer.as_ref().unwrap().closed_loop.eigenvalues.clone(),

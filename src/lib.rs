@@ -14,6 +14,7 @@ pub mod atomic;
 pub mod check;
 pub mod figure;
 pub mod import;
+pub mod import_lateral;
 pub mod jsbsim;
 pub mod metrics;
 pub mod plot;

@@ -121,8 +121,9 @@ enum ImportFrom {
         /// Mach number instead of `--speed`.
         #[arg(long)]
         mach: Option<f64>,
-        /// Which axis to partition: only `longitudinal` is implemented.
-        #[arg(long, default_value = "longitudinal", value_parser = ["longitudinal"])]
+        /// Which axis to partition: `longitudinal` (alpha, q; theta, h; elevator) or `lateral`
+        /// (beta, p, r; phi, psi; aileron, rudder).
+        #[arg(long, default_value = "longitudinal", value_parser = ["longitudinal", "lateral"])]
         axis: String,
         /// The controller's sample rate in Hz. The default knobs give the 747's closed outer
         /// loop modes near 480 rad/s, beyond what 120 Hz resolves (the certificate's sampled
@@ -170,7 +171,7 @@ fn main() -> ExitCode {
                     altitude,
                     speed,
                     mach,
-                    axis: _,
+                    axis,
                     rate,
                     out,
                 },
@@ -187,6 +188,7 @@ fn main() -> ExitCode {
                     speed,
                 },
                 rate_hz: rate,
+                axis: hac::import::Axis::parse(&axis).expect("clap checks the axis"),
             };
             import_jsbsim(&req, &out)
         }

@@ -196,6 +196,31 @@ fn the_designed_loops_track_in_jsbsim_as_on_the_linear_model() {
     }
 }
 
+/// The lateral import's heading step in JSBSim: as on the linear model (rms heading error 1.506
+/// against 1.506 deg over 10-120 s, measured), the heading reaches 5 deg, and the trace starts at
+/// a heading of 0, not JSBSim's 2 pi (angles are read within half a turn).
+#[test]
+fn the_heading_step_flies_in_jsbsim_as_on_the_linear_model() {
+    let (spec, design) = load("b747-jsbsim-lateral.spec");
+    let rms = |name: &str| {
+        let f = hac::sim::fly(&spec, &design, spec.scenario(name).unwrap(), 10).unwrap();
+        assert!(f.outcome.completed, "{name}: {:?}", f.outcome);
+        let psi = f.trace.column("psi").unwrap();
+        assert_eq!(psi[0], 0.0, "{name}");
+        assert!(
+            (psi.last().unwrap().to_degrees() - 5.0).abs() < 0.05,
+            "{name}: heading {}",
+            psi.last().unwrap().to_degrees()
+        );
+        window(&f, 10.0, 120.0, |g| g("psi") - g("cmd_psi")).0
+    };
+    let (linear, jsbsim) = (rms("outer"), rms("jsbsim_outer"));
+    assert!(
+        (jsbsim - linear).abs() < 0.02 * linear,
+        "{jsbsim} vs {linear}"
+    );
+}
+
 /// The altitude step reaches 100 ft in JSBSim (the outer loop closed on the aircraft).
 #[test]
 fn the_altitude_step_is_held_in_jsbsim() {

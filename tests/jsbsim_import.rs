@@ -57,7 +57,8 @@ fn the_shipped_imports_are_current() {
                 "20000ft",
                 "--speed",
                 "300kt",
-            ],
+            ]
+            .as_slice(),
         ),
         (
             "c172p-jsbsim.spec",
@@ -68,11 +69,26 @@ fn the_shipped_imports_are_current() {
                 "5000ft",
                 "--speed",
                 "100kt",
-            ],
+            ]
+            .as_slice(),
+        ),
+        (
+            "b747-jsbsim-lateral.spec",
+            [
+                "--aircraft",
+                "B747",
+                "--altitude",
+                "20000ft",
+                "--speed",
+                "300kt",
+                "--axis",
+                "lateral",
+            ]
+            .as_slice(),
         ),
     ] {
         let out = scratch(spec);
-        let (_, stdout, err) = import(&args, &out);
+        let (_, stdout, err) = import(args, &out);
         let got = std::fs::read_to_string(&out).unwrap_or_else(|e| panic!("{spec}: {e} {err}"));
         let want = std::fs::read_to_string(root().join("specs").join(spec)).unwrap();
         assert!(
@@ -289,4 +305,40 @@ fn the_747_import_flies_its_scenarios_and_adaptation_restores_tracking() {
     assert!(adaptive < 1.05 * nominal, "{adaptive} vs {nominal}");
     let f = hac::sim::fly(&spec, &design, spec.scenario("outer").unwrap(), 10).unwrap();
     assert!(f.as_expected(), "outer: {}", f.verdict());
+}
+
+/// The lateral-directional import (x_p = [beta, p, r], x_g = [phi, psi], aileron and rudder): the
+/// B747's design certifies and both whole-model loops are stable; the c172p's certifies but its
+/// yaw-rate loop alone leaves a mode the partition does not see unstable (measured +0.12 1/s: the
+/// spiral, with bank uncontrolled), which the import reports with exit 1, while the heading loop
+/// closed is stable.
+#[test]
+fn the_lateral_axis_imports_and_its_whole_model_loops_are_checked() {
+    let lateral = |aircraft: &str, alt: &str, speed: &str| {
+        let out = scratch(&format!("{aircraft}-lateral.spec"));
+        let args = ["--aircraft", aircraft, "--altitude", alt, "--speed", speed];
+        let mut all = args.to_vec();
+        all.extend(["--axis", "lateral"]);
+        let (code, stdout, err) = import(&all, &out);
+        let text = std::fs::read_to_string(&out).unwrap_or_default();
+        (code, format!("{stdout}{err}"), text)
+    };
+    let outer_stable = "outer loop closed is stable on the whole model";
+    let (code, out, text) = lateral("B747", "20000ft", "300kt");
+    assert_eq!(code, 0, "{out}");
+    assert!(
+        out.contains("design certified") && out.contains(outer_stable),
+        "{out}"
+    );
+    assert!(
+        text.contains("states inner [beta: deg, p: deg/s, r: deg/s] outer [phi: deg, psi: deg]")
+    );
+    assert_eq!(matrix(&text, "B_p").len(), 6, "three states by two inputs");
+    let (code, out, _) = lateral("c172p", "5000ft", "100kt");
+    assert_eq!(code, 1, "{out}");
+    assert!(
+        out.contains("inner loop closed (outer open) is UNSTABLE"),
+        "{out}"
+    );
+    assert!(out.contains(outer_stable), "{out}");
 }

@@ -3,7 +3,8 @@
 # of its states and inputs) and the properties read.
 
 
-# Components with dynamics in the FCS's pitch channels: FGLinearization runs the FCS statically,
+# Components with dynamics in the FCS's pitch, roll and yaw channels (each with the axis it
+# belongs to): FGLinearization runs the FCS statically,
 # so these are missing from A and B, and the method assumes nothing between command and surface.
 DYNAMIC = {"pid", "integrator", "lag_filter", "lead_lag_filter", "washout_filter",
            "second_order_filter", "kinematic", "actuator"}
@@ -15,11 +16,17 @@ try:
     for block in list(tree.getroot().iter("flight_control")) + list(tree.getroot().iter("system")):
         for channel in block.iter("channel"):
             cname = channel.get("name", "")
-            if not any(w in cname.lower() for w in ("pitch", "elev", "longitudinal")):
+            low = cname.lower()
+            if any(w in low for w in ("pitch", "elev", "longitudinal")):
+                axis = "longitudinal"
+            elif any(w in low for w in ("roll", "yaw", "aileron", "rudder", "lateral")):
+                axis = "lateral"
+            else:
                 continue
             for comp in channel:
                 if comp.tag in DYNAMIC:
-                    fcs_dynamics.append({"channel": cname, "type": comp.tag, "name": comp.get("name", "")})
+                    fcs_dynamics.append({"channel": cname, "type": comp.tag,
+                                         "name": comp.get("name", ""), "axis": axis})
 except (OSError, ET.ParseError) as e:
     fcs_dynamics.append({"channel": "?", "type": "unreadable", "name": str(e)})
 

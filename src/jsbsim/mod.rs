@@ -76,6 +76,9 @@ pub struct FcsComponent {
     #[serde(rename = "type")]
     pub kind: String,
     pub name: String,
+    /// `longitudinal` (pitch channels) or `lateral` (roll and yaw channels).
+    #[serde(default)]
+    pub axis: String,
 }
 
 impl Linearisation {

@@ -66,6 +66,23 @@ pub struct Binding {
     pub property: String,
     /// Base value = property value times this (1 for a logged property: kept as JSBSim gives it).
     pub to_base: f64,
+    /// An angle (a `-rad` or `-deg` property): its perturbation about the trim is taken
+    /// modulo a turn, into (-pi, pi], because JSBSim gives headings in [0, 2 pi) (a heading of
+    /// zero reads 2 pi at one sample and 0.001 the next).
+    pub angle: bool,
+}
+
+impl Binding {
+    /// A property's value in base units; an angle within (-pi, pi], so that a heading of zero
+    /// reads 0 rather than JSBSim's 2 pi (exactly the value wherever it is within already).
+    pub fn read(&self, raw: f64) -> f64 {
+        let v = raw * self.to_base;
+        if self.angle && v > std::f64::consts::PI {
+            v - std::f64::consts::TAU
+        } else {
+            v
+        }
+    }
 }
 
 /// A `vehicle jsbsim` block, checked against the spec's subsystems.
@@ -177,10 +194,12 @@ impl Config {
                     ),
                 ));
             }
+            let leaf = property.rsplit('-').next().unwrap_or("");
             Ok(Binding {
                 name: name.to_string(),
                 property: property.to_string(),
                 to_base: unit.to_base(spec.units),
+                angle: matches!(leaf, "rad" | "deg"),
             })
         };
         let mut states = Vec::new();
@@ -206,6 +225,7 @@ impl Config {
                     name: name.to_string(),
                     property: t.clone(),
                     to_base: 1.0,
+                    angle: false,
                 });
             }
         }
@@ -393,7 +413,7 @@ impl JsbsimPlant {
             .outputs
             .iter()
             .zip(&config.states)
-            .map(|(v, b)| v * b.to_base)
+            .map(|(v, b)| b.read(*v))
             .collect();
         let mut subs = Vec::new();
         let mut off = 0;
@@ -421,6 +441,24 @@ impl JsbsimPlant {
         &self.session.trimmed
     }
 
+    /// State `i`'s perturbation about the trim; an angle's within half a turn (exactly the
+    /// difference whenever that is within half a turn already).
+    fn perturbation(&self, x: &[f64], i: usize) -> f64 {
+        let d = x[i] - self.x0[i];
+        if !self.config.states[i].angle {
+            return d;
+        }
+        // States are in base units, and angles are always radians there.
+        use std::f64::consts::{PI, TAU};
+        if d > PI {
+            d - TAU
+        } else if d < -PI {
+            d + TAU
+        } else {
+            d
+        }
+    }
+
     /// The input JSBSim gets for the command `u` at `x`: `Lambda u + Psi_p^T x_p` where an
     /// uncertainty is in force (1.6), `u` elsewhere.
     fn applied(&self, x: &[f64], u: &[f64], out: &mut [f64]) {
@@ -435,7 +473,7 @@ impl JsbsimPlant {
                     acc += lambda[(r, c)] * u[off + c];
                 }
                 for (i, &xi) in inner.iter().enumerate().take(n_p) {
-                    acc += psi[(i, r)] * (x[xi] - self.x0[xi]);
+                    acc += psi[(i, r)] * self.perturbation(x, xi);
                 }
                 out[off + r] = acc;
             }
@@ -497,7 +535,7 @@ impl Plant for JsbsimPlant {
             .frame(&self.cmd, &mut self.raw)
             .map_err(|e| PlantError(e.to_string()))?;
         for ((xi, r), b) in x.iter_mut().zip(&self.raw).zip(&self.config.states) {
-            *xi = r * b.to_base;
+            *xi = b.read(*r);
         }
         Ok(())
     }
@@ -509,10 +547,10 @@ impl Plant for JsbsimPlant {
     fn design_states(&self, x: &[f64], sub: usize, x_p: &mut [f64], x_g: &mut [f64]) {
         let (inner, outer) = &self.config.layout[sub];
         for (o, &i) in x_p.iter_mut().zip(inner) {
-            *o = x[i] - self.x0[i];
+            *o = self.perturbation(x, i);
         }
         for (o, &i) in x_g.iter_mut().zip(outer) {
-            *o = x[i] - self.x0[i];
+            *o = self.perturbation(x, i);
         }
     }
 
