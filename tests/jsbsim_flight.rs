@@ -390,3 +390,44 @@ fn jsbsims_refusals_name_the_cause() {
         "{out}"
     );
 }
+
+/// NaN from JSBSim is not masked: a non-finite command makes JSBSim's state NaN within two
+/// frames, and the plant hands it on (the engine then ends the run as a divergence, "plant state
+/// ... is not finite"). And without JSBSim a JSBSim flight fails with one line naming the setup.
+#[test]
+fn nan_from_jsbsim_reaches_the_state_and_a_missing_jsbsim_names_the_setup() {
+    let (spec, _) = load("b747-jsbsim.spec");
+    let dt = hac::vehicle::sample(&spec);
+    let mut p = plant(&spec);
+    let mut x = p.initial_state();
+    let q = Config::of(&spec)
+        .unwrap()
+        .states
+        .iter()
+        .position(|b| b.name == "q")
+        .unwrap();
+    for _ in 0..3 {
+        p.advance(&mut x, &[f64::NAN], dt).unwrap();
+    }
+    assert!(x[q].is_nan(), "q = {}", x[q]);
+
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_hac"))
+        .args([
+            "sim",
+            "specs/b747-jsbsim.spec",
+            "-s",
+            "jsbsim_inner",
+            "--out",
+        ])
+        .arg(std::env::temp_dir().join(format!("hac-nojsbsim-{}", std::process::id())))
+        .env("HAC_JSBSIM_PYTHON", "/nonexistent/python")
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("JSBSim is not available") && err.contains("./hac.sh setup"),
+        "{err}"
+    );
+}
