@@ -203,34 +203,70 @@ fn render(req: &Request, lin: &Linearisation, p: &Partition) -> String {
 
 /// The aircraft itself as the spec's vehicle, and the scenarios that fly it in JSBSim.
 fn vehicle(s: &mut String, req: &Request, lin: &Linearisation, p: &Partition) {
-    let speed = match req.condition.speed {
+    let (psi, _) = uncertainty(p);
+    let unc = format!("uncertainty {{ Lambda = 0.5  Psi_p = {} }}", literal(&psi));
+    let block = vehicle_block(
+        &req.aircraft,
+        req.condition,
+        &[
+            ("alpha", "aero/alpha-rad"),
+            ("q", "velocities/q-rad_sec"),
+            ("theta", "attitude/theta-rad"),
+            ("h", "position/h-sl-ft"),
+            ("elevator", "fcs/elevator-cmd-norm"),
+        ],
+        &[
+            ("vc", "velocities/vc-kts"),
+            ("elevator_rad", "fcs/elevator-pos-rad"),
+        ],
+    );
+    let text = VEHICLE
+        .replace("{version}", jsbsim::JSBSIM_VERSION)
+        .replace("{vehicle}", &block)
+        .replace("{unc}", &unc)
+        .replace("{cg}", &format!("{:.1}", 0.05 * mac_in(lin)))
+        .replace("{mac}", &format!("{:.1}", mac_in(lin)));
+    s.push_str(&text);
+}
+
+/// The mean aerodynamic chord in inches (the physical scenarios shift the CG by 5 % of it).
+fn mac_in(lin: &Linearisation) -> f64 {
+    12.0 * lin.property("metrics/cbarw-ft").unwrap_or(f64::NAN)
+}
+
+/// The condition as `hac import`'s arguments: `--speed 300kt` or `--mach 0.9`.
+pub(crate) fn speed_arg(c: Condition) -> String {
+    match c.speed {
+        Speed::CalibratedKts(v) => format!("--speed {v}kt"),
+        Speed::Mach(m) => format!("--mach {m}"),
+    }
+}
+
+/// An import's `vehicle jsbsim` block: the aircraft trimmed at the condition, one JSBSim step
+/// per controller sample, the property of each design state and input, and the logged ones.
+pub(crate) fn vehicle_block(
+    aircraft: &str,
+    c: Condition,
+    properties: &[(&str, &str)],
+    log: &[(&str, &str)],
+) -> String {
+    let speed = match c.speed {
         Speed::CalibratedKts(v) => {
             format!("speed = {v:?} kt              # calibrated (ic/vc-kts)")
         }
         Speed::Mach(m) => format!("mach = {m:?}"),
     };
-    let (psi, _) = uncertainty(p);
-    let unc = format!("uncertainty {{ Lambda = 0.5  Psi_p = {} }}", literal(&psi));
-    let text = VEHICLE
-        .replace("{version}", jsbsim::JSBSIM_VERSION)
-        .replace("{aircraft}", &req.aircraft)
-        .replace("{altitude}", &format!("{:?}", req.condition.altitude_ft))
-        .replace("{speed}", &speed)
-        .replace("{unc}", &unc)
-        .replace("{cg}", &format!("{:.1}", cg_shift_in(lin)))
-        .replace(
-            "{mac}",
-            &format!(
-                "{:.1}",
-                12.0 * lin.property("metrics/cbarw-ft").unwrap_or(f64::NAN)
-            ),
-        );
-    s.push_str(&text);
-}
-
-/// The CG shift of the physical scenarios: 5 % of the mean aerodynamic chord, aft, in inches.
-fn cg_shift_in(lin: &Linearisation) -> f64 {
-    0.05 * 12.0 * lin.property("metrics/cbarw-ft").unwrap_or(f64::NAN)
+    let mut b = format!(
+        "vehicle jsbsim {{\n  aircraft = \"{aircraft}\"\n  altitude = {:?} ft\n  {speed}\n  \
+         steps = 1                          # JSBSim steps per controller sample\n  properties {{\n",
+        c.altitude_ft
+    );
+    for (name, prop) in properties {
+        let _ = writeln!(b, "    {name} = \"{prop}\"");
+    }
+    let logged: Vec<String> = log.iter().map(|(n, p)| format!("{n} = \"{p}\"")).collect();
+    let _ = write!(b, "  }}\n  log {{ {} }}\n}}", logged.join("  "));
+    b
 }
 
 /// The `vehicle jsbsim` block and its scenarios, with `{...}` filled in by [`vehicle`].
@@ -239,20 +275,7 @@ const VEHICLE: &str = r#"
 # Python package) in lockstep with the controller: one JSBSim step per controller sample, the
 # trim above, the design states read from these properties, the elevator written as its trim
 # value plus the command (docs/jsbsim.md).
-vehicle jsbsim {
-  aircraft = "{aircraft}"
-  altitude = {altitude} ft
-  {speed}
-  steps = 1                          # JSBSim steps per controller sample
-  properties {
-    alpha = "aero/alpha-rad"
-    q = "velocities/q-rad_sec"
-    theta = "attitude/theta-rad"
-    h = "position/h-sl-ft"
-    elevator = "fcs/elevator-cmd-norm"
-  }
-  log { vc = "velocities/vc-kts"  elevator_rad = "fcs/elevator-pos-rad" }
-}
+{vehicle}
 
 # The scenarios above, flown in JSBSim. The altitude step is 100 ft, not 500: on the B747 the
 # 500 ft step asks for more elevator than the aircraft has (docs/jsbsim.md). A flight whose
@@ -313,10 +336,7 @@ scenario jsbsim_physical_adaptive "pitch-rate tracking in JSBSim, half elevator 
 fn header(s: &mut String, req: &Request, lin: &Linearisation, p: &Partition) {
     let prop = |n: &str| lin.property(n).unwrap_or(f64::NAN);
     let cond = jsbsim::describe(req.condition);
-    let speed_arg = match req.condition.speed {
-        Speed::CalibratedKts(v) => format!("--speed {v}kt"),
-        Speed::Mach(m) => format!("--mach {m}"),
-    };
+    let speed_arg = speed_arg(req.condition);
     let _ = writeln!(
         s,
         "# {aircraft} longitudinal, imported from JSBSim {ver} by\n\

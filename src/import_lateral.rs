@@ -8,29 +8,32 @@
 
 use std::fmt::Write as _;
 
-use crate::import::{literal, Partition, Request};
-use crate::jsbsim::{self, Linearisation, Speed};
+use crate::import::{literal, speed_arg, vehicle_block, Partition, Request};
+use crate::jsbsim::{self, Linearisation};
 
 /// The whole spec of the lateral partition.
 pub fn render(s: &mut String, req: &Request, lin: &Linearisation, p: &Partition) {
     let prop = |n: &str| lin.property(n).unwrap_or(f64::NAN);
-    let speed_arg = match req.condition.speed {
-        Speed::CalibratedKts(v) => format!("--speed {v}kt"),
-        Speed::Mach(m) => format!("--mach {m}"),
-    };
-    let speed = match req.condition.speed {
-        Speed::CalibratedKts(v) => {
-            format!("speed = {v:?} kt              # calibrated (ic/vc-kts)")
-        }
-        Speed::Mach(m) => format!("mach = {m:?}"),
-    };
+    let block = vehicle_block(
+        &lin.aircraft,
+        req.condition,
+        &[
+            ("beta", "aero/beta-rad"),
+            ("p", "velocities/p-rad_sec"),
+            ("r", "velocities/r-rad_sec"),
+            ("phi", "attitude/phi-rad"),
+            ("psi", "attitude/psi-rad"),
+            ("aileron", "fcs/aileron-cmd-norm"),
+            ("rudder", "fcs/rudder-cmd-norm"),
+        ],
+        &[("h", "position/h-sl-ft"), ("vc", "velocities/vc-kts")],
+    );
     let text = TEMPLATE
         .replace("{aircraft}", &lin.aircraft)
         .replace("{version}", &lin.jsbsim)
         .replace("{alt}", &format!("{}", req.condition.altitude_ft))
-        .replace("{altitude}", &format!("{:?}", req.condition.altitude_ft))
-        .replace("{speed_arg}", &speed_arg)
-        .replace("{speed}", &speed)
+        .replace("{speed_arg}", &speed_arg(req.condition))
+        .replace("{vehicle}", &block)
         .replace("{cond}", &jsbsim::describe(req.condition))
         .replace("{v}", &format!("{:.2}", prop("velocities/vtrue-fps")))
         .replace("{mach}", &format!("{:.4}", prop("velocities/mach")))
@@ -141,22 +144,7 @@ scenario outer_uncertain_adaptive "heading step, half surface effectiveness at 1
 
 # The aircraft itself: `model = nonlinear` scenarios fly it in JSBSim {version} in lockstep with
 # the controller (docs/jsbsim.md). The elevator, throttle and pitch trim stay as trimmed.
-vehicle jsbsim {
-  aircraft = "{aircraft}"
-  altitude = {altitude} ft
-  {speed}
-  steps = 1                          # JSBSim steps per controller sample
-  properties {
-    beta = "aero/beta-rad"
-    p = "velocities/p-rad_sec"
-    r = "velocities/r-rad_sec"
-    phi = "attitude/phi-rad"
-    psi = "attitude/psi-rad"
-    aileron = "fcs/aileron-cmd-norm"
-    rudder = "fcs/rudder-cmd-norm"
-  }
-  log { h = "position/h-sl-ft"  vc = "velocities/vc-kts" }
-}
+{vehicle}
 
 # The heading scenarios above, flown in JSBSim (the yaw-rate loop alone leaves bank to itself:
 # the spiral mode takes the aircraft past 45 deg of bank in 8 s). A flight whose sideslip

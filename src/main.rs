@@ -218,23 +218,9 @@ fn main() -> ExitCode {
 /// vehicle's name for a missing key), as for any other mistake in the spec.
 fn load(path: &std::path::Path) -> Result<hac_dsl::spec::Spec, hac_dsl::LoadError> {
     let spec = hac_dsl::load(path)?;
-    match hac::vehicle::check(&spec) {
-        Ok(()) => Ok(spec),
-        Err(e) => {
-            let span = match (&spec.vehicle, e.key()) {
-                (Some(v), Some(k)) => v.span_of(k),
-                (Some(v), None) => v.span,
-                (None, _) => hac_dsl::ast::Span::new(0, 0),
-            };
-            let src = std::fs::read_to_string(path).unwrap_or_default();
-            let err = hac_dsl::SpecError::new("hac::vehicle", span, e.to_string()).label("here");
-            Err(hac_dsl::LoadError::Spec(hac_dsl::SpecErrors::new(
-                &path.display().to_string(),
-                &src,
-                vec![err],
-            )))
-        }
-    }
+    let src = std::fs::read_to_string(path).unwrap_or_default();
+    hac::vehicle::check_located(&spec, &path.display().to_string(), &src)?;
+    Ok(spec)
 }
 
 fn check(paths: &[std::path::PathBuf], json: bool) -> ExitCode {

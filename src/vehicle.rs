@@ -87,6 +87,22 @@ pub fn kind(v: &Vehicle) -> Result<Kind, VehicleError> {
         })
 }
 
+/// [`check`] as a spec error located at the key (or the vehicle's name for a missing key), so
+/// that a vehicle mistake reads like any other mistake in the spec. `path` and `src` are the
+/// spec's name and text, for the location.
+pub fn check_located(spec: &Spec, path: &str, src: &str) -> Result<(), hac_dsl::SpecErrors> {
+    let Err(e) = check(spec) else {
+        return Ok(());
+    };
+    let span = match (&spec.vehicle, e.key()) {
+        (Some(v), Some(k)) => v.span_of(k),
+        (Some(v), None) => v.span,
+        (None, _) => hac_dsl::ast::Span::new(0, 0),
+    };
+    let err = hac_dsl::SpecError::new("hac::vehicle", span, e.to_string()).label("here");
+    Err(hac_dsl::SpecErrors::new(path, src, vec![err]))
+}
+
 /// The controller sample of a spec (its first subsystem's; the engine refuses specs whose
 /// subsystems differ), which a co-simulated vehicle is trimmed and stepped for.
 pub fn sample(spec: &Spec) -> f64 {

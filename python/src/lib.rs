@@ -33,19 +33,29 @@ create_exception!(
 );
 
 /// A spec from a path or from its text (`<string>` in messages). One line without a brace is a
-/// path, so that a misspelt file name is "cannot read", not a syntax error in the name.
+/// path, so that a misspelt file name is "cannot read", not a syntax error in the name. Its
+/// vehicle block is checked as `hac check` checks it.
 fn load(spec: &str) -> PyResult<(String, Spec)> {
     let as_path = std::path::Path::new(spec);
     let (name, res) = if !spec.contains('\n') && !spec.contains('{') {
-        (spec.to_string(), hac::dsl::load(as_path))
+        let text = std::fs::read_to_string(as_path).unwrap_or_default();
+        let res = hac::dsl::load(as_path).and_then(|s| {
+            hac::vehicle::check_located(&s, spec, &text)?;
+            Ok(s)
+        });
+        (spec.to_string(), res)
     } else {
+        let res = hac::dsl::compile("<string>", spec).and_then(|s| {
+            hac::vehicle::check_located(&s, "<string>", spec)?;
+            Ok(s)
+        });
         (
             "<string>".to_string(),
-            hac::dsl::compile("<string>", spec).map_err(hac::dsl::LoadError::Spec),
+            res.map_err(hac::dsl::LoadError::Spec),
         )
     };
-    let spec = match res {
-        Ok(s) => s,
+    match res {
+        Ok(s) => Ok((name, s)),
         Err(hac::dsl::LoadError::Spec(errs)) => {
             let located: Vec<(String, usize, usize, String)> = errs
                 .errors
@@ -55,27 +65,13 @@ fn load(spec: &str) -> PyResult<(String, Spec)> {
                     (errs.path.clone(), l, c, e.message.clone())
                 })
                 .collect();
-            return Err(RawSpecError::new_err((errs.plain(), located)));
+            Err(RawSpecError::new_err((errs.plain(), located)))
         }
-        Err(e) => {
-            return Err(RawSpecError::new_err((
-                e.to_string(),
-                Vec::<(String, usize, usize, String)>::new(),
-            )))
-        }
-    };
-    if let Err(e) = hac::vehicle::check(&spec) {
-        let (line, col) = match (&spec.vehicle, e.key()) {
-            (Some(v), Some(k)) => v.line_col(k).unwrap_or((0, 0)),
-            _ => (0, 0),
-        };
-        let text = format!("{name}:{line}:{col}: error: {e}");
-        return Err(RawSpecError::new_err((
-            text,
-            vec![(name.clone(), line, col, e.to_string())],
-        )));
+        Err(e) => Err(RawSpecError::new_err((
+            e.to_string(),
+            Vec::<(String, usize, usize, String)>::new(),
+        ))),
     }
-    Ok((name, spec))
 }
 
 /// `hac check --json` of a spec.

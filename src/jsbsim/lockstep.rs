@@ -10,12 +10,12 @@
 //! and stall the flight, and a child that dies mid-flight is reported with its last words.
 
 use std::io::{BufRead, BufReader, Read, Write};
-use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
+use std::process::{Child, ChildStdin, ChildStdout};
 use std::sync::{Arc, Mutex};
 
 use serde::Deserialize;
 
-use super::{python, Condition, JsbsimError, Speed};
+use super::{python, spawn, Condition, JsbsimError, Speed};
 
 const SCRIPT: &str = concat!(include_str!("session.py"), include_str!("fly.py"));
 
@@ -68,15 +68,7 @@ pub struct Lockstep {
 impl Lockstep {
     /// Start the child, trim, and read the trim answer.
     pub fn start(req: &Request) -> Result<Lockstep, JsbsimError> {
-        let py = python()?;
-        let mut child = Command::new(&py)
-            .arg("-c")
-            .arg(SCRIPT)
-            .stdin(Stdio::piped())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .map_err(|e| JsbsimError::Missing(format!("{}: {e}", py.display())))?;
+        let mut child = spawn(&python()?, SCRIPT)?;
         let tail = Arc::new(Mutex::new(Vec::new()));
         let mut err = child.stderr.take().expect("piped stderr");
         let sink = Arc::clone(&tail);

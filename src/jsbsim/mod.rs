@@ -193,16 +193,22 @@ pub fn describe(c: Condition) -> String {
     }
 }
 
-/// One request, one answer: the script on `-c`, the request on stdin, the answer on stdout.
-fn ask(python: &Path, req: &serde_json::Value) -> Result<serde_json::Value, JsbsimError> {
-    let mut child = Command::new(python)
+/// A JSBSim child: `script` on `-c`, every stream piped. A Python that cannot be started is
+/// JSBSim missing.
+fn spawn(python: &Path, script: &str) -> Result<std::process::Child, JsbsimError> {
+    Command::new(python)
         .arg("-c")
-        .arg(SCRIPT)
+        .arg(script)
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
-        .map_err(|e| JsbsimError::Missing(format!("{}: {e}", python.display())))?;
+        .map_err(|e| JsbsimError::Missing(format!("{}: {e}", python.display())))
+}
+
+/// One request, one answer: the script on `-c`, the request on stdin, the answer on stdout.
+fn ask(python: &Path, req: &serde_json::Value) -> Result<serde_json::Value, JsbsimError> {
+    let mut child = spawn(python, SCRIPT)?;
     child
         .stdin
         .take()
