@@ -4,8 +4,8 @@ use hac_dsl::diag::{num, num_prec};
 use std::fmt::Write as _;
 
 use hac_dsl::spec::{
-    Actuator, ActuatorModel, Choice, Design, EventAction, Expect, Model, PlantForm,
-    ProjectionChoice, Scenario, Sensor, Signal, Spec, Subsystem, XChoice,
+    Actuator, ActuatorModel, AntiWindupChoice, Choice, Design, EventAction, Expect, Model,
+    PlantForm, ProjectionChoice, Scenario, Sensor, Signal, Spec, Subsystem, XChoice,
 };
 use serde_json::{json, Value};
 
@@ -90,6 +90,11 @@ fn subsystem_json(s: &Subsystem) -> Value {
         },
         "projection_tolerance": s.design.inner.projection_tolerance,
         "saturation": s.design.inner.saturation.word(),
+        "anti_windup": match s.design.inner.anti_windup {
+            AntiWindupChoice::Off => json!("off"),
+            AntiWindupChoice::Auto => json!("auto"),
+            AntiWindupChoice::Time(t) => json!(t),
+        },
         "limiters": s.limiters.iter().map(|l| json!({
             "name": l.name,
             "limits": l.limits.iter().map(|x| json!({"state": x.state, "inside": x.inside, "outside": x.outside})).collect::<Vec<_>>(),
@@ -198,8 +203,13 @@ fn robust_text(d: &Design) -> String {
         .lambda_range
         .map(|(lo, hi)| format!(", |Lambda_ii| in [{}, {}]", num(lo), num(hi)))
         .unwrap_or_default();
+    let anti_windup = match i.anti_windup {
+        AntiWindupChoice::Off => String::new(),
+        AntiWindupChoice::Auto => ", anti-windup auto".to_string(),
+        AntiWindupChoice::Time(t) => format!(", anti-windup {} s", num(t)),
+    };
     format!(
-        "projection {projection}, saturation {}{lambda}",
+        "projection {projection}, saturation {}{anti_windup}{lambda}",
         i.saturation.word()
     )
 }

@@ -348,6 +348,7 @@ fn subsystem(s: &mut String, d: &Value) {
     for (what, key) in [
         ("state feedback", "state_feedback"),
         ("output feedback", "output_feedback"),
+        ("whole loop (outer closed)", "whole_loop"),
     ] {
         for mg in d["margins"][key].as_array().into_iter().flatten() {
             let gm: Vec<String> = mg["gm_db"]

@@ -85,6 +85,10 @@ fn law_json(d: &SubsystemDesign, sub: Option<&hac_dsl::spec::Subsystem>) -> Valu
                 "bound": p.bound, "radius": p.radius, "tolerance": p.tolerance,
                 "theta_star_bound": p.theta_star, "derived": p.derived,
             })),
+            "anti_windup": r.anti_windup.as_ref().map(|a| json!({
+                "time": a.time, "derived": a.derived,
+                "inner": matrix_json(&a.inner), "outer": matrix_json(&a.outer),
+            })),
         },
     })
 }
@@ -151,6 +155,7 @@ pub fn subsystem_json(
         "margins": {
             "state_feedback": margins_json(&d.margins.state_feedback, inputs),
             "output_feedback": margins_json(&d.margins.output_feedback, inputs),
+            "whole_loop": margins_json(&d.margins.hierarchical, inputs),
         },
         "certificate": {
             "holds": d.certificate.holds(),
@@ -356,6 +361,7 @@ pub fn design_text(path: &str, spec: &hac_dsl::Spec, design: &Design) -> String 
         for (label, ms) in [
             ("state feedback", &d.margins.state_feedback),
             ("output feedback", &d.margins.output_feedback),
+            ("whole loop", &d.margins.hierarchical),
         ] {
             for m in ms {
                 let _ = writeln!(

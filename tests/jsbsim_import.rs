@@ -188,15 +188,16 @@ fn modes_the_partition_leaves_out_and_fcs_dynamics_are_reported() {
     assert!(b747.contains("has no component with dynamics"));
 }
 
-/// At 120 Hz the 747's default design has closed outer-loop modes at 478 rad/s, beyond the
-/// Nyquist frequency (377 rad/s): every continuous condition holds, the sampled loop does not,
-/// and the certificate refuses it by name with the numbers (it diverged in 10 s before the
-/// check existed).
+/// At 5 Hz the 747's inner loop (a mode at 42 rad/s) is beyond the Nyquist frequency
+/// (15.7 rad/s): every continuous condition holds, the sampled loop does not, and the
+/// certificate refuses it by name with the numbers. At JSBSim's usual 120 Hz the design used to
+/// be refused the same way (closed outer-loop modes at 478 rad/s, from the smallest `P_g` of the
+/// automatic `X_D`, which also left the whole loop 0.09 dB of gain margin); the automatic `X_D`
+/// now scales up to a whole loop with 6 dB, which samples stably there, so 120 Hz certifies.
 #[test]
 fn a_rate_too_low_for_the_design_fails_the_sampled_check() {
-    let out = scratch("b747-120.spec");
-    let (code, stdout, _) = import(
-        &[
+    let args = |rate: &'static str| {
+        [
             "--aircraft",
             "B747",
             "--altitude",
@@ -204,18 +205,32 @@ fn a_rate_too_low_for_the_design_fails_the_sampled_check() {
             "--speed",
             "300kt",
             "--rate",
-            "120",
-        ],
-        &out,
-    );
+            rate,
+        ]
+    };
+    let (code, stdout, _) = import(&args("5"), &scratch("b747-5.spec"));
     assert_eq!(code, 1, "{stdout}");
     assert!(
-        stdout.contains("nominal outer loop closed sampled at the spec's rate"),
+        stdout.contains("nominal inner loop sampled at the spec's rate"),
         "{stdout}"
     );
     assert!(
-        stdout.contains("Nyquist frequency 376.9911 rad/s at 120 Hz"),
+        stdout.contains("Nyquist frequency 15.7080 rad/s at 5 Hz"),
         "{stdout}"
+    );
+    let out = scratch("b747-120.spec");
+    let (code, stdout, _) = import(&args("120"), &out);
+    assert_eq!(code, 0, "{stdout}");
+    assert!(stdout.contains("design certified"), "{stdout}");
+    let spec = hac::dsl::load(&out).unwrap();
+    let d = hac::synth::synthesize_subsystem(&spec.subsystems[0]).unwrap();
+    let o = d.outer.as_ref().unwrap();
+    assert!(
+        o.notes
+            .iter()
+            .any(|n| n.contains("X_D = auto") && n.contains("scaled by")),
+        "{:?}",
+        o.notes
     );
 }
 

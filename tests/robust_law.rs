@@ -1,6 +1,7 @@
 //! The robust law's bad inputs and its data (issue 16): a projection bound that does not cover
 //! the uncertainty set fails the certificate with both numbers, saturation handling without an
-//! actuator is refused by name, and design.json carries the law as data.
+//! actuator is refused by name (and so is an anti-windup), and design.json carries the law as
+//! data.
 
 use hac::synth::{self, error::SynthError};
 
@@ -70,11 +71,51 @@ fn saturation_handling_without_an_actuator_is_refused_by_name() {
 }
 
 #[test]
+fn anti_windup_without_an_actuator_is_refused_by_name_and_its_gains_follow_k_x() {
+    let errs = synth(&pendulum("", "", "anti_windup = 0.5 s")).unwrap_err();
+    let text = format!("{errs:?}");
+    assert!(
+        text.contains("`anti_windup`") && text.contains("actuator"),
+        "{text}"
+    );
+    assert_eq!(errs[0].code(), "hac::knob");
+    // W_e = pinv(K_e^T) / T: for one input and one integrator, 1 / (k_e T).
+    let d = synth(&pendulum(
+        "actuator F { min = -5 N  max = 5 N }",
+        "",
+        "saturation = hedge  anti_windup = 0.5 s",
+    ))
+    .unwrap();
+    let sd = &d.subsystems[0];
+    let aw = sd.robust.anti_windup.as_ref().unwrap();
+    let k_e = sd.inner.k_x[(2, 0)];
+    assert!((aw.inner[(0, 0)] * k_e * 0.5 - 1.0).abs() < 1e-12, "{aw:?}");
+    assert_eq!(aw.outer.shape(), (0, 1));
+    assert!(!aw.derived);
+    // auto: the slowest time constant of A_m (never below two samples).
+    let d = synth(&pendulum(
+        "actuator F { min = -5 N  max = 5 N }",
+        "",
+        "anti_windup = auto",
+    ))
+    .unwrap();
+    let sd = &d.subsystems[0];
+    let aw = sd.robust.anti_windup.as_ref().unwrap();
+    let slowest = sd
+        .modes
+        .reference_model
+        .iter()
+        .map(|l| -l.re)
+        .fold(f64::INFINITY, f64::min);
+    assert!(aw.derived && (aw.time - (1.0 / slowest).max(2e-3)).abs() < 1e-12);
+}
+
+#[test]
 fn design_json_carries_the_law_as_data() {
     let src = pendulum(
         "actuator F { min = -5 N  max = 6 N  rate = 80 N/s  bandwidth = 40 rad/s }",
         "Lambda_min = 0.5  Lambda_max = 1.2",
-        "projection = auto  projection_tolerance = 0.2  saturation = freeze",
+        "projection = auto  projection_tolerance = 0.2  saturation = freeze  anti_windup = 0.5 s",
     );
     let spec = hac::dsl::compile("robust.spec", &src).unwrap();
     let design = synth::synthesize(&spec).unwrap();
@@ -91,6 +132,13 @@ fn design_json_carries_the_law_as_data() {
     assert_eq!(r["limits"][0]["model"]["kind"], "first_order");
     assert_eq!(r["projection"]["tolerance"], 0.2);
     assert_eq!(r["projection"]["derived"], true);
+    assert_eq!(r["anti_windup"]["time"], 0.5);
+    assert_eq!(r["anti_windup"]["derived"], false);
+    assert!(
+        r["anti_windup"]["inner"].is_number(),
+        "{}",
+        r["anti_windup"]
+    );
     // Lambda_max = 1.2 widens nothing here (|1/1.2 - 1| < |1/0.5 - 1|): the bound is 0.5's.
     let b = r["projection"]["bound"][0].as_f64().unwrap();
     let kx = design.subsystems[0].inner.k_x.column(0).norm();

@@ -574,6 +574,11 @@ fn every_robust_knob_and_actuator_setting_changes_the_design_or_the_plant() {
             "saturation = hedge",
             "saturation = freeze",
         ),
+        (
+            "inner.anti_windup",
+            "saturation = hedge",
+            "saturation = hedge  anti_windup = 0.5 s",
+        ),
         ("min", "min = -20 deg", "min = -15 deg"),
         ("max", "max = 20 deg", "max = 15 deg"),
         ("rate", "rate = 40 deg/s", "rate = 30 deg/s"),

@@ -321,6 +321,21 @@ pub struct InnerDesign {
     pub projection_tolerance: f64,
     /// What the adaptation does when an actuator limits the commanded input (`saturation`).
     pub saturation: Saturation,
+    /// Back-calculation of the controller's integrators from the withheld command
+    /// (`anti_windup`).
+    pub anti_windup: AntiWindupChoice,
+}
+
+/// `anti_windup` of the inner design: the integrators `x_e`, `x_em` and `x_fm` are driven back
+/// by the command the output limiter withheld, with the tracking time constant `T`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum AntiWindupChoice {
+    /// `off` (the default): the integrators integrate whatever the actuators can follow.
+    Off,
+    /// `auto`: `T` from the design (the baseline loop's slowest time constant).
+    Auto,
+    /// `anti_windup = T` (a time, s).
+    Time(f64),
 }
 
 /// `projection` of the inner design.

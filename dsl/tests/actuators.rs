@@ -4,7 +4,7 @@
 //! spec types, and each bad input is one located error: its code, its message, and the text its
 //! span points at.
 
-use hac_dsl::spec::{ActuatorModel, ProjectionChoice, Saturation, Spec};
+use hac_dsl::spec::{ActuatorModel, AntiWindupChoice, ProjectionChoice, Saturation, Spec};
 
 const DEG: f64 = std::f64::consts::PI / 180.0;
 
@@ -633,6 +633,44 @@ fn saturation_words() {
     assert_eq!(e.help, "did you mean `freeze`?");
 }
 
+#[test]
+fn anti_windup_is_off_auto_or_a_time() {
+    let aw = |v: &str| {
+        ok(&src("", "", &format!("anti_windup = {v}"), "")).subsystems[0]
+            .design
+            .inner
+            .anti_windup
+    };
+    assert_eq!(
+        ok(&src("", "", "", "")).subsystems[0]
+            .design
+            .inner
+            .anti_windup,
+        AntiWindupChoice::Off
+    );
+    assert_eq!(aw("off"), AntiWindupChoice::Off);
+    assert_eq!(aw("auto"), AntiWindupChoice::Auto);
+    assert_eq!(aw("0.5 s"), AntiWindupChoice::Time(0.5));
+    assert_eq!(aw("200 ms"), AntiWindupChoice::Time(0.2));
+    let e = only_error(&src("", "", "anti_windup = of", ""));
+    assert_eq!(e.code, "hac::word");
+    assert_eq!(e.at, "of");
+    assert!(
+        e.message
+            .contains("`anti_windup` must be `off`, `auto` or a tracking time constant"),
+        "{}",
+        e.message
+    );
+    assert_eq!(e.help, "did you mean `off`?");
+    let e = only_error(&src("", "", "anti_windup = 0 s", ""));
+    assert_eq!(e.code, "hac::range");
+    assert_eq!(e.at, "0 s");
+    assert!(e.message.contains("must be positive"), "{}", e.message);
+    let e = only_error(&src("", "", "anti_windup = 3 Hz", ""));
+    assert_eq!(e.at, "3 Hz");
+    assert!(e.message.contains("anti_windup"), "{}", e.message);
+}
+
 /// The thesis's pendulum and 747 ship without actuators and with the thesis's law; the GHV ships
 /// Table 4.4's limits (absolute, about a zero trim deflection) and the robust law.
 #[test]
@@ -706,12 +744,13 @@ fn the_documented_examples_lower() {
             .join("  ")
     };
     let unc = knob(&["Lambda_"]);
-    let inner = knob(&["projection", "saturation"]);
+    let inner = knob(&["projection", "saturation", "anti_windup"]);
     assert_eq!(unc.matches('=').count(), 2, "{unc}");
-    assert_eq!(inner.matches('=').count(), 3, "{inner}");
+    assert_eq!(inner.matches('=').count(), 4, "{inner}");
     let spec = ok(&src("", &unc, &inner, ""));
     let d = &spec.subsystems[0].design;
     assert_eq!(d.lambda_range, Some((0.2, 1.5)));
     assert_eq!(d.inner.projection, ProjectionChoice::Auto);
     assert_eq!(d.inner.saturation, Saturation::Freeze);
+    assert_eq!(d.inner.anti_windup, AntiWindupChoice::Auto);
 }

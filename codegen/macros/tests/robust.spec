@@ -1,14 +1,15 @@
 # The robust law (docs/robust-adaptation.md) in every combination the emitter renders, for the
 # equivalence of generated controllers with the runtime (tests/robust_equivalence.rs). The plants
 # are the thesis pendulum's (Sec. 2.4.1, 3.7.1); the actuators are tight so that the limiter,
-# hedging, freezing and the projection all act within a few seconds.
+# hedging, freezing, the anti-windup and the projection all act within a few seconds.
 
 title "Robust-law equivalence plants"
 units si
 
 param g = 9.8 m/s^2
 
-# Outer loop, limiter, hedging, projection with a matrix Gamma (its eigenbasis is not the identity).
+# Outer loop, limiter, hedging with anti-windup (x_e, x_em and x_fm), projection with a matrix
+# Gamma (its eigenbasis is not the identity).
 subsystem hedged {
   states inner [theta_dot: deg/s, x_dot] outer [theta: deg, x]
   inputs [F]
@@ -31,6 +32,7 @@ subsystem hedged {
       projection = 2
       projection_tolerance = 0.2
       saturation = hedge
+      anti_windup = 0.2 s
     }
     outer {
       Q = diag(0, 0, 0, 0, 0, 1)  R = 0.01
@@ -45,7 +47,7 @@ subsystem hedged {
   }
 }
 
-# Inner loop only, freezing, projection from the uncertainty set.
+# Inner loop only, freezing with anti-windup (auto), projection from the uncertainty set.
 subsystem frozen {
   states inner [w_dot: deg/s, v]
   inputs [G]
@@ -63,6 +65,7 @@ subsystem frozen {
       Gamma = 100
       projection = auto
       saturation = freeze
+      anti_windup = auto
     }
   }
 }

@@ -4,8 +4,8 @@
 use hac_dsl::spec::Saturation as SpecSaturation;
 use hac_dsl::spec::{StateRef, Subsystem};
 use hac_runtime::controller::{
-    Bounds, ControllerData, DataError, InnerLoop, InputLimit, Limit, Limiter, OuterLoop,
-    Projection, Ranges, Robust, Saturation,
+    AntiWindup, Bounds, ControllerData, DataError, InnerLoop, InputLimit, Limit, Limiter,
+    OuterLoop, Projection, Ranges, Robust, Saturation,
 };
 use nalgebra::DVector;
 
@@ -98,6 +98,10 @@ pub fn controller_data(
         projection: r.projection.as_ref().map(|p| Projection {
             radius: DVector::from_vec(p.radius.clone()),
             tolerance: p.tolerance,
+        }),
+        anti_windup: r.anti_windup.as_ref().map(|a| AntiWindup {
+            inner: a.inner.clone(),
+            outer: a.outer.clone(),
         }),
     };
     let ranges = Ranges {

@@ -68,6 +68,9 @@ pub struct SubsystemDesign {
 pub struct Margins {
     pub state_feedback: Vec<margins::InputMargin>,
     pub output_feedback: Vec<margins::InputMargin>,
+    /// The whole hierarchical loop, outer loop closed ([`margins::hierarchical_loop`]); empty
+    /// without an outer loop.
+    pub hierarchical: Vec<margins::InputMargin>,
 }
 
 impl Margins {
@@ -77,6 +80,7 @@ impl Margins {
         Ok(Margins {
             state_feedback: margins::input_margins(&sf)?,
             output_feedback: margins::input_margins(&of)?,
+            hierarchical: Vec::new(),
         })
     }
 }
@@ -155,7 +159,7 @@ pub fn synthesize_subsystem(sub: &Subsystem) -> Result<SubsystemDesign, SynthErr
     let report = assumptions::check(sub, &plant)?;
     let inner = inner::design(sub, &plant)?;
     let (mut certificate, modes) = certify_inner(sub, &plant, &inner);
-    let robust = robust::design(sub, &inner, &mut certificate)?;
+    let mut robust = robust::design(sub, &inner, &mut certificate)?;
     let fail = |failed: Vec<Check>| SynthError::Certificate {
         subsystem: sub.name.clone(),
         span: sub.name_span,
@@ -165,7 +169,7 @@ pub fn synthesize_subsystem(sub: &Subsystem) -> Result<SubsystemDesign, SynthErr
     if !failed.is_empty() {
         return Err(fail(failed));
     }
-    let margins = Margins::compute(&plant, &inner).map_err(|source| SynthError::Knob {
+    let mut margins = Margins::compute(&plant, &inner).map_err(|source| SynthError::Knob {
         subsystem: sub.name.clone(),
         span: sub.name_span,
         message: format!("stability margins: {source}"),
@@ -181,6 +185,7 @@ pub fn synthesize_subsystem(sub: &Subsystem) -> Result<SubsystemDesign, SynthErr
                     }),
                     ..Default::default()
                 },
+                sample_rate_hz: Some(sub.design.rate_hz),
                 ..Default::default()
             };
             let o =
@@ -200,6 +205,29 @@ pub fn synthesize_subsystem(sub: &Subsystem) -> Result<SubsystemDesign, SynthErr
         }
         None => None,
     };
+    if let Some(o) = &outer {
+        let n_g = o.dims.n_g;
+        let lp = margins::hierarchical_loop(
+            &o.closed_loop.a,
+            &plant.b,
+            &inner.k_x,
+            plant.a.nrows() + n_g,
+        )
+        .and_then(|lp| margins::input_margins(&lp));
+        margins.hierarchical = lp.map_err(|source| SynthError::Knob {
+            subsystem: sub.name.clone(),
+            span: sub.name_span,
+            message: format!("stability margins of the whole loop: {source}"),
+        })?;
+    }
+    robust::gain_margin_checks(sub, &margins, &mut certificate);
+    robust.anti_windup = robust::anti_windup(
+        sub,
+        &inner,
+        &modes.reference_model,
+        outer.as_ref().map(|o| &o.forward.k_bar),
+        !robust.limits.is_empty(),
+    )?;
     let mut limiters = Vec::new();
     if let Some(o) = &outer {
         let n = plant.a.nrows();

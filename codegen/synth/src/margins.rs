@@ -219,6 +219,46 @@ pub fn output_feedback_loop(
     })
 }
 
+/// The whole hierarchical loop (thesis ch. 3) broken at the plant inputs: the nominal closed loop
+/// `a_cl` in the state `[x; x_g; x_m; x_gm; x_fm]` of `outer::closed_loop`, whose only physical
+/// input path is `B K_x^T x_m` in the `x` rows (the `B_cmd r` terms feed the integrator `x_e`,
+/// software inside the controller). The open loop takes that path out: `u` enters through `B`,
+/// `v = K_x^T x_m`. This is the loop whose margins say how far the input gain may move (Lambda)
+/// before the baseline with both loops closed goes unstable; the inner loop's margins alone do
+/// not (the outer loop's observer gains can leave them intact and the whole loop fragile).
+pub fn hierarchical_loop(
+    a_cl: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    k_x: &DMatrix<f64>,
+    x_m_at: usize,
+) -> MarginResult<LoopSystem> {
+    let n = b.nrows();
+    let m = b.ncols();
+    let tot = a_cl.nrows();
+    shape("closed loop", a_cl, tot, tot)?;
+    shape("K_x", k_x, n, m)?;
+    finite("closed loop", a_cl)?;
+    finite("K_x", k_x)?;
+    if x_m_at < n || x_m_at + n > tot {
+        return Err(MarginError::NoStates);
+    }
+    let kt = k_x.transpose();
+    let mut a = a_cl.clone();
+    let bk = b * &kt;
+    let mut blk = a.view_mut((0, x_m_at), (n, n));
+    blk -= &bk;
+    let mut bl = DMatrix::zeros(tot, m);
+    bl.view_mut((0, 0), (n, m)).copy_from(b);
+    let mut cl = DMatrix::zeros(m, tot);
+    cl.view_mut((0, x_m_at), (m, n)).copy_from(&kt);
+    Ok(LoopSystem {
+        a,
+        b: bl,
+        c: cl,
+        d: DMatrix::zeros(m, m),
+    })
+}
+
 /// Margins at every plant input. See the module documentation for the method and its limits.
 pub fn input_margins(sys: &LoopSystem) -> MarginResult<Vec<InputMargin>> {
     let prep = Prepared::new(sys)?;

@@ -14,7 +14,7 @@
 //! (`|psi_j| <= ||Psi||_2`). `projection = auto` takes this bound; a given bound is checked
 //! against it (hard) when the spec states `Lambda_min`.
 
-use hac_dsl::spec::{ProjectionChoice, Saturation, Subsystem};
+use hac_dsl::spec::{AntiWindupChoice, ProjectionChoice, Saturation, Subsystem};
 
 use super::certificate::Certificate;
 use super::error::SynthError;
@@ -51,6 +51,161 @@ pub struct RobustDesign {
     pub limits: Vec<OutputLimit>,
     pub saturation: Saturation,
     pub projection: Option<ProjectionDesign>,
+    /// Back-calculation of the integrators, set by [`anti_windup`] once the outer loop is
+    /// designed.
+    pub anti_windup: Option<AntiWindupDesign>,
+}
+
+/// Back-calculation anti-windup (K. J. Astrom and L. Rundqwist, ACC 1989): the withheld command
+/// `h = u_cmd - u` drives the integrators back, `x_e' += -inner h` (and `x_em` alike),
+/// `x_fm' += -outer h`.
+///
+/// The gains undo, with the time constant `T`, the part of the command each integrator makes:
+/// `u_cmd` holds `K_e^T x_em` (`K_e`: the integrator rows of K_x), so `inner = pinv(K_e^T) / T`
+/// makes `u_cmd` approach the limited `u` at the rate `1/T` through the integrators alone. The
+/// outer integrators reach `u` through the inner one, `x_em' = r + ...` with `r = Kbar_f^T x_fm +
+/// ...`: the `r` that would undo `h` over `T` is `pinv(K_e^T) h / T`, and
+/// `outer = pinv(Kbar_f^T) pinv(K_e^T) / T^2` removes it over `T` again.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AntiWindupDesign {
+    /// The tracking time constant (s).
+    pub time: f64,
+    /// `anti_windup = auto`: `time` from the design.
+    pub derived: bool,
+    /// n_e x m.
+    pub inner: crate::Mat,
+    /// n_f x m (0 x m without an outer loop).
+    pub outer: crate::Mat,
+}
+
+/// MIL-F-9490D's gain-margin guideline for flight control loops (6 dB each way), the bound of the
+/// soft check when the spec declares no Lambda range.
+pub const GUIDELINE_GAIN_MARGIN_DB: f64 = 6.0;
+
+/// How far the input gain may move before the baseline goes unstable, against the uncertainty
+/// the spec declares. Soft checks: the baseline is allowed to fail where adaptation must act
+/// (the thesis argues every result that way), so neither is a theorem condition; but Theorem 2's
+/// bound on the adaptive loop grows with `|theta*|^2 / Gamma`, and a whole loop that goes unstable
+/// within a few percent of the nominal input gain diverges there in practice, adaptation on or
+/// off (measured: the JSBSim 747 import at `X_D = auto`, 0.1 dB, loses its outer loop at
+/// Lambda = 0.9 at every Gamma from 1e2 to 1e8). The loop is the whole hierarchical one when
+/// there is an outer loop, else the CRM's output feedback; each input's loop-at-input gain
+/// margin (the others nominal) is compared with the declared `[Lambda_min, Lambda_max]` when the
+/// spec states `Lambda_min`, else with [`GUIDELINE_GAIN_MARGIN_DB`] each way.
+pub fn gain_margin_checks(sub: &Subsystem, margins: &crate::Margins, cert: &mut Certificate) {
+    let (loop_name, ms) = if margins.hierarchical.is_empty() {
+        (
+            "the inner loop (CRM output feedback)",
+            &margins.output_feedback,
+        )
+    } else {
+        ("the whole loop (outer loop closed)", &margins.hierarchical)
+    };
+    for mg in ms {
+        let input = sub
+            .inputs
+            .get(mg.input)
+            .map_or_else(|| mg.input.to_string(), |i| i.name.clone());
+        let sign = sub.design.sign_lambda.get(mg.input).copied().unwrap_or(1.0);
+        match sub.design.lambda_range {
+            Some((lo, hi)) if sign > 0.0 => {
+                cert.less(
+                    format!("gain margin of {loop_name} at `{input}` below Lambda_min (dB)"),
+                    "baseline robustness",
+                    mg.gm_db.0,
+                    20.0 * lo.log10(),
+                    false,
+                );
+                cert.note(
+                    "where it does not hold, the baseline is unstable at Lambda_min and only \
+                     adaptation holds the loop there",
+                );
+                cert.greater(
+                    format!("gain margin of {loop_name} at `{input}` above Lambda_max (dB)"),
+                    "baseline robustness",
+                    mg.gm_db.1,
+                    20.0 * hi.log10(),
+                    false,
+                );
+            }
+            _ => {
+                cert.at_least(
+                    format!("gain margin of {loop_name} at `{input}`, smaller side (dB)"),
+                    "MIL-F-9490D guideline",
+                    (-mg.gm_db.0).min(mg.gm_db.1),
+                    GUIDELINE_GAIN_MARGIN_DB,
+                    false,
+                );
+                cert.note(
+                    "a guideline, not a theorem; `Lambda_min` (and `Lambda_max`) in \
+                     `uncertainty` compare with the declared range instead",
+                );
+            }
+        }
+    }
+}
+
+/// The anti-windup of the spec's `anti_windup` knob, from the baseline gain and, with an outer
+/// loop, its forward-loop gain `Kbar`; `auto` takes the slowest time constant of the baseline
+/// loop `A_m = A + B K_x^T` (the integral action's), never below two samples.
+pub fn anti_windup(
+    sub: &Subsystem,
+    inner: &InnerDesign,
+    reference_modes: &[nalgebra::Complex<f64>],
+    k_bar: Option<&crate::Mat>,
+    limited: bool,
+) -> Result<Option<AntiWindupDesign>, SynthError> {
+    let choice = sub.design.inner.anti_windup;
+    if choice == AntiWindupChoice::Off {
+        return Ok(None);
+    }
+    if !limited {
+        return Err(SynthError::Knob {
+            subsystem: sub.name.clone(),
+            span: sub.name_span,
+            message: "`anti_windup` acts on the command an actuator withholds, and no input of \
+                      the subsystem has an `actuator` with limits"
+                .into(),
+        });
+    }
+    let dt = 1.0 / sub.design.rate_hz;
+    let (time, derived) = match choice {
+        AntiWindupChoice::Time(t) => (t, false),
+        _ => {
+            let slowest = reference_modes
+                .iter()
+                .map(|l| -l.re)
+                .filter(|r| *r > 0.0)
+                .fold(f64::INFINITY, f64::min);
+            ((1.0 / slowest).max(2.0 * dt), true)
+        }
+    };
+    let n = inner.k_x.nrows();
+    let m = inner.k_x.ncols();
+    let n_e = sub.dims().n_e;
+    let k_e_t = inner.k_x.rows(n - n_e, n_e).transpose();
+    let pinv = |a: crate::Mat| {
+        let tol = 1e-12 * a.norm();
+        a.pseudo_inverse(tol)
+            .unwrap_or_else(|_| crate::Mat::zeros(0, 0))
+    };
+    let p_e = pinv(k_e_t);
+    let inner_gain = &p_e / time;
+    let outer_gain = match k_bar {
+        Some(kb) => {
+            let nb = kb.nrows();
+            let n_f = sub.dims().n_eg.unwrap_or(0);
+            let p_f = pinv(kb.rows(nb - n_f, n_f).transpose());
+            &p_f * &p_e / (time * time)
+        }
+        None => crate::Mat::zeros(0, m),
+    };
+    Ok(Some(AntiWindupDesign {
+        time,
+        derived,
+        inner: inner_gain,
+        outer: outer_gain,
+    }))
 }
 
 /// The bound on `|theta*_j|` per input from the uncertainty set (module docs), or `None` without
@@ -198,5 +353,6 @@ pub fn design(
         limits,
         saturation,
         projection,
+        anti_windup: None,
     })
 }

@@ -37,6 +37,7 @@ struct InnerKnobs {
     projection: Option<ProjectionChoice>,
     projection_tolerance: Option<f64>,
     saturation: Option<Saturation>,
+    anti_windup: Option<AntiWindupChoice>,
     x: Option<XChoice>,
     x11: Option<Mat>,
     x12: Option<Mat>,
@@ -434,6 +435,7 @@ impl<'s> Lowerer<'s> {
                 "projection",
                 "projection_tolerance",
                 "saturation",
+                "anti_windup",
             ],
             "the `inner` design block",
         );
@@ -446,6 +448,7 @@ impl<'s> Lowerer<'s> {
             projection: Some(ProjectionChoice::Off),
             projection_tolerance: Some(0.1),
             saturation: Some(Saturation::Ignore),
+            anti_windup: Some(AntiWindupChoice::Off),
             x: None,
             x11: None,
             x12: None,
@@ -472,6 +475,7 @@ impl<'s> Lowerer<'s> {
             projection,
             projection_tolerance,
             saturation,
+            anti_windup,
             x,
             x11,
             x12,
@@ -513,6 +517,7 @@ impl<'s> Lowerer<'s> {
             Some(projection),
             Some(projection_tolerance),
             Some(saturation),
+            Some(anti_windup),
         ) = (
             q,
             r,
@@ -523,6 +528,7 @@ impl<'s> Lowerer<'s> {
             projection,
             projection_tolerance,
             saturation,
+            anti_windup,
         ) {
             inner = Some(InnerDesign {
                 q,
@@ -534,6 +540,7 @@ impl<'s> Lowerer<'s> {
                 projection,
                 projection_tolerance,
                 saturation,
+                anti_windup,
             });
         }
         inner
@@ -584,6 +591,7 @@ impl<'s> Lowerer<'s> {
                     .word(g.setting, Saturation::WORDS)
                     .and_then(Saturation::from_word)
             }
+            "anti_windup" => knobs.anti_windup = self.anti_windup(g.setting),
             "X" | "X22" if matches!(g.setting.value, Value::Auto(_)) => {
                 if g.key == "X" {
                     knobs.x = Some(XChoice::Auto)
@@ -879,6 +887,42 @@ impl<'s> Lowerer<'s> {
             return None;
         }
         Some(Remark6::Enforce { decay: v })
+    }
+
+    /// `anti_windup = off | auto | TIME` (the tracking time constant, a positive time).
+    fn anti_windup(&mut self, s: &Setting) -> Option<AntiWindupChoice> {
+        let x = match &s.value {
+            Value::Auto(_) => return Some(AntiWindupChoice::Auto),
+            Value::Text(..) => return self.expr_of(s).map(|_| AntiWindupChoice::Off),
+            Value::Expr(x) => x,
+        };
+        if let ExprKind::Name(n) = &x.kind {
+            if n == "off" {
+                return Some(AntiWindupChoice::Off);
+            }
+            if self.env.get(n).is_none() {
+                let mut err = e(
+                    "hac::word",
+                    x.span,
+                    format!(
+                        "`anti_windup` must be `off`, `auto` or a tracking time constant \
+                         (a time, e.g. `0.5 s`), found `{n}`"
+                    ),
+                )
+                .label("not allowed here");
+                if let Some(h) = suggest(n, ["off", "auto"]) {
+                    err = err.help(h);
+                }
+                self.push(err);
+                return None;
+            }
+        }
+        self.positive(
+            x,
+            "`anti_windup` (a tracking time constant)",
+            Some(Dim::TIME),
+        )
+        .map(AntiWindupChoice::Time)
     }
 
     /// `projection = off | auto | BOUND | [B1, B2, ...]` (one positive bound per input; a scalar

@@ -761,6 +761,7 @@ fn undesigned() -> Design {
             projection: ProjectionChoice::Off,
             projection_tolerance: 0.1,
             saturation: Saturation::Ignore,
+            anti_windup: AntiWindupChoice::Off,
         },
         outer: None,
         lambda_range: None,

@@ -209,6 +209,23 @@ pub struct Robust {
     pub saturation: Saturation,
     /// Projection of Theta, if any.
     pub projection: Option<Projection>,
+    /// Back-calculation of the integrators from the withheld command, if any.
+    pub anti_windup: Option<AntiWindup>,
+}
+
+/// Back-calculation anti-windup of the controller's integrators (K. J. Astrom and L. Rundqwist,
+/// *Integrator windup and how to avoid it*, ACC 1989; Astrom and Hagglund, *Advanced PID
+/// Control*, 2006, sec. 3.5): the withheld command `h = u_cmd - u` drives the integrators back,
+/// `x_e' += -inner h` and the same on `x_em` (so `e_y`, and with it the adaptation, never sees
+/// it), `x_fm' += -outer h`. Hedging keeps the reference model's dynamic states consistent with
+/// the limited input; the integrators are not states of the plant, and this keeps them from
+/// integrating a command the actuators cannot follow.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AntiWindup {
+    /// n_e x m.
+    pub inner: DMatrix<f64>,
+    /// n_f x m (0 x m without an outer loop).
+    pub outer: DMatrix<f64>,
 }
 
 impl Robust {
@@ -218,11 +235,17 @@ impl Robust {
             limits: Vec::new(),
             saturation: Saturation::Ignore,
             projection: None,
+            anti_windup: None,
         }
     }
-    /// Hedged: the held input carries `u_cmd - u`.
+    /// Hedged: the reference model is driven by the achieved input.
     pub fn hedged(&self) -> bool {
         self.saturation == Saturation::Hedge && !self.limits.is_empty()
+    }
+    /// The held input carries the withheld command `u_cmd - u`: for hedging, for the
+    /// anti-windup, or both.
+    pub fn carries_withheld(&self) -> bool {
+        !self.limits.is_empty() && (self.hedged() || self.anti_windup.is_some())
     }
 }
 
@@ -610,7 +633,30 @@ impl ControllerData {
             Some(_) => Some(gamma_basis(&self.inner.gamma)?),
             None => None,
         };
-        self.dims.n_h = if robust.hedged() { m } else { 0 };
+        if let Some(aw) = &robust.anti_windup {
+            if robust.limits.is_empty() {
+                return bad(
+                    "anti-windup acts on the withheld command and needs input limits".into(),
+                );
+            }
+            let (n_e, n_f) = (self.dims.n_e, self.dims.n_f);
+            if aw.inner.shape() != (n_e, m) || aw.outer.shape() != (n_f, m) {
+                return bad(format!(
+                    "anti-windup gains are {:?} and {:?}, want ({n_e}, {m}) and ({n_f}, {m})",
+                    aw.inner.shape(),
+                    aw.outer.shape()
+                ));
+            }
+            if aw
+                .inner
+                .iter()
+                .chain(aw.outer.iter())
+                .any(|v| !v.is_finite())
+            {
+                return bad("anti-windup gains must be finite".into());
+            }
+        }
+        self.dims.n_h = if robust.carries_withheld() { m } else { 0 };
         self.robust = robust;
         Ok(self)
     }
@@ -852,8 +898,14 @@ fn build_mode(
     set_block(&mut m, lay.xm, 0, &(&inn.b_cmd * &r), 1.0);
     set_block(&mut m, lay.xm, 0, &(&inn.l * ey), -1.0);
     // Hedging: - B (u_cmd - u), the part of the command the limiter withheld.
-    if d.n_h > 0 {
+    if d.n_h > 0 && data.robust.hedged() {
         set_block(&mut m, lay.xm, lay.h, &inn.b, -1.0);
+    }
+    // Anti-windup: the same back-calculation on x_e and on x_em (the last n_e states of x_m),
+    // so that e_y does not see it; x_fm's below.
+    if let (true, Some(aw)) = (d.n_h > 0, &data.robust.anti_windup) {
+        set_block(&mut m, lay.xm + d.n - d.n_e, lay.h, &aw.inner, -1.0);
+        set_block(&mut m, lay.xe, lay.h, &aw.inner, -1.0);
     }
     // Open, the outer reference model is left out altogether (x_gm, x_fm frozen): B_d x_gm
     // would feed a coupling into x_m that the Sec. 2 law, the one certified for inner-loop
@@ -874,6 +926,9 @@ fn build_mode(
             &DMatrix::identity(d.n_f, d.n_f),
             1.0,
         );
+        if let (true, Some(aw)) = (d.n_h > 0, &data.robust.anti_windup) {
+            set_block(&mut m, lay.xfm, lay.h, &aw.outer, -1.0);
+        }
     }
     // x_e' = z_p,cmd - z_p
     set_block(&mut m, lay.xe, 0, &zc, 1.0);

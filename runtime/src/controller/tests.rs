@@ -635,6 +635,8 @@ struct SatRun {
     /// rms of the plant's regulated output against the command.
     rms_cmd: f64,
     theta_peak: f64,
+    /// Largest |x_e|, the controller's integrator.
+    x_e_peak: f64,
     /// Samples at which the limiter changed the law's command.
     limited: usize,
     /// When the controller refused to go on (its state would overflow), if it did.
@@ -649,6 +651,7 @@ fn fly_limited(ctrl: &mut Controller, lambda: f64, psi: [f64; 2], t_end: f64, am
     let h = dt / 10.0;
     let mut x = [0.0f64; 2];
     let (mut sm, mut sc, mut theta_peak, mut limited) = (0.0, 0.0, 0.0f64, 0);
+    let mut x_e_peak = 0.0f64;
     let mut diverged_at = None;
     let mut u_prev = 0.0;
     let steps = (t_end / dt).round() as usize;
@@ -681,6 +684,7 @@ fn fly_limited(ctrl: &mut Controller, lambda: f64, psi: [f64; 2], t_end: f64, am
         sm += (x[1] - x_m[1]).powi(2);
         sc += (x[1] - c).powi(2);
         theta_peak = theta_peak.max(ctrl.theta().norm());
+        x_e_peak = x_e_peak.max(ctrl.x_e()[0].abs());
         pendulum_hold(&mut x, u, lambda, psi, h, 10);
     }
     let n = steps as f64;
@@ -688,6 +692,7 @@ fn fly_limited(ctrl: &mut Controller, lambda: f64, psi: [f64; 2], t_end: f64, am
         rms_model: (sm / n).sqrt(),
         rms_cmd: (sc / n).sqrt(),
         theta_peak,
+        x_e_peak,
         limited,
         diverged_at,
     }
@@ -704,6 +709,7 @@ fn output_limiter_holds_position_and_rate_and_reports_the_command() {
             limits: limits(-0.6, 0.9, 3.0),
             saturation: Saturation::Ignore,
             projection: None,
+            anti_windup: None,
         },
     );
     c.set_adaptation(false);
@@ -729,6 +735,7 @@ fn hedging_keeps_saturation_out_of_the_error_model_and_theta() {
         limits: limits(-0.8, 0.8, 50.0),
         saturation,
         projection: None,
+        anti_windup: None,
     };
     let mut none = robust_pendulum(100.0, robust(Saturation::Ignore));
     let mut hedge = robust_pendulum(100.0, robust(Saturation::Hedge));
@@ -755,6 +762,79 @@ fn hedging_keeps_saturation_out_of_the_error_model_and_theta() {
     );
 }
 
+/// The anti-windup of `with_robust` for the pendulum's one integrator: `pinv(K_e^T) / T`, as the
+/// synthesis builds it (`hac_synth::robust::anti_windup`).
+fn anti_windup(c: &Controller, time: f64) -> AntiWindup {
+    let k_e = c.data().inner().k_x[(2, 0)];
+    AntiWindup {
+        inner: DMatrix::from_element(1, 1, 1.0 / (k_e * time)),
+        outer: DMatrix::zeros(0, 1),
+    }
+}
+
+#[test]
+fn anti_windup_keeps_the_integrator_from_winding_up_and_the_error_model_clean() {
+    // The 1 m/s square wave through a +-0.3 N actuator: the cart cannot follow, and with hedging
+    // alone the integrator x_e integrates the whole shortfall of every half period. With the
+    // back-calculation it stays within the size the limited input can support, the tracking
+    // error against the command is smaller (measured: |x_e| 7.6 -> 0.52, rms 1.008 -> 0.814), and
+    // the error model (z - z_m) is not driven: the same term on x_e and x_em leaves e_y alone.
+    let lim = || limits(-0.3, 0.3, 50.0);
+    let hedged = |aw: Option<AntiWindup>| Robust {
+        limits: lim(),
+        saturation: Saturation::Hedge,
+        projection: None,
+        anti_windup: aw,
+    };
+    let mut plain = robust_pendulum(100.0, hedged(None));
+    let probe = robust_pendulum(100.0, hedged(None));
+    let mut aw = robust_pendulum(100.0, hedged(Some(anti_windup(&probe, 0.5))));
+    let a = fly_limited(&mut plain, 1.0, [0.0, 0.0], 40.0, 1.0);
+    let b = fly_limited(&mut aw, 1.0, [0.0, 0.0], 40.0, 1.0);
+    eprintln!(
+        "saturating square: hedge |x_e| {:.3} rms(z - cmd) {:.4} rms(z - z_m) {:.3e} limited {}; \
+         hedge + anti-windup |x_e| {:.3} rms(z - cmd) {:.4} rms(z - z_m) {:.3e} limited {}",
+        a.x_e_peak,
+        a.rms_cmd,
+        a.rms_model,
+        a.limited,
+        b.x_e_peak,
+        b.rms_cmd,
+        b.rms_model,
+        b.limited
+    );
+    assert!(a.limited > 5000 && b.limited > 1000);
+    assert!(a.diverged_at.is_none() && b.diverged_at.is_none());
+    assert!(
+        b.x_e_peak < 0.5 * a.x_e_peak,
+        "{} vs {}",
+        b.x_e_peak,
+        a.x_e_peak
+    );
+    assert!(b.rms_cmd < a.rms_cmd, "{} vs {}", b.rms_cmd, a.rms_cmd);
+    // The error model stays at the test plant's own sampling mismatch (6e-4 with either law,
+    // against a tracking error of 0.8): nothing of the back-calculation reaches e_y.
+    assert!(
+        a.rms_model < 1e-3 && b.rms_model < 1e-3,
+        "{} vs {}",
+        b.rms_model,
+        a.rms_model
+    );
+    // Within the limits the law is untouched: the withheld command is zero, and so is the term.
+    let wide = |aw: Option<AntiWindup>| Robust {
+        limits: limits(-100.0, 100.0, 1e4),
+        ..hedged(aw)
+    };
+    let mut free = robust_pendulum(100.0, wide(Some(anti_windup(&probe, 0.5))));
+    let mut none = robust_pendulum(100.0, wide(None));
+    for k in 0..2000 {
+        let y = 1e-4 * k as f64;
+        let p = free.step(&[y], &[y], &[], &[0.01]).unwrap();
+        let q = none.step(&[y], &[y], &[], &[0.01]).unwrap();
+        assert_eq!(p, q);
+    }
+}
+
 #[test]
 fn projection_keeps_every_column_of_theta_within_its_radius() {
     // Gamma = 1e4 on the uncertain pendulum (Lambda = 0.65, Psi_p = [0; 1]) winds Theta up
@@ -773,6 +853,7 @@ fn projection_keeps_every_column_of_theta_within_its_radius() {
                 radius: DVector::from_vec(vec![radius]),
                 tolerance: 0.1,
             }),
+            anti_windup: None,
         },
     );
     let projected = free(&mut on);
@@ -798,6 +879,7 @@ fn freeze_holds_the_column_of_a_limited_input() {
             limits: limits(-2.0, 2.0, 50.0),
             saturation: Saturation::Freeze,
             projection: None,
+            anti_windup: None,
         },
     );
     let mut x = 0.0f64;
@@ -842,6 +924,26 @@ fn robust_data_is_validated() {
         ..base.clone()
     });
     assert!(e.contains("needs input limits"), "{e}");
+    let e = err(Robust {
+        anti_windup: Some(AntiWindup {
+            inner: DMatrix::zeros(1, 1),
+            outer: DMatrix::zeros(0, 1),
+        }),
+        ..base.clone()
+    });
+    assert!(
+        e.contains("anti-windup acts on the withheld command"),
+        "{e}"
+    );
+    let e = err(Robust {
+        limits: limits(-1.0, 1.0, 1.0),
+        anti_windup: Some(AntiWindup {
+            inner: DMatrix::zeros(2, 1),
+            outer: DMatrix::zeros(0, 1),
+        }),
+        ..base.clone()
+    });
+    assert!(e.contains("want (1, 1) and (0, 1)"), "{e}");
     let e = err(Robust {
         projection: Some(Projection {
             radius: DVector::from_vec(vec![-1.0]),

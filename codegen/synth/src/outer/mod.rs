@@ -157,6 +157,10 @@ pub struct OuterOptions {
     pub cross_term_tol: f64,
     /// Largest accepted `cond(P_g)` (the LMI solver refuses worse). Default 1e12.
     pub max_cond_p_g: f64,
+    /// The controller's sample rate, when known: a larger automatic `X_D` ([`robust_scale`]) is
+    /// taken only if the loop it gives still samples stably at it (the caller's sampled-data
+    /// check would refuse it otherwise).
+    pub sample_rate_hz: Option<f64>,
 }
 
 impl Default for OuterOptions {
@@ -168,6 +172,7 @@ impl Default for OuterOptions {
             strict_tol: 1e-9,
             cross_term_tol: 1e-9,
             max_cond_p_g: 1e12,
+            sample_rate_hz: None,
         }
     }
 }
@@ -991,9 +996,154 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
         Some(pr) => pr.cl.clone(),
         None => Classified::direct(s.rate_scale * opts.strict_tol),
     };
-    let mut theorem5 = s.theorem5(&cl);
+    let theorem5 = s.theorem5(&cl);
     let sgm = SgMap::new(&s)?;
     let (x_d, x_d_source, p_g) = s.choose_p_g(param.as_ref(), &cl, &sgm, &mut notes)?;
+    let auto_sdp = matches!(x_d_source, XdSource::AutoSdp { .. });
+    let first = complete(
+        &s,
+        param.as_ref(),
+        &cl,
+        &sgm,
+        theorem5.clone(),
+        (x_d, x_d_source, p_g),
+        notes,
+    )?;
+    // The printed formulas (THESIS-NOTES A) are reproduced as printed, without hac's scaling.
+    let design = match (&param, auto_sdp, opts.formulas) {
+        (Some(pr), true, Formulas::Corrected) => robust_scale(&s, pr, &cl, &sgm, &theorem5, first)?,
+        _ => first,
+    };
+    let failed = design.failed_hard();
+    if failed.is_empty() {
+        Ok(design)
+    } else {
+        Err(OuterError::CertificateFailed {
+            failed,
+            design: Box::new(design),
+        })
+    }
+}
+
+/// The smaller side of the whole loop's gain margin (dB) over the inputs
+/// ([`crate::margins::hierarchical_loop`]), `-inf` when it cannot be computed (an unstable
+/// nominal loop among them).
+fn whole_loop_margin_db(inp: &OuterInput, d: &OuterDims, cl: &ClosedLoop) -> f64 {
+    let lp = crate::margins::hierarchical_loop(&cl.a, inp.b, inp.k_x, d.n + d.n_g);
+    match lp.and_then(|lp| crate::margins::input_margins(&lp)) {
+        Ok(ms) => ms
+            .iter()
+            .map(|m| (-m.gm_db.0).min(m.gm_db.1))
+            .fold(f64::INFINITY, f64::min),
+        Err(_) => f64::NEG_INFINITY,
+    }
+}
+
+/// The nominal closed loop sampled at the spec's rate with its inputs held has spectral radius
+/// below one (true when the rate is not known).
+fn samples_stably(s: &Setup, cl: &ClosedLoop) -> bool {
+    let Some(rate) = s.opts.sample_rate_hz else {
+        return true;
+    };
+    let (n, ng, n_p) = (s.d.n, s.d.n_g, s.d.n - s.d.n_ep);
+    let plant: Vec<usize> = (0..n_p).chain(n..n + ng).collect();
+    crate::sampled::sampled(&cl.a, &plant, 1.0 / rate).is_ok_and(|x| x.radius < 1.0)
+}
+
+/// Scale factors of the free blocks of an automatic `X_D` that [`robust_scale`] tries, in
+/// increasing order: half decades up to 1e12.
+const SCALES: usize = 24;
+
+/// `X_D = auto` beyond the two SDPs of xd.rs: the smallest `P_g` they choose keeps `S_g` small
+/// but makes `L_y` (3.87) large (it goes with `P_g^-1`), and the whole loop can then lose its
+/// robustness to the input gain altogether (measured: the JSBSim 747 import, 0.09 dB, unstable
+/// at Lambda = 0.9, against 12.5 dB at the thesis's `X_D = 100 I`). When the whole loop's gain
+/// margin is below the guideline ([`crate::robust::GUIDELINE_GAIN_MARGIN_DB`]), the free blocks
+/// `X_D11`, `X_D22`, `X_D33` are scaled up by half decades (`X_D12` (3.53) is fixed) and the
+/// smallest scale whose design passes every hard check and meets the guideline is taken, or,
+/// when none does, the one with the largest margin if it beats the first. Every candidate is a
+/// complete design with its own certificate, so a scale at which (3.71) or any other condition
+/// fails is never taken.
+fn robust_scale(
+    s: &Setup,
+    pr: &Parametrised,
+    cl: &Classified,
+    sgm: &SgMap,
+    theorem5: &Theorem5,
+    first: OuterDesign,
+) -> Result<OuterDesign, OuterError> {
+    let guideline = crate::robust::GUIDELINE_GAIN_MARGIN_DB;
+    let gm0 = whole_loop_margin_db(s.inp, &s.d, &first.closed_loop);
+    if gm0 >= guideline {
+        return Ok(first);
+    }
+    let (a, b) = (s.st.a, s.st.b);
+    let mut fixed = Mat::zeros(first.x_d.nrows(), first.x_d.ncols());
+    fixed.view_mut((0, a), (a, b)).copy_from(&pr.x12);
+    fixed
+        .view_mut((a, 0), (b, a))
+        .copy_from(&pr.x12.transpose());
+    let free = &first.x_d - &fixed;
+    let mut best = f64::NEG_INFINITY;
+    for k in 1..=SCALES {
+        let f = 10f64.powf(0.5 * k as f64);
+        let x_d = &fixed + &free * f;
+        let p_g = sym(&(&pr.pinv * &x_d * pr.pinv.transpose()));
+        let Ok(mut cand) = complete(
+            s,
+            Some(pr),
+            cl,
+            sgm,
+            theorem5.clone(),
+            (x_d, first.x_d_source.clone(), p_g),
+            first.notes.clone(),
+        ) else {
+            continue;
+        };
+        if !cand.failed_hard().is_empty() || !samples_stably(s, &cand.closed_loop) {
+            continue;
+        }
+        let gm = whole_loop_margin_db(s.inp, &s.d, &cand.closed_loop);
+        best = best.max(gm);
+        if gm >= guideline {
+            cand.notes.push(format!(
+                "X_D = auto: the smallest P_g left the whole loop a gain margin of {} dB, below \
+                 the {guideline} dB guideline; the free blocks of X_D scaled by {} give {} dB",
+                fmt_num(gm0),
+                fmt_num(f),
+                fmt_num(gm)
+            ));
+            return Ok(cand);
+        }
+    }
+    let mut first = first;
+    first.notes.push(format!(
+        "X_D = auto: the whole loop's gain margin is {} dB, below the {guideline} dB guideline, \
+         and no larger X_D (free blocks scaled by up to 1e12, each a certified design sampling \
+         stably) reaches it (best {} dB); the smallest P_g is kept",
+        fmt_num(gm0),
+        if best.is_finite() {
+            fmt_num(best)
+        } else {
+            "none".into()
+        }
+    ));
+    Ok(first)
+}
+
+/// The rest of the outer design once `P_g` is chosen: `Q_g`, `S_g`, `L_g`, `L_y`, the nominal
+/// closed loop and the certificate, not yet judged (the caller refuses a failing one). Apart so
+/// that [`robust_scale`] can complete the design for other `X_D` as well.
+fn complete(
+    s: &Setup,
+    param: Option<&Parametrised>,
+    cl: &Classified,
+    sgm: &SgMap,
+    mut theorem5: Theorem5,
+    (x_d, x_d_source, p_g): (Mat, XdSource, Mat),
+    mut notes: Vec<String>,
+) -> Result<OuterDesign, OuterError> {
+    let (inp, opts) = (s.inp, s.opts);
     let (pg_min, p_g_cond) = p_g_usable(&p_g, opts)?;
     let r342 = s.rates_342(&p_g)?;
     let (q_g, vanishing) = s.choose_q_g(&p_g, &r342, &mut notes)?;
@@ -1007,7 +1157,7 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
             vanishing.ncols()
         ));
     }
-    let s_g = s.s_g(&p_g, &sgm);
+    let s_g = s.s_g(&p_g, sgm);
     let l_g_solve = s.solve_l_g(&p_g, &q_g, &vanishing)?;
     let l_g = match &l_g_solve {
         LgSolve::Strict(g) => g.l.clone(),
@@ -1020,7 +1170,7 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
     let (ag_abs, a_g_lg_eigenvalues) = abscissa(&(inp.a_g + &l_g * inp.c_g))?;
 
     let (checks, cross_term_residual) = certificate(
-        &s,
+        s,
         &Outcome {
             p_g: &p_g,
             pg_min,
@@ -1031,7 +1181,7 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
             l_g_solve: &l_g_solve,
             ag_abs,
             closed_loop: &closed_loop,
-            cl: &cl,
+            cl,
             mx_sigma: sgm.mx_sigma,
             s_g: &s_g,
             l_y: &l_y,
@@ -1039,19 +1189,25 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
     );
     let empty = || Mat::zeros(0, 0);
     let (p_mat, p_bar, p_a, p_b, p_n) = match param {
-        Some(pr) => (pr.p_mat, pr.p_bar, pr.pl.p_a, pr.pl.p_b, pr.pl.p_n),
+        Some(pr) => (
+            pr.p_mat.clone(),
+            pr.p_bar.clone(),
+            pr.pl.p_a.clone(),
+            pr.pl.p_b.clone(),
+            pr.pl.p_n.clone(),
+        ),
         None => (empty(), empty(), empty(), empty(), empty()),
     };
-    let Setup { d, st, forward, .. } = s;
-    let design = OuterDesign {
-        dims: d,
+    let st = &s.st;
+    Ok(OuterDesign {
+        dims: s.d,
         formulas: opts.formulas,
-        forward,
+        forward: s.forward.clone(),
         case: st.case,
         theorem5,
-        pi_a: st.pi_a,
-        pi_b: st.pi_b,
-        pi_c: st.pi_c,
+        pi_a: st.pi_a.clone(),
+        pi_b: st.pi_b.clone(),
+        pi_c: st.pi_c.clone(),
         p_a,
         p_b,
         p_n,
@@ -1080,16 +1236,7 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
         cross_term_residual,
         checks,
         notes,
-    };
-    let failed = design.failed_hard();
-    if failed.is_empty() {
-        Ok(design)
-    } else {
-        Err(OuterError::CertificateFailed {
-            failed,
-            design: Box::new(design),
-        })
-    }
+    })
 }
 
 /// The sizes, ranks and matrices of Sec. 3.1-3.2 that every later step uses: the case of
