@@ -15,6 +15,8 @@
 //!   than the baseline (B747: 0.263 vs 0.360 deg/s);
 //! - the physical copy of the aircraft (for `surface_effectiveness` and `cg_shift_aft`) flies
 //!   like the stock one until the event, then moves the CG by exactly the shift asked;
+//! - a 500 ft altitude step that saturates the B747's elevator flies with the robust law and the
+//!   whole loop `X_D = auto` now takes (6 dB), and departs with the fragile smallest-`P_g` one;
 //! - mistakes in the block are located spec errors before JSBSim runs, and JSBSim's own refusals
 //!   (no such aircraft, no such property) name the cause.
 
@@ -430,4 +432,84 @@ fn nan_from_jsbsim_reaches_the_state_and_a_missing_jsbsim_names_the_setup() {
         err.contains("JSBSim is not available") && err.contains("./hac.sh setup"),
         "{err}"
     );
+}
+
+/// The B747 import through a +-0.8 elevator (the FCS clips at -1 about a trim of -0.19) with the
+/// robust law (hedging, anti-windup) and a 500 ft altitude step, which saturates the elevator.
+fn saturating_500_ft(x_d: &str) -> (Spec, hac::synth::Design) {
+    let text = std::fs::read_to_string(root().join("specs/b747-jsbsim.spec")).unwrap();
+    let text = text
+        .replacen(
+            "  inputs [elevator]",
+            "  actuator elevator { min = -0.8  max = 0.8  rate = 2 s^-1 }\n  inputs [elevator]",
+            1,
+        )
+        .replacen(
+            "      Gamma = 1e6",
+            "      saturation = hedge  anti_windup = auto\n      Gamma = 1e6",
+            1,
+        )
+        .replacen("X_D = auto", x_d, 1)
+        + r#"
+scenario js500 "500 ft in JSBSim, saturating" {
+  duration = 60 s
+  model = nonlinear
+  command h = step(500 ft, at = 5 s)
+  bound alpha = 15 deg  bound theta = 25 deg
+}
+"#;
+    let spec =
+        hac::dsl::compile("b747-500.spec", &text).unwrap_or_else(|e| panic!("{}", e.plain()));
+    let design = hac::synth::synthesize(&spec).unwrap();
+    (spec, design)
+}
+
+/// The 500 ft step used to loop the aircraft (theta -88 to +81 deg), limited elevator or not:
+/// the whole loop of the design then had 0.09 dB of gain margin, and the nose-down side of the
+/// B747's elevator map has about 60 % of the nose-up slope, an effective Lambda it cannot take
+/// (docs/jsbsim.md). With `X_D = auto` scaled to a 6 dB whole loop it flies: the elevator
+/// saturates (measured: 748 samples), the altitude settles at 500 ft (overshoot 50 ft, alpha at
+/// most 11.1 deg). The same flight with the smallest-`P_g` X_D given by hand (0.09 dB) departs
+/// (theta beyond 25 deg at 30 s): the margin, not the saturation handling, decides it.
+#[test]
+fn a_saturating_500_ft_step_flies_in_jsbsim_with_a_robust_whole_loop() {
+    let (spec, design) = saturating_500_ft("X_D = auto");
+    let gm = design.subsystems[0].margins.hierarchical[0].gm_db;
+    assert!(-gm.0 >= 6.0 && gm.1 >= 6.0, "{gm:?}");
+    let f = hac::sim::fly(&spec, &design, spec.scenario("js500").unwrap(), 1).unwrap();
+    assert!(f.outcome.completed, "{:?}", f.outcome);
+    let (u, ucmd) = (
+        f.trace.column("u_elevator").unwrap(),
+        f.trace.column("ucmd_elevator").unwrap(),
+    );
+    let limited = u.iter().zip(&ucmd).filter(|(a, b)| a != b).count();
+    assert!(
+        limited > 100,
+        "the elevator saturated on {limited} samples only"
+    );
+    let h = f.trace.column("h").unwrap();
+    let dh = h.last().unwrap() - h[0];
+    assert!((dh - 500.0).abs() < 10.0, "h moved {dh} ft");
+    // alpha is JSBSim's, trim included (1.95 deg).
+    let alpha_peak = peak_abs(&f, "alpha");
+    assert!(alpha_peak < 12f64.to_radians(), "alpha {alpha_peak} rad");
+
+    let (spec, fragile) = saturating_500_ft("X_D = [1.6901e-5, 0; 0, 3.7083e-11]");
+    let gm = fragile.subsystems[0].margins.hierarchical[0].gm_db;
+    assert!(gm.1 < 1.0, "{gm:?}");
+    let f = hac::sim::fly(&spec, &fragile, spec.scenario("js500").unwrap(), 1).unwrap();
+    assert!(
+        !f.outcome.completed,
+        "the fragile whole loop flew too: {:?}",
+        f.outcome
+    );
+}
+
+/// The largest |value| of a column.
+fn peak_abs(f: &hac::sim::Flight, col: &str) -> f64 {
+    f.trace
+        .column(col)
+        .unwrap()
+        .iter()
+        .fold(0.0f64, |m, v| m.max(v.abs()))
 }
