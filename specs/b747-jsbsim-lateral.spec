@@ -23,6 +23,8 @@ units us
 subsystem lateral {
   states inner [beta: deg, p: deg/s, r: deg/s] outer [phi: deg, psi: deg]
   inputs [aileron, rudder]             # DaCmd, DrCmd: fcs/aileron-cmd-norm, fcs/rudder-cmd-norm
+  actuator aileron { min = -0.9999  max = 1.0000 }   # the FCS's clip of fcs/aileron-cmd-norm plus its trim (`Roll Trim Sum`), about trim
+  actuator rudder { min = -0.9999  max = 1.0000 }   # the FCS's clip of fcs/rudder-cmd-norm plus its trim (`Rudder Command Sum`), about trim
 
   A_p  = [-0.1464940384345593, 0.03409874637784281, -0.9994184686585461; -1.8616871229313907, -1.1880951167449785, 0.5436662133756827; 0.9385931629139771, -0.023188174310682395, -0.6383412108719859]
   B_p  = [0.0, 0.0; 0.5189117103461557, 0.05341305498138323; 0.010127653099311289, -0.24188933775809157]
@@ -44,6 +46,7 @@ subsystem lateral {
       Q = diag(1000, 0, 0, 1000)  R = diag(1, 1)
       X = auto
       Gamma = 1e6
+      saturation = hedge  anti_windup = auto   # the robust law at the FCS's clip (docs/robust-adaptation.md)
     }
     outer {
       Q = diag(20, 1, 0, 0, 0, 0, 0.01)  R = 0.1      # the GHV lateral outer weights' structure

@@ -35,6 +35,7 @@ units us
 subsystem longitudinal {
   states inner [alpha: deg, q: deg/s] outer [theta: deg, h: ft]
   inputs [elevator]                    # DeCmd: fcs/elevator-cmd-norm
+  actuator elevator { min = -0.8103  max = 1.1896 }   # the FCS's clip of fcs/elevator-cmd-norm plus its trim (`Pitch Trim Sum`), about trim
 
   A_p  = [-0.6187062310095982, 0.9999999999995833; -1.77581665350801, -0.680252848003671]
   B_p  = [-0.009873527662933755; -0.4759961919576685]
@@ -52,6 +53,7 @@ subsystem longitudinal {
       Q = diag(0, 0, 1000)  R = 0.12249999999999998   # the thesis's 747 weights (R = 1 per rad^2 of elevator)
       X = auto
       Gamma = 1e6                      # ours: measured on the 747 import (docs/jsbsim.md)
+      saturation = hedge  anti_windup = auto   # the robust law at the FCS's clip (docs/robust-adaptation.md)
     }
     outer {
       Q = diag(0, 10, 0, 0, 10, 10)  R = 12249999.999999998   # Sec. 3.7.2's weights (R = 1e8 per rad^2)

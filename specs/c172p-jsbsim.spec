@@ -35,6 +35,7 @@ units us
 subsystem longitudinal {
   states inner [alpha: deg, q: deg/s] outer [theta: deg, h: ft]
   inputs [elevator]                    # DeCmd: fcs/elevator-cmd-norm
+  actuator elevator { min = -1.1871  max = 0.8128 }   # the FCS's clip of fcs/elevator-cmd-norm plus its trim (`Pitch Trim Sum`), about trim
 
   A_p  = [-2.9395622766861855, 0.9586873764274818; -34.152567510313446, -5.468214302552335]
   B_p  = [-0.0944381406647397; -11.12474306973359]
@@ -52,6 +53,7 @@ subsystem longitudinal {
       Q = diag(0, 0, 1000)  R = 0.1610818225   # the thesis's 747 weights (R = 1 per rad^2 of elevator)
       X = auto
       Gamma = 1e6                      # ours: measured on the 747 import (docs/jsbsim.md)
+      saturation = hedge  anti_windup = auto   # the robust law at the FCS's clip (docs/robust-adaptation.md)
     }
     outer {
       Q = diag(0, 10, 0, 0, 10, 10)  R = 16108182.25   # Sec. 3.7.2's weights (R = 1e8 per rad^2)

@@ -192,7 +192,7 @@ fn render(req: &Request, lin: &Linearisation, p: &Partition) -> String {
     match p.axis {
         Axis::Longitudinal => {
             header(&mut s, req, lin, p);
-            plant(&mut s, req, p);
+            plant(&mut s, req, lin, p);
             scenarios(&mut s, p);
             vehicle(&mut s, req, lin, p);
         }
@@ -454,15 +454,43 @@ fn uncertainty(p: &Partition) -> (DMatrix<f64>, f64) {
     (psi, step * mag)
 }
 
-fn plant(s: &mut String, req: &Request, p: &Partition) {
+/// `actuator` blocks for the inputs whose command the FCS clips (with their trim), the limits
+/// rounded inwards to four decimals so that the controller's own output limit never asks for
+/// more than the clip lets through; and the robust knobs that go with them (empty when nothing is
+/// clipped).
+pub(crate) fn clipped_actuators(lin: &Linearisation, inputs: &[(&str, &str)]) -> (String, String) {
+    let mut blocks = String::new();
+    for (name, property) in inputs {
+        if let Some(c) = lin.clip(property) {
+            let _ = writeln!(
+                blocks,
+                "  actuator {name} {{ min = {:.4}  max = {:.4} }}   # the FCS's clip of {property} plus its trim (`{}`), about trim",
+                (c.min * 1e4).ceil() / 1e4,
+                (c.max * 1e4).floor() / 1e4,
+                c.component
+            );
+        }
+    }
+    let knobs = if blocks.is_empty() {
+        String::new()
+    } else {
+        "      saturation = hedge  anti_windup = auto   # the robust law at the FCS's clip (docs/robust-adaptation.md)\n"
+            .to_string()
+    };
+    (blocks, knobs)
+}
+
+fn plant(s: &mut String, req: &Request, lin: &Linearisation, p: &Partition) {
     let r_per_unit = |r_per_rad2: f64| r_per_rad2 * p.elevator_rad_per_unit.powi(2);
     let (_, psi_max) = uncertainty(p);
+    let (actuators, robust) = clipped_actuators(lin, &[("elevator", "fcs/elevator-cmd-norm")]);
     let _ = writeln!(
         s,
         "\ntitle \"JSBSim {aircraft} longitudinal at {condition} (imported)\"\nunits us\n\n\
          subsystem longitudinal {{\n  \
            states inner [alpha: deg, q: deg/s] outer [theta: deg, h: ft]\n  \
-           inputs [elevator]                    # DeCmd: fcs/elevator-cmd-norm\n\n  \
+           inputs [elevator]                    # DeCmd: fcs/elevator-cmd-norm\n\
+         {actuators}\n  \
            A_p  = {ap}\n  \
            B_p  = {bp}\n  \
            B_gd = {bgd}\n  \
@@ -476,7 +504,8 @@ fn plant(s: &mut String, req: &Request, p: &Partition) {
              inner {{\n      \
                Q = diag(0, 0, 1000)  R = {r_in:?}   # the thesis's 747 weights (R = 1 per rad^2 of elevator)\n      \
                X = auto\n      \
-               Gamma = 1e6                      # ours: measured on the 747 import (docs/jsbsim.md)\n    \
+               Gamma = 1e6                      # ours: measured on the 747 import (docs/jsbsim.md)\n\
+         {robust}    \
              }}\n    \
              outer {{\n      \
                Q = diag(0, 10, 0, 0, 10, 10)  R = {r_out:?}   # Sec. 3.7.2's weights (R = 1e8 per rad^2)\n      \

@@ -28,7 +28,16 @@ pub fn render(s: &mut String, req: &Request, lin: &Linearisation, p: &Partition)
         ],
         &[("h", "position/h-sl-ft"), ("vc", "velocities/vc-kts")],
     );
+    let (actuators, robust) = crate::import::clipped_actuators(
+        lin,
+        &[
+            ("aileron", "fcs/aileron-cmd-norm"),
+            ("rudder", "fcs/rudder-cmd-norm"),
+        ],
+    );
     let text = TEMPLATE
+        .replace("{actuators}", &actuators)
+        .replace("{robust}", &robust)
         .replace("{aircraft}", &lin.aircraft)
         .replace("{version}", &lin.jsbsim)
         .replace("{alt}", &format!("{}", req.condition.altitude_ft))
@@ -83,7 +92,7 @@ units us
 subsystem lateral {
   states inner [beta: deg, p: deg/s, r: deg/s] outer [phi: deg, psi: deg]
   inputs [aileron, rudder]             # DaCmd, DrCmd: fcs/aileron-cmd-norm, fcs/rudder-cmd-norm
-
+{actuators}
   A_p  = {ap}
   B_p  = {bp}
   B_gd = {bgd}
@@ -104,7 +113,7 @@ subsystem lateral {
       Q = diag(1000, 0, 0, 1000)  R = diag(1, 1)
       X = auto
       Gamma = 1e6
-    }
+{robust}    }
     outer {
       Q = diag(20, 1, 0, 0, 0, 0, 0.01)  R = 0.1      # the GHV lateral outer weights' structure
       X_D = auto  P_Lambda = diag(1000, 1)  Q_g = auto

@@ -434,19 +434,18 @@ fn nan_from_jsbsim_reaches_the_state_and_a_missing_jsbsim_names_the_setup() {
     );
 }
 
-/// The B747 import through a +-0.8 elevator (the FCS clips at -1 about a trim of -0.19) with the
-/// robust law (hedging, anti-windup) and a 500 ft altitude step, which saturates the elevator.
+/// The B747 import, which limits the elevator command at the FCS's clip (-0.81 .. 1.19 about
+/// trim) with the robust law (hedging, anti-windup), with a rate limit of 2 units/s added (40
+/// deg/s of elevator, the transport elevator of specs/b747-actuators.spec; JSBSim's B747 has
+/// none), and a 500 ft altitude step, which takes the elevator to its limits.
 fn saturating_500_ft(x_d: &str) -> (Spec, hac::synth::Design) {
     let text = std::fs::read_to_string(root().join("specs/b747-jsbsim.spec")).unwrap();
+    assert!(text.contains("actuator elevator { min = -0.8103  max = 1.1896 }"));
+    assert!(text.contains("saturation = hedge  anti_windup = auto"));
     let text = text
         .replacen(
-            "  inputs [elevator]",
-            "  actuator elevator { min = -0.8  max = 0.8  rate = 2 s^-1 }\n  inputs [elevator]",
-            1,
-        )
-        .replacen(
-            "      Gamma = 1e6",
-            "      saturation = hedge  anti_windup = auto\n      Gamma = 1e6",
+            "actuator elevator { min = -0.8103  max = 1.1896 }",
+            "actuator elevator { min = -0.8103  max = 1.1896  rate = 2 s^-1 }",
             1,
         )
         .replacen("X_D = auto", x_d, 1)
@@ -468,7 +467,7 @@ scenario js500 "500 ft in JSBSim, saturating" {
 /// the whole loop of the design then had 0.09 dB of gain margin, and the nose-down side of the
 /// B747's elevator map has about 60 % of the nose-up slope, an effective Lambda it cannot take
 /// (docs/jsbsim.md). With `X_D = auto` scaled to a 6 dB whole loop it flies: the elevator
-/// saturates (measured: 748 samples), the altitude settles at 500 ft (overshoot 50 ft, alpha at
+/// saturates (measured: 708 samples), the altitude settles at 500 ft (overshoot 50 ft, alpha at
 /// most 11.1 deg). The same flight with the smallest-`P_g` X_D given by hand (0.09 dB) departs
 /// (theta beyond 25 deg at 30 s): the margin, not the saturation handling, decides it.
 #[test]
@@ -492,6 +491,11 @@ fn a_saturating_500_ft_step_flies_in_jsbsim_with_a_robust_whole_loop() {
     assert!((dh - 500.0).abs() < 10.0, "h moved {dh} ft");
     // alpha is JSBSim's, trim included (1.95 deg).
     let alpha_peak = peak_abs(&f, "alpha");
+    eprintln!(
+        "500 ft in JSBSim: limited {limited} samples, h moved {dh:.2} ft, peak h {:.1} ft, alpha {:.2} deg",
+        h.iter().fold(f64::NEG_INFINITY, |m, v| m.max(*v)) - h[0],
+        alpha_peak.to_degrees()
+    );
     assert!(alpha_peak < 12f64.to_radians(), "alpha {alpha_peak} rad");
 
     let (spec, fragile) = saturating_500_ft("X_D = [1.6901e-5, 0; 0, 3.7083e-11]");

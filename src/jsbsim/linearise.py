@@ -30,6 +30,37 @@ try:
 except (OSError, ET.ParseError) as e:
     fcs_dynamics.append({"channel": "?", "type": "unreadable", "name": str(e)})
 
+# The FCS's clip of each command: a summer that takes a `*-cmd-norm` property as an input and
+# clips its sum (<clipto>), as the B747's and the c172p's "Pitch Trim Sum" clip the command plus
+# the trim at +-1. With the other inputs (and the command itself) at their trim values this is
+# the command's range about trim, the `actuator` limits the import writes.
+fcs_clips = []
+try:
+    for block in list(tree.getroot().iter("flight_control")) + list(tree.getroot().iter("system")):
+        for channel in block.iter("channel"):
+            for comp in channel:
+                clip = comp.find("clipto")
+                if comp.tag != "summer" or clip is None:
+                    continue
+                try:
+                    lo, hi = float(clip.findtext("min")), float(clip.findtext("max"))
+                    bias = float(comp.findtext("bias") or 0.0)
+                    ins = [(i.text or "").strip() for i in comp.findall("input")]
+                    terms = [(-1.0 if q.startswith("-") else 1.0, q.lstrip("-")) for q in ins]
+                    at_trim = sum(sg * float(fdm[q]) for sg, q in terms) + bias
+                except (TypeError, ValueError, KeyError):
+                    continue
+                for sg, q in terms:
+                    if not q.endswith("-cmd-norm"):
+                        continue
+                    # sum = at_trim + sg * u, within [lo, hi]
+                    a, b = (lo - at_trim) / sg, (hi - at_trim) / sg
+                    fcs_clips.append({"property": q, "min": min(a, b), "max": max(a, b),
+                                      "component": comp.get("name", ""),
+                                      "channel": channel.get("name", "")})
+except NameError:
+    pass
+
 lin = jsbsim.FGLinearization(fdm)
 A, B, C, D = lin.state_space
 
@@ -44,6 +75,7 @@ reply({
     "aircraft": aircraft,
     "properties": read,
     "fcs_dynamics": fcs_dynamics,
+    "fcs_clips": fcs_clips,
     "x_names": list(lin.x_names),
     "x_units": list(lin.x_units),
     "u_names": list(lin.u_names),

@@ -54,6 +54,10 @@ pub struct Linearisation {
     /// statically, so none of them is in A and B.
     #[serde(default)]
     pub fcs_dynamics: Vec<FcsComponent>,
+    /// Where the FCS clips a command (`*-cmd-norm`) summed with its trim: the command's range
+    /// about the trim, read from the aircraft's XML and the trimmed values.
+    #[serde(default)]
+    pub fcs_clips: Vec<FcsClip>,
     /// `FGLinearization`'s states (Vt, Alpha, Theta, Q, ..., Alt) and their units.
     pub x_names: Vec<String>,
     pub x_units: Vec<String>,
@@ -81,7 +85,24 @@ pub struct FcsComponent {
     pub axis: String,
 }
 
+/// The range of one FCS command about the trim, from a clipping summer of the FCS.
+#[derive(Debug, Clone, Deserialize)]
+pub struct FcsClip {
+    /// The command property (`fcs/elevator-cmd-norm`).
+    pub property: String,
+    pub min: f64,
+    pub max: f64,
+    /// The clipping component's name and channel.
+    pub component: String,
+    pub channel: String,
+}
+
 impl Linearisation {
+    /// The FCS's clip of a command property, if the FCS clips it.
+    pub fn clip(&self, property: &str) -> Option<&FcsClip> {
+        self.fcs_clips.iter().find(|c| c.property == property)
+    }
+
     /// The index of a state by `FGLinearization`'s name.
     pub fn state(&self, name: &str) -> Result<usize, JsbsimError> {
         index(&self.x_names, name, "state")
