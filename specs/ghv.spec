@@ -95,10 +95,12 @@ subsystem longitudinal {
       # it, 3e8 in one of the three climbs, 5e8 to 5e9 fly every adaptive run.
       Gamma = 1e9
       # The robust law (docs/robust-adaptation.md): Theta projected onto the set that holds every
-      # Theta* of the uncertainty set; its columns held while the limiter acts. With it, 3e8 to
-      # 1e10 fly both adaptive runs (README, "Robust adaptation"); without it, 3e8 to 3e9.
+      # Theta* of the uncertainty set; its columns held while the limiter acts; the integrators
+      # driven back by the withheld command. With it, 3e8 to 2e10 fly both adaptive runs (README,
+      # "Robust adaptation"); without the anti-windup, 3e8 to 7e9.
       projection = auto
       saturation = freeze
+      anti_windup = auto
       # A.2.2 prints K_x = [-3.3559 118.5 -412.31], S_1 = [-5.0525 0] and L; from the printed
       # plant K_x comes out [25.276 120.67 -412.31] and S_1 = [-5.388 0] (THESIS-NOTES D).
     }
@@ -170,6 +172,7 @@ subsystem lateral {
       Gamma = 1e9
       projection = auto                                # as the longitudinal loop
       saturation = freeze
+      anti_windup = auto
       # A.3.2 prints K_x, S_1, L; they do not reproduce from the printed plant (THESIS-NOTES D).
     }
     outer {

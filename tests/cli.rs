@@ -124,7 +124,7 @@ fn check_text_shows_actuators_and_robust_knobs() {
     assert_eq!(code, 0, "{err}");
     for line in [
         "    robust    projection off, saturation none\n",
-        "    robust    projection auto (tolerance 0.1), saturation freeze, |Lambda_ii| in [0.2, 1]\n",
+        "    robust    projection auto (tolerance 0.1), saturation freeze, anti-windup auto, |Lambda_ii| in [0.2, 1]\n",
         "    actuator  elevator [-30, 30] deg about trim, rate 100 deg/s, second order 150 rad/s damping 0.7\n",
     ] {
         assert!(out.contains(line), "no `{line}` in:\n{out}");

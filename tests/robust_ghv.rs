@@ -1,25 +1,25 @@
 //! The robust law on the GHV (issue 16): the Gamma window of the adaptive runs with it (as
-//! shipped: `projection = auto`, `saturation = freeze`, Table 4.4's limits as the output limiter)
-//! and without it (`robust = off`: the thesis's law on the same limited actuators).
+//! shipped: `projection = auto`, `saturation = freeze`, `anti_windup = auto`, Table 4.4's limits
+//! as the output limiter) and without it (`robust = off`: the thesis's law on the same limited
+//! actuators).
 //!
 //! Measured with `gamma_window` (Gamma of the longitudinal and lateral loops together, the
-//! Sec. 4.6 uncertainty at 5 s), on climb_adaptive and turn_adaptive, on a grid of 14 values from
-//! 2e8 to 1e11 and on two builds whose outer-loop SDP answers differ by 1e-5 relative (the nalgebra
-//! and the faer numerics):
+//! Sec. 4.6 uncertainty at 5 s), on climb_adaptive and turn_adaptive:
 //!
-//! | Gamma        | 2e8    | 3e8 ... 7e9 | 1e10 ... 1e11                                         |
-//! | thesis's law | depart | fly         | the turn departs every time (35 s at 1e10, 14 s at 1e11) |
-//! | robust law   | depart | fly         | the turn departs or flies by chance                    |
+//! | Gamma        | 2e8    | 3e8 ... 7e9 | 1e10 ... 2e10 | 2.5e10 ... 1e11                     |
+//! | thesis's law | depart | fly         | the turn departs (35 s at 1e10) | the turn departs  |
+//! | robust law   | depart | fly         | fly           | the turn departs or flies by chance |
 //!
 //! ("depart": both depart at 11.0 s, at the same time with either law: the adaptation is too slow
-//! for the +8.3 1/s short period, which no saturation handling changes.) Below 1e10 the two laws
-//! fly the same trajectories (projection and freezing never act). Above it the robust law's turn
-//! is chaotic in the design: which of 1e10, 1.5e10, 2e10, 3e10 and 1e11 fly changes between the
-//! two builds, so no single Gamma there is a claim. The window in which every run flies is
-//! 3e8-7e9 with either law, 1.4 decades; the robust law does not widen it reliably, short of the
-//! two decades issue 16 hoped for. Surfaces ten times as fast as Table 4.4's (rate limit
-//! 1000 deg/s, bandwidth 1500 rad/s) do not change that: the robust turn flew at all five of
-//! 1e10 ... 5e10 on one build and at two of them on the other; the thesis's law departed at each.
+//! for the +8.3 1/s short period, which no saturation handling changes.) The robust law flies
+//! every point of 1e10, 1.01e10, 1.2e10, 1.5e10, 1.52e10, 2e10; above, 2.5e10, 2.55e10, 3.03e10,
+//! 3.5e10, 4e10, 5e10 and 1e11 depart in the turn and 3e10 flies: chaotic, no claim. Before the
+//! anti-windup (projection and freezing only) the robust law's window was the thesis's law's,
+//! 3e8-7e9 (1.4 decades; its turn departed at 1e10 and 2e10 on this build and flew at 3e10 by
+//! chance), since below 1e10 projection and freezing never act. With the integrators driven back
+//! while the surfaces are limited it is 3e8-2e10, 1.8 decades: wider, still short of the two
+//! decades issue 16 asks for. (Surfaces ten times as fast as Table 4.4's did not change the
+//! window before the anti-windup.)
 
 mod common;
 
@@ -53,22 +53,28 @@ fn fly(spec: &Spec, design: &synth::Design, name: &str, robust: bool) -> hac::si
     hac::sim::fly(spec, design, &sc, 100).unwrap()
 }
 
-/// The window's edges, asserted with margin on both sides of each: at 3e8 and 7e9 (the ends of
-/// the window, 2.3 and 0.7 times the shipped Gamma) both adaptive runs complete with either law;
-/// at 2e8 both depart (at 11.0 s); at 1e10 the thesis's law departs in the turn (35.3 s measured).
-/// The robust law above 1e10 is not asserted: it flies or departs by chance (see the top).
+/// The window's edges, asserted with margin on both sides of each: at 3e8 and 7e9 both adaptive
+/// runs complete with either law; at 1e10, 1.5e10 and 2e10 they complete with the robust law
+/// (the anti-windup's doing: without it the robust turn departed at 1e10 and 2e10) while the
+/// thesis's law departs in the turn at 1e10; at 2e8 both depart (at 11.0 s). Above 2e10 the
+/// robust law's turn flies or departs by chance (see the top), and is not asserted.
 #[test]
-fn the_gamma_window_of_the_adaptive_runs_is_3e8_to_7e9() {
-    for gamma in [3e8, 7e9] {
+fn the_gamma_window_is_3e8_to_2e10_with_the_robust_law_and_3e8_to_7e9_without() {
+    for gamma in [3e8, 7e9, 1e10, 1.5e10, 2e10] {
         let spec = ghv(gamma);
         let design = synth::synthesize(&spec).unwrap();
-        for robust in [true, false] {
+        let laws: &[bool] = if gamma < 1e10 {
+            &[true, false]
+        } else {
+            &[true]
+        };
+        for &robust in laws {
             for name in ["climb_adaptive", "turn_adaptive"] {
                 let f = fly(&spec, &design, name, robust);
-                eprintln!("Gamma {gamma:.0e} robust {robust} {name}: {}", f.verdict());
+                eprintln!("Gamma {gamma:.1e} robust {robust} {name}: {}", f.verdict());
                 assert!(
                     f.outcome.completed,
-                    "Gamma {gamma:e} {name}: {}",
+                    "Gamma {gamma:e} robust {robust} {name}: {}",
                     f.verdict()
                 );
             }
