@@ -352,6 +352,26 @@ pub fn design_text(path: &str, spec: &hac_dsl::Spec, design: &Design) -> String 
             );
             mat_text("K_lim", &l.k_lim, &mut o);
         }
+        let r = &d.robust;
+        if !r.limits.is_empty() {
+            let projection = r.projection.as_ref().map_or("off".to_string(), |p| {
+                let radii: Vec<String> = p.radius.iter().map(|v| fmt(*v)).collect();
+                format!("radius [{}]", radii.join(", "))
+            });
+            let anti_windup = r.anti_windup.as_ref().map_or("off".to_string(), |a| {
+                format!(
+                    "T = {} s{}",
+                    fmt(a.time),
+                    if a.derived { " (auto)" } else { "" }
+                )
+            });
+            let _ = writeln!(
+                o,
+                "  robust law: output limiter on {} input(s), saturation {}, projection {projection}, anti-windup {anti_windup}",
+                r.limits.len(),
+                r.saturation.word()
+            );
+        }
         let _ = writeln!(o, "  margins (loop broken at one input, others closed)");
         let _ = writeln!(
             o,

@@ -18,8 +18,10 @@
 //! 3e8-7e9 (1.4 decades; its turn departed at 1e10 and 2e10 on this build and flew at 3e10 by
 //! chance), since below 1e10 projection and freezing never act. With the integrators driven back
 //! while the surfaces are limited it is 3e8-2e10, 1.8 decades: wider, still short of the two
-//! decades issue 16 asks for. (Surfaces ten times as fast as Table 4.4's did not change the
-//! window before the anti-windup.)
+//! decades issue 16 asks for. The edge does not hang on the tracking time constant: with `T` a
+//! quarter or four times the automatic one (0.24 s lateral, 4.1 s longitudinal) 1e10 and 2e10
+//! fly and 2.5e10, 3.03e10 and 4e10 depart alike. (Surfaces ten times as fast as Table 4.4's did
+//! not change the window before the anti-windup.)
 
 mod common;
 

@@ -184,10 +184,12 @@ pub fn anti_windup(
     let m = inner.k_x.ncols();
     let n_e = sub.dims().n_e;
     let k_e_t = inner.k_x.rows(n - n_e, n_e).transpose();
+    // pseudo_inverse fails only for a negative tolerance.
     let pinv = |a: crate::Mat| {
+        let (r, c) = (a.ncols(), a.nrows());
         let tol = 1e-12 * a.norm();
         a.pseudo_inverse(tol)
-            .unwrap_or_else(|_| crate::Mat::zeros(0, 0))
+            .unwrap_or_else(|_| crate::Mat::zeros(r, c))
     };
     let p_e = pinv(k_e_t);
     let inner_gain = &p_e / time;
