@@ -460,18 +460,29 @@ fn uncertainty(p: &Partition) -> (DMatrix<f64>, f64) {
 /// clipped).
 pub(crate) fn clipped_actuators(lin: &Linearisation, inputs: &[(&str, &str)]) -> (String, String) {
     let mut blocks = String::new();
+    let mut limited = false;
     for (name, property) in inputs {
-        if let Some(c) = lin.clip(property) {
+        let Some(c) = lin.clip(property) else {
+            continue;
+        };
+        let (lo, hi) = ((c.min * 1e4).ceil() / 1e4, (c.max * 1e4).floor() / 1e4);
+        if lo < 0.0 && 0.0 < hi {
+            limited = true;
             let _ = writeln!(
                 blocks,
-                "  actuator {name} {{ min = {:.4}  max = {:.4} }}   # the FCS's clip of {property} plus its trim (`{}`), about trim",
-                (c.min * 1e4).ceil() / 1e4,
-                (c.max * 1e4).floor() / 1e4,
+                "  actuator {name} {{ min = {lo:.4}  max = {hi:.4} }}   # the FCS's clip of {property} plus its trim (`{}`), about trim",
                 c.component
+            );
+        } else {
+            // The trim sits at (or beyond) the clip: no range about it to limit the command to.
+            let _ = writeln!(
+                blocks,
+                "  # no actuator for {name}: the trim is at the FCS's clip of {property} (`{}`, {:.4} .. {:.4} about trim)",
+                c.component, c.min, c.max
             );
         }
     }
-    let knobs = if blocks.is_empty() {
+    let knobs = if !limited {
         String::new()
     } else {
         "      saturation = hedge  anti_windup = auto   # the robust law at the FCS's clip (docs/robust-adaptation.md)\n"
@@ -817,5 +828,39 @@ mod tests {
             hac_synth::numeric::eigenvalues(&outer).unwrap(),
             d.outer.as_ref().unwrap().closed_loop.eigenvalues.clone(),
         );
+    }
+
+    /// The FCS's clip becomes the actuator (rounded inwards) and brings the robust law; a trim at
+    /// the clip gives a comment and no limit (a spec whose limits do not contain the trim would
+    /// be refused by `hac check`); no clip gives nothing.
+    #[test]
+    fn clips_become_actuators_only_when_the_trim_lies_inside() {
+        let lin = |clips: serde_json::Value| -> Linearisation {
+            serde_json::from_value(serde_json::json!({
+                "jsbsim": "none", "aircraft": "t", "properties": {}, "fcs_clips": clips,
+                "x_names": [], "x_units": [], "u_names": [], "u_units": [], "x0": [], "u0": [],
+                "A": [], "B": [],
+            }))
+            .unwrap()
+        };
+        let inputs = [("elevator", "fcs/elevator-cmd-norm")];
+        let clip = |lo: f64, hi: f64| {
+            serde_json::json!([{"property": "fcs/elevator-cmd-norm", "min": lo, "max": hi,
+                                "component": "Pitch Trim Sum", "channel": "Pitch"}])
+        };
+        let (blocks, knobs) = clipped_actuators(&lin(clip(-0.810_36, 1.189_64)), &inputs);
+        assert!(
+            blocks.starts_with("  actuator elevator { min = -0.8103  max = 1.1896 }"),
+            "{blocks}"
+        );
+        assert!(knobs.contains("saturation = hedge  anti_windup = auto"));
+        let (blocks, knobs) = clipped_actuators(&lin(clip(0.0, 2.0)), &inputs);
+        assert!(
+            blocks.starts_with("  # no actuator for elevator"),
+            "{blocks}"
+        );
+        assert!(knobs.is_empty());
+        let (blocks, knobs) = clipped_actuators(&lin(serde_json::json!([])), &inputs);
+        assert!(blocks.is_empty() && knobs.is_empty());
     }
 }

@@ -240,7 +240,12 @@ pub fn hierarchical_loop(
     finite("closed loop", a_cl)?;
     finite("K_x", k_x)?;
     if x_m_at < n || x_m_at + n > tot {
-        return Err(MarginError::NoStates);
+        // x_m (n states) must lie after x (n) and inside the loop's state.
+        return Err(MarginError::Input(InputFault::DimensionMismatch {
+            what: "closed loop (x and x_m blocks)",
+            expected: (x_m_at.max(n) + n, x_m_at.max(n) + n),
+            found: (tot, tot),
+        }));
     }
     let kt = k_x.transpose();
     let mut a = a_cl.clone();

@@ -1000,6 +1000,7 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
     let sgm = SgMap::new(&s)?;
     let (x_d, x_d_source, p_g) = s.choose_p_g(param.as_ref(), &cl, &sgm, &mut notes)?;
     let auto_sdp = matches!(x_d_source, XdSource::AutoSdp { .. });
+    let base_notes = notes.clone();
     let first = complete(
         &s,
         param.as_ref(),
@@ -1011,7 +1012,9 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
     )?;
     // The printed formulas (THESIS-NOTES A) are reproduced as printed, without hac's scaling.
     let design = match (&param, auto_sdp, opts.formulas) {
-        (Some(pr), true, Formulas::Corrected) => robust_scale(&s, pr, &cl, &sgm, &theorem5, first)?,
+        (Some(pr), true, Formulas::Corrected) => {
+            robust_scale(&s, pr, (&cl, &sgm, &theorem5), &base_notes, first)?
+        }
         _ => first,
     };
     let failed = design.failed_hard();
@@ -1060,16 +1063,16 @@ const SCALES: usize = 24;
 /// at Lambda = 0.9, against 12.5 dB at the thesis's `X_D = 100 I`). When the whole loop's gain
 /// margin is below the guideline ([`crate::robust::GUIDELINE_GAIN_MARGIN_DB`]), the free blocks
 /// `X_D11`, `X_D22`, `X_D33` are scaled up by half decades (`X_D12` (3.53) is fixed) and the
-/// smallest scale whose design passes every hard check and meets the guideline is taken, or,
-/// when none does, the one with the largest margin if it beats the first. Every candidate is a
-/// complete design with its own certificate, so a scale at which (3.71) or any other condition
-/// fails is never taken.
+/// smallest scale whose design passes every hard check, samples stably and meets the guideline
+/// is taken; when none does, the first design is kept (a scale that gains a little margin at the
+/// price of other conditions near their bounds is no better) and its note says so. Every
+/// candidate is a complete design with its own certificate, so a scale at which (3.71) or any
+/// other condition fails is never taken.
 fn robust_scale(
     s: &Setup,
     pr: &Parametrised,
-    cl: &Classified,
-    sgm: &SgMap,
-    theorem5: &Theorem5,
+    (cl, sgm, theorem5): (&Classified, &SgMap, &Theorem5),
+    base_notes: &[String],
     first: OuterDesign,
 ) -> Result<OuterDesign, OuterError> {
     let guideline = crate::robust::GUIDELINE_GAIN_MARGIN_DB;
@@ -1096,7 +1099,7 @@ fn robust_scale(
             sgm,
             theorem5.clone(),
             (x_d, first.x_d_source.clone(), p_g),
-            first.notes.clone(),
+            base_notes.to_vec(),
         ) else {
             continue;
         };
