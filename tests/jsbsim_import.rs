@@ -357,3 +357,45 @@ fn the_lateral_axis_imports_and_its_whole_model_loops_are_checked() {
     );
     assert!(out.contains(outer_stable), "{out}");
 }
+
+/// The class of the B747 import's fragile outer loop, on aircraft of other makers and another
+/// condition: with the smallest `P_g` of the automatic `X_D`, the whole loop of each import had a
+/// gain margin of 0.02 to 0.1 dB (measured: 737 0.058, Global 5000 0.017, B747 at 35000 ft
+/// 0.057, MD-11 0.10); `X_D = auto` now scales it to at least 6 dB (19.1, 21.9, 19.3, 6.5) and
+/// says so in its note.
+#[test]
+fn transport_imports_get_a_whole_loop_with_6_db() {
+    for (aircraft, alt, speed) in [
+        ("737", "25000ft", "280kt"),
+        ("global5000", "30000ft", "250kt"),
+        ("B747", "35000ft", "260kt"),
+    ] {
+        let out = scratch(&format!("{aircraft}-{alt}.spec"));
+        let (code, stdout, _) = import(
+            &["--aircraft", aircraft, "--altitude", alt, "--speed", speed],
+            &out,
+        );
+        assert_eq!(code, 0, "{aircraft}: {stdout}");
+        let spec = hac::dsl::load(&out).unwrap();
+        let d = hac::synth::synthesize_subsystem(&spec.subsystems[0]).unwrap();
+        let gm = d.margins.hierarchical[0].gm_db;
+        eprintln!("{aircraft} at {alt}: whole loop {gm:?} dB");
+        assert!(-gm.0 >= 6.0 && gm.1 >= 6.0, "{aircraft}: {gm:?}");
+        let note = d
+            .outer
+            .as_ref()
+            .unwrap()
+            .notes
+            .iter()
+            .find(|n| n.contains("X_D = auto"))
+            .unwrap_or_else(|| panic!("{aircraft}: no X_D note"))
+            .clone();
+        let before: f64 = note
+            .split("gain margin of ")
+            .nth(1)
+            .and_then(|r| r.split(' ').next())
+            .and_then(|x| x.parse().ok())
+            .unwrap_or_else(|| panic!("{note}"));
+        assert!(before < 1.0, "{aircraft}: {note}");
+    }
+}
