@@ -240,6 +240,7 @@ pub fn html(
             "a scenario does not behave as expected"
         )
     );
+    overview(&mut s, design, scenarios);
     // Contents.
     s.push_str("<ul>");
     for d in design["subsystems"].as_array().into_iter().flatten() {
@@ -275,6 +276,124 @@ pub fn html(
     }
     s.push_str("</body></html>\n");
     s
+}
+
+/// A value or a dash: the overview never shows "null" for what a subsystem or a run does not have.
+fn or_dash(v: Option<String>) -> String {
+    v.unwrap_or_else(|| "\u{2014}".to_string())
+}
+
+/// A gain-margin interval in dB from design.json (`null` edges are unbounded).
+fn gm_text(mg: &Value) -> Option<String> {
+    let edge = |i: usize, inf: &str| {
+        mg["gm_db"][i]
+            .as_f64()
+            .map_or(inf.to_string(), |v| format!("{v:.1}"))
+    };
+    mg.get("gm_db")?;
+    Some(format!("{} .. {}", edge(0, "-inf"), edge(1, "+inf")))
+}
+
+/// The overview at the top (issue 21, item 1): per subsystem the certificate's verdict and the
+/// margins, per scenario its verdict against the expectation, divergence time, tracking error and
+/// limiter activity, each linked to its section.
+fn overview(s: &mut String, design: &Value, scenarios: &[ScenarioEntry]) {
+    s.push_str(
+        "<table class=\"overview\"><tr><th>subsystem</th><th>certificate</th><th>soft checks \
+         not met</th><th>input</th><th>gain margin, inner loop [dB]</th><th>gain margin, whole \
+         loop [dB]</th><th>phase margin, whole loop [deg]</th></tr>",
+    );
+    for d in design["subsystems"].as_array().into_iter().flatten() {
+        let name = d["name"].as_str().unwrap_or("?");
+        let holds = d["certificate"]["holds"].as_bool() == Some(true);
+        let soft = d["certificate"]["checks"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter(|c| c["hard"].as_bool() == Some(false) && c["holds"].as_bool() == Some(false))
+            .count();
+        let inner = d["margins"]["output_feedback"]
+            .as_array()
+            .cloned()
+            .unwrap_or_default();
+        let whole = d["margins"]["whole_loop"]
+            .as_array()
+            .cloned()
+            .unwrap_or_default();
+        let rows = inner.len().max(1);
+        for i in 0..rows {
+            let head = if i == 0 {
+                format!(
+                    "<td rowspan=\"{rows}\"><a href=\"#sub-{0}\">{0}</a></td><td rowspan=\"{rows}\" class=\"{1}\">{2}</td><td rowspan=\"{rows}\">{soft}</td>",
+                    esc(name),
+                    if holds { "pass" } else { "fail" },
+                    if holds { "holds" } else { "fails" }
+                )
+            } else {
+                String::new()
+            };
+            let input = inner.get(i).and_then(|m| m["input"].as_str()).map(esc);
+            let w = whole.get(i);
+            let _ = write!(
+                s,
+                "<tr>{head}<td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+                or_dash(input),
+                or_dash(inner.get(i).and_then(gm_text)),
+                or_dash(w.and_then(gm_text)),
+                or_dash(
+                    w.and_then(|m| m["pm_deg"].as_f64())
+                        .map(|v| format!("{v:.1}"))
+                )
+            );
+        }
+    }
+    s.push_str("</table>");
+    s.push_str(
+        "<table class=\"overview\"><tr><th>scenario</th><th>verdict</th><th>expected</th>\
+         <th>diverged at [s]</th><th>largest rms tracking error</th><th>limiter active</th></tr>",
+    );
+    for e in scenarios {
+        let link = format!("<a href=\"#sc-{0}\">{0}</a>", esc(&e.name));
+        let Some(f) = e.flight else {
+            let _ = write!(
+                s,
+                "<tr><td>{link}</td><td class=\"fail\">not flown</td><td>\u{2014}</td><td>\u{2014}</td><td>\u{2014}</td><td>\u{2014}</td></tr>"
+            );
+            continue;
+        };
+        let ok = f.as_expected();
+        let expected = match f.expect {
+            hac_dsl::spec::Expect::Completes => "completes".to_string(),
+            hac_dsl::spec::Expect::Diverges { before: None } => "diverges".to_string(),
+            hac_dsl::spec::Expect::Diverges { before: Some(t) } => {
+                format!("diverges before {t} s")
+            }
+        };
+        let m = f.metrics.as_ref();
+        let worst = m.and_then(|m| {
+            m.tracking
+                .iter()
+                .max_by(|a, b| a.2.total_cmp(&b.2))
+                .map(|(n, u, all, _)| format!("{} {} {}", esc(n), fmt_num(*all), esc(u)))
+        });
+        let limiter = m.and_then(|m| {
+            m.limiter
+                .iter()
+                .map(|(_, frac, _)| *frac)
+                .reduce(f64::max)
+                .map(|f| format!("{:.1} %", 100.0 * f))
+        });
+        let _ = write!(
+            s,
+            "<tr><td>{link}</td><td class=\"{}\">{}</td><td>{expected}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+            if ok { "pass" } else { "fail" },
+            if ok { "as expected" } else { "NOT as expected" },
+            or_dash(f.outcome.diverged_at.map(|t| format!("{t:.3}"))),
+            or_dash(worst),
+            or_dash(limiter)
+        );
+    }
+    s.push_str("</table>");
 }
 
 fn subsystem(s: &mut String, d: &Value) {

@@ -69,6 +69,40 @@ fn check_outputs(spec: &str, dir: &Path) {
     for sub in &parsed.subsystems {
         assert!(html.contains(&format!("id=\"sub-{}\"", sub.name)));
     }
+    // The overview at the top: one table of subsystems and one of scenarios, every link into
+    // the report resolving to a section, a dash (never "null") for what is missing.
+    let tables: Vec<_> = doc
+        .descendants()
+        .filter(|n| n.attribute("class") == Some("overview"))
+        .collect();
+    assert_eq!(tables.len(), 2, "overview tables");
+    let text: String = tables
+        .iter()
+        .flat_map(|t| t.descendants())
+        .filter_map(|d| d.text())
+        .collect();
+    assert!(!text.contains("null") && !text.contains("NaN"), "{text}");
+    let ids: std::collections::HashSet<&str> = doc
+        .descendants()
+        .filter_map(|n| n.attribute("id"))
+        .collect();
+    let links: Vec<&str> = tables
+        .iter()
+        .flat_map(|t| t.descendants())
+        .filter_map(|n| n.attribute("href"))
+        .collect();
+    assert_eq!(
+        links.len(),
+        parsed.subsystems.len() + parsed.scenarios.len(),
+        "{links:?}"
+    );
+    for l in &links {
+        let id = l.strip_prefix('#').unwrap_or_else(|| panic!("{l}"));
+        assert!(ids.contains(id), "overview link {l} resolves to nothing");
+    }
+    for sc in &parsed.scenarios {
+        assert!(links.contains(&format!("#sc-{}", sc.name).as_str()));
+    }
     // A spec with a vehicle gets its modal analysis (Sec. 4.3.2) in the report.
     assert_eq!(
         html.contains("id=\"vehicle\""),
