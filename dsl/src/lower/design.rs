@@ -889,72 +889,68 @@ impl<'s> Lowerer<'s> {
         Some(Remark6::Enforce { decay: v })
     }
 
-    /// `anti_windup = off | auto | TIME` (the tracking time constant, a positive time).
-    fn anti_windup(&mut self, s: &Setting) -> Option<AntiWindupChoice> {
+    /// A knob that is `off`, `auto` or a value: the word, or the expression to evaluate. Another
+    /// word that is no `param` (`none`, `of`) is a located error saying what the knob takes
+    /// (`takes` continues "must be `off`, `auto`"), with a did-you-mean among `words`; a string is
+    /// refused by [`Self::expr_of`].
+    fn off_auto_or<'x>(
+        &mut self,
+        s: &'x Setting,
+        knob: &str,
+        takes: &str,
+        words: &[&str],
+    ) -> Option<OffAuto<'x>> {
         let x = match &s.value {
-            Value::Auto(_) => return Some(AntiWindupChoice::Auto),
-            Value::Text(..) => return self.expr_of(s).map(|_| AntiWindupChoice::Off),
+            Value::Auto(_) => return Some(OffAuto::Auto),
+            Value::Text(..) => return self.expr_of(s).map(|_| OffAuto::Off),
             Value::Expr(x) => x,
         };
         if let ExprKind::Name(n) = &x.kind {
             if n == "off" {
-                return Some(AntiWindupChoice::Off);
+                return Some(OffAuto::Off);
             }
             if self.env.get(n).is_none() {
                 let mut err = e(
                     "hac::word",
                     x.span,
-                    format!(
-                        "`anti_windup` must be `off`, `auto` or a tracking time constant \
-                         (a time, e.g. `0.5 s`), found `{n}`"
-                    ),
+                    format!("`{knob}` must be `off`, `auto`{takes}, found `{n}`"),
                 )
                 .label("not allowed here");
-                if let Some(h) = suggest(n, ["off", "auto"]) {
+                if let Some(h) = suggest(n, words.iter().copied()) {
                     err = err.help(h);
                 }
                 self.push(err);
                 return None;
             }
         }
-        self.positive(
-            x,
-            "`anti_windup` (a tracking time constant)",
-            Some(Dim::TIME),
-        )
-        .map(AntiWindupChoice::Time)
+        Some(OffAuto::Value(x))
+    }
+
+    /// `anti_windup = off | auto | TIME` (the tracking time constant, a positive time).
+    fn anti_windup(&mut self, s: &Setting) -> Option<AntiWindupChoice> {
+        let takes = " or a tracking time constant (a time, e.g. `0.5 s`)";
+        match self.off_auto_or(s, "anti_windup", takes, &["off", "auto"])? {
+            OffAuto::Off => Some(AntiWindupChoice::Off),
+            OffAuto::Auto => Some(AntiWindupChoice::Auto),
+            OffAuto::Value(x) => self
+                .positive(
+                    x,
+                    "`anti_windup` (a tracking time constant)",
+                    Some(Dim::TIME),
+                )
+                .map(AntiWindupChoice::Time),
+        }
     }
 
     /// `projection = off | auto | BOUND | [B1, B2, ...]` (one positive bound per input; a scalar
     /// applies to every input).
     fn projection(&mut self, s: &Setting, m: usize) -> Option<ProjectionChoice> {
-        let x = match &s.value {
-            Value::Auto(_) => return Some(ProjectionChoice::Auto),
-            Value::Text(..) => return self.expr_of(s).map(|_| ProjectionChoice::Off),
-            Value::Expr(x) => x,
+        let takes = ", a positive bound or one bound per input";
+        let x = match self.off_auto_or(s, "projection", takes, &["off"])? {
+            OffAuto::Off => return Some(ProjectionChoice::Off),
+            OffAuto::Auto => return Some(ProjectionChoice::Auto),
+            OffAuto::Value(x) => x,
         };
-        if let ExprKind::Name(n) = &x.kind {
-            if n == "off" {
-                return Some(ProjectionChoice::Off);
-            }
-            // A word other than `off` (`none`, `of`) rather than a bound named by a param.
-            if self.env.get(n).is_none() {
-                let mut err = e(
-                    "hac::word",
-                    x.span,
-                    format!(
-                        "`projection` must be `off`, `auto`, a positive bound or one bound per \
-                         input, found `{n}`"
-                    ),
-                )
-                .label("not allowed here");
-                if let Some(h) = suggest(n, ["off"]) {
-                    err = err.help(h);
-                }
-                self.push(err);
-                return None;
-            }
-        }
         let v = self.eval(x)?;
         if let Some(d) = v.dim.filter(|d| *d != Dim::NONE) {
             self.push(
@@ -1004,4 +1000,11 @@ impl<'s> Lowerer<'s> {
         }
         Some(ProjectionChoice::Given(bounds))
     }
+}
+
+/// What [`Lowerer::off_auto_or`] read.
+enum OffAuto<'x> {
+    Off,
+    Auto,
+    Value(&'x Expr),
 }
