@@ -206,19 +206,14 @@ pub fn synthesize_subsystem(sub: &Subsystem) -> Result<SubsystemDesign, SynthErr
         None => None,
     };
     if let Some(o) = &outer {
-        let n_g = o.dims.n_g;
-        let lp = margins::hierarchical_loop(
-            &o.closed_loop.a,
-            &plant.b,
-            &inner.k_x,
-            plant.a.nrows() + n_g,
-        )
-        .and_then(|lp| margins::input_margins(&lp));
-        margins.hierarchical = lp.map_err(|source| SynthError::Knob {
-            subsystem: sub.name.clone(),
-            span: sub.name_span,
-            message: format!("stability margins of the whole loop: {source}"),
-        })?;
+        margins.hierarchical = o
+            .whole_loop_margins
+            .clone()
+            .map_err(|source| SynthError::Knob {
+                subsystem: sub.name.clone(),
+                span: sub.name_span,
+                message: format!("stability margins of the whole loop: {source}"),
+            })?;
     }
     robust::gain_margin_checks(sub, &margins, &mut certificate);
     robust.anti_windup = robust::anti_windup(
@@ -579,8 +574,9 @@ fn coupled_check(
 fn sampled_outer_check(c: &mut Certificate, sub: &Subsystem, o: &outer::OuterDesign) {
     let cl = &o.closed_loop;
     let (n, ng) = (cl.layout[0].1, cl.layout[1].1);
-    let plant: Vec<usize> = (0..sub.dims().n_p).chain(n..n + ng).collect();
-    sampled_check(c, "outer loop closed", &cl.a, &plant, sub.design.rate_hz);
+    let dt = 1.0 / sub.design.rate_hz;
+    let s = sampled::outer_loop(&cl.a, sub.dims().n_p, n, ng, dt);
+    sampled_check(c, "outer loop closed", s, sub.design.rate_hz);
 }
 
 /// Theorem 2's loop (Remark 6's, no `B_gd`) as it is flown, sampled at the spec's rate with
@@ -588,13 +584,19 @@ fn sampled_outer_check(c: &mut Certificate, sub: &Subsystem, o: &outer::OuterDes
 fn sampled_inner_check(c: &mut Certificate, sub: &Subsystem, pl: &Augmented, d: &InnerDesign) {
     let m = sampled::inner_loop(pl, d, false);
     let plant: Vec<usize> = (0..sub.dims().n_p).collect();
-    sampled_check(c, "inner loop", &m, &plant, sub.design.rate_hz);
+    let s = sampled::sampled(&m, &plant, 1.0 / sub.design.rate_hz);
+    sampled_check(c, "inner loop", s, sub.design.rate_hz);
 }
 
 /// The sampled loop's spectral radius below one, a hard check, with the fastest continuous mode
 /// against the Nyquist frequency as the note that says what to change.
-fn sampled_check(c: &mut Certificate, what: &str, m: &Mat, plant: &[usize], rate_hz: f64) {
-    let (radius, note) = match sampled::sampled(m, plant, 1.0 / rate_hz) {
+fn sampled_check(
+    c: &mut Certificate,
+    what: &str,
+    s: numeric::NumResult<sampled::Sampled>,
+    rate_hz: f64,
+) {
+    let (radius, note) = match s {
         Ok(s) => (
             s.radius,
             format!(

@@ -32,6 +32,14 @@ pub struct Sampled {
     pub nyquist: f64,
 }
 
+/// The closed outer loop in the state `[x; x_g; x_m; x_gm; x_fm]` (`x` of `n` states whose first
+/// `n_p` are the plant's `x_p`, `x_g` of `n_g`) sampled every `dt`: its plant states are `x_p` and
+/// `x_g`, everything else the controller's.
+pub fn outer_loop(m: &Mat, n_p: usize, n: usize, n_g: usize, dt: f64) -> NumResult<Sampled> {
+    let plant: Vec<usize> = (0..n_p).chain(n..n + n_g).collect();
+    sampled(m, &plant, dt)
+}
+
 /// The loop `m` (continuous, states in any order) sampled every `dt` with the states `plant`
 /// held-input plant states and every other state the controller's.
 pub fn sampled(m: &Mat, plant: &[usize], dt: f64) -> NumResult<Sampled> {

@@ -361,6 +361,10 @@ pub struct OuterDesign {
     pub c_g: Mat,
     pub c_gz: Mat,
     pub closed_loop: ClosedLoop,
+    /// Loop-at-input margins of `closed_loop` broken at the plant inputs
+    /// ([`crate::margins::hierarchical_loop`]): what [`robust_scale`] judges each candidate by and
+    /// what the design reports, computed once per design.
+    pub whole_loop_margins: Result<Vec<crate::margins::InputMargin>, crate::margins::MarginError>,
     /// Relative cross-term residual (the number behind the certificate's first check).
     pub cross_term_residual: f64,
     pub checks: Vec<Check>,
@@ -1028,12 +1032,10 @@ pub fn design_outer_with(inp: &OuterInput, opts: &OuterOptions) -> Result<OuterD
     }
 }
 
-/// The smaller side of the whole loop's gain margin (dB) over the inputs
-/// ([`crate::margins::hierarchical_loop`]), `-inf` when it cannot be computed (an unstable
-/// nominal loop among them).
-fn whole_loop_margin_db(inp: &OuterInput, d: &OuterDims, cl: &ClosedLoop) -> f64 {
-    let lp = crate::margins::hierarchical_loop(&cl.a, inp.b, inp.k_x, d.n + d.n_g);
-    match lp.and_then(|lp| crate::margins::input_margins(&lp)) {
+/// The smaller side of the whole loop's gain margin (dB) over the inputs, `-inf` when the margins
+/// could not be computed (an unstable nominal loop among them).
+fn whole_loop_margin_db(o: &OuterDesign) -> f64 {
+    match &o.whole_loop_margins {
         Ok(ms) => ms
             .iter()
             .map(|m| (-m.gm_db.0).min(m.gm_db.1))
@@ -1049,8 +1051,7 @@ fn samples_stably(s: &Setup, cl: &ClosedLoop) -> bool {
         return true;
     };
     let (n, ng, n_p) = (s.d.n, s.d.n_g, s.d.n - s.d.n_ep);
-    let plant: Vec<usize> = (0..n_p).chain(n..n + ng).collect();
-    crate::sampled::sampled(&cl.a, &plant, 1.0 / rate).is_ok_and(|x| x.radius < 1.0)
+    crate::sampled::outer_loop(&cl.a, n_p, n, ng, 1.0 / rate).is_ok_and(|x| x.radius < 1.0)
 }
 
 /// Scale factors of the free blocks of an automatic `X_D` that [`robust_scale`] tries, in
@@ -1076,7 +1077,7 @@ fn robust_scale(
     first: OuterDesign,
 ) -> Result<OuterDesign, OuterError> {
     let guideline = crate::robust::GUIDELINE_GAIN_MARGIN_DB;
-    let gm0 = whole_loop_margin_db(s.inp, &s.d, &first.closed_loop);
+    let gm0 = whole_loop_margin_db(&first);
     if gm0 >= guideline {
         return Ok(first);
     }
@@ -1106,7 +1107,7 @@ fn robust_scale(
         if !cand.failed_hard().is_empty() || !samples_stably(s, &cand.closed_loop) {
             continue;
         }
-        let gm = whole_loop_margin_db(s.inp, &s.d, &cand.closed_loop);
+        let gm = whole_loop_margin_db(&cand);
         best = best.max(gm);
         if gm >= guideline {
             cand.notes.push(format!(
@@ -1170,6 +1171,9 @@ fn complete(
 
     // The nominal closed loop.
     let closed_loop = closed_loop(inp, &s.d, &s.forward, &s_g, &l_g, &l_y)?;
+    let whole_loop_margins =
+        crate::margins::hierarchical_loop(&closed_loop.a, inp.b, inp.k_x, s.d.n + s.d.n_g)
+            .and_then(|lp| crate::margins::input_margins(&lp));
     let (ag_abs, a_g_lg_eigenvalues) = abscissa(&(inp.a_g + &l_g * inp.c_g))?;
 
     let (checks, cross_term_residual) = certificate(
@@ -1236,6 +1240,7 @@ fn complete(
         c_g: inp.c_g.clone(),
         c_gz: inp.c_gz.clone(),
         closed_loop,
+        whole_loop_margins,
         cross_term_residual,
         checks,
         notes,
