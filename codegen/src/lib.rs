@@ -6,5 +6,6 @@
 //! and the runtime meet.
 pub mod bridge;
 pub mod emit;
+pub mod law;
 
 pub use emit::Builder;

@@ -1,17 +1,15 @@
-//! One subsystem's module: constants read from the runtime controller, and a `step` that repeats
-//! `hac_runtime::controller::Controller::step` operation for operation (see that function; each
-//! block below names the runtime line it mirrors).
+//! One subsystem's Rust module, rendered from its [`Law`]: the constants as `pub const`s and a
+//! `step` that performs the law's ops in order (each op's rendering below names the op; the op
+//! names the runtime statement it mirrors).
 
-use nalgebra::DMatrix;
 use proc_macro2::{Ident, Literal, Span, TokenStream};
 use quote::{format_ident, quote};
 
 use hac_dsl::spec::Subsystem;
-use hac_runtime::controller::{Controller, Dims, InnerLoop, Limit, Robust, Saturation};
+use hac_synth::SubsystemDesign;
 
 use super::EmitError;
-use crate::bridge::controller::controller_data;
-use hac_synth::SubsystemDesign;
+use crate::law::{self, Dim, Input, Law, MatRef, Op, Shape, Sizes, Slice, Src, Update};
 
 /// A float literal that parses back to the same `f64` (`{:?}` is the shortest round-trip form).
 pub(super) fn lit(v: f64) -> TokenStream {
@@ -46,15 +44,6 @@ pub(super) fn idx(i: usize) -> Literal {
     Literal::usize_unsuffixed(i)
 }
 
-/// A row-major nested array literal.
-fn mat(m: &DMatrix<f64>) -> TokenStream {
-    let rows = (0..m.nrows()).map(|i| {
-        let row = (0..m.ncols()).map(|j| lit(m[(i, j)]));
-        quote!([#(#row),*])
-    });
-    quote!([#(#rows),*])
-}
-
 /// A Rust identifier for a spec name, raw when it is a keyword.
 pub(super) fn ident(what: &'static str, name: &str) -> Result<Ident, EmitError> {
     if syn::parse_str::<Ident>(name).is_ok() {
@@ -71,287 +60,63 @@ pub(super) fn ident(what: &'static str, name: &str) -> Result<Ident, EmitError> 
     })
 }
 
-/// `roll` -> `Roll`, `max_beta` -> `MaxBeta`.
-pub(super) fn camel(name: &str) -> String {
-    let mut out = String::new();
-    let mut up = true;
-    for ch in name.chars() {
-        if ch == '_' {
-            up = true;
-        } else if up {
-            out.extend(ch.to_uppercase());
-            up = false;
-        } else {
-            out.push(ch);
+pub(super) use crate::law::camel;
+
+/// An array type or a scalar of `Real` for a constant's shape.
+fn shape_type(shape: Shape) -> TokenStream {
+    let dim = |d: Dim| match d {
+        Dim::Named(n, _) => {
+            let n = format_ident!("{}", n);
+            quote!(#n)
         }
+        Dim::Lit(v) => {
+            let v = idx(v);
+            quote!(#v)
+        }
+    };
+    match shape {
+        Shape::Scalar => quote!(Real),
+        Shape::Vector(d) => {
+            let d = dim(d);
+            quote!([Real; #d])
+        }
+        Shape::Matrix(r, c) => {
+            let (r, c) = (dim(r), dim(c));
+            quote!([[Real; #c]; #r])
+        }
+    }
+}
+
+/// A constant's value as a literal of its shape (row-major nested arrays).
+fn const_value(c: &law::Const) -> TokenStream {
+    match c.shape {
+        Shape::Scalar => lit(c.data[0]),
+        Shape::Vector(_) => {
+            let v = c.data.iter().map(|x| lit(*x));
+            quote!([#(#v),*])
+        }
+        Shape::Matrix(_, cols) => {
+            let cols = cols.value();
+            let rows = (0..c.data.len().checked_div(cols).unwrap_or(0)).map(|i| {
+                let row = c.data[i * cols..(i + 1) * cols].iter().map(|x| lit(*x));
+                quote!([#(#row),*])
+            });
+            quote!([#(#rows),*])
+        }
+    }
+}
+
+/// Every constant of the law, in its order.
+fn law_consts(law: &Law) -> TokenStream {
+    let mut out = TokenStream::new();
+    for c in &law.consts {
+        let name = format_ident!("{}", c.name);
+        let ty = shape_type(c.shape);
+        let value = const_value(c);
+        let doc = format!(" {}", c.doc);
+        out.extend(quote! { #[doc = #doc] pub const #name: #ty = #value; });
     }
     out
-}
-
-/// Matrices of one mode, as the runtime holds them.
-struct ModeMats {
-    phi: DMatrix<f64>,
-    g: DMatrix<f64>,
-    wz: DMatrix<f64>,
-    ww: DMatrix<f64>,
-    r: DMatrix<f64>,
-    zc: DMatrix<f64>,
-}
-
-fn mode_mats(c: &mut Controller, closed: bool) -> ModeMats {
-    c.set_outer_loop(closed);
-    let (phi, g) = c.discrete_model();
-    let (wz, ww) = c.integral_model();
-    let (r, zc) = c.command_maps();
-    ModeMats {
-        phi: phi.clone(),
-        g: g.clone(),
-        wz: wz.clone(),
-        ww: ww.clone(),
-        r: r.clone(),
-        zc: zc.clone(),
-    }
-}
-
-struct LimiterData {
-    variant: Ident,
-    name: String,
-    k_lim: DMatrix<f64>,
-    k_r: DMatrix<f64>,
-    limits: Vec<Limit>,
-}
-
-/// The sizes and offsets of the emitted module (the runtime's `Dims` and `Layout`), worked out
-/// once: every step below indexes `z`, `zeta` and `w` with them and must agree on them.
-#[derive(Clone, Copy)]
-struct Sizes {
-    n: usize,
-    m: usize,
-    pp: usize,
-    l: usize,
-    n_e: usize,
-    n_g: usize,
-    p_g: usize,
-    n_f: usize,
-    n_h: usize,
-    nbar: usize,
-    ns: usize,
-    nq: usize,
-    nt: usize,
-    nc: usize,
-    xm: usize,
-    xgm: usize,
-    xfm: usize,
-    xe: usize,
-}
-
-impl Sizes {
-    /// `z = [x_m; x_gm; x_fm; x_e]`, `w = [y_p; z_p; y_g; c_g; c_r; hedge]` as the runtime's
-    /// `Layout` lays them out; apart so that the layout is stated once.
-    fn of(dims: Dims) -> Sizes {
-        let Dims {
-            n,
-            m,
-            p: pp,
-            l,
-            n_e,
-            n_g,
-            p_g,
-            n_f,
-            n_h,
-        } = dims;
-        let nbar = n + n_g + n_f;
-        let ns = nbar + n_e;
-        let nq = l + n_e + p_g + n_f + n_e + n_h;
-        let nt = ns + nq;
-        let nc = n_f.max(n_e);
-        let (xm, xgm, xfm, xe) = (0, n, n + n_g, n + n_g + n_f);
-        Sizes {
-            n,
-            m,
-            pp,
-            l,
-            n_e,
-            n_g,
-            p_g,
-            n_f,
-            n_h,
-            nbar,
-            ns,
-            nq,
-            nt,
-            nc,
-            xm,
-            xgm,
-            xfm,
-            xe,
-        }
-    }
-}
-
-/// One subsystem as the runtime holds it: the controller built from the bridge's data, both
-/// modes' matrices and every limiter's gains. Everything the emitted module prints comes from
-/// here, so that it is the runtime's own numbers.
-struct ModuleData {
-    ctl: Controller,
-    has_outer: bool,
-    open: ModeMats,
-    closed: Option<ModeMats>,
-    ey: DMatrix<f64>,
-    inner: InnerLoop,
-    dt: f64,
-    robust: Robust,
-    limiters: Vec<LimiterData>,
-}
-
-impl ModuleData {
-    /// Build the runtime controller of `sub` and read its matrices back. Apart from the
-    /// rendering because it is the only part that can fail on the design (the bridge, the
-    /// runtime's checks, the limiters' names).
-    fn read(sub: &Subsystem, d: &SubsystemDesign) -> Result<ModuleData, EmitError> {
-        let data = bridge(sub, d, None)?;
-        let mut ctl = Controller::new(data).map_err(|source| EmitError::Data {
-            subsystem: sub.name.clone(),
-            source,
-        })?;
-        let has_outer = ctl.data().outer().is_some();
-        let open = mode_mats(&mut ctl, false);
-        let closed = if has_outer {
-            Some(mode_mats(&mut ctl, true))
-        } else {
-            None
-        };
-        let ey = ctl.error_map().clone();
-        let inner = ctl.data().inner().clone();
-        let dt = ctl.data().dt();
-        let mut limiters: Vec<LimiterData> = Vec::new();
-        for l in &sub.limiters {
-            let ld = read_limiter(sub, d, &l.name, &open, closed.as_ref(), &limiters)?;
-            limiters.push(ld);
-        }
-        let robust = ctl.data().robust().clone();
-        Ok(ModuleData {
-            ctl,
-            has_outer,
-            open,
-            closed,
-            ey,
-            inner,
-            dt,
-            robust,
-            limiters,
-        })
-    }
-
-    fn sizes(&self) -> Sizes {
-        Sizes::of(self.ctl.data().dims())
-    }
-
-    /// Every matrix has the size its emitted `const` declares in terms of the layout of `z`,
-    /// `w` and `zeta`: a mismatch would be a type error in the generated code, found here
-    /// instead, with the matrix named.
-    fn check_shapes(&self, sz: &Sizes) -> Result<(), EmitError> {
-        let shape = |name: &str, mtx: &DMatrix<f64>, r: usize, c: usize| {
-            if mtx.nrows() == r && mtx.ncols() == c {
-                Ok(())
-            } else {
-                Err(EmitError::Internal {
-                    message: format!(
-                        "`{name}` is {}x{}, expected {r}x{c}",
-                        mtx.nrows(),
-                        mtx.ncols()
-                    ),
-                })
-            }
-        };
-        let Sizes {
-            pp,
-            n_e,
-            ns,
-            nq,
-            nt,
-            ..
-        } = *sz;
-        shape("e_y map", &self.ey, pp, nt)?;
-        for md in std::iter::once(&self.open).chain(self.closed.as_ref()) {
-            shape("Phi", &md.phi, ns, ns)?;
-            shape("G", &md.g, ns, nq)?;
-            shape("W_z", &md.wz, ns, ns)?;
-            shape("W_w", &md.ww, ns, nq)?;
-            shape("r map", &md.r, n_e, nt)?;
-            shape("z_p,cmd map", &md.zc, n_e, nt)?;
-        }
-        Ok(())
-    }
-}
-
-/// The bridge's controller data of `sub`, with limiter `limiter` or none; the one place its
-/// error is given the subsystem's name.
-fn bridge(
-    sub: &Subsystem,
-    d: &SubsystemDesign,
-    limiter: Option<&str>,
-) -> Result<hac_runtime::controller::ControllerData, EmitError> {
-    controller_data(sub, d, limiter).map_err(|source| EmitError::Bridge {
-        subsystem: sub.name.clone(),
-        source,
-    })
-}
-
-/// Limiter `name` of `sub` (3.90)-(3.96): its enum variant, K_lim, k_r and ramps. A step of its
-/// own because the runtime builds a limiter into a separate controller: the modes' matrices of
-/// that controller must be the limiter-free ones (`open`, `closed`), since the emitted module
-/// holds one set of mode matrices for all limiters. Checked rather than assumed.
-fn read_limiter(
-    sub: &Subsystem,
-    d: &SubsystemDesign,
-    name: &str,
-    open: &ModeMats,
-    closed: Option<&ModeMats>,
-    earlier: &[LimiterData],
-) -> Result<LimiterData, EmitError> {
-    let ld = bridge(sub, d, Some(name))?;
-    let Some(lim) = ld.limiter().cloned() else {
-        return Err(EmitError::Internal {
-            message: format!("limiter `{name}` missing from its controller data"),
-        });
-    };
-    let variant = ident("limiter", &camel(name))?;
-    if earlier.iter().any(|x| x.variant == variant) {
-        return Err(EmitError::Name {
-            what: "limiter",
-            name: name.to_string(),
-            reason: format!("another limiter is also `{variant}` in CamelCase"),
-        });
-    }
-    // The limiter enters the step only through K_lim, k_r and the ramps; the modes'
-    // matrices must not depend on which limiter the data carry (the runtime builds them
-    // without it).
-    let mut lc = Controller::new(ld).map_err(|source| EmitError::Data {
-        subsystem: sub.name.clone(),
-        source,
-    })?;
-    let lo = mode_mats(&mut lc, false);
-    let lcl = closed.map(|_| mode_mats(&mut lc, true));
-    if !same_mats(&lo, open) || lcl.zip(closed).is_some_and(|(a, b)| !same_mats(&a, b)) {
-        return Err(EmitError::Internal {
-            message: format!(
-                "subsystem `{}`: the discretisation differs with limiter `{name}`",
-                sub.name
-            ),
-        });
-    }
-    Ok(LimiterData {
-        variant,
-        name: name.to_string(),
-        k_lim: lim.k_lim,
-        k_r: lim.k_r,
-        limits: lim.limits,
-    })
-}
-
-fn same_mats(a: &ModeMats, b: &ModeMats) -> bool {
-    a.phi == b.phi && a.g == b.g && a.wz == b.wz && a.ww == b.ww && a.r == b.r && a.zc == b.zc
 }
 
 pub(super) fn module(
@@ -361,28 +126,31 @@ pub(super) fn module(
     shown: &str,
     hash: u64,
 ) -> Result<TokenStream, EmitError> {
-    let md = ModuleData::read(sub, d)?;
-    let modname = ident("subsystem", &sub.name)?;
-    let sz = md.sizes();
-    md.check_shapes(&sz)?;
+    let law = law::read(sub, d)?;
+    render(&law, doc, shown, hash)
+}
 
-    let identity = identity_consts(shown, hash, md.has_outer, md.dt);
-    let dims = dims_consts(&sz);
-    let gains = gain_consts(&md.inner, &md.ey);
-    let open_consts = mode_consts(&md.open, "OPEN");
-    let closed_consts = md
-        .closed
-        .as_ref()
-        .map(|c| mode_consts(c, "CLOSED"))
-        .unwrap_or_default();
-    let lim_consts = limiter_consts(&md.limiters);
-    let robust_consts = robust_consts(&md, &sub.name, &sz)?;
-    let (sensor_consts, sensor_checks) = sensors(&md);
-    let limiter_enum = limiter_enum(&md.limiters);
+/// The module of a law.
+pub(super) fn render(
+    law: &Law,
+    doc: &str,
+    shown: &str,
+    hash: u64,
+) -> Result<TokenStream, EmitError> {
+    let modname = ident("subsystem", &law.subsystem)?;
+    let mut variants = Vec::new();
+    for l in &law.limiters {
+        variants.push(ident("limiter", &l.camel)?);
+    }
+    let sz = &law.sizes;
+    let identity = identity_consts(shown, hash, law.has_outer, law.dt);
+    let dims = dims_consts(sz);
+    let consts = law_consts(law);
+    let limiter_enum = limiter_enum(law, &variants);
     let state = state_struct();
     let switches = mode_switches();
-    let accessors = accessors(&sz);
-    let step = step_method(&md, &sz, sensor_checks);
+    let accessors = accessors(sz);
+    let step = step_method(law, &variants);
 
     Ok(quote! {
         #[doc = #doc]
@@ -405,12 +173,7 @@ pub(super) fn module(
 
             #identity
             #dims
-            #gains
-            #open_consts
-            #closed_consts
-            #lim_consts
-            #robust_consts
-            #sensor_consts
+            #consts
 
             #limiter_enum
 
@@ -458,218 +221,21 @@ fn identity_consts(shown: &str, hash: u64, has_outer: bool, dt: f64) -> TokenStr
 /// The dimensions of (2.4) and (3.1)-(3.20) and of the discrete state `z` and held input `w`:
 /// every array type of the module is written in them, so they come first and once.
 fn dims_consts(sz: &Sizes) -> TokenStream {
-    let v = [
-        sz.n, sz.m, sz.pp, sz.l, sz.n_e, sz.n_g, sz.p_g, sz.n_f, sz.nbar, sz.ns, sz.nq, sz.nt,
-        sz.nc,
-    ]
-    .map(idx);
-    let [vn, vm, vp, vl, vne, vng, vpg, vnf, vnbar, vns, vnq, vnt, vnc] = v;
-    quote! {
-        /// Augmented inner state x = [x_p; x_e].
-        pub const N: usize = #vn;
-        /// Inputs u.
-        pub const M: usize = #vm;
-        /// Inner measured outputs incl. the integrators, y = [y_p; x_e].
-        pub const P: usize = #vp;
-        /// Measured plant outputs y_p.
-        pub const L: usize = #vl;
-        /// Inner regulated outputs z_p (integrators x_e).
-        pub const NE: usize = #vne;
-        /// Outer states x_g (0 without outer loop).
-        pub const NG: usize = #vng;
-        /// Outer measured outputs y_g.
-        pub const PG: usize = #vpg;
-        /// Outer regulated outputs = forward-loop integrators x_fm.
-        pub const NF: usize = #vnf;
-        /// Length of xbar_m = [x_m; x_gm; x_fm].
-        pub const NBAR: usize = #vnbar;
-        /// Controller state z = [x_m; x_gm; x_fm; x_e].
-        pub const NS: usize = #vns;
-        /// Held input w = [y_p; z_p; y_g; c_g; c_r].
-        pub const NQ: usize = #vnq;
-        /// zeta = [z; w].
-        pub const NT: usize = #vnt;
-        /// Length of the `command` argument of `step`: max(NF, NE).
-        pub const NC: usize = #vnc;
+    let mut out = TokenStream::new();
+    for (name, value, doc) in sz.named() {
+        let (name, value, doc) = (format_ident!("{}", name), idx(value), format!(" {doc}"));
+        out.extend(quote! { #[doc = #doc] pub const #name: usize = #value; });
     }
-}
-
-/// The inner loop's gains: K_x of (2.7), S_1 of (2.17), Gamma and sgn(Lambda) of (2.57), and
-/// the error map e_y. They are the same in both modes, unlike the matrices of
-/// [`mode_consts`].
-fn gain_consts(inner: &InnerLoop, ey: &DMatrix<f64>) -> TokenStream {
-    let kx = mat(&inner.k_x);
-    let s1 = mat(&inner.s1);
-    let gam = mat(&inner.gamma);
-    let sgn = {
-        let v = inner.sign_lambda.iter().map(|&s| lit(s));
-        quote!([#(#v),*])
-    };
-    let ey_t = mat(ey);
-    quote! {
-        /// Baseline gain K_x (N x M), u = K_x^T x.
-        pub const K_X: [[Real; M]; N] = #kx;
-        /// S_1 (M x P).
-        pub const S_1: [[Real; P]; M] = #s1;
-        /// Adaptation rate Gamma (N x N).
-        pub const GAMMA: [[Real; N]; N] = #gam;
-        /// Diagonal of sgn(Lambda).
-        pub const SIGN_LAMBDA: [Real; M] = #sgn;
-        /// e_y = y - C x_m as a row map on zeta = [z; w].
-        pub const E_Y_MAP: [[Real; NT]; P] = #ey_t;
-    }
-}
-
-/// One mode's discretised reference model (2.8) / (3.15) and command maps (3.19), (3.20),
-/// suffixed `OPEN` or `CLOSED`: the outer loop switches between two sets of matrices, so the
-/// set is rendered once per mode.
-fn mode_consts(md: &ModeMats, suffix: &str) -> TokenStream {
-    let id = |base: &str| format_ident!("{}_{}", base, suffix);
-    let (iphi, ig, iwz, iww, ir, izc) = (
-        id("PHI"),
-        id("G"),
-        id("W_Z"),
-        id("W_W"),
-        id("R_MAP"),
-        id("ZC_MAP"),
-    );
-    let (phi, g, wz, ww, r, zc) = (
-        mat(&md.phi),
-        mat(&md.g),
-        mat(&md.wz),
-        mat(&md.ww),
-        mat(&md.r),
-        mat(&md.zc),
-    );
-    let which = suffix.to_lowercase();
-    let d_phi = format!(" Phi = e^(A_ref dt), outer loop {which}.");
-    let d_g = format!(" G = int_0^dt e^(A_ref s) ds B_ref, outer loop {which}.");
-    let d_wz = format!(" W_z: int_0^dt z ds = W_z z_k + W_w w_k, outer loop {which}.");
-    let d_ww = format!(" W_w, outer loop {which}.");
-    let d_r = format!(" r as a row map on zeta, outer loop {which}.");
-    let d_zc = format!(" z_p,cmd as a row map on zeta, outer loop {which}.");
-    quote! {
-        #[doc = #d_phi] pub const #iphi: [[Real; NS]; NS] = #phi;
-        #[doc = #d_g] pub const #ig: [[Real; NQ]; NS] = #g;
-        #[doc = #d_wz] pub const #iwz: [[Real; NS]; NS] = #wz;
-        #[doc = #d_ww] pub const #iww: [[Real; NQ]; NS] = #ww;
-        #[doc = #d_r] pub const #ir: [[Real; NT]; NE] = #r;
-        #[doc = #d_zc] pub const #izc: [[Real; NT]; NE] = #zc;
-    }
-}
-
-/// K_lim (3.92) and k_r (3.91) of every spec limiter, named after it: a limiter is selected
-/// at run time, so each keeps its own gains.
-fn limiter_consts(limiters: &[LimiterData]) -> TokenStream {
-    let mut lim_consts = TokenStream::new();
-    for ld in limiters {
-        let up = ld.name.to_uppercase();
-        let ik = format_ident!("K_LIM_{}", up);
-        let ikr = format_ident!("K_R_{}", up);
-        let (k, kr) = (mat(&ld.k_lim), mat(&ld.k_r));
-        let dk = format!(" K_lim of limiter `{}` (3.92).", ld.name);
-        let dkr = format!(" k_r of limiter `{}` (3.91).", ld.name);
-        lim_consts.extend(quote! {
-            #[doc = #dk] pub const #ik: [[Real; NBAR]; NE] = #k;
-            #[doc = #dkr] pub const #ikr: [[Real; NE]; NE] = #kr;
-        });
-    }
-    lim_consts
-}
-
-/// The robust additions' constants (the runtime's `Robust`): the output limiter's bounds and
-/// the projection's radius and Gamma's eigenbasis. Only what the spec asks for is emitted, so
-/// that a thesis-law controller carries none of it.
-fn robust_consts(md: &ModuleData, sub_name: &str, sz: &Sizes) -> Result<TokenStream, EmitError> {
-    let robust = &md.robust;
-    let mut robust_consts = TokenStream::new();
-    if !robust.limits.is_empty() {
-        let mins = robust.limits.iter().map(|x| lit(x.min));
-        let maxs = robust.limits.iter().map(|x| lit(x.max));
-        // The runtime forms `rate * dt` at every step: the same product, folded.
-        let steps = robust.limits.iter().map(|x| lit(x.rate * md.dt));
-        robust_consts.extend(quote! {
-            /// Lower output limits (about trim; -inf: none).
-            pub const U_MIN: [Real; M] = [#(#mins),*];
-            /// Upper output limits (about trim; inf: none).
-            pub const U_MAX: [Real; M] = [#(#maxs),*];
-            /// Largest change of the output per sample, rate limit * DT (inf: none).
-            pub const U_RATE_STEP: [Real; M] = [#(#steps),*];
-        });
-    }
-    if let Some(pj) = &robust.projection {
-        let (basis, eig) = md
-            .ctl
-            .projection_basis()
-            .ok_or_else(|| EmitError::Internal {
-                message: format!("subsystem `{sub_name}`: projection without Gamma's basis"),
-            })?;
-        let radius = pj.radius.iter().map(|x| lit(*x));
-        let tol = lit(pj.tolerance);
-        let basis = basis.iter().map(|x| lit(*x));
-        let eig = eig.iter().map(|x| lit(*x));
-        let nn = idx(sz.n * sz.n);
-        robust_consts.extend(quote! {
-            /// Per input: the radius each column of Theta never leaves.
-            pub const PROJECTION_RADIUS: [Real; M] = [#(#radius),*];
-            /// epsilon of the smooth projection.
-            pub const PROJECTION_TOLERANCE: Real = #tol;
-            /// Gamma's eigenvectors, row-major (N x N), for the safeguard's norm.
-            pub const GAMMA_BASIS: [Real; #nn] = [#(#basis),*];
-            /// Gamma's eigenvalues.
-            pub const GAMMA_EIGENVALUES: [Real; N] = [#(#eig),*];
-        });
-    }
-    Ok(robust_consts)
-}
-
-/// The sensor ranges (the runtime's `Ranges`, from the spec's `sensor` blocks): constants and a
-/// check for each measured input with a finite bound. The check comes after the finiteness and
-/// magnitude checks, as in the runtime; an input whose bounds are all infinite is not checked,
-/// which refuses nothing the runtime would accept.
-fn sensors(md: &ModuleData) -> (TokenStream, TokenStream) {
-    let (mut consts, mut checks) = (TokenStream::new(), TokenStream::new());
-    let Some(r) = md.ctl.data().ranges() else {
-        return (consts, checks);
-    };
-    for (name, b, len) in [
-        ("y_p", &r.y_p, quote!(L)),
-        ("z_p", &r.z_p, quote!(NE)),
-        ("y_g", &r.y_g, quote!(PG)),
-    ] {
-        if !b.min.iter().chain(&b.max).any(|v| v.is_finite()) {
-            continue;
-        }
-        let upper = name.to_uppercase();
-        let min_id = format_ident!("{upper}_MIN");
-        let max_id = format_ident!("{upper}_MAX");
-        let mins = b.min.iter().map(|x| lit(*x));
-        let maxs = b.max.iter().map(|x| lit(*x));
-        let min_doc = format!("Sensor ranges of `{name}`: lower bounds (about trim; -inf: none).");
-        let max_doc = format!("Sensor ranges of `{name}`: upper bounds (about trim; inf: none).");
-        let input = format_ident!("{name}");
-        consts.extend(quote! {
-            #[doc = #min_doc]
-            pub const #min_id: [Real; #len] = [#(#mins),*];
-            #[doc = #max_doc]
-            pub const #max_id: [Real; #len] = [#(#maxs),*];
-        });
-        checks.extend(quote! {
-            if let Some(index) = hf::first_outside(#input, &#min_id, &#max_id) {
-                return Err(hf::StepError::Sensor { name: #name, index });
-            }
-        });
-    }
-    (consts, checks)
+    out
 }
 
 /// The `Limiter` enum, one variant per spec `limiter` (Sec. 3.6), the type `set_limiter`
 /// takes: the spec construct that is switched at run time. A subsystem without limiters still
 /// gets the (empty) type, so that every module has the same API.
-fn limiter_enum(limiters: &[LimiterData]) -> TokenStream {
+fn limiter_enum(law: &Law, variant_ids: &[Ident]) -> TokenStream {
+    let limiters = &law.limiters;
     let mut variants = TokenStream::new();
-    for ld in limiters {
-        let v = &ld.variant;
+    for (ld, v) in limiters.iter().zip(variant_ids) {
         let doc = format!(" Limiter `{}` of the spec.", ld.name);
         variants.extend(quote! { #[doc = #doc] #v, });
     }
@@ -790,17 +356,6 @@ fn z_at(r: std::ops::Range<usize>) -> TokenStream {
     quote!([#(#e),*])
 }
 
-/// `arr[r.start], ..` (no brackets, empty for an empty range): entries of a local array, to be
-/// concatenated into a larger literal.
-fn pick(arr: &str, r: std::ops::Range<usize>) -> TokenStream {
-    let a = format_ident!("{}", arr);
-    let e = r.map(|i| {
-        let i = idx(i);
-        quote!(#a[#i])
-    });
-    quote!(#(#e),*)
-}
-
 /// The read-only accessors of the state: u_prev, z, Theta and the blocks x_m, x_gm, x_fm, x_e
 /// of z. Apart because they are the only part of the `impl` that depends on the layout.
 fn accessors(sz: &Sizes) -> TokenStream {
@@ -842,23 +397,15 @@ fn accessors(sz: &Sizes) -> TokenStream {
     }
 }
 
-/// `step`, the runtime's `Controller::step` operation for operation, composed of its stages in
-/// the runtime's order: input checks, the commands (3.19)-(3.20) / (3.90)-(3.96), the control
-/// law (2.9) with the output limiter, the reference model (2.8) / (3.15), the update law
-/// (2.57), and the commit. Each stage is rendered by its own function so that it can be read
-/// next to the runtime stage it mirrors.
-fn step_method(md: &ModuleData, sz: &Sizes, sensor_checks: TokenStream) -> TokenStream {
+/// `step`: the law's ops in order, each rendered by [`op`].
+fn step_method(law: &Law, variants: &[Ident]) -> TokenStream {
+    let sz = &law.sizes;
     let u_cmd_doc = format!(
         " `command`: z'_g,cmd in its first {} entries with the outer loop closed, z_p,cmd in \
          its first {} entries otherwise (NC = {}).",
         sz.n_f, sz.n_e, sz.nc
     );
-    let checks = step_input_checks(sensor_checks);
-    let commands = step_commands(md, sz);
-    let law = step_control_law(md, sz);
-    let model = step_reference_model(md, sz);
-    let adaptation = step_adaptation(md, sz);
-    let commit = step_commit();
+    let body = ops(law, variants, &law.step);
     quote! {
         /// One controller sample (the runtime's `Controller::step`): `y_p` measured inner
         /// outputs, `z_p` regulated inner outputs, `y_g` outer measured outputs.
@@ -873,20 +420,207 @@ fn step_method(md: &ModuleData, sz: &Sizes, sensor_checks: TokenStream) -> Token
             y_g: &[Real; PG],
             command: &[Real; NC],
         ) -> Result<Output, StepError> {
-            #checks
-            #commands
-            #law
-            #model
-            #adaptation
-            #commit
+            #body
         }
+    }
+}
+
+fn ops(law: &Law, variants: &[Ident], list: &[Op]) -> TokenStream {
+    let mut out = TokenStream::new();
+    for o in list {
+        out.extend(op(law, variants, o));
+    }
+    out
+}
+
+/// A vector operand: the state, an argument (already a reference) or a local.
+fn operand(s: Src) -> TokenStream {
+    match s {
+        Src::State => quote!(&self.z),
+        Src::Input(i) => {
+            let i = format_ident!("{}", i.name());
+            quote!(#i)
+        }
+        Src::Local(n) => {
+            let n = format_ident!("{}", n);
+            quote!(&#n)
+        }
+    }
+}
+
+/// Entry `i` of a vector source.
+fn entry(s: Src, i: usize) -> TokenStream {
+    let i = idx(i);
+    match s {
+        Src::State => quote!(self.z[#i]),
+        Src::Input(inp) => {
+            let n = format_ident!("{}", inp.name());
+            quote!(#n[#i])
+        }
+        Src::Local(n) => {
+            let n = format_ident!("{}", n);
+            quote!(#n[#i])
+        }
+    }
+}
+
+fn matrix(a: &MatRef) -> TokenStream {
+    match a {
+        MatRef::Const(n) => {
+            let n = format_ident!("{}", n);
+            quote!(&#n)
+        }
+        MatRef::Mode(base) => {
+            let n = format_ident!("{}", base.to_lowercase());
+            quote!(#n)
+        }
+    }
+}
+
+fn op(law: &Law, variants: &[Ident], o: &Op) -> TokenStream {
+    let sz = &law.sizes;
+    match o {
+        Op::CheckInputs => step_input_checks(law),
+        Op::InitCommands => {
+            let c_r = if law.has_outer {
+                quote! { let mut c_r: [Real; NE] = [0.0; NE]; }
+            } else {
+                let open_cr = (0..sz.n_e).map(|i| entry(Src::Input(Input::Command), i));
+                quote! { let c_r: [Real; NE] = [#(#open_cr),*]; }
+            };
+            quote! {
+                let mut gamma: Real = 0.0;
+                let mut c_g: [Real; NF] = [0.0; NF];
+                #c_r
+            }
+        }
+        Op::OuterCommands => step_commands(law, variants),
+        Op::ControlLaw => quote! {
+            let x_m: [Real; N] = self.x_m();
+            // u_cmd = (K_x + Theta)^T x_m
+            let mut u_cmd: [Real; M] = [0.0; M];
+            for ((krow, trow), xj) in K_X.iter().zip(self.theta.iter()).zip(x_m.iter()) {
+                for ((ui, kij), tij) in u_cmd.iter_mut().zip(krow.iter()).zip(trow.iter()) {
+                    *ui += (*kij + *tij) * *xj;
+                }
+            }
+        },
+        Op::OutputLimit => {
+            if law.output_limit {
+                quote! {
+                    let mut u: [Real; M] = [0.0; M];
+                    for j in 0..M {
+                        u[j] = hf::limit_input(u_cmd[j], self.u_prev[j], U_MIN[j], U_MAX[j], U_RATE_STEP[j]);
+                    }
+                }
+            } else {
+                quote! { let u: [Real; M] = u_cmd; }
+            }
+        }
+        Op::Hedge => {
+            let e = (0..sz.n_h).map(|j| {
+                let j = idx(j);
+                quote!(u_cmd[#j] - u[#j])
+            });
+            let n = idx(sz.n_h);
+            quote! {
+                let hedge: [Real; #n] = if self.robust { [#(#e),*] } else { [0.0; #n] };
+            }
+        }
+        Op::Gather { dst, parts } => {
+            let len: usize = parts.iter().map(|p| p.len).sum();
+            let e = parts.iter().flat_map(|p: &Slice| {
+                (p.start..p.start + p.len).map(move |i| {
+                    let x = entry(p.src, i);
+                    if p.times_dt {
+                        quote!(#x * DT)
+                    } else {
+                        x
+                    }
+                })
+            });
+            let (dst, len) = (format_ident!("{}", dst), idx(len));
+            quote! { let #dst: [Real; #len] = [#(#e),*]; }
+        }
+        Op::SelectMode => {
+            let names = law::MODE_MATRICES.map(|b| format_ident!("{}", b.to_lowercase()));
+            let open = law::MODE_MATRICES.map(|b| format_ident!("{}_OPEN", b));
+            if law.has_outer {
+                let closed = law::MODE_MATRICES.map(|b| format_ident!("{}_CLOSED", b));
+                quote! {
+                    let (#(#names),*) = if closed {
+                        (#(&#closed),*)
+                    } else {
+                        (#(&#open),*)
+                    };
+                }
+            } else {
+                quote! { let (#(#names),*) = (#(&#open),*); }
+            }
+        }
+        Op::MatVec { dst, a, x } => {
+            let (dst, a, x) = (format_ident!("{}", dst), matrix(a), operand(*x));
+            quote! { let #dst = hf::mat_vec(#a, #x); }
+        }
+        Op::MatVec2 { dst, a, x, b, y } => {
+            let (dst, a, x, b, y) = (
+                format_ident!("{}", dst),
+                matrix(a),
+                operand(*x),
+                matrix(b),
+                operand(*y),
+            );
+            quote! { let #dst = hf::mat_vec2(#a, #x, #b, #y); }
+        }
+        Op::OuterCommandOut => quote! {
+            let z_g_cmd = if closed { Some(c_g) } else { None };
+        },
+        Op::Adaptation(inner) => {
+            let body = ops(law, variants, inner);
+            quote! {
+                let mut theta_next = self.theta;
+                if self.adaptation {
+                    #body
+                }
+            }
+        }
+        Op::Trapezoid => {
+            let x_avg = (0..sz.n).map(|i| {
+                let (a, b) = (idx(i), idx(sz.xm + i));
+                quote!((x_m[#a] + z_next[#b]) * 0.5)
+            });
+            quote! { let x_avg: [Real; N] = [#(#x_avg),*]; }
+        }
+        Op::SignLambda => {
+            let s_sign = (0..sz.m).map(|i| {
+                let i = idx(i);
+                quote!(s[#i] * SIGN_LAMBDA[#i])
+            });
+            quote! { let s: [Real; M] = [#(#s_sign),*]; }
+        }
+        Op::ThetaUpdate => match law.update {
+            Update::Plain => theta_update(false, false),
+            Update::Columns { freeze, projection } => theta_update(freeze, projection),
+        },
+        Op::Commit => step_commit(),
     }
 }
 
 /// The runtime's input checks (non-finite first, then beyond the range limit, in argument
 /// order, then the sensor ranges), before anything is computed: a refused step must leave the
 /// state untouched. The array types make the runtime's length checks unnecessary.
-fn step_input_checks(sensor_checks: TokenStream) -> TokenStream {
+fn step_input_checks(law: &Law) -> TokenStream {
+    let mut sensor_checks = TokenStream::new();
+    for s in &law.sensors {
+        let name = s.input.name();
+        let input = format_ident!("{}", name);
+        let (min_id, max_id) = (format_ident!("{}", s.min), format_ident!("{}", s.max));
+        sensor_checks.extend(quote! {
+            if let Some(index) = hf::first_outside(#input, &#min_id, &#max_id) {
+                return Err(hf::StepError::Sensor { name: #name, index });
+            }
+        });
+    }
     quote! {
         let closed = self.outer_loop_closed();
         let used = self.command_len();
@@ -922,70 +656,53 @@ fn step_input_checks(sensor_checks: TokenStream) -> TokenStream {
     }
 }
 
-/// The commands held over the sample (runtime: `if closed { ... }`): with the outer loop
-/// closed, c_g = (1 - gamma) z'_g,cmd + v of (3.94)-(3.96) and c_r = k_r v of (3.91) from the
-/// selected limiter; open, c_r = z_p,cmd = command. Apart because it is the only stage that
-/// depends on the spec's limiters.
-fn step_commands(md: &ModuleData, sz: &Sizes) -> TokenStream {
-    let open_cr = pick("command", 0..sz.n_e);
-    let c_r_decl = if md.has_outer {
-        quote! { let mut c_r: [Real; NE] = [0.0; NE]; }
+/// [`Op::OuterCommands`]: with the outer loop closed, c_g = (1 - gamma) z'_g,cmd + v of
+/// (3.94)-(3.96) and c_r = k_r v of (3.91) from the selected limiter; open, c_r = z_p,cmd =
+/// command.
+fn step_commands(law: &Law, variants: &[Ident]) -> TokenStream {
+    let sz = &law.sizes;
+    let open_cr = (0..sz.n_e).map(|i| entry(Src::Input(Input::Command), i));
+    let xbar = (0..sz.nbar).map(|i| entry(Src::State, i));
+    let cg = (0..sz.n_f).map(|i| {
+        let i = idx(i);
+        quote!((1.0 - gamma) * command[#i] + match vlim { Some(v) => v[#i], None => 0.0 })
+    });
+    let lim_match = if law.limiters.is_empty() {
+        quote! { let _ = xbar; }
     } else {
-        quote! { let c_r: [Real; NE] = [#open_cr]; }
-    };
-    let closed_block = if md.has_outer {
-        let xbar = z_at(0..sz.nbar);
-        let cg = (0..sz.n_f).map(|i| {
-            let i = idx(i);
-            quote!((1.0 - gamma) * command[#i] + match vlim { Some(v) => v[#i], None => 0.0 })
-        });
-        let lim_match = if md.limiters.is_empty() {
-            quote! { let _ = xbar; }
-        } else {
-            let lim_arms = limiter_arms(&md.limiters, sz.n_e);
-            quote! {
-                match self.limiter {
-                    #lim_arms
-                    None => {}
-                }
-            }
-        };
+        let lim_arms = limiter_arms(law, variants);
         quote! {
-            if closed {
-                let xbar: [Real; NBAR] = #xbar;
-                let mut vlim: Option<[Real; NE]> = None;
-                #lim_match
-                c_g = [#(#cg),*];
-            } else {
-                c_r = [#open_cr];
+            match self.limiter {
+                #lim_arms
+                None => {}
             }
         }
-    } else {
-        TokenStream::new()
     };
     quote! {
-        let mut gamma: Real = 0.0;
-        let mut c_g: [Real; NF] = [0.0; NF];
-        #c_r_decl
-        #closed_block
+        if closed {
+            let xbar: [Real; NBAR] = [#(#xbar),*];
+            let mut vlim: Option<[Real; NE]> = None;
+            #lim_match
+            c_g = [#(#cg),*];
+        } else {
+            c_r = [#(#open_cr),*];
+        }
     }
 }
 
 /// One `match` arm per limiter: the modulation gamma(xbar_m) as the maximum of the ramps
 /// (Sec. 3.6), v = (K_lim xbar_m) gamma and c_r = k_r v (3.91). Each limiter's ramps are
 /// unrolled with its own indices and bounds, hence an arm each.
-fn limiter_arms(limiters: &[LimiterData], n_e: usize) -> TokenStream {
+fn limiter_arms(law: &Law, variants: &[Ident]) -> TokenStream {
     let mut lim_arms = TokenStream::new();
-    for ld in limiters {
-        let up = ld.name.to_uppercase();
-        let ik = format_ident!("K_LIM_{}", up);
-        let ikr = format_ident!("K_R_{}", up);
+    for (ld, v) in law.limiters.iter().zip(variants) {
+        let ik = format_ident!("{}", ld.k_lim);
+        let ikr = format_ident!("{}", ld.k_r);
         let ramps = ld.limits.iter().map(|lm| {
             let (i, a, b) = (idx(lm.index), lit(lm.inside), lit(lm.outside));
             quote! { gamma = hf::max(gamma, hf::ramp(self.z[#i], #a, #b)); }
         });
-        let v = &ld.variant;
-        let scale = (0..n_e).map(|i| {
+        let scale = (0..law.sizes.n_e).map(|i| {
             let i = idx(i);
             quote!(kx[#i] * gamma)
         });
@@ -1002,136 +719,6 @@ fn limiter_arms(limiters: &[LimiterData], n_e: usize) -> TokenStream {
         });
     }
     lim_arms
-}
-
-/// The control law (2.9), u_cmd = (K_x + Theta)^T x_m, then the runtime's output limiter and,
-/// when hedging, the hedge u_cmd - u that the held input carries. Apart because the robust
-/// additions change only this stage and the update law.
-fn step_control_law(md: &ModuleData, sz: &Sizes) -> TokenStream {
-    let u_limit = if !md.robust.limits.is_empty() {
-        quote! {
-            let mut u: [Real; M] = [0.0; M];
-            for j in 0..M {
-                u[j] = hf::limit_input(u_cmd[j], self.u_prev[j], U_MIN[j], U_MAX[j], U_RATE_STEP[j]);
-            }
-        }
-    } else {
-        quote! { let u: [Real; M] = u_cmd; }
-    };
-    let hedge_decl = if sz.n_h > 0 {
-        let e = (0..sz.n_h).map(|j| {
-            let j = idx(j);
-            quote!(u_cmd[#j] - u[#j])
-        });
-        quote! {
-            let hedge: [Real; M] = if self.robust { [#(#e),*] } else { [0.0; M] };
-        }
-    } else {
-        TokenStream::new()
-    };
-    quote! {
-        let x_m: [Real; N] = self.x_m();
-        // u_cmd = (K_x + Theta)^T x_m, then the output limiter
-        let mut u_cmd: [Real; M] = [0.0; M];
-        for ((krow, trow), xj) in K_X.iter().zip(self.theta.iter()).zip(x_m.iter()) {
-            for ((ui, kij), tij) in u_cmd.iter_mut().zip(krow.iter()).zip(trow.iter()) {
-                *ui += (*kij + *tij) * *xj;
-            }
-        }
-        #u_limit
-        #hedge_decl
-    }
-}
-
-/// zeta = [z; w] assembled, the signals read off it (e_y, r, z_p,cmd) and the discretised
-/// reference model (2.8) / (3.15), z_{k+1} = Phi z_k + G w_k, with the current mode's
-/// matrices. Apart because it is where the layout of `w` meets the mode switch.
-fn step_reference_model(md: &ModuleData, sz: &Sizes) -> TokenStream {
-    // zeta = [z; y_p; z_p; y_g; c_g; c_r; hedge]
-    let zeta = {
-        let parts = [
-            pick("z0", 0..sz.ns),
-            pick("y_p", 0..sz.l),
-            pick("z_p", 0..sz.n_e),
-            pick("y_g", 0..sz.p_g),
-            pick("c_g", 0..sz.n_f),
-            pick("c_r", 0..sz.n_e),
-            pick("hedge", 0..sz.n_h),
-        ]
-        .into_iter()
-        .filter(|t| !t.is_empty());
-        quote!([#(#parts),*])
-    };
-    let w = {
-        let e = pick("zeta", sz.ns..sz.nt);
-        quote!([#e])
-    };
-    let mode_select = if md.has_outer {
-        quote! {
-            let (phi, g, wz, ww, rmap, zcmap) = if closed {
-                (&PHI_CLOSED, &G_CLOSED, &W_Z_CLOSED, &W_W_CLOSED, &R_MAP_CLOSED, &ZC_MAP_CLOSED)
-            } else {
-                (&PHI_OPEN, &G_OPEN, &W_Z_OPEN, &W_W_OPEN, &R_MAP_OPEN, &ZC_MAP_OPEN)
-            };
-        }
-    } else {
-        quote! {
-            let (phi, g, wz, ww, rmap, zcmap) =
-                (&PHI_OPEN, &G_OPEN, &W_Z_OPEN, &W_W_OPEN, &R_MAP_OPEN, &ZC_MAP_OPEN);
-        }
-    };
-    quote! {
-        let z0 = &self.z;
-        let zeta: [Real; NT] = #zeta;
-        #mode_select
-        let e_y = hf::mat_vec(&E_Y_MAP, &zeta);
-        let r = hf::mat_vec(rmap, &zeta);
-        let z_p_cmd = hf::mat_vec(zcmap, &zeta);
-        let z_g_cmd = if closed { Some(c_g) } else { None };
-        let w: [Real; NQ] = #w;
-        // z_{k+1} = Phi z_k + G w_k
-        let z_next = hf::mat_vec2(phi, &self.z, g, &w);
-    }
-}
-
-/// The update law (2.57) integrated over the sample: the exact integral of e_y, the
-/// trapezoidal x_m, s = sgn(Lambda) S_1 int e_y, then Theta's increment. Apart because it runs
-/// only with adaptation on and is the stage the robust additions reshape (see
-/// [`theta_update`]).
-fn step_adaptation(md: &ModuleData, sz: &Sizes) -> TokenStream {
-    let int_zeta = {
-        let a = pick("int_z", 0..sz.ns);
-        let b = (0..sz.nq).map(|i| {
-            let i = idx(i);
-            quote!(w[#i] * DT)
-        });
-        let b = quote!(#(#b),*);
-        let parts = [a, b].into_iter().filter(|t| !t.is_empty());
-        quote!([#(#parts),*])
-    };
-    let x_avg = (0..sz.n).map(|i| {
-        let (a, b) = (idx(i), idx(sz.xm + i));
-        quote!((x_m[#a] + z_next[#b]) * 0.5)
-    });
-    let s_sign = (0..sz.m).map(|i| {
-        let i = idx(i);
-        quote!(s[#i] * SIGN_LAMBDA[#i])
-    });
-    let freeze = md.robust.saturation == Saturation::Freeze;
-    let theta_update = theta_update(freeze, md.robust.projection.is_some());
-    quote! {
-        let mut theta_next = self.theta;
-        if self.adaptation {
-            // int e_y = E_Y [W_z z + W_w w; w dt]
-            let int_z = hf::mat_vec2(wz, &self.z, ww, &w);
-            let int_zeta: [Real; NT] = #int_zeta;
-            let int_ey = hf::mat_vec(&E_Y_MAP, &int_zeta);
-            let x_avg: [Real; N] = [#(#x_avg),*];
-            let s = hf::mat_vec(&S_1, &int_ey);
-            let s: [Real; M] = [#(#s_sign),*];
-            #theta_update
-        }
-    }
 }
 
 /// Theta_{k+1} = Theta_k - (Gamma x_avg) s^T of (2.57), or, with freezing or projection, the

@@ -9,11 +9,13 @@
 //! - `pub struct Controller` with plain-array state and the runtime's API: `step`,
 //!   `set_adaptation`, `set_limiter`, `set_outer_loop`, `reset` and read-only accessors.
 //!
-//! The matrices are not recomputed here: they are read from the generic runtime controller
-//! ([`hac_runtime::controller::Controller`]) built from the same certified design, both of its
-//! modes (outer loop closed and open), and `step` performs the runtime's operations in the
-//! runtime's order through `::hac_runtime::fixed`, so a generated `f64` controller computes the
-//! runtime's numbers bit for bit (up to the sign of a zero; see that module).
+//! The module is rendered from the subsystem's [`crate::law::Law`], the one description of the
+//! law every target shares: its matrices are not recomputed but read from the generic runtime
+//! controller ([`hac_runtime::controller::Controller`]) built from the same certified design,
+//! both of its modes (outer loop closed and open), and `step` performs the law's ops (the
+//! runtime's operations in the runtime's order) through `::hac_runtime::fixed`, so a generated
+//! `f64` controller computes the runtime's numbers bit for bit (up to the sign of a zero; see
+//! that module). The C99 target (`c.rs`) renders the same `Law`.
 //!
 //! There is no `f32` variant. It was built and measured (same operations in `f32`, constants
 //! rounded): flying its own closed loop on the linear plant, it deviated from the `f64` runtime
