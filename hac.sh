@@ -17,6 +17,9 @@ setup() {
     dpkg -s libopenblas-dev >/dev/null 2>&1 || missing+=(libopenblas-dev)
     command -v pkg-config >/dev/null 2>&1 || missing+=(pkg-config)
     command -v readelf >/dev/null 2>&1 || missing+=(binutils)
+    # The C target's tests compile the generated files as C99 and include the header from C++.
+    command -v cc >/dev/null 2>&1 || missing+=(gcc)
+    command -v c++ >/dev/null 2>&1 || missing+=(g++)
     if ! ls /usr/lib/gcc/*/*/libgfortran.so >/dev/null 2>&1; then
         # The versioned libgfortran-N-dev that matches the installed compiler, whatever N is.
         local gf

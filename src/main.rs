@@ -62,12 +62,23 @@ enum Command {
         #[arg(long)]
         check: bool,
     },
-    /// Print the generated fixed-size `no_std` controllers of a spec (the code `controller!` and
-    /// the build.rs `Builder` emit), formatted; exit 1 on a spec error or a failing certificate.
+    /// Generate a spec's controllers: fixed-size `no_std` Rust (what `controller!` and the
+    /// build.rs `Builder` emit; printed, or `DIR/NAME.rs` with `--out`) or C99 (`DIR/PREFIX.h`
+    /// and `DIR/PREFIX.c`); exit 1 on a spec error, a failing certificate or a design the target
+    /// cannot express.
     Gen {
         spec: std::path::PathBuf,
-        /// Print the specialised simulation instead (the nonlinear vehicle model with the spec's
-        /// constants folded in, the controllers, a runner per nonlinear scenario; uses std).
+        /// The language to render the law in.
+        #[arg(long, value_enum, default_value_t = Target::Rust)]
+        target: Target,
+        /// Write the files here (C: default `out/<spec-stem>/c/`; Rust: default stdout).
+        #[arg(long)]
+        out: Option<std::path::PathBuf>,
+        /// Prefix of every C name (default: the spec's stem, e.g. `b747`).
+        #[arg(long)]
+        prefix: Option<String>,
+        /// Print the specialised simulation instead (Rust only: the nonlinear vehicle model with
+        /// the spec's constants folded in, the controllers, a runner per nonlinear scenario).
         #[arg(long)]
         simulation: bool,
     },
@@ -100,6 +111,15 @@ enum Command {
         #[arg(long)]
         plot: bool,
     },
+}
+
+/// The targets `hac gen` renders the law in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum Target {
+    /// Fixed-size `no_std` Rust, f64 (bit-identical to the runtime).
+    Rust,
+    /// C99: one header and one source file, no heap, the state in a caller-owned struct.
+    C,
 }
 
 #[derive(Subcommand)]
@@ -161,7 +181,13 @@ fn main() -> ExitCode {
     match cli.command {
         Command::Check { specs, json } => check(&specs, json),
         Command::Synth { spec, json } => synth(&spec, json),
-        Command::Gen { spec, simulation } => gen(&spec, simulation),
+        Command::Gen {
+            spec,
+            target,
+            out,
+            prefix,
+            simulation,
+        } => gen(&spec, target, out.as_deref(), prefix.as_deref(), simulation),
         Command::Design { spec, out, check } => design(&spec, out.as_deref(), check),
         Command::Analyze { spec } => analyze(&spec),
         Command::Import {
@@ -529,23 +555,73 @@ fn run(path: &std::path::Path, out: Option<&std::path::Path>, every: usize) -> E
     }
 }
 
-fn gen(path: &std::path::Path, simulation: bool) -> ExitCode {
-    let code = if simulation {
-        hac_codegen::emit::simulation_formatted(path)
-    } else {
-        hac_codegen::emit::formatted(path)
+fn gen(
+    path: &std::path::Path,
+    target: Target,
+    out: Option<&std::path::Path>,
+    prefix: Option<&str>,
+    simulation: bool,
+) -> ExitCode {
+    use hac_codegen::emit;
+    let fail = |e: &dyn std::fmt::Display| {
+        // The error already reads `file:line:col: error: ...` where it has a place.
+        eprintln!("{e}");
+        ExitCode::FAILURE
     };
-    match code {
-        Ok(code) => {
-            print!("{code}");
-            ExitCode::SUCCESS
-        }
-        Err(e) => {
-            // The error already reads `file:line:col: error: ...` where it has a place.
-            eprintln!("{e}");
-            ExitCode::FAILURE
-        }
+    if target != Target::Rust && simulation {
+        return fail(&"error: `--simulation` is Rust only (the GHV simulation uses std)");
     }
+    if target != Target::C && prefix.is_some() {
+        return fail(&"error: `--prefix` names C identifiers; it needs `--target c`");
+    }
+    let stem = path
+        .file_stem()
+        .map_or_else(|| "spec".into(), |s| s.to_string_lossy().into_owned());
+    let files: Vec<(String, String)> = match target {
+        Target::Rust => {
+            let code = if simulation {
+                emit::simulation_formatted(path)
+            } else {
+                emit::formatted(path)
+            };
+            let code = match code {
+                Ok(c) => c,
+                Err(e) => return fail(&e),
+            };
+            let Some(_) = out else {
+                print!("{code}");
+                return ExitCode::SUCCESS;
+            };
+            let name = if simulation {
+                format!("{stem}_sim.rs")
+            } else {
+                format!("{stem}.rs")
+            };
+            vec![(name, code)]
+        }
+        Target::C => match emit::c_files(path, prefix) {
+            Ok(f) => {
+                let (h, c) = f.file_names();
+                vec![(h, f.header), (c, f.source)]
+            }
+            Err(e) => return fail(&e),
+        },
+    };
+    let dir = out.map_or_else(
+        || std::path::Path::new("out").join(&stem).join("c"),
+        std::path::Path::to_path_buf,
+    );
+    if let Err(e) = std::fs::create_dir_all(&dir) {
+        return fail(&format!("error: cannot create `{}`: {e}", dir.display()));
+    }
+    for (name, text) in files {
+        let p = dir.join(name);
+        if let Err(e) = std::fs::write(&p, text) {
+            return fail(&format!("error: cannot write `{}`: {e}", p.display()));
+        }
+        println!("wrote {}", p.display());
+    }
+    ExitCode::SUCCESS
 }
 
 fn design(path: &std::path::Path, out: Option<&std::path::Path>, check: bool) -> ExitCode {

@@ -206,3 +206,59 @@ fn synth_rejects_an_unstable_zero_by_name_at_the_subsystem() {
         "{err}"
     );
 }
+
+/// `hac gen --target c` writes the two files the library emits; an unknown target lists the
+/// targets; flags that do not apply to the target are refused by name.
+#[test]
+fn gen_targets() {
+    let dir = std::env::temp_dir().join(format!("hac-cli-gen-c-{}", std::process::id()));
+    let d = dir.to_str().unwrap();
+    let (code, out, err) = hac(&["gen", "--target", "c", "specs/b747.spec", "--out", d]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("b747.h") && out.contains("b747.c"), "{out}");
+    let files = hac_codegen::emit::c_files(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("specs/b747.spec"),
+        None,
+    )
+    .unwrap();
+    // The header names the spec as the user wrote it; the data and the code are the same.
+    let strip = |s: &str| s.lines().skip(1).collect::<Vec<_>>().join("\n");
+    let written = std::fs::read_to_string(dir.join("b747.c")).unwrap();
+    assert_eq!(strip(&written), strip(&files.source));
+    let (code, _, err) = hac(&[
+        "gen",
+        "--target",
+        "c",
+        "specs/b747.spec",
+        "--out",
+        d,
+        "--prefix",
+        "fc",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(std::fs::read_to_string(dir.join("fc.h"))
+        .unwrap()
+        .contains("fc_longitudinal_step("));
+    let (code, _, err) = hac(&["gen", "--target", "fortran", "specs/b747.spec"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("possible values: rust, c"), "{err}");
+    let (code, _, err) = hac(&["gen", "--target", "c", "--simulation", "specs/ghv.spec"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("`--simulation` is Rust only"), "{err}");
+    let (code, _, err) = hac(&["gen", "--prefix", "x", "specs/b747.spec"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("needs `--target c`"), "{err}");
+    let (code, _, err) = hac(&[
+        "gen",
+        "--target",
+        "c",
+        "specs/b747.spec",
+        "--out",
+        d,
+        "--prefix",
+        "9x",
+    ]);
+    assert_ne!(code, 0);
+    assert!(err.contains("C prefix `9x`"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

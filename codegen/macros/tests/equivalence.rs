@@ -14,6 +14,8 @@
 //! maximum (0 on this machine: bit-identical).
 //!
 
+mod c_driver;
+
 use hac_codegen::bridge::controller;
 use hac_runtime::controller::Controller;
 use hac_synth as synth;
@@ -104,6 +106,72 @@ adapter!(B747Long, f64_b747::longitudinal, f64, { "default" => Default });
 adapter!(GhvVel, f64_ghv::velocity, f64, {});
 adapter!(GhvLong, f64_ghv::longitudinal, f64, {});
 adapter!(GhvLat, f64_ghv::lateral, f64, { "beta" => Beta, "roll" => Roll });
+
+/// A C99 controller (the C target, compiled and driven over a pipe; tests/c_driver) as a
+/// `Generated`.
+struct C99 {
+    c: c_driver::CController,
+    limiters: Vec<String>,
+}
+
+impl Generated for C99 {
+    fn step(&mut self, yp: &[f64], zp: &[f64], yg: &[f64], cmd: &[f64]) -> Result<Out, String> {
+        let r = self.c.step(yp, zp, yg, cmd);
+        let Some(s) = r.signals else {
+            return Err(c_driver::message(&r));
+        };
+        Ok(Out {
+            signals: vec![
+                ("u", s.u),
+                ("r", s.r),
+                ("z_p_cmd", s.z_p_cmd),
+                ("z_g_cmd", s.z_g_cmd.unwrap_or_default()),
+                ("gamma", vec![s.gamma]),
+                ("e_y", s.e_y),
+            ],
+        })
+    }
+    fn set_adaptation(&mut self, on: bool) {
+        self.c.set_adaptation(on)
+    }
+    fn set_outer_loop(&mut self, on: bool) {
+        self.c.set_outer_loop(on)
+    }
+    fn set_limiter(&mut self, name: Option<&str>) {
+        let index = name.map_or(-1, |n| {
+            self.limiters
+                .iter()
+                .position(|l| l == n)
+                .unwrap_or_else(|| panic!("no limiter {n}")) as i32
+        });
+        assert_eq!(self.c.set_limiter(index), 0, "set_limiter({index})");
+    }
+    fn state(&self) -> Vec<f64> {
+        self.c.last.z.clone()
+    }
+    fn theta(&self) -> Vec<f64> {
+        self.c.last.theta.clone()
+    }
+}
+
+/// The C controller of a case's subsystem, its names prefixed with the spec's stem.
+fn c99(spec: &str, subsystem: &str) -> C99 {
+    let path = format!("../../specs/{spec}");
+    let full = format!("{}/{path}", env!("CARGO_MANIFEST_DIR"));
+    let parsed = hac_dsl::load(&full).unwrap();
+    let limiters = parsed
+        .subsystem(subsystem)
+        .unwrap()
+        .limiters
+        .iter()
+        .map(|l| l.name.clone())
+        .collect();
+    let prefix = spec.trim_end_matches(".spec");
+    C99 {
+        c: c_driver::CController::new(&path, prefix, subsystem),
+        limiters,
+    }
+}
 
 /// One run's setting.
 #[derive(Clone, Copy, Debug)]
@@ -401,6 +469,139 @@ fn generated_f64_controllers_equal_the_runtime() {
         .map(|c| (c, generated(&c)))
         .collect();
     check(all, 1e-12, "f64");
+}
+
+/// Issue 18 item 2: the C target flies every case of the Rust target within the same 1e-12
+/// (expected zero: the same operations in the same order on the same literals, no fused
+/// multiply-add; the measured maximum is printed).
+#[test]
+fn c99_controllers_equal_the_runtime() {
+    let all = all_cases()
+        .into_iter()
+        .map(|c| {
+            let g: Box<dyn Generated> = Box::new(c99(c.spec, c.subsystem));
+            (c, g)
+        })
+        .collect();
+    check(all, 1e-12, "c99");
+}
+
+/// Bad input in the C target: NaN, infinity or a magnitude beyond 1e150 in any input, and a
+/// NULL array, each refused with its status and the input and entry named, the state and Theta
+/// untouched; an unknown limiter is refused; afterwards the controller goes on exactly as the
+/// runtime (GHV lateral, outer loop closed, adaptation on, the roll limiter selected).
+#[test]
+fn c99_refuses_bad_input_with_the_state_untouched() {
+    let path = format!("{}/../../specs/ghv.spec", env!("CARGO_MANIFEST_DIR"));
+    let spec = hac_dsl::load(&path).unwrap();
+    let sub = spec.subsystem("lateral").unwrap();
+    let d = synth::synthesize_subsystem(sub).unwrap();
+    let data = controller::controller_data(sub, &d, Some("roll")).unwrap();
+    let mut rt = Controller::new(data).unwrap();
+    let mut gen = c99("ghv.spec", "lateral");
+    let s = gen.c.sizes;
+    assert_eq!(gen.c.set_limiter(2), 5, "limiter 2 of 2");
+    assert_eq!(gen.c.set_limiter(-2), 5, "limiter -2");
+    gen.set_limiter(Some("roll"));
+    rt.set_adaptation(true);
+    gen.set_adaptation(true);
+    let signal = |k: usize, i: usize| 1e-3 * ((k + 3 * i) as f64 * 0.01).sin();
+    let inputs = |k: usize| {
+        let v = |n: usize, o: usize| (0..n).map(|i| signal(k, i + o)).collect::<Vec<f64>>();
+        (v(s.l, 0), v(s.ne, 10), v(s.pg, 20), vec![0.1; s.nf])
+    };
+    let step_both = |rt: &mut Controller, gen: &mut C99, k: usize| {
+        let (yp, zp, yg, cmd) = inputs(k);
+        let a = rt.step(&yp, &zp, &yg, &cmd).unwrap();
+        let b = gen.step(&yp, &zp, &yg, &cmd).unwrap();
+        assert_eq!(a.u.as_slice(), b.signals[0].1.as_slice(), "u at step {k}");
+        assert_eq!(rt.state().as_slice(), gen.state().as_slice(), "z at {k}");
+    };
+    for k in 0..200 {
+        step_both(&mut rt, &mut gen, k);
+    }
+    let (z, theta) = (gen.state(), gen.theta());
+    assert!(theta.iter().any(|t| *t != 0.0), "Theta moved");
+    let names = ["y_p", "z_p", "y_g", "command"];
+    let mut refused = 0;
+    for (input, len) in [s.l, s.ne, s.pg, s.nf].into_iter().enumerate() {
+        for index in [0, len - 1] {
+            for (bad, status) in [
+                (f64::NAN, 1),
+                (f64::INFINITY, 1),
+                (f64::NEG_INFINITY, 1),
+                (1e200, 2),
+                (-f64::MAX, 2),
+            ] {
+                let (mut yp, mut zp, mut yg, mut cmd) = inputs(200);
+                [&mut yp, &mut zp, &mut yg, &mut cmd][input][index] = bad;
+                let r = gen.c.step(&yp, &zp, &yg, &cmd);
+                assert_eq!(
+                    (r.status, r.error_input, r.error_index),
+                    (status, input as i32, index as i32),
+                    "{}[{index}] = {bad}",
+                    names[input]
+                );
+                let e = rt.step(&yp, &zp, &yg, &cmd).unwrap_err();
+                assert_eq!(e.to_string(), c_driver::message(&r), "same refusal");
+                assert_eq!((&r.z, &r.theta), (&z, &theta), "the state moved");
+                refused += 1;
+            }
+        }
+    }
+    assert_eq!(refused, 40);
+    assert_eq!(gen.c.step_null(), 5, "NULL y_p");
+    for k in 200..400 {
+        step_both(&mut rt, &mut gen, k);
+    }
+}
+
+/// The C header is usable from C++ (PX4 and ArduPilot are C++): `extern "C"` linkage, and the
+/// C99 source links into a C++ program that steps a controller (`$CXX`, else `c++`).
+#[test]
+fn the_c_header_links_into_cpp() {
+    let (dir, files) = c_driver::generate("../../specs/b747.spec", "b747");
+    let (h, c) = files.file_names();
+    let obj = dir.join("b747.o");
+    let src = dir.join(&c);
+    c_driver::compile(
+        &[
+            &c_driver::CFLAGS[..],
+            &["-c", src.to_str().unwrap(), "-o", obj.to_str().unwrap()],
+        ]
+        .concat(),
+        &c,
+    );
+    let main = dir.join("main.cpp");
+    std::fs::write(
+        &main,
+        format!(
+            "#include \"{h}\"\nint main() {{\n    b747_longitudinal_controller c;\n    \
+             b747_longitudinal_output o;\n    double y[1] = {{0.01}}, z[1] = {{0.01}}, g[1] = {{1.0}}, \
+             cmd[1] = {{2.0}};\n    b747_longitudinal_init(&c);\n    \
+             for (int k = 0; k < 10; ++k) {{\n        if (b747_longitudinal_step(&c, y, z, g, cmd, &o) != \
+             B747_OK) {{\n            return 1;\n        }}\n    }}\n    return o.u[0] != 0.0 ? 0 : 2;\n}}\n"
+        ),
+    )
+    .unwrap();
+    let bin = dir.join("main-cpp");
+    let cxx = std::env::var("CXX").unwrap_or_else(|_| "c++".into());
+    let out = std::process::Command::new(&cxx)
+        .args(["-std=c++11", "-Wall", "-Wextra", "-Werror", "-pedantic"])
+        .arg(format!("-I{}", dir.display()))
+        .arg(&main)
+        .arg(&obj)
+        .args(["-lm", "-o"])
+        .arg(&bin)
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run the C++ compiler `{cxx}`: {e}"));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let run = std::process::Command::new(&bin).status().unwrap();
+    assert!(run.success(), "the C++ program's step failed: {run}");
 }
 
 /// Issue 14, item 7: one outlier (`f64::MAX` in `y_p` or `y_g`, finite) used to be accepted by

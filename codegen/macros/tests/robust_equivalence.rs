@@ -5,7 +5,10 @@
 //! additions on and off. Expected difference zero (the same operations on the same constants,
 //! `hac_runtime::fixed`'s shared helpers); asserted: exact equality. Each run also asserts that
 //! what it claims to exercise happened (the limiter acted, Theta reached the projection's
-//! radius, freezing held Theta).
+//! radius, freezing held Theta). The C target (tests/c_driver) flies alongside, fed the same
+//! inputs, and is held to the same exact equality.
+
+mod c_driver;
 
 use hac_codegen::bridge::controller;
 use hac_runtime::controller::Controller;
@@ -56,6 +59,10 @@ macro_rules! fly {
         rt.set_robust($robust);
         gc.set_robust($robust);
         $(gc.set_limiter(Some(g::Limiter::$lim));)?
+        let mut cc = c_driver::CController::new("tests/robust.spec", "robust", $name);
+        cc.set_outer_loop($outer);
+        cc.set_robust($robust);
+        $(assert_eq!(cc.set_limiter(0), 0, stringify!($lim));)?
         let pl = &sub.plant;
         let (np, m) = (pl.b_p.nrows(), pl.b_p.ncols());
         let ng = pl.outer.as_ref().map_or(0, |o| o.a_g.nrows());
@@ -89,11 +96,13 @@ macro_rules! fly {
                 &yg.as_slice().try_into().unwrap(),
                 &gcmd,
             );
+            let cr = cc.step(y.as_slice(), z.as_slice(), yg.as_slice(), &cmd);
             let (a, b) = match (a, b) {
                 (Ok(a), Ok(b)) => (a, b),
                 (Err(ea), Err(eb)) => {
                     // Both refuse alike (the thesis's law winding up until the state overflows).
                     assert_eq!(ea.to_string(), eb.to_string());
+                    assert_eq!(ea.to_string(), c_driver::message(&cr), "C at t = {t}");
                     seen.stopped = Some(t);
                     break;
                 }
@@ -131,6 +140,24 @@ macro_rules! fly {
                 u_prev: gc.u_prev().to_vec(),
             };
             assert_eq!(snap_rt, snap_gen, "{} robust {}: differ at t = {t}", $name, $robust);
+            let cs = cr.signals.clone().unwrap_or_else(|| {
+                panic!("{} at t = {t}: C refused: {}", $name, c_driver::message(&cr))
+            });
+            let snap_c = Snapshot {
+                signals: vec![
+                    cs.u,
+                    cs.u_cmd,
+                    cs.r,
+                    cs.z_p_cmd,
+                    cs.z_g_cmd.unwrap_or_default(),
+                    vec![cs.gamma],
+                    cs.e_y,
+                ],
+                state: cr.z,
+                theta: cr.theta,
+                u_prev: cr.u_prev,
+            };
+            assert_eq!(snap_rt, snap_c, "{} robust {}: C differs at t = {t}", $name, $robust);
             seen.samples += 1;
             if a.u != a.u_cmd {
                 seen.limited += 1;
@@ -215,19 +242,27 @@ fn sensor_ranges_refuse_the_same_steps_and_keep_the_state() {
     let d = synth::synthesize_subsystem(sub).unwrap();
     let mut rt = Controller::new(controller::controller_data(sub, &d, None).unwrap()).unwrap();
     let mut gc = g::Controller::new();
+    let mut cc = c_driver::CController::new("tests/sensors.spec", "sensors", "cart");
     assert_eq!((g::Y_P_MIN, g::Y_P_MAX), ([-50.0], [50.0]));
     assert_eq!((g::Y_G_MIN, g::Y_G_MAX), ([f64::NEG_INFINITY], [100.0]));
     let cmd = [0.3; g::NC];
-    let good = |rt: &mut Controller, gc: &mut g::Controller, y: f64, yg: f64| {
+    let good = |rt: &mut Controller,
+                gc: &mut g::Controller,
+                cc: &mut c_driver::CController,
+                y: f64,
+                yg: f64| {
         let a = rt
             .step(&[y], &[y], &[yg], &cmd[..rt.command_len()])
             .unwrap();
         let b = gc.step(&[y], &[y], &[yg], &cmd).unwrap();
+        let c = cc.step(&[y], &[y], &[yg], &cmd);
         assert_eq!(a.u.as_slice(), b.u.as_slice());
+        assert_eq!(a.u.as_slice(), c.signals.unwrap().u.as_slice());
         assert_eq!(rt.state().as_slice(), gc.state().as_slice());
+        assert_eq!(rt.state().as_slice(), c.z.as_slice());
     };
     for k in 0..50 {
-        good(&mut rt, &mut gc, 0.01 * k as f64, 0.02 * k as f64);
+        good(&mut rt, &mut gc, &mut cc, 0.01 * k as f64, 0.02 * k as f64);
     }
     let before = (rt.state().clone(), gc.state().to_vec());
     for (y, z, yg, name, index) in [
@@ -239,7 +274,10 @@ fn sensor_ranges_refuse_the_same_steps_and_keep_the_state() {
             .step(&[y], &[z], &[yg], &cmd[..rt.command_len()])
             .unwrap_err();
         let b = gc.step(&[y], &[z], &[yg], &cmd).unwrap_err();
+        let c = cc.step(&[y], &[z], &[yg], &cmd);
         assert_eq!(a.to_string(), b.to_string());
+        assert_eq!(a.to_string(), c_driver::message(&c), "C");
+        assert_eq!(c.z, before.1, "C: a refused step moved the state");
         assert_eq!(b, hac_runtime::fixed::StepError::Sensor { name, index });
         assert_eq!(
             a.to_string(),
@@ -252,6 +290,6 @@ fn sensor_ranges_refuse_the_same_steps_and_keep_the_state() {
         );
     }
     // The bounds themselves are valid measurements; a very negative y_g has no lower bound.
-    good(&mut rt, &mut gc, 50.0, -1e3);
-    good(&mut rt, &mut gc, 0.0, 0.0);
+    good(&mut rt, &mut gc, &mut cc, 50.0, -1e3);
+    good(&mut rt, &mut gc, &mut cc, 0.0, 0.0);
 }

@@ -22,6 +22,7 @@ pub struct Builder {
     out_dir: Option<PathBuf>,
     cargo_directives: bool,
     simulation: bool,
+    c: bool,
 }
 
 impl Builder {
@@ -53,6 +54,14 @@ impl Builder {
     /// ([`super::simulation_formatted`]; the spec needs a `vehicle` and a nonlinear scenario).
     pub fn simulation(mut self, on: bool) -> Self {
         self.simulation = on;
+        self
+    }
+
+    /// Also write `<out_dir>/<prefix>.h` and `<prefix>.c`, the spec's controllers in C99
+    /// ([`super::c_files`], the prefix the spec's stem): for a build script that compiles them
+    /// with the `cc` crate into firmware or a C test.
+    pub fn c(mut self, on: bool) -> Self {
+        self.c = on;
         self
     }
 
@@ -100,6 +109,12 @@ impl Builder {
                 let sim = super::simulation_formatted(spec)?;
                 written.push(write_if_changed(&out.join(format!("{stem}_sim.rs")), &sim)?);
             }
+            if self.c {
+                let files = super::c_files(spec, None)?;
+                let (h, c) = files.file_names();
+                written.push(write_if_changed(&out.join(h), &files.header)?);
+                written.push(write_if_changed(&out.join(c), &files.source)?);
+            }
         }
         Ok(written)
     }
@@ -112,7 +127,9 @@ fn write_if_changed(path: &Path, text: &str) -> Result<PathBuf, EmitError> {
     if !same {
         // Through a temporary sibling and a rename, so that a build killed mid-write never
         // leaves a truncated file for `include!` to read.
-        let tmp = path.with_extension("rs.partial");
+        let mut tmp = path.as_os_str().to_owned();
+        tmp.push(".partial");
+        let tmp = PathBuf::from(tmp);
         std::fs::write(&tmp, text)
             .and_then(|()| std::fs::rename(&tmp, path))
             .map_err(|source| {

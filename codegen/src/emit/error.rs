@@ -65,6 +65,12 @@ pub enum EmitError {
     /// scenario the nonlinear plant refuses).
     #[error("simulation: {message}")]
     Simulation { message: String },
+    /// A design that a target cannot express (named by `hac gen --target`), and why.
+    #[error("target `{target}`: {message}")]
+    Render {
+        target: &'static str,
+        message: String,
+    },
     /// A bug in the emitter (the emitted tokens do not parse, the modes' matrices differ, ...).
     #[error("internal error in the emitter: {message}")]
     Internal { message: String },

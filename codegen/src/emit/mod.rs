@@ -36,12 +36,14 @@
 //! the synthesis, which is deterministic for a given spec on a given machine.
 
 mod builder;
+mod c;
 mod controller;
 mod design;
 mod error;
 mod simulation;
 
 pub use builder::Builder;
+pub use c::{check_prefix, default_prefix, CFiles};
 pub use error::EmitError;
 
 use std::path::{Path, PathBuf};
@@ -156,6 +158,37 @@ fn expand_with(path: &syn::LitStr, emit: EmitFn) -> TokenStream {
         }
         Err(err) => syn::Error::new(path.span(), err.to_string()).to_compile_error(),
     }
+}
+
+/// A spec file's controllers as C99 (`PREFIX.h`, `PREFIX.c`; see `c.rs`): what `hac gen
+/// --target c` and [`Builder::c`] write. The prefix defaults to the spec's stem
+/// ([`default_prefix`]).
+pub fn c_files(spec_path: impl AsRef<Path>, prefix: Option<&str>) -> Result<CFiles, EmitError> {
+    let p = spec_path.as_ref();
+    let shown = p.display().to_string();
+    let src = read_spec(p)?;
+    let prefix = prefix.map_or_else(|| default_prefix(p), str::to_string);
+    c_text(&shown, &src, Some(p), &prefix)
+}
+
+/// The C files of a spec given as text (`shown` as in [`spec_tokens`]).
+pub fn c_tokens(shown: &str, src: &str, prefix: &str) -> Result<CFiles, EmitError> {
+    c_text(shown, src, None, prefix)
+}
+
+fn c_text(shown: &str, src: &str, file: Option<&Path>, prefix: &str) -> Result<CFiles, EmitError> {
+    check_prefix(prefix)?;
+    let spec = hac_dsl::compile(shown, src).map_err(EmitError::Spec)?;
+    let (designs, _) = design::designs(shown, src, &spec, file)?;
+    let hash = spec_hash(src.as_bytes());
+    let summaries: Vec<Vec<String>> = designs.iter().map(certificate_summary).collect();
+    let laws = c::laws(&spec.subsystems, &designs)?;
+    c::render(
+        prefix,
+        &header(shown, src.len(), hash, &summaries),
+        hash,
+        &laws,
+    )
 }
 
 /// Emits the specialised simulation of a spec given as text (issue 7 item 3): the spec's
