@@ -225,16 +225,19 @@ fn gen_targets() {
     let strip = |s: &str| s.lines().skip(1).collect::<Vec<_>>().join("\n");
     let written = std::fs::read_to_string(dir.join("b747.c")).unwrap();
     assert_eq!(strip(&written), strip(&files.source));
-    let (code, _, err) = hac(&[
-        "gen",
-        "--target",
-        "c",
-        "specs/b747.spec",
-        "--out",
-        d,
-        "--prefix",
-        "fc",
-    ]);
+    let with_prefix = |p: &str| {
+        hac(&[
+            "gen",
+            "--target",
+            "c",
+            "specs/b747.spec",
+            "--out",
+            d,
+            "--prefix",
+            p,
+        ])
+    };
+    let (code, _, err) = with_prefix("fc");
     assert_eq!(code, 0, "{err}");
     assert!(std::fs::read_to_string(dir.join("fc.h"))
         .unwrap()
@@ -248,16 +251,7 @@ fn gen_targets() {
     let (code, _, err) = hac(&["gen", "--prefix", "x", "specs/b747.spec"]);
     assert_ne!(code, 0);
     assert!(err.contains("needs `--target c`"), "{err}");
-    let (code, _, err) = hac(&[
-        "gen",
-        "--target",
-        "c",
-        "specs/b747.spec",
-        "--out",
-        d,
-        "--prefix",
-        "9x",
-    ]);
+    let (code, _, err) = with_prefix("9x");
     assert_ne!(code, 0);
     assert!(err.contains("C prefix `9x`"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();

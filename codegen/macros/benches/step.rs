@@ -2,7 +2,9 @@
 //! design: outer loop closed where present, adaptation on, a limiter selected where the
 //! subsystem has one. Zero inputs keep the states at zero, so every sample does the full work
 //! (all products are dense) without the run drifting; the two controllers do the same
-//! operations on the same data.
+//! operations on the same data. The C target (`hac gen --target c`) of the same spec is compiled
+//! with the system compiler at `-O2` and at `-O3` (ISO C99, as a shared library) and timed beside them
+//! through its `PREFIX_SUB_step`, with the same zero inputs and the same limiter.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use hac_codegen::bridge::controller;
@@ -17,6 +19,90 @@ mod b747 {
 }
 mod ghv {
     hac_macros::controller!("../../specs/ghv.spec");
+}
+
+/// A C controller: its step and its state, in buffers large enough for the C structs (they are
+/// only passed by pointer).
+struct CStep {
+    step: libloading::Symbol<'static, CStepFn>,
+    ctl: Vec<u64>,
+    out: Vec<u64>,
+}
+
+type CStepFn =
+    unsafe extern "C" fn(*mut u64, *const f64, *const f64, *const f64, *const f64, *mut u64) -> i32;
+
+/// The shared library of a spec's C target, built once per spec and kept loaded.
+fn c_library(spec: &str, opt: &str) -> &'static libloading::Library {
+    use std::collections::HashMap;
+    use std::sync::Mutex;
+    static LIBS: Mutex<Option<HashMap<String, &'static libloading::Library>>> = Mutex::new(None);
+    let mut libs = LIBS.lock().unwrap();
+    let libs = libs.get_or_insert_with(HashMap::new);
+    let key = format!("{spec}{opt}");
+    if let Some(l) = libs.get(&key) {
+        return l;
+    }
+    let path = format!("{}/../../specs/{spec}", env!("CARGO_MANIFEST_DIR"));
+    let files = hac_codegen::emit::c_files(&path, None).unwrap();
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("bench-c");
+    std::fs::create_dir_all(&dir).unwrap();
+    let (h, c) = files.file_names();
+    std::fs::write(dir.join(h), &files.header).unwrap();
+    std::fs::write(dir.join(&c), &files.source).unwrap();
+    let so = dir.join(format!("lib{}{opt}.so", files.prefix));
+    let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
+    let status = std::process::Command::new(cc)
+        .args(["-std=c99", opt, "-fPIC", "-shared", "-o"])
+        .arg(&so)
+        .arg(dir.join(&c))
+        .arg("-lm")
+        .status()
+        .unwrap();
+    assert!(status.success(), "{c} does not compile");
+    // SAFETY: the library is the generated C, which runs no code on load.
+    let lib: &'static libloading::Library =
+        Box::leak(Box::new(unsafe { libloading::Library::new(&so) }.unwrap()));
+    libs.insert(key, lib);
+    lib
+}
+
+impl CStep {
+    fn new(spec: &str, sub: &str, limiter: i32, opt: &str) -> CStep {
+        let lib = c_library(spec, opt);
+        let stem = format!("{}_{sub}", spec.trim_end_matches(".spec"));
+        // SAFETY: the symbols have these C signatures (the generated header).
+        unsafe {
+            let init: libloading::Symbol<unsafe extern "C" fn(*mut u64)> =
+                lib.get(format!("{stem}_init").as_bytes()).unwrap();
+            let set_limiter: libloading::Symbol<unsafe extern "C" fn(*mut u64, i32) -> i32> =
+                lib.get(format!("{stem}_set_limiter").as_bytes()).unwrap();
+            let step: libloading::Symbol<CStepFn> =
+                lib.get(format!("{stem}_step").as_bytes()).unwrap();
+            let mut ctl = vec![0u64; 8192];
+            init(ctl.as_mut_ptr());
+            assert_eq!(set_limiter(ctl.as_mut_ptr(), limiter), 0);
+            CStep {
+                step,
+                ctl,
+                out: vec![0u64; 8192],
+            }
+        }
+    }
+
+    fn step(&mut self, yp: &[f64], zp: &[f64], yg: &[f64], cmd: &[f64]) -> i32 {
+        // SAFETY: the buffers are larger than the structs and the inputs have their lengths.
+        unsafe {
+            (self.step)(
+                self.ctl.as_mut_ptr(),
+                yp.as_ptr(),
+                zp.as_ptr(),
+                yg.as_ptr(),
+                cmd.as_ptr(),
+                self.out.as_mut_ptr(),
+            )
+        }
+    }
 }
 
 fn runtime(spec: &str, sub: &str, limiter: Option<&str>) -> Controller {
@@ -57,6 +143,26 @@ macro_rules! bench_pair {
                 )
             })
         });
+        let limiter = $lim.map_or(-1, |n: &str| {
+            let path = format!("{}/../../specs/{}", env!("CARGO_MANIFEST_DIR"), $spec);
+            let spec = hac_dsl::load(path).unwrap();
+            let s = spec.subsystem($sub).unwrap();
+            s.limiters.iter().position(|l| l.name == n).unwrap() as i32
+        });
+        for opt in ["-O2", "-O3"] {
+            let mut cs = CStep::new($spec, $sub, limiter, opt);
+            assert_eq!(cs.step(&ayp, &azp, &ayg, &acmd), 0);
+            group.bench_function(format!("c99{opt}"), |b| {
+                b.iter(|| {
+                    cs.step(
+                        black_box(&ayp),
+                        black_box(&azp),
+                        black_box(&ayg),
+                        black_box(&acmd),
+                    )
+                })
+            });
+        }
         group.finish();
     }};
 }

@@ -156,6 +156,11 @@ impl Generated for C99 {
 
 /// The C controller of a case's subsystem, its names prefixed with the spec's stem.
 fn c99(spec: &str, subsystem: &str) -> C99 {
+    c99_at(spec, subsystem, "-O2")
+}
+
+/// As [`c99`], compiled at `opt`.
+fn c99_at(spec: &str, subsystem: &str, opt: &str) -> C99 {
     let path = format!("../../specs/{spec}");
     let full = format!("{}/{path}", env!("CARGO_MANIFEST_DIR"));
     let parsed = hac_dsl::load(&full).unwrap();
@@ -168,7 +173,7 @@ fn c99(spec: &str, subsystem: &str) -> C99 {
         .collect();
     let prefix = spec.trim_end_matches(".spec");
     C99 {
-        c: c_driver::CController::new(&path, prefix, subsystem),
+        c: c_driver::CController::with_opt(&path, prefix, subsystem, opt),
         limiters,
     }
 }
@@ -473,17 +478,20 @@ fn generated_f64_controllers_equal_the_runtime() {
 
 /// Issue 18 item 2: the C target flies every case of the Rust target within the same 1e-12
 /// (expected zero: the same operations in the same order on the same literals, no fused
-/// multiply-add; the measured maximum is printed).
+/// multiply-add; the measured maximum is printed), compiled at -O2 and at -O3 (which the
+/// benchmark shows as fast as the Rust target).
 #[test]
 fn c99_controllers_equal_the_runtime() {
-    let all = all_cases()
-        .into_iter()
-        .map(|c| {
-            let g: Box<dyn Generated> = Box::new(c99(c.spec, c.subsystem));
-            (c, g)
-        })
-        .collect();
-    check(all, 1e-12, "c99");
+    for opt in ["-O2", "-O3"] {
+        let all = all_cases()
+            .into_iter()
+            .map(|c| {
+                let g: Box<dyn Generated> = Box::new(c99_at(c.spec, c.subsystem, opt));
+                (c, g)
+            })
+            .collect();
+        check(all, 1e-12, &format!("c99{opt}"));
+    }
 }
 
 /// Bad input in the C target: NaN, infinity or a magnitude beyond 1e150 in any input, and a
@@ -561,17 +569,8 @@ fn c99_refuses_bad_input_with_the_state_untouched() {
 #[test]
 fn the_c_header_links_into_cpp() {
     let (dir, files) = c_driver::generate("../../specs/b747.spec", "b747");
-    let (h, c) = files.file_names();
-    let obj = dir.join("b747.o");
-    let src = dir.join(&c);
-    c_driver::compile(
-        &[
-            &c_driver::CFLAGS[..],
-            &["-c", src.to_str().unwrap(), "-o", obj.to_str().unwrap()],
-        ]
-        .concat(),
-        &c,
-    );
+    let h = files.file_names().0;
+    let obj = c_driver::object(&dir, &files, "-O2");
     let main = dir.join("main.cpp");
     std::fs::write(
         &main,

@@ -225,7 +225,6 @@ impl Names {
 /// The static helpers a step may call: only those used are written (`-Wunused-function`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 enum Helper {
-    MatVec,
     LimitInput,
     Ramp,
     Projection,
@@ -242,16 +241,6 @@ fn helper_text(p: &str, used: &BTreeSet<Helper>) -> String {
          static int {p}_refuse(int status, int input, int index, int *error_input, int *error_index)\n\
          {{\n    *error_input = input;\n    *error_index = index;\n    return status;\n}}\n\n"
     );
-    if used.contains(&Helper::MatVec) {
-        let _ = write!(
-            s,
-            "/* y = A x, A row-major rows x cols, each entry summed from 0.0 in column order. */\n\
-             static void {p}_mat_vec(const double *a, int rows, int cols, const double *x, double *y)\n\
-             {{\n    for (int i = 0; i < rows; ++i) {{\n        double acc = 0.0;\n\
-             \x20       for (int j = 0; j < cols; ++j) {{\n            acc += a[i * cols + j] * x[j];\n\
-             \x20       }}\n        y[i] = acc;\n    }}\n}}\n\n"
-        );
-    }
     if used.contains(&Helper::LimitInput) {
         let _ = write!(
             s,
@@ -611,7 +600,7 @@ impl<'a> Sub<'a> {
     fn op(&self, w: &mut Body, o: &Op, helpers: &mut BTreeSet<Helper>) {
         let law = self.law;
         let sz = &law.sizes;
-        let (stem, up, st) = (&self.stem, &self.up, &self.status);
+        let (up, st) = (&self.up, &self.status);
         match o {
             Op::CheckInputs => {
                 w.line("(void)y_p;");
@@ -627,8 +616,10 @@ impl<'a> Sub<'a> {
                     (Input::YG, sz.p_g.to_string(), sz.p_g),
                     (Input::Command, "used".to_string(), sz.nc),
                 ];
-                w.line(&format!("int closed = {stem}_outer_loop_closed(c);"));
-                w.line(&format!("int used = {stem}_command_len(c);"));
+                // Not through the exported functions: a shared library's calls to them could
+                // be interposed, so the compiler would not inline them.
+                w.line(&format!("int closed = {up}_HAS_OUTER_LOOP && c->outer_on;"));
+                w.line(&format!("int used = closed ? {up}_NF : {up}_NE;"));
                 w.line("(void)closed;");
                 w.line("(void)used;");
                 let nulls: Vec<String> = inputs
@@ -696,7 +687,6 @@ impl<'a> Sub<'a> {
                 w.line("if (closed) {");
                 w.depth += 1;
                 if !law.limiters.is_empty() {
-                    helpers.insert(Helper::MatVec);
                     w.decl("xbar", sz.nbar);
                     w.copy("xbar", 0, "c->z", 0, sz.nbar, "");
                     w.decl("v", sz.n_e);
@@ -718,23 +708,11 @@ impl<'a> Sub<'a> {
                         }
                         w.line("/* v = (K_lim xbar_m) gamma (3.92);  c_r = k_r v (3.91) */");
                         w.decl("kx", sz.n_e);
-                        w.line(&format!(
-                            "{}_mat_vec({}, {}, {}, xbar, kx);",
-                            self.p,
-                            self.k(&l.k_lim),
-                            sz.n_e,
-                            sz.nbar
-                        ));
+                        w.mat_vec(&self.k(&l.k_lim), sz.n_e, sz.nbar, "xbar", "kx");
                         w.line(&format!("for (int i = 0; i < {}; ++i) {{", sz.n_e));
                         w.line("    v[i] = kx[i] * lim_gamma;");
                         w.line("}");
-                        w.line(&format!(
-                            "{}_mat_vec({}, {}, {}, v, c_r);",
-                            self.p,
-                            self.k(&l.k_r),
-                            sz.n_e,
-                            sz.n_e
-                        ));
+                        w.mat_vec(&self.k(&l.k_r), sz.n_e, sz.n_e, "v", "c_r");
                         w.line("have_v = 1;");
                         w.line("break;");
                         w.depth -= 1;
@@ -835,34 +813,17 @@ impl<'a> Sub<'a> {
                 }
             }
             Op::MatVec { dst, a, x } => {
-                helpers.insert(Helper::MatVec);
                 let (r, cols) = self.shape(a);
                 w.decl(dst, r);
-                w.line(&format!(
-                    "{}_mat_vec({}, {r}, {cols}, {}, {dst});",
-                    self.p,
-                    self.mat(a),
-                    Self::src(*x)
-                ));
+                w.mat_vec(&self.mat(a), r, cols, &Self::src(*x), dst);
             }
             Op::MatVec2 { dst, a, x, b, y } => {
-                helpers.insert(Helper::MatVec);
                 let ((r, ca), (_, cb)) = (self.shape(a), self.shape(b));
                 let tmp = format!("{dst}_b");
                 w.decl(dst, r);
                 w.decl(&tmp, r);
-                w.line(&format!(
-                    "{}_mat_vec({}, {r}, {ca}, {}, {dst});",
-                    self.p,
-                    self.mat(a),
-                    Self::src(*x)
-                ));
-                w.line(&format!(
-                    "{}_mat_vec({}, {r}, {cb}, {}, {tmp});",
-                    self.p,
-                    self.mat(b),
-                    Self::src(*y)
-                ));
+                w.mat_vec(&self.mat(a), r, ca, &Self::src(*x), dst);
+                w.mat_vec(&self.mat(b), r, cb, &Self::src(*y), &tmp);
                 w.line(&format!("for (int i = 0; i < {r}; ++i) {{"));
                 w.line(&format!("    {dst}[i] += {tmp}[i];"));
                 w.line("}");
@@ -948,14 +909,10 @@ impl<'a> Sub<'a> {
         let sz = &self.law.sizes;
         let (n, m) = (sz.n, sz.m);
         let gamma = self.k("GAMMA");
-        helpers.insert(Helper::MatVec);
         let plain = |w: &mut Body| {
             w.line("/* Theta - (Gamma x_avg) s^T (2.57) */");
             w.decl("gx", n);
-            w.line(&format!(
-                "{}_mat_vec({gamma}, {n}, {n}, x_avg, gx);",
-                self.p
-            ));
+            w.mat_vec(&gamma, n, n, "x_avg", "gx");
             w.line(&format!("for (int i = 0; i < {n}; ++i) {{"));
             w.line(&format!("    for (int j = 0; j < {m}; ++j) {{"));
             w.line(&format!("        theta_next[i * {m} + j] -= gx[i] * s[j];"));
@@ -977,10 +934,7 @@ impl<'a> Sub<'a> {
         w.depth += 1;
         w.line("/* Column by column: freeze, smooth projection, safeguard */");
         w.decl("gx", n);
-        w.line(&format!(
-            "{}_mat_vec({gamma}, {n}, {n}, x_avg, gx);",
-            self.p
-        ));
+        w.mat_vec(&gamma, n, n, "x_avg", "gx");
         w.line(&format!("for (int j = 0; j < {m}; ++j) {{"));
         w.depth += 1;
         if freeze {
@@ -997,10 +951,7 @@ impl<'a> Sub<'a> {
         if projection {
             helpers.insert(Helper::Projection);
             w.decl("gt", n);
-            w.line(&format!(
-                "{}_mat_vec({gamma}, {n}, {n}, theta_j, gt);",
-                self.p
-            ));
+            w.mat_vec(&gamma, n, n, "theta_j", "gt");
             w.line(&format!(
                 "double radius = {}[j];",
                 self.k("PROJECTION_RADIUS")
@@ -1066,6 +1017,25 @@ impl Body {
             self.line(&format!("    {name}[i] = {v};"));
             self.line("}");
         }
+    }
+    /// `y = A x` for `A` row-major `rows x cols`, each entry summed from `0.0` in column order
+    /// (`hac_runtime::fixed::mat_vec`). Written out at each use with its literal bounds, as the
+    /// Rust target's const-generic `mat_vec` is inlined with its. (Unrolling the rows into one
+    /// expression each was measured slower with GCC 12 at -O3 and no faster at -O2.)
+    fn mat_vec(&mut self, a: &str, rows: usize, cols: usize, x: &str, y: &str) {
+        if rows == 0 {
+            return;
+        }
+        // Loop names of their own: a product may sit inside a loop over `i` or `j`.
+        self.line(&format!("for (int mr = 0; mr < {rows}; ++mr) {{"));
+        self.line("    double acc = 0.0;");
+        if cols > 0 {
+            self.line(&format!("    for (int mc = 0; mc < {cols}; ++mc) {{"));
+            self.line(&format!("        acc += {a}[mr * {cols} + mc] * {x}[mc];"));
+            self.line("    }");
+        }
+        self.line(&format!("    {y}[mr] = acc;"));
+        self.line("}");
     }
     /// `dst[at + i] = src[start + i] scale` for `i < n`.
     fn copy(&mut self, dst: &str, at: usize, src: &str, start: usize, n: usize, scale: &str) {

@@ -15,7 +15,8 @@
 //! both of its modes (outer loop closed and open), and `step` performs the law's ops (the
 //! runtime's operations in the runtime's order) through `::hac_runtime::fixed`, so a generated
 //! `f64` controller computes the runtime's numbers bit for bit (up to the sign of a zero; see
-//! that module). The C99 target (`c.rs`) renders the same `Law`.
+//! that module). The C99 target (`c.rs`, [`c_files`]; docs/c-target.md) renders the same `Law`
+//! as `PREFIX.h` and `PREFIX.c`, bit-identical to the runtime as well.
 //!
 //! There is no `f32` variant. It was built and measured (same operations in `f32`, constants
 //! rounded): flying its own closed loop on the linear plant, it deviated from the `f64` runtime

@@ -228,6 +228,35 @@ fn the_c_target_is_deterministic_prefixed_and_holds_no_mutable_state() {
     }
 }
 
+/// `Builder::c` writes the two files `c_files` emits, next to the Rust file.
+#[test]
+fn the_builder_writes_the_c_files() {
+    let dir = std::env::temp_dir().join(format!("hac-builder-c-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let spec = spec_path("b747.spec");
+    let written = Builder::new()
+        .spec(&spec)
+        .out_dir(&dir)
+        .cargo_directives(false)
+        .c(true)
+        .generate()
+        .unwrap();
+    assert_eq!(
+        written,
+        vec![dir.join("b747.rs"), dir.join("b747.h"), dir.join("b747.c")]
+    );
+    let files = c_files(&spec, None).unwrap();
+    assert_eq!(
+        std::fs::read_to_string(dir.join("b747.h")).unwrap(),
+        files.header
+    );
+    assert_eq!(
+        std::fs::read_to_string(dir.join("b747.c")).unwrap(),
+        files.source
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 #[test]
 fn c_prefixes_are_identifiers() {
     use std::path::Path;

@@ -15,7 +15,7 @@ use std::sync::Mutex;
 
 /// The flags the generated files must pass: ISO C99, every warning (and the pedantic ones, a
 /// shadowed name, a missing prototype, an implicit conversion) an error.
-pub const CFLAGS: [&str; 10] = [
+pub const CFLAGS: [&str; 9] = [
     "-std=c99",
     "-Wall",
     "-Wextra",
@@ -25,7 +25,6 @@ pub const CFLAGS: [&str; 10] = [
     "-Wconversion",
     "-Wmissing-prototypes",
     "-Wstrict-prototypes",
-    "-O2",
 ];
 
 /// The sizes the driver reports (its header's macros).
@@ -123,26 +122,33 @@ pub fn generate(spec: &str, prefix: &str) -> (PathBuf, hac_codegen::emit::CFiles
     (dir, files)
 }
 
-/// The driver binary of one subsystem, built once per test process.
-fn driver(spec: &str, prefix: &str, sub: &str) -> PathBuf {
+/// The generated source in `dir` compiled at `CFLAGS` and `opt` into `PREFIX.o`.
+pub fn object(dir: &Path, files: &hac_codegen::emit::CFiles, opt: &str) -> PathBuf {
+    let c = files.file_names().1;
+    let obj = dir.join(format!("{}.o", files.prefix));
+    let src = dir.join(&c);
+    let args = [
+        opt,
+        "-c",
+        src.to_str().unwrap(),
+        "-o",
+        obj.to_str().unwrap(),
+    ];
+    compile(&[&CFLAGS[..], &args[..]].concat(), &c);
+    obj
+}
+
+/// The driver binary of one subsystem at optimisation `opt`, built once per test process.
+fn driver(spec: &str, prefix: &str, sub: &str, opt: &str) -> PathBuf {
     static BUILT: Mutex<Option<HashMap<String, PathBuf>>> = Mutex::new(None);
-    let key = format!("{spec}/{prefix}/{sub}");
+    let key = format!("{spec}/{prefix}/{sub}/{opt}");
     let mut built = BUILT.lock().unwrap_or_else(|e| e.into_inner());
     if let Some(p) = built.get_or_insert_with(HashMap::new).get(&key) {
         return p.clone();
     }
     let (dir, files) = generate(spec, prefix);
-    let (h, c) = files.file_names();
-    let obj = dir.join(format!("{prefix}.o"));
-    let src = dir.join(&c);
-    compile(
-        &[
-            &CFLAGS[..],
-            &["-c", src.to_str().unwrap(), "-o", obj.to_str().unwrap()],
-        ]
-        .concat(),
-        &c,
-    );
+    let h = files.file_names().0;
+    let obj = object(&dir, &files, opt);
     let bin = dir.join(format!("driver-{sub}"));
     let drv = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/c_driver/driver.c");
     let (header, stem, upstem) = (
@@ -157,7 +163,7 @@ fn driver(spec: &str, prefix: &str, sub: &str) -> PathBuf {
             "-Wall",
             "-Wextra",
             "-Werror",
-            "-O2",
+            opt,
             &include,
             &header,
             &stem,
@@ -188,7 +194,12 @@ impl CController {
     /// The controller of `sub` in `spec` (a path under `CARGO_MANIFEST_DIR`), compiled with C
     /// names prefixed `prefix`.
     pub fn new(spec: &str, prefix: &str, sub: &str) -> CController {
-        let bin = driver(spec, prefix, sub);
+        CController::with_opt(spec, prefix, sub, "-O2")
+    }
+
+    /// As [`CController::new`], compiled at `opt` (`-O2`, `-O3`, ...).
+    pub fn with_opt(spec: &str, prefix: &str, sub: &str, opt: &str) -> CController {
+        let bin = driver(spec, prefix, sub, opt);
         let mut child = Command::new(&bin)
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
