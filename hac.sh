@@ -3,7 +3,7 @@
 #   ./hac.sh ghv    set up, then run the main job on specs/ghv.spec (hac run: out/ghv/report.html)
 #   ./hac.sh test   set up, then run the test suite (what CI runs)
 #   ./hac.sh setup  set up only: system packages, the JSBSim venv (.venv/jsbsim) and the Python
-#                   venv (.venv/python: maturin, numpy, pytest, python-control, and hac itself)
+#                   venv (.venv/python: maturin, numpy, pytest, python-control, FMPy and hac itself)
 set -euo pipefail
 cd "$(dirname "$0")"
 
@@ -54,7 +54,7 @@ jsbsim_venv() {
 
 # The Python package's venv (python/, docs/python.md): the build backend and what the tests and
 # the example use, pinned. Idempotent: an existing venv with these versions is kept.
-PY_PACKAGES=(maturin==1.16.0 numpy==2.4.6 pytest==9.2.0 control==0.10.2)
+PY_PACKAGES=(maturin==1.16.0 numpy==2.4.6 pytest==9.2.0 control==0.10.2 fmpy==0.3.32)
 python_venv() {
     local py=.venv/python/bin/python
     if [ -x "$py" ] && "$py" - "${PY_PACKAGES[@]}" <<'PY' 2>/dev/null; then

@@ -13,6 +13,7 @@ pub mod analyze;
 pub mod atomic;
 pub mod check;
 pub mod figure;
+pub mod fmu;
 pub mod import;
 pub mod import_lateral;
 pub mod jsbsim;

@@ -71,7 +71,8 @@ enum Command {
         /// The language to render the law in.
         #[arg(long, value_enum, default_value_t = Target::Rust)]
         target: Target,
-        /// Write the files here (C: default `out/<spec-stem>/c/`; Rust: default stdout).
+        /// Write the files here (C: default `out/<spec-stem>/c/`, FMU: `out/<spec-stem>/fmu/`;
+        /// Rust: default stdout).
         #[arg(long)]
         out: Option<std::path::PathBuf>,
         /// Prefix of every C name (default: the spec's stem, e.g. `b747`).
@@ -120,6 +121,9 @@ enum Target {
     Rust,
     /// C99: one header and one source file, no heap, the state in a caller-owned struct.
     C,
+    /// FMI 2.0 co-simulation FMUs, one per subsystem (the C target compiled for this platform,
+    /// its sources and modelDescription.xml).
+    Fmu,
 }
 
 #[derive(Subcommand)]
@@ -571,8 +575,8 @@ fn gen(
     if target != Target::Rust && simulation {
         return fail(&"error: `--simulation` is Rust only (the GHV simulation uses std)");
     }
-    if target != Target::C && prefix.is_some() {
-        return fail(&"error: `--prefix` names C identifiers; it needs `--target c`");
+    if target == Target::Rust && prefix.is_some() {
+        return fail(&"error: `--prefix` names C identifiers; it needs `--target c` or `fmu`");
     }
     let stem = path
         .file_stem()
@@ -606,6 +610,21 @@ fn gen(
             }
             Err(e) => return fail(&e),
         },
+        Target::Fmu => {
+            let dir = out.map_or_else(
+                || std::path::Path::new("out").join(&stem).join("fmu"),
+                std::path::Path::to_path_buf,
+            );
+            return match hac::fmu::build(path, prefix, &dir) {
+                Ok(files) => {
+                    for f in files {
+                        println!("wrote {}", f.display());
+                    }
+                    ExitCode::SUCCESS
+                }
+                Err(e) => fail(&e),
+            };
+        }
     };
     let dir = out.map_or_else(
         || std::path::Path::new("out").join(&stem).join("c"),

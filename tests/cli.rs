@@ -244,13 +244,13 @@ fn gen_targets() {
         .contains("fc_longitudinal_step("));
     let (code, _, err) = hac(&["gen", "--target", "fortran", "specs/b747.spec"]);
     assert_ne!(code, 0);
-    assert!(err.contains("possible values: rust, c"), "{err}");
+    assert!(err.contains("possible values: rust, c, fmu"), "{err}");
     let (code, _, err) = hac(&["gen", "--target", "c", "--simulation", "specs/ghv.spec"]);
     assert_ne!(code, 0);
     assert!(err.contains("`--simulation` is Rust only"), "{err}");
     let (code, _, err) = hac(&["gen", "--prefix", "x", "specs/b747.spec"]);
     assert_ne!(code, 0);
-    assert!(err.contains("needs `--target c`"), "{err}");
+    assert!(err.contains("needs `--target c` or `fmu`"), "{err}");
     let (code, _, err) = with_prefix("9x");
     assert_ne!(code, 0);
     assert!(err.contains("C prefix `9x`"), "{err}");

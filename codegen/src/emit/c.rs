@@ -309,7 +309,7 @@ fn helper_text(p: &str, used: &BTreeSet<Helper>) -> String {
 }
 
 /// A finite `f64` as a C literal that converts back to it (`{:?}`); infinities as `INFINITY`.
-fn c_lit(v: f64) -> String {
+pub(super) fn c_lit(v: f64) -> String {
     if v.is_infinite() {
         return if v > 0.0 { "INFINITY" } else { "-INFINITY" }.into();
     }

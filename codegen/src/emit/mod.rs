@@ -41,11 +41,13 @@ mod c;
 mod controller;
 mod design;
 mod error;
+mod fmu;
 mod simulation;
 
 pub use builder::Builder;
 pub use c::{check_prefix, default_prefix, CFiles};
 pub use error::EmitError;
+pub use fmu::{FmuFiles, FmuSources};
 
 use std::path::{Path, PathBuf};
 
@@ -178,18 +180,55 @@ pub fn c_tokens(shown: &str, src: &str, prefix: &str) -> Result<CFiles, EmitErro
 }
 
 fn c_text(shown: &str, src: &str, file: Option<&Path>, prefix: &str) -> Result<CFiles, EmitError> {
+    c_parts(shown, src, file, prefix).map(|p| p.c)
+}
+
+/// What the C and FMU targets are made of.
+struct CParts {
+    c: CFiles,
+    subsystems: Vec<Subsystem>,
+    laws: Vec<crate::law::Law>,
+    header: String,
+    hash: u64,
+}
+
+fn c_parts(shown: &str, src: &str, file: Option<&Path>, prefix: &str) -> Result<CParts, EmitError> {
     check_prefix(prefix)?;
     let spec = hac_dsl::compile(shown, src).map_err(EmitError::Spec)?;
     let (designs, _) = design::designs(shown, src, &spec, file)?;
     let hash = spec_hash(src.as_bytes());
     let summaries: Vec<Vec<String>> = designs.iter().map(certificate_summary).collect();
     let laws = c::laws(&spec.subsystems, &designs)?;
-    c::render(
-        prefix,
-        &header(shown, src.len(), hash, &summaries),
+    let header = header(shown, src.len(), hash, &summaries);
+    let c = c::render(prefix, &header, hash, &laws)?;
+    Ok(CParts {
+        c,
+        subsystems: spec.subsystems,
+        laws,
+        header,
         hash,
-        &laws,
-    )
+    })
+}
+
+/// A spec file's FMI 2.0 co-simulation FMUs as text (`fmu.rs`): the C target's files and, per
+/// subsystem, the fmi2 wrapper and `modelDescription.xml`. `hac gen --target fmu` compiles and
+/// zips them (`hac::fmu`).
+pub fn fmu_sources(
+    spec_path: impl AsRef<Path>,
+    prefix: Option<&str>,
+) -> Result<FmuSources, EmitError> {
+    let p = spec_path.as_ref();
+    let shown = p.display().to_string();
+    let src = read_spec(p)?;
+    let prefix = prefix.map_or_else(|| default_prefix(p), str::to_string);
+    let parts = c_parts(&shown, &src, Some(p), &prefix)?;
+    Ok(fmu::render(
+        parts.c,
+        &parts.subsystems,
+        &parts.laws,
+        parts.hash,
+        &parts.header,
+    ))
 }
 
 /// Emits the specialised simulation of a spec given as text (issue 7 item 3): the spec's
