@@ -121,6 +121,10 @@ enum Target {
     Rust,
     /// C99: one header and one source file, no heap, the state in a caller-owned struct.
     C,
+    /// C99 in single precision (`float`), for single-precision FPUs: the delta form with a
+    /// compensated state update (docs/c-target.md).
+    #[value(name = "c-f32")]
+    CF32,
     /// FMI 2.0 co-simulation FMUs, one per subsystem (the C target compiled for this platform,
     /// its sources and modelDescription.xml).
     Fmu,
@@ -603,13 +607,20 @@ fn gen(
             };
             vec![(name, code)]
         }
-        Target::C => match emit::c_files(path, prefix) {
-            Ok(f) => {
-                let (h, c) = f.file_names();
-                vec![(h, f.header), (c, f.source)]
+        Target::C | Target::CF32 => {
+            let real = if target == Target::C {
+                emit::Real::F64
+            } else {
+                emit::Real::F32
+            };
+            match emit::c_files_in(path, prefix, real) {
+                Ok(f) => {
+                    let (h, c) = f.file_names();
+                    vec![(h, f.header), (c, f.source)]
+                }
+                Err(e) => return fail(&e),
             }
-            Err(e) => return fail(&e),
-        },
+        }
         Target::Fmu => {
             let dir = out.map_or_else(
                 || std::path::Path::new("out").join(&stem).join("fmu"),
@@ -627,7 +638,10 @@ fn gen(
         }
     };
     let dir = out.map_or_else(
-        || std::path::Path::new("out").join(&stem).join("c"),
+        || {
+            let sub = if target == Target::CF32 { "c-f32" } else { "c" };
+            std::path::Path::new("out").join(&stem).join(sub)
+        },
         std::path::Path::to_path_buf,
     );
     if let Err(e) = std::fs::create_dir_all(&dir) {

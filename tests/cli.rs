@@ -244,7 +244,10 @@ fn gen_targets() {
         .contains("fc_longitudinal_step("));
     let (code, _, err) = hac(&["gen", "--target", "fortran", "specs/b747.spec"]);
     assert_ne!(code, 0);
-    assert!(err.contains("possible values: rust, c, fmu"), "{err}");
+    assert!(
+        err.contains("possible values: rust, c, c-f32, fmu"),
+        "{err}"
+    );
     let (code, _, err) = hac(&["gen", "--target", "c", "--simulation", "specs/ghv.spec"]);
     assert_ne!(code, 0);
     assert!(err.contains("`--simulation` is Rust only"), "{err}");

@@ -33,29 +33,34 @@ type CStepFn =
     unsafe extern "C" fn(*mut u64, *const f64, *const f64, *const f64, *const f64, *mut u64) -> i32;
 
 /// The shared library of a spec's C target, built once per spec and kept loaded.
-fn c_library(spec: &str, opt: &str) -> &'static libloading::Library {
+fn c_library(spec: &str, opt: &str, real: hac_codegen::emit::Real) -> &'static libloading::Library {
     use std::collections::HashMap;
     use std::sync::Mutex;
     static LIBS: Mutex<Option<HashMap<String, &'static libloading::Library>>> = Mutex::new(None);
     let mut libs = LIBS.lock().unwrap();
     let libs = libs.get_or_insert_with(HashMap::new);
-    let key = format!("{spec}{opt}");
+    let key = format!("{spec}{opt}{real:?}");
     if let Some(l) = libs.get(&key) {
         return l;
     }
     let path = format!("{}/../../specs/{spec}", env!("CARGO_MANIFEST_DIR"));
-    let files = hac_codegen::emit::c_files(&path, None).unwrap();
-    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("bench-c");
+    let files = hac_codegen::emit::c_files_in(&path, None, real).unwrap();
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join("bench-c")
+        .join(format!("{real:?}"));
     std::fs::create_dir_all(&dir).unwrap();
     let (h, c) = files.file_names();
     std::fs::write(dir.join(h), &files.header).unwrap();
     std::fs::write(dir.join(&c), &files.source).unwrap();
-    let so = dir.join(format!("lib{}{opt}.so", files.prefix));
+    let so = dir.join(format!("lib{}{opt}{real:?}.so", files.prefix));
+    let c_src = dir.join(format!("{}{real:?}.c", files.prefix));
+    std::fs::write(&c_src, &files.source).unwrap();
     let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
     let status = std::process::Command::new(cc)
         .args(["-std=c99", opt, "-fPIC", "-shared", "-o"])
         .arg(&so)
-        .arg(dir.join(&c))
+        .arg(&c_src)
+        .arg(format!("-I{}", dir.display()))
         .arg("-lm")
         .status()
         .unwrap();
@@ -68,8 +73,8 @@ fn c_library(spec: &str, opt: &str) -> &'static libloading::Library {
 }
 
 impl CStep {
-    fn new(spec: &str, sub: &str, limiter: i32, opt: &str) -> CStep {
-        let lib = c_library(spec, opt);
+    fn new(spec: &str, sub: &str, limiter: i32, opt: &str, real: hac_codegen::emit::Real) -> CStep {
+        let lib = c_library(spec, opt, real);
         let stem = format!("{}_{sub}", spec.trim_end_matches(".spec"));
         // SAFETY: the symbols have these C signatures (the generated header).
         unsafe {
@@ -90,15 +95,15 @@ impl CStep {
         }
     }
 
-    fn step(&mut self, yp: &[f64], zp: &[f64], yg: &[f64], cmd: &[f64]) -> i32 {
+    fn step<T>(&mut self, yp: &[T], zp: &[T], yg: &[T], cmd: &[T]) -> i32 {
         // SAFETY: the buffers are larger than the structs and the inputs have their lengths.
         unsafe {
             (self.step)(
                 self.ctl.as_mut_ptr(),
-                yp.as_ptr(),
-                zp.as_ptr(),
-                yg.as_ptr(),
-                cmd.as_ptr(),
+                yp.as_ptr().cast(),
+                zp.as_ptr().cast(),
+                yg.as_ptr().cast(),
+                cmd.as_ptr().cast(),
                 self.out.as_mut_ptr(),
             )
         }
@@ -150,7 +155,7 @@ macro_rules! bench_pair {
             s.limiters.iter().position(|l| l.name == n).unwrap() as i32
         });
         for opt in ["-O2", "-O3"] {
-            let mut cs = CStep::new($spec, $sub, limiter, opt);
+            let mut cs = CStep::new($spec, $sub, limiter, opt, hac_codegen::emit::Real::F64);
             assert_eq!(cs.step(&ayp, &azp, &ayg, &acmd), 0);
             group.bench_function(format!("c99{opt}"), |b| {
                 b.iter(|| {
@@ -159,6 +164,20 @@ macro_rules! bench_pair {
                         black_box(&azp),
                         black_box(&ayg),
                         black_box(&acmd),
+                    )
+                })
+            });
+            // The single-precision C target, on the same zero inputs.
+            let mut cs = CStep::new($spec, $sub, limiter, opt, hac_codegen::emit::Real::F32);
+            let (fyp, fzp, fyg, fcmd) = ([0f32; g::L], [0f32; g::NE], [0f32; g::PG], [0f32; g::NC]);
+            assert_eq!(cs.step(&fyp, &fzp, &fyg, &fcmd), 0);
+            group.bench_function(format!("c99-f32{opt}"), |b| {
+                b.iter(|| {
+                    cs.step(
+                        black_box(&fyp),
+                        black_box(&fzp),
+                        black_box(&fyg),
+                        black_box(&fcmd),
                     )
                 })
             });

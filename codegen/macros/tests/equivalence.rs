@@ -313,6 +313,132 @@ fn fly(case: Case, gen: &mut dyn Generated) -> Diff {
     }
 }
 
+/// Largest deviation per signal of a generated controller flying its own copy of the plant
+/// from the runtime flying its own, relative to the range (max - min) of the runtime's signal
+/// over the run: what a lower-precision controller is judged by (its rounding changes the
+/// plant it flies, so the runtime's measurements cannot be replayed into it). `Err` names the
+/// time and the refusal when the generated controller stops.
+fn fly_own(case: Case, gen: &mut dyn Generated) -> Result<Vec<(String, f64)>, String> {
+    let path = format!("{}/../../specs/{}", env!("CARGO_MANIFEST_DIR"), case.spec);
+    let spec = hac_dsl::load(&path).unwrap();
+    let sub = spec.subsystem(case.subsystem).unwrap();
+    let d = synth::synthesize_subsystem(sub).unwrap();
+    let data = controller::controller_data(sub, &d, case.limiter).unwrap();
+    let mut rt = Controller::new(data).unwrap();
+    rt.set_outer_loop(case.outer_closed);
+    gen.set_outer_loop(case.outer_closed);
+    gen.set_limiter(case.limiter);
+    rt.set_adaptation(false);
+    gen.set_adaptation(false);
+    let pl = &sub.plant;
+    let (np, m) = (pl.b_p.nrows(), pl.b_p.ncols());
+    let ng = pl.outer.as_ref().map_or(0, |o| o.a_g.nrows());
+    let dt = 1.0 / sub.design.rate_hz;
+    let (mut xa, mut xb) = (
+        DVector::<f64>::zeros(np + ng),
+        DVector::<f64>::zeros(np + ng),
+    );
+    let mut lambda = DMatrix::<f64>::identity(m, m);
+    let mut psi = DMatrix::<f64>::zeros(np, m);
+    let steps = (case.seconds / dt).round() as usize;
+    // Per signal: largest |difference|, min and max of the runtime's.
+    let mut stats: Vec<(String, f64, f64, f64)> = Vec::new();
+    for k in 0..steps {
+        let t = k as f64 * dt;
+        if k == steps / 4 {
+            lambda = DMatrix::identity(m, m) * 0.6;
+            psi = DMatrix::from_fn(np, m, |i, j| if i == j { case.psi } else { 0.0 });
+        }
+        if k == case.adapt_last.map_or(steps / 2, |n| steps - n) {
+            rt.set_adaptation(true);
+            gen.set_adaptation(true);
+        }
+        let phase = (t / 8.0).fract();
+        let c = if t < 1.0 {
+            0.0
+        } else if phase < 0.5 {
+            case.amplitude
+        } else {
+            -case.amplitude
+        };
+        let cmd = vec![c; rt.command_len()];
+        let (y, z, yg) = measure(sub, &xa);
+        let a = rt
+            .step(y.as_slice(), z.as_slice(), yg.as_slice(), &cmd)
+            .map_err(|e| format!("runtime at t = {t}: {e}"))?;
+        let (y, z, yg) = measure(sub, &xb);
+        let b = gen
+            .step(y.as_slice(), z.as_slice(), yg.as_slice(), &cmd)
+            .map_err(|e| format!("t = {t}: {e}"))?;
+        let ra: Vec<(&str, Vec<f64>)> = vec![
+            ("u", a.u.as_slice().to_vec()),
+            ("r", a.r.as_slice().to_vec()),
+            ("z_p_cmd", a.z_p_cmd.as_slice().to_vec()),
+            ("z_g_cmd", a.z_g_cmd.as_slice().to_vec()),
+            ("gamma", vec![a.gamma]),
+            ("e_y", a.e_y.as_slice().to_vec()),
+        ];
+        for ((name, va), (_, vb)) in ra.iter().zip(&b.signals) {
+            for (i, (x, y)) in va.iter().zip(vb).enumerate() {
+                let key = format!("{name}[{i}]");
+                let e = match stats.iter_mut().find(|s| s.0 == key) {
+                    Some(e) => e,
+                    None => {
+                        stats.push((key, 0.0, *x, *x));
+                        stats.last_mut().unwrap()
+                    }
+                };
+                e.1 = e.1.max((x - y).abs());
+                e.2 = e.2.min(*x);
+                e.3 = e.3.max(*x);
+            }
+        }
+        // The scale of e_y = [y_p - C x_m; x_e - x_em]: the signal it compares (y_p, and x_e,
+        // the controller's integrator, which the state holds after NBAR entries).
+        let xe0 = rt.state().len() - sub.plant.c_pz.nrows();
+        let compared: Vec<f64> = y
+            .iter()
+            .copied()
+            .chain(rt.state().rows(xe0, rt.state().len() - xe0).iter().copied())
+            .collect();
+        for (i, v) in compared.iter().enumerate() {
+            let key = format!("scale e_y[{i}]");
+            let e = match stats.iter_mut().find(|s| s.0 == key) {
+                Some(e) => e,
+                None => {
+                    stats.push((key, 0.0, *v, *v));
+                    stats.last_mut().unwrap()
+                }
+            };
+            e.2 = e.2.min(*v);
+            e.3 = e.3.max(*v);
+        }
+        let ub = DVector::from_vec(b.signals[0].1.clone());
+        rk4_sample(&mut xa, sub, &lambda, &psi, &a.u, dt, case.outer_closed);
+        rk4_sample(&mut xb, sub, &lambda, &psi, &ub, dt, case.outer_closed);
+        if !xb.iter().all(|v| v.is_finite()) {
+            return Err(format!(
+                "the plant flown by the generated controller diverged at {t}"
+            ));
+        }
+    }
+    let range = |key: &str| {
+        stats
+            .iter()
+            .find(|s| s.0 == key)
+            .map_or(0.0, |(_, _, lo, hi)| hi - lo)
+    };
+    Ok(stats
+        .iter()
+        .filter(|s| !s.0.starts_with("scale "))
+        .map(|(n, d, lo, hi)| {
+            // e_y is near zero when tracking is good: judged against what it compares.
+            let r = (hi - lo).max(range(&format!("scale {n}")));
+            (n.clone(), if r > 0.0 { d / r } else { *d })
+        })
+        .collect())
+}
+
 /// y_p = C_p x_p, z_p = C_pz x_p, y_g = C_g x_g.
 fn measure(
     sub: &hac_dsl::spec::Subsystem,
@@ -492,6 +618,72 @@ fn c99_controllers_equal_the_runtime() {
             .collect();
         check(all, 1e-12, &format!("c99{opt}"));
     }
+}
+
+/// Issue 18 item 3: the C target in `float` (the delta form with a compensated state update,
+/// `Law::delta_form`) flying its own closed loop against the runtime in `f64` flying its own,
+/// every case of the equivalence runs (every mode and limiter of the shipped subsystems, an
+/// uncertainty event, adaptation on for the second half): every output stays within 1e-3 of
+/// the range of the runtime's signal (e_y, near zero when tracking is good, against the range of
+/// the signal it compares) and every flight completes. Measured on this machine: at most
+/// 7.2e-4 (GHV longitudinal z_p,cmd), u at most 2.0e-4; the same operations in plain `float`
+/// (no delta form) reached 4.5e-3 in u (747 outer loop), the delta form alone 1.6e-3.
+#[test]
+fn c_f32_controllers_fly_within_1e_3_of_the_runtime() {
+    let mut failures = Vec::new();
+    for case in all_cases() {
+        let path = format!("../../specs/{}", case.spec);
+        let full = format!("{}/{path}", env!("CARGO_MANIFEST_DIR"));
+        let limiters = hac_dsl::load(&full)
+            .unwrap()
+            .subsystem(case.subsystem)
+            .unwrap()
+            .limiters
+            .iter()
+            .map(|l| l.name.clone())
+            .collect();
+        let prefix = format!("{}f", case.spec.trim_end_matches(".spec"));
+        let mut g = C99 {
+            c: c_driver::CController::with(
+                &path,
+                &prefix,
+                case.subsystem,
+                "-O2",
+                c_driver::Real::F32,
+            ),
+            limiters,
+        };
+        let label = format!(
+            "{}/{} outer {} limiter {:?}",
+            case.spec, case.subsystem, case.outer_closed, case.limiter
+        );
+        match fly_own(case, &mut g) {
+            Ok(stats) => {
+                let (name, worst) =
+                    stats
+                        .iter()
+                        .fold(("-".to_string(), 0.0f64), |(n, w), (k, v)| {
+                            if *v > w {
+                                (k.clone(), *v)
+                            } else {
+                                (n, w)
+                            }
+                        });
+                let u = stats
+                    .iter()
+                    .filter(|(k, _)| k.starts_with("u["))
+                    .fold(0.0f64, |w, (_, v)| w.max(*v));
+                eprintln!("f32 {label}: largest {worst:.3e} of the range ({name}), u {u:.3e}");
+                if worst.is_nan() || worst > 1e-3 {
+                    failures.push(format!(
+                        "{label}: {name} deviates by {worst:.3e} of its range"
+                    ));
+                }
+            }
+            Err(e) => failures.push(format!("{label}: stopped: {e}")),
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
 /// Bad input in the C target: NaN, infinity or a magnitude beyond 1e150 in any input, and a

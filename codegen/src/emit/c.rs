@@ -42,6 +42,28 @@ impl CFiles {
     }
 }
 
+/// The scalar the C target computes in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Real {
+    /// `double`: the runtime's arithmetic, bit for bit.
+    F64,
+    /// `float`, for single-precision FPUs (Cortex-M4F/M7 class): the same operations, the
+    /// constants rounded to the nearest `float`; an input or state is refused when it is not
+    /// finite in `float` (1e150 is beyond its range).
+    F32,
+}
+
+impl Real {
+    /// A literal of this scalar for `v` (infinities as `INFINITY`).
+    pub fn lit(self, v: f64) -> String {
+        match self {
+            Real::F64 => c_lit(v),
+            Real::F32 if v.is_infinite() => c_lit(v),
+            Real::F32 => format!("{:?}", v as f32),
+        }
+    }
+}
+
 /// The default prefix of a spec file: its stem with every character that cannot be in a C
 /// identifier replaced by `_`, lower case, `hac_` in front when it would not start with a
 /// letter (`747-jsbsim.spec` gives `hac_747_jsbsim`).
@@ -93,6 +115,7 @@ pub(super) fn render(
     header_comment: &str,
     hash: u64,
     laws: &[Law],
+    real: Real,
 ) -> Result<CFiles, EmitError> {
     check_prefix(prefix)?;
     let mut names = Names::default();
@@ -146,11 +169,11 @@ pub(super) fn render(
     let mut helpers = BTreeSet::new();
     let mut bodies = String::new();
     for law in laws {
-        let sub = Sub::new(prefix, law);
+        let sub = Sub::new(prefix, law, real);
         sub.declare(&mut h, &mut names)?;
         sub.define(&mut bodies, &mut helpers)?;
     }
-    c.push_str(&helper_text(prefix, &helpers));
+    c.push_str(&helper_text(prefix, &helpers, real));
     let _ = writeln!(
         c,
         "const char *{prefix}_status_text(int status)\n{{\n    switch (status) {{"
@@ -164,11 +187,97 @@ pub(super) fn render(
         h,
         "#ifdef __cplusplus\n}}\n#endif\n\n#endif /* {guard} */\n"
     );
+    if real == Real::F32 {
+        // The same text in `float`: every type, literal and `fabs` spelled for it (the data
+        // were printed rounded to `float` already).
+        let note =
+            "// Single precision (float): the constants are the runtime's rounded to float.\n";
+        h = format!("{note}{}", to_f32(&h));
+        c = format!("{note}{}", to_f32(&c));
+    }
     Ok(CFiles {
         prefix: prefix.to_string(),
         header: h,
         source: c,
     })
+}
+
+/// `text` with `double` spelled `float`, `fabs` `fabsf`, and an `f` after every floating
+/// literal outside comments and strings (hexadecimal integers and identifiers untouched).
+fn to_f32(text: &str) -> String {
+    let b: Vec<char> = text.chars().collect();
+    let mut out = String::with_capacity(text.len() + text.len() / 8);
+    let mut i = 0;
+    let copy_until = |out: &mut String, i: &mut usize, end: &str| {
+        let e: Vec<char> = end.chars().collect();
+        while *i < b.len() {
+            if b[*i..].starts_with(&e) {
+                out.extend(&e);
+                *i += e.len();
+                return;
+            }
+            out.push(b[*i]);
+            *i += 1;
+        }
+    };
+    while i < b.len() {
+        let c = b[i];
+        if b[i..].starts_with(&['/', '/']) {
+            copy_until(&mut out, &mut i, "\n");
+        } else if b[i..].starts_with(&['/', '*']) {
+            out.push_str("/*");
+            i += 2;
+            copy_until(&mut out, &mut i, "*/");
+        } else if c == '"' {
+            out.push(c);
+            i += 1;
+            while i < b.len() && b[i] != '"' {
+                if b[i] == '\\' {
+                    out.push(b[i]);
+                    i += 1;
+                }
+                if i < b.len() {
+                    out.push(b[i]);
+                    i += 1;
+                }
+            }
+            if i < b.len() {
+                out.push('"');
+                i += 1;
+            }
+        } else if c.is_ascii_alphabetic() || c == '_' {
+            let start = i;
+            while i < b.len() && (b[i].is_ascii_alphanumeric() || b[i] == '_') {
+                i += 1;
+            }
+            let word: String = b[start..i].iter().collect();
+            out.push_str(match word.as_str() {
+                "double" => "float",
+                "fabs" => "fabsf",
+                w => w,
+            });
+        } else if c.is_ascii_digit() {
+            let start = i;
+            while i < b.len()
+                && (b[i].is_ascii_alphanumeric()
+                    || b[i] == '.'
+                    || ((b[i] == '-' || b[i] == '+') && matches!(b[i - 1], 'e' | 'E')))
+            {
+                i += 1;
+            }
+            let tok: String = b[start..i].iter().collect();
+            let hex = tok.starts_with("0x") || tok.starts_with("0X");
+            let float = !hex && tok.contains(['.', 'e', 'E']);
+            out.push_str(&tok);
+            if float && !tok.ends_with(['f', 'F']) {
+                out.push('f');
+            }
+        } else {
+            out.push(c);
+            i += 1;
+        }
+    }
+    out
 }
 
 /// The laws of every subsystem of a spec, in its order.
@@ -231,12 +340,22 @@ enum Helper {
 }
 
 /// The helpers' text: `hac_runtime::fixed`'s functions, statement for statement.
-fn helper_text(p: &str, used: &BTreeSet<Helper>) -> String {
+fn helper_text(p: &str, used: &BTreeSet<Helper>, real: Real) -> String {
     let mut s = String::new();
+    let within = match real {
+        Real::F64 => {
+            "/* |x| <= 1e150 (false for NaN): the runtime's MAGNITUDE_LIMIT. */\n\
+                      static int PFX_within(double x)\n{\n    return fabs(x) <= 1e150;\n}\n\n"
+        }
+        Real::F32 => {
+            "/* Finite: every finite float is within the runtime's 1e150. */\n\
+                      static int PFX_within(double x)\n{\n    return isfinite(x);\n}\n\n"
+        }
+    };
+    s.push_str(&within.replace("PFX", p));
     let _ = write!(
         s,
-        "/* |x| <= 1e150 (false for NaN): the runtime's MAGNITUDE_LIMIT. */\n\
-         static int {p}_within(double x)\n{{\n    return fabs(x) <= 1e150;\n}}\n\n\
+        "\
          /* A refused step: the input and entry, the state untouched. */\n\
          static int {p}_refuse(int status, int input, int index, int *error_input, int *error_index)\n\
          {{\n    *error_input = input;\n    *error_index = index;\n    return status;\n}}\n\n"
@@ -336,10 +455,11 @@ struct Sub<'a> {
     status: String,
     p: &'a str,
     law: &'a Law,
+    real: Real,
 }
 
 impl<'a> Sub<'a> {
-    fn new(prefix: &'a str, law: &'a Law) -> Sub<'a> {
+    fn new(prefix: &'a str, law: &'a Law, real: Real) -> Sub<'a> {
         let stem = format!("{prefix}_{}", law.subsystem);
         Sub {
             up: stem.to_uppercase(),
@@ -347,6 +467,7 @@ impl<'a> Sub<'a> {
             status: prefix.to_uppercase(),
             p: prefix,
             law,
+            real,
         }
     }
 
@@ -367,7 +488,7 @@ impl<'a> Sub<'a> {
         for (n, v, doc) in [
             (
                 format!("{up}_DT"),
-                c_lit(law.dt),
+                self.real.lit(law.dt),
                 "Sample period (s).".to_string(),
             ),
             (
@@ -405,6 +526,7 @@ impl<'a> Sub<'a> {
              \x20   double z[{ns}];      /* z = [x_m; x_gm; x_fm; x_e] (NS) */\n\
              \x20   double theta[{nm}];  /* Theta (N x M), row-major */\n\
              \x20   double u_prev[{m}];  /* the last output u (the rate limiter's reference) */\n\
+             {carry}\
              \x20   int robust;          /* robust additions (hedging, freezing, projection) on */\n\
              \x20   int adaptation;      /* Theta integrated (1) or frozen (0) */\n\
              \x20   int limiter;         /* selected limiter, -1 for none */\n\
@@ -445,7 +567,12 @@ impl<'a> Sub<'a> {
              \x20* Returns {st}_OK and the signals in *out, or a status with the state untouched. */\n\
              int {stem}_step({stem}_controller *c, const double *y_p, const double *z_p,\n\
              \x20   const double *y_g, const double *command, {stem}_output *out);\n\n",
-            st = self.status
+            st = self.status,
+            carry = if law.carry {
+                format!("    double z_lo[{ns}];   /* the rounding error of z's last update (Kahan) */\n")
+            } else {
+                String::new()
+            },
         );
         for f in [
             "controller",
@@ -502,7 +629,7 @@ impl<'a> Sub<'a> {
                 c.push_str("    0.0\n");
             }
             for row in k.data.chunks(cols) {
-                let cells: Vec<String> = row.iter().map(|v| c_lit(*v)).collect();
+                let cells: Vec<String> = row.iter().map(|v| self.real.lit(*v)).collect();
                 let _ = writeln!(c, "    {},", cells.join(", "));
             }
             c.push_str("};\n");
@@ -515,7 +642,7 @@ impl<'a> Sub<'a> {
              void {stem}_reset({stem}_controller *c)\n{{\n    if (c == NULL) {{\n        return;\n    }}\n\
              \x20   for (int i = 0; i < {ns}; ++i) {{\n        c->z[i] = 0.0;\n    }}\n\
              \x20   for (int i = 0; i < {nm}; ++i) {{\n        c->theta[i] = 0.0;\n    }}\n\
-             \x20   for (int i = 0; i < {m}; ++i) {{\n        c->u_prev[i] = 0.0;\n    }}\n}}\n\n\
+             \x20   for (int i = 0; i < {m}; ++i) {{\n        c->u_prev[i] = 0.0;\n    }}\n{carry}}}\n\n\
              void {stem}_set_adaptation({stem}_controller *c, int on)\n{{\n    if (c != NULL) {{\n\
              \x20       c->adaptation = on != 0;\n    }}\n}}\n\n\
              void {stem}_set_robust({stem}_controller *c, int on)\n{{\n    if (c != NULL) {{\n\
@@ -533,6 +660,14 @@ impl<'a> Sub<'a> {
             nm = alloc(sz.n * sz.m),
             m = alloc(sz.m),
             st = self.status,
+            carry = if law.carry {
+                format!(
+                    "    for (int i = 0; i < {}; ++i) {{\n        c->z_lo[i] = 0.0;\n    }}\n",
+                    alloc(sz.ns)
+                )
+            } else {
+                String::new()
+            },
         );
         let _ = write!(
             c,
@@ -701,8 +836,8 @@ impl<'a> Sub<'a> {
                             w.line(&format!(
                                 "lim_gamma = {p}_max(lim_gamma, {p}_ramp(c->z[{}], {}, {}));",
                                 lm.index,
-                                c_lit(lm.inside),
-                                c_lit(lm.outside),
+                                self.real.lit(lm.inside),
+                                self.real.lit(lm.outside),
                                 p = self.p
                             ));
                         }
@@ -791,7 +926,7 @@ impl<'a> Sub<'a> {
                         times_dt,
                     } = *p;
                     let scale = if times_dt {
-                        format!(" * {}", c_lit(law.dt))
+                        format!(" * {}", self.real.lit(law.dt))
                     } else {
                         String::new()
                     };
@@ -800,7 +935,7 @@ impl<'a> Sub<'a> {
                 }
             }
             Op::SelectMode => {
-                for base in law::MODE_MATRICES {
+                for base in law.mode_matrices() {
                     let (lower, open) = (base.to_lowercase(), self.k(&format!("{base}_OPEN")));
                     if law.has_outer {
                         let closed = self.k(&format!("{base}_CLOSED"));
@@ -810,6 +945,31 @@ impl<'a> Sub<'a> {
                     } else {
                         w.line(&format!("const double *{lower} = {open};"));
                     }
+                }
+            }
+            Op::Add {
+                dst,
+                a,
+                b,
+                len,
+                compensated,
+            } => {
+                let n = *len;
+                w.decl(dst, n);
+                let (a, b) = (Self::src(*a), Self::src(*b));
+                if *compensated {
+                    w.line("/* Kahan: the sum's rounding error is carried into the next sample */");
+                    w.decl("z_lo_next", n);
+                    w.line(&format!("for (int i = 0; i < {n}; ++i) {{"));
+                    w.line(&format!("    double d = {b}[i] + c->z_lo[i];"));
+                    w.line(&format!("    double s_i = {a}[i] + d;"));
+                    w.line(&format!("    z_lo_next[i] = d - (s_i - {a}[i]);"));
+                    w.line(&format!("    {dst}[i] = s_i;"));
+                    w.line("}");
+                } else {
+                    w.line(&format!("for (int i = 0; i < {n}; ++i) {{"));
+                    w.line(&format!("    {dst}[i] = {a}[i] + {b}[i];"));
+                    w.line("}");
                 }
             }
             Op::MatVec { dst, a, x } => {
@@ -878,7 +1038,20 @@ impl<'a> Sub<'a> {
                     w.line("    }");
                     w.line("}");
                 }
+                if law.carry {
+                    w.line(&format!("for (int i = 0; i < {}; ++i) {{", sz.ns));
+                    w.line(&format!("    if (!{}_within(z_lo_next[i])) {{", self.p));
+                    w.line(&format!(
+                        "        return {}_refuse({st}_STATE_NON_FINITE, -1, -1, &out->error_input, &out->error_index);",
+                        self.p
+                    ));
+                    w.line("    }");
+                    w.line("}");
+                }
                 w.copy("c->z", 0, "z_next", 0, sz.ns, "");
+                if law.carry {
+                    w.copy("c->z_lo", 0, "z_lo_next", 0, sz.ns, "");
+                }
                 w.copy("c->theta", 0, "theta_next", 0, nm, "");
                 w.copy("c->u_prev", 0, "u", 0, sz.m, "");
                 w.copy("out->u", 0, "u", 0, sz.m, "");

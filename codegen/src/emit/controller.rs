@@ -543,10 +543,17 @@ fn op(law: &Law, variants: &[Ident], o: &Op) -> TokenStream {
             quote! { let #dst: [Real; #len] = [#(#e),*]; }
         }
         Op::SelectMode => {
-            let names = law::MODE_MATRICES.map(|b| format_ident!("{}", b.to_lowercase()));
-            let open = law::MODE_MATRICES.map(|b| format_ident!("{}_OPEN", b));
+            let bases = law.mode_matrices();
+            let names: Vec<Ident> = bases
+                .iter()
+                .map(|b| format_ident!("{}", b.to_lowercase()))
+                .collect();
+            let open: Vec<Ident> = bases.iter().map(|b| format_ident!("{}_OPEN", b)).collect();
             if law.has_outer {
-                let closed = law::MODE_MATRICES.map(|b| format_ident!("{}_CLOSED", b));
+                let closed: Vec<Ident> = bases
+                    .iter()
+                    .map(|b| format_ident!("{}_CLOSED", b))
+                    .collect();
                 quote! {
                     let (#(#names),*) = if closed {
                         (#(&#closed),*)
@@ -561,6 +568,20 @@ fn op(law: &Law, variants: &[Ident], o: &Op) -> TokenStream {
         Op::MatVec { dst, a, x } => {
             let (dst, a, x) = (format_ident!("{}", dst), matrix(a), operand(*x));
             quote! { let #dst = hf::mat_vec(#a, #x); }
+        }
+        Op::Add {
+            compensated: true, ..
+        } => quote! {
+            compile_error!("the Rust target has no compensated state (an f32 law's)");
+        },
+        Op::Add { dst, a, b, len, .. } => {
+            let n = *len;
+            let e = (0..n).map(|i| {
+                let (x, y) = (entry(*a, i), entry(*b, i));
+                quote!(#x + #y)
+            });
+            let (dst, n) = (format_ident!("{}", dst), idx(n));
+            quote! { let #dst: [Real; #n] = [#(#e),*]; }
         }
         Op::MatVec2 { dst, a, x, b, y } => {
             let (dst, a, x, b, y) = (

@@ -18,13 +18,11 @@
 //! that module). The C99 target (`c.rs`, [`c_files`]; docs/c-target.md) renders the same `Law`
 //! as `PREFIX.h` and `PREFIX.c`, bit-identical to the runtime as well.
 //!
-//! There is no `f32` variant. It was built and measured (same operations in `f32`, constants
-//! rounded): flying its own closed loop on the linear plant, it deviated from the `f64` runtime
-//! by O(1) for the pendulum (and diverged with the limiter), by 1.5e-2 relative for the 747 outer
-//! loop and 3e-2 for the GHV lateral loop. The causes are intrinsic to the design, not to the
-//! code: the adaptive law needs `int e_y = [y_p dt; int x_e] - C int x_m`, a difference of nearly
-//! equal terms, and the controller alone (measurements to u) is unstable for the pendulum
-//! (|eig Phi| up to 1.011 per sample), so single-precision rounding is amplified.
+//! The `f32` variant is the C target's (`c.rs`, `Real::F32`): the law in delta form with a
+//! compensated state update (`Law::delta_form`), measured within 1e-3 of each signal's range
+//! of the `f64` runtime in closed loop (docs/c-target.md). The same operations in plain `f32`
+//! deviated by up to 4.5e-3 in u; an earlier measurement of them found O(1) on the pendulum.
+//! The Rust target stays `f64`.
 //!
 //! Differences from the runtime API, all forced by fixed sizes: inputs are arrays (so there is no
 //! length error); `command` has `max(n_f, n_e)` entries (`NC`), of which the active mode reads
@@ -45,7 +43,7 @@ mod fmu;
 mod simulation;
 
 pub use builder::Builder;
-pub use c::{check_prefix, default_prefix, CFiles};
+pub use c::{check_prefix, default_prefix, CFiles, Real};
 pub use error::EmitError;
 pub use fmu::{FmuFiles, FmuSources};
 
@@ -167,20 +165,25 @@ fn expand_with(path: &syn::LitStr, emit: EmitFn) -> TokenStream {
 /// --target c` and [`Builder::c`] write. The prefix defaults to the spec's stem
 /// ([`default_prefix`]).
 pub fn c_files(spec_path: impl AsRef<Path>, prefix: Option<&str>) -> Result<CFiles, EmitError> {
+    c_files_in(spec_path, prefix, Real::F64)
+}
+
+/// As [`c_files`], computing in `real` (`hac gen --target c-f32`: `float`).
+pub fn c_files_in(
+    spec_path: impl AsRef<Path>,
+    prefix: Option<&str>,
+    real: Real,
+) -> Result<CFiles, EmitError> {
     let p = spec_path.as_ref();
     let shown = p.display().to_string();
     let src = read_spec(p)?;
     let prefix = prefix.map_or_else(|| default_prefix(p), str::to_string);
-    c_text(&shown, &src, Some(p), &prefix)
+    c_parts(&shown, &src, Some(p), &prefix, real).map(|p| p.c)
 }
 
 /// The C files of a spec given as text (`shown` as in [`spec_tokens`]).
 pub fn c_tokens(shown: &str, src: &str, prefix: &str) -> Result<CFiles, EmitError> {
-    c_text(shown, src, None, prefix)
-}
-
-fn c_text(shown: &str, src: &str, file: Option<&Path>, prefix: &str) -> Result<CFiles, EmitError> {
-    c_parts(shown, src, file, prefix).map(|p| p.c)
+    c_parts(shown, src, None, prefix, Real::F64).map(|p| p.c)
 }
 
 /// What the C and FMU targets are made of.
@@ -192,15 +195,32 @@ struct CParts {
     hash: u64,
 }
 
-fn c_parts(shown: &str, src: &str, file: Option<&Path>, prefix: &str) -> Result<CParts, EmitError> {
+fn c_parts(
+    shown: &str,
+    src: &str,
+    file: Option<&Path>,
+    prefix: &str,
+    real: Real,
+) -> Result<CParts, EmitError> {
     check_prefix(prefix)?;
     let spec = hac_dsl::compile(shown, src).map_err(EmitError::Spec)?;
     let (designs, _) = design::designs(shown, src, &spec, file)?;
     let hash = spec_hash(src.as_bytes());
     let summaries: Vec<Vec<String>> = designs.iter().map(certificate_summary).collect();
-    let laws = c::laws(&spec.subsystems, &designs)?;
+    let mut laws = c::laws(&spec.subsystems, &designs)?;
+    if real == Real::F32 {
+        laws = laws
+            .into_iter()
+            .map(|l| {
+                let name = l.subsystem.clone();
+                l.delta_form().map_err(|message| EmitError::Internal {
+                    message: format!("subsystem `{name}`: delta form: {message}"),
+                })
+            })
+            .collect::<Result<_, _>>()?;
+    }
     let header = header(shown, src.len(), hash, &summaries);
-    let c = c::render(prefix, &header, hash, &laws)?;
+    let c = c::render(prefix, &header, hash, &laws, real)?;
     Ok(CParts {
         c,
         subsystems: spec.subsystems,
@@ -221,7 +241,7 @@ pub fn fmu_sources(
     let shown = p.display().to_string();
     let src = read_spec(p)?;
     let prefix = prefix.map_or_else(|| default_prefix(p), str::to_string);
-    let parts = c_parts(&shown, &src, Some(p), &prefix)?;
+    let parts = c_parts(&shown, &src, Some(p), &prefix, Real::F64)?;
     Ok(fmu::render(
         parts.c,
         &parts.subsystems,

@@ -270,6 +270,9 @@ pub struct Law {
     /// The output limiter is present (`U_MIN`, `U_MAX`, `U_RATE_STEP`).
     pub output_limit: bool,
     pub update: Update,
+    /// The state carries the rounding error of its last update (`z_lo`, [`Op::Add`] with
+    /// `compensated`): the delta form for a lower precision.
+    pub carry: bool,
     /// The operations of one step, in order.
     pub step: Vec<Op>,
 }
@@ -278,6 +281,85 @@ impl Law {
     /// The constant named `name` (every name an op uses is one of them; see [`read`]).
     pub fn constant(&self, name: &str) -> Option<&Const> {
         self.consts.iter().find(|c| c.name == name)
+    }
+
+    /// The mode matrices this law has, in [`MODE_MATRICES`] order.
+    pub fn mode_matrices(&self) -> Vec<&'static str> {
+        MODE_MATRICES
+            .into_iter()
+            .filter(|b| self.constant(&format!("{b}_OPEN")).is_some())
+            .collect()
+    }
+
+    /// The same law in delta form, for a lower precision: `z_next = z + ((Phi - I) z + G w)`
+    /// instead of `Phi z + G w`. At 1 kHz, Phi is the identity to within 1e-3, and rounded to
+    /// `f32` its diagonal keeps only about 4 significant digits of `Phi - I`: the reference
+    /// model's poles move by up to 6e-8 / dt = 6e-5 1/s. `Phi - I` is formed in `f64`, where it
+    /// is exact (Sterbenz: the diagonal lies in [0.5, 2]), and keeps all of its digits in
+    /// `f32`. In `f64` the two forms differ only by rounding, so the `f64` targets keep the
+    /// runtime's form (and its bits).
+    ///
+    /// The state's update is compensated (Kahan): `z + dz` rounds away the low digits of `dz`
+    /// when `z` is much larger (an altitude reference of 1000 ft moving by 1e-3 ft per sample
+    /// keeps 4 digits of its increment in `f32`), so the error of each sum is carried in `z_lo`
+    /// and added to the next increment; the sum then keeps about twice the digits.
+    pub fn delta_form(mut self) -> Result<Law, String> {
+        let ns = self.sizes.ns;
+        for suffix in ["OPEN", "CLOSED"] {
+            let name = format!("PHI_{suffix}");
+            let Some(at) = self.consts.iter().position(|c| c.name == name) else {
+                continue;
+            };
+            let phi = self.consts.remove(at);
+            let mut data = phi.data.clone();
+            for i in 0..ns {
+                data[i * ns + i] -= 1.0;
+            }
+            self.consts.insert(
+                at,
+                Const {
+                    name: format!("PHI_DELTA_{suffix}"),
+                    doc: format!(
+                        "Phi - I, outer loop {} (the delta form of Phi).",
+                        suffix.to_lowercase()
+                    ),
+                    shape: phi.shape,
+                    data,
+                },
+            );
+        }
+        let mut step = Vec::new();
+        for op in self.step {
+            match op {
+                Op::MatVec2 {
+                    dst: "z_next",
+                    a: MatRef::Mode("PHI"),
+                    x: Src::State,
+                    b,
+                    y,
+                } => {
+                    step.push(Op::MatVec2 {
+                        dst: "z_delta",
+                        a: MatRef::Mode("PHI_DELTA"),
+                        x: Src::State,
+                        b,
+                        y,
+                    });
+                    step.push(Op::Add {
+                        dst: "z_next",
+                        a: Src::State,
+                        b: Src::Local("z_delta"),
+                        len: ns,
+                        compensated: true,
+                    });
+                }
+                other => step.push(other),
+            }
+        }
+        self.step = step;
+        self.carry = true;
+        self.check()?;
+        Ok(self)
     }
 
     /// Every constant an op names exists with a shape the op can use: checked once here so a

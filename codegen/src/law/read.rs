@@ -380,6 +380,7 @@ pub fn read(sub: &Subsystem, d: &SubsystemDesign) -> Result<Law, EmitError> {
         sensors,
         output_limit,
         update,
+        carry: false,
     };
     law.check().map_err(|message| EmitError::Internal {
         message: format!("subsystem `{}`: {message}", sub.name),

@@ -50,8 +50,10 @@ pub enum MatRef {
     Mode(&'static str),
 }
 
-/// The mode matrices, in the order [`Op::SelectMode`] binds them.
-pub const MODE_MATRICES: [&str; 6] = ["PHI", "G", "W_Z", "W_W", "R_MAP", "ZC_MAP"];
+/// The mode matrices, in the order [`Op::SelectMode`] binds those a law has
+/// ([`Law::mode_matrices`]): `PHI_DELTA` (Phi - I) only in the delta form ([`Law::delta_form`]),
+/// which has no `PHI`.
+pub const MODE_MATRICES: [&str; 7] = ["PHI", "PHI_DELTA", "G", "W_Z", "W_W", "R_MAP", "ZC_MAP"];
 
 /// One operation of the step.
 #[derive(Clone, Debug, PartialEq)]
@@ -82,8 +84,18 @@ pub enum Op {
         dst: &'static str,
         parts: Vec<Slice>,
     },
-    /// Bind the current mode's matrices ([`MODE_MATRICES`]).
+    /// Bind the current mode's matrices ([`Law::mode_matrices`]).
     SelectMode,
+    /// `dst_i = a_i + b_i` for `i < len` (the delta form's `z_next = z + dz`). With
+    /// `compensated` (only `a` = the state), Kahan's: `d = b_i + z_lo_i`, `s = a_i + d`,
+    /// `z_lo_next_i = d - (s - a_i)`, `dst_i = s`; `z_lo_next` is committed with the state.
+    Add {
+        dst: &'static str,
+        a: Src,
+        b: Src,
+        len: usize,
+        compensated: bool,
+    },
     /// `dst = a x`, `dst_i = sum_j a_ij x_j` from 0 in `j` order.
     MatVec {
         dst: &'static str,
@@ -353,8 +365,29 @@ fn walk(law: &Law, ops: &[Op], locals: &mut Vec<(&'static str, usize)>) -> Resul
             }
             Op::Adaptation(inner) => walk(law, inner, locals)?,
             Op::SelectMode => {
-                for base in MODE_MATRICES {
+                for base in law.mode_matrices() {
                     mat(&MatRef::Mode(base))?;
+                }
+            }
+            Op::Add {
+                dst,
+                a,
+                b,
+                len,
+                compensated,
+            } => {
+                let (la, lb) = (len_of(locals, *a)?, len_of(locals, *b)?);
+                if la != *len || lb != *len {
+                    return Err(format!("`{dst}`: adds {la} entries to {lb}, not {len}"));
+                }
+                if *compensated && (*a != Src::State || !law.carry) {
+                    return Err(format!(
+                        "`{dst}`: a compensated sum needs the state's carry"
+                    ));
+                }
+                define(locals, dst, *len)?;
+                if *compensated {
+                    define(locals, "z_lo_next", *len)?;
                 }
             }
             other => {

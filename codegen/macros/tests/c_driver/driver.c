@@ -5,7 +5,8 @@
  *   l k    set_limiter (status)  x      reset               q      quit
  *   s v... step: y_p (L), z_p (NE), y_g (PG), command (NC); reply: status, error input and
  *          index, the outputs when the step was taken, then z, Theta and u_prev
- *   n      step with y_p = NULL (status) */
+ *   n      step with y_p = NULL (status)
+ * HAC_REAL is the controller's scalar (double, or float for the f32 variant). */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -16,6 +17,9 @@
 #define F(x) CAT(HAC_STEM, x)
 #define K(x) CAT(HAC_UPSTEM, x)
 #define NIN (K(L) + K(NE) + K(PG) + K(NC))
+#ifndef HAC_REAL
+#define HAC_REAL double
+#endif
 
 static void put(double x)
 {
@@ -28,7 +32,7 @@ static void put(double x)
     }
 }
 
-static void put_all(const double *v, int n)
+static void put_all(const HAC_REAL *v, int n)
 {
     for (int i = 0; i < n; ++i) {
         put(v[i]);
@@ -40,7 +44,7 @@ int main(void)
     F(controller) c;
     F(output) o;
     static char line[1 << 16];
-    double in[NIN + 1];
+    HAC_REAL in[NIN + 1];
     F(init)(&c);
     printf("sizes %d %d %d %d %d %d %d %d %d %d\n", K(L), K(NE), K(PG), K(NC), K(M), K(NF), K(P),
            K(NS), K(N), K(LIMITERS));
@@ -73,7 +77,7 @@ int main(void)
         case 's': {
             int st;
             for (int i = 0; i < NIN; ++i) {
-                in[i] = strtod(p, &p);
+                in[i] = (HAC_REAL)strtod(p, &p);
             }
             o.error_input = -2;
             o.error_index = -2;

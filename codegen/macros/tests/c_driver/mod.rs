@@ -13,9 +13,12 @@ use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 
+pub use hac_codegen::emit::Real;
+
 /// The flags the generated files must pass: ISO C99, every warning (and the pedantic ones, a
-/// shadowed name, a missing prototype, an implicit conversion) an error.
-pub const CFLAGS: [&str; 9] = [
+/// shadowed name, a missing prototype, an implicit conversion, a `float` promoted to `double`)
+/// an error.
+pub const CFLAGS: [&str; 10] = [
     "-std=c99",
     "-Wall",
     "-Wextra",
@@ -23,6 +26,7 @@ pub const CFLAGS: [&str; 9] = [
     "-pedantic",
     "-Wshadow",
     "-Wconversion",
+    "-Wdouble-promotion",
     "-Wmissing-prototypes",
     "-Wstrict-prototypes",
 ];
@@ -105,8 +109,13 @@ pub fn compile(args: &[&str], what: &str) {
 /// The generated files of `spec` (under `CARGO_MANIFEST_DIR`) with `prefix`, written into a
 /// directory of their own.
 pub fn generate(spec: &str, prefix: &str) -> (PathBuf, hac_codegen::emit::CFiles) {
+    generate_in(spec, prefix, Real::F64)
+}
+
+/// As [`generate`], computing in `real`.
+pub fn generate_in(spec: &str, prefix: &str, real: Real) -> (PathBuf, hac_codegen::emit::CFiles) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(spec);
-    let files = hac_codegen::emit::c_files(&path, Some(prefix)).unwrap();
+    let files = hac_codegen::emit::c_files_in(&path, Some(prefix), real).unwrap();
     static RUN: AtomicUsize = AtomicUsize::new(0);
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR"))
         .join("c-target")
@@ -139,14 +148,14 @@ pub fn object(dir: &Path, files: &hac_codegen::emit::CFiles, opt: &str) -> PathB
 }
 
 /// The driver binary of one subsystem at optimisation `opt`, built once per test process.
-fn driver(spec: &str, prefix: &str, sub: &str, opt: &str) -> PathBuf {
+fn driver(spec: &str, prefix: &str, sub: &str, opt: &str, real: Real) -> PathBuf {
     static BUILT: Mutex<Option<HashMap<String, PathBuf>>> = Mutex::new(None);
-    let key = format!("{spec}/{prefix}/{sub}/{opt}");
+    let key = format!("{spec}/{prefix}/{sub}/{opt}/{real:?}");
     let mut built = BUILT.lock().unwrap_or_else(|e| e.into_inner());
     if let Some(p) = built.get_or_insert_with(HashMap::new).get(&key) {
         return p.clone();
     }
-    let (dir, files) = generate(spec, prefix);
+    let (dir, files) = generate_in(spec, prefix, real);
     let h = files.file_names().0;
     let obj = object(&dir, &files, opt);
     let bin = dir.join(format!("driver-{sub}"));
@@ -157,6 +166,10 @@ fn driver(spec: &str, prefix: &str, sub: &str, opt: &str) -> PathBuf {
         format!("-DHAC_UPSTEM={}_", format!("{prefix}_{sub}").to_uppercase()),
     );
     let include = format!("-I{}", dir.display());
+    let scalar = match real {
+        Real::F64 => "-DHAC_REAL=double",
+        Real::F32 => "-DHAC_REAL=float",
+    };
     compile(
         &[
             "-std=c99",
@@ -165,6 +178,7 @@ fn driver(spec: &str, prefix: &str, sub: &str, opt: &str) -> PathBuf {
             "-Werror",
             opt,
             &include,
+            scalar,
             &header,
             &stem,
             &upstem,
@@ -199,7 +213,12 @@ impl CController {
 
     /// As [`CController::new`], compiled at `opt` (`-O2`, `-O3`, ...).
     pub fn with_opt(spec: &str, prefix: &str, sub: &str, opt: &str) -> CController {
-        let bin = driver(spec, prefix, sub, opt);
+        CController::with(spec, prefix, sub, opt, Real::F64)
+    }
+
+    /// As [`CController::new`], compiled at `opt` and computing in `real`.
+    pub fn with(spec: &str, prefix: &str, sub: &str, opt: &str, real: Real) -> CController {
+        let bin = driver(spec, prefix, sub, opt, real);
         let mut child = Command::new(&bin)
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
