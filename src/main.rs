@@ -119,6 +119,9 @@ enum Command {
 enum Target {
     /// Fixed-size `no_std` Rust, f64 (bit-identical to the runtime).
     Rust,
+    /// The same in single precision (`f32`): the delta form with a compensated state update.
+    #[value(name = "rust-f32")]
+    RustF32,
     /// C99: one header and one source file, no heap, the state in a caller-owned struct.
     C,
     /// C99 in single precision (`float`), for single-precision FPUs: the delta form with a
@@ -577,18 +580,20 @@ fn gen(
         ExitCode::FAILURE
     };
     if target != Target::Rust && simulation {
-        return fail(&"error: `--simulation` is Rust only (the GHV simulation uses std)");
+        return fail(&"error: `--simulation` is Rust only (f64; the GHV simulation uses std)");
     }
-    if target == Target::Rust && prefix.is_some() {
+    if matches!(target, Target::Rust | Target::RustF32) && prefix.is_some() {
         return fail(&"error: `--prefix` names C identifiers; it needs `--target c` or `fmu`");
     }
     let stem = path
         .file_stem()
         .map_or_else(|| "spec".into(), |s| s.to_string_lossy().into_owned());
     let files: Vec<(String, String)> = match target {
-        Target::Rust => {
+        Target::Rust | Target::RustF32 => {
             let code = if simulation {
                 emit::simulation_formatted(path)
+            } else if target == Target::RustF32 {
+                emit::formatted_f32(path)
             } else {
                 emit::formatted(path)
             };
@@ -602,6 +607,8 @@ fn gen(
             };
             let name = if simulation {
                 format!("{stem}_sim.rs")
+            } else if target == Target::RustF32 {
+                format!("{stem}_f32.rs")
             } else {
                 format!("{stem}.rs")
             };

@@ -245,7 +245,7 @@ fn gen_targets() {
     let (code, _, err) = hac(&["gen", "--target", "fortran", "specs/b747.spec"]);
     assert_ne!(code, 0);
     assert!(
-        err.contains("possible values: rust, c, c-f32, fmu"),
+        err.contains("possible values: rust, rust-f32, c, c-f32, fmu"),
         "{err}"
     );
     let (code, _, err) = hac(&["gen", "--target", "c", "--simulation", "specs/ghv.spec"]);

@@ -12,12 +12,74 @@
 //! from `0 + a_i0 x_0`, which is the same value except that a sum of `-0.0` terms becomes `+0.0`.
 
 use core::fmt;
+use core::ops::{Add, AddAssign, Div, DivAssign, Mul, Neg, Sub, SubAssign};
+
+/// The scalar a generated controller computes in: `f64` (the runtime's arithmetic, bit for
+/// bit) or `f32` (the C and Rust single-precision targets). Every helper below is generic over
+/// it and performs the same operations in the same order for both.
+pub trait Real:
+    Copy
+    + PartialOrd
+    + fmt::Debug
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+    + AddAssign
+    + SubAssign
+    + DivAssign
+{
+    /// 0.
+    const ZERO: Self;
+    /// 1.
+    const ONE: Self;
+    /// 0.5.
+    const HALF: Self;
+    /// Positive infinity.
+    const INFINITY: Self;
+    /// Neither NaN nor infinite.
+    fn is_finite(self) -> bool;
+    /// Within [`MAGNITUDE_LIMIT`] in magnitude (false for NaN); for `f32`, whose largest
+    /// finite value is below it, finite.
+    fn within_limit(self) -> bool;
+}
+
+impl Real for f64 {
+    const ZERO: f64 = 0.0;
+    const ONE: f64 = 1.0;
+    const HALF: f64 = 0.5;
+    const INFINITY: f64 = f64::INFINITY;
+    #[inline(always)]
+    fn is_finite(self) -> bool {
+        f64::is_finite(self)
+    }
+    #[inline(always)]
+    fn within_limit(self) -> bool {
+        abs(self) <= MAGNITUDE_LIMIT
+    }
+}
+
+impl Real for f32 {
+    const ZERO: f32 = 0.0;
+    const ONE: f32 = 1.0;
+    const HALF: f32 = 0.5;
+    const INFINITY: f32 = f32::INFINITY;
+    #[inline(always)]
+    fn is_finite(self) -> bool {
+        f32::is_finite(self)
+    }
+    #[inline(always)]
+    fn within_limit(self) -> bool {
+        f32::is_finite(self)
+    }
+}
 
 /// `|x|`, written out because `f64::abs` is not in `core` on every supported toolchain.
 /// (`-0.0` stays `-0.0`; only comparisons follow, for which the sign of zero does not matter.)
 #[inline(always)]
-pub fn abs(x: f64) -> f64 {
-    if x < 0.0 {
+pub fn abs<T: Real>(x: T) -> T {
+    if x < T::ZERO {
         -x
     } else {
         x
@@ -26,7 +88,7 @@ pub fn abs(x: f64) -> f64 {
 
 /// The larger of two numbers that are not NaN (the runtime's `fold(0.0, f64::max)`).
 #[inline(always)]
-pub fn max(a: f64, b: f64) -> f64 {
+pub fn max<T: Real>(a: T, b: T) -> T {
     if b > a {
         b
     } else {
@@ -37,12 +99,12 @@ pub fn max(a: f64, b: f64) -> f64 {
 /// The limiter's ramp (runtime `Limit::ramp`): 0 for `|x| <= inside`, 1 for `|x| >= outside`,
 /// linear between, in the same operations.
 #[inline(always)]
-pub fn ramp(x: f64, inside: f64, outside: f64) -> f64 {
+pub fn ramp<T: Real>(x: T, inside: T, outside: T) -> T {
     let a = abs(x);
     if a <= inside {
-        0.0
+        T::ZERO
     } else if a >= outside {
-        1.0
+        T::ONE
     } else {
         (a - inside) / (outside - inside)
     }
@@ -50,10 +112,10 @@ pub fn ramp(x: f64, inside: f64, outside: f64) -> f64 {
 
 /// `y = A x` for a row-major `A` (R x C), each entry summed over `j = 0..C` in order.
 #[inline(always)]
-pub fn mat_vec<const R: usize, const C: usize>(a: &[[f64; C]; R], x: &[f64; C]) -> [f64; R] {
-    let mut y = [0.0; R];
+pub fn mat_vec<T: Real, const R: usize, const C: usize>(a: &[[T; C]; R], x: &[T; C]) -> [T; R] {
+    let mut y = [T::ZERO; R];
     for (yi, row) in y.iter_mut().zip(a.iter()) {
-        let mut acc = 0.0;
+        let mut acc = T::ZERO;
         for (aij, xj) in row.iter().zip(x.iter()) {
             acc += *aij * *xj;
         }
@@ -64,12 +126,12 @@ pub fn mat_vec<const R: usize, const C: usize>(a: &[[f64; C]; R], x: &[f64; C]) 
 
 /// `A x + B w` (the runtime's `&phi * &z + &g * &w`: two products, then the sum).
 #[inline(always)]
-pub fn mat_vec2<const R: usize, const C: usize, const D: usize>(
-    a: &[[f64; C]; R],
-    x: &[f64; C],
-    b: &[[f64; D]; R],
-    w: &[f64; D],
-) -> [f64; R] {
+pub fn mat_vec2<T: Real, const R: usize, const C: usize, const D: usize>(
+    a: &[[T; C]; R],
+    x: &[T; C],
+    b: &[[T; D]; R],
+    w: &[T; D],
+) -> [T; R] {
     let mut y = mat_vec(a, x);
     let bw = mat_vec(b, w);
     for (yi, bi) in y.iter_mut().zip(bw.iter()) {
@@ -84,8 +146,8 @@ pub const BALL_BISECTIONS: usize = 128;
 
 /// `sum_i a_i b_i`, summed in index order from `0.0`.
 #[inline(always)]
-pub fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = 0.0;
+pub fn dot<T: Real>(a: &[T], b: &[T]) -> T {
+    let mut acc = T::ZERO;
     for (x, y) in a.iter().zip(b.iter()) {
         acc += *x * *y;
     }
@@ -97,7 +159,7 @@ pub fn dot(a: &[f64], b: &[f64]) -> f64 {
 /// both passes bit for bit. NaN passes through (the caller
 /// refuses it).
 #[inline(always)]
-pub fn limit_input(u_cmd: f64, u_prev: f64, min: f64, max: f64, rate_step: f64) -> f64 {
+pub fn limit_input<T: Real>(u_cmd: T, u_prev: T, min: T, max: T, rate_step: T) -> T {
     // Within the rate limit the command passes unchanged (`u_prev + (u_cmd - u_prev)` can
     // differ from `u_cmd` in the last bit, which a long run amplifies).
     let mut v = u_cmd;
@@ -126,21 +188,21 @@ pub fn limit_input(u_cmd: f64, u_prev: f64, min: f64, max: f64, rate_step: f64) 
 /// never moves `theta + delta` further from any `theta*` with `f(theta*) <= 0` in the
 /// `Gamma^-1` norm than the unprojected step would (docs/robust-adaptation.md).
 #[inline(always)]
-pub fn smooth_projection(
-    theta: &[f64],
-    delta: &mut [f64],
-    gamma_theta: &[f64],
-    radius: f64,
-    tolerance: f64,
+pub fn smooth_projection<T: Real>(
+    theta: &[T],
+    delta: &mut [T],
+    gamma_theta: &[T],
+    radius: T,
+    tolerance: T,
 ) {
     let r2 = radius * radius;
-    let f = ((1.0 + tolerance) * dot(theta, theta) - r2) / (tolerance * r2);
-    if f > 0.0 {
+    let f = ((T::ONE + tolerance) * dot(theta, theta) - r2) / (tolerance * r2);
+    if f > T::ZERO {
         let td = dot(theta, delta);
-        if td > 0.0 {
+        if td > T::ZERO {
             let tgt = dot(theta, gamma_theta);
-            if tgt > 0.0 {
-                let c = (if f < 1.0 { f } else { 1.0 }) * td / tgt;
+            if tgt > T::ZERO {
+                let c = (if f < T::ONE { f } else { T::ONE }) * td / tgt;
                 for (di, gi) in delta.iter_mut().zip(gamma_theta.iter()) {
                     *di -= c * *gi;
                 }
@@ -157,12 +219,12 @@ pub fn smooth_projection(
 /// `sum_i (phi_i / (1 + mu d_i))^2 = radius^2`, `phi = V^T v`, found by bisection (fixed
 /// [`BALL_BISECTIONS`], keeping the feasible end). `phi` is scratch of `v.len()` entries.
 /// Returns whether `v` was outside (and so changed).
-pub fn ball_projection(
-    v: &mut [f64],
-    radius: f64,
-    basis: &[f64],
-    d: &[f64],
-    phi: &mut [f64],
+pub fn ball_projection<T: Real>(
+    v: &mut [T],
+    radius: T,
+    basis: &[T],
+    d: &[T],
+    phi: &mut [T],
 ) -> bool {
     let n = v.len();
     let r2 = radius * radius;
@@ -172,14 +234,14 @@ pub fn ball_projection(
         return false;
     }
     for p in phi.iter_mut() {
-        *p = 0.0;
+        *p = T::ZERO;
     }
     for (row, vk) in basis.chunks_exact(n).zip(v.iter()) {
         for (p, b) in phi.iter_mut().zip(row.iter()) {
             *p += *b * *vk;
         }
     }
-    let mut d_min = f64::INFINITY;
+    let mut d_min = T::INFINITY;
     for di in d.iter() {
         if *di < d_min {
             d_min = *di;
@@ -187,13 +249,13 @@ pub fn ball_projection(
     }
     // sum (phi_i / (1 + mu d_i))^2 <= n2 / (1 + mu d_min)^2 <= r2 once 1 + mu d_min >= n2 / r2
     // (>= sqrt(n2 / r2), as n2 > r2): a feasible upper end without a square root.
-    let mut lo = 0.0;
-    let mut hi = (n2 / r2 - 1.0) / d_min;
+    let mut lo = T::ZERO;
+    let mut hi = (n2 / r2 - T::ONE) / d_min;
     for _ in 0..BALL_BISECTIONS {
-        let mid = 0.5 * (lo + hi);
-        let mut g = 0.0;
+        let mid = T::HALF * (lo + hi);
+        let mut g = T::ZERO;
         for (p, di) in phi.iter().zip(d.iter()) {
-            let q = *p / (1.0 + mid * *di);
+            let q = *p / (T::ONE + mid * *di);
             g += q * q;
         }
         if g > r2 {
@@ -203,7 +265,7 @@ pub fn ball_projection(
         }
     }
     for (p, di) in phi.iter_mut().zip(d.iter()) {
-        *p /= 1.0 + hi * *di;
+        *p /= T::ONE + hi * *di;
     }
     for (vk, row) in v.iter_mut().zip(basis.chunks_exact(n)) {
         *vk = dot(row, phi);
@@ -219,31 +281,31 @@ pub const MAGNITUDE_LIMIT: f64 = 1e150;
 
 /// Is `x` within [`MAGNITUDE_LIMIT`] in magnitude (false for NaN)?
 #[inline(always)]
-pub fn within_limit(x: f64) -> bool {
-    x.abs() <= MAGNITUDE_LIMIT
+pub fn within_limit<T: Real>(x: T) -> bool {
+    x.within_limit()
 }
 
 /// Position of the first entry beyond [`MAGNITUDE_LIMIT`] in magnitude (NaN included).
 #[inline(always)]
-pub fn first_out_of_range<const N: usize>(v: &[f64; N]) -> Option<usize> {
-    v.iter().position(|x| !within_limit(*x))
+pub fn first_out_of_range<T: Real, const N: usize>(v: &[T; N]) -> Option<usize> {
+    v.iter().position(|x| !x.within_limit())
 }
 
 /// Are all entries within [`MAGNITUDE_LIMIT`] in magnitude (and so finite)?
 #[inline(always)]
-pub fn all_within<const N: usize>(v: &[f64; N]) -> bool {
-    v.iter().all(|x| within_limit(*x))
+pub fn all_within<T: Real, const N: usize>(v: &[T; N]) -> bool {
+    v.iter().all(|x| x.within_limit())
 }
 
 /// Position of the first NaN or infinite entry.
 #[inline(always)]
-pub fn first_non_finite<const N: usize>(v: &[f64; N]) -> Option<usize> {
+pub fn first_non_finite<T: Real, const N: usize>(v: &[T; N]) -> Option<usize> {
     v.iter().position(|x| !x.is_finite())
 }
 
 /// Are all entries finite?
 #[inline(always)]
-pub fn all_finite<const N: usize>(v: &[f64; N]) -> bool {
+pub fn all_finite<T: Real, const N: usize>(v: &[T; N]) -> bool {
     v.iter().all(|x| x.is_finite())
 }
 
@@ -280,7 +342,7 @@ pub enum StepError {
 /// Position of the first entry of `v` outside `[min[i], max[i]]` (the spec's sensor ranges;
 /// NaN is caught before, by the finiteness check).
 #[inline(always)]
-pub fn first_outside(v: &[f64], min: &[f64], max: &[f64]) -> Option<usize> {
+pub fn first_outside<T: Real>(v: &[T], min: &[T], max: &[T]) -> Option<usize> {
     v.iter()
         .zip(min.iter().zip(max))
         .position(|(x, (lo, hi))| *x < *lo || *x > *hi)
@@ -309,23 +371,23 @@ impl fmt::Display for StepError {
 /// sizes): `M` inputs, `NE` inner regulated outputs, `NF` outer regulated outputs, `P` inner
 /// measured outputs incl. the integrators.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Output<const M: usize, const NE: usize, const NF: usize, const P: usize> {
+pub struct Output<const M: usize, const NE: usize, const NF: usize, const P: usize, T = f64> {
     /// Control to hold over the sample: `u_cmd` after the output limiter (equal to it without
     /// actuator limits).
-    pub u: [f64; M],
+    pub u: [T; M],
     /// The law's command `u_cmd = (K_x + Theta)^T x_m`, before the output limiter.
-    pub u_cmd: [f64; M],
+    pub u_cmd: [T; M],
     /// Inner reference-model command r.
-    pub r: [f64; NE],
+    pub r: [T; NE],
     /// Plant command z_p,cmd = r + S_g e_gy.
-    pub z_p_cmd: [f64; NE],
+    pub z_p_cmd: [T; NE],
     /// Outer command z_g,cmd after the limiter; `None` when the outer loop is absent or open
     /// (the runtime's empty vector).
-    pub z_g_cmd: Option<[f64; NF]>,
+    pub z_g_cmd: Option<[T; NF]>,
     /// Limiter modulation gamma in [0, 1] (0 when inactive).
-    pub gamma: f64,
+    pub gamma: T,
     /// Inner measured error e_y = y - C x_m.
-    pub e_y: [f64; P],
+    pub e_y: [T; P],
 }
 
 /// FNV-1a (64 bit) of a byte string: the spec hash in a generated file's header, and the

@@ -20,6 +20,15 @@ mod b747 {
 mod ghv {
     hac_macros::controller!("../../specs/ghv.spec");
 }
+mod pendulum32 {
+    hac_macros::controller_f32!("../../specs/pendulum.spec");
+}
+mod b747_32 {
+    hac_macros::controller_f32!("../../specs/b747.spec");
+}
+mod ghv32 {
+    hac_macros::controller_f32!("../../specs/ghv.spec");
+}
 
 /// A C controller: its step and its state, in buffers large enough for the C structs (they are
 /// only passed by pointer).
@@ -119,7 +128,7 @@ fn runtime(spec: &str, sub: &str, limiter: Option<&str>) -> Controller {
 }
 
 macro_rules! bench_pair {
-    ($c:expr, $name:literal, $spec:literal, $sub:literal, $m:path, $lim:expr, $glim:expr) => {{
+    ($c:expr, $name:literal, $spec:literal, $sub:literal, $m:path, $m32:path, $lim:expr, $glim:expr, $glim32:expr) => {{
         use $m as g;
         let mut group = $c.benchmark_group($name);
         let mut rt = runtime($spec, $sub, $lim);
@@ -148,6 +157,27 @@ macro_rules! bench_pair {
                 )
             })
         });
+        {
+            use $m32 as g32;
+            let mut gc = g32::Controller::new();
+            gc.set_limiter($glim32);
+            let (ayp, azp, ayg, acmd) = (
+                [0f32; g32::L],
+                [0f32; g32::NE],
+                [0f32; g32::PG],
+                [0f32; g32::NC],
+            );
+            group.bench_function("generated-f32", |b| {
+                b.iter(|| {
+                    gc.step(
+                        black_box(&ayp),
+                        black_box(&azp),
+                        black_box(&ayg),
+                        black_box(&acmd),
+                    )
+                })
+            });
+        }
         let limiter = $lim.map_or(-1, |n: &str| {
             let path = format!("{}/../../specs/{}", env!("CARGO_MANIFEST_DIR"), $spec);
             let spec = hac_dsl::load(path).unwrap();
@@ -193,8 +223,10 @@ fn steps(c: &mut Criterion) {
         "pendulum.spec",
         "cart",
         pendulum::cart,
+        pendulum32::cart,
         Some("default"),
-        Some(pendulum::cart::Limiter::Default)
+        Some(pendulum::cart::Limiter::Default),
+        Some(pendulum32::cart::Limiter::Default)
     );
     bench_pair!(
         c,
@@ -202,8 +234,10 @@ fn steps(c: &mut Criterion) {
         "b747.spec",
         "longitudinal",
         b747::longitudinal,
+        b747_32::longitudinal,
         Some("default"),
-        Some(b747::longitudinal::Limiter::Default)
+        Some(b747::longitudinal::Limiter::Default),
+        Some(b747_32::longitudinal::Limiter::Default)
     );
     bench_pair!(
         c,
@@ -211,6 +245,8 @@ fn steps(c: &mut Criterion) {
         "ghv.spec",
         "velocity",
         ghv::velocity,
+        ghv32::velocity,
+        None,
         None,
         None
     );
@@ -220,6 +256,8 @@ fn steps(c: &mut Criterion) {
         "ghv.spec",
         "longitudinal",
         ghv::longitudinal,
+        ghv32::longitudinal,
+        None,
         None,
         None
     );
@@ -229,8 +267,10 @@ fn steps(c: &mut Criterion) {
         "ghv.spec",
         "lateral",
         ghv::lateral,
+        ghv32::lateral,
         Some("roll"),
-        Some(ghv::lateral::Limiter::Roll)
+        Some(ghv::lateral::Limiter::Roll),
+        Some(ghv32::lateral::Limiter::Roll)
     );
 }
 

@@ -18,6 +18,15 @@ pub fn controller(input: TokenStream) -> TokenStream {
     hac_codegen::emit::expand_macro(&path).into()
 }
 
+/// As [`controller!`], in single precision (`f32`): the law realised for it (the delta form
+/// with a compensated state update; `hac_codegen::law::Law::delta_form`), for FPUs without
+/// double precision.
+#[proc_macro]
+pub fn controller_f32(input: TokenStream) -> TokenStream {
+    let path = syn::parse_macro_input!(input as syn::LitStr);
+    hac_codegen::emit::expand_macro_f32(&path).into()
+}
+
 /// Expands a spec with a `vehicle` into its specialised nonlinear simulation: the controllers,
 /// the vehicle model with its constants folded in, and one runner per `model = nonlinear`
 /// scenario (`scenarios::<name>::run`); see `hac_codegen::emit::simulation_tokens`. Uses `std`.

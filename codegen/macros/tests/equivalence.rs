@@ -30,6 +30,15 @@ mod f64_b747 {
 mod f64_ghv {
     hac_macros::controller!("../../specs/ghv.spec");
 }
+mod f32_pendulum {
+    hac_macros::controller_f32!("../../specs/pendulum.spec");
+}
+mod f32_b747 {
+    hac_macros::controller_f32!("../../specs/b747.spec");
+}
+mod f32_ghv {
+    hac_macros::controller_f32!("../../specs/ghv.spec");
+}
 
 /// Signals of one step in f64, whatever the controller's scalar.
 #[derive(Debug, Clone)]
@@ -106,6 +115,11 @@ adapter!(B747Long, f64_b747::longitudinal, f64, { "default" => Default });
 adapter!(GhvVel, f64_ghv::velocity, f64, {});
 adapter!(GhvLong, f64_ghv::longitudinal, f64, {});
 adapter!(GhvLat, f64_ghv::lateral, f64, { "beta" => Beta, "roll" => Roll });
+adapter!(PendCart32, f32_pendulum::cart, f32, { "default" => Default });
+adapter!(B747Long32, f32_b747::longitudinal, f32, { "default" => Default });
+adapter!(GhvVel32, f32_ghv::velocity, f32, {});
+adapter!(GhvLong32, f32_ghv::longitudinal, f32, {});
+adapter!(GhvLat32, f32_ghv::lateral, f32, { "beta" => Beta, "roll" => Roll });
 
 /// A C99 controller (the C target, compiled and driven over a pipe; tests/c_driver) as a
 /// `Generated`.
@@ -620,7 +634,7 @@ fn c99_controllers_equal_the_runtime() {
     }
 }
 
-/// Issue 18 item 3: the C target in `float` (the delta form with a compensated state update,
+/// Issue 18 item 3: the C and Rust targets in `float` (the delta form with a compensated state update,
 /// `Law::delta_form`) flying its own closed loop against the runtime in `f64` flying its own,
 /// every case of the equivalence runs (every mode and limiter of the shipped subsystems, an
 /// uncertainty event, adaptation on for the second half): every output stays within 1e-3 of
@@ -629,7 +643,7 @@ fn c99_controllers_equal_the_runtime() {
 /// 7.2e-4 (GHV longitudinal z_p,cmd), u at most 2.0e-4; the same operations in plain `float`
 /// (no delta form) reached 4.5e-3 in u (747 outer loop), the delta form alone 1.6e-3.
 #[test]
-fn c_f32_controllers_fly_within_1e_3_of_the_runtime() {
+fn f32_controllers_fly_within_1e_3_of_the_runtime() {
     let mut failures = Vec::new();
     for case in all_cases() {
         let path = format!("../../specs/{}", case.spec);
@@ -657,7 +671,23 @@ fn c_f32_controllers_fly_within_1e_3_of_the_runtime() {
             "{}/{} outer {} limiter {:?}",
             case.spec, case.subsystem, case.outer_closed, case.limiter
         );
-        match fly_own(case, &mut g) {
+        // The Rust f32 target renders the same law in the same order: its flight is the C
+        // one's, bit for bit (the stats compared exactly).
+        let mut r: Box<dyn Generated> = match (case.spec, case.subsystem) {
+            ("pendulum.spec", _) => Box::new(PendCart32(Default::default())),
+            ("b747.spec", _) => Box::new(B747Long32(Default::default())),
+            ("ghv.spec", "velocity") => Box::new(GhvVel32(Default::default())),
+            ("ghv.spec", "longitudinal") => Box::new(GhvLong32(Default::default())),
+            _ => Box::new(GhvLat32(Default::default())),
+        };
+        let rust = fly_own(case, r.as_mut());
+        let c = fly_own(case, &mut g);
+        if rust != c {
+            failures.push(format!(
+                "{label}: Rust f32 {rust:?} differs from C f32 {c:?}"
+            ));
+        }
+        match c {
             Ok(stats) => {
                 let (name, worst) =
                     stats

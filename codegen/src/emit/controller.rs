@@ -8,6 +8,7 @@ use quote::{format_ident, quote};
 use hac_dsl::spec::Subsystem;
 use hac_synth::SubsystemDesign;
 
+use super::c::Real;
 use super::EmitError;
 use crate::law::{self, Dim, Input, Law, MatRef, Op, Shape, Sizes, Slice, Src, Update};
 
@@ -31,6 +32,31 @@ pub(super) fn lit(v: f64) -> TokenStream {
         quote!(-#l)
     } else {
         quote!(#l)
+    }
+}
+
+/// A literal of the module's scalar: [`lit`] for `f64`, the value rounded to `f32` otherwise.
+fn lit_in(real: Real, v: f64) -> TokenStream {
+    match real {
+        Real::F64 => lit(v),
+        Real::F32 if v.is_infinite() => {
+            if v > 0.0 {
+                quote!(f32::INFINITY)
+            } else {
+                quote!(f32::NEG_INFINITY)
+            }
+        }
+        Real::F32 => {
+            let x = v as f32;
+            let l: Literal = format!("{:?}", x.abs())
+                .parse()
+                .unwrap_or_else(|_| Literal::f32_unsuffixed(x.abs()));
+            if x.is_sign_negative() {
+                quote!(-#l)
+            } else {
+                quote!(#l)
+            }
+        }
     }
 }
 
@@ -88,17 +114,19 @@ fn shape_type(shape: Shape) -> TokenStream {
 }
 
 /// A constant's value as a literal of its shape (row-major nested arrays).
-fn const_value(c: &law::Const) -> TokenStream {
+fn const_value(c: &law::Const, real: Real) -> TokenStream {
     match c.shape {
-        Shape::Scalar => lit(c.data[0]),
+        Shape::Scalar => lit_in(real, c.data[0]),
         Shape::Vector(_) => {
-            let v = c.data.iter().map(|x| lit(*x));
+            let v = c.data.iter().map(|x| lit_in(real, *x));
             quote!([#(#v),*])
         }
         Shape::Matrix(_, cols) => {
             let cols = cols.value();
             let rows = (0..c.data.len().checked_div(cols).unwrap_or(0)).map(|i| {
-                let row = c.data[i * cols..(i + 1) * cols].iter().map(|x| lit(*x));
+                let row = c.data[i * cols..(i + 1) * cols]
+                    .iter()
+                    .map(|x| lit_in(real, *x));
                 quote!([#(#row),*])
             });
             quote!([#(#rows),*])
@@ -107,12 +135,12 @@ fn const_value(c: &law::Const) -> TokenStream {
 }
 
 /// Every constant of the law, in its order.
-fn law_consts(law: &Law) -> TokenStream {
+fn law_consts(law: &Law, real: Real) -> TokenStream {
     let mut out = TokenStream::new();
     for c in &law.consts {
         let name = format_ident!("{}", c.name);
         let ty = shape_type(c.shape);
-        let value = const_value(c);
+        let value = const_value(c, real);
         let doc = format!(" {}", c.doc);
         out.extend(quote! { #[doc = #doc] pub const #name: #ty = #value; });
     }
@@ -125,9 +153,16 @@ pub(super) fn module(
     doc: &str,
     shown: &str,
     hash: u64,
+    real: Real,
 ) -> Result<TokenStream, EmitError> {
-    let law = law::read(sub, d)?;
-    render(&law, doc, shown, hash)
+    let mut law = law::read(sub, d)?;
+    if real == Real::F32 {
+        // The single-precision realisation (docs/c-target.md), the C f32 target's.
+        law = law.delta_form().map_err(|message| EmitError::Internal {
+            message: format!("subsystem `{}`: delta form: {message}", sub.name),
+        })?;
+    }
+    render(&law, doc, shown, hash, real)
 }
 
 /// The module of a law.
@@ -136,6 +171,7 @@ pub(super) fn render(
     doc: &str,
     shown: &str,
     hash: u64,
+    real: Real,
 ) -> Result<TokenStream, EmitError> {
     let modname = ident("subsystem", &law.subsystem)?;
     let mut variants = Vec::new();
@@ -143,14 +179,14 @@ pub(super) fn render(
         variants.push(ident("limiter", &l.camel)?);
     }
     let sz = &law.sizes;
-    let identity = identity_consts(shown, hash, law.has_outer, law.dt);
+    let identity = identity_consts(shown, hash, law.has_outer, law.dt, real);
     let dims = dims_consts(sz);
-    let consts = law_consts(law);
+    let consts = law_consts(law, real);
     let limiter_enum = limiter_enum(law, &variants);
-    let state = state_struct();
-    let switches = mode_switches();
+    let state = state_struct(law.carry);
+    let switches = mode_switches(law.carry);
     let accessors = accessors(sz);
-    let step = step_method(law, &variants);
+    let step = step_method(law, &variants, real);
 
     Ok(quote! {
         #[doc = #doc]
@@ -192,18 +228,21 @@ pub(super) fn render(
 /// The module's scalar type, its signal types, what it was generated from (spec path and
 /// hash, so that a binary can say which spec it was built from) and the sample period. Apart
 /// because none of it depends on the control law.
-fn identity_consts(shown: &str, hash: u64, has_outer: bool, dt: f64) -> TokenStream {
-    let real = quote!(f64);
+fn identity_consts(shown: &str, hash: u64, has_outer: bool, dt: f64, scalar: Real) -> TokenStream {
+    let (real, output) = match scalar {
+        Real::F64 => (quote!(f64), quote!(hf::Output<M, NE, NF, P>)),
+        Real::F32 => (quote!(f32), quote!(hf::Output<M, NE, NF, P, f32>)),
+    };
     let real_name = real.to_string();
     let real_doc = format!(" The scalar of this controller (`{real_name}`).");
     let hash_l = Literal::u64_suffixed(hash);
     let has_outer_l = has_outer;
-    let dt_l = lit(dt);
+    let dt_l = lit_in(scalar, dt);
     quote! {
         #[doc = #real_doc]
         pub type Real = #real;
         /// Signals at the sample instant.
-        pub type Output = hf::Output<M, NE, NF, P>;
+        pub type Output = #output;
         /// Why a step was rejected.
         pub type StepError = hf::StepError;
 
@@ -259,12 +298,19 @@ fn limiter_enum(law: &Law, variant_ids: &[Ident]) -> TokenStream {
 /// The controller's state (z, Theta, the last output, the switches) in fixed-size arrays, so
 /// that the module needs no heap. Its text is the same for every subsystem: only the sizes
 /// differ, and they are the module's constants.
-fn state_struct() -> TokenStream {
+fn state_struct(carry: bool) -> TokenStream {
+    let z_lo = carry.then(|| {
+        quote! {
+            /// The rounding error of z's last update (the compensated delta form).
+            z_lo: [Real; NS],
+        }
+    });
     quote! {
         /// The sampled-data hierarchical adaptive controller: fixed-size state, no heap.
         #[derive(Clone, Debug, PartialEq)]
         pub struct Controller {
             z: [Real; NS],
+            #z_lo
             theta: [[Real; M]; N],
             u_prev: [Real; M],
             robust: bool,
@@ -283,13 +329,19 @@ fn state_struct() -> TokenStream {
 
 /// `new`, the mode switches (adaptation, robust additions, limiter, outer loop) and `reset`:
 /// the runtime's switches with the same meaning, apart from the law they switch.
-fn mode_switches() -> TokenStream {
+fn mode_switches(carry: bool) -> TokenStream {
+    let (new_lo, reset_lo) = if carry {
+        (quote!(z_lo: [0.0; NS],), quote!(self.z_lo = [0.0; NS];))
+    } else {
+        (TokenStream::new(), TokenStream::new())
+    };
     quote! {
         /// All states and Theta zero; adaptation on, outer loop closed (where present),
         /// no limiter selected.
         pub const fn new() -> Self {
             Controller {
                 z: [0.0; NS],
+                #new_lo
                 theta: [[0.0; M]; N],
                 u_prev: [0.0; M],
                 robust: true,
@@ -341,6 +393,7 @@ fn mode_switches() -> TokenStream {
         /// Zero all states, Theta and the output limiter's last output.
         pub fn reset(&mut self) {
             self.z = [0.0; NS];
+            #reset_lo
             self.theta = [[0.0; M]; N];
             self.u_prev = [0.0; M];
         }
@@ -398,14 +451,14 @@ fn accessors(sz: &Sizes) -> TokenStream {
 }
 
 /// `step`: the law's ops in order, each rendered by [`op`].
-fn step_method(law: &Law, variants: &[Ident]) -> TokenStream {
+fn step_method(law: &Law, variants: &[Ident], real: Real) -> TokenStream {
     let sz = &law.sizes;
     let u_cmd_doc = format!(
         " `command`: z'_g,cmd in its first {} entries with the outer loop closed, z_p,cmd in \
          its first {} entries otherwise (NC = {}).",
         sz.n_f, sz.n_e, sz.nc
     );
-    let body = ops(law, variants, &law.step);
+    let body = ops(law, variants, &law.step, real);
     quote! {
         /// One controller sample (the runtime's `Controller::step`): `y_p` measured inner
         /// outputs, `z_p` regulated inner outputs, `y_g` outer measured outputs.
@@ -425,10 +478,10 @@ fn step_method(law: &Law, variants: &[Ident]) -> TokenStream {
     }
 }
 
-fn ops(law: &Law, variants: &[Ident], list: &[Op]) -> TokenStream {
+fn ops(law: &Law, variants: &[Ident], list: &[Op], real: Real) -> TokenStream {
     let mut out = TokenStream::new();
     for o in list {
-        out.extend(op(law, variants, o));
+        out.extend(op(law, variants, o, real));
     }
     out
 }
@@ -477,7 +530,7 @@ fn matrix(a: &MatRef) -> TokenStream {
     }
 }
 
-fn op(law: &Law, variants: &[Ident], o: &Op) -> TokenStream {
+fn op(law: &Law, variants: &[Ident], o: &Op, real: Real) -> TokenStream {
     let sz = &law.sizes;
     match o {
         Op::CheckInputs => step_input_checks(law),
@@ -494,7 +547,7 @@ fn op(law: &Law, variants: &[Ident], o: &Op) -> TokenStream {
                 #c_r
             }
         }
-        Op::OuterCommands => step_commands(law, variants),
+        Op::OuterCommands => step_commands(law, variants, real),
         Op::ControlLaw => quote! {
             let x_m: [Real; N] = self.x_m();
             // u_cmd = (K_x + Theta)^T x_m
@@ -570,9 +623,29 @@ fn op(law: &Law, variants: &[Ident], o: &Op) -> TokenStream {
             quote! { let #dst = hf::mat_vec(#a, #x); }
         }
         Op::Add {
+            dst,
+            a: Src::State,
+            b,
+            len,
+            compensated: true,
+        } => {
+            let (dst, b, n) = (format_ident!("{}", dst), operand(*b), idx(*len));
+            quote! {
+                // Kahan: the sum's rounding error is carried into the next sample.
+                let mut z_lo_next: [Real; #n] = [0.0; #n];
+                let mut #dst: [Real; #n] = [0.0; #n];
+                for i in 0..#n {
+                    let d = (#b)[i] + self.z_lo[i];
+                    let s_i = self.z[i] + d;
+                    z_lo_next[i] = d - (s_i - self.z[i]);
+                    #dst[i] = s_i;
+                }
+            }
+        }
+        Op::Add {
             compensated: true, ..
         } => quote! {
-            compile_error!("the Rust target has no compensated state (an f32 law's)");
+            compile_error!("a compensated sum is over the state");
         },
         Op::Add { dst, a, b, len, .. } => {
             let n = *len;
@@ -597,7 +670,7 @@ fn op(law: &Law, variants: &[Ident], o: &Op) -> TokenStream {
             let z_g_cmd = if closed { Some(c_g) } else { None };
         },
         Op::Adaptation(inner) => {
-            let body = ops(law, variants, inner);
+            let body = ops(law, variants, inner, real);
             quote! {
                 let mut theta_next = self.theta;
                 if self.adaptation {
@@ -623,7 +696,7 @@ fn op(law: &Law, variants: &[Ident], o: &Op) -> TokenStream {
             Update::Plain => theta_update(false, false),
             Update::Columns { freeze, projection } => theta_update(freeze, projection),
         },
-        Op::Commit => step_commit(),
+        Op::Commit => step_commit(law.carry),
     }
 }
 
@@ -680,7 +753,7 @@ fn step_input_checks(law: &Law) -> TokenStream {
 /// [`Op::OuterCommands`]: with the outer loop closed, c_g = (1 - gamma) z'_g,cmd + v of
 /// (3.94)-(3.96) and c_r = k_r v of (3.91) from the selected limiter; open, c_r = z_p,cmd =
 /// command.
-fn step_commands(law: &Law, variants: &[Ident]) -> TokenStream {
+fn step_commands(law: &Law, variants: &[Ident], real: Real) -> TokenStream {
     let sz = &law.sizes;
     let open_cr = (0..sz.n_e).map(|i| entry(Src::Input(Input::Command), i));
     let xbar = (0..sz.nbar).map(|i| entry(Src::State, i));
@@ -691,7 +764,7 @@ fn step_commands(law: &Law, variants: &[Ident]) -> TokenStream {
     let lim_match = if law.limiters.is_empty() {
         quote! { let _ = xbar; }
     } else {
-        let lim_arms = limiter_arms(law, variants);
+        let lim_arms = limiter_arms(law, variants, real);
         quote! {
             match self.limiter {
                 #lim_arms
@@ -714,13 +787,17 @@ fn step_commands(law: &Law, variants: &[Ident]) -> TokenStream {
 /// One `match` arm per limiter: the modulation gamma(xbar_m) as the maximum of the ramps
 /// (Sec. 3.6), v = (K_lim xbar_m) gamma and c_r = k_r v (3.91). Each limiter's ramps are
 /// unrolled with its own indices and bounds, hence an arm each.
-fn limiter_arms(law: &Law, variants: &[Ident]) -> TokenStream {
+fn limiter_arms(law: &Law, variants: &[Ident], real: Real) -> TokenStream {
     let mut lim_arms = TokenStream::new();
     for (ld, v) in law.limiters.iter().zip(variants) {
         let ik = format_ident!("{}", ld.k_lim);
         let ikr = format_ident!("{}", ld.k_r);
         let ramps = ld.limits.iter().map(|lm| {
-            let (i, a, b) = (idx(lm.index), lit(lm.inside), lit(lm.outside));
+            let (i, a, b) = (
+                idx(lm.index),
+                lit_in(real, lm.inside),
+                lit_in(real, lm.outside),
+            );
             quote! { gamma = hf::max(gamma, hf::ramp(self.z[#i], #a, #b)); }
         });
         let scale = (0..law.sizes.n_e).map(|i| {
@@ -811,7 +888,15 @@ fn theta_update(freeze: bool, projection: bool) -> TokenStream {
 /// The commit: the next state and Theta are refused when beyond the range limit (and u when
 /// not finite), else stored with u as the rate limiter's reference. Last and apart because
 /// nothing before it may touch `self`.
-fn step_commit() -> TokenStream {
+fn step_commit(carry: bool) -> TokenStream {
+    let (check_lo, store_lo) = if carry {
+        (
+            quote!(|| !hf::all_within(&z_lo_next)),
+            quote!(self.z_lo = z_lo_next;),
+        )
+    } else {
+        (TokenStream::new(), TokenStream::new())
+    };
     quote! {
         // Refused, not committed, beyond the limit: one outlier must not leave a state
         // that every later step overflows on.
@@ -820,10 +905,12 @@ fn step_commit() -> TokenStream {
             || !theta_within
             || !hf::all_finite(&u)
             || !hf::all_finite(&u_cmd)
+            #check_lo
         {
             return Err(hf::StepError::StateNonFinite);
         }
         self.z = z_next;
+        #store_lo
         self.theta = theta_next;
         self.u_prev = u;
         Ok(hf::Output { u, u_cmd, r, z_p_cmd, z_g_cmd, gamma, e_y })

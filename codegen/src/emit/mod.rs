@@ -22,7 +22,7 @@
 //! compensated state update (`Law::delta_form`), measured within 1e-3 of each signal's range
 //! of the `f64` runtime in closed loop (docs/c-target.md). The same operations in plain `f32`
 //! deviated by up to 4.5e-3 in u; an earlier measurement of them found O(1) on the pendulum.
-//! The Rust target stays `f64`.
+
 //!
 //! Differences from the runtime API, all forced by fixed sizes: inputs are arrays (so there is no
 //! length error); `command` has `max(n_f, n_e)` entries (`NC`), of which the active mode reads
@@ -84,6 +84,20 @@ pub fn spec_tokens(shown: &str, src: &str) -> Result<Emitted, EmitError> {
 /// The controllers of a spec, from the design file next to `file` when there is a current one
 /// (see [`design`]).
 fn controllers(shown: &str, src: &str, file: Option<&Path>) -> Result<Emitted, EmitError> {
+    controllers_in(shown, src, file, Real::F64)
+}
+
+/// [`controllers`] in single precision (the delta form; docs/c-target.md).
+fn controllers_f32(shown: &str, src: &str, file: Option<&Path>) -> Result<Emitted, EmitError> {
+    controllers_in(shown, src, file, Real::F32)
+}
+
+fn controllers_in(
+    shown: &str,
+    src: &str,
+    file: Option<&Path>,
+    real: Real,
+) -> Result<Emitted, EmitError> {
     let spec = hac_dsl::compile(shown, src).map_err(EmitError::Spec)?;
     let (designs, design_file) = design::designs(shown, src, &spec, file)?;
     let hash = spec_hash(src.as_bytes());
@@ -92,7 +106,7 @@ fn controllers(shown: &str, src: &str, file: Option<&Path>) -> Result<Emitted, E
     for (sub, d) in spec.subsystems.iter().zip(&designs) {
         let summary = certificate_summary(d);
         let doc = module_doc(shown, hash, sub, &summary);
-        modules.push(controller::module(sub, d, &doc, shown, hash)?);
+        modules.push(controller::module(sub, d, &doc, shown, hash, real)?);
         summaries.push(summary);
     }
     Ok(Emitted {
@@ -116,6 +130,12 @@ pub fn formatted(spec_path: impl AsRef<Path>) -> Result<String, EmitError> {
     formatted_with(spec_path.as_ref(), controllers, "code")
 }
 
+/// [`formatted`] in single precision (`f32`, the delta form with a compensated state; the same
+/// realisation as the C target's `Real::F32`): what `hac gen --target rust-f32` prints.
+pub fn formatted_f32(spec_path: impl AsRef<Path>) -> Result<String, EmitError> {
+    formatted_with(spec_path.as_ref(), controllers_f32, "code")
+}
+
 /// A spec file emitted by `emit` as formatted Rust source behind the header comment; `what`
 /// names the emission in the error if it does not parse.
 fn formatted_with(p: &Path, emit: EmitFn, what: &str) -> Result<String, EmitError> {
@@ -132,6 +152,11 @@ fn formatted_with(p: &Path, emit: EmitFn, what: &str) -> Result<String, EmitErro
 /// `compile_error!` at the path literal naming `file:line:col` and the cause.
 pub fn expand_macro(path: &syn::LitStr) -> TokenStream {
     expand_with(path, controllers)
+}
+
+/// The expansion of `hac_macros::controller_f32!`: as [`expand_macro`], in `f32`.
+pub fn expand_macro_f32(path: &syn::LitStr) -> TokenStream {
+    expand_with(path, controllers_f32)
 }
 
 /// A macro's expansion: the spec read relative to the caller's manifest directory and emitted by
@@ -281,7 +306,7 @@ fn simulation(shown: &str, src: &str, file: Option<&Path>) -> Result<Emitted, Em
     for (sub, d) in spec.subsystems.iter().zip(&designs) {
         let summary = certificate_summary(d);
         let doc = module_doc(shown, hash, sub, &summary);
-        modules.push(controller::module(sub, d, &doc, shown, hash)?);
+        modules.push(controller::module(sub, d, &doc, shown, hash, Real::F64)?);
         summaries.push(summary);
     }
     let sim_tokens = sim.tokens;
