@@ -18,11 +18,11 @@
 //! that module). The C99 target (`c.rs`, [`c_files`]; docs/c-target.md) renders the same `Law`
 //! as `PREFIX.h` and `PREFIX.c`, bit-identical to the runtime as well.
 //!
-//! The `f32` variant is the C target's (`c.rs`, `Real::F32`): the law in delta form with a
-//! compensated state update (`Law::delta_form`), measured within 1e-3 of each signal's range
-//! of the `f64` runtime in closed loop (docs/c-target.md). The same operations in plain `f32`
-//! deviated by up to 4.5e-3 in u; an earlier measurement of them found O(1) on the pendulum.
-
+//! The `f32` variants (`Real::F32`: [`formatted_f32`], `controller_f32!`, the C target's)
+//! render the law in delta form with a compensated state update (`Law::delta_form`), measured
+//! within 1e-3 of each signal's range of the `f64` runtime in closed loop (docs/c-target.md).
+//! The same operations in plain `f32` deviated by up to 4.5e-3 in u; an earlier measurement of
+//! them found O(1) on the pendulum.
 //!
 //! Differences from the runtime API, all forced by fixed sizes: inputs are arrays (so there is no
 //! length error); `command` has `max(n_f, n_e)` entries (`NC`), of which the active mode reads
