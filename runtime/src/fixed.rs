@@ -40,6 +40,8 @@ pub trait Real:
     const INFINITY: Self;
     /// Neither NaN nor infinite.
     fn is_finite(self) -> bool;
+    /// The nearest value of this type (`f64`: itself).
+    fn from_f64(v: f64) -> Self;
     /// Within [`MAGNITUDE_LIMIT`] in magnitude (false for NaN); for `f32`, whose largest
     /// finite value is below it, finite.
     fn within_limit(self) -> bool;
@@ -58,6 +60,10 @@ impl Real for f64 {
     fn within_limit(self) -> bool {
         abs(self) <= MAGNITUDE_LIMIT
     }
+    #[inline(always)]
+    fn from_f64(v: f64) -> f64 {
+        v
+    }
 }
 
 impl Real for f32 {
@@ -72,6 +78,10 @@ impl Real for f32 {
     #[inline(always)]
     fn within_limit(self) -> bool {
         f32::is_finite(self)
+    }
+    #[inline(always)]
+    fn from_f64(v: f64) -> f32 {
+        v as f32
     }
 }
 

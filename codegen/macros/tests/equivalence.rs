@@ -168,6 +168,81 @@ impl Generated for C99 {
     }
 }
 
+/// The law executed directly (`hac_codegen::law::eval`), in `T`, as a `Generated`.
+struct Evaluated<T: hac_runtime::fixed::Real> {
+    e: hac_codegen::law::eval::Eval<'static, T>,
+    limiters: Vec<String>,
+}
+
+impl<T: hac_runtime::fixed::Real + Into<f64>> Generated for Evaluated<T> {
+    fn step(&mut self, yp: &[f64], zp: &[f64], yg: &[f64], cmd: &[f64]) -> Result<Out, String> {
+        let t = |v: &[f64]| v.iter().map(|x| T::from_f64(*x)).collect::<Vec<T>>();
+        let c = t(cmd);
+        let s = self
+            .e
+            .step(&t(yp), &t(zp), &t(yg), &c)
+            .map_err(|e| format!("{e:?}"))?;
+        let f = |v: Vec<T>| v.into_iter().map(Into::into).collect::<Vec<f64>>();
+        Ok(Out {
+            signals: vec![
+                ("u", f(s.u)),
+                ("r", f(s.r)),
+                ("z_p_cmd", f(s.z_p_cmd)),
+                ("z_g_cmd", s.z_g_cmd.map(f).unwrap_or_default()),
+                ("gamma", vec![s.gamma.into()]),
+                ("e_y", f(s.e_y)),
+            ],
+        })
+    }
+    fn set_adaptation(&mut self, on: bool) {
+        self.e.adaptation = on;
+    }
+    fn set_outer_loop(&mut self, on: bool) {
+        self.e.outer_on = on;
+    }
+    fn set_limiter(&mut self, name: Option<&str>) {
+        self.e.limiter = name.map(|n| self.limiters.iter().position(|l| l == n).unwrap());
+    }
+    fn state(&self) -> Vec<f64> {
+        self.e.z.iter().map(|x| (*x).into()).collect()
+    }
+    fn theta(&self) -> Vec<f64> {
+        self.e.theta.iter().map(|x| (*x).into()).collect()
+    }
+}
+
+/// The law of a case's subsystem executed in `T` (the delta form when `delta`).
+fn evaluated<T: hac_runtime::fixed::Real>(case: &Case, delta: bool) -> Evaluated<T> {
+    let path = format!("{}/../../specs/{}", env!("CARGO_MANIFEST_DIR"), case.spec);
+    let spec = hac_dsl::load(&path).unwrap();
+    let sub = spec.subsystem(case.subsystem).unwrap();
+    let d = synth::synthesize_subsystem(sub).unwrap();
+    let mut law = hac_codegen::law::read(sub, &d).unwrap();
+    if delta {
+        law = law.delta_form().unwrap();
+    }
+    let law: &'static hac_codegen::law::Law = Box::leak(Box::new(law));
+    Evaluated {
+        e: hac_codegen::law::eval::Eval::new(law),
+        limiters: sub.limiters.iter().map(|l| l.name.clone()).collect(),
+    }
+}
+
+/// The law executed directly in `f64` flies every case of the generated controllers at the
+/// same 1e-12 (expected 0): the interpreter `hac gen` checks `f32` designs with does the
+/// renderers' operations.
+#[test]
+fn the_evaluated_law_equals_the_runtime() {
+    let all = all_cases()
+        .into_iter()
+        .map(|c| {
+            let g: Box<dyn Generated> = Box::new(evaluated::<f64>(&c, false));
+            (c, g)
+        })
+        .collect();
+    check(all, 1e-12, "eval");
+}
+
 /// The C controller of a case's subsystem, its names prefixed with the spec's stem.
 fn c99(spec: &str, subsystem: &str) -> C99 {
     c99_at(spec, subsystem, "-O2")

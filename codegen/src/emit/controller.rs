@@ -147,6 +147,8 @@ fn law_consts(law: &Law, real: Real) -> TokenStream {
     out
 }
 
+/// A subsystem's module, and in `f32` the check's largest relative deviation of `u`
+/// (`precision`).
 pub(super) fn module(
     sub: &Subsystem,
     d: &SubsystemDesign,
@@ -154,15 +156,14 @@ pub(super) fn module(
     shown: &str,
     hash: u64,
     real: Real,
-) -> Result<TokenStream, EmitError> {
-    let mut law = law::read(sub, d)?;
+) -> Result<(TokenStream, Option<super::precision::Checked>), EmitError> {
+    let law = law::read(sub, d)?;
     if real == Real::F32 {
-        // The single-precision realisation (docs/c-target.md), the C f32 target's.
-        law = law.delta_form().map_err(|message| EmitError::Internal {
-            message: format!("subsystem `{}`: delta form: {message}", sub.name),
-        })?;
+        // The single-precision realisation (docs/c-target.md), the C f32 target's, checked.
+        let (law, worst) = super::f32_law(law, "rust-f32", sub, d)?;
+        return Ok((render(&law, doc, shown, hash, real)?, Some(worst)));
     }
-    render(&law, doc, shown, hash, real)
+    Ok((render(&law, doc, shown, hash, real)?, None))
 }
 
 /// The module of a law.

@@ -40,6 +40,7 @@ mod controller;
 mod design;
 mod error;
 mod fmu;
+mod precision;
 mod simulation;
 
 pub use builder::Builder;
@@ -103,15 +104,22 @@ fn controllers_in(
     let hash = spec_hash(src.as_bytes());
     let mut modules = Vec::new();
     let mut summaries = Vec::new();
+    let mut checks = Vec::new();
     for (sub, d) in spec.subsystems.iter().zip(&designs) {
         let summary = certificate_summary(d);
         let doc = module_doc(shown, hash, sub, &summary);
-        modules.push(controller::module(sub, d, &doc, shown, hash, real)?);
+        let (module, worst) = controller::module(sub, d, &doc, shown, hash, real)?;
+        modules.push(module);
         summaries.push(summary);
+        if let Some(w) = worst {
+            checks.push(precision_line(&sub.name, w));
+        }
     }
+    let mut header = header(shown, src.len(), hash, &summaries);
+    header.extend(checks);
     Ok(Emitted {
         tokens: quote! { #(#modules)* },
-        header: header(shown, src.len(), hash, &summaries),
+        header,
         spec_hash: hash,
         design_file,
     })
@@ -233,18 +241,16 @@ fn c_parts(
     let hash = spec_hash(src.as_bytes());
     let summaries: Vec<Vec<String>> = designs.iter().map(certificate_summary).collect();
     let mut laws = c::laws(&spec.subsystems, &designs)?;
+    let mut header = header(shown, src.len(), hash, &summaries);
     if real == Real::F32 {
-        laws = laws
-            .into_iter()
-            .map(|l| {
-                let name = l.subsystem.clone();
-                l.delta_form().map_err(|message| EmitError::Internal {
-                    message: format!("subsystem `{name}`: delta form: {message}"),
-                })
-            })
-            .collect::<Result<_, _>>()?;
+        let mut checked = Vec::new();
+        for ((l, sub), d) in laws.into_iter().zip(&spec.subsystems).zip(&designs) {
+            let (law, worst) = f32_law(l, "c-f32", sub, d)?;
+            header.push_str(&precision_line(&sub.name, worst));
+            checked.push(law);
+        }
+        laws = checked;
     }
-    let header = header(shown, src.len(), hash, &summaries);
     let c = c::render(prefix, &header, hash, &laws, real)?;
     Ok(CParts {
         c,
@@ -253,6 +259,39 @@ fn c_parts(
         header,
         hash,
     })
+}
+
+/// A law in its single-precision realisation (the delta form), checked in `f32` against the
+/// `f64` runtime ([`precision::check`]); what the check measured.
+pub(crate) fn f32_law(
+    law: crate::law::Law,
+    target: &'static str,
+    sub: &Subsystem,
+    d: &hac_synth::SubsystemDesign,
+) -> Result<(crate::law::Law, precision::Checked), EmitError> {
+    let law = law.delta_form().map_err(|message| EmitError::Internal {
+        message: format!("subsystem `{}`: delta form: {message}", sub.name),
+    })?;
+    let worst = precision::check(target, sub, d, &law)?;
+    Ok((law, worst))
+}
+
+/// The header line that states a subsystem's single-precision check.
+fn precision_line(sub: &str, c: precision::Checked) -> String {
+    let adaptive = match c.adaptive {
+        Some(w) => format!("{w:.2e} with adaptation on"),
+        None => format!(
+            "not judged with adaptation on (the f64 flight itself runs away, beyond {} times \
+             the non-adaptive peak)",
+            precision::BOUNDED
+        ),
+    };
+    format!(
+        "// subsystem `{sub}` in single precision: u within {:.2e} of its range of the f64 \
+         runtime's in the check flight with adaptation off, {adaptive} (limit {:e})\n",
+        c.fixed,
+        precision::LIMIT
+    )
 }
 
 /// A spec file's FMI 2.0 co-simulation FMUs as text (`fmu.rs`): the C target's files and, per
@@ -306,7 +345,7 @@ fn simulation(shown: &str, src: &str, file: Option<&Path>) -> Result<Emitted, Em
     for (sub, d) in spec.subsystems.iter().zip(&designs) {
         let summary = certificate_summary(d);
         let doc = module_doc(shown, hash, sub, &summary);
-        modules.push(controller::module(sub, d, &doc, shown, hash, Real::F64)?);
+        modules.push(controller::module(sub, d, &doc, shown, hash, Real::F64)?.0);
         summaries.push(summary);
     }
     let sim_tokens = sim.tokens;

@@ -301,3 +301,35 @@ fn c_names_that_collide_are_refused() {
         "{e}"
     );
 }
+
+/// The single-precision check (`precision`): the shipped designs pass it (their headers state
+/// the measured deviation), and a limit they cannot meet is refused with the input, the
+/// measured deviation and the limit, not emitted.
+#[test]
+fn the_f32_check_states_and_refuses() {
+    let p = spec_path("pendulum.spec");
+    let files = c_files_in(&p, None, Real::F32).unwrap();
+    assert!(
+        files
+            .header
+            .contains("subsystem `cart` in single precision: u within")
+            && files.header.contains("with adaptation on (limit 1e-3)"),
+        "{}",
+        &files.header[..2000.min(files.header.len())]
+    );
+    let spec = hac_dsl::load(&p).unwrap();
+    let sub = &spec.subsystems[0];
+    let d = hac_synth::synthesize_subsystem(sub).unwrap();
+    let law = crate::law::read(sub, &d).unwrap().delta_form().unwrap();
+    let ok = precision::check("c-f32", sub, &d, &law).unwrap();
+    assert!(ok.fixed > 0.0 && ok.fixed < 1e-3, "{ok:?}");
+    let e = precision::check_against("c-f32", sub, &d, &law, 1e-9)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("target `c-f32`: subsystem `cart`: in single precision u[`F`] deviates")
+            && e.contains("(limit 1e-9)")
+            && e.contains("use the f64 target"),
+        "{e}"
+    );
+}

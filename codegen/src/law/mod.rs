@@ -19,6 +19,7 @@
 //! in its arithmetic: each kernel's summation order is stated on the op and is the runtime's
 //! (nalgebra's `gemv` order, see `hac_runtime::fixed`).
 
+pub mod eval;
 mod read;
 mod step;
 
@@ -208,7 +209,7 @@ pub struct LimiterLaw {
     /// K_lim (NE x NBAR) and k_r (NE x NE).
     pub k_lim: String,
     pub k_r: String,
-    /// The ramps gamma_i(|z[index]|), folded with `max` in this order.
+    /// The ramps `gamma_i(|z[index]|)`, folded with `max` in this order.
     pub limits: Vec<Limit>,
 }
 
