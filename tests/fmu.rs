@@ -17,6 +17,7 @@ use std::path::{Path, PathBuf};
 
 use hac::dsl::spec::Subsystem;
 use hac_codegen::bridge::controller;
+use hac_codegen::bridge::partition::{measure, rk4_sample};
 use hac_runtime::controller::Controller;
 use nalgebra::{DMatrix, DVector};
 
@@ -61,13 +62,7 @@ fn record(sub: &Subsystem, limiter: Option<&str>, seconds: f64, amplitude: f64) 
             lam *= 0.6;
             psi = DMatrix::from_fn(np, m, |i, j| if i == j { 0.1 } else { 0.0 });
         }
-        let xp = x.rows(0, np).into_owned();
-        let y = &pl.c_p * &xp;
-        let z = &pl.c_pz * &xp;
-        let yg = match &pl.outer {
-            Some(o) => &o.c_g * x.rows(np, ng).into_owned(),
-            None => DVector::zeros(0),
-        };
+        let (y, z, yg) = measure(sub, &x);
         let c = if t < 0.5 {
             0.0
         } else if (t / 4.0).fract() < 0.5 {
@@ -83,28 +78,7 @@ fn record(sub: &Subsystem, limiter: Option<&str>, seconds: f64, amplitude: f64) 
         row.extend(&cmd);
         rec.inputs.push(row);
         rec.u.push(out.u.as_slice().to_vec());
-        let u = out.u.clone();
-        let f = |x: &DVector<f64>| {
-            let xp = x.rows(0, np).into_owned();
-            let mut dp = &pl.a_p * &xp + &pl.b_p * (&lam * &u + psi.transpose() * &xp);
-            let mut d = DVector::zeros(np + ng);
-            if let Some(o) = &pl.outer {
-                let xg = x.rows(np, ng).into_owned();
-                dp += &o.b_gd * &xg;
-                d.rows_mut(np, ng)
-                    .copy_from(&(&o.a_g * &xg + &o.b_gp * &xp));
-            }
-            d.rows_mut(0, np).copy_from(&dp);
-            d
-        };
-        let h = dt / 4.0;
-        for _ in 0..4 {
-            let k1 = f(&x);
-            let k2 = f(&(&x + &k1 * (h / 2.0)));
-            let k3 = f(&(&x + &k2 * (h / 2.0)));
-            let k4 = f(&(&x + &k3 * h));
-            x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
-        }
+        rk4_sample(&mut x, sub, &lam, &psi, &out.u, dt, true);
         assert!(x.iter().all(|v| v.is_finite()), "plant diverged at {t}");
     }
     rec
@@ -310,18 +284,8 @@ fn the_fmu_sources_are_strict_c99() {
         for f in &s.fmus {
             std::fs::write(dir.join(&f.wrapper_name), &f.wrapper).unwrap();
             let out = std::process::Command::new(hac::fmu::compiler())
-                .args([
-                    "-std=c99",
-                    "-Wall",
-                    "-Wextra",
-                    "-Werror",
-                    "-pedantic",
-                    "-Wshadow",
-                    "-Wconversion",
-                    "-Wmissing-prototypes",
-                    "-Wstrict-prototypes",
-                    "-fsyntax-only",
-                ])
+                .args(hac_codegen::emit::STRICT_CFLAGS)
+                .arg("-fsyntax-only")
                 .arg(dir.join(&f.wrapper_name))
                 .output()
                 .unwrap();

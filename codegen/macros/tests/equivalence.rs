@@ -17,6 +17,7 @@
 mod c_driver;
 
 use hac_codegen::bridge::controller;
+use hac_codegen::bridge::partition::{measure, rk4_sample};
 use hac_runtime::controller::Controller;
 use hac_synth as synth;
 use nalgebra::{DMatrix, DVector};
@@ -292,9 +293,54 @@ struct Diff {
     theta_peak: f64,
 }
 
-/// Flies the runtime controller on the plant and feeds the generated controller the same
-/// measurements and commands; both must accept every step.
-fn fly(case: Case, gen: &mut dyn Generated) -> Diff {
+/// The runtime's outputs as the `Generated` adapters name them, in their order.
+fn signals(a: &hac_runtime::controller::Output) -> Vec<(&'static str, Vec<f64>)> {
+    vec![
+        ("u", a.u.as_slice().to_vec()),
+        ("r", a.r.as_slice().to_vec()),
+        ("z_p_cmd", a.z_p_cmd.as_slice().to_vec()),
+        ("z_g_cmd", a.z_g_cmd.as_slice().to_vec()),
+        ("gamma", vec![a.gamma]),
+        ("e_y", a.e_y.as_slice().to_vec()),
+    ]
+}
+
+/// A case's schedule at sample `k` of `steps`: the uncertainty event at a quarter (control
+/// effectiveness 60 %, a state-dependent disturbance `Psi = psi I`), adaptation on in both
+/// controllers at `adapt_last`, and the command: a square wave of the case's amplitude and
+/// period 8 s from 1 s.
+fn schedule(
+    case: &Case,
+    k: usize,
+    steps: usize,
+    dt: f64,
+    (lambda, psi): (&mut DMatrix<f64>, &mut DMatrix<f64>),
+    rt: &mut Controller,
+    gen: &mut dyn Generated,
+) -> Vec<f64> {
+    let (np, m) = (psi.nrows(), psi.ncols());
+    if k == steps / 4 {
+        *lambda = DMatrix::identity(m, m) * 0.6;
+        *psi = DMatrix::from_fn(np, m, |i, j| if i == j { case.psi } else { 0.0 });
+    }
+    if k == case.adapt_last.map_or(steps / 2, |n| steps - n) {
+        rt.set_adaptation(true);
+        gen.set_adaptation(true);
+    }
+    let t = k as f64 * dt;
+    let c = if t < 1.0 {
+        0.0
+    } else if (t / 8.0).fract() < 0.5 {
+        case.amplitude
+    } else {
+        -case.amplitude
+    };
+    vec![c; rt.command_len()]
+}
+
+/// The runtime controller of a case's subsystem, and the generated one set up alike: the
+/// outer loop as the case says, its limiter, adaptation off.
+fn start(case: Case, gen: &mut dyn Generated) -> (hac_dsl::Spec, Controller) {
     let path = format!("{}/../../specs/{}", env!("CARGO_MANIFEST_DIR"), case.spec);
     let spec = hac_dsl::load(&path).unwrap();
     let sub = spec.subsystem(case.subsystem).unwrap();
@@ -306,6 +352,14 @@ fn fly(case: Case, gen: &mut dyn Generated) -> Diff {
     gen.set_limiter(case.limiter);
     rt.set_adaptation(false);
     gen.set_adaptation(false);
+    (spec, rt)
+}
+
+/// Flies the runtime controller on the plant and feeds the generated controller the same
+/// measurements and commands; both must accept every step.
+fn fly(case: Case, gen: &mut dyn Generated) -> Diff {
+    let (spec, mut rt) = start(case, gen);
+    let sub = spec.subsystem(case.subsystem).unwrap();
 
     let pl = &sub.plant;
     let (np, m) = (pl.b_p.nrows(), pl.b_p.ncols());
@@ -336,25 +390,8 @@ fn fly(case: Case, gen: &mut dyn Generated) -> Diff {
     let mut theta_peak = 0.0f64;
     for k in 0..steps {
         let t = k as f64 * dt;
-        if k == steps / 4 {
-            // The uncertainty event: control effectiveness 60 %, a state-dependent disturbance.
-            lambda = DMatrix::identity(m, m) * 0.6;
-            psi = DMatrix::from_fn(np, m, |i, j| if i == j { case.psi } else { 0.0 });
-        }
-        if k == case.adapt_last.map_or(steps / 2, |n| steps - n) {
-            rt.set_adaptation(true);
-            gen.set_adaptation(true);
-        }
+        let cmd = schedule(&case, k, steps, dt, (&mut lambda, &mut psi), &mut rt, gen);
         let (y, z, yg) = measure(sub, &x);
-        let phase = (t / 8.0).fract();
-        let c = if t < 1.0 {
-            0.0
-        } else if phase < 0.5 {
-            case.amplitude
-        } else {
-            -case.amplitude
-        };
-        let cmd = vec![c; rt.command_len()];
         let a = rt.step(y.as_slice(), z.as_slice(), yg.as_slice(), &cmd);
         let b = gen.step(y.as_slice(), z.as_slice(), yg.as_slice(), &cmd);
         let (a, b) = match (a, b) {
@@ -366,14 +403,7 @@ fn fly(case: Case, gen: &mut dyn Generated) -> Diff {
                 x.amax()
             ),
         };
-        let ra: Vec<(&str, Vec<f64>)> = vec![
-            ("u", a.u.as_slice().to_vec()),
-            ("r", a.r.as_slice().to_vec()),
-            ("z_p_cmd", a.z_p_cmd.as_slice().to_vec()),
-            ("z_g_cmd", a.z_g_cmd.as_slice().to_vec()),
-            ("gamma", vec![a.gamma]),
-            ("e_y", a.e_y.as_slice().to_vec()),
-        ];
+        let ra = signals(&a);
         for ((na, va), (nb, vb)) in ra.iter().zip(&b.signals) {
             assert_eq!(na, nb);
             note(na, vb, va);
@@ -408,17 +438,8 @@ fn fly(case: Case, gen: &mut dyn Generated) -> Diff {
 /// plant it flies, so the runtime's measurements cannot be replayed into it). `Err` names the
 /// time and the refusal when the generated controller stops.
 fn fly_own(case: Case, gen: &mut dyn Generated) -> Result<Vec<(String, f64)>, String> {
-    let path = format!("{}/../../specs/{}", env!("CARGO_MANIFEST_DIR"), case.spec);
-    let spec = hac_dsl::load(&path).unwrap();
+    let (spec, mut rt) = start(case, gen);
     let sub = spec.subsystem(case.subsystem).unwrap();
-    let d = synth::synthesize_subsystem(sub).unwrap();
-    let data = controller::controller_data(sub, &d, case.limiter).unwrap();
-    let mut rt = Controller::new(data).unwrap();
-    rt.set_outer_loop(case.outer_closed);
-    gen.set_outer_loop(case.outer_closed);
-    gen.set_limiter(case.limiter);
-    rt.set_adaptation(false);
-    gen.set_adaptation(false);
     let pl = &sub.plant;
     let (np, m) = (pl.b_p.nrows(), pl.b_p.ncols());
     let ng = pl.outer.as_ref().map_or(0, |o| o.a_g.nrows());
@@ -434,23 +455,7 @@ fn fly_own(case: Case, gen: &mut dyn Generated) -> Result<Vec<(String, f64)>, St
     let mut stats: Vec<(String, f64, f64, f64)> = Vec::new();
     for k in 0..steps {
         let t = k as f64 * dt;
-        if k == steps / 4 {
-            lambda = DMatrix::identity(m, m) * 0.6;
-            psi = DMatrix::from_fn(np, m, |i, j| if i == j { case.psi } else { 0.0 });
-        }
-        if k == case.adapt_last.map_or(steps / 2, |n| steps - n) {
-            rt.set_adaptation(true);
-            gen.set_adaptation(true);
-        }
-        let phase = (t / 8.0).fract();
-        let c = if t < 1.0 {
-            0.0
-        } else if phase < 0.5 {
-            case.amplitude
-        } else {
-            -case.amplitude
-        };
-        let cmd = vec![c; rt.command_len()];
+        let cmd = schedule(&case, k, steps, dt, (&mut lambda, &mut psi), &mut rt, gen);
         let (y, z, yg) = measure(sub, &xa);
         let a = rt
             .step(y.as_slice(), z.as_slice(), yg.as_slice(), &cmd)
@@ -459,14 +464,7 @@ fn fly_own(case: Case, gen: &mut dyn Generated) -> Result<Vec<(String, f64)>, St
         let b = gen
             .step(y.as_slice(), z.as_slice(), yg.as_slice(), &cmd)
             .map_err(|e| format!("t = {t}: {e}"))?;
-        let ra: Vec<(&str, Vec<f64>)> = vec![
-            ("u", a.u.as_slice().to_vec()),
-            ("r", a.r.as_slice().to_vec()),
-            ("z_p_cmd", a.z_p_cmd.as_slice().to_vec()),
-            ("z_g_cmd", a.z_g_cmd.as_slice().to_vec()),
-            ("gamma", vec![a.gamma]),
-            ("e_y", a.e_y.as_slice().to_vec()),
-        ];
+        let ra = signals(&a);
         for ((name, va), (_, vb)) in ra.iter().zip(&b.signals) {
             for (i, (x, y)) in va.iter().zip(vb).enumerate() {
                 let key = format!("{name}[{i}]");
@@ -526,63 +524,6 @@ fn fly_own(case: Case, gen: &mut dyn Generated) -> Result<Vec<(String, f64)>, St
             (n.clone(), if r > 0.0 { d / r } else { *d })
         })
         .collect())
-}
-
-/// y_p = C_p x_p, z_p = C_pz x_p, y_g = C_g x_g.
-fn measure(
-    sub: &hac_dsl::spec::Subsystem,
-    x: &DVector<f64>,
-) -> (DVector<f64>, DVector<f64>, DVector<f64>) {
-    let pl = &sub.plant;
-    let np = pl.b_p.nrows();
-    let xp = x.rows(0, np).into_owned();
-    let yg = match &pl.outer {
-        Some(o) => &o.c_g * x.rows(np, x.len() - np).into_owned(),
-        None => DVector::zeros(0),
-    };
-    (&pl.c_p * &xp, &pl.c_pz * &xp, yg)
-}
-
-/// RK4 over one sample with u held on the uncertain plant (1.6):
-/// x_p' = A_p x_p + B_p (Lambda u + Psi^T x_p) + B_gd x_g, x_g' = A_g x_g + B_gp x_p.
-/// With the outer loop open the inner loop alone flies the inner design model (B_gd = 0): the
-/// pendulum's inner loop does not hold the pendulum up (that is what the outer loop is for).
-fn rk4_sample(
-    x: &mut DVector<f64>,
-    sub: &hac_dsl::spec::Subsystem,
-    lam: &DMatrix<f64>,
-    psi: &DMatrix<f64>,
-    u: &DVector<f64>,
-    dt: f64,
-    coupled: bool,
-) {
-    let pl = &sub.plant;
-    let np = pl.b_p.nrows();
-    let ng = x.len() - np;
-    let f = |x: &DVector<f64>| {
-        let xp = x.rows(0, np).into_owned();
-        let mut dp = &pl.a_p * &xp + &pl.b_p * (lam * u + psi.transpose() * &xp);
-        let mut out = DVector::zeros(np + ng);
-        if let Some(o) = &pl.outer {
-            let xg = x.rows(np, ng).into_owned();
-            if coupled {
-                dp += &o.b_gd * &xg;
-            }
-            let dg = &o.a_g * &xg + &o.b_gp * &xp;
-            out.rows_mut(np, ng).copy_from(&dg);
-        }
-        out.rows_mut(0, np).copy_from(&dp);
-        out
-    };
-    let subs = 4;
-    let h = dt / subs as f64;
-    for _ in 0..subs {
-        let k1 = f(x);
-        let k2 = f(&(&*x + &k1 * (h / 2.0)));
-        let k3 = f(&(&*x + &k2 * (h / 2.0)));
-        let k4 = f(&(&*x + &k3 * h));
-        *x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
-    }
 }
 
 /// Every mode of every shipped subsystem: outer loop open (inner loop alone), closed without a

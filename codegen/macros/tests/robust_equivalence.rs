@@ -11,6 +11,7 @@
 mod c_driver;
 
 use hac_codegen::bridge::controller;
+use hac_codegen::bridge::partition::{measure, rk4_sample};
 use hac_runtime::controller::Controller;
 use hac_synth as synth;
 use nalgebra::{DMatrix, DVector};
@@ -77,13 +78,7 @@ macro_rules! fly {
                 lambda *= 0.6;
                 psi[(1, 0)] = 1.0;
             }
-            let xp = x.rows(0, np).into_owned();
-            let y = &pl.c_p * &xp;
-            let z = &pl.c_pz * &xp;
-            let yg = match &pl.outer {
-                Some(o) => &o.c_g * x.rows(np, ng).into_owned(),
-                None => DVector::zeros(0),
-            };
+            let (y, z, yg) = measure(sub, &x);
             let c = if (t / 6.0).fract() < 0.5 { 0.5 } else { -0.5 };
             let cmd = vec![c; rt.command_len()];
             let before = rt.theta().clone();
@@ -169,27 +164,7 @@ macro_rules! fly {
                 seen.theta_peak = seen.theta_peak.max(rt.theta().column(j).norm());
             }
             // RK4 over the sample with the limited u held, on (1.6).
-            let u = a.u.clone();
-            let f = |x: &DVector<f64>| {
-                let xp = x.rows(0, np).into_owned();
-                let mut dp = &pl.a_p * &xp + &pl.b_p * (&lambda * &u + psi.transpose() * &xp);
-                let mut out = DVector::zeros(np + ng);
-                if let Some(o) = &pl.outer {
-                    let xg = x.rows(np, ng).into_owned();
-                    dp += &o.b_gd * &xg;
-                    out.rows_mut(np, ng).copy_from(&(&o.a_g * &xg + &o.b_gp * &xp));
-                }
-                out.rows_mut(0, np).copy_from(&dp);
-                out
-            };
-            let h = dt / 4.0;
-            for _ in 0..4 {
-                let k1 = f(&x);
-                let k2 = f(&(&x + &k1 * (h / 2.0)));
-                let k3 = f(&(&x + &k2 * (h / 2.0)));
-                let k4 = f(&(&x + &k3 * h));
-                x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
-            }
+            rk4_sample(&mut x, sub, &lambda, &psi, &a.u, dt, true);
         }
         eprintln!("{} robust {}: {seen:?}", $name, $robust);
         seen

@@ -11,8 +11,12 @@
 //! `0.0` and runs in index order, products are never fused. ISO C allows a compiler to contract
 //! `a * b + c` into a fused multiply-add (`FP_CONTRACT`); GCC does not in `-std=c99` mode, Clang
 //! is told not to by a pragma in the file, and with either the output equals the runtime's bit
-//! for bit (tested: `codegen/macros/tests/c_equivalence.rs`). Literals are the shortest decimal
-//! that round-trips an `f64` (`{:?}`), which GCC and Clang convert correctly rounded.
+//! for bit (tested: `codegen/macros/tests/equivalence.rs` and `robust_equivalence.rs`, through
+//! the driver in `tests/c_driver/`). Literals are the shortest decimal that round-trips an
+//! `f64` (`{:?}`), which GCC and Clang convert correctly rounded.
+//!
+//! With [`Real::F32`] the same renderer writes `float` (the law in its delta form,
+//! `Law::delta_form`; docs/c-target.md).
 
 use std::collections::BTreeSet;
 use std::fmt::Write as _;
@@ -23,6 +27,22 @@ use hac_synth::SubsystemDesign;
 
 use super::EmitError;
 use crate::law::{self, Input, Law, MatRef, Op, Shape, Slice, Src, Update};
+
+/// The flags the C target's files (and the FMU's sources) compile clean with, every warning an
+/// error: ISO C99, pedantic, a shadowed name, an implicit conversion, a `float` promoted to
+/// `double`, a missing prototype. The tests compile every shipped spec's files with them.
+pub const STRICT_CFLAGS: [&str; 10] = [
+    "-std=c99",
+    "-Wall",
+    "-Wextra",
+    "-Werror",
+    "-pedantic",
+    "-Wshadow",
+    "-Wconversion",
+    "-Wdouble-promotion",
+    "-Wmissing-prototypes",
+    "-Wstrict-prototypes",
+];
 
 /// The two files of the C target.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -47,7 +67,7 @@ impl CFiles {
 pub enum Real {
     /// `double`: the runtime's arithmetic, bit for bit.
     F64,
-    /// `float`, for single-precision FPUs (Cortex-M4F/M7 class): the same operations, the
+    /// `float`, for single-precision FPUs (Cortex-M4F/M7 class): the law's delta form, the
     /// constants rounded to the nearest `float`; an input or state is refused when it is not
     /// finite in `float` (1e150 is beyond its range).
     F32,

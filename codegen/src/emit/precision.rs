@@ -19,6 +19,7 @@ use nalgebra::{DMatrix, DVector};
 
 use super::EmitError;
 use crate::bridge::controller::controller_data;
+use crate::bridge::partition::{measure, rk4_sample};
 use crate::law::eval::Eval;
 use crate::law::Law;
 
@@ -130,6 +131,7 @@ fn fly(
     let steps = (SECONDS / dt).round() as usize;
     let (mut xa, mut xb) = (DVector::zeros(np + ng), DVector::zeros(np + ng));
     let mut lambda = DMatrix::<f64>::identity(m, m);
+    let psi = DMatrix::<f64>::zeros(np, m);
     // Per input: the largest deviation and the runtime's min and max.
     let mut stats = vec![(0.0f64, f64::INFINITY, f64::NEG_INFINITY); m];
     let nc = law.sizes.nc;
@@ -171,8 +173,8 @@ fn fly(
             out.peak = out.peak.max(ua.abs());
         }
         let ub = DVector::from_iterator(m, b.u.iter().map(|x| f64::from(*x)));
-        rk4(&mut xa, sub, &lambda, &a.u, dt);
-        rk4(&mut xb, sub, &lambda, &ub, dt);
+        rk4_sample(&mut xa, sub, &lambda, &psi, &a.u, dt, true);
+        rk4_sample(&mut xb, sub, &lambda, &psi, &ub, dt, true);
         if !xa.iter().all(|v| v.is_finite()) {
             out.f64_failed = true;
             break;
@@ -192,45 +194,4 @@ fn fly(
         }
     }
     Ok(out)
-}
-
-fn measure(sub: &Subsystem, x: &DVector<f64>) -> (DVector<f64>, DVector<f64>, DVector<f64>) {
-    let pl = &sub.plant;
-    let np = pl.b_p.nrows();
-    let xp = x.rows(0, np).into_owned();
-    let yg = match &pl.outer {
-        Some(o) => &o.c_g * x.rows(np, x.len() - np).into_owned(),
-        None => DVector::zeros(0),
-    };
-    (&pl.c_p * &xp, &pl.c_pz * &xp, yg)
-}
-
-/// RK4 over one sample, `u` held, on `x_p' = A_p x_p + B_p Lambda u + B_gd x_g`,
-/// `x_g' = A_g x_g + B_gp x_p`.
-fn rk4(x: &mut DVector<f64>, sub: &Subsystem, lam: &DMatrix<f64>, u: &DVector<f64>, dt: f64) {
-    let pl = &sub.plant;
-    let np = pl.b_p.nrows();
-    let ng = x.len() - np;
-    let lu = &pl.b_p * (lam * u);
-    let f = |x: &DVector<f64>| {
-        let xp = x.rows(0, np).into_owned();
-        let mut out = DVector::zeros(np + ng);
-        let mut dp = &pl.a_p * &xp + &lu;
-        if let Some(o) = &pl.outer {
-            let xg = x.rows(np, ng).into_owned();
-            dp += &o.b_gd * &xg;
-            out.rows_mut(np, ng)
-                .copy_from(&(&o.a_g * &xg + &o.b_gp * &xp));
-        }
-        out.rows_mut(0, np).copy_from(&dp);
-        out
-    };
-    let h = dt / 4.0;
-    for _ in 0..4 {
-        let k1 = f(x);
-        let k2 = f(&(&*x + &k1 * (h / 2.0)));
-        let k3 = f(&(&*x + &k2 * (h / 2.0)));
-        let k4 = f(&(&*x + &k3 * h));
-        *x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
-    }
 }

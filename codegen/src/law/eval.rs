@@ -1,7 +1,7 @@
 //! A [`Law`] executed directly, in any [`Real`]: the renderers' operations, op by op, on
 //! vectors, through the same `hac_runtime::fixed` helpers. It exists so that `hac gen` can fly
 //! a law in `f32` before it writes an `f32` target, and say by how much it deviates from the
-//! `f64` runtime instead of emitting it silently (`check_f32`). Tested to compute the generated
+//! `f64` runtime instead of emitting it silently (`emit::precision`). Tested to compute the generated
 //! `f32` controller's numbers bit for bit (`codegen/macros/tests/equivalence.rs`).
 
 use std::collections::HashMap;

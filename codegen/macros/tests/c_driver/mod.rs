@@ -15,21 +15,8 @@ use std::sync::Mutex;
 
 pub use hac_codegen::emit::Real;
 
-/// The flags the generated files must pass: ISO C99, every warning (and the pedantic ones, a
-/// shadowed name, a missing prototype, an implicit conversion, a `float` promoted to `double`)
-/// an error.
-pub const CFLAGS: [&str; 10] = [
-    "-std=c99",
-    "-Wall",
-    "-Wextra",
-    "-Werror",
-    "-pedantic",
-    "-Wshadow",
-    "-Wconversion",
-    "-Wdouble-promotion",
-    "-Wmissing-prototypes",
-    "-Wstrict-prototypes",
-];
+/// The flags the generated files promise to pass (`hac_codegen::emit::STRICT_CFLAGS`).
+pub const CFLAGS: [&str; 10] = hac_codegen::emit::STRICT_CFLAGS;
 
 /// The sizes the driver reports (its header's macros).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
