@@ -54,11 +54,6 @@ pub fn platform() -> Result<(&'static str, &'static str), FmuError> {
     }
 }
 
-/// The C compiler: `$CC`, else `cc`.
-pub fn compiler() -> String {
-    std::env::var("CC").unwrap_or_else(|_| "cc".into())
-}
-
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> FmuError + '_ {
     move |source| FmuError::Io {
         path: path.display().to_string(),
@@ -125,7 +120,7 @@ fn compile(sources: &FmuSources, k: usize, out: &Path, ext: &str) -> Result<Vec<
         std::fs::write(&p, text).map_err(io(&p))?;
     }
     let lib = dir.join(format!("{}.{ext}", f.model_identifier));
-    let cc = compiler();
+    let cc = hac_codegen::emit::c_compiler();
     let result = std::process::Command::new(&cc)
         .args(["-std=c99", "-O2", "-fPIC", "-shared", "-o"])
         .arg(&lib)

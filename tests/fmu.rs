@@ -283,7 +283,7 @@ fn the_fmu_sources_are_strict_c99() {
         std::fs::write(dir.join(&c), &s.c.source).unwrap();
         for f in &s.fmus {
             std::fs::write(dir.join(&f.wrapper_name), &f.wrapper).unwrap();
-            let out = std::process::Command::new(hac::fmu::compiler())
+            let out = std::process::Command::new(hac_codegen::emit::c_compiler())
                 .args(hac_codegen::emit::STRICT_CFLAGS)
                 .arg("-fsyntax-only")
                 .arg(dir.join(&f.wrapper_name))

@@ -64,7 +64,7 @@ fn c_library(spec: &str, opt: &str, real: hac_codegen::emit::Real) -> &'static l
     let so = dir.join(format!("lib{}{opt}{real:?}.so", files.prefix));
     let c_src = dir.join(format!("{}{real:?}.c", files.prefix));
     std::fs::write(&c_src, &files.source).unwrap();
-    let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
+    let cc = hac_codegen::emit::c_compiler();
     let status = std::process::Command::new(cc)
         .args(["-std=c99", opt, "-fPIC", "-shared", "-o"])
         .arg(&so)

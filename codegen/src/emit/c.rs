@@ -44,6 +44,11 @@ pub const STRICT_CFLAGS: [&str; 10] = [
     "-Wstrict-prototypes",
 ];
 
+/// The C compiler the C and FMU targets' builds and tests use: `$CC`, else `cc`.
+pub fn c_compiler() -> String {
+    std::env::var("CC").unwrap_or_else(|_| "cc".into())
+}
+
 /// The two files of the C target.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct CFiles {

@@ -44,7 +44,7 @@ mod precision;
 mod simulation;
 
 pub use builder::Builder;
-pub use c::{check_prefix, default_prefix, CFiles, Real, STRICT_CFLAGS};
+pub use c::{c_compiler, check_prefix, default_prefix, CFiles, Real, STRICT_CFLAGS};
 pub use error::EmitError;
 pub use fmu::{FmuFiles, FmuSources};
 

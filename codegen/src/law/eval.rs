@@ -411,16 +411,11 @@ fn input_index(i: Input) -> usize {
     }
 }
 
-/// `y = A x`, `A` row-major with `cols` columns, each entry summed from 0 in column order.
+/// `y = A x`, `A` row-major with `cols` columns: each row's `hf::dot` with `x`, summed from 0
+/// in column order (`hf::mat_vec`'s order, for slices).
 fn mat_vec<T: Real>(a: &[T], cols: usize, x: &[T]) -> Vec<T> {
-    let rows = a.len().checked_div(cols).unwrap_or(0);
-    (0..rows)
-        .map(|i| {
-            let mut acc = T::ZERO;
-            for j in 0..cols {
-                acc += a[i * cols + j] * x[j];
-            }
-            acc
-        })
-        .collect()
+    if cols == 0 {
+        return Vec::new();
+    }
+    a.chunks_exact(cols).map(|row| hf::dot(row, x)).collect()
 }

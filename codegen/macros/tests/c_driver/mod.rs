@@ -75,17 +75,15 @@ pub fn message(r: &Reply) -> String {
     }
 }
 
-/// The compiler: `$CC`, else `cc`.
-pub fn compiler() -> String {
-    std::env::var("CC").unwrap_or_else(|_| "cc".into())
-}
-
 /// Runs a compiler command; its diagnostics are the failure.
 pub fn compile(args: &[&str], what: &str) {
-    let out = Command::new(compiler())
-        .args(args)
-        .output()
-        .unwrap_or_else(|e| panic!("cannot run the C compiler `{}`: {e}", compiler()));
+    let cc = hac_codegen::emit::c_compiler();
+    let out = Command::new(&cc).args(args).output().unwrap_or_else(|e| {
+        panic!(
+            "cannot run the C compiler `{}`: {e}",
+            hac_codegen::emit::c_compiler()
+        )
+    });
     assert!(
         out.status.success(),
         "{what} does not compile:\n{}",
