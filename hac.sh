@@ -20,6 +20,11 @@ setup() {
     # The C target's tests compile the generated files as C99 and include the header from C++.
     command -v cc >/dev/null 2>&1 || missing+=(gcc)
     command -v c++ >/dev/null 2>&1 || missing+=(g++)
+    # The browser test opens every report in headless Chromium (tests/browser.rs); the main job
+    # does not need it.
+    if [ "${HAC_BROWSER:-0}" = 1 ] && [ ! -x /usr/bin/chromium ]; then
+        missing+=(chromium)
+    fi
     if ! ls /usr/lib/gcc/*/*/libgfortran.so >/dev/null 2>&1; then
         # The versioned libgfortran-N-dev that matches the installed compiler, whatever N is.
         local gf
@@ -54,7 +59,10 @@ jsbsim_venv() {
 
 # The Python package's venv (python/, docs/python.md): the build backend and what the tests and
 # the example use, pinned. Idempotent: an existing venv with these versions is kept.
-PY_PACKAGES=(maturin==1.16.0 numpy==2.4.6 pytest==9.2.0 control==0.10.2 fmpy==0.3.32)
+# Playwright drives Debian's Chromium (its own browsers are never downloaded) and Pillow reads
+# its screenshots, for the report's browser test.
+PY_PACKAGES=(maturin==1.16.0 numpy==2.4.6 pytest==9.2.0 control==0.10.2 fmpy==0.3.32
+    playwright==1.66.1 pillow==12.1.1)
 python_venv() {
     local py=.venv/python/bin/python
     if [ -x "$py" ] && "$py" - "${PY_PACKAGES[@]}" <<'PY' 2>/dev/null; then
@@ -111,7 +119,7 @@ export OPENBLAS_NUM_THREADS="${OPENBLAS_NUM_THREADS:-1}"
 
 case "${1:-}" in
     setup)
-        setup
+        HAC_BROWSER=1 setup
         jsbsim_venv
         python_venv
         cargo build --release
@@ -124,7 +132,7 @@ case "${1:-}" in
         cargo run --release --quiet -- run specs/ghv.spec
         ;;
     test)
-        setup
+        HAC_BROWSER=1 setup
         jsbsim_venv
         python_venv
         cargo test --workspace --release

@@ -11,6 +11,7 @@ pub use hac_synth as synth;
 
 pub mod analyze;
 pub mod atomic;
+pub mod chart;
 pub mod check;
 pub mod figure;
 pub mod fmu;

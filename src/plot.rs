@@ -1,7 +1,8 @@
 //! Figures of a flown scenario in the thesis's style: one panel per state and input against
 //! time, commands dashed over the output they command, limiter sets shaded (with the reference
 //! model's value of the limited state dashed), events marked.
-//! PNG and SVG files, or an SVG string to inline in the HTML report. The font is embedded
+//! PNG and SVG files, for papers; the HTML report draws the same panels ([`layout`]) as
+//! interactive charts. The font is embedded
 //! (DejaVu Sans Condensed, assets/fonts) so rendering needs no system font library. The data is
 //! a [`Figure`], gathered as the scenario flies: at most 4002 points per curve, peaks kept
 //! ([`crate::figure`]).
@@ -27,18 +28,22 @@ fn register_font() -> Result<(), String> {
     .clone()
 }
 
-/// One panel: a signal (and dashed over it its command, the reference model's value when it is
-/// limited, or both), in display units, as (t, value) points.
-struct Panel {
-    label: String,
-    main: Vec<(f64, f64)>,
-    overlays: Vec<Vec<(f64, f64)>>,
+/// One panel of a figure, as columns: a signal and, dashed over it, its command, the reference
+/// model's value when it is limited, or both. Shared by the static figures and the report's
+/// interactive charts ([`crate::chart`]) so that both show the same panels.
+pub struct Layout {
+    /// `name [unit]`.
+    pub label: String,
+    /// Column of the signal.
+    pub main: usize,
+    /// Columns drawn dashed over it.
+    pub overlays: Vec<usize>,
     /// Limiter annulus (centre, inside, outside) in display units.
-    band: Option<(f64, f64, f64)>,
+    pub band: Option<(f64, f64, f64)>,
 }
 
 /// The panels of a figure: every plant state (or those in `only`), every input, gamma.
-fn panels(fig: &Figure, only: &[String]) -> Vec<Panel> {
+pub fn layout(fig: &Figure, only: &[String]) -> Vec<Layout> {
     let trace = &fig.header;
     let mut out = Vec::new();
     for (j, c) in trace.columns.iter().enumerate().skip(1) {
@@ -57,7 +62,6 @@ fn panels(fig: &Figure, only: &[String]) -> Vec<Panel> {
             .chain(&trace.references)
             .filter(|(_, s)| s == n)
             .filter_map(|(over, _)| trace.index(over))
-            .map(|j| fig.curve(j))
             .collect();
         let band = trace.bands.iter().find(|b| b.column == n).map(|b| {
             (
@@ -70,14 +74,34 @@ fn panels(fig: &Figure, only: &[String]) -> Vec<Panel> {
             Some(u) if !u.is_empty() => format!("{n} [{u}]"),
             _ => n.to_string(),
         };
-        out.push(Panel {
+        out.push(Layout {
             label,
-            main: fig.curve(j),
+            main: j,
             overlays,
             band,
         });
     }
     out
+}
+
+/// A panel's curves, as (t, value) points in display units.
+struct Panel {
+    label: String,
+    main: Vec<(f64, f64)>,
+    overlays: Vec<Vec<(f64, f64)>>,
+    band: Option<(f64, f64, f64)>,
+}
+
+fn panels(fig: &Figure, only: &[String]) -> Vec<Panel> {
+    layout(fig, only)
+        .into_iter()
+        .map(|l| Panel {
+            main: fig.curve(l.main),
+            overlays: l.overlays.iter().map(|&j| fig.curve(j)).collect(),
+            label: l.label,
+            band: l.band,
+        })
+        .collect()
 }
 
 fn draw<DB: DrawingBackend>(
@@ -209,9 +233,9 @@ fn height(fig: &Figure, only: &[String]) -> u32 {
     70 + rows * PANEL_H
 }
 
-/// Write `stem.png` and `stem.svg` (the figure's `plot` columns) and return the SVG text, for a
-/// report to inline.
-pub fn write(fig: &Figure, title: &str, stem: &Path) -> Result<String, String> {
+/// Write `stem.png` and `stem.svg` (the figure's `plot` columns), the static figures for papers
+/// (the report draws its own interactive charts from the same panels, [`crate::chart`]).
+pub fn write(fig: &Figure, title: &str, stem: &Path) -> Result<(), String> {
     register_font()?;
     let only = &fig.header.plot;
     let svg_text = svg(fig, title, only)?;
@@ -228,8 +252,7 @@ pub fn write(fig: &Figure, title: &str, stem: &Path) -> Result<String, String> {
         let _ = std::fs::remove_file(&tmp);
         return Err(format!("{}: {e}", png.display()));
     }
-    crate::atomic::commit(&tmp, &png).map_err(|e| e.to_string())?;
-    Ok(svg_text)
+    crate::atomic::commit(&tmp, &png).map_err(|e| e.to_string())
 }
 
 #[cfg(test)]

@@ -1,7 +1,10 @@
-//! The self-contained HTML report of `hac run`: per subsystem the dimensions, gains, eigenvalues,
-//! margins, assumptions and certificate; per scenario its figure (inline SVG) and metrics. No
-//! scripts, no external resources: it opens offline and can be mailed as one file. The markup is
-//! well-formed XML (every element closed, attributes quoted), so tests parse it.
+//! The self-contained HTML report of `hac run`: an overview of verdicts; per subsystem the
+//! dimensions, gains, eigenvalues, margins, assumptions and certificate; per scenario its
+//! interactive figure and metrics. No external resources: the chart library (uPlot, vendored in
+//! `assets/uplot`), the report's script (`assets/report.js`) and every figure's data
+//! ([`crate::chart`]) are inline, so it opens offline and can be mailed as one file. The markup
+//! is well-formed XML (every element closed, attributes quoted, scripts and styles in CDATA
+//! sections that HTML reads as comments), so tests parse it.
 
 use std::fmt::Write;
 
@@ -47,8 +50,10 @@ pub struct ScenarioEntry<'a> {
     pub name: String,
     /// Description from the spec.
     pub description: Option<String>,
-    /// Inline SVG figure.
-    pub svg: Option<String>,
+    /// The figure's chart data ([`crate::chart::data`], as [`crate::chart::script_json`]).
+    pub chart: Option<String>,
+    /// The scenarios overlaid on its figure.
+    pub compare: Vec<String>,
     /// Set-up error.
     pub error: Option<String>,
     /// CSV and figure file names (relative to the report).
@@ -186,7 +191,19 @@ table{border-collapse:collapse;margin:0.4em 0}td,th{border:1px solid #ccc;paddin
 table.mat td{border:none;border-left:1px solid #eee;text-align:right;font-family:monospace}\
 .pass{color:#060;font-weight:bold}.fail{color:#b00;font-weight:bold}.warn{color:#a60;font-weight:bold}\
 h2{border-bottom:2px solid #444;margin-top:2em}h3{margin-top:1.4em}.small{font-size:12px;color:#555}\
-svg{max-width:100%;height:auto}";
+svg{max-width:100%;height:auto}.fig{display:flex;flex-wrap:wrap;gap:4px 10px}.panel{flex:none}";
+
+/// uPlot 1.6.32 (MIT licence, Leon Sorokin; from the npm registry, `assets/uplot/LICENSE`).
+const UPLOT_JS: &str = include_str!("../assets/uplot/uPlot.iife.min.js");
+const UPLOT_CSS: &str = include_str!("../assets/uplot/uPlot.min.css");
+/// The report's charts: decodes [`crate::chart`]'s data and draws it with uPlot.
+const REPORT_JS: &str = include_str!("../assets/report.js");
+
+/// `code` as the text of a `<script>` element that HTML runs and XML parses: in a CDATA section
+/// whose markers are JavaScript comments. The vendored sources never hold `]]>` (tested).
+fn script(code: &str) -> String {
+    format!("<script>//<![CDATA[\n{code}\n//]]></script>")
+}
 
 /// The whole report.
 /// `vehicle`: the vehicle model's analysis (`hac analyze`: trim, linearisation, modes), when
@@ -209,8 +226,10 @@ pub fn html(
         .all(|e| e.flight.is_some_and(|f| f.as_expected()));
     let _ = write!(
         s,
-        "<!DOCTYPE html>\n<html xmlns=\"http://www.w3.org/1999/xhtml\"><head><meta charset=\"utf-8\"/><title>{}</title><style>{STYLE}</style></head><body>",
-        esc(heading)
+        "<!DOCTYPE html>\n<html xmlns=\"http://www.w3.org/1999/xhtml\"><head><meta charset=\"utf-8\"/><title>{}</title><style>/*<![CDATA[*/{UPLOT_CSS}\n{STYLE}/*]]>*/</style>{}{}</head><body>",
+        esc(heading),
+        script(UPLOT_JS),
+        script(REPORT_JS),
     );
     let _ = write!(
         s,
@@ -294,6 +313,24 @@ fn gm_text(mg: &Value) -> Option<String> {
     Some(format!("{} .. {}", edge(0, "-inf"), edge(1, "+inf")))
 }
 
+/// The largest peak deflection and rate of the surfaces, as "name value unit": the vehicle's
+/// surface states (`surface.*`, `surface_rate.*`) where it has them, else the actuators'
+/// outputs (`*.actual`), else the commanded inputs (`u_*`, what reaches the surfaces of a plant
+/// without actuators). A rate only where the plant has it as a state.
+fn surface_peaks(m: &Metrics) -> (Option<String>, Option<String>) {
+    let largest = |pick: &dyn Fn(&str) -> bool| {
+        m.peaks
+            .iter()
+            .filter(|(n, _, _)| pick(n))
+            .max_by(|a, b| a.2.total_cmp(&b.2))
+            .map(|(n, u, p)| format!("{} {} {}", esc(n), fmt_num(*p), esc(u)))
+    };
+    let deflection = largest(&|n| n.starts_with("surface."))
+        .or_else(|| largest(&|n| n.ends_with(".actual")))
+        .or_else(|| largest(&|n| n.starts_with("u_")));
+    (deflection, largest(&|n| n.starts_with("surface_rate.")))
+}
+
 /// The overview at the top (issue 21, item 1): per subsystem the certificate's verdict and the
 /// margins, per scenario its verdict against the expectation, divergence time, tracking error and
 /// limiter activity, each linked to its section.
@@ -350,14 +387,16 @@ fn overview(s: &mut String, design: &Value, scenarios: &[ScenarioEntry]) {
     s.push_str("</table>");
     s.push_str(
         "<table class=\"overview\"><tr><th>scenario</th><th>verdict</th><th>expected</th>\
-         <th>diverged at [s]</th><th>largest rms tracking error</th><th>limiter active</th></tr>",
+         <th>diverged at [s]</th><th>largest rms tracking error</th><th>peak surface \
+         deflection</th><th>peak surface rate</th><th>limiter active</th></tr>",
     );
     for e in scenarios {
         let link = format!("<a href=\"#sc-{0}\">{0}</a>", esc(&e.name));
         let Some(f) = e.flight else {
             let _ = write!(
                 s,
-                "<tr><td>{link}</td><td class=\"fail\">not flown</td><td>\u{2014}</td><td>\u{2014}</td><td>\u{2014}</td><td>\u{2014}</td></tr>"
+                "<tr><td>{link}</td><td class=\"fail\">not flown</td>{}</tr>",
+                "<td>\u{2014}</td>".repeat(6)
             );
             continue;
         };
@@ -383,13 +422,16 @@ fn overview(s: &mut String, design: &Value, scenarios: &[ScenarioEntry]) {
                 .reduce(f64::max)
                 .map(|f| format!("{:.1} %", 100.0 * f))
         });
+        let (deflection, rate) = m.map_or((None, None), surface_peaks);
         let _ = write!(
             s,
-            "<tr><td>{link}</td><td class=\"{}\">{}</td><td>{expected}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+            "<tr><td>{link}</td><td class=\"{}\">{}</td><td>{expected}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
             if ok { "pass" } else { "fail" },
             if ok { "as expected" } else { "NOT as expected" },
             or_dash(f.outcome.diverged_at.map(|t| format!("{t:.3}"))),
             or_dash(worst),
+            or_dash(deflection),
+            or_dash(rate),
             or_dash(limiter)
         );
     }
@@ -403,7 +445,13 @@ fn subsystem(s: &mut String, d: &Value) {
     s.push_str("<table><tr>");
     if let Some(o) = d["dims"].as_object() {
         for (k, v) in o {
-            let _ = write!(s, "<th>{}</th><td>{}</td>", esc(k), v);
+            // A dimension the subsystem does not have (no outer loop) is a dash, not "null".
+            let v = if v.is_null() {
+                "\u{2014}".to_string()
+            } else {
+                esc(&v.to_string())
+            };
+            let _ = write!(s, "<th>{}</th><td>{v}</td>", esc(k));
         }
     }
     s.push_str("</tr></table>");
@@ -506,7 +554,11 @@ fn subsystem(s: &mut String, d: &Value) {
             (false, true) => "<span class=\"fail\">FAIL</span>",
             (false, false) => "<span class=\"warn\">warn</span>",
         };
-        let num = |v: &Value| v.as_f64().map_or_else(|| v.to_string(), fmt_num);
+        // A value a check does not have (a margin without a crossing: unbounded) is a dash.
+        let num = |v: &Value| match v {
+            Value::Null => "\u{2014}".to_string(),
+            v => v.as_f64().map_or_else(|| v.to_string(), fmt_num),
+        };
         let _ = write!(
             s,
             "<tr><td>{mark}</td><td>{}</td><td>{}</td><td>{} {}</td><td>{}</td><td>{}</td></tr>",
@@ -536,10 +588,44 @@ fn scenario(s: &mut String, e: &ScenarioEntry) {
     };
     let class = if f.as_expected() { "pass" } else { "fail" };
     let _ = write!(s, "<p class=\"{class}\">{}</p>", esc(&f.verdict()));
-    if let Some(svg) = &e.svg {
-        s.push_str("<div class=\"figure\">");
-        s.push_str(svg);
-        s.push_str("</div>");
+    if let Some(chart) = &e.chart {
+        let events = &f.header.events;
+        if !events.is_empty() {
+            let list: Vec<String> = events
+                .iter()
+                .map(|(t, l)| format!("{} s: {}", fmt_num(*t), esc(l)))
+                .collect();
+            let _ = write!(
+                s,
+                "<p class=\"small\">Events (dashed grey lines): {}.</p>",
+                list.join("; ")
+            );
+        }
+        if !e.compare.is_empty() {
+            let _ = write!(
+                s,
+                "<p class=\"small\">Overlaid on the same axes: {} (solid, in the colour the \
+                 legend gives).</p>",
+                e.compare
+                    .iter()
+                    .map(|c| format!("<a href=\"#sc-{0}\">{0}</a>", esc(c)))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+        }
+        let _ = write!(
+            s,
+            "<p class=\"small\">Drag: zoom in time; wheel: zoom about the cursor; shift+drag: \
+             pan; double-click: the whole run; click a legend entry to hide it. Curves: per \
+             pixel column the minimum and maximum (peaks kept; times within 1/{} of the run, \
+             values within 1/{} of their local range).</p><div class=\"fig\" id=\"fig-{2}\"></div>\
+             <noscript><p>The figures need JavaScript; the static ones are {2}.png and {2}.svg.\
+             </p></noscript>",
+            crate::chart::COLUMNS,
+            2 * (u16::MAX as u32 - 1),
+            esc(&e.name)
+        );
+        s.push_str(&script(&format!("hac.add({chart});")));
     }
     // Folded while the scenario flew, from every recorded sample ([`crate::metrics`]).
     if let Some(m) = &f.metrics {

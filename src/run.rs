@@ -127,7 +127,14 @@ fn run_writing(
     written.push("design.json".to_string());
     let mut progress = Progress::new(spec.scenarios.len());
     let mut flights: Vec<(usize, Result<Flown, String>)> = Vec::new();
-    let mut svgs = Vec::new();
+    let mut charts = Vec::new();
+    // The scenarios the report overlays on scenario i's figure, by name.
+    let compare_of = |i: usize| -> Vec<String> {
+        spec.comparisons(i)
+            .into_iter()
+            .map(|k| spec.scenarios[k].name.clone())
+            .collect()
+    };
     let mut reasons = Vec::new();
     let streams = sim::Streams {
         every: 1,
@@ -152,14 +159,16 @@ fn run_writing(
                 let drawn = f
                     .figure
                     .as_ref()
-                    .map(|fig| crate::plot::write(fig, title, &stem));
+                    .map(|fig| crate::plot::write(fig, title, &stem).map(|()| fig));
                 match drawn {
-                    Some(Ok(svg)) => svgs.push(Some(svg)),
+                    Some(Ok(fig)) => charts.push(Some(crate::chart::script_json(
+                        &crate::chart::data(fig, &sc.name, title, &compare_of(i)),
+                    ))),
                     Some(Err(e)) => {
                         reasons.push(format!("scenario `{}`: figure: {e}", sc.name));
-                        svgs.push(None);
+                        charts.push(None);
                     }
-                    None => svgs.push(None),
+                    None => charts.push(None),
                 }
                 if !f.as_expected() {
                     reasons.push(format!("scenario `{}`: {}", sc.name, f.verdict()));
@@ -168,7 +177,7 @@ fn run_writing(
             }
             Err(e) => {
                 reasons.push(format!("scenario `{}` not flown: {e}", sc.name));
-                svgs.push(None);
+                charts.push(None);
                 format!("{}: not flown: {e}", sc.name)
             }
         };
@@ -180,11 +189,11 @@ fn run_writing(
     progress.finish();
     let entries: Vec<ScenarioEntry> = flights
         .iter()
-        .zip(svgs)
-        .map(|((i, res), svg)| {
+        .zip(charts)
+        .map(|((i, res), chart)| {
             let sc = &spec.scenarios[*i];
             // The CSV exists for every flown scenario; the figures only where drawing worked.
-            let exts: &[&str] = match (res, &svg) {
+            let exts: &[&str] = match (res, &chart) {
                 (Ok(_), Some(_)) => &["csv", "png", "svg"],
                 (Ok(_), None) => &["csv"],
                 (Err(_), _) => &[],
@@ -197,7 +206,8 @@ fn run_writing(
                 flight: res.as_ref().ok(),
                 name: sc.name.clone(),
                 description: sc.description.clone(),
-                svg,
+                chart,
+                compare: compare_of(*i),
                 error: res.as_ref().err().cloned(),
                 files,
             }

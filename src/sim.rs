@@ -197,8 +197,14 @@ fn prepare(
     let dt = sim.dt()?;
     let plant = plant_for(spec, sc, dt)?;
     let units = scenario::display_units(spec);
-    let lookup = |n: &str| units.get(n).cloned();
     let (states, x0) = (plant.state_names(), plant.initial_state());
+    // The spec's display units, else the plant's own for its states.
+    let lookup = |n: &str| {
+        units.get(n).cloned().or_else(|| {
+            let i = states.iter().position(|s| s == n)?;
+            plant.state_unit(i)
+        })
+    };
     let mut header = Trace::new(&states, &x0, &names, every, &lookup)
         .map_err(|e| FlyError::Trace(sc.name.clone(), e))?;
     header.events = sim

@@ -36,26 +36,42 @@ fn check_outputs(spec: &str, dir: &Path) {
             let f = dir.join(format!("{}.{ext}", sc.name));
             assert!(f.is_file(), "{} missing", f.display());
         }
-        // The scenario's section holds its figure: the first <svg> after its heading.
+        // The scenario's section holds its interactive figure: a `fig-NAME` box and the chart
+        // data of every panel (checked below), with the static files beside the report.
         let head = doc
             .descendants()
             .find(|n| n.attribute("id") == Some(&format!("sc-{}", sc.name)))
             .unwrap_or_else(|| panic!("no section for {}", sc.name));
-        let fig = head
+        let section: Vec<_> = head
             .next_siblings()
             .skip(1) // the heading itself
             .take_while(|n| n.tag_name().name() != "h3")
-            .any(|n| n.descendants().any(|d| d.tag_name().name() == "svg"));
-        assert!(fig, "no figure for scenario {}", sc.name);
+            .collect();
+        assert!(
+            section
+                .iter()
+                .any(|n| n.attribute("id") == Some(&format!("fig-{}", sc.name))),
+            "no figure box for scenario {}",
+            sc.name
+        );
+        let data = section
+            .iter()
+            .filter(|n| n.tag_name().name() == "script")
+            .filter_map(|n| n.text())
+            .find_map(|t| {
+                let t = t.trim().trim_start_matches("//").trim();
+                let body = t.split_once("hac.add(")?.1.rsplit_once(");")?.0;
+                Some(serde_json::from_str::<serde_json::Value>(body).unwrap())
+            })
+            .unwrap_or_else(|| panic!("no chart data for scenario {}", sc.name));
+        check_chart(&data, sc, &section, parsed.scenarios.len());
         let csv = std::fs::read_to_string(dir.join(format!("{}.csv", sc.name))).unwrap();
         let header = csv.lines().next().unwrap();
         assert!(header.starts_with("t,"), "{header}");
         // A scenario flown with a limiter reports, per limited state, how far the reference
         // model and the plant went (the limiter acts on the first).
-        let section: String = head
-            .next_siblings()
-            .skip(1)
-            .take_while(|n| n.tag_name().name() != "h3")
+        let section: String = section
+            .iter()
             .flat_map(|n| n.descendants())
             .filter_map(|d| d.text())
             .collect();
@@ -117,6 +133,84 @@ fn check_outputs(spec: &str, dir: &Path) {
     }
 }
 
+/// A scenario's chart data: a panel per plotted signal, every curve present and decoding to
+/// 2 x 500 points, the compared scenarios known, and no peak lost: the decoded peak |value| of
+/// each panel's signal matches the peak the metrics table shows (folded from every sample),
+/// within the table's 4 digits and the encoding's stated bound (1/131068 of the local range).
+fn check_chart(
+    data: &serde_json::Value,
+    sc: &hac::dsl::spec::Scenario,
+    section: &[roxmltree::Node],
+    scenarios: usize,
+) {
+    use base64::Engine;
+    let n = data["n"].as_u64().unwrap() as usize;
+    assert_eq!(n, hac::chart::COLUMNS);
+    let panels = data["panels"].as_array().unwrap();
+    assert!(!panels.is_empty(), "{}: no panels", sc.name);
+    let decode = |name: &str| -> Vec<Option<f64>> {
+        let c = &data["curves"][name];
+        let segs: Vec<[f64; 2]> = serde_json::from_value(c["seg"].clone()).unwrap();
+        let bytes = base64::engine::general_purpose::STANDARD
+            .decode(
+                c["q"]
+                    .as_str()
+                    .unwrap_or_else(|| panic!("{}: no curve {name}", sc.name)),
+            )
+            .unwrap();
+        let codes: Vec<u16> = bytes
+            .chunks_exact(2)
+            .map(|b| u16::from_le_bytes([b[0], b[1]]))
+            .collect();
+        hac::chart::dequantise(&segs, &codes)
+    };
+    // The metrics table of the section: signal -> the peak it shows.
+    let peaks: std::collections::HashMap<String, f64> = section
+        .iter()
+        .flat_map(|n| n.descendants())
+        .filter(|n| n.tag_name().name() == "tr")
+        .filter_map(|tr| {
+            let tds: Vec<_> = tr
+                .children()
+                .filter(|c| c.tag_name().name() == "td")
+                .collect();
+            let [name, value] = tds.as_slice() else {
+                return None;
+            };
+            let v = value.text()?.split_whitespace().next()?.parse().ok()?;
+            Some((name.text()?.to_string(), v))
+        })
+        .collect();
+    let mut checked = 0;
+    for p in panels {
+        let main = p["main"].as_str().unwrap();
+        let ys = decode(main);
+        assert_eq!(ys.len(), 2 * n, "{}: {main}", sc.name);
+        for o in p["over"].as_array().unwrap() {
+            assert_eq!(decode(o.as_str().unwrap()).len(), 2 * n);
+        }
+        if let Some(&shown) = peaks.get(main) {
+            let c = &data["curves"][main];
+            let segs: Vec<[f64; 2]> = serde_json::from_value(c["seg"].clone()).unwrap();
+            let range = segs.iter().map(|s| s[1] - s[0]).fold(0.0, f64::max);
+            let peak = ys.iter().flatten().fold(0.0f64, |a, v| a.max(v.abs()));
+            let tol = 0.5e-4 + 1e-3 * shown.abs() + range / 131_068.0;
+            assert!(
+                (peak - shown).abs() <= tol,
+                "{}: {main}: peak {peak} in the chart, {shown} in the table",
+                sc.name
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked > 0, "{}: no panel's peak checked", sc.name);
+    let compare = data["compare"].as_array().unwrap();
+    assert!(compare.len() < scenarios);
+    for c in compare {
+        assert_ne!(c.as_str(), Some(sc.name.as_str()));
+    }
+}
+
 #[test]
 fn run_on_every_shipped_spec_writes_everything_and_exits_0() {
     for spec in ["specs/pendulum.spec", "specs/b747.spec", "specs/ghv.spec"] {
@@ -125,6 +219,10 @@ fn run_on_every_shipped_spec_writes_everything_and_exits_0() {
         assert_eq!(code, 0, "{spec}: {out}\n{err}");
         assert!(out.contains("scenarios as expected"), "{out}");
         check_outputs(spec, &dir);
+        // Issue 21 item 4: the GHV report, every scenario's interactive figure inline, under
+        // 2 MB (it was 6.9 MB of inline SVG).
+        let size = std::fs::metadata(dir.join("report.html")).unwrap().len();
+        assert!(size < 2_000_000, "{spec}: report.html is {size} bytes");
     }
 }
 

@@ -311,6 +311,11 @@ pub enum ScenItem {
         span: Span,
     },
     Setting(Setting),
+    /// `compare = [a, b]`: the names, each with its place.
+    Compare {
+        names: Vec<Ident>,
+        span: Span,
+    },
 }
 
 impl ScenItem {

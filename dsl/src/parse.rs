@@ -172,6 +172,7 @@ fn rule_name(r: &Rule) -> String {
         Rule::diverges => "`diverges`",
         Rule::bound => "`bound`",
         Rule::initial => "`initial`",
+        Rule::compare => "`compare`",
         Rule::uncertainty => "`uncertainty`",
         Rule::switch | Rule::switch_kw => "`adaptation` or `limiter`",
         Rule::on_off => "`on` or `off`",
@@ -640,6 +641,14 @@ impl Builder {
                     }
                 }
                 Rule::setting | Rule::switch_setting => ScenItem::Setting(self.setting(s)),
+                Rule::compare => ScenItem::Compare {
+                    names: s
+                        .into_inner()
+                        .filter(|x| x.as_rule() == Rule::decl_name)
+                        .map(ident)
+                        .collect(),
+                    span: sp,
+                },
                 _ => continue,
             };
             items.push(item);

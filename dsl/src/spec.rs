@@ -26,6 +26,26 @@ impl Spec {
     pub fn scenario(&self, name: &str) -> Option<&Scenario> {
         self.scenarios.iter().find(|s| s.name == name)
     }
+
+    /// The scenarios whose curves the report overlays on scenario `i`'s, as the thesis argues
+    /// its results (an adaptive run beside its baseline): those `compare = [...]` names, else,
+    /// for an adaptive scenario, its baseline twin ([`Scenario::baseline_twin_of`]), the first
+    /// in the spec's order.
+    pub fn comparisons(&self, i: usize) -> Vec<usize> {
+        let sc = &self.scenarios[i];
+        match &sc.compare {
+            Some(names) => names
+                .iter()
+                .filter_map(|n| self.scenarios.iter().position(|s| &s.name == n))
+                .collect(),
+            None => self
+                .scenarios
+                .iter()
+                .position(|b| b.baseline_twin_of(sc))
+                .into_iter()
+                .collect(),
+        }
+    }
 }
 
 /// A named signal (state, input or output) with the unit it is displayed in.
@@ -444,6 +464,41 @@ pub struct Scenario {
     pub expect: Expect,
     pub bounds: Vec<(Target, f64)>,
     pub initial: Vec<(Target, f64)>,
+    /// `compare = [...]`: the scenarios the report overlays on this one's figure, by name
+    /// (checked to exist); `None` when the spec does not say, and the report then overlays the
+    /// baseline twin of an adaptive scenario ([`Spec::comparisons`]).
+    pub compare: Option<Vec<String>>,
+}
+
+impl Scenario {
+    /// Adaptation is on at the start or switched on by an event.
+    pub fn adaptive(&self) -> bool {
+        self.adaptation
+            || self
+                .events
+                .iter()
+                .any(|e| matches!(e.action, EventAction::Adaptation { on: true, .. }))
+    }
+
+    /// `self` is the baseline of the adaptive scenario `a`: never adaptive, and otherwise the
+    /// same flight (model, substeps, limiter, commands, and every event but the adaptation
+    /// switches, at the same times); the duration may differ (a diverging baseline is often flown shorter).
+    pub fn baseline_twin_of(&self, a: &Scenario) -> bool {
+        let uncertainties = |s: &Scenario| -> Vec<Event> {
+            s.events
+                .iter()
+                .filter(|e| !matches!(e.action, EventAction::Adaptation { .. }))
+                .cloned()
+                .collect()
+        };
+        a.adaptive()
+            && !self.adaptive()
+            && self.model == a.model
+            && self.substeps == a.substeps
+            && self.limiter == a.limiter
+            && self.commands == a.commands
+            && uncertainties(self) == uncertainties(a)
+    }
 }
 
 /// A state of one subsystem, addressed by name in a scenario.

@@ -520,6 +520,7 @@ impl<'s> Lowerer<'s> {
         if spec.subsystems.len() < declared {
             return spec;
         }
+        self.compare_names(&scenario_asts);
         let mut names: HashMap<String, Span> = HashMap::new();
         for s in scenario_asts {
             if let Some(prev) = names.insert(s.name.name.clone(), s.name.span) {

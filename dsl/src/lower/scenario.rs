@@ -143,6 +143,7 @@ impl<'s> Lowerer<'s> {
         self.limiter_loop_open(&limiter, limiter_setting, &commands, spec);
         let events = self.events(s, spec, model, single, duration_v, &here);
         let (expect, bounds, initial) = self.expectations(s, spec, duration_v, &here);
+        let compare = self.compare(s);
         if self.errors.len() > before {
             return None;
         }
@@ -161,7 +162,86 @@ impl<'s> Lowerer<'s> {
             expect,
             bounds,
             initial,
+            compare,
         })
+    }
+
+    /// `compare = [...]`, once per scenario, each name once. Whether the names are scenarios is
+    /// checked once every scenario is known ([`Self::compare_names`]): a scenario may compare
+    /// with one defined after it.
+    fn compare(&mut self, s: &ast::Scenario) -> Option<Vec<String>> {
+        let mut out: Option<Vec<String>> = None;
+        for it in &s.items {
+            let ast::ScenItem::Compare { names, span } = it else {
+                continue;
+            };
+            if out.is_some() {
+                self.push(
+                    e(
+                        "hac::duplicate",
+                        *span,
+                        format!("`compare` is set twice in scenario `{}`", s.name.name),
+                    )
+                    .label("given again"),
+                );
+                continue;
+            }
+            let mut list: Vec<String> = Vec::new();
+            for n in names {
+                if list.contains(&n.name) {
+                    self.push(
+                        e(
+                            "hac::duplicate",
+                            n.span,
+                            format!("`{}` is listed twice in `compare`", n.name),
+                        )
+                        .label("listed again"),
+                    );
+                } else {
+                    list.push(n.name.clone());
+                }
+            }
+            out = Some(list);
+        }
+        out
+    }
+
+    /// The names of every `compare = [...]` are scenarios of the spec, other than the one that
+    /// lists them.
+    pub(super) fn compare_names(&mut self, scenarios: &[&ast::Scenario]) {
+        let all: Vec<&str> = scenarios.iter().map(|s| s.name.name.as_str()).collect();
+        for s in scenarios {
+            for it in &s.items {
+                let ast::ScenItem::Compare { names, .. } = it else {
+                    continue;
+                };
+                for n in names {
+                    if n.name == s.name.name {
+                        self.push(
+                            e(
+                                "hac::compare",
+                                n.span,
+                                format!("scenario `{}` cannot compare with itself", n.name),
+                            )
+                            .label("this scenario")
+                            .help("name the scenarios to overlay on this one's figure"),
+                        );
+                    } else if !all.contains(&n.name.as_str()) {
+                        let mut err = e(
+                            "hac::unknown-name",
+                            n.span,
+                            format!("no scenario named `{}` to compare with", n.name),
+                        )
+                        .label("unknown scenario");
+                        err = err.help(
+                            suggest(&n.name, all.iter().copied())
+                                .unwrap_or_else(|| format!("scenarios are: {}", list(&all))),
+                        );
+                        self.push(err);
+                    }
+                }
+            }
+        }
     }
 
     /// The scenario's settings (`duration`, `model`, `integrator`, `substeps`, `adaptation`,
@@ -185,6 +265,7 @@ impl<'s> Lowerer<'s> {
                 "adaptation",
                 "robust",
                 "limiter",
+                "compare",
             ],
             here,
         );
@@ -233,6 +314,16 @@ impl<'s> Lowerer<'s> {
                 }
                 "adaptation" => adaptation = self.word(g.setting, &["on", "off"]) == Some("on"),
                 "robust" => robust = self.word(g.setting, &["on", "off"]) != Some("off"),
+                // `compare = [a, b]` is its own statement; here it was written without brackets.
+                "compare" => self.push(
+                    e(
+                        "hac::compare",
+                        g.setting.value.span(),
+                        "`compare` takes a list of scenario names in brackets".to_string(),
+                    )
+                    .label("not a list")
+                    .help("write `compare = [other_scenario]`"),
+                ),
                 _ => limiter_setting = Some(g.setting),
             }
         }

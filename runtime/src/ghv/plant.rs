@@ -244,6 +244,19 @@ impl Plant for GhvPlant {
         self.initial.clone()
     }
 
+    /// The surfaces' deflections and rates (radians inside) in degrees, as Table 4.4 gives
+    /// their limits.
+    fn state_unit(&self, i: usize) -> Option<(String, f64)> {
+        let deg = 180.0 / std::f64::consts::PI;
+        if (SURFACE_POS..SURFACE_POS + 4).contains(&i) {
+            Some(("deg".into(), deg))
+        } else if (SURFACE_RATE..SURFACE_RATE + 4).contains(&i) {
+            Some(("deg/s".into(), deg))
+        } else {
+            None
+        }
+    }
+
     fn input_len(&self) -> usize {
         self.input_map.len()
     }

@@ -56,6 +56,13 @@ pub trait Plant {
     fn state_len(&self) -> usize;
     /// Names of the integrated states (for traces), `state_len()` of them.
     fn state_names(&self) -> Vec<String>;
+    /// The display unit of state `i` as (unit, display value per base value), for the states
+    /// the spec does not name (a vehicle's own, such as its surface deflections), so figures
+    /// and reports show them in the units their readers expect. `None`: the spec's, or base.
+    fn state_unit(&self, i: usize) -> Option<(String, f64)> {
+        let _ = i;
+        None
+    }
     /// The state at t = 0 (the trim, for a nonlinear plant; zero for the linear model).
     fn initial_state(&self) -> Vec<f64>;
     /// Number of inputs (sum of the subsystems' m).
