@@ -10,8 +10,9 @@
 // drawn on the same axes.
 //
 // `window.hac` is the report's API for tests and users: `charts` (every drawn uPlot, with its
-// scenario and panel), `ready` once all are drawn, `ms` how long drawing took, `loaded`
-// the time from navigation start to the last chart drawn (ms).
+// scenario and panel), `figs()` (the figure data by scenario), `decode` (a curve's values),
+// `ready` (once all are drawn), `ms` (how long drawing took) and `loaded` (the time from
+// navigation start to the last chart drawn), both in ms.
 "use strict";
 var hac = (function () {
   var TOP = 65534, GAP = 65535;
@@ -19,7 +20,10 @@ var hac = (function () {
   var OTHERS = ["#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f"];
   var figs = {};
   var order = [];
-  var api = { charts: [], ready: false, ms: null, add: add, draw: draw, decode: decode };
+  var api = {
+    charts: [], ready: false, ms: null, add: add, draw: draw, decode: decode,
+    figs: function () { return figs; }
+  };
 
   function add(d) {
     figs[d.name] = d;

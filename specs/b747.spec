@@ -93,4 +93,5 @@ scenario outer_limited "Fig. 3-13: as outer, pitch rate limited to 15 deg/s" {
   command h = square(1000 ft, period = 60 s)
   at 90 s: uncertainty { Lambda = 0.5  Psi_p = [4; -4] }
   at 110 s: adaptation on
+  compare = [outer]                    # the report overlays Fig. 3-12's run on this one
 }

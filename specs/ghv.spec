@@ -330,6 +330,7 @@ scenario turn_beta_limited "Fig. 4-27: 5 deg heading turn, adaptive, uncertain, 
   bound alpha = 20 deg                 # ours: beyond these the run counts as diverged
   bound beta = 20 deg
   bound phi = 90 deg
+  compare = [turn_adaptive]            # the report overlays Fig. 4-25's run (no limiter) on this one
 }
 
 # Fig. 4-30/4-31: adaptive with the roll-angle limiter (Sec. 4.6.3). The thesis's caption says a

@@ -104,4 +104,5 @@ scenario outer_limited "Fig. 3-10: as outer, pendulum rate limited to 80 deg/s" 
   command x_pend = square(1 m, period = 20 s)
   at 10 s: uncertainty { Lambda = 0.65  Psi_p = [0; 1] }
   at 30 s: adaptation on
+  compare = [outer]                    # the report overlays Fig. 3-9's run on this one
 }

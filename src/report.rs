@@ -191,7 +191,9 @@ table{border-collapse:collapse;margin:0.4em 0}td,th{border:1px solid #ccc;paddin
 table.mat td{border:none;border-left:1px solid #eee;text-align:right;font-family:monospace}\
 .pass{color:#060;font-weight:bold}.fail{color:#b00;font-weight:bold}.warn{color:#a60;font-weight:bold}\
 h2{border-bottom:2px solid #444;margin-top:2em}h3{margin-top:1.4em}.small{font-size:12px;color:#555}\
-svg{max-width:100%;height:auto}.fig{display:flex;flex-wrap:wrap;gap:4px 10px}.panel{flex:none}";
+svg{max-width:100%;height:auto}.fig{display:flex;flex-wrap:wrap;gap:4px 10px}\
+.panel{flex:none;margin-bottom:10px;padding-bottom:4px;border-bottom:1px solid #eee}\
+.panel .u-title{font-size:14px}.panel .u-legend{font-size:11px}";
 
 /// uPlot 1.6.32 (MIT licence, Leon Sorokin; from the npm registry, `assets/uplot/LICENSE`).
 const UPLOT_JS: &str = include_str!("../assets/uplot/uPlot.iife.min.js");
@@ -314,9 +316,10 @@ fn gm_text(mg: &Value) -> Option<String> {
 }
 
 /// The largest peak deflection and rate of the surfaces, as "name value unit": the vehicle's
-/// surface states (`surface.*`, `surface_rate.*`) where it has them, else the actuators'
-/// outputs (`*.actual`), else the commanded inputs (`u_*`, what reaches the surfaces of a plant
-/// without actuators). A rate only where the plant has it as a state.
+/// surface states (`surface.*`, `surface_rate.*`) where it has them, else the linear model's
+/// actuator states (`*.position`, `*.rate`) or outputs (`*.actual`), else the commanded inputs
+/// (`u_*`, what reaches the surfaces of a plant without actuators). A rate only where the plant
+/// has it as a state.
 fn surface_peaks(m: &Metrics) -> (Option<String>, Option<String>) {
     let largest = |pick: &dyn Fn(&str) -> bool| {
         m.peaks
@@ -326,9 +329,12 @@ fn surface_peaks(m: &Metrics) -> (Option<String>, Option<String>) {
             .map(|(n, u, p)| format!("{} {} {}", esc(n), fmt_num(*p), esc(u)))
     };
     let deflection = largest(&|n| n.starts_with("surface."))
+        .or_else(|| largest(&|n| n.ends_with(".position")))
         .or_else(|| largest(&|n| n.ends_with(".actual")))
         .or_else(|| largest(&|n| n.starts_with("u_")));
-    (deflection, largest(&|n| n.starts_with("surface_rate.")))
+    let rate =
+        largest(&|n| n.starts_with("surface_rate.")).or_else(|| largest(&|n| n.ends_with(".rate")));
+    (deflection, rate)
 }
 
 /// The overview at the top (issue 21, item 1): per subsystem the certificate's verdict and the

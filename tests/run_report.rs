@@ -64,7 +64,18 @@ fn check_outputs(spec: &str, dir: &Path) {
                 Some(serde_json::from_str::<serde_json::Value>(body).unwrap())
             })
             .unwrap_or_else(|| panic!("no chart data for scenario {}", sc.name));
-        check_chart(&data, sc, &section, parsed.scenarios.len());
+        check_chart(&data, sc, &section);
+        let i = parsed
+            .scenarios
+            .iter()
+            .position(|s| s.name == sc.name)
+            .unwrap();
+        let want: Vec<&str> = parsed
+            .comparisons(i)
+            .into_iter()
+            .map(|k| parsed.scenarios[k].name.as_str())
+            .collect();
+        assert_eq!(data["compare"], serde_json::json!(want), "{}", sc.name);
         let csv = std::fs::read_to_string(dir.join(format!("{}.csv", sc.name))).unwrap();
         let header = csv.lines().next().unwrap();
         assert!(header.starts_with("t,"), "{header}");
@@ -141,7 +152,6 @@ fn check_chart(
     data: &serde_json::Value,
     sc: &hac::dsl::spec::Scenario,
     section: &[roxmltree::Node],
-    scenarios: usize,
 ) {
     use base64::Engine;
     let n = data["n"].as_u64().unwrap() as usize;
@@ -204,11 +214,49 @@ fn check_chart(
         }
     }
     assert!(checked > 0, "{}: no panel's peak checked", sc.name);
-    let compare = data["compare"].as_array().unwrap();
-    assert!(compare.len() < scenarios);
-    for c in compare {
-        assert_ne!(c.as_str(), Some(sc.name.as_str()));
+}
+
+/// The comparisons the shipped specs get: the thesis's pairs. An adaptive run is overlaid with
+/// its baseline twin (same flight, adaptation never on; found, not named), a limited run with
+/// the unlimited one it names (`compare = [...]`), and a scenario without either with nothing.
+#[test]
+fn shipped_scenarios_compare_as_the_thesis_argues() {
+    let cases: &[(&str, &str, &[&str])] = &[
+        ("ghv.spec", "climb_adaptive", &["climb_uncertain_baseline"]),
+        ("ghv.spec", "turn_adaptive", &["turn_uncertain_baseline"]),
+        ("ghv.spec", "turn_beta_limited", &["turn_adaptive"]),
+        ("ghv.spec", "turn_roll_limited", &[]),
+        ("ghv.spec", "climb_nominal", &[]),
+        ("ghv.spec", "climb_uncertain_baseline", &[]),
+        ("b747.spec", "outer_limited", &["outer"]),
+        ("b747.spec", "inner", &[]),
+        ("pendulum.spec", "outer_limited", &["outer"]),
+    ];
+    for (file, name, want) in cases {
+        let spec = hac::dsl::load(common::root().join("specs").join(file)).unwrap();
+        let i = spec.scenarios.iter().position(|s| &s.name == name).unwrap();
+        let got: Vec<&str> = spec
+            .comparisons(i)
+            .into_iter()
+            .map(|k| spec.scenarios[k].name.as_str())
+            .collect();
+        assert_eq!(&got, want, "{file}: {name}");
     }
+    // The twin is the same flight: move climb_uncertain_baseline's uncertainty and it is not.
+    let src = std::fs::read_to_string(common::root().join("specs/ghv.spec")).unwrap();
+    let moved = src.replacen(
+        "  adaptation = off\n  command h = ramp(50 ft/s, at = 10 s, until = 30 s)\n  at 5 s:",
+        "  adaptation = off\n  command h = ramp(50 ft/s, at = 10 s, until = 30 s)\n  at 6 s:",
+        1,
+    );
+    assert_ne!(moved, src);
+    let spec = hac::dsl::compile("ghv.spec", &moved).unwrap();
+    let i = spec
+        .scenarios
+        .iter()
+        .position(|s| s.name == "climb_adaptive")
+        .unwrap();
+    assert!(spec.comparisons(i).is_empty());
 }
 
 #[test]

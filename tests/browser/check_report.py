@@ -3,6 +3,7 @@
 - the page loads with no console error and no uncaught exception;
 - every scenario with figure data has its charts, one per panel, and each panel's screenshot is
   not blank (pixels of more than the background colour, in the plot area);
+- the page decodes the embedded curves exactly as src/chart.rs encodes them;
 - every link of the overview resolves to an element of the page;
 - zooming a chart through uPlot's API changes its time range, the other panels of the scenario
   follow, and the picture changes;
@@ -12,6 +13,7 @@ Usage: check_report.py [--screenshot PNG] REPORT.html...   Prints one JSON line 
 exits 1 on the first failed check, naming it.
 """
 
+import base64
 import io
 import json
 import sys
@@ -76,6 +78,21 @@ def check(page, path, shot):
             blank.append(page.evaluate(f"hac.charts[{i}].scenario + ': ' + hac.charts[{i}].label"))
     if blank:
         fail(path, f"blank panels: {blank}")
+    # The page decodes the embedded curves as src/chart.rs encodes them: every curve of the
+    # first figure decoded here in Python (the same IEEE arithmetic) equals the page's decoding.
+    for name, raw, got in page.evaluate(
+        """() => { const d = Object.values(hac.figs())[0];
+                   return Object.entries(d.curves).map(([n, c]) => [n, c, hac.decode(c, d.seg)]); }"""
+    ):
+        seg = page.evaluate("Object.values(hac.figs())[0].seg")
+        codes = base64.b64decode(raw["q"])
+        want = []
+        for i in range(len(codes) // 2):
+            c = codes[2 * i] | (codes[2 * i + 1] << 8)
+            lo, hi = raw["seg"][i // (2 * seg)]
+            want.append(None if c == 65535 else lo + (hi - lo) * (c / 65534))
+        if want != got:
+            fail(path, f"curve {name}: the page decodes it differently")
     # Overview links.
     bad = page.evaluate(
         """() => Array.from(document.querySelectorAll('table.overview a[href^="#"]'))
