@@ -353,7 +353,7 @@ scenario turn_roll_limited "Fig. 4-30: 10 deg heading command, adaptive, uncerta
 }
 
 # --------------------------------------------------------------------------------- vehicle data
-# The GHV-LIKE nonlinear evaluation model of `hac-runtime` (runtime/src/ghv), NOT the AFRL model:
+# The GHV-LIKE nonlinear evaluation model of the `hac-ghv` crate (vehicles/ghv), NOT the AFRL model:
 # the AFRL aerodynamic/propulsion tables and inertias are not public (DESIGN.md 4). The model reads
 # every number below (docs/spec-language.md, "Vehicle data of the GHV-like model"). Its forces and
 # moments come from the dimensional-derivative deck `aero`: body-axis forces per unit mass and

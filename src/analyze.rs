@@ -5,10 +5,10 @@
 
 use std::fmt::Write as _;
 
-use hac_codegen::bridge::vehicle::{self, VehicleError};
 use hac_dsl::spec::Spec;
-use hac_runtime::ghv::data::{col, row};
-use hac_runtime::ghv::{state, GhvModel, Uncertainty, INPUT_NAMES, MODAL_STATES};
+use hac_ghv::data::{col, row};
+use hac_ghv::spec::{self as vehicle, VehicleError};
+use hac_ghv::{state, GhvModel, Uncertainty, INPUT_NAMES, MODAL_STATES};
 use nalgebra::DMatrix;
 
 /// Worst relative error over the entries of `want` of magnitude >= 1e-3 (the rule of the GHV

@@ -8,8 +8,8 @@
 //! the uncertainty events it can represent), and a text report of its trim. Adding a kind is one
 //! module behind these three functions and one arm in each (docs/vehicles.md).
 
-use hac_codegen::bridge::vehicle as ghv;
 use hac_dsl::spec::{EventAction, Scenario, Spec, Vehicle};
+use hac_ghv::spec as ghv;
 use hac_runtime::sim::Plant;
 
 use crate::jsbsim::vehicle::{self as jsbsim, ConfigError, JsbsimPlant};
@@ -18,7 +18,7 @@ use crate::jsbsim::JsbsimError;
 /// The vehicle kinds, by the name a spec gives its `vehicle` block.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Kind {
-    /// Our GHV-like 6-DOF model with actuators (`runtime/src/ghv`), data in the block.
+    /// Our GHV-like 6-DOF model with actuators (the `hac-ghv` crate), data in the block.
     Ghv,
     /// A JSBSim aircraft flown in JSBSim itself, in lockstep (`src/jsbsim`).
     Jsbsim,

@@ -1,9 +1,9 @@
-//! The GHV-like nonlinear evaluation model (runtime/src/ghv; GHV-like, NOT the AFRL model) built
+//! The GHV-like nonlinear evaluation model (the hac-ghv crate; GHV-like, NOT the AFRL model) built
 //! from `specs/ghv.spec`: trim, linearisation against Appendix A, uncertainty cases, modal
 //! analysis against Tables 4.2/4.3.
 
-use hac_codegen::bridge::vehicle::{self, VehicleError};
-use hac_runtime::ghv::{state, GhvModel, Linearisation, ModeKind};
+use hac_ghv::spec::{self as vehicle, VehicleError};
+use hac_ghv::{state, GhvModel, Linearisation, ModeKind};
 use hac_runtime::sim::{Plant, PlantEvent};
 use nalgebra::DMatrix;
 
@@ -28,12 +28,7 @@ fn idx(names: &[String]) -> Vec<usize> {
 fn input_idx(names: &[String]) -> Vec<usize> {
     names
         .iter()
-        .map(|n| {
-            hac_runtime::ghv::INPUT_NAMES
-                .iter()
-                .position(|m| m == n)
-                .unwrap()
-        })
+        .map(|n| hac_ghv::INPUT_NAMES.iter().position(|m| m == n).unwrap())
         .collect()
 }
 
@@ -122,12 +117,12 @@ fn trim_is_table_4_5_and_an_equilibrium() {
 #[test]
 fn trim_solver_converges_from_a_poor_guess() {
     let m = model();
-    let mut g = hac_runtime::ghv::TrimGuess::from_data(&m.data, 0.3);
+    let mut g = hac_ghv::TrimGuess::from_data(&m.data, 0.3);
     g.state[state::ALPHA] = 2.0 * DEG;
     g.state[state::THETA] = 3.0 * DEG;
     g.state[state::BETA] = -DEG;
     g.input = [0.3, 2.0 * DEG, DEG, -DEG];
-    let s = hac_runtime::ghv::trim::solve(&m, &g).unwrap();
+    let s = hac_ghv::trim::solve(&m, &g).unwrap();
     assert!(s.iterations <= 20, "{} iterations", s.iterations);
     for i in 0..state::N {
         let tol = 1e-8 * m.trim_state[i].abs().max(1.0);
@@ -234,7 +229,7 @@ fn linearisation_outer_loops_from_first_principles() {
     }
 }
 
-fn plant() -> hac_runtime::ghv::GhvPlant {
+fn plant() -> hac_ghv::GhvPlant {
     vehicle::ghv_plant(&spec()).unwrap()
 }
 
@@ -248,7 +243,7 @@ fn physical(se: Option<f64>, cg: Option<f64>, roll: Option<f64>, clb: Option<f64
 }
 
 /// The lateral inner-loop A_p (beta, p, r) of the plant's model at the nominal trim.
-fn lateral_a(p: &hac_runtime::ghv::GhvPlant) -> DMatrix<f64> {
+fn lateral_a(p: &hac_ghv::GhvPlant) -> DMatrix<f64> {
     let m = p.model();
     let l = m.linearise(&m.trim_state, &m.trim_input);
     let xi = [state::BETA, state::P, state::R];
@@ -272,7 +267,7 @@ fn uncertainty_events_change_the_right_derivatives() {
     let p0 = plant();
     let m0 = p0.model().clone();
     let l0 = m0.linearise_at_trim();
-    let at = |p: &hac_runtime::ghv::GhvPlant| p.model().linearise(&m0.trim_state, &m0.trim_input);
+    let at = |p: &hac_ghv::GhvPlant| p.model().linearise(&m0.trim_state, &m0.trim_input);
     let (q, al, be, pp, r) = (state::Q, state::ALPHA, state::BETA, state::P, state::R);
     let mass = m0.data.mass;
     // CG 0.7 ft aft: M_alpha += -0.7 m Z_alpha / Iyy (~ +68 1/s^2: the short period goes from
@@ -374,14 +369,14 @@ fn plant_maps_the_spec_subsystems_by_name() {
     assert!((xp[2] - 0.02).abs() < 1e-15 && xp[0] == 0.0);
     // Elevator input (plant input 1) drives both elevons collectively; rudder (3) both rudders.
     p.derivative(&x0, &[0.0, 0.01, 0.0, 0.0], &mut dx);
-    let pos_rate = hac_runtime::ghv::plant::SURFACE_RATE;
+    let pos_rate = hac_ghv::plant::SURFACE_RATE;
     assert!(dx[pos_rate] > 0.0 && (dx[pos_rate] - dx[pos_rate + 1]).abs() < 1e-9);
     p.derivative(&x0, &[0.0, 0.0, 0.0, 0.01], &mut dx);
     assert!(dx[pos_rate + 2] > 0.0 && (dx[pos_rate + 2] - dx[pos_rate + 3]).abs() < 1e-9);
     // Full-plant linearisation: elevator through the actuator reaches q' only via the surfaces.
     let (a, bm) = p.linearise_full();
     assert_eq!(bm[(state::Q, 1)], 0.0);
-    assert!(a[(state::Q, hac_runtime::ghv::plant::SURFACE_POS)] < 0.0);
+    assert!(a[(state::Q, hac_ghv::plant::SURFACE_POS)] < 0.0);
 }
 
 /// Tables 4.2/4.3: eigenvalues and dominant states of the truncated linearisation (4.10).
@@ -508,7 +503,7 @@ fn vehicle_errors_name_the_key() {
 }
 
 /// RK4 at the engine's hold (1 ms), inputs held: what the scenario engine will do.
-fn fly_open_loop(p: &hac_runtime::ghv::GhvPlant, u: &[f64], t_end: f64) -> Vec<Vec<f64>> {
+fn fly_open_loop(p: &hac_ghv::GhvPlant, u: &[f64], t_end: f64) -> Vec<Vec<f64>> {
     let n = p.state_len();
     let dt = 1e-3;
     let mut x = p.initial_state();
@@ -558,7 +553,7 @@ fn open_loop_flight_holds_trim_and_the_cg_case_destabilises_the_short_period() {
         "the CG case moved the trim"
     );
     // Explicit midpoint steps of 1 ms: accurate enough for a growth ratio of ~24.
-    let kick = |pl: &hac_runtime::ghv::GhvPlant| {
+    let kick = |pl: &hac_ghv::GhvPlant| {
         let x0 = pl.initial_state();
         let mut y = x0.clone();
         y[state::ALPHA] += 0.01 * DEG;
@@ -589,7 +584,7 @@ fn open_loop_flight_holds_trim_and_the_cg_case_destabilises_the_short_period() {
     // position state itself may overshoot within one RK4 step (the integrator is held only where
     // a stage finds it at the limit): by at most rate limit x step = 0.1 deg.
     let tr = fly_open_loop(&p, &[0.0, 1.0, 0.0, 0.0], 0.5);
-    let pos = hac_runtime::ghv::plant::SURFACE_POS;
+    let pos = hac_ghv::plant::SURFACE_POS;
     let lim = 30.0 * DEG;
     assert!(tr.iter().all(|x| p.effective_u(x)[1] <= lim + 1e-12));
     assert!(tr

@@ -8,7 +8,8 @@
 //! the plant.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughput};
-use hac_codegen::bridge::{scenario, vehicle};
+use hac_codegen::bridge::scenario;
+use hac_ghv::spec as vehicle;
 use hac_synth as synth;
 
 #[allow(clippy::all)]

@@ -1,5 +1,5 @@
 //! The generated GHV simulation (`hac_macros::simulation!`) against the generic engine
-//! (`hac_runtime::sim::Scenario::run` on `hac_runtime::ghv::GhvPlant`, set up by
+//! (`hac_runtime::sim::Scenario::run` on `hac_ghv::GhvPlant`, set up by
 //! `hac_codegen::bridge::scenario` and `vehicle_data` exactly as `hac sim` sets it up), over whole
 //! scenarios of `specs/ghv.spec` as it reads at build time (the expansion `include_bytes!`s the
 //! spec, so a re-tuned spec rebuilds this test; no number of the spec is written here).
@@ -14,8 +14,9 @@
 //! `==` ignores). The assertion allows 1e-12 of each signal entry's peak over the run (the brief
 //! allows 1e-9); the measured maximum is printed (`--nocapture`).
 
-use hac_codegen::bridge::{scenario, vehicle};
+use hac_codegen::bridge::scenario;
 use hac_dsl::spec::Expect;
+use hac_ghv::spec as vehicle;
 use hac_runtime::sim::{Outcome, Plant, PlantEvent};
 use hac_synth as synth;
 

@@ -8,4 +8,3 @@
 pub mod controller;
 pub mod partition;
 pub mod scenario;
-pub mod vehicle;

@@ -20,7 +20,7 @@
 //!
 //! The atmosphere below 86 km (geometric) is emitted with its layer bases folded; above it (far
 //! outside any GHV flight, reached only by a run whose altitude has already run away) the code
-//! calls `hac_runtime::ghv::atmosphere::air`, the runtime's own integration, so the simulation
+//! calls `hac_ghv::atmosphere::air`, the runtime's own integration, so the simulation
 //! needs `hac-runtime` with `std` (the controllers it contains do not).
 
 use proc_macro2::{Ident, Literal, TokenStream};
@@ -30,10 +30,10 @@ use super::controller::{camel, ident, idx, lit};
 use super::EmitError;
 
 use hac_dsl::spec::{Model, Spec, Subsystem};
-use hac_runtime::ghv::atmosphere::{self, MAX_ALTITUDE_M};
-use hac_runtime::ghv::data::{col, row};
-use hac_runtime::ghv::plant::{STATE_LEN, SURFACE_POS, SURFACE_RATE, THROTTLE};
-use hac_runtime::ghv::{state, GhvPlant};
+use hac_ghv::atmosphere::{self, MAX_ALTITUDE_M};
+use hac_ghv::data::{col, row};
+use hac_ghv::plant::{STATE_LEN, SURFACE_POS, SURFACE_RATE, THROTTLE};
+use hac_ghv::{state, GhvPlant};
 use hac_runtime::sim::scenario::DEFAULT_BOUND;
 use hac_runtime::sim::{Action, Loop, Plant, PlantEvent, Scenario as SimScenario, Signal};
 use nalgebra::DMatrix;
@@ -94,7 +94,7 @@ pub(super) struct SimParts {
 
 /// Emit the plant and every nonlinear scenario of `spec`.
 pub(super) fn emit(spec: &Spec, designs: &[SubsystemDesign]) -> Result<SimParts, EmitError> {
-    let plant = crate::bridge::vehicle::ghv_plant(spec).map_err(|e| EmitError::Simulation {
+    let plant = hac_ghv::spec::ghv_plant(spec).map_err(|e| EmitError::Simulation {
         message: format!("the nonlinear model cannot be built: {e}"),
     })?;
     let nonlinear: Vec<_> = spec
@@ -214,7 +214,7 @@ fn plant_module(plant: &GhvPlant) -> Result<TokenStream, EmitError> {
     let derivative = derivative_fn(plant);
     let advance = advance_fn();
     Ok(quote! {
-        /// The GHV-like nonlinear model of the spec (`hac_runtime::ghv::GhvPlant`) with every
+        /// The GHV-like nonlinear model of the spec (`hac_ghv::GhvPlant`) with every
         /// constant folded in: 12 rigid-body states, four surface positions and rates, the
         /// throttle.
         #[allow(clippy::all, unused_parens, non_snake_case, dead_code)]
@@ -267,7 +267,7 @@ fn plant_consts(plant: &GhvPlant) -> Result<TokenStream, EmitError> {
 
         /// The physical uncertainty cases in effect (Sec. 4.6): the runtime's type, so that
         /// events and the model read the same fields.
-        pub use ::hac_runtime::ghv::model::Uncertainty;
+        pub use ::hac_ghv::model::Uncertainty;
 
         /// Perturbation of rigid-body state `i` about trim (heading wrapped to (-pi, pi]).
         #[inline(always)]
@@ -343,9 +343,9 @@ fn density_fn(plant: &GhvPlant) -> TokenStream {
                 let rho = p / (#r_air * t);
                 rho * #l3_l / #mass_kg_l
             } else {
-                ::hac_runtime::ghv::atmosphere::air(
+                ::hac_ghv::atmosphere::air(
                     hc,
-                    ::hac_runtime::ghv::Units { length_m: #us_l, mass_kg: #um_l },
+                    ::hac_ghv::Units { length_m: #us_l, mass_kg: #um_l },
                 )
                 .map_or(#rho_trim, |a| a.density)
             }

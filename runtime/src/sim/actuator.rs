@@ -8,7 +8,8 @@
 //! coordinates), so the limits need not be symmetric (`[-0.5, 2]` for a throttle trimmed near
 //! idle) and may be infinite on either side. The run starts at trim: every actuator state is 0.
 //!
-//! The structure follows the GHV surfaces ([`crate::ghv::actuators`]): the command is limited to
+//! The structure follows the GHV surfaces (`hac_ghv::actuators`, which tests the two agree
+//! bit for bit): the command is limited to
 //! the position range first, then the dynamics follow it with each integrator held at its limit,
 //! so that nothing winds up past a limit, and the output is the clamped position, so that an RK4
 //! stage which overshoots a limit never reaches the plant:
@@ -21,7 +22,7 @@
 //!   `delta' = clamp(bandwidth (clamp(u, min, max) - delta), -rate, rate)`, not moving past a
 //!   position limit.
 //! - [`ActuatorModel::SecondOrder`]: position and rate states, exactly as
-//!   [`crate::ghv::actuators::surface_derivative`] with the deflection range generalised to
+//!   `hac_ghv::actuators::surface_derivative` with the deflection range generalised to
 //!   `[min, max]`.
 //!
 //! Infinite limits are exact: `clamp(v, -inf, inf) == v` and every hold test against an infinite
@@ -178,8 +179,6 @@ impl Actuator {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::ghv::actuators::{surface_derivative, surface_output};
-    use crate::ghv::data::ActuatorData;
 
     const DEG: f64 = std::f64::consts::PI / 180.0;
 
@@ -288,32 +287,6 @@ pub(crate) mod tests {
         let tp_want = std::f64::consts::PI / (150.0 * (1.0 - z * z).sqrt());
         assert!((tp - tp_want).abs() < 2e-4, "t_peak {tp} vs {tp_want}");
         assert!((tr.last().unwrap().1 - s).abs() < 1e-6 * s);
-    }
-
-    /// With symmetric finite limits the generalisation is the GHV surface operation for
-    /// operation: the same bits, inside the limits, at them and past them.
-    #[test]
-    fn second_order_with_symmetric_limits_is_the_ghv_surface() {
-        let d = ActuatorData {
-            deflection_limit: 30.0 * DEG,
-            rate_limit: 100.0 * DEG,
-            zeta: 0.7,
-            omega_n: 150.0,
-        };
-        let a = second(150.0, 0.7, -30.0 * DEG, 30.0 * DEG, 100.0 * DEG);
-        let lim = 30.0 * DEG;
-        let vals = [-1.0, -0.6, -lim, -0.1, 0.0, 0.05, lim, 0.6, 2.0];
-        for &p in &vals {
-            for &r in &vals {
-                for &c in &vals {
-                    let mut ds = [0.0; 2];
-                    a.derivative(&[p, r * 4.0], c, &mut ds);
-                    let want = surface_derivative(&d, p, r * 4.0, c);
-                    assert_eq!(ds.map(f64::to_bits), want.map(f64::to_bits), "{p} {r} {c}");
-                    assert_eq!(a.position(&[p, r], c), surface_output(&d, p));
-                }
-            }
-        }
     }
 
     /// Asymmetric limits [-0.5, 2]: a lightly damped second order and a first order driven far

@@ -10,8 +10,13 @@
 //! at trim ([`linearise`]) reproduces Appendix A's inner-loop matrices. [`trim`] anchors and
 //! trims, [`modal`] is the modal analysis of Sec. 4.3.2.
 //!
-//! Every number comes from [`data::VehicleData`], which `hac_codegen::bridge::vehicle` fills from
-//! the spec's `vehicle` block: nothing about the vehicle is a constant here.
+//! Every number comes from [`data::VehicleData`], which [`spec`] fills from the spec's
+//! `vehicle ghv { ... }` block: nothing about the vehicle is a constant here.
+//!
+//! This crate is the GHV vehicle kind behind hac's vehicle seam (docs/vehicles.md): the model,
+//! its trim, linearisation and modal analysis, the [`hac_runtime::sim::Plant`] the scenario
+//! engine flies, and the reading of its spec block. hac registers it in `src/vehicle.rs`; the
+//! generated GHV simulation (`hac_codegen`'s `emit::simulation`) names it as `::hac_ghv`.
 
 pub mod actuators;
 pub mod atmosphere;
@@ -20,6 +25,7 @@ pub mod linearise;
 pub mod modal;
 pub mod model;
 pub mod plant;
+pub mod spec;
 pub mod trim;
 
 pub use data::{ActuatorData, Deck, Earth, Inertia, TrimData, Units, VehicleData};

@@ -1,5 +1,5 @@
 //! The spec's `vehicle` block as the GHV-like model's data: the one-way bridge from a lowered spec
-//! to `hac_runtime::ghv` (GHV-like, not the AFRL model; see `runtime/src/ghv`).
+//! to this crate's model (GHV-like, not the AFRL model).
 //!
 //! Keys are the block's dotted names, already in the spec's base units (the lowering converted
 //! every unit). The blocks the model reads (`inertia`, `trim`, `earth`, `actuators`, `throttle`,
@@ -8,13 +8,13 @@
 //! people. `condition` is closed too: `condition.mach` and `condition.dynamic_pressure`, if given,
 //! are checked against the atmosphere at the trim (1 %). Unknown keys come with a did-you-mean.
 
-use hac_dsl::spec::{Mat, Spec, Subsystem, Vehicle};
-use hac_dsl::units::UnitSystem;
-use hac_runtime::ghv::data::{DECK_OUTPUTS, DECK_VARIABLES};
-use hac_runtime::ghv::{
+use crate::data::{DECK_OUTPUTS, DECK_VARIABLES};
+use crate::{
     ActuatorData, Deck, Earth, GhvModel, GhvPlant, Inertia, ModelError, SubsystemSignals, TrimData,
     Units, VehicleData,
 };
+use hac_dsl::spec::{Mat, Spec, Subsystem, Vehicle};
+use hac_dsl::units::UnitSystem;
 use hac_runtime::sim::PlantError;
 
 /// Why the vehicle data could not be built.

@@ -18,7 +18,7 @@ use nalgebra::{DMatrix, SMatrix};
 
 use super::actuators::{surface_derivative, surface_output, throttle_derivative};
 use super::model::{state, GhvModel, Uncertainty, INPUT_NAMES};
-use crate::sim::{Plant, PlantError, PlantEvent};
+use hac_runtime::sim::{Plant, PlantError, PlantEvent};
 
 /// Index of the first surface position state.
 pub const SURFACE_POS: usize = state::N;

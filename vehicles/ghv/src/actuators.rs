@@ -138,4 +138,46 @@ mod tests {
         }
         assert!((x - (1.0 - (-1.0f64).exp())).abs() < 1e-9, "x(0.1 s) = {x}");
     }
+
+    mod generalised {
+        use super::super::*;
+        use hac_runtime::sim::{Actuator, ActuatorModel};
+
+        const DEG: f64 = std::f64::consts::PI / 180.0;
+
+        /// With symmetric finite limits the runtime's generalised actuator
+        /// (`hac_runtime::sim::Actuator`, for the linear model's inputs) is the GHV surface operation
+        /// for operation: the same bits, inside the limits, at them and past them.
+        #[test]
+        fn second_order_with_symmetric_limits_is_the_ghv_surface() {
+            let d = ActuatorData {
+                deflection_limit: 30.0 * DEG,
+                rate_limit: 100.0 * DEG,
+                zeta: 0.7,
+                omega_n: 150.0,
+            };
+            let a = Actuator {
+                min: -30.0 * DEG,
+                max: 30.0 * DEG,
+                rate: 100.0 * DEG,
+                model: ActuatorModel::SecondOrder {
+                    bandwidth: 150.0,
+                    damping: 0.7,
+                },
+            };
+            let lim = 30.0 * DEG;
+            let vals = [-1.0, -0.6, -lim, -0.1, 0.0, 0.05, lim, 0.6, 2.0];
+            for &p in &vals {
+                for &r in &vals {
+                    for &c in &vals {
+                        let mut ds = [0.0; 2];
+                        a.derivative(&[p, r * 4.0], c, &mut ds);
+                        let want = surface_derivative(&d, p, r * 4.0, c);
+                        assert_eq!(ds.map(f64::to_bits), want.map(f64::to_bits), "{p} {r} {c}");
+                        assert_eq!(a.position(&[p, r], c), surface_output(&d, p));
+                    }
+                }
+            }
+        }
+    }
 }

@@ -14,7 +14,7 @@
 
 use nalgebra::{Complex, DMatrix, Schur};
 
-use crate::balance::balance;
+use hac_runtime::balance::balance;
 
 /// A flight mode's name.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -5,7 +5,7 @@
 //! dimensional-derivative [`Deck`] anchored at the Table 4.5 trim and scaled with dynamic
 //! pressure; the numbers are chosen (in `specs/ghv.spec`, where each cites its source) so that a
 //! numerical linearisation at trim reproduces Appendix A. Nothing here has a default: the bridge
-//! `hac_codegen::bridge::vehicle` fills it from the spec's `vehicle` block.
+//! [`crate::spec`] fills it from the spec's `vehicle` block.
 
 /// The spec's base unit system, as the factors the SI-only formulas (atmosphere) need.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -3,7 +3,7 @@
 
 use super::data::{col, row};
 use super::*;
-use crate::sim::{Plant, PlantEvent};
+use hac_runtime::sim::{Plant, PlantEvent};
 
 const DEG: f64 = std::f64::consts::PI / 180.0;
 
