@@ -2,10 +2,9 @@
 //! time, commands dashed over the output they command, limiter sets shaded (with the reference
 //! model's value of the limited state dashed), events marked.
 //! PNG and SVG files, for papers; the HTML report draws the same panels ([`layout`]) as
-//! interactive charts. The font is embedded
-//! (DejaVu Sans Condensed, assets/fonts) so rendering needs no system font library. The data is
-//! a [`Figure`], gathered as the scenario flies: at most 4002 points per curve, peaks kept
-//! ([`crate::figure`]).
+//! interactive charts. The font is embedded (DejaVu Sans Condensed, assets/fonts) so rendering
+//! needs no system font library. The data is a [`Figure`], gathered as the scenario flies: at
+//! most 4002 points per curve, peaks kept ([`crate::figure`]).
 
 use std::path::Path;
 use std::sync::OnceLock;

@@ -5,53 +5,52 @@
 //! A vehicle kind provides: a check of its block without running it (for `hac check`, with the
 //! offending key to locate the error), the [`Plant`] the scenario engine flies (which names its
 //! states, starts at its trim, advances or is integrated, maps the design states, and applies
-//! the uncertainty events it can represent), and a text report of its trim. Adding a kind is one
-//! module behind these three functions and one arm in each (docs/vehicles.md).
+//! the uncertainty events it can represent), and a text report of its trim: a [`VehicleKind`].
+//! Adding a kind is one implementation of it and one entry in [`KINDS`] (docs/vehicles.md).
 
 use hac_dsl::spec::{EventAction, Scenario, Spec, Vehicle};
-use hac_ghv::spec as ghv;
 use hac_runtime::sim::Plant;
 
-use crate::jsbsim::vehicle::{self as jsbsim, ConfigError, JsbsimPlant};
+use crate::jsbsim::vehicle::{self as jsbsim, JsbsimPlant};
 use crate::jsbsim::JsbsimError;
 
-/// The vehicle kinds, by the name a spec gives its `vehicle` block.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Kind {
-    /// Our GHV-like 6-DOF model with actuators (the `hac-ghv` crate), data in the block.
-    Ghv,
-    /// A JSBSim aircraft flown in JSBSim itself, in lockstep (`src/jsbsim`).
-    Jsbsim,
+/// A vehicle kind: what `vehicle NAME { ... }` with its name flies. Adding a kind is an
+/// implementation of this trait (in a crate or module of its own) and one entry in [`KINDS`].
+pub trait VehicleKind: Sync {
+    /// The block's name that selects it (`vehicle ghv { ... }`).
+    fn name(&self) -> &'static str;
+    /// What it is, for the error about an unknown kind.
+    fn about(&self) -> &'static str;
+    /// The block (and the scenarios' uncertainty events) checked as the model reads them,
+    /// without running the model: `hac check`.
+    fn check(&self, spec: &Spec) -> Result<(), VehicleError>;
+    /// The plant a `model = nonlinear` scenario `sc` flies, for controller samples of `dt`.
+    fn plant(&self, spec: &Spec, sc: &Scenario, dt: f64) -> Result<Box<dyn Plant>, VehicleError>;
+    /// Its trim (and, where the model offers them, linearisation and modes) as text.
+    fn report(&self, spec: &Spec, dt: f64) -> Result<String, VehicleError>;
 }
 
-/// Every kind, with what it is (for the error about an unknown kind).
-pub const KINDS: [(&str, Kind, &str); 2] = [
-    (
-        "ghv",
-        Kind::Ghv,
-        "the GHV-like hypersonic model, its data in the block",
-    ),
-    (
-        jsbsim::KIND,
-        Kind::Jsbsim,
-        "a JSBSim aircraft, flown in JSBSim in lockstep",
-    ),
-];
+/// The registered kinds.
+pub static KINDS: &[&dyn VehicleKind] = &[&Ghv, &Jsbsim];
 
 /// Why a vehicle cannot be checked or flown.
 #[derive(Debug, thiserror::Error)]
 pub enum VehicleError {
     #[error(
         "unknown vehicle kind `{name}`: the block's name says which model flies ({})",
-        KINDS.map(|(n, _, w)| format!("`{n}`: {w}")).join("; ")
+        KINDS.iter().map(|k| format!("`{}`: {}", k.name(), k.about())).collect::<Vec<_>>().join("; ")
     )]
     UnknownKind { name: String },
-    #[error(transparent)]
-    Ghv(#[from] ghv::VehicleError),
-    #[error(transparent)]
-    JsbsimConfig(#[from] ConfigError),
-    #[error(transparent)]
-    Jsbsim(#[from] JsbsimError),
+    /// The spec has no `vehicle` block.
+    #[error("the spec has no `vehicle` block: the nonlinear model needs one")]
+    NoVehicle,
+    /// The kind's own error: `key` is the dotted key of the block it is about, if any (to
+    /// locate it in the spec).
+    #[error("{error}")]
+    Model {
+        error: Box<dyn std::error::Error + Send + Sync>,
+        key: Option<String>,
+    },
     /// A scenario asks the vehicle for what it cannot represent.
     #[error("scenario `{scenario}`: {why}")]
     Scenario { scenario: String, why: String },
@@ -69,22 +68,116 @@ impl VehicleError {
     /// The dotted key the error is about, when it is about one (to locate it in the spec).
     pub fn key(&self) -> Option<&str> {
         match self {
-            VehicleError::Ghv(e) => e.key(),
-            VehicleError::JsbsimConfig(e) => Some(e.key()).filter(|k| *k != "vehicle"),
+            VehicleError::Model { key, .. } => key.as_deref(),
             _ => None,
         }
     }
 }
 
+impl From<hac_ghv::spec::VehicleError> for VehicleError {
+    fn from(e: hac_ghv::spec::VehicleError) -> Self {
+        let key = e.key().map(str::to_string);
+        VehicleError::Model {
+            error: Box::new(e),
+            key,
+        }
+    }
+}
+
+impl From<jsbsim::ConfigError> for VehicleError {
+    fn from(e: jsbsim::ConfigError) -> Self {
+        let key = Some(e.key().to_string()).filter(|k| k != "vehicle");
+        VehicleError::Model {
+            error: Box::new(e),
+            key,
+        }
+    }
+}
+
+impl From<JsbsimError> for VehicleError {
+    fn from(e: JsbsimError) -> Self {
+        VehicleError::Model {
+            error: Box::new(e),
+            key: None,
+        }
+    }
+}
+
 /// The kind of a vehicle block.
-pub fn kind(v: &Vehicle) -> Result<Kind, VehicleError> {
+pub fn kind(v: &Vehicle) -> Result<&'static dyn VehicleKind, VehicleError> {
     KINDS
         .iter()
-        .find(|(n, ..)| *n == v.name)
-        .map(|(_, k, _)| *k)
+        .copied()
+        .find(|k| k.name() == v.name)
         .ok_or_else(|| VehicleError::UnknownKind {
             name: v.name.clone(),
         })
+}
+
+/// Our GHV-like 6-DOF model with actuators (the `hac-ghv` crate), its data in the block.
+pub struct Ghv;
+
+impl VehicleKind for Ghv {
+    fn name(&self) -> &'static str {
+        "ghv"
+    }
+    fn about(&self) -> &'static str {
+        "the GHV-like hypersonic model, its data in the block"
+    }
+    fn check(&self, spec: &Spec) -> Result<(), VehicleError> {
+        Ok(hac_ghv::spec::check_vehicle(spec)?)
+    }
+    fn plant(&self, spec: &Spec, _: &Scenario, _: f64) -> Result<Box<dyn Plant>, VehicleError> {
+        Ok(Box::new(hac_ghv::spec::ghv_plant(spec)?))
+    }
+    fn report(&self, spec: &Spec, _: f64) -> Result<String, VehicleError> {
+        Ok(crate::analyze::report(spec)?)
+    }
+}
+
+/// A JSBSim aircraft, flown in JSBSim itself in lockstep (`src/jsbsim`).
+pub struct Jsbsim;
+
+impl VehicleKind for Jsbsim {
+    fn name(&self) -> &'static str {
+        jsbsim::KIND
+    }
+    fn about(&self) -> &'static str {
+        "a JSBSim aircraft, flown in JSBSim in lockstep"
+    }
+    fn check(&self, spec: &Spec) -> Result<(), VehicleError> {
+        jsbsim::Config::of(spec)?;
+        for sc in &spec.scenarios {
+            for e in &sc.events {
+                if let EventAction::PhysicalUncertainty(p) = &e.action {
+                    if p.roll_moment_scale.is_some() || p.cl_beta_scale.is_some() {
+                        return Err(VehicleError::Scenario {
+                            scenario: sc.name.clone(),
+                            why: jsbsim::UNSUPPORTED.into(),
+                        });
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+    fn plant(&self, spec: &Spec, sc: &Scenario, dt: f64) -> Result<Box<dyn Plant>, VehicleError> {
+        let v = spec.vehicle.as_ref().ok_or(VehicleError::NoVehicle)?;
+        let config = jsbsim::Config::of(spec)?;
+        let physical = sc
+            .events
+            .iter()
+            .any(|e| matches!(e.action, EventAction::PhysicalUncertainty(_)));
+        Ok(Box::new(
+            JsbsimPlant::new(spec, config.clone(), dt, physical)
+                .map_err(|e| locate(v, &config, e))?,
+        ))
+    }
+    fn report(&self, spec: &Spec, dt: f64) -> Result<String, VehicleError> {
+        let config = jsbsim::Config::of(spec)?;
+        let plant = JsbsimPlant::new(spec, config.clone(), dt, false)?;
+        Ok(jsbsim_report(&config, &plant, dt))
+    }
 }
 
 /// [`check`] as a spec error located at the key (or the vehicle's name for a missing key), so
@@ -113,48 +206,17 @@ pub fn sample(spec: &Spec) -> f64 {
 
 /// The block checked as its model reads it, without running the model (`hac check`).
 pub fn check(spec: &Spec) -> Result<(), VehicleError> {
-    let Some(v) = &spec.vehicle else {
-        return Ok(());
-    };
-    match kind(v)? {
-        Kind::Ghv => Ok(ghv::check_vehicle(spec)?),
-        Kind::Jsbsim => {
-            jsbsim::Config::of(spec)?;
-            for sc in &spec.scenarios {
-                for e in &sc.events {
-                    if let EventAction::PhysicalUncertainty(p) = &e.action {
-                        if p.roll_moment_scale.is_some() || p.cl_beta_scale.is_some() {
-                            return Err(VehicleError::Scenario {
-                                scenario: sc.name.clone(),
-                                why: jsbsim::UNSUPPORTED.into(),
-                            });
-                        }
-                    }
-                }
-            }
-            Ok(())
-        }
+    match &spec.vehicle {
+        Some(v) => kind(v)?.check(spec),
+        None => Ok(()),
     }
 }
 
 /// The plant a `model = nonlinear` scenario `sc` flies, for controller samples of `dt` (a
 /// co-simulated vehicle steps at an integer fraction of it).
 pub fn plant(spec: &Spec, sc: &Scenario, dt: f64) -> Result<Box<dyn Plant>, VehicleError> {
-    let v = spec.vehicle.as_ref().ok_or(ghv::VehicleError::NoVehicle)?;
-    Ok(match kind(v)? {
-        Kind::Ghv => Box::new(ghv::ghv_plant(spec)?),
-        Kind::Jsbsim => {
-            let config = jsbsim::Config::of(spec)?;
-            let physical = sc
-                .events
-                .iter()
-                .any(|e| matches!(e.action, EventAction::PhysicalUncertainty(_)));
-            Box::new(
-                JsbsimPlant::new(spec, config.clone(), dt, physical)
-                    .map_err(|e| locate(v, &config, e))?,
-            )
-        }
-    })
+    let v = spec.vehicle.as_ref().ok_or(VehicleError::NoVehicle)?;
+    kind(v)?.plant(spec, sc, dt)
 }
 
 /// A property JSBSim refused, located at the key that names it.
@@ -187,15 +249,8 @@ fn locate(v: &Vehicle, c: &jsbsim::Config, e: JsbsimError) -> VehicleError {
 /// `hac analyze` and the report's vehicle section. `dt` is the controller sample a co-simulated
 /// vehicle would be trimmed for.
 pub fn report(spec: &Spec, dt: f64) -> Result<String, VehicleError> {
-    let v = spec.vehicle.as_ref().ok_or(ghv::VehicleError::NoVehicle)?;
-    match kind(v)? {
-        Kind::Ghv => Ok(crate::analyze::report(spec)?),
-        Kind::Jsbsim => {
-            let config = jsbsim::Config::of(spec)?;
-            let plant = JsbsimPlant::new(spec, config.clone(), dt, false)?;
-            Ok(jsbsim_report(&config, &plant, dt))
-        }
-    }
+    let v = spec.vehicle.as_ref().ok_or(VehicleError::NoVehicle)?;
+    kind(v)?.report(spec, dt)
 }
 
 fn jsbsim_report(c: &jsbsim::Config, p: &JsbsimPlant, dt: f64) -> String {
@@ -238,4 +293,40 @@ fn jsbsim_report(c: &jsbsim::Config, p: &JsbsimPlant, dt: f64) -> String {
         );
     }
     o
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn block(name: &str) -> Vehicle {
+        Vehicle {
+            name: name.to_string(),
+            span: hac_dsl::ast::Span::new(0, 0),
+            values: Vec::new(),
+            key_spans: Vec::new(),
+            texts: Vec::new(),
+            line_cols: Vec::new(),
+        }
+    }
+
+    /// Each registered kind is found by its name, names are unique, and an unknown name lists
+    /// every kind with what it is.
+    #[test]
+    fn the_registry_finds_each_kind_and_names_them_all() {
+        let mut names: Vec<&str> = KINDS.iter().map(|k| k.name()).collect();
+        for &n in &names {
+            assert_eq!(kind(&block(n)).unwrap().name(), n);
+        }
+        names.sort_unstable();
+        names.dedup();
+        assert_eq!(names.len(), KINDS.len(), "a kind registered twice");
+        let msg = kind(&block("f16")).err().unwrap().to_string();
+        for k in KINDS {
+            assert!(
+                msg.contains(&format!("`{}`: {}", k.name(), k.about())),
+                "{msg}"
+            );
+        }
+    }
 }

@@ -482,9 +482,10 @@ impl Scenario {
 
     /// `self` is the baseline of the adaptive scenario `a`: never adaptive, and otherwise the
     /// same flight (model, substeps, limiter, commands, and every event but the adaptation
-    /// switches, at the same times); the duration may differ (a diverging baseline is often flown shorter).
+    /// switches, at the same times); the duration may differ (a diverging baseline is often
+    /// flown shorter).
     pub fn baseline_twin_of(&self, a: &Scenario) -> bool {
-        let uncertainties = |s: &Scenario| -> Vec<Event> {
+        let events = |s: &Scenario| -> Vec<Event> {
             s.events
                 .iter()
                 .filter(|e| !matches!(e.action, EventAction::Adaptation { .. }))
@@ -497,7 +498,7 @@ impl Scenario {
             && self.substeps == a.substeps
             && self.limiter == a.limiter
             && self.commands == a.commands
-            && uncertainties(self) == uncertainties(a)
+            && events(self) == events(a)
     }
 }
 
