@@ -4,7 +4,8 @@
 //! fails on a console error or uncaught exception, a figure without its charts, a panel whose
 //! screenshot is blank, an overview link that resolves to nothing, or a zoom through uPlot's
 //! API that does not change the range (of the panel and of its scenario's other panels) and the
-//! picture. The time from navigation to the last chart drawn is printed, not asserted (speed is
+//! picture, curves the page decodes otherwise than `src/chart.rs` encodes them, or a mouse that
+//! does not zoom (wheel), pan (shift+drag), reset (double-click) or hide a signal (legend). The time from navigation to the last chart drawn is printed, not asserted (speed is
 //! the benchmarks' business; README, "The report").
 
 mod common;

@@ -6,7 +6,8 @@
 - the page decodes the embedded curves exactly as src/chart.rs encodes them;
 - every link of the overview resolves to an element of the page;
 - zooming a chart through uPlot's API changes its time range, the other panels of the scenario
-  follow, and the picture changes;
+  follow, and the picture changes; the wheel zooms, shift+drag pans, a double-click shows the
+  whole run, a click on a legend entry hides its signal;
 - the report draws in under 2 s (from navigation start to `hac.ready`).
 
 Usage: check_report.py [--screenshot PNG] REPORT.html...   Prints one JSON line per report and
@@ -43,6 +44,46 @@ def ink(png):
     """Pixels that are not (near) white, in a PNG screenshot."""
     img = Image.open(io.BytesIO(png)).convert("L")
     return sum(1 for v in img.tobytes() if v < 235)
+
+
+def xrange(page, i=0):
+    return page.evaluate(f"(async () => {{ await new Promise(r => requestAnimationFrame(r)); const x = hac.charts[{i}].u.scales.x; return [x.min, x.max]; }})()")
+
+
+def interact(page, path):
+    """What a reader does with the mouse, on the first chart: the wheel zooms about the cursor,
+    shift+drag pans by the distance dragged, a double-click shows the whole run again, and a
+    click on a legend entry hides the signal."""
+    over = page.evaluate_handle("hac.charts[0].u.over")
+    over.scroll_into_view_if_needed()
+    box = over.bounding_box()
+    cx, cy = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    page.mouse.dblclick(cx, cy)
+    full = xrange(page)
+    page.mouse.move(cx, cy)
+    page.mouse.wheel(0, -300)
+    zoomed = xrange(page)
+    if not (zoomed[1] - zoomed[0] < 0.9 * (full[1] - full[0])):
+        fail(path, f"the wheel did not zoom: {full} -> {zoomed}")
+    page.keyboard.down("Shift")
+    page.mouse.move(cx, cy)
+    page.mouse.down()
+    page.mouse.move(cx + 100, cy, steps=5)
+    page.mouse.up()
+    page.keyboard.up("Shift")
+    panned = xrange(page)
+    w0, w1 = zoomed[1] - zoomed[0], panned[1] - panned[0]
+    if not (panned[0] < zoomed[0] and abs(w1 - w0) <= 1e-9 * max(abs(w0), 1.0)):
+        fail(path, f"shift+drag did not pan: {zoomed} -> {panned}")
+    page.mouse.dblclick(cx, cy)
+    back = xrange(page)
+    if back != full:
+        fail(path, f"double-click did not show the whole run: {back} vs {full}")
+    legend = page.evaluate_handle("hac.charts[0].u.root.querySelectorAll('.u-legend .u-series')[1]")
+    legend.click()
+    if page.evaluate("hac.charts[0].u.series[1].show"):
+        fail(path, "a click on the legend did not hide the signal")
+    legend.click()
 
 
 def check(page, path, shot):
@@ -126,6 +167,7 @@ def check(page, path, shot):
         fail(path, f"zoom did not change the range: {zoom}")
     if zoom["sibling"] is not None and zoom["sibling"] != a:
         fail(path, f"the scenario's other panels did not follow the zoom: {zoom}")
+    interact(page, path)
     if errors:
         fail(path, f"console errors: {errors}")
     if shot:
