@@ -292,8 +292,14 @@ pub fn html(
         );
     }
     s.push_str("<h2>Scenarios</h2>");
+    // The scenarios with a figure: only those can be overlaid on another's.
+    let charted: Vec<&str> = scenarios
+        .iter()
+        .filter(|e| e.chart.is_some())
+        .map(|e| e.name.as_str())
+        .collect();
     for e in scenarios {
-        scenario(&mut s, e);
+        scenario(&mut s, e, &charted);
     }
     s.push_str("</body></html>\n");
     s
@@ -579,7 +585,7 @@ fn subsystem(s: &mut String, d: &Value) {
     s.push_str("</table>");
 }
 
-fn scenario(s: &mut String, e: &ScenarioEntry) {
+fn scenario(s: &mut String, e: &ScenarioEntry, charted: &[&str]) {
     let _ = write!(s, "<h3 id=\"sc-{0}\">{0}</h3>", esc(&e.name));
     if let Some(d) = &e.description {
         let _ = write!(s, "<p>{}</p>", esc(d));
@@ -607,16 +613,31 @@ fn scenario(s: &mut String, e: &ScenarioEntry) {
                 list.join("; ")
             );
         }
-        if !e.compare.is_empty() {
+        let (shown, missing): (Vec<&String>, Vec<&String>) = e
+            .compare
+            .iter()
+            .partition(|c| charted.contains(&c.as_str()));
+        let links = |names: &[&String]| {
+            names
+                .iter()
+                .map(|c| format!("<a href=\"#sc-{0}\">{0}</a>", esc(c)))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        if !shown.is_empty() {
             let _ = write!(
                 s,
                 "<p class=\"small\">Overlaid on the same axes: {} (solid, in the colour the \
                  legend gives).</p>",
-                e.compare
-                    .iter()
-                    .map(|c| format!("<a href=\"#sc-{0}\">{0}</a>", esc(c)))
-                    .collect::<Vec<_>>()
-                    .join(", ")
+                links(&shown)
+            );
+        }
+        if !missing.is_empty() {
+            let _ = write!(
+                s,
+                "<p class=\"small warn\">Not overlaid (no figure: not flown, or its figure \
+                 could not be drawn): {}.</p>",
+                links(&missing)
             );
         }
         let _ = write!(
