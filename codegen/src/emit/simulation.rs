@@ -20,8 +20,8 @@
 //!
 //! The atmosphere below 86 km (geometric) is emitted with its layer bases folded; above it (far
 //! outside any GHV flight, reached only by a run whose altitude has already run away) the code
-//! calls `hac_ghv::atmosphere::air`, the runtime's own integration, so the simulation
-//! needs `hac-runtime` with `std` (the controllers it contains do not).
+//! calls `hac_ghv::atmosphere::air`, the GHV crate's own integration, so the simulation
+//! needs `hac-ghv` and `hac-runtime` with `std` (the controllers it contains do not).
 
 use proc_macro2::{Ident, Literal, TokenStream};
 use quote::{format_ident, quote};
