@@ -367,3 +367,59 @@ fn gen_prints_the_controllers_or_a_located_error() {
     assert_eq!(code, 1);
     assert!(err.contains("bad_sign_lambda.spec:13:33: error:"), "{err}");
 }
+
+/// A compared scenario that has no figure (here: not flown) is named as not overlaid, and the
+/// page's data does not pretend otherwise; one that has a figure is named as overlaid.
+#[test]
+fn a_compared_scenario_without_a_figure_is_said_not_overlaid() {
+    use hac::report::ScenarioEntry;
+    let (spec, design) = common::load("pendulum.spec");
+    let streams = hac::sim::Streams {
+        every: 10,
+        csv: None,
+        metrics: true,
+        figure: true,
+    };
+    let limited = spec.scenario("outer_limited").unwrap();
+    let flown = hac::sim::fly_streamed(&spec, &design, limited, &streams).unwrap();
+    let fig = flown.figure.as_ref().unwrap();
+    let compare = vec!["outer".to_string()];
+    let chart = hac::chart::script_json(&hac::chart::data(fig, "outer_limited", "t", &compare));
+    let design_json = hac::synth_report::design_json("pendulum.spec", &spec, &design);
+    let entry = |outer: Option<ScenarioEntry<'static>>| {
+        let mut v = vec![ScenarioEntry {
+            flight: Some(&flown),
+            name: "outer_limited".into(),
+            description: None,
+            chart: Some(chart.clone()),
+            compare: compare.clone(),
+            error: None,
+            files: Vec::new(),
+        }];
+        v.extend(outer);
+        v
+    };
+    let not_flown = ScenarioEntry {
+        flight: None,
+        name: "outer".into(),
+        description: None,
+        chart: None,
+        compare: Vec::new(),
+        error: Some("set-up failed".into()),
+        files: Vec::new(),
+    };
+    let html = hac::report::html("p.spec", None, &design_json, &entry(Some(not_flown)), None);
+    assert!(html.contains("Not overlaid") && !html.contains("Overlaid on the same axes"));
+    // With `outer` flown and drawn it is overlaid.
+    let drawn = ScenarioEntry {
+        flight: None,
+        name: "outer".into(),
+        description: None,
+        chart: Some("{}".into()),
+        compare: Vec::new(),
+        error: None,
+        files: Vec::new(),
+    };
+    let html = hac::report::html("p.spec", None, &design_json, &entry(Some(drawn)), None);
+    assert!(html.contains("Overlaid on the same axes") && !html.contains("Not overlaid"));
+}
