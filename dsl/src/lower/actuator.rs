@@ -5,12 +5,11 @@
 use std::collections::HashMap;
 
 use crate::ast::{self, Expr, Setting, Span};
-use crate::diag::suggest;
 use crate::eval::shape;
 use crate::spec::*;
 use crate::units::Dim;
 
-use super::{e, list, tight, Given, Lowerer};
+use super::{e, suggest_or, tight, Given, Lowerer};
 
 /// The settings of an `actuator` block.
 const ACTUATOR_KEYS: &[&str] = &["min", "max", "rate", "bandwidth", "damping", "absolute"];
@@ -103,10 +102,7 @@ impl<'s> Lowerer<'s> {
                     format!("`{}` is not an input of {here}", b.input.name),
                 )
                 .label("unknown input");
-                err = err.help(
-                    suggest(&b.input.name, names.iter().copied())
-                        .unwrap_or_else(|| format!("inputs are: {}", list(&names))),
-                );
+                err = err.help(suggest_or(&b.input.name, &names, "inputs are"));
                 self.push(err);
                 continue;
             };

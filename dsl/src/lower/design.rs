@@ -13,7 +13,7 @@ use crate::eval::shape;
 use crate::spec::*;
 use crate::units::Dim;
 
-use super::{e, list, tight, Given, Lowerer};
+use super::{e, suggest_or, tight, Given, Lowerer};
 
 /// The uncertainty bounds of Assumption 1E as read from an `uncertainty` block, each `None`
 /// where it failed or is missing (already reported).
@@ -222,10 +222,7 @@ impl<'s> Lowerer<'s> {
                     format!("unknown design block `{k}`"),
                 )
                 .label("not a design block");
-                err = err.help(
-                    suggest(k, known.iter().copied())
-                        .unwrap_or_else(|| format!("design blocks are: {}", list(&known))),
-                );
+                err = err.help(suggest_or(k, &known, "design blocks are"));
                 self.push(err);
                 continue;
             }

@@ -8,7 +8,7 @@ use crate::diag::suggest;
 use crate::spec::*;
 use crate::units::Dim;
 
-use super::{e, list, Lowerer};
+use super::{e, suggest_or, Lowerer};
 
 /// A generator's named arguments, by name.
 type NamedArgs<'a> = HashMap<&'a str, &'a Expr>;
@@ -78,10 +78,7 @@ impl<'s> Lowerer<'s> {
                     format!("`{gname}` has no argument `{}`", n.name),
                 )
                 .label("unknown argument");
-                err = err.help(
-                    suggest(&n.name, named.iter().copied())
-                        .unwrap_or_else(|| format!("its named arguments are: {}", list(named))),
-                );
+                err = err.help(suggest_or(&n.name, named, "its named arguments are"));
                 self.push(err);
                 return None;
             }

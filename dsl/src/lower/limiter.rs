@@ -2,10 +2,9 @@
 //! (3.91)-(3.92)) and its `limit STATE: inside A, outside B` annuli.
 
 use crate::ast::{self, Value};
-use crate::diag::suggest;
 use crate::spec::*;
 
-use super::{e, list, Lowerer};
+use super::{e, suggest_or, Lowerer};
 
 impl<'s> Lowerer<'s> {
     /// The subsystem's `limiter` blocks, into `sub.limiters`, each name once. Separate from
@@ -162,10 +161,7 @@ impl<'s> Lowerer<'s> {
                     format!("`{}` is not a state of {here}", lm.state.name),
                 )
                 .label("unknown state");
-                err = err.help(
-                    suggest(&lm.state.name, cands.iter().copied())
-                        .unwrap_or_else(|| format!("states are: {}", list(&cands))),
-                );
+                err = err.help(suggest_or(&lm.state.name, &cands, "states are"));
                 self.push(err);
                 continue;
             };

@@ -371,10 +371,7 @@ impl<'s> Lowerer<'s> {
                     format!("unknown setting `{k}` in {place}"),
                 )
                 .label("not a setting here");
-                err = err.help(
-                    suggest(k, known.iter().copied())
-                        .unwrap_or_else(|| format!("settings here are: {}", list(known))),
-                );
+                err = err.help(suggest_or(k, known, "settings here are"));
                 self.push(err);
                 continue;
             };
@@ -543,6 +540,12 @@ impl<'s> Lowerer<'s> {
         }
         spec
     }
+}
+
+/// The help of an unknown name: the nearest of `cands` ("did you mean"), else `prefix: ` and
+/// every candidate.
+fn suggest_or(name: &str, cands: &[&str], prefix: &str) -> String {
+    suggest(name, cands.iter().copied()).unwrap_or_else(|| format!("{prefix}: {}", list(cands)))
 }
 
 fn list(items: &[&str]) -> String {

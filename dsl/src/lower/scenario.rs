@@ -5,11 +5,10 @@
 use nalgebra::DMatrix;
 
 use crate::ast::{self, Expr, ExprKind, Setting, Span, Value};
-use crate::diag::suggest;
 use crate::spec::*;
 use crate::units::Dim;
 
-use super::{e, list, Lowerer, MAX_PLANT_STEPS};
+use super::{e, list, suggest_or, Lowerer, MAX_PLANT_STEPS};
 
 /// A scenario's settings as read, with the defaults of those not set.
 struct RunSettings<'a> {
@@ -59,10 +58,7 @@ impl<'s> Lowerer<'s> {
             format!("`{}` is not a state of any subsystem", id.name),
         )
         .label("unknown state");
-        err = err.help(
-            suggest(&id.name, cands.iter().copied())
-                .unwrap_or_else(|| format!("states are: {}", list(&cands))),
-        );
+        err = err.help(suggest_or(&id.name, &cands, "states are"));
         self.push(err);
         None
     }
@@ -105,10 +101,7 @@ impl<'s> Lowerer<'s> {
             format!("no subsystem named `{}`", id.name),
         )
         .label("unknown subsystem");
-        err = err.help(
-            suggest(&id.name, cands.iter().copied())
-                .unwrap_or_else(|| format!("subsystems are: {}", list(&cands))),
-        );
+        err = err.help(suggest_or(&id.name, &cands, "subsystems are"));
         self.push(err);
         None
     }
@@ -233,10 +226,7 @@ impl<'s> Lowerer<'s> {
                             format!("no scenario named `{}` to compare with", n.name),
                         )
                         .label("unknown scenario");
-                        err = err.help(
-                            suggest(&n.name, all.iter().copied())
-                                .unwrap_or_else(|| format!("scenarios are: {}", list(&all))),
-                        );
+                        err = err.help(suggest_or(&n.name, &all, "scenarios are"));
                         self.push(err);
                     }
                 }
@@ -461,10 +451,7 @@ impl<'s> Lowerer<'s> {
                                 format!("no limiter named `{name}`"),
                             )
                             .label("unknown limiter");
-                            err = err.help(
-                                suggest(name, names.iter().copied())
-                                    .unwrap_or_else(|| format!("use one of: {}", list(&names))),
-                            );
+                            err = err.help(suggest_or(name, &names, "use one of"));
                             self.push(err);
                         }
                         _ => self.push(
@@ -521,10 +508,7 @@ impl<'s> Lowerer<'s> {
                         format!("`{}` is not a regulated output", target.name),
                     )
                     .label("cannot be commanded");
-                    err = err.help(
-                        suggest(&target.name, cands.iter().copied())
-                            .unwrap_or_else(|| format!("regulated outputs are: {}", list(&cands))),
-                    );
+                    err = err.help(suggest_or(&target.name, &cands, "regulated outputs are"));
                     self.push(err);
                     continue;
                 }
