@@ -84,7 +84,8 @@ var hac = (function () {
     return out;
   }
 
-  function fmt(v) {
+  // A legend value: 5 significant digits, a dash for no point.
+  function value(u, v) {
     if (v == null) return "\u2014";
     var a = Math.abs(v);
     return a !== 0 && (a < 1e-3 || a >= 1e5) ? v.toExponential(3) : v.toPrecision(5);
@@ -164,16 +165,16 @@ var hac = (function () {
     var sets = [{ x: grid(d), ys: [curve(d, p.main)].concat(p.over.map(function (o) { return curve(d, o); })) }];
     var series = [
       { label: "t [s]", value: function (u, v) { return v == null ? "\u2014" : v.toFixed(3); } },
-      { label: p.label, stroke: MAIN, width: 1.5, spanGaps: true, value: function (u, v) { return fmt(v); } }
+      { label: p.label, stroke: MAIN, width: 1.5, spanGaps: true, value: value }
     ];
     p.over.forEach(function (o) {
-      series.push({ label: o, stroke: OVER, width: 1.5, dash: [8, 5], spanGaps: true, value: function (u, v) { return fmt(v); } });
+      series.push({ label: o, stroke: OVER, width: 1.5, dash: [8, 5], spanGaps: true, value: value });
     });
     d.compare.forEach(function (other, i) {
       var od = figs[other], y = od && curve(od, p.main);
       if (!y) return;
       sets.push({ x: grid(od), ys: [y] });
-      series.push({ label: p.main + " (" + other + ")", stroke: OTHERS[i % OTHERS.length], width: 1.2, spanGaps: true, value: function (u, v) { return fmt(v); } });
+      series.push({ label: p.main + " (" + other + ")", stroke: OTHERS[i % OTHERS.length], width: 1.2, spanGaps: true, value: value });
     });
     var band = p.band;
     var opts = {

@@ -28,6 +28,9 @@ pub const SEGMENT: usize = 50;
 pub const GAP: u16 = u16::MAX;
 /// The largest code of a value.
 const TOP: f64 = (u16::MAX - 1) as f64;
+/// A decoded value is within `(hi - lo) / ERROR_DIVISOR` of its segment `[lo, hi]` (half a code
+/// step), plus rounding.
+pub const ERROR_DIVISOR: f64 = 2.0 * TOP;
 
 /// A curve on the bucket grid: per bucket two values (time order), `None` where none.
 pub fn decimate(points: &[(f64, f64)], t0: f64, t1: f64) -> Vec<Option<f64>> {
@@ -198,7 +201,7 @@ mod tests {
             let [lo, hi] = segs[i / (2 * SEGMENT)];
             match (g, b) {
                 (Some(g), Some(b)) => {
-                    let bound = (hi - lo) / (2.0 * TOP) * (1.0 + 1e-12) + 1e-15 * hi.abs();
+                    let bound = (hi - lo) / ERROR_DIVISOR * (1.0 + 1e-12) + 1e-15 * hi.abs();
                     assert!((g - b).abs() <= bound, "{i}: {g} vs {b}, bound {bound}");
                 }
                 (None, None) => {}

@@ -649,7 +649,7 @@ fn scenario(s: &mut String, e: &ScenarioEntry, charted: &[&str]) {
              <noscript><p>The figures need JavaScript; the static ones are {2}.png and {2}.svg.\
              </p></noscript>",
             crate::chart::COLUMNS,
-            2 * (u16::MAX as u32 - 1),
+            crate::chart::ERROR_DIVISOR,
             esc(&e.name)
         );
         s.push_str(&script(&format!("hac.add({chart});")));

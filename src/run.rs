@@ -128,13 +128,15 @@ fn run_writing(
     let mut progress = Progress::new(spec.scenarios.len());
     let mut flights: Vec<(usize, Result<Flown, String>)> = Vec::new();
     let mut charts = Vec::new();
-    // The scenarios the report overlays on scenario i's figure, by name.
-    let compare_of = |i: usize| -> Vec<String> {
-        spec.comparisons(i)
-            .into_iter()
-            .map(|k| spec.scenarios[k].name.clone())
-            .collect()
-    };
+    // The scenarios the report overlays on each scenario's figure, by name.
+    let compares: Vec<Vec<String>> = (0..spec.scenarios.len())
+        .map(|i| {
+            spec.comparisons(i)
+                .into_iter()
+                .map(|k| spec.scenarios[k].name.clone())
+                .collect()
+        })
+        .collect();
     let mut reasons = Vec::new();
     let streams = sim::Streams {
         every: 1,
@@ -162,7 +164,7 @@ fn run_writing(
                     .map(|fig| crate::plot::write(fig, title, &stem).map(|()| fig));
                 match drawn {
                     Some(Ok(fig)) => charts.push(Some(crate::chart::script_json(
-                        &crate::chart::data(fig, &sc.name, title, &compare_of(i)),
+                        &crate::chart::data(fig, &sc.name, title, &compares[i]),
                     ))),
                     Some(Err(e)) => {
                         reasons.push(format!("scenario `{}`: figure: {e}", sc.name));
@@ -207,7 +209,7 @@ fn run_writing(
                 name: sc.name.clone(),
                 description: sc.description.clone(),
                 chart,
-                compare: compare_of(*i),
+                compare: compares[*i].clone(),
                 error: res.as_ref().err().cloned(),
                 files,
             }

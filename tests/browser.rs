@@ -12,25 +12,10 @@ mod common;
 
 use std::path::PathBuf;
 
-fn tool(path: &str, what: &str) -> PathBuf {
-    let p = PathBuf::from(path);
-    let p = if p.is_absolute() {
-        p
-    } else {
-        common::root().join(p)
-    };
-    assert!(
-        p.exists(),
-        "{} is missing: run `./hac.sh setup` (it installs {what})",
-        p.display()
-    );
-    p
-}
-
 #[test]
 fn every_shipped_report_loads_draws_links_and_zooms_in_chromium() {
-    let python = tool(".venv/python/bin/python", "Playwright in .venv/python");
-    tool("/usr/bin/chromium", "Debian's chromium");
+    let python = common::installed(".venv/python/bin/python", "Playwright in .venv/python");
+    common::installed("/usr/bin/chromium", "Debian's chromium");
     let mut specs: Vec<PathBuf> = std::fs::read_dir(common::root().join("specs"))
         .unwrap()
         .map(|e| e.unwrap().path())

@@ -22,13 +22,7 @@ use hac_runtime::controller::Controller;
 use nalgebra::{DMatrix, DVector};
 
 fn python() -> PathBuf {
-    let p = common::root().join(".venv/python/bin/python");
-    assert!(
-        p.exists(),
-        "{} is missing: run `./hac.sh setup` (it makes .venv/python with FMPy)",
-        p.display()
-    );
-    p
+    common::installed(".venv/python/bin/python", "FMPy in .venv/python")
 }
 
 /// One recorded closed-loop flight: inputs per sample (y_p, z_p, y_g, command) and `u`.

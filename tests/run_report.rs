@@ -158,7 +158,8 @@ fn check_chart(
     assert_eq!(n, hac::chart::COLUMNS);
     let panels = data["panels"].as_array().unwrap();
     assert!(!panels.is_empty(), "{}: no panels", sc.name);
-    let decode = |name: &str| -> Vec<Option<f64>> {
+    // A curve's segments and decoded values.
+    let decode = |name: &str| -> (Vec<[f64; 2]>, Vec<Option<f64>>) {
         let c = &data["curves"][name];
         let segs: Vec<[f64; 2]> = serde_json::from_value(c["seg"].clone()).unwrap();
         let bytes = base64::engine::general_purpose::STANDARD
@@ -172,7 +173,8 @@ fn check_chart(
             .chunks_exact(2)
             .map(|b| u16::from_le_bytes([b[0], b[1]]))
             .collect();
-        hac::chart::dequantise(&segs, &codes)
+        let values = hac::chart::dequantise(&segs, &codes);
+        (segs, values)
     };
     // The metrics table of the section: signal -> the peak it shows.
     let peaks: std::collections::HashMap<String, f64> = section
@@ -194,17 +196,15 @@ fn check_chart(
     let mut checked = 0;
     for p in panels {
         let main = p["main"].as_str().unwrap();
-        let ys = decode(main);
+        let (segs, ys) = decode(main);
         assert_eq!(ys.len(), 2 * n, "{}: {main}", sc.name);
         for o in p["over"].as_array().unwrap() {
-            assert_eq!(decode(o.as_str().unwrap()).len(), 2 * n);
+            assert_eq!(decode(o.as_str().unwrap()).1.len(), 2 * n);
         }
         if let Some(&shown) = peaks.get(main) {
-            let c = &data["curves"][main];
-            let segs: Vec<[f64; 2]> = serde_json::from_value(c["seg"].clone()).unwrap();
             let range = segs.iter().map(|s| s[1] - s[0]).fold(0.0, f64::max);
             let peak = ys.iter().flatten().fold(0.0f64, |a, v| a.max(v.abs()));
-            let tol = 0.5e-4 + 1e-3 * shown.abs() + range / 131_068.0;
+            let tol = 0.5e-4 + 1e-3 * shown.abs() + range / hac::chart::ERROR_DIVISOR;
             assert!(
                 (peak - shown).abs() <= tol,
                 "{}: {main}: peak {peak} in the chart, {shown} in the table",

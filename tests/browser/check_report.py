@@ -121,11 +121,11 @@ def check(page, path, shot):
         fail(path, f"blank panels: {blank}")
     # The page decodes the embedded curves as src/chart.rs encodes them: every curve of the
     # first figure decoded here in Python (the same IEEE arithmetic) equals the page's decoding.
+    seg = page.evaluate("Object.values(hac.figs())[0].seg")
     for name, raw, got in page.evaluate(
         """() => { const d = Object.values(hac.figs())[0];
                    return Object.entries(d.curves).map(([n, c]) => [n, c, hac.decode(c, d.seg)]); }"""
     ):
-        seg = page.evaluate("Object.values(hac.figs())[0].seg")
         codes = base64.b64decode(raw["q"])
         want = []
         for i in range(len(codes) // 2):

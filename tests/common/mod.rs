@@ -26,6 +26,19 @@ pub fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
+/// A file a test needs that `./hac.sh setup` installs (`path` absolute, or under the repository;
+/// `what`: what setup installs there), or a failure that says to run the setup.
+pub fn installed(path: &str, what: &str) -> PathBuf {
+    let p = PathBuf::from(path);
+    let p = if p.is_absolute() { p } else { root().join(p) };
+    assert!(
+        p.exists(),
+        "{} is missing: run `./hac.sh setup` (it installs {what})",
+        p.display()
+    );
+    p
+}
+
 pub fn load(spec: &str) -> (Spec, Design) {
     let spec = hac::dsl::load(root().join("specs").join(spec)).expect("shipped spec loads");
     let design = synth::synthesize(&spec).expect("shipped spec certifies");
