@@ -106,3 +106,19 @@ scenario outer_limited "Fig. 3-10: as outer, pendulum rate limited to 80 deg/s" 
   at 30 s: adaptation on
   compare = [outer]                    # the report overlays Fig. 3-9's run on this one
 }
+
+# Robustness of Fig. 3-9's design over the uncertainty set and beyond it: the effectiveness from
+# a third to more than nominal, the matched term up to 1.2 Psi_max (samples beyond Psi_max are
+# reported as outside the certificate), the uncertainty's onset and the command's amplitude.
+# `hac campaign specs/pendulum.spec outer_robustness` (docs/campaigns.md).
+campaign outer_robustness "Fig. 3-9 over Lambda, Psi, onset and amplitude" {
+  scenario = outer
+  samples = 200
+  sampling = latin
+  seed = 1
+  vary uncertainty.Lambda[1] = uniform(0.3, 1.2)
+  vary uncertainty.Psi_p[2, 1] = uniform(-12, 12)
+  vary uncertainty.at = uniform(5 s, 25 s)
+  vary command.x_pend = uniform(0.5, 1.5)
+  fail late_rms x_pend > 0.1 m
+}

@@ -10,8 +10,8 @@ pub use hac_ghv as ghv;
 pub use hac_runtime as runtime;
 pub use hac_synth as synth;
 
-pub mod analyze;
 pub mod atomic;
+pub mod campaign;
 pub mod chart;
 pub mod check;
 pub mod figure;

@@ -16,6 +16,20 @@ struct Cli {
 }
 
 #[derive(Subcommand)]
+enum CampaignCommand {
+    /// Combine the shards of one campaign (`--shard k/K` runs, every k once) into its
+    /// `samples.csv` and `summary.json`, the same bytes one process writes.
+    Merge {
+        /// The shards' output directories.
+        #[arg(required = true)]
+        dirs: Vec<std::path::PathBuf>,
+        /// Output directory (default `out/NAME/`).
+        #[arg(long)]
+        out: Option<std::path::PathBuf>,
+    },
+}
+
+#[derive(Subcommand)]
 enum Command {
     /// Parse and validate specs; print what was understood (exit 1 on any error).
     Check {
@@ -88,6 +102,31 @@ enum Command {
     Import {
         #[command(subcommand)]
         from: ImportFrom,
+    },
+    /// Fly a spec's `campaign`: its scenario over every sample of its uncertainty, on every
+    /// core; `samples.csv` (a row per sample) and `summary.json` in `out/NAME/` (exit 1 only
+    /// when it cannot run: failed samples are its result). `hac campaign merge DIR...` combines
+    /// shards (docs/campaigns.md).
+    #[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+    Campaign {
+        #[command(subcommand)]
+        merge: Option<CampaignCommand>,
+        /// The spec.
+        #[arg(required = true)]
+        spec: Option<std::path::PathBuf>,
+        /// The campaign's name.
+        #[arg(required = true)]
+        name: Option<String>,
+        /// Fly only the k-th of K slices (0-based: `0/4` to `3/4`), for a cluster's array job;
+        /// `hac campaign merge` combines them.
+        #[arg(long)]
+        shard: Option<hac::campaign::Shard>,
+        /// Output directory (default `out/NAME/`, a shard `out/NAME/shard-k-of-K/`).
+        #[arg(long)]
+        out: Option<std::path::PathBuf>,
+        /// Threads (default: every core). The rows do not depend on it.
+        #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+        threads: Option<u32>,
     },
     /// Fly scenarios: write `DIR/NAME.csv` per scenario (exit 1 when one does not behave as the
     /// spec expects).
@@ -230,6 +269,27 @@ fn main() -> ExitCode {
             import_jsbsim(&req, &out)
         }
         Command::Run { spec, out, every } => run(&spec, out.as_deref(), every as usize),
+        Command::Campaign {
+            merge: Some(CampaignCommand::Merge { dirs, out }),
+            ..
+        } => campaign_merge(&dirs, out.as_deref()),
+        Command::Campaign {
+            spec,
+            name,
+            shard,
+            out,
+            threads,
+            ..
+        } => match (spec, name) {
+            (Some(spec), Some(name)) => campaign(
+                &spec,
+                &name,
+                shard,
+                out.as_deref(),
+                threads.map(|t| t as usize),
+            ),
+            _ => unreachable!("clap requires SPEC and NAME without `merge`"),
+        },
         Command::Sim {
             spec,
             scenarios,
@@ -468,6 +528,7 @@ fn sim(
         csv: Some((&dir, 1)),
         metrics: false,
         figure: plot,
+        quiet: false,
     };
     for sc in picked {
         match hac::sim::fly_streamed(&spec, &design, sc, &streams) {
@@ -561,6 +622,93 @@ fn run(path: &std::path::Path, out: Option<&std::path::Path>, every: usize) -> E
         }
         Err(e) => {
             eprintln!("error: cannot write to {}: {e}", dir.display());
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn campaign(
+    path: &std::path::Path,
+    name: &str,
+    shard: Option<hac::campaign::Shard>,
+    out: Option<&std::path::Path>,
+    threads: Option<usize>,
+) -> ExitCode {
+    let (spec, design) = match designed(path, false) {
+        Ok(x) => x,
+        Err(code) => {
+            eprintln!("hac campaign: no design, so nothing was flown");
+            return code;
+        }
+    };
+    let c = match hac::campaign::find(&spec, name) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("error: {}: {e}", path.display());
+            return ExitCode::FAILURE;
+        }
+    };
+    let src = std::fs::read_to_string(path).unwrap_or_default();
+    let dir = out.map(std::path::Path::to_path_buf).unwrap_or_else(|| {
+        let base = std::path::Path::new("out").join(&c.name);
+        match shard {
+            Some(s) => base.join(format!("shard-{}-of-{}", s.k, s.of)),
+            None => base,
+        }
+    });
+    let opts = hac::campaign::Options {
+        out: dir,
+        shard,
+        threads,
+    };
+    match hac::campaign::run(path, &src, &spec, &design, c, &opts) {
+        Ok(o) => {
+            print_campaign(path, &o);
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: campaign `{name}`: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn print_campaign(path: &std::path::Path, o: &hac::campaign::Outcome) {
+    let resumed = if o.resumed > 0 {
+        format!(" ({} resumed from an interrupted run)", o.resumed)
+    } else {
+        String::new()
+    };
+    match o.failures {
+        Some((failures, samples)) => println!(
+            "{}: {failures} of {samples} samples failed; {} flown here{resumed}; {}",
+            path.display(),
+            o.flown,
+            o.dir.join("summary.json").display()
+        ),
+        None => println!(
+            "{}: shard of {} flights{resumed}; {}",
+            path.display(),
+            o.flown,
+            o.dir.display()
+        ),
+    }
+}
+
+fn campaign_merge(dirs: &[std::path::PathBuf], out: Option<&std::path::Path>) -> ExitCode {
+    match hac::campaign::merge(dirs, out) {
+        Ok(o) => {
+            if let Some((failures, samples)) = o.failures {
+                println!(
+                    "merged {} shards: {failures} of {samples} samples failed; {}",
+                    dirs.len(),
+                    o.dir.join("summary.json").display()
+                );
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
             ExitCode::FAILURE
         }
     }

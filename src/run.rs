@@ -143,6 +143,7 @@ fn run_writing(
         csv: Some((dir, every)),
         metrics: true,
         figure: true,
+        quiet: false,
     };
     for (i, sc) in spec.scenarios.iter().enumerate() {
         progress.start(&sc.name);

@@ -334,6 +334,12 @@ pub fn fly(spec: &Spec, design: &Design, sc: &Scenario, every: usize) -> Result<
     })
 }
 
+/// The columns a flight of `sc` records, without flying it (a campaign names its rows' columns
+/// before its first sample).
+pub fn header(spec: &Spec, design: &Design, sc: &Scenario) -> Result<Trace, FlyError> {
+    Ok(prepare(spec, design, sc, 1, None, true)?.header)
+}
+
 /// What [`fly_streamed`] records and where it goes.
 #[derive(Clone, Debug)]
 pub struct Streams<'a> {
@@ -346,6 +352,9 @@ pub struct Streams<'a> {
     pub metrics: bool,
     /// Gather the figure of the recorded rows.
     pub figure: bool,
+    /// Say nothing on stderr (a campaign flies thousands of samples: the RK4 substeps note
+    /// would repeat for each).
+    pub quiet: bool,
 }
 
 /// Fly one scenario, streaming each recorded row to the CSV, the metrics and the figure as it is
@@ -367,7 +376,7 @@ pub fn fly_streamed(
         mut plant,
         header,
         dt,
-    } = prepare(spec, design, sc, every, size, false)?;
+    } = prepare(spec, design, sc, every, size, streams.quiet)?;
     let mut rec = Recorder::new(&header, every);
     if streams.metrics {
         // Where a completed run's last recorded row falls (`t_k = k dt`, as the engine computes

@@ -8,7 +8,8 @@
 //! the uncertainty events it can represent), and a text report of its trim: a [`VehicleKind`].
 //! Adding a kind is one implementation of it and one entry in [`KINDS`] (docs/vehicles.md).
 
-use hac_dsl::spec::{EventAction, Scenario, Spec, Vehicle};
+use hac_dsl::ast::Span;
+use hac_dsl::spec::{EventAction, Model, PhysicalParameter, Scenario, Spec, Vehicle};
 use hac_runtime::sim::Plant;
 
 use crate::jsbsim::vehicle::{self as jsbsim, JsbsimPlant};
@@ -21,9 +22,16 @@ pub trait VehicleKind: Sync {
     fn name(&self) -> &'static str;
     /// What it is, for the error about an unknown kind.
     fn about(&self) -> &'static str;
-    /// The block (and the scenarios' uncertainty events) checked as the model reads them,
-    /// without running the model: `hac check`.
+    /// The block checked as the model reads it, without running the model: `hac check`. The
+    /// scenarios' uncertainty events are checked here, against [`Self::physical`] and
+    /// [`Self::takes_linear`], not by each kind.
     fn check(&self, spec: &Spec) -> Result<(), VehicleError>;
+    /// The physical parameters a scenario's `uncertainty { NAME = VALUE }` may change, which its
+    /// plant's [`Plant::apply`] takes as `PlantEvent::Physical`.
+    fn physical(&self) -> &'static [PhysicalParameter];
+    /// Whether it takes the matched uncertainty (1.6) at its command input (`uncertainty {
+    /// Lambda = ...  Psi_p = ... }`).
+    fn takes_linear(&self) -> bool;
     /// The plant a `model = nonlinear` scenario `sc` flies, for controller samples of `dt`.
     fn plant(&self, spec: &Spec, sc: &Scenario, dt: f64) -> Result<Box<dyn Plant>, VehicleError>;
     /// Its trim (and, where the model offers them, linearisation and modes) as text.
@@ -51,9 +59,13 @@ pub enum VehicleError {
         error: Box<dyn std::error::Error + Send + Sync>,
         key: Option<String>,
     },
-    /// A scenario asks the vehicle for what it cannot represent.
+    /// A scenario asks the vehicle for what it cannot represent: `span` is where.
     #[error("scenario `{scenario}`: {why}")]
-    Scenario { scenario: String, why: String },
+    Scenario {
+        scenario: String,
+        why: String,
+        span: Span,
+    },
     /// JSBSim refused a property of the block: where it is written, and JSBSim's reason.
     #[error("vehicle jsbsim: `{key}` (line {line}, column {col}): {reason}")]
     Property {
@@ -127,11 +139,17 @@ impl VehicleKind for Ghv {
     fn check(&self, spec: &Spec) -> Result<(), VehicleError> {
         Ok(hac_ghv::spec::check_vehicle(spec)?)
     }
+    fn physical(&self) -> &'static [PhysicalParameter] {
+        &hac_ghv::model::Uncertainty::PARAMETERS
+    }
+    fn takes_linear(&self) -> bool {
+        false
+    }
     fn plant(&self, spec: &Spec, _: &Scenario, _: f64) -> Result<Box<dyn Plant>, VehicleError> {
         Ok(Box::new(hac_ghv::spec::ghv_plant(spec)?))
     }
     fn report(&self, spec: &Spec, _: f64) -> Result<String, VehicleError> {
-        Ok(crate::analyze::report(spec)?)
+        Ok(hac_ghv::analyze::report(spec)?)
     }
 }
 
@@ -147,19 +165,13 @@ impl VehicleKind for Jsbsim {
     }
     fn check(&self, spec: &Spec) -> Result<(), VehicleError> {
         jsbsim::Config::of(spec)?;
-        for sc in &spec.scenarios {
-            for e in &sc.events {
-                if let EventAction::PhysicalUncertainty(p) = &e.action {
-                    if p.roll_moment_scale.is_some() || p.cl_beta_scale.is_some() {
-                        return Err(VehicleError::Scenario {
-                            scenario: sc.name.clone(),
-                            why: jsbsim::UNSUPPORTED.into(),
-                        });
-                    }
-                }
-            }
-        }
         Ok(())
+    }
+    fn physical(&self) -> &'static [PhysicalParameter] {
+        &jsbsim::PHYSICAL
+    }
+    fn takes_linear(&self) -> bool {
+        true
     }
     fn plant(&self, spec: &Spec, sc: &Scenario, dt: f64) -> Result<Box<dyn Plant>, VehicleError> {
         let v = spec.vehicle.as_ref().ok_or(VehicleError::NoVehicle)?;
@@ -187,10 +199,10 @@ pub fn check_located(spec: &Spec, path: &str, src: &str) -> Result<(), hac_dsl::
     let Err(e) = check(spec) else {
         return Ok(());
     };
-    let span = match (&spec.vehicle, e.key()) {
-        (Some(v), Some(k)) => v.span_of(k),
-        (Some(v), None) => v.span,
-        (None, _) => hac_dsl::ast::Span::new(0, 0),
+    let span = match (&e, &spec.vehicle) {
+        (VehicleError::Scenario { span, .. }, _) => *span,
+        (_, Some(v)) => e.key().map_or(v.span, |k| v.span_of(k)),
+        (_, None) => Span::new(0, 0),
     };
     let err = hac_dsl::SpecError::new("hac::vehicle", span, e.to_string()).label("here");
     Err(hac_dsl::SpecErrors::new(path, src, vec![err]))
@@ -204,12 +216,83 @@ pub fn sample(spec: &Spec) -> f64 {
         .map_or(1e-3, |s| 1.0 / s.design.rate_hz)
 }
 
-/// The block checked as its model reads it, without running the model (`hac check`).
+/// The block checked as its model reads it, without running the model, and every nonlinear
+/// scenario's uncertainty against what the kind can represent (`hac check`).
 pub fn check(spec: &Spec) -> Result<(), VehicleError> {
-    match &spec.vehicle {
-        Some(v) => kind(v)?.check(spec),
-        None => Ok(()),
+    let Some(v) = &spec.vehicle else {
+        return Ok(());
+    };
+    let k = kind(v)?;
+    k.check(spec)?;
+    for sc in spec
+        .scenarios
+        .iter()
+        .filter(|s| s.model == Model::Nonlinear)
+    {
+        for e in &sc.events {
+            let refuse = |why: String, span: Span| VehicleError::Scenario {
+                scenario: sc.name.clone(),
+                why,
+                span,
+            };
+            match &e.action {
+                EventAction::LinearUncertainty { .. } if !k.takes_linear() => {
+                    return Err(refuse(
+                        format!(
+                            "vehicle {} takes physical uncertainty ({}), not the matched                              uncertainty `Lambda`, `Psi_p`",
+                            k.name(),
+                            names(k.physical())
+                        ),
+                        e.span,
+                    ))
+                }
+                EventAction::PhysicalUncertainty(settings) => {
+                    for s in settings {
+                        let Some(p) = k.physical().iter().find(|p| p.name == s.key) else {
+                            let near = hac_dsl::diag::suggest(
+                                &s.key,
+                                k.physical().iter().map(|p| p.name),
+                            );
+                            let linear = if k.takes_linear() {
+                                ", or the matched uncertainty `Lambda`, `Psi_p`"
+                            } else {
+                                ""
+                            };
+                            return Err(refuse(
+                                format!(
+                                    "vehicle {} has no physical parameter `{}`{}; it has {}{linear}",
+                                    k.name(),
+                                    s.key,
+                                    near.map(|n| format!(" ({n})")).unwrap_or_default(),
+                                    described(k.physical())
+                                ),
+                                s.key_span,
+                            ));
+                        };
+                        if let Some(why) = p.refuse(s) {
+                            return Err(refuse(why, s.value_span));
+                        }
+                    }
+                }
+                _ => {}
+            }
+        }
     }
+    Ok(())
+}
+
+fn names(ps: &[PhysicalParameter]) -> String {
+    ps.iter()
+        .map(|p| format!("`{}`", p.name))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn described(ps: &[PhysicalParameter]) -> String {
+    ps.iter()
+        .map(|p| format!("`{}` ({})", p.name, p.about))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// The plant a `model = nonlinear` scenario `sc` flies, for controller samples of `dt` (a
@@ -307,6 +390,71 @@ mod tests {
             key_spans: Vec::new(),
             texts: Vec::new(),
             line_cols: Vec::new(),
+        }
+    }
+
+    /// The GHV spec with its first physical uncertainty's text `from` replaced by `to`: `hac
+    /// check`'s vehicle errors for it, as `file:line:col message`, and the `line:col` where
+    /// `token` (in `to`) is.
+    fn ghv_check(from: &str, to: &str, token: &str) -> (Vec<String>, String) {
+        let src = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/specs/ghv.spec"))
+            .unwrap();
+        let at = src.find(from).expect(from) + to.find(token).expect(token);
+        let src = src.replacen(from, to, 1);
+        let line = src[..at].lines().count();
+        let col = at - src[..at].rfind('\n').unwrap();
+        let spec = hac_dsl::compile("ghv.spec", &src).unwrap_or_else(|e| panic!("{}", e.plain()));
+        let errs = match check_located(&spec, "ghv.spec", &src) {
+            Ok(()) => Vec::new(),
+            Err(e) => e
+                .errors
+                .iter()
+                .map(|x| format!("{} {}", e.location(x), x.message))
+                .collect(),
+        };
+        (errs, format!("{line}:{col}"))
+    }
+
+    /// A scenario's physical uncertainty is checked against the parameters the vehicle
+    /// declares, each mistake located where it is written: an unknown name (with the nearest
+    /// and every name the vehicle has), a value of the wrong dimension or out of range, and the
+    /// matched uncertainty on a vehicle that takes only physical changes. The shipped spec has
+    /// none.
+    #[test]
+    fn physical_uncertainty_is_checked_against_the_vehicles_parameters() {
+        let line = "uncertainty { surface_effectiveness = 0.2  cg_shift_aft = 0.7 ft  \
+                    roll_moment_scale = 0.1 }";
+        assert!(ghv_check(line, line, "u").0.is_empty());
+        let cases = [
+            (
+                "uncertainty { surface_efectiveness = 0.2 }",
+                "surface_efectiveness",
+                "vehicle ghv has no physical parameter `surface_efectiveness` (did you mean \
+                 `surface_effectiveness`?); it has `surface_effectiveness` (factor",
+            ),
+            (
+                "uncertainty { cg_shift_aft = 0.7 s }",
+                "0.7 s",
+                "`cg_shift_aft` must be a length, found a quantity of dimension",
+            ),
+            (
+                "uncertainty { surface_effectiveness = -0.2 }",
+                "-0.2",
+                "`surface_effectiveness` must be positive",
+            ),
+            (
+                "uncertainty velocity { Lambda = [0.5] }",
+                "uncertainty",
+                "vehicle ghv takes physical uncertainty (`surface_effectiveness`, `cg_shift_aft`",
+            ),
+        ];
+        for (to, token, msg) in cases {
+            let (errs, at) = ghv_check(line, to, token);
+            assert!(
+                errs.iter()
+                    .any(|e| e.starts_with(&format!("ghv.spec:{at} ")) && e.contains(msg)),
+                "{to}: expected at {at}: {errs:?}"
+            );
         }
     }
 

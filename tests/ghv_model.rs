@@ -234,12 +234,18 @@ fn plant() -> hac_ghv::GhvPlant {
 }
 
 fn physical(se: Option<f64>, cg: Option<f64>, roll: Option<f64>, clb: Option<f64>) -> PlantEvent {
-    PlantEvent::Physical {
-        surface_effectiveness: se,
-        cg_shift_aft: cg,
-        roll_moment_scale: roll,
-        cl_beta_scale: clb,
-    }
+    let named = [
+        ("surface_effectiveness", se),
+        ("cg_shift_aft", cg),
+        ("roll_moment_scale", roll),
+        ("cl_beta_scale", clb),
+    ];
+    PlantEvent::Physical(
+        named
+            .into_iter()
+            .filter_map(|(k, v)| Some((k.to_string(), v?)))
+            .collect(),
+    )
 }
 
 /// The lateral inner-loop A_p (beta, p, r) of the plant's model at the nominal trim.

@@ -90,12 +90,10 @@ fn the_physical_copy_flies_as_the_aircraft_until_the_event_changes_it() {
     // does not move, which is rounding here.
     assert!(worst < 1e-9, "q differs by {worst:e} rad/s");
     let (w0, cg0, e0) = (xc[weight], xc[cg], xc[epos]);
-    copy.apply(&PlantEvent::Physical {
-        surface_effectiveness: Some(0.5),
-        cg_shift_aft: Some(20.0 / 12.0), // ft: the spec's base length
-        roll_moment_scale: None,
-        cl_beta_scale: None,
-    })
+    copy.apply(&PlantEvent::Physical(vec![
+        ("surface_effectiveness".into(), 0.5),
+        ("cg_shift_aft".into(), 20.0 / 12.0), // ft: the spec's base length
+    ]))
     .unwrap();
     copy.advance(&mut xc, &[0.0], dt).unwrap();
     assert!((xc[cg] - cg0 - 20.0).abs() < 1e-6, "CG {cg0} -> {}", xc[cg]);
@@ -113,12 +111,10 @@ fn the_physical_copy_flies_as_the_aircraft_until_the_event_changes_it() {
         xc[epos]
     );
     let err = copy
-        .apply(&PlantEvent::Physical {
-            surface_effectiveness: None,
-            cg_shift_aft: None,
-            roll_moment_scale: Some(0.5),
-            cl_beta_scale: None,
-        })
+        .apply(&PlantEvent::Physical(vec![(
+            "roll_moment_scale".into(),
+            0.5,
+        )]))
         .unwrap_err();
     assert!(err.0.contains("roll_moment_scale"), "{err}");
 }
@@ -327,15 +323,31 @@ fn mistakes_in_the_block_are_located_errors() {
     let (code, out) = check_text("physical.spec", &text);
     assert_ne!(code, 0);
     assert!(out.contains("surface_effectiveness"), "{out}");
-    // A physical case a JSBSim aircraft has no model of.
+    // A physical case a JSBSim aircraft has no model of (the GHV's), located at its key, with
+    // what the aircraft has.
     let text = with_vehicle(GOOD).replace(
         "uncertainty { surface_effectiveness = 0.5 ",
         "uncertainty { roll_moment_scale = 0.5 ",
     );
     let (code, out) = check_text("roll.spec", &text);
     assert_ne!(code, 0);
+    let at = text.find("roll_moment_scale").unwrap();
+    let line = text[..at].lines().count();
     assert!(
-        out.contains("`roll_moment_scale` and `cl_beta_scale` are the GHV model's"),
+        out.contains("vehicle jsbsim has no physical parameter `roll_moment_scale`")
+            && out.contains("`surface_effectiveness` (factor")
+            && out.contains(&format!("roll.spec:{line}:")),
+        "{out}"
+    );
+    // A physical change of the wrong dimension, located at its value.
+    let text = with_vehicle(GOOD).replace(
+        "uncertainty { surface_effectiveness = 0.5 ",
+        "uncertainty { surface_effectiveness = 0.5 s ",
+    );
+    let (code, out) = check_text("dim.spec", &text);
+    assert_ne!(code, 0);
+    assert!(
+        out.contains("`surface_effectiveness` must be dimensionless"),
         "{out}"
     );
     // The generated simulation is the GHV model's: a JSBSim spec says so instead of misreading

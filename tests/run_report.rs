@@ -379,6 +379,7 @@ fn a_compared_scenario_without_a_figure_is_said_not_overlaid() {
         csv: None,
         metrics: true,
         figure: true,
+        quiet: false,
     };
     let limited = spec.scenario("outer_limited").unwrap();
     let flown = hac::sim::fly_streamed(&spec, &design, limited, &streams).unwrap();

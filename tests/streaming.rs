@@ -32,6 +32,7 @@ fn streamed(
         csv,
         metrics: true,
         figure: true,
+        quiet: false,
     };
     fly_streamed(spec, design, sc, &streams).expect("scenario flies")
 }

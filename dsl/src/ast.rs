@@ -276,6 +276,15 @@ pub enum Action {
     },
 }
 
+impl Action {
+    /// Where the action is written.
+    pub fn span(&self) -> Span {
+        match self {
+            Action::Uncertainty { span, .. } | Action::Switch { span, .. } => *span,
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SwitchKind {
     Adaptation,
@@ -349,6 +358,36 @@ pub struct Vehicle {
     pub span: Span,
 }
 
+/// `campaign NAME "about" { ... }`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Campaign {
+    pub name: Ident,
+    pub about: Option<String>,
+    pub items: Vec<CampaignItem>,
+    pub span: Span,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum CampaignItem {
+    Setting(Setting),
+    /// `vary PATH[INDEX] = DISTRIBUTION`.
+    Vary {
+        path: Vec<Ident>,
+        /// The 1-based indices written (`[2]`, `[1, 2]`), each with where it is.
+        index: Vec<(f64, Span)>,
+        path_span: Span,
+        dist: Expr,
+        span: Span,
+    },
+    /// `fail METRIC OUTPUT > LIMIT`.
+    Fail {
+        metric: Ident,
+        signal: Ident,
+        limit: Expr,
+        span: Span,
+    },
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub enum TopItem {
     Title(String, Span),
@@ -357,6 +396,7 @@ pub enum TopItem {
     Subsystem(Subsystem),
     Scenario(Scenario),
     Vehicle(Vehicle),
+    Campaign(Campaign),
 }
 
 #[derive(Debug, Clone, PartialEq, Default)]

@@ -151,6 +151,10 @@ fn rule_name(r: &Rule) -> String {
         Rule::subsystem => "`subsystem`",
         Rule::scenario => "`scenario`",
         Rule::vehicle => "`vehicle`",
+        Rule::campaign => "`campaign`",
+        Rule::vary | Rule::vary_path | Rule::vary_index => "`vary`",
+        Rule::fail_rule => "`fail`",
+        Rule::campaign_of => "`scenario = NAME`",
         Rule::title => "`title`",
         Rule::units_decl => "`units`",
         Rule::design => "`design`",
@@ -356,6 +360,7 @@ impl Builder {
                 Rule::subsystem => TopItem::Subsystem(self.subsystem(it)),
                 Rule::scenario => TopItem::Scenario(self.scenario(it)),
                 Rule::vehicle => TopItem::Vehicle(self.vehicle(it)),
+                Rule::campaign => TopItem::Campaign(self.campaign(it)),
                 _ => continue,
             };
             items.push(item);
@@ -699,6 +704,83 @@ impl Builder {
                     span,
                 }
             }
+        }
+    }
+
+    fn campaign(&mut self, p: Pair<Rule>) -> Campaign {
+        let span = p.as_span().into();
+        let mut it = p.into_inner();
+        it.next(); // keyword
+        let name = ident(it.next().expect("grammar: campaign name"));
+        let mut about = None;
+        let mut items = Vec::new();
+        for s in it {
+            let sp: Span = s.as_span().into();
+            items.push(match s.as_rule() {
+                Rule::string => {
+                    about = Some(string_of(s));
+                    continue;
+                }
+                Rule::setting => CampaignItem::Setting(self.setting(s)),
+                Rule::campaign_of => {
+                    let mut x = s.into_inner();
+                    let key = ident(x.next().expect("grammar: `scenario`"));
+                    let name = ident(x.next().expect("grammar: scenario name"));
+                    CampaignItem::Setting(Setting {
+                        key,
+                        value: Value::Expr(Expr {
+                            kind: ExprKind::Name(name.name),
+                            span: name.span,
+                        }),
+                        span: sp,
+                    })
+                }
+                Rule::vary => {
+                    let mut x = s.into_inner().skip(1);
+                    let path_pair = x.next().expect("grammar: vary path");
+                    let path_span = path_pair.as_span().into();
+                    let mut path = Vec::new();
+                    let mut index = Vec::new();
+                    for q in path_pair.into_inner() {
+                        match q.as_rule() {
+                            Rule::vary_index => {
+                                for n in q.into_inner() {
+                                    let v = n.as_str().parse::<f64>().unwrap_or(f64::NAN);
+                                    index.push((v, n.as_span().into()));
+                                }
+                            }
+                            _ => path.push(ident(q)),
+                        }
+                    }
+                    let dist = self.expr(x.next().expect("grammar: vary distribution"));
+                    CampaignItem::Vary {
+                        path,
+                        index,
+                        path_span,
+                        dist,
+                        span: sp,
+                    }
+                }
+                Rule::fail_rule => {
+                    let mut x = s.into_inner().skip(1);
+                    let metric = ident(x.next().expect("grammar: fail metric"));
+                    let signal = ident(x.next().expect("grammar: fail signal"));
+                    let limit = self.expr(x.next().expect("grammar: fail limit"));
+                    CampaignItem::Fail {
+                        metric,
+                        signal,
+                        limit,
+                        span: sp,
+                    }
+                }
+                _ => continue,
+            });
+        }
+        Campaign {
+            name,
+            about,
+            items,
+            span,
         }
     }
 

@@ -4,7 +4,7 @@
 use nalgebra::DMatrix;
 
 use crate::ast::Span;
-use crate::units::UnitSystem;
+use crate::units::{Dim, UnitSystem};
 
 pub type Mat = DMatrix<f64>;
 
@@ -17,6 +17,8 @@ pub struct Spec {
     pub subsystems: Vec<Subsystem>,
     pub scenarios: Vec<Scenario>,
     pub vehicle: Option<Vehicle>,
+    /// `campaign` blocks: a scenario flown over a set of its uncertainties (docs/campaigns.md).
+    pub campaigns: Vec<Campaign>,
 }
 
 impl Spec {
@@ -60,7 +62,7 @@ pub struct DisplayUnit {
     /// As written, e.g. `deg/s`.
     pub text: String,
     /// Its dimension (angles are dimensionless: `deg/s` is a frequency).
-    pub dim: crate::units::Dim,
+    pub dim: Dim,
     /// Base value times `per_base` is the displayed value.
     pub per_base: f64,
 }
@@ -502,6 +504,183 @@ impl Scenario {
     }
 }
 
+/// `campaign NAME { ... }`: one scenario flown `samples` times, each with the varied quantities
+/// drawn from their distributions, and the failures counted.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Campaign {
+    pub name: String,
+    pub about: Option<String>,
+    pub span: Span,
+    /// Index of the scenario flown, in [`Spec::scenarios`].
+    pub scenario: usize,
+    pub samples: usize,
+    pub seed: u64,
+    pub sampling: Sampling,
+    pub vary: Vec<Varied>,
+    pub fail: Vec<FailRule>,
+    /// Evaluations of the worst-case search after the sampling (0: none).
+    pub search: usize,
+}
+
+/// How the samples are drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Sampling {
+    /// Independent draws from a counter-based generator keyed by (seed, sample, parameter).
+    Random,
+    /// Latin hypercube: each parameter's range cut in `samples` equal-probability strata, each
+    /// stratum used once, the strata paired at random (seeded).
+    Latin,
+    /// Every combination of `levels` evenly spaced values per parameter (ends included):
+    /// `samples = levels ^ parameters`.
+    Grid { levels: usize },
+}
+
+/// One varied quantity: what it changes in the scenario, and its distribution.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Varied {
+    /// As written (`uncertainty.Lambda[2]`): the column name in the outputs.
+    pub name: String,
+    pub target: VaryTarget,
+    pub dist: Distribution,
+    /// The dimension of the distribution's values as written (`None`: bare numbers).
+    pub dim: Option<Dim>,
+    pub span: Span,
+}
+
+/// What a varied quantity changes in the campaign's scenario.
+#[derive(Debug, Clone, PartialEq)]
+pub enum VaryTarget {
+    /// A physical parameter of the vehicle, in the scenario's physical uncertainty event (the
+    /// vehicle kind checks the name, as for a written event).
+    Physical(String),
+    /// Diagonal entry `i` (0-based) of Lambda in the scenario's (1.6) uncertainty event.
+    Lambda(usize),
+    /// Entry (i, j) (0-based) of Psi_p in the scenario's (1.6) uncertainty event.
+    PsiP(usize, usize),
+    /// The time of the scenario's uncertainty event.
+    EventTime,
+    /// A factor on the command of output `name` ([`SignalGen::scaled`]).
+    CommandScale(String),
+}
+
+/// A distribution of a varied quantity (values in base units).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Distribution {
+    Uniform {
+        lo: f64,
+        hi: f64,
+    },
+    /// Normal, truncated to `mean +- 4 sd` (a sample beyond would be one in 16,000 and would
+    /// mostly test the tails of the generator).
+    Normal {
+        mean: f64,
+        sd: f64,
+    },
+}
+
+impl Distribution {
+    /// The value at probability `u` in [0, 1) (the inverse of the cumulative distribution).
+    pub fn at(&self, u: f64) -> f64 {
+        match *self {
+            Distribution::Uniform { lo, hi } => lo + (hi - lo) * u,
+            Distribution::Normal { mean, sd } => {
+                // Truncated to +- 4 sd: u rescaled into the central part of the cdf, between
+                // Phi(-4) and Phi(4).
+                const PHI_MINUS_4: f64 = 3.167_124_183_311_992e-5;
+                let p = PHI_MINUS_4 + (1.0 - 2.0 * PHI_MINUS_4) * u;
+                mean + sd * inverse_normal(p)
+            }
+        }
+    }
+
+    /// The range a sample can take.
+    pub fn range(&self) -> (f64, f64) {
+        match *self {
+            Distribution::Uniform { lo, hi } => (lo, hi),
+            Distribution::Normal { mean, sd } => (mean - 4.0 * sd, mean + 4.0 * sd),
+        }
+    }
+}
+
+/// The standard normal quantile (Acklam's rational approximation, relative error below 1.2e-9;
+/// the coefficients as he published them).
+#[allow(clippy::excessive_precision)]
+fn inverse_normal(p: f64) -> f64 {
+    const A: [f64; 6] = [
+        -3.969683028665376e+01,
+        2.209460984245205e+02,
+        -2.759285104469687e+02,
+        1.383577518672690e+02,
+        -3.066479806614716e+01,
+        2.506628277459239e+00,
+    ];
+    const B: [f64; 5] = [
+        -5.447609879822406e+01,
+        1.615858368580409e+02,
+        -1.556989798598866e+02,
+        6.680131188771972e+01,
+        -1.328068155288572e+01,
+    ];
+    const C: [f64; 6] = [
+        -7.784894002430293e-03,
+        -3.223964580411365e-01,
+        -2.400758277161838e+00,
+        -2.549732539343734e+00,
+        4.374664141464968e+00,
+        2.938163982698783e+00,
+    ];
+    const D: [f64; 4] = [
+        7.784695709041462e-03,
+        3.224671290700398e-01,
+        2.445134137142996e+00,
+        3.754408661907416e+00,
+    ];
+    let lo = 0.02425;
+    if p < lo {
+        let q = (-2.0 * p.ln()).sqrt();
+        (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5])
+            / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
+    } else if p <= 1.0 - lo {
+        let q = p - 0.5;
+        let r = q * q;
+        (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q
+            / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
+    } else {
+        -inverse_normal(1.0 - p)
+    }
+}
+
+/// `fail METRIC OUTPUT > LIMIT`: a completed sample whose metric exceeds the limit fails.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FailRule {
+    pub metric: FailMetric,
+    /// The tracked output (rms) or recorded signal (peak), by its trace column name.
+    pub signal: String,
+    /// In base units.
+    pub limit: f64,
+    pub span: Span,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FailMetric {
+    /// Rms tracking error over the run.
+    Rms,
+    /// Rms tracking error over the last 20 % of the run.
+    LateRms,
+    /// Peak |value| of a recorded signal.
+    Peak,
+}
+
+impl FailMetric {
+    pub fn name(self) -> &'static str {
+        match self {
+            FailMetric::Rms => "rms",
+            FailMetric::LateRms => "late_rms",
+            FailMetric::Peak => "peak",
+        }
+    }
+}
+
 /// A state of one subsystem, addressed by name in a scenario.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Target {
@@ -533,6 +712,8 @@ pub use hac_signal::Signal as SignalGen;
 pub struct Event {
     pub time: f64,
     pub action: EventAction,
+    /// Where the action is written, for a vehicle's check of what it can represent.
+    pub span: Span,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -543,8 +724,10 @@ pub enum EventAction {
         lambda: Mat,
         psi_p: Mat,
     },
-    /// Nonlinear model: the physical cases of thesis Sec. 4.6 (None: unchanged).
-    PhysicalUncertainty(PhysicalUncertainty),
+    /// Nonlinear model: changes of the vehicle itself, by the names its kind declares (the
+    /// GHV's are the cases of thesis Sec. 4.6). The DSL does not know the names; the vehicle's
+    /// check does (`hac::vehicle`), against [`PhysicalParameter`]s.
+    PhysicalUncertainty(Vec<PhysicalSetting>),
     Adaptation {
         on: bool,
         subsystem: Option<usize>,
@@ -555,12 +738,50 @@ pub enum EventAction {
     },
 }
 
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct PhysicalUncertainty {
-    pub surface_effectiveness: Option<f64>,
-    pub cg_shift_aft: Option<f64>,
-    pub roll_moment_scale: Option<f64>,
-    pub cl_beta_scale: Option<f64>,
+/// One `key = value` of a physical uncertainty: the value in base units, the dimension it was
+/// written with (`None`: a bare number, which fits any), and where, so that the vehicle's
+/// check of the key and the value is a located error.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PhysicalSetting {
+    pub key: String,
+    pub value: f64,
+    pub dim: Option<Dim>,
+    pub key_span: Span,
+    pub value_span: Span,
+}
+
+/// A physical parameter a vehicle kind lets a scenario's `uncertainty` change: its name, its
+/// dimension, what values make a vehicle (a scale factor must be positive), and what it does,
+/// for the error that lists them. Declared by the vehicle, checked on the spec.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PhysicalParameter {
+    pub name: &'static str,
+    pub dim: Dim,
+    pub positive: bool,
+    pub about: &'static str,
+}
+
+impl PhysicalParameter {
+    /// Why `s` is not a value of this parameter, or `None`.
+    pub fn refuse(&self, s: &PhysicalSetting) -> Option<String> {
+        if let Some(d) = s.dim.filter(|d| *d != self.dim) {
+            return Some(format!(
+                "`{}` must be {}, found a quantity of dimension {d}",
+                self.name,
+                self.dim.describe()
+            ));
+        }
+        if !s.value.is_finite() {
+            return Some(format!("`{}` = {} is not finite", self.name, s.value));
+        }
+        if self.positive && s.value <= 0.0 {
+            return Some(format!(
+                "`{}` must be positive ({}), found {}",
+                self.name, self.about, s.value
+            ));
+        }
+        None
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -40,6 +40,17 @@ impl Dim {
         time: 0,
     };
 
+    /// The dimension in words, for errors ("a length", "dimensionless").
+    pub fn describe(self) -> String {
+        match self {
+            Dim::TIME => "a time".into(),
+            Dim::FREQUENCY => "a frequency".into(),
+            Dim::LENGTH => "a length".into(),
+            Dim::NONE => "dimensionless".into(),
+            other => format!("of dimension {other}"),
+        }
+    }
+
     pub fn times(self, o: Dim) -> Dim {
         Dim {
             length: self.length.saturating_add(o.length),

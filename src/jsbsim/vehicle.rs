@@ -23,7 +23,7 @@
 //! between every surface's FCS component and the position the aerodynamics reads, and a point
 //! mass that moves aft to shift the CG by `D` with the weight unchanged (docs/jsbsim.md).
 
-use hac_dsl::spec::{Mat, Spec, Vehicle};
+use hac_dsl::spec::{Mat, PhysicalParameter, Spec, Vehicle};
 use hac_dsl::units::{lookup, Dim, Unit, UnitSystem};
 use hac_runtime::sim::{Integration, Plant, PlantError, PlantEvent};
 
@@ -373,10 +373,24 @@ fn condition(v: &Vehicle, units: UnitSystem) -> Result<Condition, ConfigError> {
     Ok(Condition { altitude_ft, speed })
 }
 
-/// The physical cases a JSBSim aircraft cannot take.
-pub const UNSUPPORTED: &str = "a JSBSim aircraft takes `surface_effectiveness` and `cg_shift_aft` \
-                               (or the matched uncertainty, `Lambda` and `Psi_p`); \
-                               `roll_moment_scale` and `cl_beta_scale` are the GHV model's";
+/// The physical parameters a scenario may change on a JSBSim aircraft (its generated physical
+/// copy, `session.py`: docs/jsbsim.md).
+pub const PHYSICAL: [PhysicalParameter; 2] = [
+    PhysicalParameter {
+        name: "surface_effectiveness",
+        dim: Dim::NONE,
+        positive: true,
+        about: "factor between every surface's FCS output and the position the aerodynamics \
+                reads, 1 nominal",
+    },
+    PhysicalParameter {
+        name: "cg_shift_aft",
+        dim: Dim::LENGTH,
+        positive: false,
+        about: "the centre of gravity moved aft by this length, a point mass moved, the weight \
+                unchanged",
+    },
+];
 
 /// A JSBSim aircraft flown in lockstep.
 pub struct JsbsimPlant {
@@ -576,15 +590,7 @@ impl Plant for JsbsimPlant {
                 self.uncertainty[*subsystem] = Some((lambda.clone(), psi_p.clone()));
                 Ok(())
             }
-            PlantEvent::Physical {
-                surface_effectiveness,
-                cg_shift_aft,
-                roll_moment_scale,
-                cl_beta_scale,
-            } => {
-                if roll_moment_scale.is_some() || cl_beta_scale.is_some() {
-                    return Err(PlantError(UNSUPPORTED.into()));
-                }
+            PlantEvent::Physical(changes) => {
                 let Some((effectiveness, cg_in)) = &mut self.physical else {
                     return Err(PlantError(
                         "JSBSim was started without the aircraft's physical copy (a scenario \
@@ -592,12 +598,24 @@ impl Plant for JsbsimPlant {
                             .into(),
                     ));
                 };
-                if let Some(e) = surface_effectiveness {
-                    *effectiveness = *e;
+                let (mut e, mut cg) = (*effectiveness, *cg_in);
+                for (name, v) in changes {
+                    if !v.is_finite() {
+                        return Err(PlantError(format!("{name} = {v} is not finite")));
+                    }
+                    match name.as_str() {
+                        "surface_effectiveness" => e = *v,
+                        "cg_shift_aft" => cg = v / self.per_inch,
+                        _ => {
+                            return Err(PlantError(format!(
+                                "a JSBSim aircraft has no physical parameter `{name}` (it has \
+                                 {})",
+                                PHYSICAL.map(|p| format!("`{}`", p.name)).join(", ")
+                            )))
+                        }
+                    }
                 }
-                if let Some(d) = cg_shift_aft {
-                    *cg_in = d / self.per_inch;
-                }
+                (*effectiveness, *cg_in) = (e, cg);
                 Ok(())
             }
         }

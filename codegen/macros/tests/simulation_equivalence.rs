@@ -254,12 +254,12 @@ fn plant_derivative_is_the_runtimes() {
     let mut checked = 0;
     for unc in cases {
         plant
-            .apply(&PlantEvent::Physical {
-                surface_effectiveness: Some(unc.surface_effectiveness),
-                cg_shift_aft: Some(unc.cg_shift_aft),
-                roll_moment_scale: Some(unc.roll_moment_scale),
-                cl_beta_scale: Some(unc.cl_beta_scale),
-            })
+            .apply(&PlantEvent::Physical(vec![
+                ("surface_effectiveness".into(), unc.surface_effectiveness),
+                ("cg_shift_aft".into(), unc.cg_shift_aft),
+                ("roll_moment_scale".into(), unc.roll_moment_scale),
+                ("cl_beta_scale".into(), unc.cl_beta_scale),
+            ]))
             .unwrap();
         for scale in [1e-4, 1e-2, 0.3, 3.0] {
             for _ in 0..200 {

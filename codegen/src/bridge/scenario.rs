@@ -187,12 +187,9 @@ pub fn scenario(
                     "uncertainty".to_string(),
                 ),
                 EventAction::PhysicalUncertainty(p) => (
-                    Action::Plant(PlantEvent::Physical {
-                        surface_effectiveness: p.surface_effectiveness,
-                        cg_shift_aft: p.cg_shift_aft,
-                        roll_moment_scale: p.roll_moment_scale,
-                        cl_beta_scale: p.cl_beta_scale,
-                    }),
+                    Action::Plant(PlantEvent::Physical(
+                        p.iter().map(|s| (s.key.clone(), s.value)).collect(),
+                    )),
                     "uncertainty".to_string(),
                 ),
                 EventAction::Adaptation { on, subsystem } => (

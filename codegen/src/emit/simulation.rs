@@ -1230,26 +1230,16 @@ fn event_action(sim: &SimScenario, a: &Action) -> Result<TokenStream, String> {
             });
             quote!(#(#sets)*)
         }
-        Action::Plant(PlantEvent::Physical {
-            surface_effectiveness,
-            cg_shift_aft,
-            roll_moment_scale,
-            cl_beta_scale,
-        }) => {
+        Action::Plant(PlantEvent::Physical(changes)) => {
             let mut b = TokenStream::new();
-            for (v, f) in [
-                (surface_effectiveness, quote!(surface_effectiveness)),
-                (cg_shift_aft, quote!(cg_shift_aft)),
-                (roll_moment_scale, quote!(roll_moment_scale)),
-                (cl_beta_scale, quote!(cl_beta_scale)),
-            ] {
-                if let Some(v) = v {
-                    if !v.is_finite() {
-                        return Err(format!("an uncertainty value ({v}) is not finite"));
-                    }
-                    let l = lit(*v);
-                    b.extend(quote!(unc.#f = #l;));
-                }
+            let mut probe = hac_ghv::model::Uncertainty::NOMINAL;
+            for (name, v) in changes {
+                // The name checked as the plant checks it (a field of `Uncertainty`), so that
+                // the generated code and the runtime accept the same events.
+                probe.set(name, *v)?;
+                let f = format_ident!("{}", name);
+                let l = lit(*v);
+                b.extend(quote!(unc.#f = #l;));
             }
             b
         }

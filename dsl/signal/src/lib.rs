@@ -55,6 +55,47 @@ pub enum Signal {
 }
 
 impl Signal {
+    /// The same command with its values times `k` (a campaign's command amplitude): the
+    /// amplitude of a step, doublet or square wave and a square wave's offset, a ramp's slope,
+    /// a table's values; the times are unchanged.
+    pub fn scaled(&self, k: f64) -> Signal {
+        match self.clone() {
+            Signal::Step { amplitude, at } => Signal::Step {
+                amplitude: k * amplitude,
+                at,
+            },
+            Signal::Doublet {
+                amplitude,
+                at,
+                width,
+            } => Signal::Doublet {
+                amplitude: k * amplitude,
+                at,
+                width,
+            },
+            Signal::Square {
+                amplitude,
+                period,
+                at,
+                offset,
+            } => Signal::Square {
+                amplitude: k * amplitude,
+                period,
+                at,
+                offset: k * offset,
+            },
+            Signal::Ramp { slope, at, until } => Signal::Ramp {
+                slope: k * slope,
+                at,
+                until,
+            },
+            Signal::Table { times, values } => Signal::Table {
+                times,
+                values: values.iter().map(|v| k * v).collect(),
+            },
+        }
+    }
+
     /// The command at time `t`.
     pub fn value(&self, t: f64) -> f64 {
         match *self {

@@ -8,6 +8,7 @@
 //! the `scenario`s with their command generators (`generator`).
 
 mod actuator;
+mod campaign;
 mod design;
 mod generator;
 mod limiter;
@@ -228,7 +229,7 @@ impl<'s> Lowerer<'s> {
                         x.span,
                         format!(
                             "{what} must be {}, found a quantity of dimension {d}",
-                            dim_name(w)
+                            w.describe()
                         ),
                     )
                     .label("wrong unit"),
@@ -433,10 +434,12 @@ impl<'s> Lowerer<'s> {
             subsystems: Vec::new(),
             scenarios: Vec::new(),
             vehicle: None,
+            campaigns: Vec::new(),
         };
         let mut state_owner: HashMap<String, String> = HashMap::new();
         let mut subsystem_spans: HashMap<String, Span> = HashMap::new();
         let mut scenario_asts = Vec::new();
+        let mut campaign_asts = Vec::new();
         let mut vehicle_span: Option<Span> = None;
         for it in &f.items {
             match it {
@@ -475,6 +478,7 @@ impl<'s> Lowerer<'s> {
                     }
                 }
                 ast::TopItem::Scenario(s) => scenario_asts.push(s),
+                ast::TopItem::Campaign(c) => campaign_asts.push(c),
                 ast::TopItem::Vehicle(v) => {
                     if vehicle_span.is_some() {
                         self.push(
@@ -538,6 +542,29 @@ impl<'s> Lowerer<'s> {
                 spec.scenarios.push(sc);
             }
         }
+        // A campaign flies a scenario; against one that failed to lower it would only report
+        // that its name is unknown.
+        if spec.scenarios.len() < names.len() {
+            return spec;
+        }
+        let mut campaign_names: HashMap<String, Span> = HashMap::new();
+        for c in campaign_asts {
+            if let Some(prev) = campaign_names.insert(c.name.name.clone(), c.name.span) {
+                let (line, _) = crate::diag::line_col(self.src, prev.start);
+                self.push(
+                    e(
+                        "hac::duplicate",
+                        c.name.span,
+                        format!("campaign `{}` is defined twice", c.name.name),
+                    )
+                    .label(format!("first defined on line {line}")),
+                );
+                continue;
+            }
+            if let Some(k) = self.campaign(c, &spec) {
+                spec.campaigns.push(k);
+            }
+        }
         spec
     }
 }
@@ -554,14 +581,4 @@ fn list(items: &[&str]) -> String {
         .map(|s| format!("`{s}`"))
         .collect::<Vec<_>>()
         .join(", ")
-}
-
-fn dim_name(d: Dim) -> String {
-    match d {
-        Dim::TIME => "a time".into(),
-        Dim::FREQUENCY => "a frequency".into(),
-        Dim::LENGTH => "a length".into(),
-        Dim::NONE => "dimensionless".into(),
-        other => format!("of dimension {other}"),
-    }
 }

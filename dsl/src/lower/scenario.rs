@@ -625,6 +625,7 @@ impl<'s> Lowerer<'s> {
                     events.push(Event {
                         time: t,
                         action: act,
+                        span: a.span(),
                     });
                 }
             }
@@ -719,18 +720,15 @@ impl<'s> Lowerer<'s> {
                     );
                     return None;
                 }
-                // The GHV model (`vehicle ghv`) takes the physical cases of Sec. 4.6 only. Any
-                // other vehicle (a JSBSim aircraft) takes either the matched uncertainty (1.6) at
-                // its command input, in the linear models' form (a block that sets `Lambda` or
-                // `Psi_p`), or physical cases (any other block; which of them it can represent
-                // is its own check, as is an unknown kind).
-                let ghv = spec.vehicle.as_ref().is_some_and(|v| v.name == "ghv");
+                // A vehicle takes either the matched uncertainty (1.6) at its command input, in
+                // the linear models' form (a block that sets `Lambda` or `Psi_p`), or physical
+                // changes (any other block). Which of either it can represent is the vehicle
+                // kind's check, as is an unknown kind.
                 let linear_form = settings
                     .iter()
                     .any(|s| matches!(s.key.name.as_str(), "Lambda" | "Psi_p"));
-                let physical = ghv || !linear_form;
                 match model {
-                    Model::Nonlinear if physical => {
+                    Model::Nonlinear if !linear_form => {
                         self.physical_uncertainty(subsystem.as_ref(), settings)
                     }
                     _ => self.linear_uncertainty(subsystem.as_ref(), settings, *span, spec, single),
@@ -785,9 +783,10 @@ impl<'s> Lowerer<'s> {
         }
     }
 
-    /// An `uncertainty { ... }` of a scenario flown on the nonlinear model: physical changes to
-    /// the whole vehicle (`surface_effectiveness`, `cg_shift_aft`, `roll_moment_scale`,
-    /// `cl_beta_scale`). Separate because its settings are not those of the linear models.
+    /// An `uncertainty { ... }` of a scenario flown on the nonlinear model that changes the
+    /// vehicle itself: any `key = scalar`, each key once. Which keys the vehicle has, their
+    /// dimensions and ranges, are the vehicle kind's check (`hac::vehicle`), not the DSL's: the
+    /// DSL knows no vehicle.
     fn physical_uncertainty(
         &mut self,
         subsystem: Option<&ast::Ident>,
@@ -804,36 +803,47 @@ impl<'s> Lowerer<'s> {
             );
             return None;
         }
-        let gs = self.keyed(
-            settings,
-            &[
-                "surface_effectiveness",
-                "cg_shift_aft",
-                "roll_moment_scale",
-                "cl_beta_scale",
-            ],
-            "a nonlinear-model `uncertainty`",
-        );
-        let mut u = PhysicalUncertainty::default();
-        for g in &gs {
-            let Some(x) = self.expr_of(g.setting) else {
+        let mut out: Vec<PhysicalSetting> = Vec::new();
+        for s in settings {
+            let key = &s.key.name;
+            if let Some(first) = out.iter().find(|p| &p.key == key) {
+                let (line, _) = crate::diag::line_col(self.src, first.key_span.start);
+                self.push(
+                    e(
+                        "hac::duplicate",
+                        s.key.span,
+                        format!("`{key}` is set twice in this `uncertainty`"),
+                    )
+                    .label(format!("first set on line {line}")),
+                );
+                continue;
+            }
+            let Some(x) = self.expr_of(s) else {
                 continue;
             };
-            match g.key {
-                "cg_shift_aft" => {
-                    u.cg_shift_aft = self.scalar_of(x, "`cg_shift_aft`", Some(Dim::LENGTH))
-                }
-                k => {
-                    let v = self.positive(x, &format!("`{k}`"), Some(Dim::NONE));
-                    match k {
-                        "surface_effectiveness" => u.surface_effectiveness = v,
-                        "roll_moment_scale" => u.roll_moment_scale = v,
-                        _ => u.cl_beta_scale = v,
-                    }
-                }
+            let Some(v) = self.eval(x) else {
+                continue;
+            };
+            if !v.is_scalar() {
+                self.push(
+                    e(
+                        "hac::shape",
+                        x.span,
+                        format!("`{key}` must be a scalar, found a {} matrix", v.shape()),
+                    )
+                    .label("not a scalar"),
+                );
+                continue;
             }
+            out.push(PhysicalSetting {
+                key: key.clone(),
+                value: v.m[(0, 0)],
+                dim: v.dim,
+                key_span: s.key.span,
+                value_span: x.span,
+            });
         }
-        Some(EventAction::PhysicalUncertainty(u))
+        Some(EventAction::PhysicalUncertainty(out))
     }
 
     /// An `uncertainty [NAME] { Lambda = ...  Psi_p = ... }` of a scenario flown on a linear

@@ -17,17 +17,11 @@ pub enum PlantEvent {
         /// Matched uncertainty Psi_p.
         psi_p: DMatrix<f64>,
     },
-    /// Nonlinear model: the physical cases of thesis Sec. 4.6 (`None`: unchanged).
-    Physical {
-        /// Effectiveness of every control surface (1 nominal, 0.2 in Sec. 4.6).
-        surface_effectiveness: Option<f64>,
-        /// CG moved aft by this distance (ft in `units us`, m in `units si`).
-        cg_shift_aft: Option<f64>,
-        /// Whole rolling moment scaled by this factor.
-        roll_moment_scale: Option<f64>,
-        /// Only the sideslip derivative of the rolling moment scaled by this factor.
-        cl_beta_scale: Option<f64>,
-    },
+    /// Nonlinear model: changes of the vehicle itself, each a parameter the vehicle declares
+    /// (by name) set to a value in base units; a parameter not named is unchanged. The GHV's
+    /// are the cases of thesis Sec. 4.6 (`surface_effectiveness`, `cg_shift_aft`, ...), a
+    /// JSBSim aircraft's its own. A plant refuses a name it does not have.
+    Physical(Vec<(String, f64)>),
 }
 
 /// Why a plant refused an event or a configuration.

@@ -8,7 +8,7 @@
 //! from a dimensional-derivative deck anchored at the Table 4.5 trim and scaled with dynamic
 //! pressure ([`data::Deck`]), with numbers chosen in `specs/ghv.spec` so that the linearisation
 //! at trim ([`linearise`]) reproduces Appendix A's inner-loop matrices. [`trim`] anchors and
-//! trims, [`modal`] is the modal analysis of Sec. 4.3.2.
+//! trims, [`modal`] is the modal analysis of Sec. 4.3.2, [`analyze`] the report of all three.
 //!
 //! Every number comes from [`data::VehicleData`], which [`spec`] fills from the spec's
 //! `vehicle ghv { ... }` block: nothing about the vehicle is a constant here.
@@ -19,6 +19,7 @@
 //! generated GHV simulation (`hac_codegen`'s `emit::simulation`) names it as `::hac_ghv`.
 
 pub mod actuators;
+pub mod analyze;
 pub mod atmosphere;
 pub mod data;
 pub mod linearise;

@@ -12,6 +12,8 @@
 //! As in the thesis (Sec. 4.2.1), the centripetal term `w_E x (w_E x R)` of (4.1) is neglected;
 //! the Coriolis term is kept. Gravity is inverse-square with altitude.
 
+use hac_dsl::spec::PhysicalParameter;
+use hac_dsl::units::Dim;
 use nalgebra::{Matrix3, Vector3};
 
 use super::atmosphere::{self, Air, MAX_ALTITUDE_M};
@@ -86,6 +88,58 @@ impl Uncertainty {
         roll_moment_scale: 1.0,
         cl_beta_scale: 1.0,
     };
+}
+
+impl Uncertainty {
+    /// The parameters a scenario's `uncertainty` may set on this model, as the spec checks
+    /// them (the names are those of the fields).
+    pub const PARAMETERS: [PhysicalParameter; 4] = [
+        PhysicalParameter {
+            name: "surface_effectiveness",
+            dim: Dim::NONE,
+            positive: true,
+            about: "factor on every surface's contribution, 1 nominal, 0.2 in Sec. 4.6",
+        },
+        PhysicalParameter {
+            name: "cg_shift_aft",
+            dim: Dim::LENGTH,
+            positive: false,
+            about: "the centre of gravity moved aft by this length, 0 nominal",
+        },
+        PhysicalParameter {
+            name: "roll_moment_scale",
+            dim: Dim::NONE,
+            positive: true,
+            about: "factor on the whole aerodynamic rolling moment, 1 nominal",
+        },
+        PhysicalParameter {
+            name: "cl_beta_scale",
+            dim: Dim::NONE,
+            positive: true,
+            about: "factor on the sideslip term of the rolling moment only, 1 nominal",
+        },
+    ];
+
+    /// Set the parameter `name` (one of [`Self::PARAMETERS`]) to `v`.
+    pub fn set(&mut self, name: &str, v: f64) -> Result<(), String> {
+        if !v.is_finite() {
+            return Err(format!("{name} = {v} is not finite"));
+        }
+        let slot = match name {
+            "surface_effectiveness" => &mut self.surface_effectiveness,
+            "cg_shift_aft" => &mut self.cg_shift_aft,
+            "roll_moment_scale" => &mut self.roll_moment_scale,
+            "cl_beta_scale" => &mut self.cl_beta_scale,
+            _ => {
+                return Err(format!(
+                    "the GHV model has no physical parameter `{name}` (it has {})",
+                    Self::PARAMETERS.map(|p| format!("`{}`", p.name)).join(", ")
+                ))
+            }
+        };
+        *slot = v;
+        Ok(())
+    }
 }
 
 impl Default for Uncertainty {

@@ -308,34 +308,11 @@ impl Plant for GhvPlant {
                  cg_shift_aft, roll_moment_scale, cl_beta_scale), not a linear Lambda / Psi_p"
                     .into(),
             )),
-            PlantEvent::Physical {
-                surface_effectiveness,
-                cg_shift_aft,
-                roll_moment_scale,
-                cl_beta_scale,
-            } => {
+            PlantEvent::Physical(changes) => {
                 let mut u: Uncertainty = self.model.uncertainty;
-                let set = |slot: &mut f64, v: &Option<f64>, name: &str| {
-                    if let Some(v) = v {
-                        if !v.is_finite() {
-                            return Err(PlantError(format!("{name} = {v} is not finite")));
-                        }
-                        *slot = *v;
-                    }
-                    Ok(())
-                };
-                set(
-                    &mut u.surface_effectiveness,
-                    surface_effectiveness,
-                    "surface_effectiveness",
-                )?;
-                set(&mut u.cg_shift_aft, cg_shift_aft, "cg_shift_aft")?;
-                set(
-                    &mut u.roll_moment_scale,
-                    roll_moment_scale,
-                    "roll_moment_scale",
-                )?;
-                set(&mut u.cl_beta_scale, cl_beta_scale, "cl_beta_scale")?;
+                for (name, v) in changes {
+                    u.set(name, *v).map_err(PlantError)?;
+                }
                 self.model.uncertainty = u;
                 Ok(())
             }

@@ -335,25 +335,29 @@ fn plant_refuses_bad_names_and_linear_events() {
         psi_p: nalgebra::DMatrix::zeros(1, 1),
     };
     assert!(p.apply(&lin).is_err());
-    let ev = PlantEvent::Physical {
-        surface_effectiveness: Some(0.2),
-        cg_shift_aft: None,
-        roll_moment_scale: Some(0.1),
-        cl_beta_scale: None,
-    };
+    let ev = PlantEvent::Physical(vec![
+        ("surface_effectiveness".into(), 0.2),
+        ("roll_moment_scale".into(), 0.1),
+    ]);
     p.apply(&ev).unwrap();
     let u = p.model().uncertainty;
     assert_eq!(
         (u.surface_effectiveness, u.cg_shift_aft, u.roll_moment_scale),
         (0.2, 0.0, 0.1)
     );
-    let nan = PlantEvent::Physical {
-        surface_effectiveness: None,
-        cg_shift_aft: Some(f64::NAN),
-        roll_moment_scale: None,
-        cl_beta_scale: None,
-    };
+    let nan = PlantEvent::Physical(vec![("cg_shift_aft".into(), f64::NAN)]);
     assert!(p.apply(&nan).is_err());
+    // A name the model does not have is refused with the ones it has, the state untouched.
+    let unknown = PlantEvent::Physical(vec![
+        ("surface_effectiveness".into(), 0.5),
+        ("flap_effectiveness".into(), 0.5),
+    ]);
+    let err = p.apply(&unknown).unwrap_err().0;
+    assert!(
+        err.contains("`flap_effectiveness`") && err.contains("`cl_beta_scale`"),
+        "{err}"
+    );
+    assert_eq!(p.model().uncertainty.surface_effectiveness, 0.2);
 }
 
 #[test]

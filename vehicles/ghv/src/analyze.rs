@@ -1,14 +1,15 @@
-//! `hac analyze`: the GHV-like evaluation model of a spec's `vehicle` block (GHV-like, NOT the
-//! AFRL model) at its trim: the trim, the linearisation against the spec's subsystem matrices
-//! (Appendix A for `specs/ghv.spec`), and the modal analysis of thesis Sec. 4.3.2 (eigenvalues,
+//! The GHV's report behind the vehicle seam (`hac analyze`, the report's vehicle section): the
+//! GHV-like evaluation model of a spec's `vehicle` block (GHV-like, NOT the AFRL model) at its
+//! trim: the trim, the linearisation against the spec's subsystem matrices (Appendix A for
+//! `specs/ghv.spec`), and the modal analysis of thesis Sec. 4.3.2 (eigenvalues,
 //! sensitivity matrix, mode classification), nominal and with the Sec. 4.6 uncertainty.
 
 use std::fmt::Write as _;
 
+use crate::data::{col, row};
+use crate::spec::{self as vehicle, VehicleError};
+use crate::{state, GhvModel, Uncertainty, INPUT_NAMES, MODAL_STATES};
 use hac_dsl::spec::Spec;
-use hac_ghv::data::{col, row};
-use hac_ghv::spec::{self as vehicle, VehicleError};
-use hac_ghv::{state, GhvModel, Uncertainty, INPUT_NAMES, MODAL_STATES};
 use nalgebra::DMatrix;
 
 /// Worst relative error over the entries of `want` of magnitude >= 1e-3 (the rule of the GHV
@@ -200,7 +201,9 @@ fn trim_section(o: &mut String, m: &GhvModel) {
 mod tests {
     #[test]
     fn ghv_report_has_the_sections_and_the_modes() {
-        let spec = hac_dsl::load(format!("{}/specs/ghv.spec", env!("CARGO_MANIFEST_DIR"))).unwrap();
+        // The shipped spec, two levels up from this crate.
+        let spec =
+            hac_dsl::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../../specs/ghv.spec")).unwrap();
         let r = super::report(&spec).unwrap();
         for s in [
             "GHV-like",
@@ -214,8 +217,11 @@ mod tests {
         ] {
             assert!(r.contains(s), "missing `{s}` in\n{r}");
         }
-        let b747 =
-            hac_dsl::load(format!("{}/specs/b747.spec", env!("CARGO_MANIFEST_DIR"))).unwrap();
+        let b747 = hac_dsl::load(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../specs/b747.spec"
+        ))
+        .unwrap();
         assert!(super::report(&b747).is_err());
     }
 }
