@@ -95,3 +95,20 @@ scenario outer_limited "Fig. 3-13: as outer, pitch rate limited to 15 deg/s" {
   at 110 s: adaptation on
   compare = [outer]                    # the report overlays Fig. 3-12's run on this one
 }
+
+# Robustness of the altitude loop (Fig. 3-12) over the uncertainty set: the elevator from a
+# quarter to fully effective, Psi_p within a box of +-8 per entry (well inside Psi_max = 1000),
+# the onset anywhere from 30 to 150 s (adaptation comes on at 110 s), and the step's size.
+# `hac campaign specs/b747.spec outer_robustness`.
+campaign outer_robustness "Fig. 3-12 over Lambda, Psi, onset and amplitude" {
+  scenario = outer
+  samples = 100
+  sampling = latin
+  seed = 1
+  vary uncertainty.Lambda[1] = uniform(0.25, 1)
+  vary uncertainty.Psi_p[1, 1] = uniform(-8, 8)
+  vary uncertainty.Psi_p[2, 1] = uniform(-8, 8)
+  vary uncertainty.at = uniform(30 s, 150 s)
+  vary command.h = uniform(0.5, 1.5)
+  fail rms h > 1000 ft
+}

@@ -492,3 +492,20 @@ vehicle ghv {
     N_rudder = -0.2848 * per_deg       # A.3.1 B_p(3,2), per deg
   }
 }
+
+# Robustness of the adaptive climb (Fig. 4-19) over the Sec. 4.6 cases as continuous parameters:
+# the surfaces from 20 % to fully effective, the CG from nominal to 0.7 ft aft, the rolling
+# moment from 10 % to nominal, and the onset from 3 to 7 s. A sample that departs (alpha, beta
+# or phi beyond its bound) or integrates inaccurately counts as a failure, as does a climb that
+# ends more than 100 ft off the command. `hac campaign specs/ghv.spec climb_robustness`.
+campaign climb_robustness "Fig. 4-19 over the Sec. 4.6 cases and their onset" {
+  scenario = climb_adaptive
+  samples = 100
+  sampling = latin
+  seed = 1
+  vary uncertainty.surface_effectiveness = uniform(0.2, 1)
+  vary uncertainty.cg_shift_aft = uniform(0 ft, 0.7 ft)
+  vary uncertainty.roll_moment_scale = uniform(0.1, 1)
+  vary uncertainty.at = uniform(3 s, 7 s)
+  fail late_rms h > 100 ft
+}

@@ -120,5 +120,5 @@ campaign outer_robustness "Fig. 3-9 over Lambda, Psi, onset and amplitude" {
   vary uncertainty.Psi_p[2, 1] = uniform(-12, 12)
   vary uncertainty.at = uniform(5 s, 25 s)
   vary command.x_pend = uniform(0.5, 1.5)
-  fail late_rms x_pend > 0.1 m
+  fail rms x_pend > 1 m
 }

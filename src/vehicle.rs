@@ -278,6 +278,39 @@ pub fn check(spec: &Spec) -> Result<(), VehicleError> {
             }
         }
     }
+    // A campaign's physical parameters, as its samples will set them.
+    for c in &spec.campaigns {
+        for v in &c.vary {
+            let hac_dsl::spec::VaryTarget::Physical(key) = &v.target else {
+                continue;
+            };
+            let refuse = |why: String| VehicleError::Scenario {
+                scenario: spec.scenarios[c.scenario].name.clone(),
+                why: format!("campaign `{}`: {why}", c.name),
+                span: v.span,
+            };
+            let Some(p) = k.physical().iter().find(|p| p.name == key) else {
+                return Err(refuse(format!(
+                    "vehicle {} has no physical parameter `{key}`; it has {}",
+                    k.name(),
+                    described(k.physical())
+                )));
+            };
+            let (lo, hi) = v.dist.range();
+            for x in [lo, hi] {
+                let s = hac_dsl::spec::PhysicalSetting {
+                    key: key.clone(),
+                    value: x,
+                    dim: v.dim,
+                    key_span: v.span,
+                    value_span: v.span,
+                };
+                if let Some(why) = p.refuse(&s) {
+                    return Err(refuse(format!("`{}` ranges to {x}: {why}", v.name)));
+                }
+            }
+        }
+    }
     Ok(())
 }
 
@@ -450,6 +483,28 @@ mod tests {
         ];
         for (to, token, msg) in cases {
             let (errs, at) = ghv_check(line, to, token);
+            assert!(
+                errs.iter()
+                    .any(|e| e.starts_with(&format!("ghv.spec:{at} ")) && e.contains(msg)),
+                "{to}: expected at {at}: {errs:?}"
+            );
+        }
+        // A campaign's physical parameter, checked as its samples will set it.
+        let vary = "vary uncertainty.roll_moment_scale = uniform(0.1, 1)";
+        let campaign = [
+            (
+                "vary uncertainty.roll_moment_scale = uniform(-0.1, 1)",
+                "campaign `climb_robustness`: `uncertainty.roll_moment_scale` ranges to -0.1: \
+                 `roll_moment_scale` must be positive",
+            ),
+            (
+                "vary uncertainty.roll_moment = uniform(0.1, 1)",
+                "campaign `climb_robustness`: vehicle ghv has no physical parameter \
+                 `roll_moment`",
+            ),
+        ];
+        for (to, msg) in campaign {
+            let (errs, at) = ghv_check(vary, to, "vary");
             assert!(
                 errs.iter()
                     .any(|e| e.starts_with(&format!("ghv.spec:{at} ")) && e.contains(msg)),

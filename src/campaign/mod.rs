@@ -190,8 +190,8 @@ pub struct Outcome {
 }
 
 /// The metric columns of a campaign's rows: the rms errors of every tracked output (whole run
-/// and last 20 %), the peaks of the commanded inputs and tracked outputs, and each limiter's
-/// active fraction; named with their display units.
+/// and last 20 %), the peaks of the commanded inputs, and each limiter's active fraction; named
+/// with their display units.
 pub fn metric_columns(m: &Metrics) -> Vec<String> {
     let unit = |u: &str| {
         if u.is_empty() {
@@ -205,7 +205,7 @@ pub fn metric_columns(m: &Metrics) -> Vec<String> {
         cols.push(format!("rms {name}{}", unit(u)));
         cols.push(format!("late_rms {name}{}", unit(u)));
     }
-    for (name, u, _) in m.peaks.iter().filter(|p| keep_peak(m, &p.0)) {
+    for (name, u, _) in m.peaks.iter().filter(|p| keep_peak(&p.0)) {
         cols.push(format!("peak {name}{}", unit(u)));
     }
     for (name, ..) in &m.limiter {
@@ -214,9 +214,10 @@ pub fn metric_columns(m: &Metrics) -> Vec<String> {
     cols
 }
 
-/// The peaks a row keeps: commanded inputs and tracked outputs (a vehicle has dozens of states).
-fn keep_peak(m: &Metrics, name: &str) -> bool {
-    name.starts_with("u_") || m.tracking.iter().any(|t| t.0 == name)
+/// The peaks a row keeps: the commanded inputs (a vehicle has dozens of states, and a tracked
+/// output's peak is its operating point's on a nonlinear model; `fail peak NAME` reads any).
+fn keep_peak(name: &str) -> bool {
+    name.starts_with("u_")
 }
 
 /// The metric values of `m` in [`metric_columns`]' order.
@@ -226,7 +227,7 @@ fn metric_values(m: &Metrics) -> Vec<f64> {
         v.push(*all);
         v.push(*late);
     }
-    for (_, _, p) in m.peaks.iter().filter(|p| keep_peak(m, &p.0)) {
+    for (_, _, p) in m.peaks.iter().filter(|p| keep_peak(&p.0)) {
         v.push(*p);
     }
     for (_, active, _) in &m.limiter {

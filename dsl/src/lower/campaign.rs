@@ -124,7 +124,15 @@ impl<'s> Lowerer<'s> {
                 }
             }
         }
+        let wrote_vary = c
+            .items
+            .iter()
+            .any(|i| matches!(i, CampaignItem::Vary { .. }));
         if vary.is_empty() {
+            if wrote_vary {
+                // Each `vary` that failed said why.
+                return None;
+            }
             self.push(
                 e(
                     "hac::missing",
@@ -214,6 +222,9 @@ impl<'s> Lowerer<'s> {
             return None;
         }
         let Some(samples) = samples else {
+            if gs.iter().any(|g| g.key == "samples") {
+                return None;
+            }
             self.push(
                 e(
                     "hac::missing",
@@ -342,7 +353,13 @@ impl<'s> Lowerer<'s> {
                             e(
                                 "hac::range",
                                 sp,
-                                format!("index {} is outside 1 to {n}", crate::diag::num(v)),
+                                format!(
+                                    "`{name}`: index {} is outside 1 to {n} (the uncertainty's \
+                                     `{}` has {n} {})",
+                                    crate::diag::num(v),
+                                    b.name,
+                                    if k == 0 { "rows" } else { "columns" }
+                                ),
                             )
                             .label("indices count from 1"),
                         );
