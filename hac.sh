@@ -25,6 +25,14 @@ setup() {
     if [ "${HAC_BROWSER:-0}" = 1 ] && [ ! -x /usr/bin/chromium ]; then
         missing+=(chromium)
     fi
+    # The Slurm test submits a small campaign as a job array to a single-node cluster on this
+    # machine (tests/campaign_slurm.rs, examples/slurm/local-cluster.sh): slurmctld and slurmd,
+    # and munge for their credentials. The main job does not need them either. By path: /usr/sbin
+    # is not on a normal user's PATH.
+    if [ "${HAC_SLURM:-0}" = 1 ]; then
+        [ -x /usr/sbin/slurmctld ] || missing+=(slurm-wlm)
+        [ -x /usr/sbin/munged ] || missing+=(munge)
+    fi
     if ! ls /usr/lib/gcc/*/*/libgfortran.so >/dev/null 2>&1; then
         # The versioned libgfortran-N-dev that matches the installed compiler, whatever N is.
         local gf
@@ -119,7 +127,7 @@ export OPENBLAS_NUM_THREADS="${OPENBLAS_NUM_THREADS:-1}"
 
 case "${1:-}" in
     setup)
-        HAC_BROWSER=1 setup
+        HAC_BROWSER=1 HAC_SLURM=1 setup
         jsbsim_venv
         python_venv
         cargo build --release
@@ -132,7 +140,7 @@ case "${1:-}" in
         cargo run --release --quiet -- run specs/ghv.spec
         ;;
     test)
-        HAC_BROWSER=1 setup
+        HAC_BROWSER=1 HAC_SLURM=1 setup
         jsbsim_venv
         python_venv
         cargo test --workspace --release

@@ -20,6 +20,15 @@ pub fn summary_json(path: &str, spec: &Spec) -> Value {
         "params": spec.params.iter().map(|(n, v)| json!({"name": n, "value": matrix_json(v)})).collect::<Vec<_>>(),
         "subsystems": spec.subsystems.iter().map(subsystem_json).collect::<Vec<_>>(),
         "scenarios": spec.scenarios.iter().map(|s| scenario_json(spec, s)).collect::<Vec<_>>(),
+        "campaigns": spec.campaigns.iter().map(|c| json!({
+            "name": c.name,
+            "scenario": spec.scenarios[c.scenario].name,
+            "samples": c.samples,
+            "seed": c.seed,
+            "sampling": sampling(c.sampling),
+            "vary": c.vary.iter().map(|v| v.name.clone()).collect::<Vec<_>>(),
+            "fail": c.fail.iter().map(|f| format!("{} {} > {}", f.metric.name(), f.signal, num(f.limit))).collect::<Vec<_>>(),
+        })).collect::<Vec<_>>(),
         "vehicle": spec.vehicle.as_ref().map(|v| json!({
             "name": v.name,
             "keys": v.values.iter().map(|(k, _)| k.clone()).collect::<Vec<_>>(),
@@ -380,5 +389,29 @@ pub fn summary_text(path: &str, spec: &Spec) -> String {
             },
         );
     }
+    if !spec.campaigns.is_empty() {
+        let _ = writeln!(o, "\n  campaigns");
+    }
+    for c in &spec.campaigns {
+        let vary: Vec<&str> = c.vary.iter().map(|v| v.name.as_str()).collect();
+        let _ = writeln!(
+            o,
+            "    {:<26} {} samples of `{}`, {} (seed {}), varies {}",
+            c.name,
+            c.samples,
+            spec.scenarios[c.scenario].name,
+            sampling(c.sampling),
+            c.seed,
+            vary.join(", ")
+        );
+    }
     o
+}
+
+fn sampling(s: hac_dsl::spec::Sampling) -> String {
+    match s {
+        hac_dsl::spec::Sampling::Random => "random".into(),
+        hac_dsl::spec::Sampling::Latin => "latin hypercube".into(),
+        hac_dsl::spec::Sampling::Grid { levels } => format!("grid of {levels} levels"),
+    }
 }

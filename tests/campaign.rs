@@ -1,6 +1,6 @@
 //! `hac campaign`: the pendulum's shipped campaign (fewer samples) flown in one process with one
 //! and two threads, in K = 1, 2 and 3 shards merged, and interrupted and resumed, always to the
-//! same bytes; the rows' verdicts checked against their own numbers and the certified set; and
+//! same bytes (rows, summary and envelope); the rows' verdicts checked against their own numbers and the certified set; and
 //! the refusals (a shard like `5/4`, shards of different seeds, a missing or repeated shard).
 
 mod common;
@@ -35,10 +35,13 @@ fn run(args: &[&str]) -> String {
     out
 }
 
-fn files(dir: &Path) -> (Vec<u8>, Vec<u8>) {
+/// The files a whole campaign writes that must not depend on how it was flown.
+fn files(dir: &Path) -> (Vec<u8>, Vec<u8>, Vec<u8>) {
+    let read = |f: &str| std::fs::read(dir.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
     (
-        std::fs::read(dir.join("samples.csv")).unwrap(),
-        std::fs::read(dir.join("summary.json")).unwrap(),
+        read("samples.csv"),
+        read("summary.json"),
+        read("envelope.json"),
     )
 }
 

@@ -10,6 +10,7 @@
 //! them read back from text ([`rows`]), so that `hac campaign merge` of any K shards writes the
 //! same bytes as one process.
 
+pub mod envelope;
 pub mod plan;
 pub mod rows;
 pub mod summary;
@@ -25,6 +26,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::metrics::Metrics;
 use crate::sim::{self, Streams};
+use envelope::{Envelope, Envelopes};
 use rows::{Row, Status};
 
 /// What makes two runs the same campaign: the spec's text, the campaign and its draws. Shards
@@ -236,103 +238,137 @@ fn metric_values(m: &Metrics) -> Vec<f64> {
     v
 }
 
-/// Fly one sample's scenario and judge it.
-fn evaluate(
-    spec: &Spec,
-    design: &Design,
-    c: &Campaign,
-    sc: &Scenario,
-    index: Option<usize>,
-    values: Vec<f64>,
+/// What every sample of a campaign is flown and judged with.
+struct Judge<'a> {
+    spec: &'a Spec,
+    design: &'a Design,
+    c: &'a Campaign,
     n_metrics: usize,
-) -> Row {
-    let certificate = match plan::certified(spec, sc) {
-        None => "not judged".to_string(),
-        Some(Ok(())) => "inside".to_string(),
-        Some(Err(why)) => format!("outside: {why}"),
-    };
-    let streams = Streams {
-        every: 1,
-        csv: None,
-        metrics: true,
-        figure: false,
-        quiet: true,
-    };
-    let mut row = Row {
-        index,
-        values,
-        certificate,
-        status: Status::Error,
-        t_end: f64::NAN,
-        cause: String::new(),
-        metrics: vec![f64::NAN; n_metrics],
-    };
-    let flown = match sim::fly_streamed(spec, design, sc, &streams) {
-        Ok(f) => f,
-        Err(e) => {
-            row.cause = e.to_string();
-            return row;
-        }
-    };
-    let Some(m) = flown.metrics.as_ref() else {
-        row.cause = "no metrics".into();
-        return row;
-    };
-    let vals = metric_values(m);
-    if vals.len() == n_metrics {
-        row.metrics = vals;
+    /// The envelope's signals, and the scenario's duration.
+    signals: &'a [(String, String)],
+    duration: f64,
+}
+
+impl Judge<'_> {
+    /// Fly one sample's scenario and judge it; its envelope unless it diverged or could not
+    /// fly.
+    fn evaluate(
+        &self,
+        sc: &Scenario,
+        index: Option<usize>,
+        values: Vec<f64>,
+    ) -> (Row, Option<Envelope>) {
+        let mut env = None;
+        let row = self.judge(sc, index, values, &mut env);
+        let env = env.filter(|_| matches!(row.status, Status::Completed | Status::Failed));
+        (row, env)
     }
-    if let Some(t) = flown.outcome.diverged_at {
-        row.status = Status::Diverged;
-        row.t_end = t;
-        row.cause = flown
-            .outcome
-            .reason
-            .clone()
-            .unwrap_or_else(|| "diverged".into());
-        return row;
-    }
-    row.t_end = sc.duration;
-    row.status = Status::Completed;
-    for f in &c.fail {
-        let per_base = (flown.header.columns.iter())
-            .find(|col| col.name == f.signal)
-            .map_or(1.0, |col| col.per_base);
-        let got = match f.metric {
-            FailMetric::Rms | FailMetric::LateRms => {
-                m.tracking.iter().find(|t| t.0 == f.signal).map(|t| {
-                    if f.metric == FailMetric::Rms {
-                        t.2
-                    } else {
-                        t.3
-                    }
-                })
+
+    fn judge(
+        &self,
+        sc: &Scenario,
+        index: Option<usize>,
+        values: Vec<f64>,
+        env: &mut Option<Envelope>,
+    ) -> Row {
+        let Judge {
+            spec,
+            design,
+            c,
+            n_metrics,
+            ..
+        } = *self;
+        let certificate = match plan::certified(spec, sc) {
+            None => "not judged".to_string(),
+            Some(Ok(())) => "inside".to_string(),
+            Some(Err(why)) => format!("outside: {why}"),
+        };
+        let streams = Streams {
+            every: 1,
+            csv: None,
+            metrics: true,
+            figure: true,
+            quiet: true,
+        };
+        let mut row = Row {
+            index,
+            values,
+            certificate,
+            status: Status::Error,
+            t_end: f64::NAN,
+            cause: String::new(),
+            metrics: vec![f64::NAN; n_metrics],
+        };
+        let flown = match sim::fly_streamed(spec, design, sc, &streams) {
+            Ok(f) => f,
+            Err(e) => {
+                row.cause = e.to_string();
+                return row;
             }
-            FailMetric::Peak => m.peaks.iter().find(|p| p.0 == f.signal).map(|p| p.2),
         };
-        let Some(got) = got else {
-            row.status = Status::Error;
-            row.cause = format!(
-                "`fail {} {}`: the flight records no such signal",
-                f.metric.name(),
-                f.signal
-            );
+        let Some(m) = flown.metrics.as_ref() else {
+            row.cause = "no metrics".into();
             return row;
         };
-        let limit = f.limit * per_base;
-        if got > limit {
-            row.status = Status::Failed;
-            row.cause = format!(
-                "{} {} = {} > {}",
-                f.metric.name(),
-                f.signal,
-                rows::num(got),
-                rows::num(limit)
-            );
+        if let Some(fig) = &flown.figure {
+            *env = Some(Envelope::of(self.duration, self.signals, fig));
+        }
+        let vals = metric_values(m);
+        if vals.len() == n_metrics {
+            row.metrics = vals;
+        }
+        if let Some(t) = flown.outcome.diverged_at {
+            row.status = Status::Diverged;
+            row.t_end = t;
+            row.cause = flown
+                .outcome
+                .reason
+                .clone()
+                .unwrap_or_else(|| "diverged".into());
             return row;
         }
+        row.t_end = sc.duration;
+        row.status = Status::Completed;
+        for f in &c.fail {
+            let per_base = (flown.header.columns.iter())
+                .find(|col| col.name == f.signal)
+                .map_or(1.0, |col| col.per_base);
+            let got = match f.metric {
+                FailMetric::Rms | FailMetric::LateRms => {
+                    m.tracking.iter().find(|t| t.0 == f.signal).map(|t| {
+                        if f.metric == FailMetric::Rms {
+                            t.2
+                        } else {
+                            t.3
+                        }
+                    })
+                }
+                FailMetric::Peak => m.peaks.iter().find(|p| p.0 == f.signal).map(|p| p.2),
+            };
+            let Some(got) = got else {
+                row.status = Status::Error;
+                row.cause = format!(
+                    "`fail {} {}`: the flight records no such signal",
+                    f.metric.name(),
+                    f.signal
+                );
+                return row;
+            };
+            let limit = f.limit * per_base;
+            if got > limit {
+                row.status = Status::Failed;
+                row.cause = format!(
+                    "{} {} = {} > {}",
+                    f.metric.name(),
+                    f.signal,
+                    rows::num(got),
+                    rows::num(limit)
+                );
+                return row;
+            }
+        }
+        row
     }
-    row
 }
 
 /// Progress to a terminal bar, or a line per tenth for logs.
@@ -395,6 +431,15 @@ pub fn find<'a>(spec: &'a Spec, name: &str) -> Result<&'a Campaign, CampaignErro
 }
 
 const PARTIAL: &str = "samples.partial.csv";
+const ENVELOPE_PARTIAL: &str = "envelope.partial.json";
+
+/// The envelope of an unfinished run and the flights it holds, written every 2 % of them.
+#[derive(Serialize, Deserialize)]
+struct Checkpoint {
+    tag: String,
+    covered: Vec<Option<usize>>,
+    envelopes: Envelopes,
+}
 
 /// The first line of a resumable log: which campaign's rows follow.
 fn partial_tag(m: &Manifest, shard: Option<Shard>) -> String {
@@ -465,24 +510,65 @@ pub fn run(
     }
     let resumed = done.len();
     let have: std::collections::HashSet<Option<usize>> = done.iter().map(|r| r.index).collect();
-    let with_nominal = opts.shard.is_none_or(|s| s.k == 0);
-    let mut todo: Vec<Option<usize>> = Vec::new();
-    if with_nominal && !have.contains(&None) {
-        todo.push(None);
+
+    // The envelope so far, and which flights it holds (a checkpoint of the interrupted run).
+    let signals = Envelope::signals_of(&crate::figure::Figure::new(&header));
+    let judge = Judge {
+        spec,
+        design,
+        c,
+        n_metrics: columns.len(),
+        signals: &signals,
+        duration: nominal_sc.duration,
+    };
+    let checkpoint = dir.join(ENVELOPE_PARTIAL);
+    let mut state = Checkpoint {
+        tag: tag.clone(),
+        covered: Vec::new(),
+        envelopes: Envelopes {
+            samples: Envelope::new(nominal_sc.duration, signals.clone()),
+            nominal: None,
+        },
+    };
+    if let Some(cp) = std::fs::read(&checkpoint)
+        .ok()
+        .and_then(|t| serde_json::from_slice::<Checkpoint>(&t).ok())
+        .filter(|cp| cp.tag == tag && cp.envelopes.samples.signals == signals)
+    {
+        // Only flights whose rows the log has count; the others are flown again anyway.
+        state.covered = cp
+            .covered
+            .into_iter()
+            .filter(|i| have.contains(i))
+            .collect();
+        state.envelopes = cp.envelopes;
     }
-    todo.extend(
+    let covered: std::collections::HashSet<Option<usize>> = state.covered.iter().copied().collect();
+
+    // (sample, whether its row is still to be logged): a logged row that the envelope does not
+    // hold yet is flown again for the envelope only.
+    let with_nominal = opts.shard.is_none_or(|s| s.k == 0);
+    let mut todo: Vec<(Option<usize>, bool)> = Vec::new();
+    let mine = std::iter::once(None).filter(|_| with_nominal).chain(
         (0..c.samples)
             .filter(|&i| opts.shard.is_none_or(|s| s.has(i)))
-            .filter(|i| !have.contains(&Some(*i)))
             .map(Some),
     );
+    for index in mine {
+        match (have.contains(&index), covered.contains(&index)) {
+            (false, _) => todo.push((index, true)),
+            (true, false) => todo.push((index, false)),
+            (true, true) => {}
+        }
+    }
 
     let p = plan::Plan::new(c);
-    let log = Mutex::new(log);
+    let every = (todo.len() / 50).max(1);
+    let shared = Mutex::new((log, state, 0usize));
     let progress = Progress::new(todo.len(), &c.name);
-    let fly = || -> Result<Vec<Row>, std::io::Error> {
+    let fly = || -> Result<(), std::io::Error> {
         todo.par_iter()
-            .map(|&index| {
+            .map(|&(index, log_row)| {
                 let (sc, values) = match index {
                     None => (nominal_sc.clone(), Vec::new()),
                     Some(i) => {
@@ -490,33 +576,54 @@ pub fn run(
                         (plan::scenario(spec, c, &v), v)
                     }
                 };
-                let mut row = evaluate(spec, design, c, &sc, index, values, columns.len());
+                let (mut row, env) = judge.evaluate(&sc, index, values);
                 if index.is_none() {
                     // The nominal row carries the scenario's own values: NaN marks "as written".
                     row.values = vec![f64::NAN; varied.len()];
                 }
                 let line = rows::line(&row)?;
                 {
-                    let mut f = log.lock().unwrap_or_else(|e| e.into_inner());
-                    f.write_all(&line)?;
-                    f.flush()?;
+                    let mut g = shared.lock().unwrap_or_else(|e| e.into_inner());
+                    let (log, state, since) = &mut *g;
+                    // The row first: a checkpoint never holds a flight the log has not.
+                    if log_row {
+                        log.write_all(&line)?;
+                        log.flush()?;
+                    }
+                    match (index, env) {
+                        (None, e) => state.envelopes.nominal = e,
+                        (Some(_), Some(e)) => state.envelopes.samples.combine(&e),
+                        (Some(_), None) => {}
+                    }
+                    state.covered.push(index);
+                    *since += 1;
+                    if *since >= every {
+                        *since = 0;
+                        write_json(&checkpoint, state)?;
+                    }
                 }
                 progress.inc();
-                Ok(row)
+                Ok(())
             })
             .collect()
     };
-    let flown = match opts.threads {
+    match opts.threads {
         Some(n) => rayon::ThreadPoolBuilder::new()
             .num_threads(n)
             .build()
             .map_err(|e| CampaignError::Setup(e.to_string()))?
             .install(fly)?,
         None => fly()?,
-    };
+    }
     progress.finish();
+    let (log, state, _) = shared.into_inner().unwrap_or_else(|e| e.into_inner());
     drop(log);
-    let n_flown = flown.len();
+    let n_flown = todo.iter().filter(|t| t.1).count();
+    let envelopes = Envelopes {
+        samples: state.envelopes.samples.normalised(),
+        nominal: state.envelopes.nominal.map(Envelope::normalised),
+    };
+    write_json(&dir.join("envelope.json"), &envelopes)?;
 
     // Everything from text, as a merge would see it.
     let text = std::fs::read(&partial)?;
@@ -539,6 +646,12 @@ pub fn run(
         None => Some(write_summary(dir, &manifest, &columns, &all)?),
     };
     std::fs::remove_file(&partial).map_err(|e| crate::atomic::name_file(&partial, e))?;
+    match std::fs::remove_file(&checkpoint) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            return Err(crate::atomic::name_file(&checkpoint, e).into())
+        }
+        _ => {}
+    }
     Ok(Outcome {
         dir: dir.clone(),
         flown: n_flown,
@@ -579,6 +692,7 @@ pub fn merge(dirs: &[PathBuf], out: Option<&Path>) -> Result<Outcome, CampaignEr
     let mut seen = vec![None::<PathBuf>; 0];
     let mut header: Option<Vec<String>> = None;
     let mut all: Vec<Row> = Vec::new();
+    let mut envelopes: Option<Envelopes> = None;
     for d in dirs {
         let path = d.join("shard.json");
         let text = std::fs::read_to_string(&path).map_err(|e| {
@@ -643,6 +757,26 @@ pub fn merge(dirs: &[PathBuf], out: Option<&Path>) -> Result<Outcome, CampaignEr
             )));
         }
         header = Some(h);
+        let env_path = d.join("envelope.json");
+        let env: Envelopes = std::fs::read(&env_path)
+            .map_err(|e| e.to_string())
+            .and_then(|t| serde_json::from_slice(&t).map_err(|e| e.to_string()))
+            .map_err(|e| bad(format!("{}: {e}", env_path.display())))?;
+        match &mut envelopes {
+            None => envelopes = Some(env),
+            Some(acc) => {
+                if acc.samples.signals != env.samples.signals {
+                    return Err(bad(format!(
+                        "{}: its signals differ from the first shard's",
+                        env_path.display()
+                    )));
+                }
+                acc.samples.combine(&env.samples);
+                if env.nominal.is_some() {
+                    acc.nominal = env.nominal;
+                }
+            }
+        }
         let want = (0..rec.manifest.samples)
             .filter(|i| i % rec.shards == rec.shard)
             .count()
@@ -683,6 +817,12 @@ pub fn merge(dirs: &[PathBuf], out: Option<&Path>) -> Result<Outcome, CampaignEr
         .unwrap_or_else(|| Path::new("out").join(&rec.manifest.campaign));
     std::fs::create_dir_all(&dir).map_err(|e| crate::atomic::name_file(&dir, e))?;
     crate::atomic::write_with(&dir.join("samples.csv"), |w| rows::write(w, &header, &all))?;
+    let envelopes = envelopes.expect("one shard at least");
+    let envelopes = Envelopes {
+        samples: envelopes.samples.normalised(),
+        nominal: envelopes.nominal.map(Envelope::normalised),
+    };
+    write_json(&dir.join("envelope.json"), &envelopes)?;
     let failures = write_summary(&dir, &rec.manifest, &columns, &all)?;
     Ok(Outcome {
         dir,
