@@ -105,6 +105,7 @@ campaign outer_robustness "Fig. 3-12 over Lambda, Psi, onset and amplitude" {
   samples = 100
   sampling = latin
   seed = 1
+  search = 24                        # evaluations of the worst-case search after the sampling
   vary uncertainty.Lambda[1] = uniform(0.25, 1)
   vary uncertainty.Psi_p[1, 1] = uniform(-8, 8)
   vary uncertainty.Psi_p[2, 1] = uniform(-8, 8)

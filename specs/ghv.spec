@@ -503,6 +503,7 @@ campaign climb_robustness "Fig. 4-19 over the Sec. 4.6 cases and their onset" {
   samples = 100
   sampling = latin
   seed = 1
+  search = 24                        # evaluations of the worst-case search after the sampling
   vary uncertainty.surface_effectiveness = uniform(0.2, 1)
   vary uncertainty.cg_shift_aft = uniform(0 ft, 0.7 ft)
   vary uncertainty.roll_moment_scale = uniform(0.1, 1)

@@ -116,6 +116,7 @@ campaign outer_robustness "Fig. 3-9 over Lambda, Psi, onset and amplitude" {
   samples = 200
   sampling = latin
   seed = 1
+  search = 24                        # evaluations of the worst-case search after the sampling
   vary uncertainty.Lambda[1] = uniform(0.3, 1.2)
   vary uncertainty.Psi_p[2, 1] = uniform(-12, 12)
   vary uncertainty.at = uniform(5 s, 25 s)

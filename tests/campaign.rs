@@ -116,6 +116,45 @@ fn threads_and_shards_give_the_same_bytes() {
     let summary: serde_json::Value = serde_json::from_str(&text).unwrap();
     assert_eq!(summary["samples"], 12);
     assert_eq!(summary["manifest"]["seed"], 1);
+
+    // The whole campaign's page and figures, and the worst-case search (one process only):
+    // the page is well-formed XML with both figures inlined; the search starts from the worst
+    // sample that did not diverge, never makes it better, and keeps to its budget.
+    for dir in [&one, &d.join("merged-2")] {
+        let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
+        let opts = roxmltree::ParsingOptions {
+            allow_dtd: true,
+            ..Default::default()
+        };
+        let doc =
+            roxmltree::Document::parse_with_options(&html, opts).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(
+            doc.descendants().filter(|n| n.has_tag_name("svg")).count(),
+            2
+        );
+        for f in [
+            "envelopes.png",
+            "envelopes.svg",
+            "failure_map.png",
+            "failure_map.svg",
+        ] {
+            assert!(dir.join(f).exists(), "{f}");
+        }
+    }
+    let found: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(one.join("search.json")).unwrap()).unwrap();
+    let start = found["start_value"].as_f64().unwrap();
+    let worst_rms = summary["worst"][0]["value"].as_f64().unwrap();
+    assert!(start <= worst_rms, "{found}");
+    let diverged = found["outcome"].as_str().unwrap().starts_with("diverged");
+    assert!(
+        diverged || found["value"].as_f64().unwrap() >= start,
+        "{found}"
+    );
+    assert!(found["evaluations"].as_u64().unwrap() <= 24, "{found}");
+    assert!(one.join("worst_case.csv").exists());
+    let html = std::fs::read_to_string(one.join("report.html")).unwrap();
+    assert!(html.contains("Worst case found by search"));
 }
 
 /// A campaign killed part-way is resumed from its log: the finished samples are not flown again

@@ -12,7 +12,9 @@
 
 pub mod envelope;
 pub mod plan;
+pub mod report;
 pub mod rows;
+pub mod search;
 pub mod summary;
 
 use std::io::{IsTerminal, Write};
@@ -643,7 +645,34 @@ pub fn run(
             write_json(&dir.join("shard.json"), &rec)?;
             None
         }
-        None => Some(write_summary(dir, &manifest, &columns, &all)?),
+        None => {
+            let counts = write_summary(dir, &manifest, &columns, &all)?;
+            let found = search::search(&judge, &all, columns.first().map_or("", |s| s.as_str()));
+            if let Some((f, x)) = &found {
+                write_json(&dir.join("search.json"), f)?;
+                // Its trajectory, as `hac sim` writes a scenario's.
+                let mut sc = plan::scenario(spec, c, x);
+                sc.name = "worst_case".into();
+                let streams = Streams {
+                    every: 1,
+                    csv: Some((dir, 10)),
+                    metrics: false,
+                    figure: false,
+                    quiet: true,
+                };
+                sim::fly_streamed(spec, design, &sc, &streams)
+                    .map_err(|e| CampaignError::Setup(e.to_string()))?;
+            }
+            page(
+                dir,
+                &manifest,
+                &columns,
+                &all,
+                &envelopes,
+                found.as_ref().map(|f| &f.0),
+            )?;
+            Some(counts)
+        }
     };
     std::fs::remove_file(&partial).map_err(|e| crate::atomic::name_file(&partial, e))?;
     match std::fs::remove_file(&checkpoint) {
@@ -658,6 +687,22 @@ pub fn run(
         resumed,
         failures,
     })
+}
+
+/// The figures and `report.html` of a whole campaign.
+fn page(
+    dir: &Path,
+    manifest: &Manifest,
+    columns: &[String],
+    all: &[Row],
+    envelopes: &Envelopes,
+    found: Option<&search::Found>,
+) -> Result<(), CampaignError> {
+    let (nominal, samples): (Vec<&Row>, Vec<&Row>) = all.iter().partition(|r| r.index.is_none());
+    let samples: Vec<Row> = samples.into_iter().cloned().collect();
+    let s = summary::summarise(manifest, columns, &samples, nominal.first().copied());
+    let varied: Vec<String> = manifest.vary.iter().map(|v| v.name.clone()).collect();
+    report::write(dir, &s, &varied, columns, all, envelopes, found).map_err(CampaignError::Setup)
 }
 
 fn write_json(path: &Path, v: &impl Serialize) -> std::io::Result<()> {
@@ -824,6 +869,7 @@ pub fn merge(dirs: &[PathBuf], out: Option<&Path>) -> Result<Outcome, CampaignEr
     };
     write_json(&dir.join("envelope.json"), &envelopes)?;
     let failures = write_summary(&dir, &rec.manifest, &columns, &all)?;
+    page(&dir, &rec.manifest, &columns, &all, &envelopes, None)?;
     Ok(Outcome {
         dir,
         flown: 0,
