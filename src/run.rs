@@ -102,6 +102,45 @@ pub fn run(
     })
 }
 
+/// The spec's campaigns, which `hac run` does not fly: how to fly each, and a link to its page
+/// where a campaign flown to its default directory (`out/NAME/`, beside `out/<spec>/`) has one.
+fn campaigns_section(spec: &Spec, spec_path: &Path, dir: &Path) -> Option<String> {
+    use std::fmt::Write as _;
+    if spec.campaigns.is_empty() {
+        return None;
+    }
+    let mut s = String::from(
+        "<h2>Campaigns</h2><p class=\"small\">Robustness over the uncertainty set \
+         (docs/campaigns.md); not flown by <code>hac run</code>.</p><table><tr><th>campaign</th>\
+         <th>scenario</th><th>samples</th><th>varies</th><th>flown</th></tr>",
+    );
+    for c in &spec.campaigns {
+        let page = dir.parent().map(|p| p.join(&c.name).join("report.html"));
+        let flown = match page.filter(|p| p.exists()) {
+            Some(_) => format!(
+                "<a href=\"../{}/report.html\">its report</a>",
+                report::esc(&c.name)
+            ),
+            None => format!(
+                "<code>hac campaign {} {}</code>",
+                report::esc(&spec_path.display().to_string()),
+                report::esc(&c.name)
+            ),
+        };
+        let vary: Vec<&str> = c.vary.iter().map(|v| v.name.as_str()).collect();
+        let _ = write!(
+            s,
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{flown}</td></tr>",
+            report::esc(&c.name),
+            report::esc(&spec.scenarios[c.scenario].name),
+            c.samples,
+            report::esc(&vary.join(", "))
+        );
+    }
+    s.push_str("</table>");
+    Some(s)
+}
+
 fn run_writing(
     spec_path: &Path,
     spec: &Spec,
@@ -229,6 +268,10 @@ fn run_writing(
         &entries,
         vehicle.as_deref(),
     );
+    let html = match campaigns_section(spec, spec_path, dir) {
+        Some(sec) => html.replacen("</body></html>", &format!("{sec}</body></html>"), 1),
+        None => html,
+    };
     crate::atomic::write(&report_path, html)?;
     Ok(RunOutcome {
         dir: dir.to_path_buf(),

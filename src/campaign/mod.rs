@@ -417,6 +417,44 @@ impl Progress {
     }
 }
 
+/// Fly samples `indices` of campaign `c` on `threads` threads and return their rows (in that
+/// order), writing nothing: what `run` does for each sample, without its log and files (for
+/// benchmarks and library users).
+pub fn fly_samples(
+    spec: &Spec,
+    design: &Design,
+    c: &Campaign,
+    indices: &[usize],
+    threads: usize,
+) -> Result<Vec<Row>, CampaignError> {
+    let sc = &spec.scenarios[c.scenario];
+    let header = sim::header(spec, design, sc).map_err(|e| CampaignError::Setup(e.to_string()))?;
+    let columns = metric_columns(&crate::metrics::Online::new(&header, None).finish());
+    let signals = Envelope::signals_of(&crate::figure::Figure::new(&header));
+    let judge = Judge {
+        spec,
+        design,
+        c,
+        n_metrics: columns.len(),
+        signals: &signals,
+        duration: sc.duration,
+    };
+    let p = plan::Plan::new(c);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| CampaignError::Setup(e.to_string()))?;
+    Ok(pool.install(|| {
+        indices
+            .par_iter()
+            .map(|&i| {
+                let v = p.values(i);
+                judge.evaluate(&plan::scenario(spec, c, &v), Some(i), v).0
+            })
+            .collect()
+    }))
+}
+
 /// The campaign `name` of `spec`.
 pub fn find<'a>(spec: &'a Spec, name: &str) -> Result<&'a Campaign, CampaignError> {
     spec.campaigns
