@@ -239,7 +239,8 @@ pub fn check(spec: &Spec) -> Result<(), VehicleError> {
                 EventAction::LinearUncertainty { .. } if !k.takes_linear() => {
                     return Err(refuse(
                         format!(
-                            "vehicle {} takes physical uncertainty ({}), not the matched                              uncertainty `Lambda`, `Psi_p`",
+                            "vehicle {} takes physical uncertainty ({}), not the matched \
+                             uncertainty `Lambda`, `Psi_p`",
                             k.name(),
                             names(k.physical())
                         ),
@@ -249,10 +250,8 @@ pub fn check(spec: &Spec) -> Result<(), VehicleError> {
                 EventAction::PhysicalUncertainty(settings) => {
                     for s in settings {
                         let Some(p) = k.physical().iter().find(|p| p.name == s.key) else {
-                            let near = hac_dsl::diag::suggest(
-                                &s.key,
-                                k.physical().iter().map(|p| p.name),
-                            );
+                            let near =
+                                hac_dsl::diag::suggest(&s.key, k.physical().iter().map(|p| p.name));
                             let linear = if k.takes_linear() {
                                 ", or the matched uncertainty `Lambda`, `Psi_p`"
                             } else {

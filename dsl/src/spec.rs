@@ -487,11 +487,11 @@ impl Scenario {
     /// switches, at the same times); the duration may differ (a diverging baseline is often
     /// flown shorter).
     pub fn baseline_twin_of(&self, a: &Scenario) -> bool {
-        let events = |s: &Scenario| -> Vec<Event> {
+        let events = |s: &Scenario| -> Vec<(f64, EventAction)> {
             s.events
                 .iter()
                 .filter(|e| !matches!(e.action, EventAction::Adaptation { .. }))
-                .cloned()
+                .map(|e| (e.time, e.action.without_spans()))
                 .collect()
         };
         a.adaptive()
@@ -741,6 +741,21 @@ pub enum EventAction {
 /// One `key = value` of a physical uncertainty: the value in base units, the dimension it was
 /// written with (`None`: a bare number, which fits any), and where, so that the vehicle's
 /// check of the key and the value is a located error.
+impl EventAction {
+    /// The action with its source locations cleared: what it does, for comparing two
+    /// scenarios' flights (the same uncertainty written in two places is the same).
+    pub fn without_spans(&self) -> EventAction {
+        let mut a = self.clone();
+        if let EventAction::PhysicalUncertainty(settings) = &mut a {
+            for s in settings {
+                s.key_span = Span::default();
+                s.value_span = Span::default();
+            }
+        }
+        a
+    }
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct PhysicalSetting {
     pub key: String,

@@ -49,6 +49,9 @@ pub struct Manifest {
     pub fail: Vec<String>,
     /// The hac that flew it (a different build may fly differently).
     pub hac: String,
+    /// FNV-1a 64 of the design as `hac synth --json` writes it: shards whose synthesis gave
+    /// different numbers (another build, another BLAS) are not one campaign.
+    pub design_hash: String,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -60,7 +63,10 @@ pub struct VaryEntry {
 }
 
 impl Manifest {
-    pub fn of(spec_path: &Path, src: &str, spec: &Spec, c: &Campaign) -> Self {
+    pub fn of(spec_path: &Path, src: &str, spec: &Spec, design: &Design, c: &Campaign) -> Self {
+        let design_text =
+            serde_json::to_string(&crate::synth_report::design_json("", spec, design))
+                .unwrap_or_default();
         let dist = |d: &Distribution| match *d {
             Distribution::Uniform { lo, hi } => ("uniform".to_string(), lo, hi),
             Distribution::Normal { mean, sd } => ("normal".to_string(), mean, sd),
@@ -97,6 +103,10 @@ impl Manifest {
                 .map(|f| format!("{} {} > {}", f.metric.name(), f.signal, rows::num(f.limit)))
                 .collect(),
             hac: env!("CARGO_PKG_VERSION").into(),
+            design_hash: format!(
+                "{:#018x}",
+                hac_runtime::fixed::fnv1a64(design_text.as_bytes())
+            ),
         }
     }
 
@@ -455,6 +465,29 @@ pub fn fly_samples(
     }))
 }
 
+/// Every `fail` rule names a signal the flight records (a tracked output for the rms errors):
+/// checked before the first sample, not found missing in every one.
+fn check_fail_signals(c: &Campaign, header: &hac_runtime::sim::Trace) -> Result<(), CampaignError> {
+    for f in &c.fail {
+        let known: Vec<&str> = match f.metric {
+            FailMetric::Peak => header.columns.iter().map(|c| c.name.as_str()).collect(),
+            _ => header.tracks.iter().map(|(_, o)| o.as_str()).collect(),
+        };
+        if !known.contains(&f.signal.as_str()) {
+            let near = hac_dsl::diag::suggest(&f.signal, known.iter().copied())
+                .map(|h| format!(" ({h})"))
+                .unwrap_or_default();
+            return Err(CampaignError::Setup(format!(
+                "`fail {} {}`: the flight records no such signal{near}; it records {}",
+                f.metric.name(),
+                f.signal,
+                known.join(", ")
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// The campaign `name` of `spec`.
 pub fn find<'a>(spec: &'a Spec, name: &str) -> Result<&'a Campaign, CampaignError> {
     spec.campaigns
@@ -499,13 +532,14 @@ pub fn run(
     c: &Campaign,
     opts: &Options,
 ) -> Result<Outcome, CampaignError> {
-    let manifest = Manifest::of(spec_path, src, spec, c);
+    let manifest = Manifest::of(spec_path, src, spec, design, c);
     let dir = &opts.out;
     std::fs::create_dir_all(dir).map_err(|e| crate::atomic::name_file(dir, e))?;
     let nominal_sc = &spec.scenarios[c.scenario];
     let header =
         sim::header(spec, design, nominal_sc).map_err(|e| CampaignError::Setup(e.to_string()))?;
     let columns = metric_columns(&crate::metrics::Online::new(&header, None).finish());
+    check_fail_signals(c, &header)?;
     let varied: Vec<String> = c.vary.iter().map(|v| v.name.clone()).collect();
     let csv_header = rows::header(&varied, &columns);
 
@@ -524,7 +558,8 @@ pub fn run(
                     Some(p) => &body[..=p],
                     None => &body[..],
                 };
-                match rows::read(whole, varied.len()) {
+                // Rows up to the first that does not read (a cut that left a quote open).
+                match rows::read_prefix(whole, varied.len()) {
                     Ok((h, r)) if h == csv_header => done = r,
                     _ => {}
                 }
@@ -535,8 +570,8 @@ pub fn run(
             ),
         }
     }
-    let mut log =
-        std::fs::File::create(&partial).map_err(|e| crate::atomic::name_file(&partial, e))?;
+    // The log rewritten whole (to a temporary file, renamed: an interruption now leaves the
+    // old log or the new one), then appended to.
     {
         let mut head = format!("{tag}\n").into_bytes();
         let mut w = csv::Writer::from_writer(Vec::new());
@@ -545,9 +580,12 @@ pub fn run(
         for r in &done {
             head.extend(rows::line(r)?);
         }
-        log.write_all(&head)?;
-        log.flush()?;
+        crate::atomic::write_with(&partial, |w| w.write_all(&head))?;
     }
+    let log = std::fs::OpenOptions::new()
+        .append(true)
+        .open(&partial)
+        .map_err(|e| crate::atomic::name_file(&partial, e))?;
     let resumed = done.len();
     let have: std::collections::HashSet<Option<usize>> = done.iter().map(|r| r.index).collect();
 
@@ -685,7 +723,24 @@ pub fn run(
         }
         None => {
             let counts = write_summary(dir, &manifest, &columns, &all)?;
-            let found = search::search(&judge, &all, columns.first().map_or("", |s| s.as_str()));
+            let metric = columns.first().map_or("", |s| s.as_str());
+            let found = match opts.threads {
+                Some(n) => rayon::ThreadPoolBuilder::new()
+                    .num_threads(n)
+                    .build()
+                    .map_err(|e| CampaignError::Setup(e.to_string()))?
+                    .install(|| search::search(&judge, &all, metric)),
+                None => search::search(&judge, &all, metric),
+            };
+            // A search of an earlier run with other settings is not this one's.
+            for stale in ["search.json", "worst_case.csv"] {
+                match std::fs::remove_file(dir.join(stale)) {
+                    Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                        return Err(crate::atomic::name_file(&dir.join(stale), e).into())
+                    }
+                    _ => {}
+                }
+            }
             if let Some((f, x)) = &found {
                 write_json(&dir.join("search.json"), f)?;
                 // Its trajectory, as `hac sim` writes a scenario's.

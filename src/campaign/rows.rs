@@ -121,6 +121,16 @@ pub fn line(r: &Row) -> std::io::Result<Vec<u8>> {
 /// The rows of a CSV written by [`write`] (or lines of [`line`] after a header): its header,
 /// checked to have `varied` varied columns, and its rows.
 pub fn read(text: &[u8], varied: usize) -> Result<(Vec<String>, Vec<Row>), String> {
+    read_rows(text, varied, false)
+}
+
+/// As [`read`], but the rows up to the first that does not read, the rest dropped (a log cut
+/// by an interruption).
+pub fn read_prefix(text: &[u8], varied: usize) -> Result<(Vec<String>, Vec<Row>), String> {
+    read_rows(text, varied, true)
+}
+
+fn read_rows(text: &[u8], varied: usize, prefix: bool) -> Result<(Vec<String>, Vec<Row>), String> {
     let mut rd = csv::ReaderBuilder::new()
         .has_headers(true)
         .flexible(false)
@@ -141,37 +151,47 @@ pub fn read(text: &[u8], varied: usize) -> Result<(Vec<String>, Vec<Row>), Strin
     let n_metrics = header.len() - fixed;
     let mut rows = Vec::new();
     for (k, rec) in rd.records().enumerate() {
-        let rec = rec.map_err(|e| format!("row {}: {e}", k + 1))?;
-        let f: Vec<&str> = rec.iter().collect();
-        let at = |e: String| format!("row {}: {e}", k + 1);
-        let index = match f[0] {
-            "nominal" => None,
-            s => Some(
-                s.parse::<usize>()
-                    .map_err(|_| at(format!("`{s}` is not a sample")))?,
-            ),
+        let rec = match rec {
+            Ok(r) => r,
+            Err(_) if prefix => break,
+            Err(e) => return Err(format!("row {}: {e}", k + 1)),
         };
-        let values = (f[1..1 + varied].iter())
-            .map(|s| parse_num(s))
-            .collect::<Result<Vec<_>, _>>()
-            .map_err(at)?;
-        let status = Status::parse(f[2 + varied])
-            .ok_or_else(|| at(format!("`{}` is not a status", f[2 + varied])))?;
-        let metrics = (f[fixed..fixed + n_metrics].iter())
-            .map(|s| parse_num(s))
-            .collect::<Result<Vec<_>, _>>()
-            .map_err(at)?;
-        rows.push(Row {
-            index,
-            values,
-            certificate: f[1 + varied].to_string(),
-            status,
-            t_end: parse_num(f[3 + varied]).map_err(at)?,
-            cause: f[4 + varied].to_string(),
-            metrics,
-        });
+        let f: Vec<&str> = rec.iter().collect();
+        match row_of(&f, varied, fixed, n_metrics) {
+            Ok(r) => rows.push(r),
+            Err(_) if prefix => break,
+            Err(e) => return Err(format!("row {}: {e}", k + 1)),
+        }
     }
     Ok((header, rows))
+}
+
+/// One record's fields as a row.
+fn row_of(f: &[&str], varied: usize, fixed: usize, n_metrics: usize) -> Result<Row, String> {
+    let index = match f[0] {
+        "nominal" => None,
+        s => Some(
+            s.parse::<usize>()
+                .map_err(|_| format!("`{s}` is not a sample"))?,
+        ),
+    };
+    let values = (f[1..1 + varied].iter())
+        .map(|s| parse_num(s))
+        .collect::<Result<Vec<_>, _>>()?;
+    let status = Status::parse(f[2 + varied])
+        .ok_or_else(|| format!("`{}` is not a status", f[2 + varied]))?;
+    let metrics = (f[fixed..fixed + n_metrics].iter())
+        .map(|s| parse_num(s))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(Row {
+        index,
+        values,
+        certificate: f[1 + varied].to_string(),
+        status,
+        t_end: parse_num(f[3 + varied])?,
+        cause: f[4 + varied].to_string(),
+        metrics,
+    })
 }
 
 #[cfg(test)]
@@ -217,5 +237,11 @@ mod tests {
         write(&mut second, &h2, &back).unwrap();
         assert_eq!(first, second);
         assert!(read(&first, 3).is_err());
+        // A log cut inside a quoted field: the whole rows before it, nothing after.
+        let cut = &first[..first.len() - 12];
+        assert!(read(cut, 2).is_err());
+        let (_, some) = read_prefix(cut, 2).unwrap();
+        assert_eq!(some.len(), 1);
+        assert_eq!(some[0].index, None);
     }
 }

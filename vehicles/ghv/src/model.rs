@@ -120,10 +120,19 @@ impl Uncertainty {
         },
     ];
 
-    /// Set the parameter `name` (one of [`Self::PARAMETERS`]) to `v`.
+    /// Set the parameter `name` (one of [`Self::PARAMETERS`]) to `v`, refused outside its
+    /// range (a scale factor not positive), as the spec's check refuses it.
     pub fn set(&mut self, name: &str, v: f64) -> Result<(), String> {
         if !v.is_finite() {
             return Err(format!("{name} = {v} is not finite"));
+        }
+        if let Some(p) = Self::PARAMETERS.iter().find(|p| p.name == name) {
+            if p.positive && v <= 0.0 {
+                return Err(format!(
+                    "`{name}` must be positive ({}), found {v}",
+                    p.about
+                ));
+            }
         }
         let slot = match name {
             "surface_effectiveness" => &mut self.surface_effectiveness,
