@@ -64,9 +64,10 @@ fn logging_cg() -> Spec {
     hac::dsl::compile("b747-cg.spec", &text).unwrap()
 }
 
-/// The physical copy of the aircraft (a gain after each surface, a point mass taken from the
-/// empty weight) flies like the stock aircraft until an event changes it; then the CG moves aft
-/// by exactly the shift asked, the weight stays, and the elevator's deflection halves.
+/// The physical copy of the aircraft (a gain and an offset after each surface, a point mass
+/// taken from the empty weight) flies like the stock aircraft until an event changes it; then
+/// the CG moves aft by exactly the shift asked, the weight stays, and the elevator's deflection
+/// halves; a jammed elevator holds its angle, and released follows its effectiveness.
 #[test]
 fn the_physical_copy_flies_as_the_aircraft_until_the_event_changes_it() {
     use hac::runtime::sim::PlantEvent;
@@ -117,6 +118,32 @@ fn the_physical_copy_flies_as_the_aircraft_until_the_event_changes_it() {
         )]))
         .unwrap_err();
     assert!(err.0.contains("roll_moment_scale"), "{err}");
+    // A jammed elevator holds its angle whatever the command, and the effectiveness set while
+    // it is jammed leaves it there; released, it follows the command through that
+    // effectiveness (here 0.25 of the trim deflection, with no command).
+    let stuck = e_trim + 0.01;
+    copy.apply(&PlantEvent::Physical(vec![("elevator_jam".into(), stuck)]))
+        .unwrap();
+    for u in [0.0, 0.1, -0.1] {
+        copy.advance(&mut xc, &[u], dt).unwrap();
+        assert_eq!(xc[epos], stuck, "jammed elevator moved under u = {u}");
+    }
+    copy.apply(&PlantEvent::Physical(vec![(
+        "elevator_effectiveness".into(),
+        0.25,
+    )]))
+    .unwrap();
+    copy.advance(&mut xc, &[0.1], dt).unwrap();
+    assert_eq!(xc[epos], stuck);
+    copy.apply(&PlantEvent::Physical(vec![("surface_release".into(), 1.0)]))
+        .unwrap();
+    copy.advance(&mut xc, &[0.0], dt).unwrap();
+    assert!(
+        (xc[epos] - 0.25 * e_trim).abs() < 1e-12,
+        "released elevator {} against {}",
+        xc[epos],
+        0.25 * e_trim
+    );
 }
 
 /// Trim hold and the elevator's first effect, against the spec's own linearisation.

@@ -41,13 +41,15 @@ say({
     "properties": read,
     "inputs": [n.get_double_value() for n in in_nodes],
     "outputs": [n.get_double_value() for n in out_nodes],
+    "surfaces": physical[3] if physical else [],
 })
 
-# With "physical", each frame carries two more values after the inputs: the surface
-# effectiveness (1 nominal) and the CG shift aft in inches (0 nominal), applied when they change.
-extra = 2 if physical else 0
+# With "physical", each frame carries nine more values after the inputs: the gain of each of
+# SURFACES (1 nominal), the offset of each (0 nominal, rad), and the CG shift aft in inches
+# (0 nominal), applied when they change; a surface the FCS does not write is left alone.
+extra = 9 if physical else 0
 frame_in = struct.Struct("<%dd" % (len(inputs) + extra))
-applied = (1.0, 0.0)
+applied = (1.0,) * 4 + (0.0,) * 5
 frame_out = struct.Struct("<%dd" % len(outputs))
 stdin = sys.stdin.buffer
 while True:
@@ -57,13 +59,16 @@ while True:
     values = frame_in.unpack(data)
     for node, value in zip(in_nodes, values):
         node.set_double_value(value)
-    if extra and values[-2:] != applied:
-        applied = values[-2:]
-        index, weight, x0 = physical
-        fdm["hac/surface-effectiveness"] = applied[0]
+    if extra and values[-9:] != applied:
+        applied = values[-9:]
+        index, weight, x0, found = physical
+        for k, surface in enumerate(SURFACES):
+            if surface in found:
+                fdm["hac/effectiveness-" + surface_base(surface)] = applied[k]
+                fdm["hac/offset-" + surface_base(surface)] = applied[4 + k]
         # The CG moves by weight * dx / total weight: the mass moves by shift * total / weight.
         total = fdm["inertia/weight-lbs"]
-        fdm["inertia/pointmass-location-X-inches[%d]" % index] = x0 + applied[1] * total / weight
+        fdm["inertia/pointmass-location-X-inches[%d]" % index] = x0 + applied[8] * total / weight
     for _ in range(steps):
         fdm.run()
     answer.write(frame_out.pack(*[n.get_double_value() for n in out_nodes]))

@@ -51,7 +51,24 @@ pub struct Trimmed {
     pub inputs: Vec<f64>,
     /// The output properties' values at the trim.
     pub outputs: Vec<f64>,
+    /// The surfaces (of [`SURFACES`]) the physical copy's FCS writes, each of which takes a
+    /// gain and an offset; empty for the aircraft itself.
+    #[serde(default)]
+    pub surfaces: Vec<String>,
 }
+
+/// The surface positions the physical copy scales and offsets, in the frame's order
+/// (`session.py`'s `SURFACES`).
+pub const SURFACES: [&str; 4] = [
+    "fcs/elevator-pos-rad",
+    "fcs/left-aileron-pos-rad",
+    "fcs/right-aileron-pos-rad",
+    "fcs/rudder-pos-rad",
+];
+
+/// Values a physical copy's frame carries after the inputs: a gain and an offset per surface of
+/// [`SURFACES`], and the CG shift aft (in).
+pub const PHYSICAL_VALUES: usize = 2 * SURFACES.len() + 1;
 
 /// A running lockstep flight.
 pub struct Lockstep {
@@ -104,7 +121,10 @@ impl Lockstep {
             stdin: None,
             stdout,
             tail,
-            frame_in: vec![0; 8 * (req.inputs.len() + if req.physical { 2 } else { 0 })],
+            frame_in: vec![
+                0;
+                8 * (req.inputs.len() + if req.physical { PHYSICAL_VALUES } else { 0 })
+            ],
             frame_out: vec![0; 8 * req.outputs.len()],
             n_out: req.outputs.len(),
             trimmed: Trimmed {
@@ -112,6 +132,7 @@ impl Lockstep {
                 properties: Default::default(),
                 inputs: Vec::new(),
                 outputs: Vec::new(),
+                surfaces: Vec::new(),
             },
         };
         writeln!(stdin, "{json}")

@@ -84,17 +84,24 @@ if aircraft not in available:
 # "physical": fly a generated copy of the aircraft that can take hac's physical uncertainty
 # (docs/jsbsim.md): a point mass of PHYSICAL_SHARE of the empty weight, taken from the empty
 # weight and placed at the empty CG (so the mass and the CG are unchanged until it moves), whose
-# X is moved to shift the CG; and a gain `hac/surface-effectiveness` (1 until changed) between
-# each surface's FCS component and the position the aerodynamics reads.
+# X is moved to shift the CG; and, between each surface's FCS component and the position the
+# aerodynamics reads, a gain `hac/effectiveness-SURFACE` (1 until changed) and an offset
+# `hac/offset-SURFACE` (0 until changed): position = gain * FCS output + offset, so that a
+# surface can be made less effective (gain), or jammed at an angle (gain 0, offset the angle).
 PHYSICAL_SHARE = 0.05
 SURFACES = ("fcs/elevator-pos-rad", "fcs/left-aileron-pos-rad", "fcs/right-aileron-pos-rad",
             "fcs/rudder-pos-rad")
 physical = None
 
 
+def surface_base(surface):
+    """`fcs/left-aileron-pos-rad` -> `left-aileron`."""
+    return surface.split("/")[1][: -len("-pos-rad")]
+
+
 def physical_copy():
     """Write the copy into a scratch directory; return (aircraft root, point mass index,
-    point mass weight in lb, its X in inches)."""
+    point mass weight in lb, its X in inches, the surfaces its FCS writes)."""
     import shutil
     import tempfile
     import xml.etree.ElementTree as ET
@@ -125,38 +132,48 @@ def physical_copy():
     fcs = top.find("flight_control")
     if fcs is None:
         reply({"ok": False, "kind": "request", "message": f"{aircraft}: no <flight_control>"})
-    found = 0
+    found = []
     for channel in fcs.iter("channel"):
         for k, comp in enumerate(list(channel)):
             out = comp.find("output")
             if out is None or out.text is None or out.text.strip() not in SURFACES:
                 continue
             surface = out.text.strip()
-            raw = "hac/" + surface.split("/")[1] + "-unscaled"
+            b = surface_base(surface)
+            raw, scaled = "hac/" + b + "-unscaled", "hac/" + b + "-scaled"
             out.text = raw
-            gain = ET.Element("pure_gain", name="hac-effectiveness-" + surface.split("/")[1])
+            gain = ET.Element("pure_gain", name="hac-effectiveness-" + b)
             ET.SubElement(gain, "input").text = raw
-            ET.SubElement(gain, "gain").text = "hac/surface-effectiveness"
-            ET.SubElement(gain, "output").text = surface
-            channel.insert(list(channel).index(comp) + 1, gain)
-            found += 1
-    if found == 0:
+            ET.SubElement(gain, "gain").text = "hac/effectiveness-" + b
+            ET.SubElement(gain, "output").text = scaled
+            add = ET.Element("summer", name="hac-offset-" + b)
+            ET.SubElement(add, "input").text = scaled
+            ET.SubElement(add, "input").text = "hac/offset-" + b
+            ET.SubElement(add, "output").text = surface
+            at = list(channel).index(comp) + 1
+            channel.insert(at, gain)
+            channel.insert(at + 1, add)
+            if surface not in found:
+                found.append(surface)
+    if not found:
         reply({"ok": False, "kind": "request",
                "message": f"{aircraft}: its FCS writes none of " + ", ".join(SURFACES)})
-    decl = ET.Element("property", value="1")
-    decl.text = "hac/surface-effectiveness"
-    fcs.insert(0, decl)
+    for surface in found:
+        for prop, value in (("effectiveness", "1"), ("offset", "0")):
+            decl = ET.Element("property", value=value)
+            decl.text = "hac/" + prop + "-" + surface_base(surface)
+            fcs.insert(0, decl)
     tree.write(path)
-    return scratch, index, weight, xyz[0]
+    return scratch, index, weight, xyz[0], found
 
 
 fdm = jsbsim.FGFDMExec(root)
 fdm.set_debug_level(0)
 if req.get("physical"):
-    scratch, pm_index, pm_weight, pm_x = physical_copy()
+    scratch, pm_index, pm_weight, pm_x, pm_surfaces = physical_copy()
     loaded = fdm.load_model_with_paths(aircraft, scratch, os.path.join(root, "engine"),
                                        os.path.join(root, "systems"))
-    physical = (pm_index, pm_weight, pm_x)
+    physical = (pm_index, pm_weight, pm_x, pm_surfaces)
     # JSBSim has read every file it needs: the copy is not left behind.
     import shutil
     shutil.rmtree(scratch, ignore_errors=True)

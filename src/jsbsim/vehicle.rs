@@ -374,15 +374,36 @@ fn condition(v: &Vehicle, units: UnitSystem) -> Result<Condition, ConfigError> {
 }
 
 /// The physical parameters a scenario may change on a JSBSim aircraft (its generated physical
-/// copy, `session.py`: docs/jsbsim.md).
-pub const PHYSICAL: [PhysicalParameter; 2] = [
-    PhysicalParameter {
-        name: "surface_effectiveness",
-        dim: Dim::NONE,
-        positive: true,
-        about: "factor between every surface's FCS output and the position the aerodynamics \
-                reads, 1 nominal",
-    },
+/// copy, `session.py`: docs/jsbsim.md). A surface's position there is `gain * FCS output +
+/// offset`: the effectiveness is the gain, a jam sets the gain to 0 and the offset to the angle.
+pub const PHYSICAL: [PhysicalParameter; 10] = [
+    factor(
+        "surface_effectiveness",
+        "factor on every surface: between its FCS output and the position the aerodynamics \
+         reads, 1 nominal",
+    ),
+    factor(
+        "elevator_effectiveness",
+        "factor on the elevator, 1 nominal",
+    ),
+    factor(
+        "aileron_effectiveness",
+        "factor on both ailerons, 1 nominal",
+    ),
+    factor("rudder_effectiveness", "factor on the rudder, 1 nominal"),
+    angle(
+        "elevator_jam",
+        "the elevator held at this angle (absolute), whatever its command",
+    ),
+    angle(
+        "left_aileron_jam",
+        "the left aileron held at this angle (absolute)",
+    ),
+    angle(
+        "right_aileron_jam",
+        "the right aileron held at this angle (absolute)",
+    ),
+    angle("rudder_jam", "the rudder held at this angle (absolute)"),
     PhysicalParameter {
         name: "cg_shift_aft",
         dim: Dim::LENGTH,
@@ -390,7 +411,61 @@ pub const PHYSICAL: [PhysicalParameter; 2] = [
         about: "the centre of gravity moved aft by this length, a point mass moved, the weight \
                 unchanged",
     },
+    factor(
+        "surface_release",
+        "any value frees every jammed surface (its effectiveness as set)",
+    ),
 ];
+
+const fn factor(name: &'static str, about: &'static str) -> PhysicalParameter {
+    PhysicalParameter {
+        name,
+        dim: Dim::NONE,
+        positive: true,
+        about,
+    }
+}
+
+const fn angle(name: &'static str, about: &'static str) -> PhysicalParameter {
+    PhysicalParameter {
+        name,
+        dim: Dim::NONE,
+        positive: false,
+        about,
+    }
+}
+
+/// The physical copy's surfaces and CG as a scenario has set them.
+#[derive(Clone, Debug, PartialEq)]
+struct Physical {
+    /// Per surface of [`super::lockstep::SURFACES`]: its effectiveness, and the angle it is
+    /// jammed at.
+    gain: [f64; 4],
+    jammed: [Option<f64>; 4],
+    /// CG shift aft (in).
+    cg_in: f64,
+}
+
+impl Physical {
+    const NOMINAL: Physical = Physical {
+        gain: [1.0; 4],
+        jammed: [None; 4],
+        cg_in: 0.0,
+    };
+
+    /// The surfaces (indices of `SURFACES`) a parameter names.
+    fn surfaces(name: &str) -> &'static [usize] {
+        match name {
+            "surface_effectiveness" | "surface_release" => &[0, 1, 2, 3],
+            "elevator_effectiveness" | "elevator_jam" => &[0],
+            "aileron_effectiveness" => &[1, 2],
+            "left_aileron_jam" => &[1],
+            "right_aileron_jam" => &[2],
+            "rudder_effectiveness" | "rudder_jam" => &[3],
+            _ => &[],
+        }
+    }
+}
 
 /// A JSBSim aircraft flown in lockstep.
 pub struct JsbsimPlant {
@@ -403,8 +478,8 @@ pub struct JsbsimPlant {
     subs: Vec<(usize, usize, usize)>,
     /// Per subsystem: the matched uncertainty in force, `(Lambda, Psi_p)`.
     uncertainty: Vec<Option<(Mat, Mat)>>,
-    /// Flying the physical copy: the surface effectiveness and the CG shift aft (in) in force.
-    physical: Option<(f64, f64)>,
+    /// Flying the physical copy: its surfaces and CG as set.
+    physical: Option<Physical>,
     /// Inches per base length unit.
     per_inch: f64,
     raw: Vec<f64>,
@@ -437,10 +512,18 @@ impl JsbsimPlant {
         }
         Ok(JsbsimPlant {
             raw: vec![0.0; config.states.len()],
-            cmd: vec![0.0; config.inputs.len() + if physical { 2 } else { 0 }],
+            cmd: vec![
+                0.0;
+                config.inputs.len()
+                    + if physical {
+                        super::lockstep::PHYSICAL_VALUES
+                    } else {
+                        0
+                    }
+            ],
             applied: vec![0.0; config.inputs.len()],
             uncertainty: vec![None; spec.subsystems.len()],
-            physical: physical.then_some((1.0, 0.0)),
+            physical: physical.then_some(Physical::NOMINAL),
             per_inch: lookup("in").expect("known unit").to_base(spec.units),
             config,
             session,
@@ -540,10 +623,15 @@ impl Plant for JsbsimPlant {
             *c = t + a / b.to_base;
         }
         self.applied = applied;
-        if let Some((effectiveness, cg_in)) = self.physical {
+        if let Some(p) = &self.physical {
             let n = self.config.inputs.len();
-            self.cmd[n] = effectiveness;
-            self.cmd[n + 1] = cg_in;
+            for k in 0..4 {
+                (self.cmd[n + k], self.cmd[n + 4 + k]) = match p.jammed[k] {
+                    Some(angle) => (0.0, angle),
+                    None => (p.gain[k], 0.0),
+                };
+            }
+            self.cmd[n + 8] = p.cg_in;
         }
         self.session
             .frame(&self.cmd, &mut self.raw)
@@ -591,31 +679,51 @@ impl Plant for JsbsimPlant {
                 Ok(())
             }
             PlantEvent::Physical(changes) => {
-                let Some((effectiveness, cg_in)) = &mut self.physical else {
+                let surfaces = self.session.trimmed.surfaces.clone();
+                let per_inch = self.per_inch;
+                let Some(state) = &mut self.physical else {
                     return Err(PlantError(
                         "JSBSim was started without the aircraft's physical copy (a scenario \
                          with a physical uncertainty starts it)"
                             .into(),
                     ));
                 };
-                let (mut e, mut cg) = (*effectiveness, *cg_in);
+                let mut p = state.clone();
                 for (name, v) in changes {
                     if !v.is_finite() {
                         return Err(PlantError(format!("{name} = {v} is not finite")));
                     }
-                    match name.as_str() {
-                        "surface_effectiveness" => e = *v,
-                        "cg_shift_aft" => cg = v / self.per_inch,
-                        _ => {
-                            return Err(PlantError(format!(
-                                "a JSBSim aircraft has no physical parameter `{name}` (it has \
-                                 {})",
-                                PHYSICAL.map(|p| format!("`{}`", p.name)).join(", ")
-                            )))
+                    let which = Physical::surfaces(name);
+                    if name == "cg_shift_aft" {
+                        p.cg_in = v / per_inch;
+                        continue;
+                    }
+                    if which.is_empty() {
+                        return Err(PlantError(format!(
+                            "a JSBSim aircraft has no physical parameter `{name}` (it has {})",
+                            PHYSICAL.map(|p| format!("`{}`", p.name)).join(", ")
+                        )));
+                    }
+                    let absent: Vec<&str> = (which.iter())
+                        .map(|&k| super::lockstep::SURFACES[k])
+                        .filter(|s| !surfaces.iter().any(|f| f == s))
+                        .collect();
+                    if which.len() == 1 && !absent.is_empty() {
+                        return Err(PlantError(format!(
+                            "`{name}`: the aircraft's FCS does not write {} (it writes {})",
+                            absent.join(", "),
+                            surfaces.join(", ")
+                        )));
+                    }
+                    for &k in which {
+                        match name.as_str() {
+                            "surface_release" => p.jammed[k] = None,
+                            n if n.ends_with("_jam") => p.jammed[k] = Some(*v),
+                            _ => p.gain[k] = *v,
                         }
                     }
                 }
-                (*effectiveness, *cg_in) = (e, cg);
+                *state = p;
                 Ok(())
             }
         }
