@@ -250,6 +250,37 @@ fn metric_values(m: &Metrics) -> Vec<f64> {
     v
 }
 
+/// What a campaign's flights record, known before the first: the metric columns of its rows and
+/// the signals of its envelope (the `fail` rules checked against them).
+struct Columns {
+    metrics: Vec<String>,
+    signals: Vec<(String, String)>,
+}
+
+impl Columns {
+    fn of(spec: &Spec, design: &Design, c: &Campaign) -> Result<Self, CampaignError> {
+        let sc = &spec.scenarios[c.scenario];
+        let header =
+            sim::header(spec, design, sc).map_err(|e| CampaignError::Setup(e.to_string()))?;
+        check_fail_signals(c, &header)?;
+        Ok(Self {
+            metrics: metric_columns(&crate::metrics::Online::new(&header, None).finish()),
+            signals: Envelope::signals_of(&crate::figure::Figure::new(&header)),
+        })
+    }
+
+    fn judge<'a>(&'a self, spec: &'a Spec, design: &'a Design, c: &'a Campaign) -> Judge<'a> {
+        Judge {
+            spec,
+            design,
+            c,
+            n_metrics: self.metrics.len(),
+            signals: &self.signals,
+            duration: spec.scenarios[c.scenario].duration,
+        }
+    }
+}
+
 /// What every sample of a campaign is flown and judged with.
 struct Judge<'a> {
     spec: &'a Spec,
@@ -437,18 +468,8 @@ pub fn fly_samples(
     indices: &[usize],
     threads: usize,
 ) -> Result<Vec<Row>, CampaignError> {
-    let sc = &spec.scenarios[c.scenario];
-    let header = sim::header(spec, design, sc).map_err(|e| CampaignError::Setup(e.to_string()))?;
-    let columns = metric_columns(&crate::metrics::Online::new(&header, None).finish());
-    let signals = Envelope::signals_of(&crate::figure::Figure::new(&header));
-    let judge = Judge {
-        spec,
-        design,
-        c,
-        n_metrics: columns.len(),
-        signals: &signals,
-        duration: sc.duration,
-    };
+    let columns = Columns::of(spec, design, c)?;
+    let judge = columns.judge(spec, design, c);
     let p = plan::Plan::new(c);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
@@ -536,10 +557,8 @@ pub fn run(
     let dir = &opts.out;
     std::fs::create_dir_all(dir).map_err(|e| crate::atomic::name_file(dir, e))?;
     let nominal_sc = &spec.scenarios[c.scenario];
-    let header =
-        sim::header(spec, design, nominal_sc).map_err(|e| CampaignError::Setup(e.to_string()))?;
-    let columns = metric_columns(&crate::metrics::Online::new(&header, None).finish());
-    check_fail_signals(c, &header)?;
+    let cols = Columns::of(spec, design, c)?;
+    let columns = cols.metrics.clone();
     let varied: Vec<String> = c.vary.iter().map(|v| v.name.clone()).collect();
     let csv_header = rows::header(&varied, &columns);
 
@@ -590,15 +609,8 @@ pub fn run(
     let have: std::collections::HashSet<Option<usize>> = done.iter().map(|r| r.index).collect();
 
     // The envelope so far, and which flights it holds (a checkpoint of the interrupted run).
-    let signals = Envelope::signals_of(&crate::figure::Figure::new(&header));
-    let judge = Judge {
-        spec,
-        design,
-        c,
-        n_metrics: columns.len(),
-        signals: &signals,
-        duration: nominal_sc.duration,
-    };
+    let judge = cols.judge(spec, design, c);
+    let signals = cols.signals.clone();
     let checkpoint = dir.join(ENVELOPE_PARTIAL);
     let mut state = Checkpoint {
         tag: tag.clone(),

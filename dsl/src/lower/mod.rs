@@ -354,6 +354,28 @@ impl<'s> Lowerer<'s> {
         None
     }
 
+    /// `id` names a `what` for the first time (else a located error naming the first).
+    fn first_definition(
+        &mut self,
+        names: &mut HashMap<String, Span>,
+        id: &ast::Ident,
+        what: &str,
+    ) -> bool {
+        let Some(prev) = names.insert(id.name.clone(), id.span) else {
+            return true;
+        };
+        let (line, _) = crate::diag::line_col(self.src, prev.start);
+        self.push(
+            e(
+                "hac::duplicate",
+                id.span,
+                format!("{what} `{}` is defined twice", id.name),
+            )
+            .label(format!("first defined on line {line}")),
+        );
+        false
+    }
+
     /// Settings of one block, each key once and known.
     fn keyed<'a>(
         &mut self,
@@ -524,16 +546,7 @@ impl<'s> Lowerer<'s> {
         self.compare_names(&scenario_asts);
         let mut names: HashMap<String, Span> = HashMap::new();
         for s in scenario_asts {
-            if let Some(prev) = names.insert(s.name.name.clone(), s.name.span) {
-                let (line, _) = crate::diag::line_col(self.src, prev.start);
-                self.push(
-                    e(
-                        "hac::duplicate",
-                        s.name.span,
-                        format!("scenario `{}` is defined twice", s.name.name),
-                    )
-                    .label(format!("first defined on line {line}")),
-                );
+            if !self.first_definition(&mut names, &s.name, "scenario") {
                 continue;
             }
             // Scenarios that refer to a subsystem that failed to lower would only repeat its
@@ -549,16 +562,7 @@ impl<'s> Lowerer<'s> {
         }
         let mut campaign_names: HashMap<String, Span> = HashMap::new();
         for c in campaign_asts {
-            if let Some(prev) = campaign_names.insert(c.name.name.clone(), c.name.span) {
-                let (line, _) = crate::diag::line_col(self.src, prev.start);
-                self.push(
-                    e(
-                        "hac::duplicate",
-                        c.name.span,
-                        format!("campaign `{}` is defined twice", c.name.name),
-                    )
-                    .label(format!("first defined on line {line}")),
-                );
+            if !self.first_definition(&mut campaign_names, &c.name, "campaign") {
                 continue;
             }
             if let Some(k) = self.campaign(c, &spec) {
