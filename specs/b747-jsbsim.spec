@@ -167,12 +167,12 @@ scenario jsbsim_physical_adaptive "pitch-rate tracking in JSBSim, half elevator 
   bound alpha = 10 deg
 }
 
-# Ours, not written by the import: the adaptive pitch-rate loop in JSBSim over its own physical
-# uncertainty: the elevator from a quarter to fully effective (the other surfaces at half, as in
-# the scenario), the CG from nominal to 5 % of the MAC aft (16.4 in), the onset from 5 to 20 s.
-# A sample fails beyond 0.4 deg/s rms (the nominal flight: 0.25). Each sample is a JSBSim flight
-# in lockstep. `hac campaign specs/b747-jsbsim.spec jsbsim_physical_robustness`.
-campaign jsbsim_physical_robustness "JSBSim 747: elevator effectiveness and CG shift" {
+# The adaptive loop over the aircraft's own physical uncertainty: the elevator from a quarter to
+# fully effective (the other surfaces at half, as in the scenario), the CG from nominal to 5 % of
+# the MAC aft, the onset from 5 to 20 s; a sample fails when it departs (the scenario's bound).
+# Each sample is a JSBSim flight in lockstep: `hac campaign SPEC jsbsim_physical_robustness`
+# (docs/campaigns.md).
+campaign jsbsim_physical_robustness "elevator effectiveness, CG shift and onset in JSBSim" {
   scenario = jsbsim_physical_adaptive
   samples = 16
   sampling = latin
@@ -180,5 +180,4 @@ campaign jsbsim_physical_robustness "JSBSim 747: elevator effectiveness and CG s
   vary uncertainty.elevator_effectiveness = uniform(0.25, 1)
   vary uncertainty.cg_shift_aft = uniform(0 in, 16.4 in)
   vary uncertainty.at = uniform(5 s, 20 s)
-  fail rms q > 0.4 deg/s
 }

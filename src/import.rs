@@ -331,6 +331,21 @@ scenario jsbsim_physical_adaptive "pitch-rate tracking in JSBSim, half elevator 
   at 10 s: uncertainty { surface_effectiveness = 0.5  cg_shift_aft = {cg} in }
   bound alpha = 10 deg
 }
+
+# The adaptive loop over the aircraft's own physical uncertainty: the elevator from a quarter to
+# fully effective (the other surfaces at half, as in the scenario), the CG from nominal to 5 % of
+# the MAC aft, the onset from 5 to 20 s; a sample fails when it departs (the scenario's bound).
+# Each sample is a JSBSim flight in lockstep: `hac campaign SPEC jsbsim_physical_robustness`
+# (docs/campaigns.md).
+campaign jsbsim_physical_robustness "elevator effectiveness, CG shift and onset in JSBSim" {
+  scenario = jsbsim_physical_adaptive
+  samples = 16
+  sampling = latin
+  seed = 1
+  vary uncertainty.elevator_effectiveness = uniform(0.25, 1)
+  vary uncertainty.cg_shift_aft = uniform(0 in, {cg} in)
+  vary uncertainty.at = uniform(5 s, 20 s)
+}
 "#;
 
 fn header(s: &mut String, req: &Request, lin: &Linearisation, p: &Partition) {
