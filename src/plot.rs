@@ -144,17 +144,12 @@ where
             .chain(p.overlays.iter().flatten())
             .map(|p| p.1)
             .filter(|v| v.is_finite());
-        let (mut lo, mut hi) = finite.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-            (a.min(v), b.max(v))
-        });
+        let (mut lo, mut hi) = extent(finite);
         if let Some((c, _, out)) = p.band {
             lo = lo.min(c - out);
             hi = hi.max(c + out);
         }
-        if !lo.is_finite() || !hi.is_finite() {
-            (lo, hi) = (-1.0, 1.0);
-        }
-        let pad = ((hi - lo) * 0.08).max(1e-9 * hi.abs().max(1.0)).max(1e-12);
+        let (lo, hi, pad) = padded(lo, hi);
         let mut chart = ChartBuilder::on(area)
             .margin(6)
             .x_label_area_size(36)
@@ -212,6 +207,28 @@ where
         }
     }
     root.present().map_err(e)
+}
+
+/// The lowest and highest of `values` (infinite, the wrong way round, when there are none).
+pub(crate) fn extent(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    values.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+        (a.min(v), b.max(v))
+    })
+}
+
+/// The y range a panel draws: `lo..hi` (-1..1 when either is not finite: no values) and the
+/// margin to add on each side, so that a flat curve is not drawn on the frame.
+pub(crate) fn padded(lo: f64, hi: f64) -> (f64, f64, f64) {
+    let (lo, hi) = if lo.is_finite() && hi.is_finite() {
+        (lo, hi)
+    } else {
+        (-1.0, 1.0)
+    };
+    (
+        lo,
+        hi,
+        ((hi - lo) * 0.08).max(1e-9 * hi.abs().max(1.0)).max(1e-12),
+    )
 }
 
 /// The figure as an SVG document.

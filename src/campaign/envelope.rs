@@ -129,6 +129,16 @@ pub struct Envelopes {
     pub nominal: Option<Envelope>,
 }
 
+impl Envelopes {
+    /// Both as written ([`Envelope::normalised`]).
+    pub fn normalised(self) -> Self {
+        Self {
+            samples: self.samples.normalised(),
+            nominal: self.nominal.map(Envelope::normalised),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -471,11 +471,7 @@ pub fn fly_samples(
     let columns = Columns::of(spec, design, c)?;
     let judge = columns.judge(spec, design, c);
     let p = plan::Plan::new(c);
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(|e| CampaignError::Setup(e.to_string()))?;
-    Ok(pool.install(|| {
+    on_threads(Some(threads), || {
         indices
             .par_iter()
             .map(|&i| {
@@ -483,7 +479,32 @@ pub fn fly_samples(
                 judge.evaluate(&plan::scenario(spec, c, &v), Some(i), v).0
             })
             .collect()
-    }))
+    })
+}
+
+/// `f` on a pool of `threads` threads (`None`: rayon's global pool, every core).
+fn on_threads<R: Send>(
+    threads: Option<usize>,
+    f: impl FnOnce() -> R + Send,
+) -> Result<R, CampaignError> {
+    match threads {
+        Some(n) => Ok(rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .map_err(|e| CampaignError::Setup(e.to_string()))?
+            .install(f)),
+        None => Ok(f()),
+    }
+}
+
+/// Remove `path` if it is there.
+fn remove_if_present(path: &Path) -> std::io::Result<()> {
+    match std::fs::remove_file(path) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            Err(crate::atomic::name_file(path, e))
+        }
+        _ => Ok(()),
+    }
 }
 
 /// Every `fail` rule names a signal the flight records (a tracked output for the rms errors):
@@ -697,22 +718,12 @@ pub fn run(
             })
             .collect()
     };
-    match opts.threads {
-        Some(n) => rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
-            .build()
-            .map_err(|e| CampaignError::Setup(e.to_string()))?
-            .install(fly)?,
-        None => fly()?,
-    }
+    on_threads(opts.threads, fly)??;
     progress.finish();
     let (log, state, _) = shared.into_inner().unwrap_or_else(|e| e.into_inner());
     drop(log);
     let n_flown = todo.iter().filter(|t| t.1).count();
-    let envelopes = Envelopes {
-        samples: state.envelopes.samples.normalised(),
-        nominal: state.envelopes.nominal.map(Envelope::normalised),
-    };
+    let envelopes = state.envelopes.normalised();
     write_json(&dir.join("envelope.json"), &envelopes)?;
 
     // Everything from text, as a merge would see it.
@@ -734,24 +745,11 @@ pub fn run(
             None
         }
         None => {
-            let counts = write_summary(dir, &manifest, &columns, &all)?;
             let metric = columns.first().map_or("", |s| s.as_str());
-            let found = match opts.threads {
-                Some(n) => rayon::ThreadPoolBuilder::new()
-                    .num_threads(n)
-                    .build()
-                    .map_err(|e| CampaignError::Setup(e.to_string()))?
-                    .install(|| search::search(&judge, &all, metric)),
-                None => search::search(&judge, &all, metric),
-            };
+            let found = on_threads(opts.threads, || search::search(&judge, &all, metric))?;
             // A search of an earlier run with other settings is not this one's.
             for stale in ["search.json", "worst_case.csv"] {
-                match std::fs::remove_file(dir.join(stale)) {
-                    Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-                        return Err(crate::atomic::name_file(&dir.join(stale), e).into())
-                    }
-                    _ => {}
-                }
+                remove_if_present(&dir.join(stale))?;
             }
             if let Some((f, x)) = &found {
                 write_json(&dir.join("search.json"), f)?;
@@ -768,24 +766,18 @@ pub fn run(
                 sim::fly_streamed(spec, design, &sc, &streams)
                     .map_err(|e| CampaignError::Setup(e.to_string()))?;
             }
-            page(
+            Some(write_whole(
                 dir,
                 &manifest,
                 &columns,
                 &all,
                 &envelopes,
                 found.as_ref().map(|f| &f.0),
-            )?;
-            Some(counts)
+            )?)
         }
     };
     std::fs::remove_file(&partial).map_err(|e| crate::atomic::name_file(&partial, e))?;
-    match std::fs::remove_file(&checkpoint) {
-        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-            return Err(crate::atomic::name_file(&checkpoint, e).into())
-        }
-        _ => {}
-    }
+    remove_if_present(&checkpoint)?;
     Ok(Outcome {
         dir: dir.clone(),
         flown: n_flown,
@@ -794,40 +786,30 @@ pub fn run(
     })
 }
 
-/// The figures and `report.html` of a whole campaign.
-fn page(
+/// A whole campaign's `summary.json`, figures and `report.html`, from its sorted rows (nominal
+/// first): (failures, samples).
+fn write_whole(
     dir: &Path,
     manifest: &Manifest,
     columns: &[String],
     all: &[Row],
     envelopes: &Envelopes,
     found: Option<&search::Found>,
-) -> Result<(), CampaignError> {
+) -> Result<(usize, usize), CampaignError> {
     let (nominal, samples): (Vec<&Row>, Vec<&Row>) = all.iter().partition(|r| r.index.is_none());
     let samples: Vec<Row> = samples.into_iter().cloned().collect();
     let s = summary::summarise(manifest, columns, &samples, nominal.first().copied());
+    write_json(&dir.join("summary.json"), &s)?;
     let varied: Vec<String> = manifest.vary.iter().map(|v| v.name.clone()).collect();
-    report::write(dir, &s, &varied, columns, all, envelopes, found).map_err(CampaignError::Setup)
+    report::write(dir, &s, &varied, columns, all, envelopes, found)
+        .map_err(CampaignError::Setup)?;
+    Ok((s.failed + s.diverged, s.samples))
 }
 
 fn write_json(path: &Path, v: &impl Serialize) -> std::io::Result<()> {
     let mut text = serde_json::to_string_pretty(v).map_err(std::io::Error::other)?;
     text.push('\n');
     crate::atomic::write_with(path, |w| w.write_all(text.as_bytes()))
-}
-
-/// `summary.json` of the sorted rows (nominal first): (failures, samples).
-fn write_summary(
-    dir: &Path,
-    manifest: &Manifest,
-    columns: &[String],
-    all: &[Row],
-) -> std::io::Result<(usize, usize)> {
-    let (nominal, samples): (Vec<&Row>, Vec<&Row>) = all.iter().partition(|r| r.index.is_none());
-    let samples: Vec<Row> = samples.into_iter().cloned().collect();
-    let s = summary::summarise(manifest, columns, &samples, nominal.first().copied());
-    write_json(&dir.join("summary.json"), &s)?;
-    Ok((s.failed + s.diverged, s.samples))
 }
 
 /// `hac campaign merge`: the shards' rows combined into the campaign's `samples.csv` and
@@ -967,14 +949,9 @@ pub fn merge(dirs: &[PathBuf], out: Option<&Path>) -> Result<Outcome, CampaignEr
         .unwrap_or_else(|| Path::new("out").join(&rec.manifest.campaign));
     std::fs::create_dir_all(&dir).map_err(|e| crate::atomic::name_file(&dir, e))?;
     crate::atomic::write_with(&dir.join("samples.csv"), |w| rows::write(w, &header, &all))?;
-    let envelopes = envelopes.expect("one shard at least");
-    let envelopes = Envelopes {
-        samples: envelopes.samples.normalised(),
-        nominal: envelopes.nominal.map(Envelope::normalised),
-    };
+    let envelopes = envelopes.expect("one shard at least").normalised();
     write_json(&dir.join("envelope.json"), &envelopes)?;
-    let failures = write_summary(&dir, &rec.manifest, &columns, &all)?;
-    page(&dir, &rec.manifest, &columns, &all, &envelopes, None)?;
+    let failures = write_whole(&dir, &rec.manifest, &columns, &all, &envelopes, None)?;
     Ok(Outcome {
         dir,
         flown: 0,

@@ -95,13 +95,8 @@ where
             .copied()
             .chain(nominal.iter().map(|p| p.1))
             .filter(|v| v.is_finite());
-        let (mut lo, mut hi) = vals.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-            (a.min(v), b.max(v))
-        });
-        if !lo.is_finite() {
-            (lo, hi) = (-1.0, 1.0);
-        }
-        let pad = ((hi - lo) * 0.08).max(1e-9 * hi.abs().max(1.0)).max(1e-12);
+        let (lo, hi) = crate::plot::extent(vals);
+        let (lo, hi, pad) = crate::plot::padded(lo, hi);
         let label = if unit.is_empty() {
             name.clone()
         } else {
@@ -184,13 +179,7 @@ where
     };
     let flown: Vec<&Row> = rows.iter().filter(|r| r.status != Status::Error).collect();
     let range = |f: &dyn Fn(&Row) -> f64| {
-        let (a, b) = flown
-            .iter()
-            .map(|r| f(r))
-            .filter(|v| v.is_finite())
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-                (a.min(v), b.max(v))
-            });
+        let (a, b) = crate::plot::extent(flown.iter().map(|r| f(r)).filter(|v| v.is_finite()));
         if a.is_finite() && b > a {
             let p = 0.04 * (b - a);
             (a - p, b + p)
