@@ -1,6 +1,6 @@
 //! A scenario's figure as the data of the report's interactive charts (issue 21): the panels of
 //! the static figure ([`crate::plot::layout`]), each curve decimated and quantised so that a
-//! report of every GHV scenario stays small, and no peak is lost.
+//! report of every long nonlinear scenario stays small, and no peak is lost.
 //!
 //! The encoding, and its error bound, which `assets/report.js` decodes:
 //! - The run's time span `[t0, t1]` is cut into [`COLUMNS`] equal buckets (one per pixel column

@@ -6,7 +6,6 @@
 
 pub use hac_codegen as codegen;
 pub use hac_dsl as dsl;
-pub use hac_ghv as ghv;
 pub use hac_runtime as runtime;
 pub use hac_synth as synth;
 

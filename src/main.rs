@@ -728,7 +728,7 @@ fn gen(
         ExitCode::FAILURE
     };
     if target != Target::Rust && simulation {
-        return fail(&"error: `--simulation` is Rust only (f64; the GHV simulation uses std)");
+        return fail(&"error: `--simulation` is Rust only (f64; a generated simulation uses std)");
     }
     if matches!(target, Target::Rust | Target::RustF32) && prefix.is_some() {
         return fail(&"error: `--prefix` names C identifiers; it needs `--target c` or `fmu`");

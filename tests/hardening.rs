@@ -170,7 +170,7 @@ fn ghv_with(from: &str, to: &str) -> hac::dsl::Spec {
 /// `condition` is closed now, and unknown vehicle keys name the key meant.
 #[test]
 fn unknown_vehicle_keys_are_errors_with_a_did_you_mean() {
-    use hac::ghv::spec::ghv_model;
+    use hac_ghv::spec::ghv_model;
     let spec = ghv_with("dynamic_pressure = 1474 psf", "dynamic_presure = 1474 psf");
     let err = ghv_model(&spec).unwrap_err().to_string();
     assert!(
@@ -234,7 +234,7 @@ fn hac_check_locates_an_unknown_vehicle_key() {
 /// level flight. A trim attitude that is not level is refused, naming the flight-path angle.
 #[test]
 fn a_trim_that_is_not_level_flight_is_refused() {
-    use hac::ghv::spec::ghv_model;
+    use hac_ghv::spec::ghv_model;
     let spec = ghv_with("theta = theta_eq", "theta = 90 deg");
     let err = ghv_model(&spec).unwrap_err().to_string();
     assert!(
@@ -388,7 +388,7 @@ fn stiff_actuators_get_substeps_and_rate_limits_are_checked_in_the_trace() {
     let flight = hac::sim::fly(&spec, &design, sc, 1).unwrap();
     assert!(flight.as_expected(), "{}", flight.verdict());
     assert!(hac::sim::rate_limit_exceeded(&spec, &flight.trace).is_none());
-    let plant = hac::ghv::spec::ghv_plant(&spec).unwrap();
+    let plant = hac_ghv::spec::ghv_plant(&spec).unwrap();
     use hac::runtime::sim::Plant;
     let s = hac::runtime::sim::stiffness::substeps_for(
         &plant,
@@ -418,7 +418,7 @@ fn stiff_actuators_get_substeps_and_rate_limits_are_checked_in_the_trace() {
     );
     // The shipped actuators (150 rad/s) need no more than one substep: the goldens stand.
     let shipped = ghv_with("omega_n = 150 rad/s", "omega_n = 150 rad/s");
-    let plant = hac::ghv::spec::ghv_plant(&shipped).unwrap();
+    let plant = hac_ghv::spec::ghv_plant(&shipped).unwrap();
     let s1 = hac::runtime::sim::stiffness::substeps_for(
         &plant,
         &plant.initial_state(),

@@ -3,7 +3,6 @@
 //!
 //! - [`controller`]: a subsystem's design as `hac_runtime::controller::ControllerData`.
 //! - [`scenario`]: a spec scenario as the runtime's scenario engine (loops, commands, events).
-//! - [`vehicle`]: the spec's `vehicle` block as the runtime's nonlinear GHV model.
 //! - [`partition`]: the design model (1.6) flown directly, for checks and tests.
 pub mod controller;
 pub mod partition;

@@ -12,28 +12,7 @@ use super::c::Real;
 use super::EmitError;
 use crate::law::{self, Dim, Input, Law, MatRef, Op, Shape, Sizes, Slice, Src, Update};
 
-/// A float literal that parses back to the same `f64` (`{:?}` is the shortest round-trip form).
-pub(super) fn lit(v: f64) -> TokenStream {
-    // An absent limit or sensor bound is infinite: a constant, not a literal.
-    if v.is_infinite() {
-        return if v > 0.0 {
-            quote!(f64::INFINITY)
-        } else {
-            quote!(f64::NEG_INFINITY)
-        };
-    }
-    let text = format!("{:?}", v.abs());
-    // `{:?}` of a finite float always has a `.` or an exponent, so it is a float literal; the
-    // data were checked finite by `ControllerData::new` and the discretisation.
-    let l: Literal = text
-        .parse()
-        .unwrap_or_else(|_| Literal::f64_unsuffixed(v.abs()));
-    if v.is_sign_negative() {
-        quote!(-#l)
-    } else {
-        quote!(#l)
-    }
-}
+pub(super) use hac_emit_kit::{idx, lit};
 
 /// A literal of the module's scalar: [`lit`] for `f64`, the value rounded to `f32` otherwise.
 fn lit_in(real: Real, v: f64) -> TokenStream {
@@ -64,10 +43,6 @@ fn lit_in(real: Real, v: f64) -> TokenStream {
 #[cfg(test)]
 pub(super) fn lit_text(v: f64) -> String {
     lit(v).to_string()
-}
-
-pub(super) fn idx(i: usize) -> Literal {
-    Literal::usize_unsuffixed(i)
 }
 
 /// A Rust identifier for a spec name, raw when it is a keyword.

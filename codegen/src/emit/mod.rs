@@ -42,6 +42,7 @@ mod error;
 mod fmu;
 mod precision;
 mod simulation;
+pub mod vehicles;
 
 pub use builder::Builder;
 pub use c::{c_compiler, check_prefix, default_prefix, CFiles, Real, STRICT_CFLAGS};
@@ -317,8 +318,8 @@ pub fn fmu_sources(
 
 /// Emits the specialised simulation of a spec given as text (issue 7 item 3): the spec's
 /// controllers (as [`spec_tokens`] emits them, one module per subsystem; a scenario that commands
-/// an inner output flies its subsystem with the outer loop switched open), `plant` (the GHV-like
-/// model with the vehicle's constants folded in) and `scenarios::<name>::run` for every
+/// an inner output flies its subsystem with the outer loop switched open), `plant` (the
+/// vehicle's model with its constants folded in, rendered by its kind, see [`vehicles`]) and `scenarios::<name>::run` for every
 /// `model = nonlinear` scenario. See `simulation.rs` for how it mirrors the generic engine. The
 /// simulation uses `std` (its outcome carries the divergence reason as a `String`); the
 /// controllers stay `no_std`.
@@ -337,6 +338,8 @@ fn simulation(shown: &str, src: &str, file: Option<&Path>) -> Result<Emitted, Em
             ),
         });
     }
+    // A kind without a generated simulation is refused before its (slow) synthesis.
+    vehicles::simulated(&spec)?;
     let (designs, design_file) = design::designs(shown, src, &spec, file)?;
     let hash = spec_hash(src.as_bytes());
     let sim = simulation::emit(&spec, &designs)?;

@@ -1,85 +1,34 @@
-//! The specialised GHV simulation (issue 7 item 3): the nonlinear model with every vehicle
-//! constant folded in, the spec's controllers, and one scenario runner per nonlinear scenario,
-//! all in fixed-size arrays.
+//! The specialised simulation of a spec with a vehicle (issue 7 item 3): the vehicle's model
+//! with every constant folded in, the spec's controllers, and one scenario runner per nonlinear
+//! scenario, all in fixed-size arrays.
 //!
 //! Nothing is re-derived here. The set-up is the generic engine's own: the scenario as
 //! `scenario::scenario` builds it (loops, which outer loops are closed, command slots,
-//! limiters, events, bounds) and the plant as `vehicle::ghv_plant` builds it (anchored deck,
-//! trim, allocation and its right inverse, input and design-state maps). The emitted code then
-//! repeats `hac_runtime::sim::Scenario::run`, `GhvPlant::derivative`, `GhvModel::{derivative,
-//! loads, air}`, the actuators and the atmosphere operation for operation, in the same order
-//! (nalgebra's static products are `((a0 b0 + a1 b1) + a2 b2)`, which the emitted sums are too),
-//! with constants that are the runtime's own `f64`s printed with `{:?}` (which round-trips).
-//! Products of two constants that the runtime forms left to right (`w * w`, `2 zeta w`,
-//! `mass * X_throttle`, `R_air T_b`, the layers' exponents) are folded to their value, which is
-//! the same number. Terms with a zero coefficient are dropped only where their factor is known
-//! finite (measurement maps of bounded design states, the right inverse applied to finite
-//! controller outputs): there dropping changes at most the sign of a zero sum. In everything the
-//! plant integrates (state-dependent products) every term is kept, so NaN and infinity
-//! propagate as in the runtime and a run diverges at the same sample for the same reason.
+//! limiters, events, bounds) and the plant as the vehicle kind builds it. The emitted code then
+//! repeats `hac_runtime::sim::Scenario::run` and `Rk4::advance` operation for operation, in the
+//! same order, with constants that are the runtime's own `f64`s printed with `{:?}` (which
+//! round-trips). Terms with a zero coefficient are dropped only where their factor is known
+//! finite (measurement maps of bounded design states): there dropping changes at most the sign
+//! of a zero sum.
 //!
-//! The atmosphere below 86 km (geometric) is emitted with its layer bases folded; above it (far
-//! outside any GHV flight, reached only by a run whose altitude has already run away) the code
-//! calls `hac_ghv::atmosphere::air`, the GHV crate's own integration, so the simulation
-//! needs `hac-ghv` and `hac-runtime` with `std` (the controllers it contains do not).
+//! The vehicle's model is not this module's: a kind renders it behind the seam of
+//! [`hac_emit_kit::vehicle`] under the same rule (bit-identical to its runtime plant), and is
+//! registered in [`super::vehicles`]. The simulation needs `hac-runtime` with `std` and the
+//! vehicle's crate wherever its code names it (the controllers it contains need neither).
 
-use proc_macro2::{Ident, Literal, TokenStream};
+use proc_macro2::{Ident, TokenStream};
 use quote::{format_ident, quote};
 
-use super::controller::{camel, ident, idx, lit};
-use super::EmitError;
+use super::controller::{camel, ident};
+use super::{vehicles, EmitError};
 
 use hac_dsl::spec::{Model, Spec, Subsystem};
-use hac_ghv::atmosphere::{self, MAX_ALTITUDE_M};
-use hac_ghv::data::{col, row};
-use hac_ghv::plant::{STATE_LEN, SURFACE_POS, SURFACE_RATE, THROTTLE};
-use hac_ghv::{state, GhvPlant};
+use hac_emit_kit::{idx, lit, mat_rows, PlantCode};
 use hac_runtime::sim::scenario::DEFAULT_BOUND;
-use hac_runtime::sim::{Action, Loop, Plant, PlantEvent, Scenario as SimScenario, Signal};
-use nalgebra::DMatrix;
+use hac_runtime::sim::{Action, Integration, Loop, PlantEvent, Scenario as SimScenario, Signal};
 
 use crate::bridge::scenario;
 use hac_synth::SubsystemDesign;
-
-/// A left-associated sum `t0 + t1 + ...` (`0.0` when empty), as nalgebra's gemv forms it (first
-/// term without a leading zero).
-fn sum(terms: Vec<TokenStream>) -> TokenStream {
-    let mut it = terms.into_iter();
-    match it.next() {
-        None => quote!(0.0),
-        Some(first) => it.fold(first, |acc, t| quote!(#acc + #t)),
-    }
-}
-
-/// `sum_j c_j v_j` in the order of j. `drop_zero`: skip exact-zero coefficients (only where every
-/// `v_j` is known finite, see the module docs); a coefficient 1 multiplies exactly and is kept
-/// as the bare factor.
-fn lin(coefs: &[f64], vars: &[TokenStream], drop_zero: bool) -> TokenStream {
-    let terms = coefs
-        .iter()
-        .zip(vars)
-        .filter(|(c, _)| !(drop_zero && **c == 0.0))
-        .map(|(c, v)| {
-            if *c == 1.0 {
-                quote!(#v)
-            } else {
-                let c = lit(*c);
-                quote!(#c * #v)
-            }
-        })
-        .collect();
-    sum(terms)
-}
-
-/// The rows of a dynamic matrix applied to `vars` (finite factors: zeros dropped).
-fn mat_rows(m: &DMatrix<f64>, vars: &[TokenStream]) -> Vec<TokenStream> {
-    (0..m.nrows())
-        .map(|i| {
-            let coefs: Vec<f64> = (0..m.ncols()).map(|j| m[(i, j)]).collect();
-            lin(&coefs, vars, true)
-        })
-        .collect()
-}
 
 fn internal(message: String) -> EmitError {
     EmitError::Internal { message }
@@ -94,9 +43,19 @@ pub(super) struct SimParts {
 
 /// Emit the plant and every nonlinear scenario of `spec`.
 pub(super) fn emit(spec: &Spec, designs: &[SubsystemDesign]) -> Result<SimParts, EmitError> {
-    let plant = hac_ghv::spec::ghv_plant(spec).map_err(|e| EmitError::Simulation {
+    let kind = vehicles::simulated(spec)?;
+    let plant = kind.build(spec).map_err(|e| EmitError::Simulation {
         message: format!("the nonlinear model cannot be built: {e}"),
     })?;
+    if plant.plant().integration() != Integration::Rk4 {
+        return Err(EmitError::Simulation {
+            message: format!(
+                "vehicle {} integrates itself (a co-simulation), so there is no model to generate",
+                kind.kind()
+            ),
+        });
+    }
+    let plant = plant.as_ref();
     let nonlinear: Vec<_> = spec
         .scenarios
         .iter()
@@ -107,7 +66,7 @@ pub(super) fn emit(spec: &Spec, designs: &[SubsystemDesign]) -> Result<SimParts,
             message: "the spec has no scenario with `model = nonlinear` to simulate".into(),
         });
     }
-    let plant_tokens = plant_module(&plant)?;
+    let plant_tokens = plant_module(plant);
     let mut mods = Vec::new();
     let mut names = Vec::new();
     for sc in nonlinear {
@@ -115,7 +74,7 @@ pub(super) fn emit(spec: &Spec, designs: &[SubsystemDesign]) -> Result<SimParts,
             scenario::scenario(spec, designs, sc).map_err(|e| EmitError::Simulation {
                 message: e.to_string(),
             })?;
-        mods.push(scenario_module(spec, designs, &plant, &sim)?);
+        mods.push(scenario_module(spec, designs, plant, &sim)?);
         names.push(sc.name.clone());
     }
     let outcome = quote! {
@@ -203,481 +162,19 @@ pub(super) fn emit(spec: &Spec, designs: &[SubsystemDesign]) -> Result<SimParts,
     })
 }
 
-/// The plant: constants, the atmosphere, loads, rigid body, actuators, allocation and RK4, each
-/// rendered by its own step below in the order the module lists them.
-fn plant_module(plant: &GhvPlant) -> Result<TokenStream, EmitError> {
-    let consts = plant_consts(plant)?;
-    let density = density_fn(plant);
-    let helpers = rotation_helpers();
-    let rigid = rigid_fn(plant);
-    let surface = surface_fn(plant);
-    let derivative = derivative_fn(plant);
+/// The `plant` module: the vehicle's items (its constants, model and `derivative`, see
+/// [`PlantCode`]) and RK4, the engine's integration, which is the emitter's.
+fn plant_module(plant: &dyn PlantCode) -> TokenStream {
+    let about = format!(" {}", plant.about());
+    let items = plant.items();
     let advance = advance_fn();
-    Ok(quote! {
-        /// The GHV-like nonlinear model of the spec (`hac_ghv::GhvPlant`) with every
-        /// constant folded in: 12 rigid-body states, four surface positions and rates, the
-        /// throttle.
+    quote! {
+        #[doc = #about]
         #[allow(clippy::all, unused_parens, non_snake_case, dead_code)]
         pub mod plant {
-            #consts
-
-            #density
-
-            #helpers
-
-            #rigid
-
-            #surface
-
-            #derivative
+            #items
 
             #advance
-        }
-    })
-}
-
-/// The plant's sizes, state names, initial and trim states, the uncertainty type and `pert`
-/// (the design states' perturbation about trim). Apart because it is the plant's interface to
-/// the scenario runners, and the one step that checks the plant's state length.
-fn plant_consts(plant: &GhvPlant) -> Result<TokenStream, EmitError> {
-    let model = plant.model();
-    let x0 = plant.initial_state();
-    if x0.len() != STATE_LEN {
-        return Err(internal(format!("plant state has {} entries", x0.len())));
-    }
-    let names = plant.state_names();
-    let nu = plant.input_map().len();
-    let x0_l = x0.iter().map(|v| lit(*v));
-    let trim_x = model.trim_state.iter().map(|v| lit(*v));
-    let name_l = names.iter();
-    let nx = idx(STATE_LEN);
-    let nu_l = idx(nu);
-    let n_rigid = idx(state::N);
-    Ok(quote! {
-        /// Integrated states.
-        pub const NX: usize = #nx;
-        /// Plant inputs (the subsystems' u in spec order).
-        pub const NU: usize = #nu_l;
-        /// Names of the states, as the generic plant gives them.
-        pub const STATE_NAMES: [&str; NX] = [#(#name_l),*];
-        /// The state at t = 0: trim, and the actuators at the trim U.
-        pub const INITIAL: [f64; NX] = [#(#x0_l),*];
-        /// Rigid-body trim state.
-        pub const TRIM_STATE: [f64; #n_rigid] = [#(#trim_x),*];
-
-        /// The physical uncertainty cases in effect (Sec. 4.6): the runtime's type, so that
-        /// events and the model read the same fields.
-        pub use ::hac_ghv::model::Uncertainty;
-
-        /// Perturbation of rigid-body state `i` about trim (heading wrapped to (-pi, pi]).
-        #[inline(always)]
-        pub fn pert(x: &[f64; NX], i: usize, wrap: bool) -> f64 {
-            let d = x[i] - TRIM_STATE[i];
-            if wrap {
-                let t = ::core::f64::consts::TAU;
-                let w = d - t * (d / t).round();
-                if w <= -::core::f64::consts::PI { w + t } else { w }
-            } else {
-                d
-            }
-        }
-    })
-}
-
-/// The density of the standard atmosphere (runtime `GhvModel::air` and `atmosphere::air`),
-/// with the seven layers below 86 km unrolled into an `if` chain with their bases folded; above
-/// them the runtime's own integration is called. Apart because it is the only part of the
-/// model that is not the aircraft's.
-fn density_fn(plant: &GhvPlant) -> TokenStream {
-    let model = plant.model();
-    let d = &model.data;
-    let ac = atmosphere::layer_constants();
-    let l_m = d.units.length_m;
-    let mass_kg = d.units.mass_kg;
-    let max_h = MAX_ALTITUDE_M / d.units.length_m;
-    let l3 = l_m.powi(3);
-    let (r0, neg_g0, r_air) = (lit(ac.r0), lit(-ac.g0), lit(ac.r_air));
-    // Layer i (selected as `rposition(h >= base)`, layer 0 otherwise).
-    let layer = |i: usize| {
-        let (hb, lapse, tb, pb) = ac.layers[i];
-        let (hb_l, tb_l, pb_l) = (lit(hb), lit(tb), lit(pb));
-        if lapse == 0.0 {
-            let rt = lit(ac.r_air * tb);
-            quote! {{
-                let dh = h_geo - #hb_l;
-                (#tb_l, #pb_l * (#neg_g0 * dh / #rt).exp())
-            }}
-        } else {
-            let lapse_l = lit(lapse);
-            let ex = lit(-ac.g0 / (ac.r_air * lapse));
-            quote! {{
-                let dh = h_geo - #hb_l;
-                let t1 = #tb_l + #lapse_l * dh;
-                (t1, #pb_l * (t1 / #tb_l).powf(#ex))
-            }}
-        }
-    };
-    let mut chain = layer(0);
-    for i in 1..7 {
-        let hb = lit(ac.layers[i].0);
-        let this = layer(i);
-        chain = quote!(if h_geo >= #hb { #this } else { #chain });
-    }
-    let (z_top, max_h_l, l_m_l, l3_l, mass_kg_l) =
-        (lit(ac.z_top), lit(max_h), lit(l_m), lit(l3), lit(mass_kg));
-    let max_z = lit(MAX_ALTITUDE_M);
-    let rho_trim = lit(model.rho_trim);
-    let (us_l, um_l) = (lit(d.units.length_m), lit(d.units.mass_kg));
-    quote! {
-        /// Air density at altitude `h` (runtime `GhvModel::air`).
-        #[inline(always)]
-        fn density(h: f64) -> f64 {
-            let hc = if h.is_finite() { h.clamp(0.0, #max_h_l) } else { 0.0 };
-            let z = hc * #l_m_l;
-            if !z.is_finite() || !(0.0..=#max_z).contains(&z) {
-                return #rho_trim;
-            }
-            if z <= #z_top {
-                let h_geo = #r0 * z / (#r0 + z);
-                let (t, p) = #chain;
-                let rho = p / (#r_air * t);
-                rho * #l3_l / #mass_kg_l
-            } else {
-                ::hac_ghv::atmosphere::air(
-                    hc,
-                    ::hac_ghv::Units { length_m: #us_l, mass_kg: #um_l },
-                )
-                .map_or(#rho_trim, |a| a.density)
-            }
-        }
-    }
-}
-
-/// The 3x3 products, the cross product and the body-from-vehicle-carried rotation the rigid
-/// body uses, written out term by term in nalgebra's order (which is what keeps the sums
-/// bit-identical). Independent of the vehicle.
-fn rotation_helpers() -> TokenStream {
-    quote! {
-        #[inline(always)]
-        fn mv3(m: &[[f64; 3]; 3], v: &[f64; 3]) -> [f64; 3] {
-            [
-                m[0][0] * v[0] + m[0][1] * v[1] + m[0][2] * v[2],
-                m[1][0] * v[0] + m[1][1] * v[1] + m[1][2] * v[2],
-                m[2][0] * v[0] + m[2][1] * v[1] + m[2][2] * v[2],
-            ]
-        }
-        #[inline(always)]
-        fn mtv3(m: &[[f64; 3]; 3], v: &[f64; 3]) -> [f64; 3] {
-            [
-                m[0][0] * v[0] + m[1][0] * v[1] + m[2][0] * v[2],
-                m[0][1] * v[0] + m[1][1] * v[1] + m[2][1] * v[2],
-                m[0][2] * v[0] + m[1][2] * v[1] + m[2][2] * v[2],
-            ]
-        }
-        #[inline(always)]
-        fn cross(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
-            [
-                a[1] * b[2] - a[2] * b[1],
-                a[2] * b[0] - a[0] * b[2],
-                a[0] * b[1] - a[1] * b[0],
-            ]
-        }
-
-        /// Body-from-vehicle-carried rotation R_BV (rows).
-        #[inline(always)]
-        fn r_bv(phi: f64, theta: f64, psi: f64) -> [[f64; 3]; 3] {
-            let (sf, cf) = phi.sin_cos();
-            let (st, ct) = theta.sin_cos();
-            let (sp, cp) = psi.sin_cos();
-            [
-                [ct * cp, ct * sp, -st],
-                [sf * st * cp - cf * sp, sf * st * sp + cf * cp, sf * ct],
-                [cf * st * cp + sf * sp, cf * st * sp - sf * cp, cf * ct],
-            ]
-        }
-    }
-}
-
-/// The rigid-body state indices as literals, in the order [`rigid_fn`] and [`loads`] use
-/// them: V, alpha, q, theta, h, beta, p, r, phi, psi, lat, lon.
-fn state_indices() -> [Literal; 12] {
-    [
-        state::V,
-        state::ALPHA,
-        state::Q,
-        state::THETA,
-        state::H,
-        state::BETA,
-        state::P,
-        state::R,
-        state::PHI,
-        state::PSI,
-        state::LAT,
-        state::LON,
-    ]
-    .map(idx)
-}
-
-/// The rigid-body derivative (runtime `GhvModel::derivative`): kinematics, then the loads
-/// (see [`loads`]), then the force (4.1), moment (4.3) and orientation (4.5) equations and the
-/// wind-axis variables. Apart from the loads because these equations hold the vehicle's
-/// inertia and the Earth only, not its aerodynamic deck.
-fn rigid_fn(plant: &GhvPlant) -> TokenStream {
-    let d = &plant.model().data;
-    let loads = loads(plant);
-    let mass = lit(d.mass);
-    let i = &d.inertia;
-    let (ixx, iyy, izz, ixz) = (lit(i.ixx), lit(i.iyy), lit(i.izz), lit(i.ixz));
-    let det = lit(i.ixx * i.izz - i.ixz * i.ixz);
-    let e = &d.earth;
-    let (we, neg_we, re, g0e) = (
-        lit(e.rotation_rate),
-        lit(-e.rotation_rate),
-        lit(e.radius),
-        lit(e.gravity),
-    );
-    let jm = [
-        [i.ixx, 0.0, -i.ixz],
-        [0.0, i.iyy, 0.0],
-        [-i.ixz, 0.0, i.izz],
-    ];
-    let wv = [quote!(w_b[0]), quote!(w_b[1]), quote!(w_b[2])];
-    let jw = jm.iter().map(|r| lin(r, &wv, false));
-    let n_rigid = idx(state::N);
-    let [sv, sal, sq, sth, sh, sbe, spp, srr, sph, sps, sla, slo] = state_indices();
-    quote! {
-        /// Rigid-body derivative (runtime `GhvModel::derivative` with `loads`).
-        #[inline(always)]
-        fn rigid(x: &[f64; NX], u: &[f64; 4], unc: &Uncertainty) -> [f64; #n_rigid] {
-            let (v, beta) = (x[#sv], x[#sbe]);
-            let (phi, theta, psi) = (x[#sph], x[#sth], x[#sps]);
-            let lat = x[#sla];
-            let rbv = r_bv(phi, theta, psi);
-            let (al, be) = (x[#sal], x[#sbe]);
-            let vb = [v * al.cos() * be.cos(), v * be.sin(), v * al.sin() * be.cos()];
-            let radius = #re + x[#sh];
-            let vned = mtv3(&rbv, &vb);
-            let lat_dot = vned[0] / radius;
-            let lon_dot = vned[1] / (radius * lat.cos());
-            let h_dot = -vned[2];
-            let g = #g0e * (#re / radius).powi(2);
-            let g_b = mv3(&rbv, &[0.0, 0.0, g]);
-            let w_b = [x[#spp], x[#sq], x[#srr]];
-            let we_b = mv3(&rbv, &[#we * lat.cos(), 0.0, #neg_we * lat.sin()]);
-            #loads
-            // Forces (4.1).
-            let wsum = [w_b[0] + we_b[0], w_b[1] + we_b[1], w_b[2] + we_b[2]];
-            let cw = cross(&wsum, &vb);
-            let vb_dot = [
-                force[0] / #mass + g_b[0] - cw[0],
-                force[1] / #mass + g_b[1] - cw[1],
-                force[2] / #mass + g_b[2] - cw[2],
-            ];
-            // Moments (4.3).
-            let jw = [#(#jw),*];
-            let cjw = cross(&w_b, &jw);
-            let rhs = [moment[0] - cjw[0], moment[1] - cjw[1], moment[2] - cjw[2]];
-            let w_dot = [
-                (#izz * rhs[0] + #ixz * rhs[2]) / #det,
-                rhs[1] / #iyy,
-                (#ixz * rhs[0] + #ixx * rhs[2]) / #det,
-            ];
-            // Orientation (4.5).
-            let w_vi = [
-                (#we + lon_dot) * lat.cos(),
-                -lat_dot,
-                -(#we + lon_dot) * lat.sin(),
-            ];
-            let rw = mv3(&rbv, &w_vi);
-            let wv = [w_b[0] - rw[0], w_b[1] - rw[1], w_b[2] - rw[2]];
-            let (sf, cf) = phi.sin_cos();
-            let phi_dot = wv[0] + theta.tan() * (wv[1] * sf + wv[2] * cf);
-            let theta_dot = wv[1] * cf - wv[2] * sf;
-            let psi_dot = (wv[1] * sf + wv[2] * cf) / theta.cos();
-            // Wind-axis variables.
-            let v_dot = (vb[0] * vb_dot[0] + vb[1] * vb_dot[1] + vb[2] * vb_dot[2]) / v;
-            let uw2 = vb[0] * vb[0] + vb[2] * vb[2];
-            let alpha_dot = (vb[0] * vb_dot[2] - vb[2] * vb_dot[0]) / uw2;
-            let beta_dot = (v * vb_dot[1] - vb[1] * v_dot) / (v * v * beta.cos());
-            let mut dx = [0.0; #n_rigid];
-            dx[#sv] = v_dot;
-            dx[#sal] = alpha_dot;
-            dx[#sq] = w_dot[1];
-            dx[#sth] = theta_dot;
-            dx[#sh] = h_dot;
-            dx[#sbe] = beta_dot;
-            dx[#spp] = w_dot[0];
-            dx[#srr] = w_dot[2];
-            dx[#sph] = phi_dot;
-            dx[#sps] = psi_dot;
-            dx[#sla] = lat_dot;
-            dx[#slo] = lon_dot;
-            dx
-        }
-    }
-}
-
-/// The aerodynamic and propulsive loads (runtime `GhvModel::loads`): the deck's six rows
-/// applied to the nine scaled variables, the uncertainty cases of Sec. 4.6 where the runtime
-/// applies them, thrust, and the force and moment the rigid body integrates. Statements in
-/// the middle of `rigid`, apart because they are the part that holds the vehicle's deck.
-fn loads(plant: &GhvPlant) -> TokenStream {
-    let model = plant.model();
-    let d = &model.data;
-    let t = &d.trim;
-    let coef = &d.deck.coef;
-    let acc = (0..6).map(|k| {
-        let terms = (0..9).map(|j| {
-            let c = lit(coef[k][j]);
-            let v = idx(j);
-            if k == row::L && j == col::BETA {
-                quote!((#c * unc.cl_beta_scale) * vars[#v])
-            } else {
-                quote!(#c * vars[#v])
-            }
-        });
-        quote!(0.0 #(+ #terms)*)
-    });
-    let mass_xth = lit(d.mass * d.deck.x_throttle);
-    let mass = lit(d.mass);
-    let q_bar_trim = lit(model.q_bar_trim);
-    let rho_trim = lit(model.rho_trim);
-    let (tv, talpha) = (lit(t.v), lit(t.alpha));
-    let i = &d.inertia;
-    let (ixx, iyy, izz) = (lit(i.ixx), lit(i.iyy), lit(i.izz));
-    let tf = model.trim_force;
-    let (tfy, tfz) = (lit(tf.y), lit(tf.z));
-    let [_, sal, _, _, sh, sbe, ..] = state_indices();
-    let (rx, ry, rz, rl, rm, rn) = (
-        idx(row::X),
-        idx(row::Y),
-        idx(row::Z),
-        idx(row::L),
-        idx(row::M),
-        idx(row::N),
-    );
-    quote! {
-        // Loads.
-        let rho = density(x[#sh]);
-        let w_rel = [w_b[0] - we_b[0], w_b[1] - we_b[1], w_b[2] - we_b[2]];
-        let s = 0.5 * rho * v * v / #q_bar_trim;
-        let sr = s * #tv / v;
-        let se = s * unc.surface_effectiveness;
-        let vars = [
-            s,
-            (x[#sal] - #talpha) * s,
-            x[#sbe] * s,
-            w_rel[0] * sr,
-            w_rel[1] * sr,
-            w_rel[2] * sr,
-            u[1] * se,
-            u[2] * se,
-            u[3] * se,
-        ];
-        let acc: [f64; 6] = [#(#acc),*];
-        let thrust = #mass_xth * u[0] * rho / #rho_trim;
-        let force = [
-            #mass * acc[#rx] + thrust,
-            #mass * acc[#ry],
-            #mass * acc[#rz],
-        ];
-        let dxcg = unc.cg_shift_aft;
-        let moment = [
-            #ixx * acc[#rl] * unc.roll_moment_scale,
-            #iyy * acc[#rm] - dxcg * (force[2] - #tfz),
-            #izz * acc[#rn] + dxcg * (force[1] - #tfy),
-        ];
-    }
-}
-
-/// One control surface's second-order actuator with position and rate limits (runtime
-/// `surface_derivative`); the four surfaces share it, hence a function of its own.
-fn surface_fn(plant: &GhvPlant) -> TokenStream {
-    let a = &plant.model().data.actuators;
-    let (p_lim, r_lim) = (lit(a.deflection_limit), lit(a.rate_limit));
-    let (neg_p_lim, neg_r_lim) = (lit(-a.deflection_limit), lit(-a.rate_limit));
-    let w2 = lit(a.omega_n * a.omega_n);
-    let two_zeta_w = lit(2.0 * a.zeta * a.omega_n);
-    quote! {
-        /// One surface's `[position', rate']` (runtime `surface_derivative`).
-        #[inline(always)]
-        fn surface(pos: f64, rate: f64, cmd: f64) -> [f64; 2] {
-            let c = cmd.clamp(#neg_p_lim, #p_lim);
-            let r_out = rate.clamp(#neg_r_lim, #r_lim);
-            let mut accel = #w2 * (c - pos) - #two_zeta_w * r_out;
-            if (rate >= #r_lim && accel > 0.0) || (rate <= #neg_r_lim && accel < 0.0) {
-                accel = 0.0;
-            }
-            let mut pos_dot = r_out;
-            if (pos >= #p_lim && pos_dot > 0.0) || (pos <= #neg_p_lim && pos_dot < 0.0) {
-                pos_dot = 0.0;
-            }
-            [pos_dot, accel]
-        }
-    }
-}
-
-/// The whole plant's `dx = f(x, u)` (runtime `GhvPlant::derivative`): the controllers' inputs
-/// at their slots on top of the trim U, the right inverse of the allocation to the five
-/// effectors, throttle and surface dynamics, the achieved effectors mapped back through the
-/// allocation, then the rigid body. Apart because it is where the spec's input map and the
-/// allocation enter.
-fn derivative_fn(plant: &GhvPlant) -> TokenStream {
-    let model = plant.model();
-    let d = &model.data;
-    let (alloc, rinv) = plant.allocation_matrices();
-    let a = &d.actuators;
-    let (p_lim, neg_p_lim) = (lit(a.deflection_limit), lit(-a.deflection_limit));
-    let th_omega = lit(d.throttle_omega);
-    let trim_u = model.trim_input;
-    // uc = trim U plus the plant inputs at their slots (runtime `commanded_u`).
-    let uc = (0..4).map(|k| {
-        let base = lit(trim_u[k]);
-        let adds = plant
-            .input_map()
-            .iter()
-            .enumerate()
-            .filter(|(_, &m)| m == k)
-            .map(|(j, _)| {
-                let j = idx(j);
-                quote!(+ u[#j])
-            });
-        quote!(#base #(#adds)*)
-    });
-    let ucv: Vec<TokenStream> = (0..4usize).map(|k| quote!(uc[#k])).collect();
-    let u5 = (0..5).map(|r| {
-        let coefs: Vec<f64> = (0..4).map(|c| rinv[(r, c)]).collect();
-        lin(&coefs, &ucv, true)
-    });
-    let u5v: Vec<TokenStream> = (0..5usize).map(|k| quote!(u5e[#k])).collect();
-    let ue = (0..4).map(|r| {
-        let coefs: Vec<f64> = (0..5).map(|c| alloc[(r, c)]).collect();
-        lin(&coefs, &u5v, false)
-    });
-    let (sp, sr, th) = (idx(SURFACE_POS), idx(SURFACE_RATE), idx(THROTTLE));
-    let n_rigid = idx(state::N);
-    quote! {
-        /// `dx = f(x, u)` (runtime `GhvPlant::derivative`).
-        #[inline(always)]
-        pub fn derivative(x: &[f64; NX], u: &[f64; NU], unc: &Uncertainty) -> [f64; NX] {
-            let mut dx = [0.0; NX];
-            let uc: [f64; 4] = [#(#uc),*];
-            let u5: [f64; 5] = [#(#u5),*];
-            dx[#th] = #th_omega * (u5[0] - x[#th]);
-            for i in 0..4 {
-                let [dp, dr] = surface(x[#sp + i], x[#sr + i], u5[1 + i]);
-                dx[#sp + i] = dp;
-                dx[#sr + i] = dr;
-            }
-            let mut u5e = [0.0; 5];
-            u5e[0] = x[#th];
-            for i in 0..4 {
-                u5e[1 + i] = x[#sp + i].clamp(#neg_p_lim, #p_lim);
-            }
-            let ue: [f64; 4] = [#(#ue),*];
-            let r = rigid(x, &ue, unc);
-            dx[..#n_rigid].copy_from_slice(&r);
-            dx
         }
     }
 }
@@ -797,7 +294,7 @@ struct Timing {
 fn scenario_module(
     spec: &Spec,
     designs: &[SubsystemDesign],
-    plant: &GhvPlant,
+    plant: &dyn PlantCode,
     sim: &SimScenario,
 ) -> Result<TokenStream, EmitError> {
     let modname = ident("scenario", &sim.name)?;
@@ -808,7 +305,7 @@ fn scenario_module(
         loops.push(loop_code(spec, designs, plant, sim, li, l, u0)?);
         u0 += l.controller.data().dims().m;
     }
-    let (event_consts, event_loop) = events_code(sim)?;
+    let (event_consts, event_loop) = events_code(sim, plant)?;
     let header = scenario_consts(sim, &timing, event_consts, &loops.lim_consts);
     let sample = sample_struct(&loops.sample_fields, &loops.visits);
     let run = run_fn(&loops, &event_loop);
@@ -843,8 +340,9 @@ fn scenario_module(
 /// state on this plant, the controllers' inputs against the plant's) and its timing: the RK4
 /// substeps raised to what the plant's fastest mode needs, as the engine raises them. First
 /// and apart because a generated run must take exactly the engine's steps.
-fn timing(plant: &GhvPlant, sim: &SimScenario) -> Result<Timing, EmitError> {
+fn timing(code: &dyn PlantCode, sim: &SimScenario) -> Result<Timing, EmitError> {
     let err = |m: String| scenario_err(&sim.name, m);
+    let plant = code.plant();
     let dt = sim.dt().map_err(|e| err(e.to_string()))?;
     if sim.substeps == 0 {
         return Err(err("substeps must be at least 1".into()));
@@ -863,10 +361,10 @@ fn timing(plant: &GhvPlant, sim: &SimScenario) -> Result<Timing, EmitError> {
         ));
     }
     let m_total: usize = sim.loops.iter().map(|l| l.controller.data().dims().m).sum();
-    if m_total != plant.input_map().len() {
+    if m_total != plant.input_len() {
         return Err(err(format!(
             "the controllers have {m_total} inputs, the plant takes {}",
-            plant.input_map().len()
+            plant.input_len()
         )));
     }
     let steps = (sim.duration / dt).round() as usize;
@@ -908,7 +406,7 @@ impl LoopsCode {
 fn loop_code(
     spec: &Spec,
     designs: &[SubsystemDesign],
-    plant: &GhvPlant,
+    plant: &dyn PlantCode,
     sim: &SimScenario,
     li: usize,
     l: &Loop,
@@ -990,8 +488,8 @@ fn loop_code(
 
 /// Which generated `Limiter` variant the loop's limiter data is, found by comparing the data
 /// of every spec limiter of the subsystem (the scenario carries the data, not the name). The
-/// sets are compared too: two limiters with the same knobs share K_lim and k_r (the GHV's
-/// `beta` and `roll`).
+/// sets are compared too: two limiters with the same knobs share K_lim and k_r (a lateral
+/// loop's `beta` and `roll`, say).
 fn loop_limiter(
     sub: &Subsystem,
     d: &SubsystemDesign,
@@ -1019,31 +517,27 @@ fn loop_limiter(
     Ok(Some(ident("limiter", &camel(&name))?))
 }
 
-/// The loop's design states read from the plant state (runtime `GhvPlant::design_states`,
+/// The loop's design states read from the plant state (runtime `Plant::design_states`,
 /// padded with zeros) and checked against their bounds (runtime `check_bounds`: inner then
 /// outer, the first bound that matches, the runtime's message). Apart because the engine
 /// checks every loop's bounds before it steps any controller.
 fn loop_bounds(
-    plant: &GhvPlant,
+    plant: &dyn PlantCode,
     sim: &SimScenario,
     li: usize,
     l: &Loop,
     sub_name: &str,
 ) -> Result<TokenStream, EmitError> {
-    let (inner_idx, outer_idx) = plant
-        .design_state_indices(li)
+    let (inner, outer) = plant
+        .design_states(li)
         .ok_or_else(|| internal(format!("plant has no subsystem {li}")))?;
     let (np, ng) = (l.c_p.ncols(), l.c_g.ncols());
-    let pert = |k: Option<&usize>| match k {
-        Some(&i) => {
-            let il = idx(i);
-            let wrap = i == state::PSI;
-            quote!(super::super::plant::pert(&x, #il, #wrap))
-        }
-        None => quote!(0.0),
+    let padded = |v: &[TokenStream], n: usize| -> Vec<TokenStream> {
+        (0..n)
+            .map(|k| v.get(k).cloned().unwrap_or_else(|| quote!(0.0)))
+            .collect()
     };
-    let xp: Vec<TokenStream> = (0..np).map(|k| pert(inner_idx.get(k))).collect();
-    let xg: Vec<TokenStream> = (0..ng).map(|k| pert(outer_idx.get(k))).collect();
+    let (xp, xg) = (padded(&inner, np), padded(&outer, ng));
     let xpv = format_ident!("xp_{}", li);
     let xgv = format_ident!("xg_{}", li);
     let (np_l, ng_l) = (idx(np), idx(ng));
@@ -1173,7 +667,10 @@ fn loop_step(
 /// The scenario's events, sorted as the engine sorts them (stable, by time): their times as a
 /// constant and the loop that applies the ones due at a sample (within half a sample), one
 /// `match` arm per event. Apart because events are the scenario's only run-time switches.
-fn events_code(sim: &SimScenario) -> Result<(TokenStream, TokenStream), EmitError> {
+fn events_code(
+    sim: &SimScenario,
+    plant: &dyn PlantCode,
+) -> Result<(TokenStream, TokenStream), EmitError> {
     let err = |m: String| scenario_err(&sim.name, m);
     let mut events: Vec<(f64, Action)> = sim
         .events
@@ -1186,7 +683,7 @@ fn events_code(sim: &SimScenario) -> Result<(TokenStream, TokenStream), EmitErro
     let mut arms = TokenStream::new();
     for (k, (_, a)) in events.iter().enumerate() {
         let kl = idx(k);
-        let body = event_action(sim, a).map_err(err)?;
+        let body = event_action(sim, plant, a).map_err(err)?;
         arms.extend(quote!(#kl => { #body }));
     }
     let event_consts = quote! {
@@ -1211,7 +708,11 @@ fn events_code(sim: &SimScenario) -> Result<(TokenStream, TokenStream), EmitErro
 /// What one event does (runtime `Scenario::apply`): switch adaptation or the limiter of one
 /// loop or all, or set the physical uncertainty cases of Sec. 4.6. The error (without the
 /// scenario's name) for what this plant cannot do.
-fn event_action(sim: &SimScenario, a: &Action) -> Result<TokenStream, String> {
+fn event_action(
+    sim: &SimScenario,
+    plant: &dyn PlantCode,
+    a: &Action,
+) -> Result<TokenStream, String> {
     let pick = |target: &Option<usize>| {
         (0..sim.loops.len())
             .filter(|i| target.is_none_or(|t| t == *i))
@@ -1232,22 +733,14 @@ fn event_action(sim: &SimScenario, a: &Action) -> Result<TokenStream, String> {
         }
         Action::Plant(PlantEvent::Physical(changes)) => {
             let mut b = TokenStream::new();
-            let mut probe = hac_ghv::model::Uncertainty::NOMINAL;
             for (name, v) in changes {
-                // The name checked as the plant checks it (a field of `Uncertainty`), so that
-                // the generated code and the runtime accept the same events.
-                probe.set(name, *v)?;
-                let f = format_ident!("{}", name);
-                let l = lit(*v);
-                b.extend(quote!(unc.#f = #l;));
+                b.extend(plant.physical(name, *v)?);
             }
             b
         }
         Action::Plant(PlantEvent::LinearUncertainty { .. }) => {
             return Err(
-                "the nonlinear GHV model takes physical uncertainty cases, not a linear \
-                 Lambda / Psi_p"
-                    .into(),
+                "the vehicle takes physical uncertainty cases, not a linear Lambda / Psi_p".into(),
             )
         }
     })

@@ -114,6 +114,29 @@ fn the_simulation_needs_a_vehicle() {
     }
 }
 
+/// A kind flown by co-simulation has no model to render: the error names the kind and the kinds
+/// that have a generated simulation, before any synthesis.
+#[test]
+fn a_kind_without_a_generated_simulation_is_named() {
+    for name in ["b747-jsbsim.spec", "c172p-jsbsim.spec"] {
+        let p = spec_path(name);
+        let src = std::fs::read_to_string(&p).unwrap();
+        match simulation_tokens(name, &src) {
+            Err(EmitError::Simulation { message }) => {
+                assert!(
+                    message.contains("vehicle jsbsim has no generated simulation")
+                        && message.contains("kinds that have one: ghv"),
+                    "{message}"
+                );
+            }
+            other => panic!(
+                "{name}: expected a simulation error, got {:?}",
+                other.map(|_| ())
+            ),
+        }
+    }
+}
+
 /// The simulation text is deterministic, parses (prettyplease took it), names every nonlinear
 /// scenario in its header and has a runner for each; the builder writes the same text to
 /// `<stem>_sim.rs` next to the controllers' file.

@@ -1,7 +1,7 @@
 //! The plant a scenario flies: anything that integrates `x' = f(x, u)` and can report, for each
 //! controlled subsystem, the perturbation of that subsystem's design states about its operating
-//! point. The linear design model (1.6) and the nonlinear GHV both implement [`Plant`]; the
-//! scenario engine knows neither.
+//! point. The linear design model (1.6) and every vehicle crate's model implement [`Plant`]; the
+//! scenario engine knows none of them.
 
 use nalgebra::DMatrix;
 

@@ -15,13 +15,16 @@
 //!
 //! This crate is the GHV vehicle kind behind hac's vehicle seam (docs/vehicles.md): the model,
 //! its trim, linearisation and modal analysis, the [`hac_runtime::sim::Plant`] the scenario
-//! engine flies, and the reading of its spec block. hac registers it in `src/vehicle.rs`; the
-//! generated GHV simulation (`hac_codegen`'s `emit::simulation`) names it as `::hac_ghv`.
+//! engine flies, and the reading of its spec block. hac registers it in `src/vehicle.rs`, and
+//! `emit` (feature `emit`) renders its model for the generated simulation, registered in
+//! `hac_codegen`'s `emit::vehicles`; the generated code names this crate as `::hac_ghv`.
 
 pub mod actuators;
 pub mod analyze;
 pub mod atmosphere;
 pub mod data;
+#[cfg(feature = "emit")]
+pub mod emit;
 pub mod linearise;
 pub mod modal;
 pub mod model;
