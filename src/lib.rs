@@ -24,5 +24,6 @@ pub mod record;
 pub mod report;
 pub mod run;
 pub mod sim;
+pub mod single;
 pub mod synth_report;
 pub mod vehicle;

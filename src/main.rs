@@ -751,6 +751,9 @@ fn gen(
             };
             let Some(_) = out else {
                 print!("{code}");
+                if target == Target::RustF32 && !simulation {
+                    single_precision_notes(path);
+                }
                 return ExitCode::SUCCESS;
             };
             let name = if simulation {
@@ -809,7 +812,88 @@ fn gen(
         }
         println!("wrote {}", p.display());
     }
+    if matches!(target, Target::RustF32 | Target::CF32) && !simulation {
+        single_precision_notes(path);
+    }
     ExitCode::SUCCESS
+}
+
+/// The `f32` law flown on the spec's own scenarios (`hac::single`), as notes on stderr: the
+/// header states the design-model check each subsystem passed; this says how the `f32`
+/// controllers fly what the spec flies, and warns where they miss issue 18's 1e-3 of `u`'s
+/// range or change a verdict. A co-simulated vehicle's scenarios (JSBSim) are not flown here.
+fn single_precision_notes(path: &std::path::Path) {
+    use hac_dsl::spec::Model;
+    let spec = match hac_dsl::load(path) {
+        Ok(s) => s,
+        Err(e) => return eprintln!("note: single precision on the scenarios not flown: {e}"),
+    };
+    let design = match hac_synth::synthesize(&spec) {
+        Ok(d) => d,
+        Err(e) => {
+            let e: Vec<String> = e.iter().map(ToString::to_string).collect();
+            return eprintln!(
+                "note: single precision on the scenarios not flown: {}",
+                e.join("; ")
+            );
+        }
+    };
+    let laws = match hac::single::laws(&spec, &design) {
+        Ok(l) => l,
+        Err(e) => return eprintln!("note: single precision on the scenarios not flown: {e}"),
+    };
+    let kind = spec.vehicle.as_ref().map(|v| v.name.as_str());
+    let in_process = hac_codegen::emit::vehicles::SIMULATED
+        .iter()
+        .any(|k| Some(k.kind()) == kind);
+    let (mut missed, mut flown) = (Vec::new(), 0);
+    for sc in &spec.scenarios {
+        if sc.model == Model::Nonlinear && !in_process {
+            eprintln!(
+                "note: single precision: scenario `{}` not flown (vehicle {} is co-simulated)",
+                sc.name,
+                kind.unwrap_or("?")
+            );
+            continue;
+        }
+        match hac::single::compare(&spec, &design, &laws, sc) {
+            Ok(c) => {
+                flown += 1;
+                let verdict = if c.same_verdict {
+                    String::new()
+                } else {
+                    format!(
+                        "; the verdict differs: f64 {} / f32 {}",
+                        c.f64_verdict, c.f32_verdict
+                    )
+                };
+                eprintln!(
+                    "note: single precision, scenario `{}`: u within {:.2e} of its range of the \
+                     f64 flight's (worst {}){verdict}",
+                    c.scenario,
+                    c.worst,
+                    if c.column.is_empty() { "-" } else { &c.column }
+                );
+                if !c.within() {
+                    missed.push(c.scenario);
+                }
+            }
+            Err(e) => eprintln!(
+                "note: single precision, scenario `{}` not compared: {e}",
+                sc.name
+            ),
+        }
+    }
+    if !missed.is_empty() {
+        eprintln!(
+            "warning: in single precision {} of the {flown} scenarios flown miss {:e} of u's \
+             range or change their verdict ({}): the f32 controllers fly these differently from \
+             the f64 ones",
+            missed.len(),
+            hac::single::LIMIT,
+            missed.join(", ")
+        );
+    }
 }
 
 fn design(path: &std::path::Path, out: Option<&std::path::Path>, check: bool) -> ExitCode {

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 use hac_codegen::bridge::scenario::{self, ScenarioError};
 use hac_dsl::spec::{Expect, Model, Scenario, Spec};
-use hac_runtime::sim::{Integration, Outcome, Plant, SimError, Trace};
+use hac_runtime::sim::{Integration, LoopLaw, Native, Outcome, Plant, SimError, Trace};
 use hac_synth::Design;
 
 use crate::figure::Figure;
@@ -316,13 +316,25 @@ fn mark_rate_exceeded(outcome: &mut Outcome, why: Option<(f64, String)>) {
 /// Fly one scenario, keeping every `every`-th controller sample in memory (refused beyond
 /// [`MAX_TRACE_BYTES`]).
 pub fn fly(spec: &Spec, design: &Design, sc: &Scenario, every: usize) -> Result<Flight, FlyError> {
+    fly_with(spec, design, sc, every, &mut Native)
+}
+
+/// [`fly`] with `law` computing the loops' control (another implementation of the law standing
+/// in for the engine's controllers, e.g. `hac_codegen::law::stand_in::StandIn<f32>`).
+pub fn fly_with(
+    spec: &Spec,
+    design: &Design,
+    sc: &Scenario,
+    every: usize,
+    law: &mut dyn LoopLaw,
+) -> Result<Flight, FlyError> {
     let Prepared {
         mut sim,
         mut plant,
         header: mut trace,
         ..
     } = prepare(spec, design, sc, every, Some((every, Kept::Memory)), false)?;
-    let mut outcome = sim.run(plant.as_mut(), &mut |s| trace.record(s))?;
+    let mut outcome = sim.run_with(plant.as_mut(), &mut |s| trace.record(s), law)?;
     if sc.model == Model::Nonlinear {
         mark_rate_exceeded(&mut outcome, rate_limit_exceeded(spec, &trace));
     }

@@ -207,6 +207,41 @@ fn synth_rejects_an_unstable_zero_by_name_at_the_subsystem() {
     );
 }
 
+/// An `f32` target is followed by the spec's own scenarios flown in `f32` (`hac::single`): a
+/// note per scenario, a co-simulated vehicle's scenarios named as not flown, and a warning that
+/// names the scenario beyond 1e-3 (the JSBSim 747's linear altitude step, 2.5e-3); the 747 of
+/// the thesis stays within and has no warning.
+#[test]
+fn f32_targets_report_the_scenarios_in_single_precision() {
+    let dir = std::env::temp_dir().join(format!("hac-cli-gen-f32-{}", std::process::id()));
+    let d = dir.to_str().unwrap();
+    let (code, _, err) = hac(&[
+        "gen",
+        "--target",
+        "c-f32",
+        "specs/b747-jsbsim.spec",
+        "--out",
+        d,
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("note: single precision, scenario `inner`: u within")
+            && err.contains("scenario `jsbsim_inner` not flown (vehicle jsbsim is co-simulated)")
+            && err.contains("warning: in single precision 1 of the 4 scenarios flown miss 1e-3")
+            && err.contains("(outer)"),
+        "{err}"
+    );
+    let (code, out, err) = hac(&["gen", "--target", "rust-f32", "specs/b747.spec"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("pub mod longitudinal"), "{out}");
+    assert!(
+        err.contains("note: single precision, scenario `outer_limited`")
+            && !err.contains("warning"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// `hac gen --target c` writes the two files the library emits; an unknown target lists the
 /// targets; flags that do not apply to the target are refused by name.
 #[test]

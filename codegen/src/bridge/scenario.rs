@@ -155,6 +155,35 @@ fn limiter_switched_on(sc: &Scenario, i: usize) -> bool {
     })
 }
 
+/// The limiter whose data loop `i` of `sc` carries: the one the scenario names, or the
+/// subsystem's only limiter when an event switches a limiter on later.
+pub fn limiter_of(
+    sc: &Scenario,
+    i: usize,
+    sub: &Subsystem,
+) -> Result<Option<String>, ScenarioError> {
+    let named = sc
+        .limiter
+        .as_ref()
+        .filter(|(s, _)| *s == i)
+        .map(|(_, n)| n.clone());
+    Ok(match named {
+        Some(n) => Some(n),
+        None if limiter_switched_on(sc, i) => match sub.limiters.as_slice() {
+            [] => None,
+            [one] => Some(one.name.clone()),
+            many => {
+                return Err(ScenarioError::AmbiguousLimiter {
+                    scenario: sc.name.clone(),
+                    subsystem: sub.name.clone(),
+                    count: many.len(),
+                })
+            }
+        },
+        None => None,
+    })
+}
+
 /// The scenario's loops, events, bounds and initial values, and the trace names of each loop.
 /// `designs` are the certified designs of `spec.subsystems`, in order.
 pub fn scenario(
@@ -291,28 +320,7 @@ fn one_loop(
     let mine: Vec<_> = sc.commands.iter().filter(|c| c.subsystem == i).collect();
     let has_outer = d.outer.is_some();
     let outer_closed = has_outer && !mine.iter().any(|c| c.loop_ == SpecLoop::Inner);
-    // The limiter's data: the one the scenario names, or the subsystem's only limiter when an
-    // event switches a limiter on later.
-    let named = sc
-        .limiter
-        .as_ref()
-        .filter(|(s, _)| *s == i)
-        .map(|(_, n)| n.clone());
-    let limiter_name = match named {
-        Some(n) => Some(n),
-        None if limiter_switched_on(sc, i) => match sub.limiters.as_slice() {
-            [] => None,
-            [one] => Some(one.name.clone()),
-            many => {
-                return Err(ScenarioError::AmbiguousLimiter {
-                    scenario: sc.name.clone(),
-                    subsystem: sub.name.clone(),
-                    count: many.len(),
-                })
-            }
-        },
-        None => None,
-    };
+    let limiter_name = limiter_of(sc, i, sub)?;
     let limiter_at_start = sc.limiter.as_ref().is_some_and(|(s, _)| *s == i);
     let err = |source| ScenarioError::Controller {
         scenario: sc.name.clone(),

@@ -89,6 +89,32 @@ impl<'a, T: Real> Eval<'a, T> {
         &self.consts[name]
     }
 
+    /// The law this controller executes.
+    pub fn law(&self) -> &'a Law {
+        self.law
+    }
+
+    /// Where a step refuses `input` (`[y_p, z_p, y_g, command]`), as the input's position in
+    /// that list and the entry: the first entry not finite, else the first beyond the
+    /// magnitude limit, else the first measurement outside its sensor range ([`Refused`]'s
+    /// order of checks; the command is checked in full).
+    pub fn refused_at(&self, input: [&[T]; 4]) -> Option<(usize, usize)> {
+        let first = |bad: fn(T) -> bool| {
+            input
+                .iter()
+                .enumerate()
+                .find_map(|(i, v)| v.iter().position(|x| bad(*x)).map(|k| (i, k)))
+        };
+        first(|x| !x.is_finite())
+            .or_else(|| first(|x| !x.within_limit()))
+            .or_else(|| {
+                self.law.sensors.iter().find_map(|s| {
+                    let i = input_index(s.input);
+                    hf::first_outside(input[i], self.k(&s.min), self.k(&s.max)).map(|k| (i, k))
+                })
+            })
+    }
+
     /// One step; `command` has NC entries.
     pub fn step(
         &mut self,

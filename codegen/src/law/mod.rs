@@ -21,6 +21,7 @@
 
 pub mod eval;
 mod read;
+pub mod stand_in;
 mod step;
 
 pub use read::{camel, read};

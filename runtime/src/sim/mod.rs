@@ -11,7 +11,10 @@ pub use plant::{Integration, Plant, PlantError, PlantEvent};
 pub mod linear;
 pub use linear::{LinearPlant, LinearSubsystem};
 pub mod scenario;
-pub use scenario::{Action, Bound, Event, Loop, Outcome, Rk4, Sample, Scenario, SimError};
+pub use scenario::{
+    Action, Bound, Event, Loop, LoopLaw, Native, Outcome, Rk4, Sample, Scenario, SimError,
+    StepInput,
+};
 pub mod stiffness;
 pub mod trace;
 pub use trace::{Band, Column, LoopNames, Trace};

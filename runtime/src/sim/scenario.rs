@@ -17,6 +17,63 @@ use hac_signal::Signal;
 /// diverged: far beyond any linear model's validity, far below overflow.
 pub const DEFAULT_BOUND: f64 = 1e6;
 
+/// What computes each loop's control in a run. The engine's own is the certified [`Controller`]
+/// ([`Native`]); another implementation of the same law (a lower precision, a generated target)
+/// can stand in for it and be flown through the very same engine: the same plant, events,
+/// switches, bounds and log, so that the two runs differ only by the law's arithmetic.
+///
+/// The engine keeps every loop's [`Controller`] and sets its switches (adaptation, limiter,
+/// robust additions, outer loop) as the scenario has them; a stand-in reads them from it at
+/// each step. Only [`Native`] steps the controller itself.
+pub trait LoopLaw {
+    /// The start of a run, after the engine has reset loop `index`'s controller and set its
+    /// switches: a stand-in resets its own state.
+    fn start(&mut self, index: usize, controller: &Controller) {
+        let _ = (index, controller);
+    }
+    /// Loop `index`'s step at this sample.
+    fn step(
+        &mut self,
+        index: usize,
+        controller: &mut Controller,
+        input: &StepInput,
+    ) -> Result<Output, StepError>;
+    /// The reference model's state `xbar_m` (`n_bar` entries) before the step, as logged.
+    fn reference(&self, index: usize, controller: &Controller, out: &mut Vec<f64>) {
+        let _ = index;
+        let n_bar = controller.data().dims().n_bar();
+        out.extend_from_slice(&controller.state().as_slice()[..n_bar]);
+    }
+}
+
+/// A loop's inputs at a sample: the arguments of [`Controller::step`].
+#[derive(Clone, Copy, Debug)]
+pub struct StepInput<'a> {
+    /// Inner measured outputs (l).
+    pub y_p: &'a [f64],
+    /// Inner regulated outputs (n_e).
+    pub z_p: &'a [f64],
+    /// Outer measured outputs (p_g).
+    pub y_g: &'a [f64],
+    /// The commands of the current mode ([`Controller::command_len`]).
+    pub command: &'a [f64],
+}
+
+/// The engine's own law: each loop's certified [`Controller`].
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Native;
+
+impl LoopLaw for Native {
+    fn step(
+        &mut self,
+        _: usize,
+        controller: &mut Controller,
+        i: &StepInput,
+    ) -> Result<Output, StepError> {
+        controller.step(i.y_p, i.z_p, i.y_g, i.command)
+    }
+}
+
 /// One subsystem's controller and its measurement map, as a scenario flies it.
 #[derive(Clone, Debug)]
 pub struct Loop {
@@ -234,8 +291,21 @@ impl Scenario {
         plant: &mut dyn Plant,
         log: &mut dyn FnMut(&Sample),
     ) -> Result<Outcome, SimError> {
+        self.run_with(plant, log, &mut Native)
+    }
+
+    /// [`Scenario::run`] with `law` computing every loop's control (see [`LoopLaw`]).
+    pub fn run_with(
+        &mut self,
+        plant: &mut dyn Plant,
+        log: &mut dyn FnMut(&Sample),
+        law: &mut dyn LoopLaw,
+    ) -> Result<Outcome, SimError> {
         let (dt, m_total) = self.check_setup(plant)?;
         self.start_loops()?;
+        for (li, l) in self.loops.iter().enumerate() {
+            law.start(li, &l.controller);
+        }
         let mut x = self.initial_state(plant)?;
         let mut events: Vec<(f64, Action)> = self
             .events
@@ -259,7 +329,7 @@ impl Scenario {
             if let Some(reason) = self.check_bounds(&buf.design) {
                 return Ok(diverged(t, reason, k));
             }
-            if let Some(out) = self.step_loops(&mut buf, t, k)? {
+            if let Some(out) = self.step_loops(&mut buf, t, k, law)? {
                 return Ok(out);
             }
             plant.achieved_inputs(&x, &buf.u, &mut buf.achieved);
@@ -375,6 +445,7 @@ impl Scenario {
         buf: &mut Buffers,
         t: f64,
         k: usize,
+        law: &mut dyn LoopLaw,
     ) -> Result<Option<Outcome>, SimError> {
         buf.outputs.clear();
         let mut u0 = 0;
@@ -396,11 +467,14 @@ impl Scenario {
                 .map(|c| c.as_ref().map_or(0.0, |s| s.value(t)))
                 .collect();
             buf.references[li].clear();
-            buf.references[li].extend_from_slice(&l.controller.state().as_slice()[..d.n_bar()]);
-            match l
-                .controller
-                .step(y_p.as_slice(), z_p.as_slice(), y_g.as_slice(), &cmd)
-            {
+            law.reference(li, &l.controller, &mut buf.references[li]);
+            let input = StepInput {
+                y_p: y_p.as_slice(),
+                z_p: z_p.as_slice(),
+                y_g: y_g.as_slice(),
+                command: &cmd,
+            };
+            match law.step(li, &mut l.controller, &input) {
                 Ok(out) => {
                     buf.u[u0..u0 + d.m].copy_from_slice(out.u.as_slice());
                     buf.outputs.push(out);
