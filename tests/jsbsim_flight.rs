@@ -377,12 +377,12 @@ fn mistakes_in_the_block_are_located_errors() {
         out.contains("`surface_effectiveness` must be dimensionless"),
         "{out}"
     );
-    // The generated simulation is the GHV model's: a JSBSim spec says so instead of misreading
-    // its block as GHV data.
+    // A co-simulated kind has no generated simulation: a JSBSim spec says so and names the
+    // kinds that have one, instead of misreading its block as another kind's data.
     let (code, _, err) = hac(&["gen", "--simulation", "specs/b747-jsbsim.spec"]);
     assert_ne!(code, 0);
     assert!(
-        err.contains("vehicle `jsbsim` is not the GHV-like model"),
+        err.contains("vehicle jsbsim has no generated simulation (kinds that have one: ghv)"),
         "{err}"
     );
 }
