@@ -11,6 +11,7 @@ mod common;
 
 use common::load;
 use hac::codegen::law::stand_in::StandIn;
+use hac::codegen::law::Op;
 use hac::dsl::spec::Model;
 use hac::runtime::controller::{Controller, Output, StepError};
 use hac::runtime::sim::{LoopLaw, StepInput};
@@ -29,23 +30,20 @@ const SHIPPED: [&str; 8] = [
 ];
 
 /// The scenarios whose `f32` flight misses [`LIMIT`] (measured, this build, each on its
-/// smallest-range input): the GHV's climb_nominal 1.4e-2, climb_adaptive 7.5e-3, turn_nominal
-/// 1.05e-3, turn_adaptive 6.3e-2, turn_beta_limited 6.1e-2, turn_roll_limited 0.43, and the
-/// JSBSim 747's altitude step on its linear model 2.5e-3; [`MISS_BOUND`] holds them. Every other
-/// shipped scenario is within 1.8e-4.
-const MISSES: [(&str, &str); 7] = [
-    ("ghv.spec", "climb_nominal"),
+/// smallest-range input): four adaptive GHV flights, climb_adaptive 4.9e-3, turn_adaptive
+/// 6.3e-2, turn_beta_limited 6.1e-2 and turn_roll_limited 0.43; [`MISS_BOUND`] holds them.
+/// Every other shipped scenario is within 8.7e-4 (the GHV's climb_nominal; all but it within
+/// 1.6e-4).
+const MISSES: [(&str, &str); 4] = [
     ("ghv.spec", "climb_adaptive"),
-    ("ghv.spec", "turn_nominal"),
     ("ghv.spec", "turn_adaptive"),
     ("ghv.spec", "turn_beta_limited"),
     ("ghv.spec", "turn_roll_limited"),
-    ("b747-jsbsim.spec", "outer"),
 ];
 const MISS_BOUND: f64 = 0.5;
 
 /// Every shipped scenario (without a co-simulated vehicle) in `f32`: the same verdict as in
-/// `f64` everywhere; `u` within 1e-3 of its range everywhere but the seven scenarios in
+/// `f64` everywhere; `u` within 1e-3 of its range everywhere but the four scenarios in
 /// [`MISSES`], which stay within [`MISS_BOUND`] and are asserted to miss 1e-3, so that the
 /// README's statement fails here the day it stops being true. The stand-in mechanism itself is
 /// checked first: the `f64` law standing in for the runtime flies every scenario bit for bit.
@@ -100,6 +98,37 @@ fn f32_controllers_fly_every_shipped_scenario() {
     assert!(table.iter().all(|(ok, _)| *ok), "{}", text.join("\n"));
 }
 
+/// Why the state increment is accumulated in `f64` (`Law::delta_form`, `wide`): with `f32`
+/// sums the GHV's 60 s climb (adaptation off) strays by 1.4e-2 of the elevator's range and the
+/// JSBSim 747's altitude step on its linear model by 2.5e-3; with the shipped realisation both
+/// are within 1e-3 (measured 8.7e-4 and 8.1e-5).
+#[test]
+fn the_state_increment_needs_f64_sums() {
+    for (name, scenario) in [("ghv.spec", "climb_nominal"), ("b747-jsbsim.spec", "outer")] {
+        let (spec, design) = load(name);
+        let shipped = laws(&spec, &design).unwrap();
+        let mut narrow = shipped.clone();
+        for law in &mut narrow {
+            for op in &mut law.step {
+                if let Op::MatVec2 { wide, .. } = op {
+                    *wide = false;
+                }
+            }
+        }
+        let sc = spec.scenario(scenario).unwrap();
+        let a = fly(&spec, &design, sc, 1).unwrap();
+        let dev = |laws| {
+            let mut s = StandIn::<f32>::new(laws, &spec, sc).unwrap();
+            deviation(&a, &fly_with(&spec, &design, sc, 1, &mut s).unwrap()).0
+        };
+        let (with, without) = (dev(&shipped), dev(&narrow));
+        assert!(
+            with <= LIMIT && without > 2.0 * LIMIT,
+            "{name} {scenario}: {with:.2e} with f64 sums, {without:.2e} without"
+        );
+    }
+}
+
 /// The runtime controller fed its inputs rounded to `f32`, computing in `f64`.
 struct RoundedInputs;
 
@@ -110,27 +139,23 @@ impl LoopLaw for RoundedInputs {
     }
 }
 
-/// Where the GHV's misses come from: not from the measurements' rounding to `f32` alone (the
-/// `f64` law fed `f32`-rounded inputs stays within 1e-3: measured 7.9e-4 on climb_nominal,
-/// 2.8e-6 on turn_roll_limited, against 1.4e-2 and 0.43 for the `f32` law), so from the law's
-/// own rounding in `f32`, which the closed loop amplifies over the flight (on climb_nominal,
-/// adaptation off, the elevator's deviation is 3e-5 of its range at 10 s and 1.4e-2 at 50 s;
-/// that range is 0.28 deg, so 0.004 deg). Not identified further (docs/c-target.md).
+/// Where the adaptive GHV misses come from: not from the measurements' rounding to `f32` (the
+/// `f64` law fed `f32`-rounded inputs strays by 2.8e-6 on turn_roll_limited, against 0.43 for
+/// the `f32` law), so from the law's own arithmetic in `f32`; accumulating any one product in
+/// `f64` does not change it (measured), so it is not identified yet (docs/c-target.md).
 #[test]
-fn the_ghv_misses_are_the_laws_arithmetic_not_the_inputs_rounding() {
+fn the_adaptive_misses_are_the_laws_arithmetic_not_the_inputs_rounding() {
     let (spec, design) = load("ghv.spec");
     let laws32 = laws(&spec, &design).unwrap();
-    for name in ["climb_nominal", "turn_roll_limited"] {
-        let sc = spec.scenario(name).unwrap();
-        let a = fly(&spec, &design, sc, 1).unwrap();
-        let r = fly_with(&spec, &design, sc, 1, &mut RoundedInputs).unwrap();
-        let mut s32 = StandIn::<f32>::new(&laws32, &spec, sc).unwrap();
-        let b = fly_with(&spec, &design, sc, 1, &mut s32).unwrap();
-        let (rounded, _) = deviation(&a, &r);
-        let (single, _) = deviation(&a, &b);
-        assert!(
-            rounded <= LIMIT && single > 10.0 * rounded,
-            "{name}: rounded inputs {rounded:.2e}, f32 law {single:.2e}"
-        );
-    }
+    let sc = spec.scenario("turn_roll_limited").unwrap();
+    let a = fly(&spec, &design, sc, 1).unwrap();
+    let r = fly_with(&spec, &design, sc, 1, &mut RoundedInputs).unwrap();
+    let mut s32 = StandIn::<f32>::new(&laws32, &spec, sc).unwrap();
+    let b = fly_with(&spec, &design, sc, 1, &mut s32).unwrap();
+    let (rounded, _) = deviation(&a, &r);
+    let (single, _) = deviation(&a, &b);
+    assert!(
+        rounded <= LIMIT && single > 100.0 * rounded,
+        "rounded inputs {rounded:.2e}, f32 law {single:.2e}"
+    );
 }

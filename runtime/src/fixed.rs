@@ -42,6 +42,8 @@ pub trait Real:
     fn is_finite(self) -> bool;
     /// The nearest value of this type (`f64`: itself).
     fn from_f64(v: f64) -> Self;
+    /// The same number as an `f64` (exact for `f32`).
+    fn to_f64(self) -> f64;
     /// Within [`MAGNITUDE_LIMIT`] in magnitude (false for NaN); for `f32`, whose largest
     /// finite value is below it, finite.
     fn within_limit(self) -> bool;
@@ -64,6 +66,10 @@ impl Real for f64 {
     fn from_f64(v: f64) -> f64 {
         v
     }
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self
+    }
 }
 
 impl Real for f32 {
@@ -82,6 +88,10 @@ impl Real for f32 {
     #[inline(always)]
     fn from_f64(v: f64) -> f32 {
         v as f32
+    }
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        f64::from(self)
     }
 }
 
@@ -146,6 +156,33 @@ pub fn mat_vec2<T: Real, const R: usize, const C: usize, const D: usize>(
     let bw = mat_vec(b, w);
     for (yi, bi) in y.iter_mut().zip(bw.iter()) {
         *yi += *bi;
+    }
+    y
+}
+
+/// [`mat_vec2`] accumulated in `f64` and rounded to `T` once per entry: the single-precision
+/// state increment `(Phi - I) z + G w`, whose terms cancel (a reference model tracking its
+/// measurement: `L C z` against `L y`), so that `f32` sums would keep only the rounding of the
+/// large terms. Each product of two `f32`s is exact in `f64` (48 bits of 53), so only the sums
+/// round, in a fixed order: every target computes the same bits. For `T = f64` it is
+/// [`mat_vec2`].
+#[inline(always)]
+pub fn mat_vec2_wide<T: Real, const R: usize, const C: usize, const D: usize>(
+    a: &[[T; C]; R],
+    x: &[T; C],
+    b: &[[T; D]; R],
+    w: &[T; D],
+) -> [T; R] {
+    let mut y = [T::ZERO; R];
+    for (i, yi) in y.iter_mut().enumerate() {
+        let (mut p, mut q) = (0.0f64, 0.0f64);
+        for (aij, xj) in a[i].iter().zip(x.iter()) {
+            p += aij.to_f64() * xj.to_f64();
+        }
+        for (bij, wj) in b[i].iter().zip(w.iter()) {
+            q += bij.to_f64() * wj.to_f64();
+        }
+        *yi = T::from_f64(p + q);
     }
     y
 }

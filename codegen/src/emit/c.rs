@@ -278,6 +278,7 @@ fn to_f32(text: &str) -> String {
             let word: String = b[start..i].iter().collect();
             out.push_str(match word.as_str() {
                 "double" => "float",
+                "wide_double" => "double",
                 "fabs" => "fabsf",
                 w => w,
             });
@@ -1002,7 +1003,48 @@ impl<'a> Sub<'a> {
                 w.decl(dst, r);
                 w.mat_vec(&self.mat(a), r, cols, &Self::src(*x), dst);
             }
-            Op::MatVec2 { dst, a, x, b, y } => {
+            Op::MatVec2 {
+                dst,
+                a,
+                x,
+                b,
+                y,
+                wide: true,
+            } => {
+                // Both products accumulated in double (each float product is exact there) and
+                // their sum rounded once: `hac_runtime::fixed::mat_vec2_wide`. `wide_double`
+                // survives the float spelling of a single-precision file as `double`.
+                let ((r, ca), (_, cb)) = (self.shape(a), self.shape(b));
+                let (pa, pb) = (self.mat(a), self.mat(b));
+                let wd = match self.real {
+                    Real::F64 => "double",
+                    Real::F32 => "wide_double",
+                };
+                let (sx, sy) = (Self::src(*x), Self::src(*y));
+                w.decl(dst, r);
+                w.line(&format!("for (int mr = 0; mr < {r}; ++mr) {{"));
+                w.line(&format!("    {wd} p = 0.0;"));
+                w.line(&format!("    {wd} q = 0.0;"));
+                if ca > 0 {
+                    w.line(&format!("    for (int mc = 0; mc < {ca}; ++mc) {{"));
+                    w.line(&format!(
+                        "        p += ({wd}){pa}[mr * {ca} + mc] * ({wd}){sx}[mc];"
+                    ));
+                    w.line("    }");
+                }
+                if cb > 0 {
+                    w.line(&format!("    for (int mc = 0; mc < {cb}; ++mc) {{"));
+                    w.line(&format!(
+                        "        q += ({wd}){pb}[mr * {cb} + mc] * ({wd}){sy}[mc];"
+                    ));
+                    w.line("    }");
+                }
+                w.line(&format!("    {dst}[mr] = (double)(p + q);"));
+                w.line("}");
+            }
+            Op::MatVec2 {
+                dst, a, x, b, y, ..
+            } => {
                 let ((r, ca), (_, cb)) = (self.shape(a), self.shape(b));
                 let tmp = format!("{dst}_b");
                 w.decl(dst, r);

@@ -632,7 +632,14 @@ fn op(law: &Law, variants: &[Ident], o: &Op, real: Real) -> TokenStream {
             let (dst, n) = (format_ident!("{}", dst), idx(n));
             quote! { let #dst: [Real; #n] = [#(#e),*]; }
         }
-        Op::MatVec2 { dst, a, x, b, y } => {
+        Op::MatVec2 {
+            dst,
+            a,
+            x,
+            b,
+            y,
+            wide,
+        } => {
             let (dst, a, x, b, y) = (
                 format_ident!("{}", dst),
                 matrix(a),
@@ -640,7 +647,11 @@ fn op(law: &Law, variants: &[Ident], o: &Op, real: Real) -> TokenStream {
                 matrix(b),
                 operand(*y),
             );
-            quote! { let #dst = hf::mat_vec2(#a, #x, #b, #y); }
+            if *wide {
+                quote! { let #dst = hf::mat_vec2_wide(#a, #x, #b, #y); }
+            } else {
+                quote! { let #dst = hf::mat_vec2(#a, #x, #b, #y); }
+            }
         }
         Op::OuterCommandOut => quote! {
             let z_g_cmd = if closed { Some(c_g) } else { None };

@@ -254,7 +254,28 @@ impl<'a, T: Real> Eval<'a, T> {
                     let y = mat_vec(m, cols, self.src(f, *x));
                     f.locals.insert(dst, y);
                 }
-                Op::MatVec2 { dst, a, x, b, y } => {
+                Op::MatVec2 {
+                    dst,
+                    a,
+                    x,
+                    b,
+                    y,
+                    wide: true,
+                } => {
+                    let (ma, ca) = self.mat(f, a);
+                    let (mb, cb) = self.mat(f, b);
+                    let (p, q) = (
+                        wide_mat_vec(ma, ca, self.src(f, *x)),
+                        wide_mat_vec(mb, cb, self.src(f, *y)),
+                    );
+                    let out = (0..p.len().max(q.len()))
+                        .map(|i| T::from_f64(p.get(i).unwrap_or(&0.0) + q.get(i).unwrap_or(&0.0)))
+                        .collect();
+                    f.locals.insert(dst, out);
+                }
+                Op::MatVec2 {
+                    dst, a, x, b, y, ..
+                } => {
                     let (ma, ca) = self.mat(f, a);
                     let (mb, cb) = self.mat(f, b);
                     let mut out = mat_vec(ma, ca, self.src(f, *x));
@@ -435,6 +456,20 @@ fn input_index(i: Input) -> usize {
         Input::YG => 2,
         Input::Command => 3,
     }
+}
+
+/// [`mat_vec`] accumulated in `f64` (`hf::mat_vec2_wide`'s sums, not yet rounded).
+fn wide_mat_vec<T: Real>(a: &[T], cols: usize, x: &[T]) -> Vec<f64> {
+    if cols == 0 {
+        return Vec::new();
+    }
+    a.chunks_exact(cols)
+        .map(|row| {
+            row.iter()
+                .zip(x)
+                .fold(0.0, |s, (p, q)| s + p.to_f64() * q.to_f64())
+        })
+        .collect()
 }
 
 /// `y = A x`, `A` row-major with `cols` columns: each row's `hf::dot` with `x`, summed from 0

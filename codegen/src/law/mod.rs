@@ -305,6 +305,12 @@ impl Law {
     /// when `z` is much larger (an altitude reference of 1000 ft moving by 1e-3 ft per sample
     /// keeps 4 digits of its increment in `f32`), so the error of each sum is carried in `z_lo`
     /// and added to the next increment; the sum then keeps about twice the digits.
+    ///
+    /// The increment itself is accumulated in `f64` (`wide`): its terms cancel (the reference
+    /// model's `L C z` against `L y`), and in `f32` sums the rounding of the large terms is all
+    /// that is left of it. Measured on the GHV's 60 s climb (adaptation off, through the
+    /// engine): `u` strays from the `f64` flight by 1.4e-2 of its range with `f32` sums, 8.7e-4
+    /// with this one product accumulated in `f64`; no other product changes it.
     pub fn delta_form(mut self) -> Result<Law, String> {
         let ns = self.sizes.ns;
         for suffix in ["OPEN", "CLOSED"] {
@@ -339,6 +345,7 @@ impl Law {
                     x: Src::State,
                     b,
                     y,
+                    ..
                 } => {
                     step.push(Op::MatVec2 {
                         dst: "z_delta",
@@ -346,6 +353,7 @@ impl Law {
                         x: Src::State,
                         b,
                         y,
+                        wide: true,
                     });
                     step.push(Op::Add {
                         dst: "z_next",

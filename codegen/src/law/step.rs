@@ -102,13 +102,15 @@ pub enum Op {
         a: MatRef,
         x: Src,
     },
-    /// `dst = a x + b y`: both products as in [`Op::MatVec`], then their sum.
+    /// `dst = a x + b y`: both products as in [`Op::MatVec`], then their sum; `wide`: both
+    /// accumulated in `f64` and their sum rounded once (`hac_runtime::fixed::mat_vec2_wide`).
     MatVec2 {
         dst: &'static str,
         a: MatRef,
         x: Src,
         b: MatRef,
         y: Src,
+        wide: bool,
     },
     /// The output `z_g,cmd`: `c_g` with the outer loop closed, absent otherwise.
     OuterCommandOut,
@@ -186,6 +188,7 @@ pub(super) fn ops(sz: &Sizes, has_outer: bool) -> Vec<Op> {
             x: State,
             b: MatRef::Mode("G"),
             y: Local("w"),
+            wide: false,
         },
     ]);
     let adaptation = vec![
@@ -196,6 +199,7 @@ pub(super) fn ops(sz: &Sizes, has_outer: bool) -> Vec<Op> {
             x: State,
             b: MatRef::Mode("W_W"),
             y: Local("w"),
+            wide: false,
         },
         Op::Gather {
             dst: "int_zeta",
@@ -352,7 +356,9 @@ fn walk(law: &Law, ops: &[Op], locals: &mut Vec<(&'static str, usize)>) -> Resul
                 }
                 define(locals, dst, r)?;
             }
-            Op::MatVec2 { dst, a, x, b, y } => {
+            Op::MatVec2 {
+                dst, a, x, b, y, ..
+            } => {
                 let (ra, ca) = mat(a)?;
                 let (rb, cb) = mat(b)?;
                 let (xl, yl) = (len_of(locals, *x)?, len_of(locals, *y)?);
