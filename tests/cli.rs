@@ -208,9 +208,9 @@ fn synth_rejects_an_unstable_zero_by_name_at_the_subsystem() {
 }
 
 /// An `f32` target is followed by the spec's own scenarios flown in `f32` (`hac::single`): a
-/// note per scenario, a co-simulated vehicle's scenarios named as not flown, and a warning that
-/// names the scenario beyond 1e-3 (the JSBSim 747's linear altitude step, 2.5e-3); the 747 of
-/// the thesis stays within and has no warning.
+/// note per scenario, a co-simulated vehicle's scenarios named as not flown (the JSBSim 747,
+/// whose linear scenarios are all within 1e-3: no warning), and a warning that names the
+/// scenarios beyond 1e-3 (the GHV's four adaptive flights, tests/f32_flights.rs).
 #[test]
 fn f32_targets_report_the_scenarios_in_single_precision() {
     let dir = std::env::temp_dir().join(format!("hac-cli-gen-f32-{}", std::process::id()));
@@ -225,18 +225,19 @@ fn f32_targets_report_the_scenarios_in_single_precision() {
     ]);
     assert_eq!(code, 0, "{err}");
     assert!(
-        err.contains("note: single precision, scenario `inner`: u within")
+        err.contains("note: single precision, scenario `outer`: u within")
             && err.contains("scenario `jsbsim_inner` not flown (vehicle jsbsim is co-simulated)")
-            && err.contains("warning: in single precision 1 of the 4 scenarios flown miss 1e-3")
-            && err.contains("(outer)"),
+            && !err.contains("warning"),
         "{err}"
     );
-    let (code, out, err) = hac(&["gen", "--target", "rust-f32", "specs/b747.spec"]);
+    let (code, out, err) = hac(&["gen", "--target", "rust-f32", "specs/ghv.spec"]);
     assert_eq!(code, 0, "{err}");
-    assert!(out.contains("pub mod longitudinal"), "{out}");
+    assert!(out.contains("pub mod lateral"), "{out}");
     assert!(
-        err.contains("note: single precision, scenario `outer_limited`")
-            && !err.contains("warning"),
+        err.contains("note: single precision, scenario `pitch_doublet`")
+            && err.contains("warning: in single precision 4 of the 10 scenarios flown miss 1e-3")
+            && err
+                .contains("(climb_adaptive, turn_adaptive, turn_beta_limited, turn_roll_limited)"),
         "{err}"
     );
     std::fs::remove_dir_all(&dir).unwrap();
