@@ -824,21 +824,19 @@ fn gen(
 /// range or change a verdict. A co-simulated vehicle's scenarios (JSBSim) are not flown here.
 fn single_precision_notes(path: &std::path::Path) {
     use hac_dsl::spec::Model;
-    let spec = match hac_dsl::load(path) {
-        Ok(s) => s,
-        Err(e) => return eprintln!("note: single precision on the scenarios not flown: {e}"),
-    };
-    let design = match hac_synth::synthesize(&spec) {
-        Ok(d) => d,
-        Err(e) => {
-            let e: Vec<String> = e.iter().map(ToString::to_string).collect();
-            return eprintln!(
-                "note: single precision on the scenarios not flown: {}",
-                e.join("; ")
-            );
-        }
-    };
-    let laws = match hac::single::laws(&spec, &design) {
+    let loaded = hac_dsl::load(path)
+        .map_err(|e| e.to_string())
+        .and_then(|spec| {
+            let design = hac_synth::synthesize(&spec).map_err(|e| {
+                e.iter()
+                    .map(ToString::to_string)
+                    .collect::<Vec<_>>()
+                    .join("; ")
+            })?;
+            let laws = hac::single::laws(&spec, &design)?;
+            Ok((spec, design, laws))
+        });
+    let (spec, design, laws) = match loaded {
         Ok(l) => l,
         Err(e) => return eprintln!("note: single precision on the scenarios not flown: {e}"),
     };

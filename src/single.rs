@@ -55,16 +55,21 @@ pub fn compare(
     let mut stand_in = StandIn::<f32>::new(laws, spec, sc)
         .map_err(|e| FlyError::Nonlinear(sc.name.clone(), e.to_string()))?;
     let b = fly_with(spec, design, sc, 1, &mut stand_in)?;
-    let (worst, column) = deviation(&a, &b);
-    Ok(Compared {
-        scenario: sc.name.clone(),
+    Ok(judge(&a, &b))
+}
+
+/// The `f64` flight `a` and the `f32` flight `b` of one scenario, compared.
+pub fn judge(a: &Flight, b: &Flight) -> Compared {
+    let (worst, column) = deviation(a, b);
+    Compared {
+        scenario: a.name.clone(),
         same_verdict: a.outcome.completed == b.outcome.completed
             && a.as_expected() == b.as_expected(),
         f64_verdict: a.verdict(),
         f32_verdict: b.verdict(),
         worst,
         column,
-    })
+    }
 }
 
 /// The largest relative deviation of `b`'s `u_` columns from `a`'s, with the column: over the

@@ -16,7 +16,7 @@ use hac::dsl::spec::Model;
 use hac::runtime::controller::{Controller, Output, StepError};
 use hac::runtime::sim::{LoopLaw, StepInput};
 use hac::sim::{fly, fly_with};
-use hac::single::{deviation, laws, LIMIT};
+use hac::single::{deviation, judge, laws, LIMIT};
 
 const SHIPPED: [&str; 8] = [
     "pendulum.spec",
@@ -73,21 +73,17 @@ fn f32_controllers_fly_every_shipped_scenario() {
             );
             let mut s32 = StandIn::<f32>::new(&laws32, &spec, sc).unwrap();
             let b = fly_with(&spec, &design, sc, 1, &mut s32).unwrap();
-            let (worst, column) = deviation(&a, &b);
+            let c = judge(&a, &b);
             let line = format!(
-                "{name} {}: u within {worst:.2e} ({column}); f64 {} / f32 {}",
-                sc.name,
-                a.verdict(),
-                b.verdict()
+                "{name} {}: u within {:.2e} ({}); f64 {} / f32 {}",
+                sc.name, c.worst, c.column, c.f64_verdict, c.f32_verdict
             );
-            let same =
-                a.outcome.completed == b.outcome.completed && a.as_expected() == b.as_expected();
             let ok = if MISSES.contains(&(name, sc.name.as_str())) {
-                worst > LIMIT && worst <= MISS_BOUND
+                c.worst > LIMIT && c.worst <= MISS_BOUND
             } else {
-                worst <= LIMIT
+                c.worst <= LIMIT
             };
-            table.push((same && ok, line));
+            table.push((c.same_verdict && ok, line));
         }
     }
     let text: Vec<String> = table

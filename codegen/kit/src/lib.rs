@@ -9,5 +9,5 @@
 pub mod tokens;
 pub mod vehicle;
 
-pub use tokens::{idx, lin, lit, mat_rows, sum};
+pub use tokens::{idx, lin, lit, lit_f32, mat_rows, sum};
 pub use vehicle::{PlantCode, SimulatedVehicle};

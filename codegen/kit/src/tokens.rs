@@ -14,13 +14,31 @@ pub fn lit(v: f64) -> TokenStream {
             quote!(f64::NEG_INFINITY)
         };
     }
-    let text = format!("{:?}", v.abs());
+    signed(format!("{:?}", v.abs()), v.is_sign_negative(), || {
+        Literal::f64_unsuffixed(v.abs())
+    })
+}
+
+/// [`lit`] for an `f32` (the single-precision targets' constants).
+pub fn lit_f32(x: f32) -> TokenStream {
+    if x.is_infinite() {
+        return if x > 0.0 {
+            quote!(f32::INFINITY)
+        } else {
+            quote!(f32::NEG_INFINITY)
+        };
+    }
+    signed(format!("{:?}", x.abs()), x.is_sign_negative(), || {
+        Literal::f32_unsuffixed(x.abs())
+    })
+}
+
+/// The literal `abs` (the `{:?}` text of a finite magnitude), negated when `negative`.
+fn signed(abs: String, negative: bool, fallback: impl FnOnce() -> Literal) -> TokenStream {
     // `{:?}` of a finite float always has a `.` or an exponent, so it is a float literal; the
     // data were checked finite by `ControllerData::new` and the discretisation.
-    let l: Literal = text
-        .parse()
-        .unwrap_or_else(|_| Literal::f64_unsuffixed(v.abs()));
-    if v.is_sign_negative() {
+    let l: Literal = abs.parse().unwrap_or_else(|_| fallback());
+    if negative {
         quote!(-#l)
     } else {
         quote!(#l)

@@ -18,24 +18,7 @@ pub(super) use hac_emit_kit::{idx, lit};
 fn lit_in(real: Real, v: f64) -> TokenStream {
     match real {
         Real::F64 => lit(v),
-        Real::F32 if v.is_infinite() => {
-            if v > 0.0 {
-                quote!(f32::INFINITY)
-            } else {
-                quote!(f32::NEG_INFINITY)
-            }
-        }
-        Real::F32 => {
-            let x = v as f32;
-            let l: Literal = format!("{:?}", x.abs())
-                .parse()
-                .unwrap_or_else(|_| Literal::f32_unsuffixed(x.abs()));
-            if x.is_sign_negative() {
-                quote!(-#l)
-            } else {
-                quote!(#l)
-            }
-        }
+        Real::F32 => hac_emit_kit::lit_f32(v as f32),
     }
 }
 

@@ -330,19 +330,11 @@ pub fn simulation_tokens(shown: &str, src: &str) -> Result<Emitted, EmitError> {
 /// The specialised simulation of a spec, its designs from the spec's design file when current.
 fn simulation(shown: &str, src: &str, file: Option<&Path>) -> Result<Emitted, EmitError> {
     let spec = hac_dsl::compile(shown, src).map_err(EmitError::Spec)?;
-    if spec.vehicle.is_none() {
-        return Err(EmitError::Simulation {
-            message: format!(
-                "`{shown}` has no `vehicle` block: the specialised simulation flies the nonlinear \
-                 vehicle model"
-            ),
-        });
-    }
     // A kind without a generated simulation is refused before its (slow) synthesis.
-    vehicles::simulated(&spec)?;
+    let kind = vehicles::simulated(shown, &spec)?;
     let (designs, design_file) = design::designs(shown, src, &spec, file)?;
     let hash = spec_hash(src.as_bytes());
-    let sim = simulation::emit(&spec, &designs)?;
+    let sim = simulation::emit(&spec, kind, &designs)?;
     let mut modules = Vec::new();
     let mut summaries = Vec::new();
     for (sub, d) in spec.subsystems.iter().zip(&designs) {

@@ -20,10 +20,10 @@ use proc_macro2::{Ident, TokenStream};
 use quote::{format_ident, quote};
 
 use super::controller::{camel, ident};
-use super::{vehicles, EmitError};
+use super::EmitError;
 
 use hac_dsl::spec::{Model, Spec, Subsystem};
-use hac_emit_kit::{idx, lit, mat_rows, PlantCode};
+use hac_emit_kit::{idx, lit, mat_rows, PlantCode, SimulatedVehicle};
 use hac_runtime::sim::scenario::DEFAULT_BOUND;
 use hac_runtime::sim::{Action, Integration, Loop, PlantEvent, Scenario as SimScenario, Signal};
 
@@ -41,9 +41,13 @@ pub(super) struct SimParts {
     pub scenarios: Vec<String>,
 }
 
-/// Emit the plant and every nonlinear scenario of `spec`.
-pub(super) fn emit(spec: &Spec, designs: &[SubsystemDesign]) -> Result<SimParts, EmitError> {
-    let kind = vehicles::simulated(spec)?;
+/// Emit the plant and every nonlinear scenario of `spec`, whose vehicle is `kind`'s
+/// ([`super::vehicles::simulated`]).
+pub(super) fn emit(
+    spec: &Spec,
+    kind: &dyn SimulatedVehicle,
+    designs: &[SubsystemDesign],
+) -> Result<SimParts, EmitError> {
     let plant = kind.build(spec).map_err(|e| EmitError::Simulation {
         message: format!("the nonlinear model cannot be built: {e}"),
     })?;

@@ -11,13 +11,18 @@ use super::EmitError;
 /// Every kind with a generated simulation.
 pub static SIMULATED: &[&dyn SimulatedVehicle] = &[&hac_ghv::emit::Ghv];
 
-/// The kind of `spec`'s vehicle block, or why its simulation cannot be generated.
-pub(super) fn simulated(spec: &Spec) -> Result<&'static dyn SimulatedVehicle, EmitError> {
+/// The kind of `spec`'s vehicle block (`shown`: the spec's name for messages), or why its
+/// simulation cannot be generated.
+pub(super) fn simulated(
+    shown: &str,
+    spec: &Spec,
+) -> Result<&'static dyn SimulatedVehicle, EmitError> {
     let Some(v) = &spec.vehicle else {
         return Err(EmitError::Simulation {
-            message: "the spec has no `vehicle` block: the specialised simulation flies the \
-                      nonlinear vehicle model"
-                .into(),
+            message: format!(
+                "`{shown}` has no `vehicle` block: the specialised simulation flies the \
+                 nonlinear vehicle model"
+            ),
         });
     };
     SIMULATED

@@ -53,13 +53,18 @@ impl<'a, T: Real + Into<f64>> StandIn<'a, T> {
                 let name = limiter_of(sc, i, sub).map_err(|e| EmitError::Internal {
                     message: e.to_string(),
                 })?;
-                let index = name.map(|n| law.limiters.iter().position(|l| l.name == n));
-                match index {
-                    Some(None) => Err(EmitError::Internal {
-                        message: format!("subsystem `{}`: the law has no such limiter", sub.name),
-                    }),
-                    other => Ok((Eval::new(law), other.flatten())),
-                }
+                let limiter = match name {
+                    None => None,
+                    Some(n) => Some(law.limiters.iter().position(|l| l.name == n).ok_or_else(
+                        || EmitError::Internal {
+                            message: format!(
+                                "subsystem `{}`: the law has no limiter `{n}`",
+                                sub.name
+                            ),
+                        },
+                    )?),
+                };
+                Ok((Eval::new(law), limiter))
             })
             .collect::<Result<_, _>>()?;
         Ok(StandIn { loops })
