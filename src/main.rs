@@ -844,7 +844,7 @@ fn single_precision_notes(path: &std::path::Path) {
     let in_process = hac_codegen::emit::vehicles::SIMULATED
         .iter()
         .any(|k| Some(k.kind()) == kind);
-    let (mut missed, mut flown) = (Vec::new(), 0);
+    let mut compared = Vec::new();
     for sc in &spec.scenarios {
         if sc.model == Model::Nonlinear && !in_process {
             eprintln!(
@@ -856,7 +856,6 @@ fn single_precision_notes(path: &std::path::Path) {
         }
         match hac::single::compare(&spec, &design, &laws, sc) {
             Ok(c) => {
-                flown += 1;
                 let verdict = if c.same_verdict {
                     String::new()
                 } else {
@@ -872,9 +871,7 @@ fn single_precision_notes(path: &std::path::Path) {
                     c.worst,
                     if c.column.is_empty() { "-" } else { &c.column }
                 );
-                if !c.within() {
-                    missed.push(c.scenario);
-                }
+                compared.push(c);
             }
             Err(e) => eprintln!(
                 "note: single precision, scenario `{}` not compared: {e}",
@@ -882,15 +879,8 @@ fn single_precision_notes(path: &std::path::Path) {
             ),
         }
     }
-    if !missed.is_empty() {
-        eprintln!(
-            "warning: in single precision {} of the {flown} scenarios flown miss {:e} of u's \
-             range or change their verdict ({}): the f32 controllers fly these differently from \
-             the f64 ones",
-            missed.len(),
-            hac::single::LIMIT,
-            missed.join(", ")
-        );
+    if let Some(w) = hac::single::warning(&compared) {
+        eprintln!("warning: {w}");
     }
 }
 

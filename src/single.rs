@@ -58,6 +58,26 @@ pub fn compare(
     Ok(judge(&a, &b))
 }
 
+/// The warning for the scenarios of `compared` that miss [`LIMIT`] or change their verdict,
+/// naming them; `None` when every one is within.
+pub fn warning(compared: &[Compared]) -> Option<String> {
+    let missed: Vec<&str> = compared
+        .iter()
+        .filter(|c| !c.within())
+        .map(|c| c.scenario.as_str())
+        .collect();
+    (!missed.is_empty()).then(|| {
+        format!(
+            "in single precision {} of the {} scenarios flown miss {LIMIT:e} of u's range or \
+             change their verdict ({}): the f32 controllers fly these differently from the f64 \
+             ones",
+            missed.len(),
+            compared.len(),
+            missed.join(", ")
+        )
+    })
+}
+
 /// The `f64` flight `a` and the `f32` flight `b` of one scenario, compared.
 pub fn judge(a: &Flight, b: &Flight) -> Compared {
     let (worst, column) = deviation(a, b);
@@ -108,4 +128,41 @@ pub fn deviation(a: &Flight, b: &Flight) -> (f64, String) {
         }
     }
     worst
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn compared(name: &str, worst: f64, same_verdict: bool) -> Compared {
+        Compared {
+            scenario: name.into(),
+            f64_verdict: "completed".into(),
+            f32_verdict: "completed".into(),
+            same_verdict,
+            worst,
+            column: "u_elevator".into(),
+        }
+    }
+
+    /// No shipped scenario misses since the wide error integral and Theta's carry
+    /// (tests/f32_flights.rs), so the warning is checked here on made-up comparisons: a
+    /// deviation beyond the limit, NaN (a flight that left the finite numbers) and a changed
+    /// verdict are each named; within the limit, nothing is said.
+    #[test]
+    fn the_warning_names_every_scenario_that_misses() {
+        assert_eq!(warning(&[compared("a", LIMIT, true)]), None);
+        let w = warning(&[
+            compared("a", 1e-4, true),
+            compared("b", 2.0 * LIMIT, true),
+            compared("c", f64::NAN, true),
+            compared("d", 0.0, false),
+        ])
+        .unwrap();
+        assert!(
+            w.starts_with("in single precision 3 of the 4 scenarios flown miss 1e-3")
+                && w.contains("(b, c, d)"),
+            "{w}"
+        );
+    }
 }

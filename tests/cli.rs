@@ -208,9 +208,10 @@ fn synth_rejects_an_unstable_zero_by_name_at_the_subsystem() {
 }
 
 /// An `f32` target is followed by the spec's own scenarios flown in `f32` (`hac::single`): a
-/// note per scenario, a co-simulated vehicle's scenarios named as not flown (the JSBSim 747,
-/// whose linear scenarios are all within 1e-3: no warning), and a warning that names the
-/// scenarios beyond 1e-3 (the GHV's four adaptive flights, tests/f32_flights.rs).
+/// note per scenario, a co-simulated vehicle's scenarios named as not flown (the JSBSim 747),
+/// and no warning where every scenario is within 1e-3 (both specs here; the GHV's adaptive
+/// flights missed until the wide error integral and Theta's carry, tests/f32_flights.rs; the
+/// warning itself is checked in `hac::single`'s tests).
 #[test]
 fn f32_targets_report_the_scenarios_in_single_precision() {
     let dir = std::env::temp_dir().join(format!("hac-cli-gen-f32-{}", std::process::id()));
@@ -234,10 +235,9 @@ fn f32_targets_report_the_scenarios_in_single_precision() {
     assert_eq!(code, 0, "{err}");
     assert!(out.contains("pub mod lateral"), "{out}");
     assert!(
-        err.contains("note: single precision, scenario `pitch_doublet`")
-            && err.contains("warning: in single precision 4 of the 10 scenarios flown miss 1e-3")
-            && err
-                .contains("(climb_adaptive, turn_adaptive, turn_beta_limited, turn_roll_limited)"),
+        err.matches("note: single precision, scenario `").count() == 10
+            && err.contains("note: single precision, scenario `turn_roll_limited`: u within")
+            && !err.contains("warning"),
         "{err}"
     );
     std::fs::remove_dir_all(&dir).unwrap();

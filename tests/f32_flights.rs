@@ -11,12 +11,13 @@ mod common;
 
 use common::load;
 use hac::codegen::law::stand_in::StandIn;
-use hac::codegen::law::Op;
-use hac::dsl::spec::Model;
+use hac::codegen::law::{Law, Op};
+use hac::dsl::spec::{Model, Spec};
 use hac::runtime::controller::{Controller, Output, StepError};
 use hac::runtime::sim::{LoopLaw, StepInput};
 use hac::sim::{fly, fly_with};
 use hac::single::{deviation, judge, laws, LIMIT};
+use hac::synth::Design;
 
 const SHIPPED: [&str; 8] = [
     "pendulum.spec",
@@ -29,36 +30,28 @@ const SHIPPED: [&str; 8] = [
     "c172p-jsbsim.spec",
 ];
 
-/// The scenarios whose `f32` flight misses [`LIMIT`] (measured, this build, each on its
-/// smallest-range input): four adaptive GHV flights, climb_adaptive 4.9e-3, turn_adaptive
-/// 6.3e-2, turn_beta_limited 6.1e-2 and turn_roll_limited 0.43; [`MISS_BOUND`] holds them.
-/// Every other shipped scenario is within 8.7e-4 (the GHV's climb_nominal; all but it within
-/// 1.6e-4).
-const MISSES: [(&str, &str); 4] = [
-    ("ghv.spec", "climb_adaptive"),
-    ("ghv.spec", "turn_adaptive"),
-    ("ghv.spec", "turn_beta_limited"),
-    ("ghv.spec", "turn_roll_limited"),
-];
-const MISS_BOUND: f64 = 0.5;
+/// Every subsystem's law as the `f64` targets render it (the runtime's operations).
+fn laws_f64(spec: &Spec, design: &Design) -> Vec<Law> {
+    spec.subsystems
+        .iter()
+        .zip(&design.subsystems)
+        .map(|(s, d)| hac::codegen::law::read(s, d).unwrap())
+        .collect()
+}
 
 /// Every shipped scenario (without a co-simulated vehicle) in `f32`: the same verdict as in
-/// `f64` everywhere; `u` within 1e-3 of its range everywhere but the four scenarios in
-/// [`MISSES`], which stay within [`MISS_BOUND`] and are asserted to miss 1e-3, so that the
-/// README's statement fails here the day it stops being true. The stand-in mechanism itself is
-/// checked first: the `f64` law standing in for the runtime flies every scenario bit for bit.
+/// `f64` and `u` within 1e-3 of its range everywhere (measured, this build: the GHV's
+/// climb_nominal 7.9e-4, every other within 1.8e-4; the four adaptive GHV flights, which missed
+/// by up to 0.43 before the wide error integral and Theta's carry, within 7.0e-5). The
+/// stand-in mechanism itself is checked first: the `f64` law standing in for the runtime flies
+/// every scenario bit for bit.
 #[test]
 fn f32_controllers_fly_every_shipped_scenario() {
     let mut table = Vec::new();
     for name in SHIPPED {
         let (spec, design) = load(name);
         let laws32 = laws(&spec, &design).unwrap();
-        let laws64: Vec<_> = spec
-            .subsystems
-            .iter()
-            .zip(&design.subsystems)
-            .map(|(s, d)| hac::codegen::law::read(s, d).unwrap())
-            .collect();
+        let laws64 = laws_f64(&spec, &design);
         for sc in &spec.scenarios {
             if sc.model == Model::Nonlinear && name.contains("jsbsim") {
                 continue;
@@ -78,12 +71,7 @@ fn f32_controllers_fly_every_shipped_scenario() {
                 "{name} {}: u within {:.2e} ({}); f64 {} / f32 {}",
                 sc.name, c.worst, c.column, c.f64_verdict, c.f32_verdict
             );
-            let ok = if MISSES.contains(&(name, sc.name.as_str())) {
-                c.worst > LIMIT && c.worst <= MISS_BOUND
-            } else {
-                c.worst <= LIMIT
-            };
-            table.push((c.same_verdict && ok, line));
+            table.push((c.within(), line));
         }
     }
     let text: Vec<String> = table
@@ -106,7 +94,12 @@ fn the_state_increment_needs_f64_sums() {
         let mut narrow = shipped.clone();
         for law in &mut narrow {
             for op in &mut law.step {
-                if let Op::MatVec2 { wide, .. } = op {
+                if let Op::MatVec2 {
+                    dst: "z_delta",
+                    wide,
+                    ..
+                } = op
+                {
                     *wide = false;
                 }
             }
@@ -135,12 +128,71 @@ impl LoopLaw for RoundedInputs {
     }
 }
 
-/// Where the adaptive GHV misses come from: not from the measurements' rounding to `f32` (the
-/// `f64` law fed `f32`-rounded inputs strays by 2.8e-6 on turn_roll_limited, against 0.43 for
-/// the `f32` law), so from the law's own arithmetic in `f32`; accumulating any one product in
-/// `f64` does not change it (measured), so it is not identified yet (docs/c-target.md).
+/// The `f64` law with its Theta rounded to `f32` after every step: what storing Theta in
+/// `float` without its carry costs, the rest of the law exact.
+struct RoundedTheta<'a>(StandIn<'a, f64>);
+
+impl LoopLaw for RoundedTheta<'_> {
+    fn start(&mut self, i: usize, c: &Controller) {
+        self.0.start(i, c)
+    }
+    fn step(&mut self, i: usize, c: &mut Controller, x: &StepInput) -> Result<Output, StepError> {
+        let out = self.0.step(i, c, x);
+        for v in self.0.law_mut(i).theta.iter_mut() {
+            *v = f64::from(*v as f32);
+        }
+        out
+    }
+    fn reference(&self, i: usize, c: &Controller, out: &mut Vec<f64>) {
+        self.0.reference(i, c, out)
+    }
+}
+
+/// Why the adaptation's error integral is one map kept and summed in `f64`, and Theta carries
+/// its rounding error (`Law::delta_form`): the GHV's adaptive turn (Gamma 1e9-1e10) with the
+/// shipped realisation is within 1e-3 (measured 3.6e-5); with the error integral in `float`
+/// (its map rounded, `f32` sums) the rudder strays by 2.4e-3 of its range, and with Theta
+/// rounded to `float` after every step (everything else exact) by 1.0e-3, 28 times the shipped
+/// law's deviation (the assertion asks 10 times; the measured 1.04e-3 is too close to the limit
+/// itself to assert that it exceeds it).
 #[test]
-fn the_adaptive_misses_are_the_laws_arithmetic_not_the_inputs_rounding() {
+fn the_adaptation_needs_its_error_integral_wide_and_theta_carried() {
+    let (spec, design) = load("ghv.spec");
+    let shipped = laws(&spec, &design).unwrap();
+    let mut narrow = shipped.clone();
+    for law in &mut narrow {
+        for op in &mut law.step {
+            if let Op::Adaptation(inner) = op {
+                for o in inner {
+                    if let Op::MatVec2 { wide, .. } = o {
+                        *wide = false;
+                    }
+                }
+            }
+        }
+    }
+    let laws64 = laws_f64(&spec, &design);
+    let sc = spec.scenario("turn_adaptive").unwrap();
+    let a = fly(&spec, &design, sc, 1).unwrap();
+    let dev = |laws| {
+        let mut s = StandIn::<f32>::new(laws, &spec, sc).unwrap();
+        deviation(&a, &fly_with(&spec, &design, sc, 1, &mut s).unwrap()).0
+    };
+    let (with, without) = (dev(&shipped), dev(&narrow));
+    let mut rounded = RoundedTheta(StandIn::<f64>::new(&laws64, &spec, sc).unwrap());
+    let theta = deviation(&a, &fly_with(&spec, &design, sc, 1, &mut rounded).unwrap()).0;
+    assert!(
+        with <= LIMIT && without > 2.0 * LIMIT && theta > 10.0 * with,
+        "turn_adaptive: shipped {with:.2e}, error integral in f32 {without:.2e}, Theta rounded \
+         every step {theta:.2e}"
+    );
+}
+
+/// What is left is of the order of the measurements' own rounding: on the GHV's roll-limited
+/// turn (the worst before, 0.43) the `f32` law strays by 7.1e-6, the `f64` law fed
+/// `f32`-rounded inputs by 2.8e-6.
+#[test]
+fn the_f32_law_strays_about_as_much_as_rounding_its_inputs() {
     let (spec, design) = load("ghv.spec");
     let laws32 = laws(&spec, &design).unwrap();
     let sc = spec.scenario("turn_roll_limited").unwrap();
@@ -151,7 +203,7 @@ fn the_adaptive_misses_are_the_laws_arithmetic_not_the_inputs_rounding() {
     let (rounded, _) = deviation(&a, &r);
     let (single, _) = deviation(&a, &b);
     assert!(
-        rounded <= LIMIT && single > 100.0 * rounded,
+        rounded > 0.0 && single <= 10.0 * rounded,
         "rounded inputs {rounded:.2e}, f32 law {single:.2e}"
     );
 }

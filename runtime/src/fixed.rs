@@ -160,31 +160,66 @@ pub fn mat_vec2<T: Real, const R: usize, const C: usize, const D: usize>(
     y
 }
 
-/// [`mat_vec2`] accumulated in `f64` and rounded to `T` once per entry: the single-precision
-/// state increment `(Phi - I) z + G w`, whose terms cancel (a reference model tracking its
-/// measurement: `L C z` against `L y`), so that `f32` sums would keep only the rounding of the
-/// large terms. Each product of two `f32`s is exact in `f64` (48 bits of 53), so only the sums
-/// round, in a fixed order: every target computes the same bits. For `T = f64` it is
-/// [`mat_vec2`].
+/// `A x + B w` on `f64` matrices and operands, accumulated in `f64` and rounded to `T` once
+/// per entry: the single-precision law's products whose terms cancel
+/// (`hac_codegen::law::Law::delta_form`), the state increment `(Phi - I) z + G w` (a reference
+/// model tracking its measurement: `L C z` against `L y`) and the adaptation's error integral.
+/// In `f32` sums, or with the matrices rounded to `f32` entry by entry, only the rounding of the
+/// large terms would be left of them. The operands come from [`widen`] or [`widen_carried`].
+/// The products and sums round in a fixed order, so every target computes the same bits
+/// (without contraction into fused multiply-adds).
 #[inline(always)]
 pub fn mat_vec2_wide<T: Real, const R: usize, const C: usize, const D: usize>(
-    a: &[[T; C]; R],
-    x: &[T; C],
-    b: &[[T; D]; R],
-    w: &[T; D],
+    a: &[[f64; C]; R],
+    x: &[f64; C],
+    b: &[[f64; D]; R],
+    w: &[f64; D],
 ) -> [T; R] {
     let mut y = [T::ZERO; R];
     for (i, yi) in y.iter_mut().enumerate() {
         let (mut p, mut q) = (0.0f64, 0.0f64);
         for (aij, xj) in a[i].iter().zip(x.iter()) {
-            p += aij.to_f64() * xj.to_f64();
+            p += aij * xj;
         }
         for (bij, wj) in b[i].iter().zip(w.iter()) {
-            q += bij.to_f64() * wj.to_f64();
+            q += bij * wj;
         }
         *yi = T::from_f64(p + q);
     }
     y
+}
+
+/// `v` in `f64` (exact), an operand of [`mat_vec2_wide`].
+#[inline(always)]
+pub fn widen<T: Real, const N: usize>(v: &[T; N]) -> [f64; N] {
+    let mut out = [0.0; N];
+    for (o, x) in out.iter_mut().zip(v.iter()) {
+        *o = x.to_f64();
+    }
+    out
+}
+
+/// A compensated state's value `hi + lo` in `f64` ([`kahan_add`]'s pair), an operand of
+/// [`mat_vec2_wide`]: the product then sees the digits the carry keeps.
+#[inline(always)]
+pub fn widen_carried<T: Real, const N: usize>(hi: &[T; N], lo: &[T; N]) -> [f64; N] {
+    let mut out = [0.0; N];
+    for ((o, h), l) in out.iter_mut().zip(hi.iter()).zip(lo.iter()) {
+        *o = h.to_f64() + l.to_f64();
+    }
+    out
+}
+
+/// `a + b` compensated (Kahan): the sum, with the rounding error of the last sum carried in
+/// `lo` and added to the next increment, so that a state updated by increments far below its
+/// own unit in the last place keeps them (single precision's Theta and z). Every target
+/// spells it `d = b + lo; s = a + d; lo = d - (s - a)`.
+#[inline(always)]
+pub fn kahan_add<T: Real>(a: T, b: T, lo: &mut T) -> T {
+    let d = b + *lo;
+    let s = a + d;
+    *lo = d - (s - a);
+    s
 }
 
 /// Iterations of the bisection in [`ball_projection`]: from an upper end at most

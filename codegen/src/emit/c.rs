@@ -216,7 +216,8 @@ pub(super) fn render(
         // The same text in `float`: every type, literal and `fabs` spelled for it (the data
         // were printed rounded to `float` already).
         let note =
-            "// Single precision (float): the constants are the runtime's rounded to float.\n";
+            "// Single precision (float): the constants are the runtime's rounded to float, but\n\
+             // those read only by the double-accumulated products, kept double (exact, in hex).\n";
         h = format!("{note}{}", to_f32(&h));
         c = format!("{note}{}", to_f32(&c));
     }
@@ -227,9 +228,10 @@ pub(super) fn render(
     })
 }
 
-/// `text` with `double` spelled `float`, `fabs` `fabsf`, and an `f` after every floating
-/// literal outside comments and strings (hexadecimal integers and identifiers untouched).
-fn to_f32(text: &str) -> String {
+/// `text` with `double` spelled `float` (`wide_double` `double`), `fabs` `fabsf`, and an `f`
+/// after every decimal floating literal outside comments and strings (hexadecimal literals,
+/// integers and the wide data's exact floats, and identifiers untouched).
+pub(super) fn to_f32(text: &str) -> String {
     let b: Vec<char> = text.chars().collect();
     let mut out = String::with_capacity(text.len() + text.len() / 8);
     let mut i = 0;
@@ -431,10 +433,10 @@ fn helper_text(p: &str, used: &BTreeSet<Helper>, real: Real) -> String {
              \x20               }}\n            }}\n        }}\n    }}\n}}\n\n\
              /* The safeguard: v onto the ball |v| <= radius in the Gamma^-1 norm, Gamma = V diag(d) V^T\n\
              \x20* (basis = V row-major), by 128 bisections on the multiplier; phi is scratch of n. */\n\
-             static void {p}_ball_projection(double *v, double radius, const double *basis, const double *d,\n\
+             static int {p}_ball_projection(double *v, double radius, const double *basis, const double *d,\n\
              \x20   double *phi, int n)\n{{\n\
              \x20   double r2 = radius * radius;\n    double n2 = {p}_dot(v, v, n);\n\
-             \x20   if (n == 0 || !(n2 > r2)) {{\n        return;\n    }}\n\
+             \x20   if (n == 0 || !(n2 > r2)) {{\n        return 0;\n    }}\n\
              \x20   for (int i = 0; i < n; ++i) {{\n        phi[i] = 0.0;\n    }}\n\
              \x20   for (int k = 0; k < n; ++k) {{\n        for (int i = 0; i < n; ++i) {{\n\
              \x20           phi[i] += basis[k * n + i] * v[k];\n        }}\n    }}\n\
@@ -447,7 +449,7 @@ fn helper_text(p: &str, used: &BTreeSet<Helper>, real: Real) -> String {
              \x20       }}\n        if (g > r2) {{\n            lo = mid;\n        }} else {{\n\
              \x20           hi = mid;\n        }}\n    }}\n\
              \x20   for (int i = 0; i < n; ++i) {{\n        phi[i] /= 1.0 + hi * d[i];\n    }}\n\
-             \x20   for (int k = 0; k < n; ++k) {{\n        v[k] = {p}_dot(&basis[k * n], phi, n);\n    }}\n}}\n\n"
+             \x20   for (int k = 0; k < n; ++k) {{\n        v[k] = {p}_dot(&basis[k * n], phi, n);\n    }}\n    return 1;\n}}\n\n"
         );
     }
     s
@@ -459,6 +461,30 @@ pub(super) fn c_lit(v: f64) -> String {
         return if v > 0.0 { "INFINITY" } else { "-INFINITY" }.into();
     }
     format!("{v:?}")
+}
+
+/// `v` as a C99 hexadecimal floating literal: exact whatever the compiler's decimal
+/// conversion, and a `double` that [`to_f32`] leaves alone. Not finite: [`c_lit`].
+pub(super) fn c_hex(v: f64) -> String {
+    if !v.is_finite() {
+        return c_lit(v);
+    }
+    let bits = v.to_bits();
+    let sign = if bits >> 63 == 1 { "-" } else { "" };
+    let exp = ((bits >> 52) & 0x7ff) as i64;
+    let man = bits & ((1u64 << 52) - 1);
+    if exp == 0 && man == 0 {
+        return format!("{sign}0x0p+0");
+    }
+    let (lead, e) = if exp == 0 {
+        (0, -1022)
+    } else {
+        (1, exp - 1023)
+    };
+    let digits = format!("{man:013x}");
+    let digits = digits.trim_end_matches('0');
+    let dot = if digits.is_empty() { "" } else { "." };
+    format!("{sign}0x{lead}{dot}{digits}p{e:+}")
 }
 
 /// A comment's text with `*/` broken, so no spec text can end the comment.
@@ -595,7 +621,10 @@ impl<'a> Sub<'a> {
              \x20   const double *y_g, const double *command, {stem}_output *out);\n\n",
             st = self.status,
             carry = if law.carry {
-                format!("    double z_lo[{ns}];   /* the rounding error of z's last update (Kahan) */\n")
+                format!(
+                    "    double z_lo[{ns}];   /* the rounding error of z's last update (Kahan) */\n\
+                     \x20   double theta_lo[{nm}]; /* the rounding error of Theta's last update (Kahan) */\n"
+                )
             } else {
                 String::new()
             },
@@ -640,10 +669,14 @@ impl<'a> Sub<'a> {
             comment(&law.subsystem)
         );
         for k in &law.consts {
+            // A constant the law keeps wide stays `double` in a `float` file, its entries
+            // exact hexadecimal literals, which the `float` spelling leaves alone.
+            let wide = self.real == Real::F32 && law.is_wide(&k.name);
             let _ = writeln!(
                 c,
-                "/* {} */\nstatic const double {up}_{}[{}] = {{",
+                "/* {} */\nstatic const {} {up}_{}[{}] = {{",
                 comment(&k.doc),
+                if wide { "wide_double" } else { "double" },
                 k.name,
                 alloc(k.shape.len())
             );
@@ -655,7 +688,10 @@ impl<'a> Sub<'a> {
                 c.push_str("    0.0\n");
             }
             for row in k.data.chunks(cols) {
-                let cells: Vec<String> = row.iter().map(|v| self.real.lit(*v)).collect();
+                let cells: Vec<String> = row
+                    .iter()
+                    .map(|v| if wide { c_hex(*v) } else { self.real.lit(*v) })
+                    .collect();
                 let _ = writeln!(c, "    {},", cells.join(", "));
             }
             c.push_str("};\n");
@@ -688,8 +724,10 @@ impl<'a> Sub<'a> {
             st = self.status,
             carry = if law.carry {
                 format!(
-                    "    for (int i = 0; i < {}; ++i) {{\n        c->z_lo[i] = 0.0;\n    }}\n",
-                    alloc(sz.ns)
+                    "    for (int i = 0; i < {}; ++i) {{\n        c->z_lo[i] = 0.0;\n    }}\n\
+                     \x20   for (int i = 0; i < {}; ++i) {{\n        c->theta_lo[i] = 0.0;\n    }}\n",
+                    alloc(sz.ns),
+                    alloc(sz.n * sz.m)
                 )
             } else {
                 String::new()
@@ -962,14 +1000,19 @@ impl<'a> Sub<'a> {
             }
             Op::SelectMode => {
                 for base in law.mode_matrices() {
-                    let (lower, open) = (base.to_lowercase(), self.k(&format!("{base}_OPEN")));
+                    let open_name = format!("{base}_OPEN");
+                    let (lower, open) = (base.to_lowercase(), self.k(&open_name));
+                    let ty = match self.real {
+                        Real::F32 if law.is_wide(&open_name) => "wide_double",
+                        _ => "double",
+                    };
                     if law.has_outer {
                         let closed = self.k(&format!("{base}_CLOSED"));
                         w.line(&format!(
-                            "const double *{lower} = closed ? {closed} : {open};"
+                            "const {ty} *{lower} = closed ? {closed} : {open};"
                         ));
                     } else {
-                        w.line(&format!("const double *{lower} = {open};"));
+                        w.line(&format!("const {ty} *{lower} = {open};"));
                     }
                 }
             }
@@ -1011,32 +1054,37 @@ impl<'a> Sub<'a> {
                 y,
                 wide: true,
             } => {
-                // Both products accumulated in double (each float product is exact there) and
-                // their sum rounded once: `hac_runtime::fixed::mat_vec2_wide`. `wide_double`
-                // survives the float spelling of a single-precision file as `double`.
+                // Both products of double matrices (the law keeps them wide) accumulated in
+                // double and their sum rounded once: `hac_runtime::fixed::mat_vec2_wide`.
+                // `wide_double` survives the float spelling of a single-precision file as
+                // `double`.
                 let ((r, ca), (_, cb)) = (self.shape(a), self.shape(b));
                 let (pa, pb) = (self.mat(a), self.mat(b));
                 let wd = match self.real {
                     Real::F64 => "double",
                     Real::F32 => "wide_double",
                 };
-                let (sx, sy) = (Self::src(*x), Self::src(*y));
+                // The state is read with its carry (`z + z_lo` in double), the compensated
+                // sum's value.
+                let wide = |s: Src| match s {
+                    Src::State if law.carry => {
+                        format!("(({wd})c->z[mc] + ({wd})c->z_lo[mc])")
+                    }
+                    s => format!("({wd}){}[mc]", Self::src(s)),
+                };
+                let (sx, sy) = (wide(*x), wide(*y));
                 w.decl(dst, r);
                 w.line(&format!("for (int mr = 0; mr < {r}; ++mr) {{"));
                 w.line(&format!("    {wd} p = 0.0;"));
                 w.line(&format!("    {wd} q = 0.0;"));
                 if ca > 0 {
                     w.line(&format!("    for (int mc = 0; mc < {ca}; ++mc) {{"));
-                    w.line(&format!(
-                        "        p += ({wd}){pa}[mr * {ca} + mc] * ({wd}){sx}[mc];"
-                    ));
+                    w.line(&format!("        p += {pa}[mr * {ca} + mc] * {sx};"));
                     w.line("    }");
                 }
                 if cb > 0 {
                     w.line(&format!("    for (int mc = 0; mc < {cb}; ++mc) {{"));
-                    w.line(&format!(
-                        "        q += ({wd}){pb}[mr * {cb} + mc] * ({wd}){sy}[mc];"
-                    ));
+                    w.line(&format!("        q += {pb}[mr * {cb} + mc] * {sy};"));
                     w.line("    }");
                 }
                 w.line(&format!("    {dst}[mr] = (double)(p + q);"));
@@ -1061,6 +1109,10 @@ impl<'a> Sub<'a> {
                 let nm = sz.n * sz.m;
                 w.decl("theta_next", nm);
                 w.copy("theta_next", 0, "c->theta", 0, nm, "");
+                if law.carry {
+                    w.decl("theta_lo_next", nm);
+                    w.copy("theta_lo_next", 0, "c->theta_lo", 0, nm, "");
+                }
                 w.line("if (c->adaptation) {");
                 w.depth += 1;
                 for o in inner {
@@ -1120,6 +1172,9 @@ impl<'a> Sub<'a> {
                     w.copy("c->z_lo", 0, "z_lo_next", 0, sz.ns, "");
                 }
                 w.copy("c->theta", 0, "theta_next", 0, nm, "");
+                if law.carry {
+                    w.copy("c->theta_lo", 0, "theta_lo_next", 0, nm, "");
+                }
                 w.copy("c->u_prev", 0, "u", 0, sz.m, "");
                 w.copy("out->u", 0, "u", 0, sz.m, "");
                 w.copy("out->u_cmd", 0, "u_cmd", 0, sz.m, "");
@@ -1149,13 +1204,37 @@ impl<'a> Sub<'a> {
         let sz = &self.law.sizes;
         let (n, m) = (sz.n, sz.m);
         let gamma = self.k("GAMMA");
+        let carry = self.law.carry;
+        // `dst = theta + delta`, compensated with the law's carry (`hac_runtime::fixed::kahan_add`:
+        // `d = delta + lo; t = theta + d; lo = d - (t - theta)`).
+        let add = |w: &mut Body, dst: &str, theta: &str, delta: &str, lo: &str| {
+            if carry {
+                w.line("{");
+                w.line(&format!("    double kd = {delta} + {lo};"));
+                w.line(&format!("    double kt = {theta} + kd;"));
+                w.line(&format!("    {lo} = kd - (kt - {theta});"));
+                w.line(&format!("    {dst} = kt;"));
+                w.line("}");
+            } else {
+                w.line(&format!("{dst} = {theta} + {delta};"));
+            }
+        };
         let plain = |w: &mut Body| {
             w.line("/* Theta - (Gamma x_avg) s^T (2.57) */");
             w.decl("gx", n);
             w.mat_vec(&gamma, n, n, "x_avg", "gx");
             w.line(&format!("for (int i = 0; i < {n}; ++i) {{"));
             w.line(&format!("    for (int j = 0; j < {m}; ++j) {{"));
-            w.line(&format!("        theta_next[i * {m} + j] -= gx[i] * s[j];"));
+            w.depth += 2;
+            let k = format!("theta_next[i * {m} + j]");
+            add(
+                w,
+                &k,
+                &k,
+                "-(gx[i] * s[j])",
+                &format!("theta_lo_next[i * {m} + j]"),
+            );
+            w.depth -= 2;
             w.line("    }");
             w.line("}");
         };
@@ -1203,23 +1282,48 @@ impl<'a> Sub<'a> {
             ));
             w.decl("col", n);
             w.line(&format!("for (int i = 0; i < {n}; ++i) {{"));
-            w.line("    col[i] = theta_j[i] + delta[i];");
+            w.depth += 1;
+            add(
+                w,
+                "col[i]",
+                "theta_j[i]",
+                "delta[i]",
+                &format!("theta_lo_next[i * {m} + j]"),
+            );
+            w.depth -= 1;
             w.line("}");
             w.decl("phi_s", n);
-            w.line(&format!(
-                "{}_ball_projection(col, radius, {}, {}, phi_s, {n});",
+            let call = format!(
+                "{}_ball_projection(col, radius, {}, {}, phi_s, {n})",
                 self.p,
                 self.k("GAMMA_BASIS"),
                 self.k("GAMMA_EIGENVALUES")
-            ));
+            );
+            if carry {
+                // A column the safeguard moved is its projection, and carries nothing.
+                w.line(&format!("int moved = {call};"));
+            } else {
+                w.line(&format!("{call};"));
+            }
             w.line(&format!("for (int i = 0; i < {n}; ++i) {{"));
+            if carry {
+                w.line("    if (moved) {");
+                w.line(&format!("        theta_lo_next[i * {m} + j] = 0.0;"));
+                w.line("    }");
+            }
             w.line(&format!("    theta_next[i * {m} + j] = col[i];"));
             w.line("}");
         } else {
             w.line(&format!("for (int i = 0; i < {n}; ++i) {{"));
-            w.line(&format!(
-                "    theta_next[i * {m} + j] = theta_j[i] + delta[i];"
-            ));
+            w.depth += 1;
+            add(
+                w,
+                &format!("theta_next[i * {m} + j]"),
+                "theta_j[i]",
+                "delta[i]",
+                &format!("theta_lo_next[i * {m} + j]"),
+            );
+            w.depth -= 1;
             w.line("}");
         }
         w.depth -= 1;

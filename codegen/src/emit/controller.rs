@@ -46,8 +46,9 @@ pub(super) fn ident(what: &'static str, name: &str) -> Result<Ident, EmitError> 
 
 pub(super) use crate::law::camel;
 
-/// An array type or a scalar of `Real` for a constant's shape.
-fn shape_type(shape: Shape) -> TokenStream {
+/// An array type or a scalar of `scalar` (`Real`, or `f64` for a constant kept wide) for a
+/// constant's shape.
+fn shape_type(shape: Shape, scalar: TokenStream) -> TokenStream {
     let dim = |d: Dim| match d {
         Dim::Named(n, _) => {
             let n = format_ident!("{}", n);
@@ -59,14 +60,14 @@ fn shape_type(shape: Shape) -> TokenStream {
         }
     };
     match shape {
-        Shape::Scalar => quote!(Real),
+        Shape::Scalar => scalar,
         Shape::Vector(d) => {
             let d = dim(d);
-            quote!([Real; #d])
+            quote!([#scalar; #d])
         }
         Shape::Matrix(r, c) => {
             let (r, c) = (dim(r), dim(c));
-            quote!([[Real; #c]; #r])
+            quote!([[#scalar; #c]; #r])
         }
     }
 }
@@ -92,13 +93,17 @@ fn const_value(c: &law::Const, real: Real) -> TokenStream {
     }
 }
 
-/// Every constant of the law, in its order.
+/// Every constant of the law, in its order; those the law keeps wide ([`Law::is_wide`]) in
+/// `f64` whatever the module's scalar.
 fn law_consts(law: &Law, real: Real) -> TokenStream {
     let mut out = TokenStream::new();
     for c in &law.consts {
         let name = format_ident!("{}", c.name);
-        let ty = shape_type(c.shape);
-        let value = const_value(c, real);
+        let (ty, value) = if law.is_wide(&c.name) {
+            (shape_type(c.shape, quote!(f64)), const_value(c, Real::F64))
+        } else {
+            (shape_type(c.shape, quote!(Real)), const_value(c, real))
+        };
         let doc = format!(" {}", c.doc);
         out.extend(quote! { #[doc = #doc] pub const #name: #ty = #value; });
     }
@@ -262,6 +267,8 @@ fn state_struct(carry: bool) -> TokenStream {
         quote! {
             /// The rounding error of z's last update (the compensated delta form).
             z_lo: [Real; NS],
+            /// The rounding error of Theta's last update.
+            theta_lo: [[Real; M]; N],
         }
     });
     quote! {
@@ -290,7 +297,10 @@ fn state_struct(carry: bool) -> TokenStream {
 /// the runtime's switches with the same meaning, apart from the law they switch.
 fn mode_switches(carry: bool) -> TokenStream {
     let (new_lo, reset_lo) = if carry {
-        (quote!(z_lo: [0.0; NS],), quote!(self.z_lo = [0.0; NS];))
+        (
+            quote!(z_lo: [0.0; NS], theta_lo: [[0.0; M]; N],),
+            quote!(self.z_lo = [0.0; NS]; self.theta_lo = [[0.0; M]; N];),
+        )
     } else {
         (TokenStream::new(), TokenStream::new())
     };
@@ -489,6 +499,18 @@ fn matrix(a: &MatRef) -> TokenStream {
     }
 }
 
+/// The rows of a matrix operand (a mode's matrices share their shape: `Law::check`).
+fn mat_rows(law: &Law, a: &MatRef) -> usize {
+    let name = match a {
+        MatRef::Const(n) => n.clone(),
+        MatRef::Mode(b) => format!("{b}_OPEN"),
+    };
+    match law.constant(&name).map(|c| c.shape) {
+        Some(Shape::Matrix(r, _)) => r.value(),
+        _ => 0,
+    }
+}
+
 fn op(law: &Law, variants: &[Ident], o: &Op, real: Real) -> TokenStream {
     let sz = &law.sizes;
     match o {
@@ -623,6 +645,7 @@ fn op(law: &Law, variants: &[Ident], o: &Op, real: Real) -> TokenStream {
             y,
             wide,
         } => {
+            let (x_src, y_src, rows) = (*x, *y, idx(mat_rows(law, a)));
             let (dst, a, x, b, y) = (
                 format_ident!("{}", dst),
                 matrix(a),
@@ -631,7 +654,13 @@ fn op(law: &Law, variants: &[Ident], o: &Op, real: Real) -> TokenStream {
                 operand(*y),
             );
             if *wide {
-                quote! { let #dst = hf::mat_vec2_wide(#a, #x, #b, #y); }
+                // The state is read with its carry (`z + z_lo`), the compensated sum's value.
+                let widen = |s: Src, op: &TokenStream| match s {
+                    Src::State if law.carry => quote!(&hf::widen_carried(&self.z, &self.z_lo)),
+                    _ => quote!(&hf::widen(#op)),
+                };
+                let (wx, wy) = (widen(x_src, &x), widen(y_src, &y));
+                quote! { let #dst: [Real; #rows] = hf::mat_vec2_wide(#a, #wx, #b, #wy); }
             } else {
                 quote! { let #dst = hf::mat_vec2(#a, #x, #b, #y); }
             }
@@ -641,8 +670,12 @@ fn op(law: &Law, variants: &[Ident], o: &Op, real: Real) -> TokenStream {
         },
         Op::Adaptation(inner) => {
             let body = ops(law, variants, inner, real);
+            let lo = law
+                .carry
+                .then(|| quote! { let mut theta_lo_next = self.theta_lo; });
             quote! {
                 let mut theta_next = self.theta;
+                #lo
                 if self.adaptation {
                     #body
                 }
@@ -663,8 +696,8 @@ fn op(law: &Law, variants: &[Ident], o: &Op, real: Real) -> TokenStream {
             quote! { let s: [Real; M] = [#(#s_sign),*]; }
         }
         Op::ThetaUpdate => match law.update {
-            Update::Plain => theta_update(false, false),
-            Update::Columns { freeze, projection } => theta_update(freeze, projection),
+            Update::Plain => theta_update(false, false, law.carry),
+            Update::Columns { freeze, projection } => theta_update(freeze, projection, law.carry),
         },
         Op::Commit => step_commit(law.carry),
     }
@@ -792,14 +825,36 @@ fn limiter_arms(law: &Law, variants: &[Ident], real: Real) -> TokenStream {
 /// Theta_{k+1} = Theta_k - (Gamma x_avg) s^T of (2.57), or, with freezing or projection, the
 /// runtime's column-by-column form (freeze a column whose input is limited, smooth
 /// projection, ball safeguard) behind the robust switch. Only the additions the spec asks for
-/// are emitted, so that the thesis's law stays the plain update.
-fn theta_update(freeze: bool, projection: bool) -> TokenStream {
-    let plain_update = quote! {
-        // Theta - (Gamma x_avg) s^T
-        let gx = hf::mat_vec(&GAMMA, &x_avg);
-        for (trow, gi) in theta_next.iter_mut().zip(gx.iter()) {
-            for (tij, sj) in trow.iter_mut().zip(s.iter()) {
-                *tij -= *gi * *sj;
+/// are emitted, so that the thesis's law stays the plain update. With the law's `carry` (the
+/// single-precision form) each entry is the compensated sum `hf::kahan_add` with its error in
+/// `theta_lo_next`, and a column the safeguard moved carries nothing.
+fn theta_update(freeze: bool, projection: bool, carry: bool) -> TokenStream {
+    let add = |dst: TokenStream, theta: TokenStream, delta: TokenStream, lo: TokenStream| {
+        if carry {
+            quote! { #dst = hf::kahan_add(#theta, #delta, &mut #lo); }
+        } else {
+            quote! { #dst = #theta + #delta; }
+        }
+    };
+    let plain_update = if carry {
+        quote! {
+            // Theta - (Gamma x_avg) s^T, compensated
+            let gx = hf::mat_vec(&GAMMA, &x_avg);
+            for i in 0..N {
+                for j in 0..M {
+                    theta_next[i][j] =
+                        hf::kahan_add(theta_next[i][j], -(gx[i] * s[j]), &mut theta_lo_next[i][j]);
+                }
+            }
+        }
+    } else {
+        quote! {
+            // Theta - (Gamma x_avg) s^T
+            let gx = hf::mat_vec(&GAMMA, &x_avg);
+            for (trow, gi) in theta_next.iter_mut().zip(gx.iter()) {
+                for (tij, sj) in trow.iter_mut().zip(s.iter()) {
+                    *tij -= *gi * *sj;
+                }
             }
         }
     };
@@ -812,24 +867,52 @@ fn theta_update(freeze: bool, projection: bool) -> TokenStream {
         TokenStream::new()
     };
     let body = if projection {
+        let sum = add(
+            quote!(col[i]),
+            quote!(theta_j[i]),
+            quote!(delta[i]),
+            quote!(theta_lo_next[i][j]),
+        );
+        let safeguard = if carry {
+            quote! {
+                let moved =
+                    hf::ball_projection(&mut col, radius, &GAMMA_BASIS, &GAMMA_EIGENVALUES, &mut phi);
+                for i in 0..N {
+                    if moved {
+                        theta_lo_next[i][j] = 0.0;
+                    }
+                    theta_next[i][j] = col[i];
+                }
+            }
+        } else {
+            quote! {
+                hf::ball_projection(&mut col, radius, &GAMMA_BASIS, &GAMMA_EIGENVALUES, &mut phi);
+                for i in 0..N {
+                    theta_next[i][j] = col[i];
+                }
+            }
+        };
         quote! {
             let gt = hf::mat_vec(&GAMMA, &theta_j);
             let radius = PROJECTION_RADIUS[j];
             hf::smooth_projection(&theta_j, &mut delta, &gt, radius, PROJECTION_TOLERANCE);
             let mut col: [Real; N] = [0.0; N];
             for i in 0..N {
-                col[i] = theta_j[i] + delta[i];
+                #sum
             }
             let mut phi: [Real; N] = [0.0; N];
-            hf::ball_projection(&mut col, radius, &GAMMA_BASIS, &GAMMA_EIGENVALUES, &mut phi);
-            for i in 0..N {
-                theta_next[i][j] = col[i];
-            }
+            #safeguard
         }
     } else {
+        let sum = add(
+            quote!(theta_next[i][j]),
+            quote!(theta_j[i]),
+            quote!(delta[i]),
+            quote!(theta_lo_next[i][j]),
+        );
         quote! {
             for i in 0..N {
-                theta_next[i][j] = theta_j[i] + delta[i];
+                #sum
             }
         }
     };
@@ -862,7 +945,7 @@ fn step_commit(carry: bool) -> TokenStream {
     let (check_lo, store_lo) = if carry {
         (
             quote!(|| !hf::all_within(&z_lo_next)),
-            quote!(self.z_lo = z_lo_next;),
+            quote!(self.z_lo = z_lo_next; self.theta_lo = theta_lo_next;),
         )
     } else {
         (TokenStream::new(), TokenStream::new())

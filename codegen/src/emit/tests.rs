@@ -356,3 +356,29 @@ fn the_f32_check_states_and_refuses() {
         "{e}"
     );
 }
+
+#[test]
+fn c_hex_literals_are_exact() {
+    // Values whose bits are known: C99 6.4.4.2's hexadecimal form, mantissa digits after the
+    // point, the binary exponent signed; the smallest subnormal and the largest finite.
+    for (v, text) in [
+        (1.0, "0x1p+0"),
+        (0.5, "0x1p-1"),
+        (12.0, "0x1.8p+3"),
+        (-0.1, "-0x1.999999999999ap-4"),
+        (0.0, "0x0p+0"),
+        (-0.0, "-0x0p+0"),
+        (f64::from_bits(1), "0x0.0000000000001p-1022"),
+        (f64::MAX, "0x1.fffffffffffffp+1023"),
+    ] {
+        assert_eq!(c::c_hex(v), text, "{v:e}");
+    }
+    // And the `float` spelling leaves them alone while it suffixes decimal literals.
+    let t = c::to_f32(
+        "static const wide_double a[2] = { 0x1.8p+3, -0x1.999999999999ap-4 }; double b = 1.5;",
+    );
+    assert_eq!(
+        t,
+        "static const double a[2] = { 0x1.8p+3, -0x1.999999999999ap-4 }; float b = 1.5f;"
+    );
+}

@@ -35,10 +35,13 @@ pub struct Signals<T> {
 pub struct Eval<'a, T: Real> {
     law: &'a Law,
     consts: HashMap<&'a str, Vec<T>>,
+    /// The constants kept in `f64` in every precision ([`Law::is_wide`]).
+    wide: HashMap<&'a str, &'a [f64]>,
     pub z: Vec<T>,
     z_lo: Vec<T>,
     /// Theta, N x M row-major.
     pub theta: Vec<T>,
+    theta_lo: Vec<T>,
     u_prev: Vec<T>,
     pub adaptation: bool,
     pub robust: bool,
@@ -60,9 +63,16 @@ impl<'a, T: Real> Eval<'a, T> {
     /// additions on, the outer loop closed where present, no limiter (the generated
     /// controllers' `new`).
     pub fn new(law: &'a Law) -> Self {
+        let wide = law
+            .consts
+            .iter()
+            .filter(|c| law.is_wide(&c.name))
+            .map(|c| (c.name.as_str(), c.data.as_slice()))
+            .collect();
         let consts = law
             .consts
             .iter()
+            .filter(|c| !law.is_wide(&c.name))
             .map(|c| {
                 (
                     c.name.as_str(),
@@ -74,9 +84,11 @@ impl<'a, T: Real> Eval<'a, T> {
         Eval {
             law,
             consts,
+            wide,
             z: vec![T::ZERO; sz.ns],
             z_lo: vec![T::ZERO; sz.ns],
             theta: vec![T::ZERO; sz.n * sz.m],
+            theta_lo: vec![T::ZERO; sz.n * sz.m],
             u_prev: vec![T::ZERO; sz.m],
             adaptation: true,
             robust: true,
@@ -142,17 +154,36 @@ impl<'a, T: Real> Eval<'a, T> {
         }
     }
 
+    /// A vector as a wide product reads it, in `f64`: the state with its carry (`z + z_lo`,
+    /// the compensated sum's value), anything else as it is.
+    fn wide_src(&self, f: &Frame<T>, s: Src) -> Vec<f64> {
+        match s {
+            Src::State if self.law.carry => self
+                .z
+                .iter()
+                .zip(&self.z_lo)
+                .map(|(h, l)| h.to_f64() + l.to_f64())
+                .collect(),
+            _ => self.src(f, s).iter().map(|v| v.to_f64()).collect(),
+        }
+    }
+
     fn mat(&self, f: &Frame<T>, a: &MatRef) -> (&[T], usize) {
-        let name = match a {
-            MatRef::Const(n) => n.clone(),
-            MatRef::Mode(b) if f.closed => format!("{b}_CLOSED"),
-            MatRef::Mode(b) => format!("{b}_OPEN"),
-        };
-        let cols = match self.law.constant(&name).map(|c| c.shape) {
+        let name = mat_name(f, a);
+        (self.k(&name), self.cols(&name))
+    }
+
+    /// A matrix kept in `f64` ([`Law::is_wide`]).
+    fn wide_mat(&self, f: &Frame<T>, a: &MatRef) -> (&[f64], usize) {
+        let name = mat_name(f, a);
+        (self.wide[name.as_str()], self.cols(&name))
+    }
+
+    fn cols(&self, name: &str) -> usize {
+        match self.law.constant(name).map(|c| c.shape) {
             Some(super::Shape::Matrix(_, c)) => c.value(),
             _ => 0,
-        };
-        (self.k(&name), cols)
+        }
     }
 
     fn ops(&mut self, list: &[Op], f: &mut Frame<T>) -> Result<Option<Signals<T>>, Refused> {
@@ -262,11 +293,11 @@ impl<'a, T: Real> Eval<'a, T> {
                     y,
                     wide: true,
                 } => {
-                    let (ma, ca) = self.mat(f, a);
-                    let (mb, cb) = self.mat(f, b);
+                    let (ma, ca) = self.wide_mat(f, a);
+                    let (mb, cb) = self.wide_mat(f, b);
                     let (p, q) = (
-                        wide_mat_vec(ma, ca, self.src(f, *x)),
-                        wide_mat_vec(mb, cb, self.src(f, *y)),
+                        wide_mat_vec(ma, ca, &self.wide_src(f, *x)),
+                        wide_mat_vec(mb, cb, &self.wide_src(f, *y)),
                     );
                     let out = (0..p.len().max(q.len()))
                         .map(|i| T::from_f64(p.get(i).unwrap_or(&0.0) + q.get(i).unwrap_or(&0.0)))
@@ -364,6 +395,9 @@ impl<'a, T: Real> Eval<'a, T> {
         Ok(())
     }
 
+    /// Theta's update ([`Op::ThetaUpdate`]); with the law's carry each entry is the
+    /// compensated sum of Theta and its increment ([`hf::kahan_add`], `theta_lo`), and a
+    /// column the ball safeguard moved carries nothing.
     fn theta_update(&self, f: &mut Frame<T>) {
         let sz = self.law.sizes;
         let (n, m) = (sz.n, sz.m);
@@ -371,49 +405,67 @@ impl<'a, T: Real> Eval<'a, T> {
         let gx = mat_vec(gamma, n, &f.locals["x_avg"]);
         let s = f.locals["s"].clone();
         let (u, u_cmd) = (f.locals["u"].clone(), f.locals["u_cmd"].clone());
-        let tn = f.locals.get_mut("theta_next").expect("theta_next");
-        let plain = |tn: &mut Vec<T>| {
-            for i in 0..n {
-                for j in 0..m {
-                    tn[i * m + j] -= gx[i] * s[j];
-                }
-            }
-        };
-        let (freeze, projection) = match self.law.update {
-            Update::Plain => return plain(tn),
-            Update::Columns { freeze, projection } => (freeze, projection),
-        };
-        if !self.robust {
-            return plain(tn);
-        }
-        for j in 0..m {
-            if freeze && u[j] != u_cmd[j] {
-                continue;
-            }
-            let mut delta: Vec<T> = (0..n).map(|i| -(gx[i] * s[j])).collect();
-            let theta_j: Vec<T> = (0..n).map(|i| self.theta[i * m + j]).collect();
-            if projection {
-                let gt = mat_vec(gamma, n, &theta_j);
-                let radius = self.k("PROJECTION_RADIUS")[j];
-                let tol = self.k("PROJECTION_TOLERANCE")[0];
-                hf::smooth_projection(&theta_j, &mut delta, &gt, radius, tol);
-                let mut col: Vec<T> = (0..n).map(|i| theta_j[i] + delta[i]).collect();
-                let mut phi = vec![T::ZERO; n];
-                hf::ball_projection(
-                    &mut col,
-                    radius,
-                    self.k("GAMMA_BASIS"),
-                    self.k("GAMMA_EIGENVALUES"),
-                    &mut phi,
-                );
-                for i in 0..n {
-                    tn[i * m + j] = col[i];
-                }
+        let carry = self.law.carry;
+        let mut lo = self.theta_lo.clone();
+        let mut tn = f.locals.remove("theta_next").expect("theta_next");
+        let add = |th: T, delta: T, lo: &mut T| {
+            if carry {
+                hf::kahan_add(th, delta, lo)
             } else {
-                for i in 0..n {
-                    tn[i * m + j] = theta_j[i] + delta[i];
+                th + delta
+            }
+        };
+        let columns = match self.law.update {
+            Update::Columns { freeze, projection } if self.robust => Some((freeze, projection)),
+            _ => None,
+        };
+        match columns {
+            None => {
+                for (i, gi) in gx.iter().enumerate() {
+                    for (j, sj) in s.iter().enumerate() {
+                        let k = i * m + j;
+                        tn[k] = add(tn[k], -(*gi * *sj), &mut lo[k]);
+                    }
                 }
             }
+            Some((freeze, projection)) => {
+                for j in 0..m {
+                    if freeze && u[j] != u_cmd[j] {
+                        continue;
+                    }
+                    let mut delta: Vec<T> = (0..n).map(|i| -(gx[i] * s[j])).collect();
+                    let theta_j: Vec<T> = (0..n).map(|i| self.theta[i * m + j]).collect();
+                    if projection {
+                        let gt = mat_vec(gamma, n, &theta_j);
+                        let radius = self.k("PROJECTION_RADIUS")[j];
+                        let tol = self.k("PROJECTION_TOLERANCE")[0];
+                        hf::smooth_projection(&theta_j, &mut delta, &gt, radius, tol);
+                    }
+                    let mut col: Vec<T> = (0..n)
+                        .map(|i| add(theta_j[i], delta[i], &mut lo[i * m + j]))
+                        .collect();
+                    let moved = projection && {
+                        let mut phi = vec![T::ZERO; n];
+                        hf::ball_projection(
+                            &mut col,
+                            self.k("PROJECTION_RADIUS")[j],
+                            self.k("GAMMA_BASIS"),
+                            self.k("GAMMA_EIGENVALUES"),
+                            &mut phi,
+                        )
+                    };
+                    for i in 0..n {
+                        if moved {
+                            lo[i * m + j] = T::ZERO;
+                        }
+                        tn[i * m + j] = col[i];
+                    }
+                }
+            }
+        }
+        f.locals.insert("theta_next", tn);
+        if carry {
+            f.locals.insert("theta_lo_next", lo);
         }
     }
 
@@ -435,6 +487,9 @@ impl<'a, T: Real> Eval<'a, T> {
             self.z_lo = l.remove("z_lo_next").unwrap_or_default();
         }
         self.theta = l.remove("theta_next").unwrap_or_default();
+        if let Some(lo) = l.remove("theta_lo_next") {
+            self.theta_lo = lo;
+        }
         let u = l.remove("u").unwrap_or_default();
         self.u_prev = u.clone();
         Ok(Signals {
@@ -458,17 +513,22 @@ fn input_index(i: Input) -> usize {
     }
 }
 
-/// [`mat_vec`] accumulated in `f64` (`hf::mat_vec2_wide`'s sums, not yet rounded).
-fn wide_mat_vec<T: Real>(a: &[T], cols: usize, x: &[T]) -> Vec<f64> {
+/// The constant a matrix operand names in the frame's mode.
+fn mat_name<T>(f: &Frame<T>, a: &MatRef) -> String {
+    match a {
+        MatRef::Const(n) => n.clone(),
+        MatRef::Mode(b) if f.closed => format!("{b}_CLOSED"),
+        MatRef::Mode(b) => format!("{b}_OPEN"),
+    }
+}
+
+/// `f64` `a` times `x` accumulated in `f64` (`hf::mat_vec2_wide`'s sums, not yet rounded).
+fn wide_mat_vec(a: &[f64], cols: usize, x: &[f64]) -> Vec<f64> {
     if cols == 0 {
         return Vec::new();
     }
     a.chunks_exact(cols)
-        .map(|row| {
-            row.iter()
-                .zip(x)
-                .fold(0.0, |s, (p, q)| s + p.to_f64() * q.to_f64())
-        })
+        .map(|row| row.iter().zip(x).fold(0.0, |s, (p, q)| s + p * q))
         .collect()
 }
 

@@ -272,8 +272,9 @@ pub struct Law {
     /// The output limiter is present (`U_MIN`, `U_MAX`, `U_RATE_STEP`).
     pub output_limit: bool,
     pub update: Update,
-    /// The state carries the rounding error of its last update (`z_lo`, [`Op::Add`] with
-    /// `compensated`): the delta form for a lower precision.
+    /// The state and Theta carry the rounding error of their last update (`z_lo`, [`Op::Add`]
+    /// with `compensated`; `theta_lo`, [`Op::ThetaUpdate`]), and wide products read the state
+    /// as `z + z_lo`: the delta form for a lower precision.
     pub carry: bool,
     /// The operations of one step, in order.
     pub step: Vec<Op>,
@@ -306,11 +307,16 @@ impl Law {
     /// keeps 4 digits of its increment in `f32`), so the error of each sum is carried in `z_lo`
     /// and added to the next increment; the sum then keeps about twice the digits.
     ///
-    /// The increment itself is accumulated in `f64` (`wide`): its terms cancel (the reference
-    /// model's `L C z` against `L y`), and in `f32` sums the rounding of the large terms is all
-    /// that is left of it. Measured on the GHV's 60 s climb (adaptation off, through the
-    /// engine): `u` strays from the `f64` flight by 1.4e-2 of its range with `f32` sums, 8.7e-4
-    /// with this one product accumulated in `f64`; no other product changes it.
+    /// The increment itself is accumulated in `f64` (`wide`) on `PHI_DELTA` and `G` kept in
+    /// `f64`, reading the state with its carry: its terms cancel (the reference model's `L C z`
+    /// against `L y`), and in `f32` sums the rounding of the large terms is all that is left of
+    /// it. Measured on the GHV's 60 s climb (adaptation off, through the engine): `u` strays
+    /// from the `f64` flight by 1.4e-2 of its range with `f32` sums, 7.9e-4 as shipped.
+    ///
+    /// Theta carries its rounding error too: with Gamma at 1e9-1e10 (the GHV) the adaptive
+    /// turn follows the rounding of Theta's storage (the `f64` law with Theta rounded to `f32`
+    /// after every step strays by 1.0e-3; with the carry the `f32` law by 3.6e-5). The
+    /// adaptation's error integral is fused and kept wide (`fuse_error_integral`).
     pub fn delta_form(mut self) -> Result<Law, String> {
         let ns = self.sizes.ns;
         for suffix in ["OPEN", "CLOSED"] {
@@ -368,8 +374,123 @@ impl Law {
         }
         self.step = step;
         self.carry = true;
+        self.fuse_error_integral()?;
         self.check()?;
         Ok(self)
+    }
+
+    /// The adaptation's error integral as one map, accumulated in `f64` on `f64` constants:
+    /// `int e_y = (E_Y W_z) z + (E_Y W_w + E_Y,w dt) w` in place of `int z = W_z z + W_w w`,
+    /// `int zeta = [int z; w dt]`, `int e_y = E_Y int zeta`. `e_y = y - C x_m` is the small
+    /// difference of large terms, and so is its integral: with `W_w` rounded to `f32` entry by
+    /// entry, the rounding of the large terms (6e-8 of them) is no longer cancelled by the
+    /// rounding of their partners, and the adaptation (Gamma up to 1e10 on the GHV)
+    /// integrates the residue as if it were tracking error. Measured on the GHV's roll-limited
+    /// turn (`f64` arithmetic, only `W_W_CLOSED` of the lateral loop rounded to `f32`): the
+    /// rudder strays by 0.22 of its range. The fused map is formed in `f64` (its entries are
+    /// the cancelled differences themselves), kept in `f64` ([`Law::is_wide`]) and applied with
+    /// `f64` sums, rounded once: `P (NS + NQ)` multiply-adds in `double` instead of the
+    /// `NS (NS + NQ) + P NT` of the three products it replaces in `float`.
+    fn fuse_error_integral(&mut self) -> Result<(), String> {
+        let (ns, nq, p) = (self.sizes.ns, self.sizes.nq, self.sizes.pp);
+        let nt = ns + nq;
+        let ey = self.constant("E_Y_MAP").ok_or("no `E_Y_MAP`")?.clone();
+        let Shape::Matrix(rows, _) = ey.shape else {
+            return Err("`E_Y_MAP` is not a matrix".into());
+        };
+        let dt = self.dt;
+        for suffix in ["OPEN", "CLOSED"] {
+            let (wz_name, ww_name) = (format!("W_Z_{suffix}"), format!("W_W_{suffix}"));
+            let (Some(wz), Some(ww)) = (self.constant(&wz_name), self.constant(&ww_name)) else {
+                continue;
+            };
+            let (Shape::Matrix(_, ns_dim), Shape::Matrix(_, nq_dim)) = (wz.shape, ww.shape) else {
+                return Err(format!("`{wz_name}` or `{ww_name}` is not a matrix"));
+            };
+            let mut eyz = vec![0.0; p * ns];
+            let mut eyw = vec![0.0; p * nq];
+            for i in 0..p {
+                for j in 0..ns {
+                    eyz[i * ns + j] = (0..ns)
+                        .map(|k| ey.data[i * nt + k] * wz.data[k * ns + j])
+                        .sum();
+                }
+                for j in 0..nq {
+                    eyw[i * nq + j] = (0..ns)
+                        .map(|k| ey.data[i * nt + k] * ww.data[k * nq + j])
+                        .sum::<f64>()
+                        + ey.data[i * nt + ns + j] * dt;
+                }
+            }
+            let which = suffix.to_lowercase();
+            let at = self
+                .consts
+                .iter()
+                .position(|c| c.name == wz_name)
+                .unwrap_or(self.consts.len());
+            self.consts
+                .retain(|c| c.name != wz_name && c.name != ww_name);
+            let at = at.min(self.consts.len());
+            self.consts.insert(
+                at,
+                Const {
+                    name: format!("EY_W_W_{suffix}"),
+                    doc: format!(
+                        "E_Y W_w + E_Y,w dt: int e_y's map on w, outer loop {which} (kept in f64)."
+                    ),
+                    shape: Shape::Matrix(rows, nq_dim),
+                    data: eyw,
+                },
+            );
+            self.consts.insert(
+                at,
+                Const {
+                    name: format!("EY_W_Z_{suffix}"),
+                    doc: format!(
+                        "E_Y W_z: int e_y = EY_W_Z z + EY_W_W w, outer loop {which} (kept in f64)."
+                    ),
+                    shape: Shape::Matrix(rows, ns_dim),
+                    data: eyz,
+                },
+            );
+        }
+        let mut fused = false;
+        for op in &mut self.step {
+            let Op::Adaptation(inner) = op else { continue };
+            let mut out = Vec::new();
+            for op in inner.drain(..) {
+                match op {
+                    Op::MatVec2 { dst: "int_z", .. } => {}
+                    Op::Gather {
+                        dst: "int_zeta", ..
+                    } => {}
+                    Op::MatVec { dst: "int_ey", .. } => {
+                        fused = true;
+                        out.push(Op::MatVec2 {
+                            dst: "int_ey",
+                            a: MatRef::Mode("EY_W_Z"),
+                            x: Src::State,
+                            b: MatRef::Mode("EY_W_W"),
+                            y: Src::Local("w"),
+                            wide: true,
+                        });
+                    }
+                    other => out.push(other),
+                }
+            }
+            *inner = out;
+        }
+        if !fused {
+            return Err("the step has no error integral `int_ey` to fuse".into());
+        }
+        Ok(())
+    }
+
+    /// Constant `name` is kept in `f64` in every precision: it is read only by products
+    /// accumulated in `f64` ([`Op::MatVec2`] `wide`), whose accuracy it would otherwise bound
+    /// (the state increment's `PHI_DELTA` and `G`, the fused error integral).
+    pub fn is_wide(&self, name: &str) -> bool {
+        read_by(&self.step, true, name)
     }
 
     /// Every constant an op names exists with a shape the op can use: checked once here so a
@@ -391,6 +512,33 @@ impl Law {
                 ));
             }
         }
+        if let Some(c) = self
+            .consts
+            .iter()
+            .find(|c| self.is_wide(&c.name) && read_by(&self.step, false, &c.name))
+        {
+            return Err(format!(
+                "constant `{}` is read by products in both precisions",
+                c.name
+            ));
+        }
         step::check(self)
     }
+}
+
+/// Some op of `ops` reads matrix `name` in a product accumulated in `f64` (`wide`) or in the
+/// law's precision (not `wide`); a mode's matrix `B` is read as `B_OPEN` and `B_CLOSED`.
+fn read_by(ops: &[Op], wide: bool, name: &str) -> bool {
+    let names = |m: &MatRef| match m {
+        MatRef::Const(n) => n == name,
+        MatRef::Mode(b) => name
+            .strip_prefix(b)
+            .is_some_and(|rest| rest == "_OPEN" || rest == "_CLOSED"),
+    };
+    ops.iter().any(|op| match op {
+        Op::MatVec2 { a, b, wide: w, .. } => *w == wide && (names(a) || names(b)),
+        Op::MatVec { a, .. } => !wide && names(a),
+        Op::Adaptation(inner) => read_by(inner, wide, name),
+        _ => false,
+    })
 }

@@ -69,6 +69,12 @@ impl<'a, T: Real + Into<f64>> StandIn<'a, T> {
             .collect::<Result<_, _>>()?;
         Ok(StandIn { loops })
     }
+
+    /// The law standing in for loop `index`, whose state (`z`, `theta`) a caller may inspect
+    /// or perturb between steps (a sensitivity study, `tests/f32_flights.rs`).
+    pub fn law_mut(&mut self, index: usize) -> &mut Eval<'a, T> {
+        &mut self.loops[index].0
+    }
 }
 
 impl<T: Real + Into<f64>> LoopLaw for StandIn<'_, T> {

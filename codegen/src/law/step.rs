@@ -53,7 +53,17 @@ pub enum MatRef {
 /// The mode matrices, in the order [`Op::SelectMode`] binds those a law has
 /// ([`Law::mode_matrices`]): `PHI_DELTA` (Phi - I) only in the delta form ([`Law::delta_form`]),
 /// which has no `PHI`.
-pub const MODE_MATRICES: [&str; 7] = ["PHI", "PHI_DELTA", "G", "W_Z", "W_W", "R_MAP", "ZC_MAP"];
+pub const MODE_MATRICES: [&str; 9] = [
+    "PHI",
+    "PHI_DELTA",
+    "G",
+    "W_Z",
+    "W_W",
+    "EY_W_Z",
+    "EY_W_W",
+    "R_MAP",
+    "ZC_MAP",
+];
 
 /// One operation of the step.
 #[derive(Clone, Debug, PartialEq)]
@@ -102,8 +112,10 @@ pub enum Op {
         a: MatRef,
         x: Src,
     },
-    /// `dst = a x + b y`: both products as in [`Op::MatVec`], then their sum; `wide`: both
-    /// accumulated in `f64` and their sum rounded once (`hac_runtime::fixed::mat_vec2_wide`).
+    /// `dst = a x + b y`: both products as in [`Op::MatVec`], then their sum; `wide`: the
+    /// matrices kept in `f64` ([`super::Law::is_wide`]), the operands widened (the state as
+    /// `z + z_lo` with the law's carry), both products accumulated in `f64` and their sum
+    /// rounded once (`hac_runtime::fixed::mat_vec2_wide`).
     MatVec2 {
         dst: &'static str,
         a: MatRef,
@@ -124,6 +136,9 @@ pub enum Op {
     /// `theta_next[i][j] -= gx_i s_j` (plain), or per column `j` (robust switch on): skip it
     /// when frozen and `u_j != u_cmd_j`, `delta_i = -(gx_i s_j)`, the smooth projection of
     /// `delta` at `theta_j` with `Gamma theta_j`, `col = theta_j + delta`, the ball safeguard.
+    /// With the law's carry every sum `theta + delta` is `hac_runtime::fixed::kahan_add` with
+    /// the entry's `theta_lo` (`theta_lo_next`, committed with Theta), and a column the
+    /// safeguard moved carries zero.
     ThetaUpdate,
     /// Refuse the step (`StateNonFinite`) when `z_next` or `theta_next` leaves the magnitude
     /// limit or `u`, `u_cmd` is not finite; else store them, `u_prev = u`, and return the
