@@ -96,8 +96,8 @@ subsystem longitudinal {
       Gamma = 1e9
       # The robust law (docs/robust-adaptation.md): Theta projected onto the set that holds every
       # Theta* of the uncertainty set; its columns held while the limiter acts; the integrators
-      # driven back by the withheld command. With it, 3e8 to 2e10 fly both adaptive runs (README,
-      # "Robust adaptation"); without the anti-windup, 3e8 to 7e9.
+      # driven back by the withheld command. With it or without it, 3e8 to 7e9 fly both adaptive
+      # runs; above, the turn's outcome hangs on the last bits (README, "Robust adaptation").
       projection = auto
       saturation = freeze
       anti_windup = auto

@@ -4,24 +4,20 @@
 //! actuators).
 //!
 //! Measured with `gamma_window` (Gamma of the longitudinal and lateral loops together, the
-//! Sec. 4.6 uncertainty at 5 s), on climb_adaptive and turn_adaptive:
+//! Sec. 4.6 uncertainty at 5 s), on climb_adaptive and turn_adaptive, this build:
 //!
-//! | Gamma        | 2e8    | 3e8 ... 7e9 | 1e10 ... 2e10 | 2.5e10 ... 1e11                     |
-//! | thesis's law | depart | fly         | the turn departs (35 s at 1e10) | the turn departs  |
-//! | robust law   | depart | fly         | fly           | the turn departs or flies by chance |
+//! | Gamma        | 2e8    | 3e8 ... 7e9 | 8e9           | 1e10         | 1.2e10 ... 3e10 |
+//! | thesis's law | depart | fly         | turn departs  | turn departs | turn departs    |
+//! | robust law   | depart | fly         | turn departs  | flies        | turn departs    |
 //!
 //! ("depart": both depart at 11.0 s, at the same time with either law: the adaptation is too slow
-//! for the +8.3 1/s short period, which no saturation handling changes.) The robust law flies
-//! every point of 1e10, 1.01e10, 1.2e10, 1.5e10, 1.52e10, 2e10; above, 2.5e10, 2.55e10, 3.03e10,
-//! 3.5e10, 4e10, 5e10 and 1e11 depart in the turn and 3e10 flies: chaotic, no claim. Before the
-//! anti-windup (projection and freezing only) the robust law's window was the thesis's law's,
-//! 3e8-7e9 (1.4 decades; its turn departed at 1e10 and 2e10 on this build and flew at 3e10 by
-//! chance), since below 1e10 projection and freezing never act. With the integrators driven back
-//! while the surfaces are limited it is 3e8-2e10, 1.8 decades: wider, still short of the two
-//! decades issue 16 asks for. The edge does not hang on the tracking time constant: with `T` a
-//! quarter or four times the automatic one (0.24 s lateral, 4.1 s longitudinal) 1e10 and 2e10
-//! fly and 2.5e10, 3.03e10 and 4e10 depart alike. (Surfaces ten times as fast as Table 4.4's did
-//! not change the window before the anti-windup.)
+//! for the +8.3 1/s short period, which no saturation handling changes.) Above 7e9 the turn's
+//! outcome hangs on the last bits: the turn flies near the alpha and beta bounds (a departure is
+//! |alpha| or |beta| beyond 20 deg by 0.01 to 1 %), and the error integral's fused map (a
+//! rounding-level change of the f64 law) turned the robust law's 1.5e10 and 2e10 from flying into
+//! departing at 59.5 s and 35.4 s, and 8e9 departs while 1e10 flies. The window that holds is
+//! therefore 3e8-7e9 (1.4 decades) with either law; the 3e8-2e10 (1.8 decades) the anti-windup
+//! seemed to give was one rounding's luck, and the two decades issue 16 asks for are not met.
 
 mod common;
 
@@ -55,22 +51,15 @@ fn fly(spec: &Spec, design: &synth::Design, name: &str, robust: bool) -> hac::si
     hac::sim::fly(spec, design, &sc, 100).unwrap()
 }
 
-/// The window's edges, asserted with margin on both sides of each: at 3e8 and 7e9 both adaptive
-/// runs complete with either law; at 1e10, 1.5e10 and 2e10 they complete with the robust law
-/// (the anti-windup's doing: without it the robust turn departed at 1e10 and 2e10) while the
-/// thesis's law departs in the turn at 1e10; at 2e8 both depart (at 11.0 s). Above 2e10 the
-/// robust law's turn flies or departs by chance (see the top), and is not asserted.
+/// The window's edges: inside it, at 3e8, 1e9 and 5e9, both adaptive runs complete with either
+/// law; below, at 2e8, both depart (at 11.0 s). 7e9 flies on this build but sits next to the
+/// chaotic band above (8e9 departs), so it is measured, not asserted; nothing above is asserted.
 #[test]
-fn the_gamma_window_is_3e8_to_2e10_with_the_robust_law_and_3e8_to_7e9_without() {
-    for gamma in [3e8, 7e9, 1e10, 1.5e10, 2e10] {
+fn the_gamma_window_is_3e8_to_7e9_with_either_law() {
+    for gamma in [3e8, 1e9, 5e9] {
         let spec = ghv(gamma);
         let design = synth::synthesize(&spec).unwrap();
-        let laws: &[bool] = if gamma < 1e10 {
-            &[true, false]
-        } else {
-            &[true]
-        };
-        for &robust in laws {
+        for robust in [true, false] {
             for name in ["climb_adaptive", "turn_adaptive"] {
                 let f = fly(&spec, &design, name, robust);
                 eprintln!("Gamma {gamma:.1e} robust {robust} {name}: {}", f.verdict());
@@ -88,14 +77,6 @@ fn the_gamma_window_is_3e8_to_2e10_with_the_robust_law_and_3e8_to_7e9_without() 
         let f = fly(&spec, &design, "climb_adaptive", robust);
         assert!(!f.outcome.completed, "Gamma 2e8 climb: {}", f.verdict());
     }
-    let spec = ghv(1e10);
-    let design = synth::synthesize(&spec).unwrap();
-    let f = fly(&spec, &design, "turn_adaptive", false);
-    assert!(
-        !f.outcome.completed,
-        "Gamma 1e10 turn, thesis's law: {}",
-        f.verdict()
-    );
 }
 
 #[test]
@@ -114,7 +95,7 @@ fn gamma_window() {
         for robust in [false, true] {
             for name in ["climb_adaptive", "turn_adaptive"] {
                 let f = fly(&spec, &design, name, robust);
-                eprintln!("Gamma {g:.0e} robust {robust} {name}: {}", f.verdict());
+                eprintln!("Gamma {g:.2e} robust {robust} {name}: {}", f.verdict());
             }
         }
     }

@@ -316,7 +316,7 @@ impl Law {
     /// Theta carries its rounding error too: with Gamma at 1e9-1e10 (the GHV) the adaptive
     /// turn follows the rounding of Theta's storage (the `f64` law with Theta rounded to `f32`
     /// after every step strays by 1.0e-3; with the carry the `f32` law by 3.6e-5). The
-    /// adaptation's error integral is fused and kept wide (`fuse_error_integral`).
+    /// adaptation's error integral is kept wide too (`widen_error_integral`).
     pub fn delta_form(mut self) -> Result<Law, String> {
         let ns = self.sizes.ns;
         for suffix in ["OPEN", "CLOSED"] {
@@ -374,121 +374,46 @@ impl Law {
         }
         self.step = step;
         self.carry = true;
-        self.fuse_error_integral()?;
+        self.widen_error_integral()?;
         self.check()?;
         Ok(self)
     }
 
-    /// The adaptation's error integral as one map, accumulated in `f64` on `f64` constants:
-    /// `int e_y = (E_Y W_z) z + (E_Y W_w + E_Y,w dt) w` in place of `int z = W_z z + W_w w`,
-    /// `int zeta = [int z; w dt]`, `int e_y = E_Y int zeta`. `e_y = y - C x_m` is the small
-    /// difference of large terms, and so is its integral: with `W_w` rounded to `f32` entry by
-    /// entry, the rounding of the large terms (6e-8 of them) is no longer cancelled by the
-    /// rounding of their partners, and the adaptation (Gamma up to 1e10 on the GHV)
-    /// integrates the residue as if it were tracking error. Measured on the GHV's roll-limited
-    /// turn (`f64` arithmetic, only `W_W_CLOSED` of the lateral loop rounded to `f32`): the
-    /// rudder strays by 0.22 of its range. The fused map is formed in `f64` (its entries are
-    /// the cancelled differences themselves), kept in `f64` ([`Law::is_wide`]) and applied with
-    /// `f64` sums, rounded once: `P (NS + NQ)` multiply-adds in `double` instead of the
-    /// `NS (NS + NQ) + P NT` of the three products it replaces in `float`.
-    fn fuse_error_integral(&mut self) -> Result<(), String> {
-        let (ns, nq, p) = (self.sizes.ns, self.sizes.nq, self.sizes.pp);
-        let nt = ns + nq;
-        let ey = self.constant("E_Y_MAP").ok_or("no `E_Y_MAP`")?.clone();
-        let Shape::Matrix(rows, _) = ey.shape else {
-            return Err("`E_Y_MAP` is not a matrix".into());
-        };
-        let dt = self.dt;
-        for suffix in ["OPEN", "CLOSED"] {
-            let (wz_name, ww_name) = (format!("W_Z_{suffix}"), format!("W_W_{suffix}"));
-            let (Some(wz), Some(ww)) = (self.constant(&wz_name), self.constant(&ww_name)) else {
-                continue;
-            };
-            let (Shape::Matrix(_, ns_dim), Shape::Matrix(_, nq_dim)) = (wz.shape, ww.shape) else {
-                return Err(format!("`{wz_name}` or `{ww_name}` is not a matrix"));
-            };
-            let mut eyz = vec![0.0; p * ns];
-            let mut eyw = vec![0.0; p * nq];
-            for i in 0..p {
-                for j in 0..ns {
-                    eyz[i * ns + j] = (0..ns)
-                        .map(|k| ey.data[i * nt + k] * wz.data[k * ns + j])
-                        .sum();
-                }
-                for j in 0..nq {
-                    eyw[i * nq + j] = (0..ns)
-                        .map(|k| ey.data[i * nt + k] * ww.data[k * nq + j])
-                        .sum::<f64>()
-                        + ey.data[i * nt + ns + j] * dt;
-                }
-            }
-            let which = suffix.to_lowercase();
-            let at = self
-                .consts
-                .iter()
-                .position(|c| c.name == wz_name)
-                .unwrap_or(self.consts.len());
-            self.consts
-                .retain(|c| c.name != wz_name && c.name != ww_name);
-            let at = at.min(self.consts.len());
-            self.consts.insert(
-                at,
-                Const {
-                    name: format!("EY_W_W_{suffix}"),
-                    doc: format!(
-                        "E_Y W_w + E_Y,w dt: int e_y's map on w, outer loop {which} (kept in f64)."
-                    ),
-                    shape: Shape::Matrix(rows, nq_dim),
-                    data: eyw,
-                },
-            );
-            self.consts.insert(
-                at,
-                Const {
-                    name: format!("EY_W_Z_{suffix}"),
-                    doc: format!(
-                        "E_Y W_z: int e_y = EY_W_Z z + EY_W_W w, outer loop {which} (kept in f64)."
-                    ),
-                    shape: Shape::Matrix(rows, ns_dim),
-                    data: eyz,
-                },
-            );
-        }
-        let mut fused = false;
+    /// The adaptation's error integral `int e_y = EY_W_Z z + EY_W_W w` accumulated in `f64` on
+    /// its maps kept in `f64`: `e_y = y - C x_m` is the small difference of large terms, and so
+    /// is its integral. With the maps rounded to `f32` entry by entry, the rounding of the
+    /// large terms (6e-8 of them) is no longer cancelled by the rounding of their partners, and
+    /// the adaptation (Gamma up to 1e10 on the GHV) integrates the residue as if it were
+    /// tracking error. Measured on the GHV's roll-limited turn (`f64` arithmetic, only the
+    /// lateral loop's map on `w` rounded to `f32`, when it was still `W_w` before `E_Y`): the
+    /// rudder strays by 0.22 of its range; the adaptive turn by 2.4e-3 with the map and its sums
+    /// in `f32`. Costs `P (NS + NQ)` multiply-adds in `double`.
+    fn widen_error_integral(&mut self) -> Result<(), String> {
+        let mut found = false;
         for op in &mut self.step {
             let Op::Adaptation(inner) = op else { continue };
-            let mut out = Vec::new();
-            for op in inner.drain(..) {
-                match op {
-                    Op::MatVec2 { dst: "int_z", .. } => {}
-                    Op::Gather {
-                        dst: "int_zeta", ..
-                    } => {}
-                    Op::MatVec { dst: "int_ey", .. } => {
-                        fused = true;
-                        out.push(Op::MatVec2 {
-                            dst: "int_ey",
-                            a: MatRef::Mode("EY_W_Z"),
-                            x: Src::State,
-                            b: MatRef::Mode("EY_W_W"),
-                            y: Src::Local("w"),
-                            wide: true,
-                        });
-                    }
-                    other => out.push(other),
+            for op in inner {
+                if let Op::MatVec2 {
+                    dst: "int_ey",
+                    wide,
+                    ..
+                } = op
+                {
+                    *wide = true;
+                    found = true;
                 }
             }
-            *inner = out;
         }
-        if !fused {
-            return Err("the step has no error integral `int_ey` to fuse".into());
+        if found {
+            Ok(())
+        } else {
+            Err("the step has no error integral `int_ey`".into())
         }
-        Ok(())
     }
 
     /// Constant `name` is kept in `f64` in every precision: it is read only by products
     /// accumulated in `f64` ([`Op::MatVec2`] `wide`), whose accuracy it would otherwise bound
-    /// (the state increment's `PHI_DELTA` and `G`, the fused error integral).
+    /// (the state increment's `PHI_DELTA` and `G`, the error integral's `EY_W_Z` and `EY_W_W`).
     pub fn is_wide(&self, name: &str) -> bool {
         read_by(&self.step, true, name)
     }

@@ -17,8 +17,8 @@ use crate::emit::EmitError;
 struct ModeMats {
     phi: DMatrix<f64>,
     g: DMatrix<f64>,
-    wz: DMatrix<f64>,
-    ww: DMatrix<f64>,
+    eyz: DMatrix<f64>,
+    eyw: DMatrix<f64>,
     r: DMatrix<f64>,
     zc: DMatrix<f64>,
 }
@@ -26,13 +26,13 @@ struct ModeMats {
 fn mode_mats(c: &mut Controller, closed: bool) -> ModeMats {
     c.set_outer_loop(closed);
     let (phi, g) = c.discrete_model();
-    let (wz, ww) = c.integral_model();
+    let (eyz, eyw) = c.error_integral_maps();
     let (r, zc) = c.command_maps();
     ModeMats {
         phi: phi.clone(),
         g: g.clone(),
-        wz: wz.clone(),
-        ww: ww.clone(),
+        eyz: eyz.clone(),
+        eyw: eyw.clone(),
         r: r.clone(),
         zc: zc.clone(),
     }
@@ -139,18 +139,18 @@ fn mode_consts(k: &mut Consts, md: &ModeMats, suffix: &str) {
         &md.g,
     );
     k.matrix(
-        name("W_Z"),
-        format!("W_z: int_0^dt z ds = W_z z_k + W_w w_k, outer loop {which}."),
+        name("EY_W_Z"),
+        format!("int_0^dt e_y ds = EY_W_Z z_k + EY_W_W w_k, outer loop {which}."),
+        "P",
         "NS",
-        "NS",
-        &md.wz,
+        &md.eyz,
     );
     k.matrix(
-        name("W_W"),
-        format!("W_w, outer loop {which}."),
-        "NS",
+        name("EY_W_W"),
+        format!("EY_W_W, outer loop {which}."),
+        "P",
         "NQ",
-        &md.ww,
+        &md.eyw,
     );
     k.matrix(
         name("R_MAP"),

@@ -53,12 +53,10 @@ pub enum MatRef {
 /// The mode matrices, in the order [`Op::SelectMode`] binds those a law has
 /// ([`Law::mode_matrices`]): `PHI_DELTA` (Phi - I) only in the delta form ([`Law::delta_form`]),
 /// which has no `PHI`.
-pub const MODE_MATRICES: [&str; 9] = [
+pub const MODE_MATRICES: [&str; 7] = [
     "PHI",
     "PHI_DELTA",
     "G",
-    "W_Z",
-    "W_W",
     "EY_W_Z",
     "EY_W_W",
     "R_MAP",
@@ -207,29 +205,14 @@ pub(super) fn ops(sz: &Sizes, has_outer: bool) -> Vec<Op> {
         },
     ]);
     let adaptation = vec![
-        // int z = W_z z + W_w w;  int zeta = [int z; w dt];  int e_y = E_Y int zeta
+        // int e_y = EY_W_Z z + EY_W_W w (the runtime's fused error integral)
         Op::MatVec2 {
-            dst: "int_z",
-            a: MatRef::Mode("W_Z"),
+            dst: "int_ey",
+            a: MatRef::Mode("EY_W_Z"),
             x: State,
-            b: MatRef::Mode("W_W"),
+            b: MatRef::Mode("EY_W_W"),
             y: Local("w"),
             wide: false,
-        },
-        Op::Gather {
-            dst: "int_zeta",
-            parts: vec![
-                Slice::of(Local("int_z"), 0, sz.ns),
-                Slice {
-                    times_dt: true,
-                    ..Slice::of(Local("w"), 0, sz.nq)
-                },
-            ],
-        },
-        Op::MatVec {
-            dst: "int_ey",
-            a: k("E_Y_MAP"),
-            x: Local("int_zeta"),
         },
         Op::Trapezoid,
         Op::MatVec {

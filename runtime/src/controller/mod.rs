@@ -53,8 +53,10 @@
 //! computed by a Padé(13) scaling-and-squaring exponential (`expm.rs`), accurate for the stiff CRM
 //! gains (eigenvalues near -5e4 at dt = 1e-3; tested against a fine RK4).
 //! The adaptive law is integrated with the same hold: the integral of `e_y` over the sample is
-//! exact for the held model (`int e_y = [y_p dt; int x_e] - C int x_m`), and `x_m` is taken at the
-//! trapezoid mean of its two ends:
+//! exact for the held model (`int e_y = [y_p dt; int x_e] - C int x_m`), applied as one map formed
+//! at construction, `int e_y = E_z W_z z_k + (E_z W_w + E_w dt) w_k` with `e_y = E_z z + E_w w`
+//! (the cancellation of `y` against `C x_m` then happens once, in the map's entries), and `x_m` is
+//! taken at the trapezoid mean of its two ends:
 //! ```text
 //! Theta_{k+1} = Theta_k - Gamma (x_m,k + x_m,k+1)/2 (S_1 int_0^dt e_y ds)^T sgn(Lambda)
 //! ```
@@ -847,8 +849,20 @@ struct Mode {
     cont: DMatrix<f64>,
     phi: DMatrix<f64>,
     g: DMatrix<f64>,
+    /// `int_0^dt z ds = W_z z_k + W_w w_k`: the step reads it only through the error integral's
+    /// maps below; kept for the discretisation's test against a fine integration.
+    #[cfg_attr(not(test), allow(dead_code))]
     wz: DMatrix<f64>,
+    #[cfg_attr(not(test), allow(dead_code))]
     ww: DMatrix<f64>,
+    /// The error integral's maps: `int_0^dt e_y ds = eyz z_k + eyw w_k`, `eyz = E_z W_z`,
+    /// `eyw = E_z W_w + E_w dt` (`E_Y = [E_z E_w]`), formed once here in place of `int z` and
+    /// `E_Y [int z; w dt]` every sample. `e_y = y - C x_m` is the small difference of large
+    /// terms, and so is its integral; in the fused map the cancellation happens once, in the
+    /// matrices' entries, not in every sample's sums (which matters most in single precision:
+    /// docs/c-target.md), and it costs `p (N + q)` multiply-adds instead of `N (N + q) + p (N + q)`.
+    eyz: DMatrix<f64>,
+    eyw: DMatrix<f64>,
     /// r as a row map on zeta (n_e x (N + q)).
     r: DMatrix<f64>,
     /// z_p,cmd as a row map on zeta.
@@ -944,12 +958,17 @@ fn build_mode(
     let g = e.view((0, nn), (nn, q)).into_owned();
     let wz = e.view((0, t), (nn, nn)).into_owned();
     let ww = e.view((0, t + nn), (nn, q)).into_owned();
+    let (ey_z, ey_w) = (ey.columns(0, nn), ey.columns(nn, q));
+    let eyz = ey_z * &wz;
+    let eyw = ey_z * &ww + ey_w * h;
     Ok(Mode {
         cont: m,
         phi,
         g,
         wz,
         ww,
+        eyz,
+        eyw,
         r,
         zc,
     })
@@ -1136,10 +1155,11 @@ impl Controller {
     pub fn error_map(&self) -> &DMatrix<f64> {
         &self.ey
     }
-    /// Integral blocks `(W_z, W_w)` of the current mode (read-only, for code generation).
-    pub fn integral_model(&self) -> (&DMatrix<f64>, &DMatrix<f64>) {
+    /// The error integral's maps `(EY_W_Z, EY_W_W)` of the current mode, `int_0^dt e_y ds =
+    /// EY_W_Z z_k + EY_W_W w_k` (read-only, for code generation).
+    pub fn error_integral_maps(&self) -> (&DMatrix<f64>, &DMatrix<f64>) {
         let md = self.mode();
-        (&md.wz, &md.ww)
+        (&md.eyz, &md.eyw)
     }
     /// `r` and `z_p,cmd` as row maps on `zeta` of the current mode (read-only, for code
     /// generation).
@@ -1353,7 +1373,7 @@ impl Controller {
     }
 
     /// Theta after the sample by the update law (2.57): the exact integral of e_y over the sample
-    /// from the discretisation's `(W_z, W_w)`, x_m averaged over the sample, `s = sgn(Lambda)
+    /// from the discretisation's error-integral maps, x_m averaged over the sample, `s = sgn(Lambda)
     /// S_1 int e_y`, then `Theta - (Gamma x_avg) s^T`, or the column-by-column form of
     /// [`Controller::robust_theta`] when freezing or projection is on. Apart because it runs
     /// only with adaptation on.
@@ -1367,16 +1387,9 @@ impl Controller {
     ) -> DMatrix<f64> {
         let d = self.data.dims;
         let lay = self.lay;
-        let nn = d.n_state();
         let md = self.mode();
         let robust = &self.data.robust;
-        let int_z = &md.wz * &self.z + &md.ww * w;
-        let mut int_zeta = DVector::<f64>::zeros(lay.total);
-        int_zeta.rows_mut(0, nn).copy_from(&int_z);
-        int_zeta
-            .rows_mut(nn, lay.total - nn)
-            .copy_from(&(w * self.data.dt));
-        let int_ey = &self.ey * int_zeta;
+        let int_ey = &md.eyz * &self.z + &md.eyw * w;
         let x_avg = (x_m + z_next.rows(lay.xm, d.n)) * 0.5;
         let mut s = &self.data.inner.s1 * int_ey;
         for (si, sg) in s.iter_mut().zip(self.data.inner.sign_lambda.iter()) {

@@ -161,6 +161,14 @@ fn discretisation_matches_fine_rk4_stiff() {
             let iz = &md.wz * &z0 + &md.ww * &w;
             let e1 = rel(&z1, &z_rk);
             let e2 = rel(&iz, &iz_rk);
+            // The fused error integral is E_Y [int z; w dt] of the fine integration.
+            let nz = iz_rk.len();
+            let mut izeta = DVector::<f64>::zeros(nz + q);
+            izeta.rows_mut(0, nz).copy_from(&iz_rk);
+            izeta.rows_mut(nz, q).copy_from(&(&w * dt));
+            let (eyz, eyw) = c.error_integral_maps();
+            let e3 = rel(&(eyz * &z0 + eyw * &w), &(c.error_map() * izeta));
+            assert!(e3 < 1e-9, "int e_y rel err {e3}");
             eprintln!("outer={outer} limiter={limiter} closed={closed}: N={nn} q={q} min eig {most_neg:.4e}, rel err z {e1:.2e}, int z {e2:.2e}");
             assert!(e1 < 1e-9, "z rel err {e1}");
             assert!(e2 < 1e-9, "int z rel err {e2}");
