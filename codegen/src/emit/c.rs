@@ -756,6 +756,17 @@ impl<'a> Sub<'a> {
         format!("{}_{name}", self.up)
     }
 
+    /// Which entries of constant `name` are not zero in this file's precision.
+    fn nonzero(&self, name: &str) -> Vec<bool> {
+        let data = self.law.constant(name).map_or(&[][..], |c| &c.data[..]);
+        data.iter()
+            .map(|v| match self.real {
+                Real::F64 => *v != 0.0,
+                Real::F32 => *v as f32 != 0.0,
+            })
+            .collect()
+    }
+
     /// A matrix operand: a constant, or the selected mode's pointer.
     fn mat(&self, a: &MatRef) -> String {
         match a {
@@ -907,11 +918,25 @@ impl<'a> Sub<'a> {
                         }
                         w.line("/* v = (K_lim xbar_m) gamma (3.92);  c_r = k_r v (3.91) */");
                         w.decl("kx", sz.n_e);
-                        w.mat_vec(&self.k(&l.k_lim), sz.n_e, sz.nbar, "xbar", "kx");
+                        w.mat_vec(
+                            &self.k(&l.k_lim),
+                            sz.n_e,
+                            sz.nbar,
+                            "xbar",
+                            "kx",
+                            Some(&self.nonzero(&l.k_lim)),
+                        );
                         w.line(&format!("for (int i = 0; i < {}; ++i) {{", sz.n_e));
                         w.line("    v[i] = kx[i] * lim_gamma;");
                         w.line("}");
-                        w.mat_vec(&self.k(&l.k_r), sz.n_e, sz.n_e, "v", "c_r");
+                        w.mat_vec(
+                            &self.k(&l.k_r),
+                            sz.n_e,
+                            sz.n_e,
+                            "v",
+                            "c_r",
+                            Some(&self.nonzero(&l.k_r)),
+                        );
                         w.line("have_v = 1;");
                         w.line("break;");
                         w.depth -= 1;
@@ -1044,7 +1069,11 @@ impl<'a> Sub<'a> {
             Op::MatVec { dst, a, x } => {
                 let (r, cols) = self.shape(a);
                 w.decl(dst, r);
-                w.mat_vec(&self.mat(a), r, cols, &Self::src(*x), dst);
+                let keep = match a {
+                    MatRef::Const(n) => Some(self.nonzero(n)),
+                    MatRef::Mode(_) => None,
+                };
+                w.mat_vec(&self.mat(a), r, cols, &Self::src(*x), dst, keep.as_deref());
             }
             Op::MatVec2 {
                 dst,
@@ -1097,8 +1126,8 @@ impl<'a> Sub<'a> {
                 let tmp = format!("{dst}_b");
                 w.decl(dst, r);
                 w.decl(&tmp, r);
-                w.mat_vec(&self.mat(a), r, ca, &Self::src(*x), dst);
-                w.mat_vec(&self.mat(b), r, cb, &Self::src(*y), &tmp);
+                w.mat_vec(&self.mat(a), r, ca, &Self::src(*x), dst, None);
+                w.mat_vec(&self.mat(b), r, cb, &Self::src(*y), &tmp, None);
                 w.line(&format!("for (int i = 0; i < {r}; ++i) {{"));
                 w.line(&format!("    {dst}[i] += {tmp}[i];"));
                 w.line("}");
@@ -1204,6 +1233,7 @@ impl<'a> Sub<'a> {
         let sz = &self.law.sizes;
         let (n, m) = (sz.n, sz.m);
         let gamma = self.k("GAMMA");
+        let keep_gamma = self.nonzero("GAMMA");
         let carry = self.law.carry;
         // `dst = theta + delta`, compensated with the law's carry (`hac_runtime::fixed::kahan_add`:
         // `d = delta + lo; t = theta + d; lo = d - (t - theta)`).
@@ -1222,7 +1252,7 @@ impl<'a> Sub<'a> {
         let plain = |w: &mut Body| {
             w.line("/* Theta - (Gamma x_avg) s^T (2.57) */");
             w.decl("gx", n);
-            w.mat_vec(&gamma, n, n, "x_avg", "gx");
+            w.mat_vec(&gamma, n, n, "x_avg", "gx", Some(&keep_gamma));
             w.line(&format!("for (int i = 0; i < {n}; ++i) {{"));
             w.line(&format!("    for (int j = 0; j < {m}; ++j) {{"));
             w.depth += 2;
@@ -1253,7 +1283,7 @@ impl<'a> Sub<'a> {
         w.depth += 1;
         w.line("/* Column by column: freeze, smooth projection, safeguard */");
         w.decl("gx", n);
-        w.mat_vec(&gamma, n, n, "x_avg", "gx");
+        w.mat_vec(&gamma, n, n, "x_avg", "gx", Some(&keep_gamma));
         w.line(&format!("for (int j = 0; j < {m}; ++j) {{"));
         w.depth += 1;
         if freeze {
@@ -1270,7 +1300,7 @@ impl<'a> Sub<'a> {
         if projection {
             helpers.insert(Helper::Projection);
             w.decl("gt", n);
-            w.mat_vec(&gamma, n, n, "theta_j", "gt");
+            w.mat_vec(&gamma, n, n, "theta_j", "gt", Some(&keep_gamma));
             w.line(&format!(
                 "double radius = {}[j];",
                 self.k("PROJECTION_RADIUS")
@@ -1366,20 +1396,30 @@ impl Body {
     /// (`hac_runtime::fixed::mat_vec`). Written out at each use with its literal bounds, as the
     /// Rust target's const-generic `mat_vec` is inlined with its. (Unrolling the rows into one
     /// expression each was measured slower with GCC 12 at -O3 and no faster at -O2.)
-    fn mat_vec(&mut self, a: &str, rows: usize, cols: usize, x: &str, y: &str) {
-        if rows == 0 {
-            return;
+    fn mat_vec(
+        &mut self,
+        a: &str,
+        rows: usize,
+        cols: usize,
+        x: &str,
+        y: &str,
+        keep: Option<&[bool]>,
+    ) {
+        // Unrolled, so that `-O2` (which does not unroll) gets straight-line code; each row
+        // summed from 0.0 in column order, the runtime's order. `keep` (a constant's entries
+        // that are not zero, row-major) leaves out the zero terms: bit for bit the same on
+        // finite operands, since `acc + (+-0)` is `acc` for every sum from `+0`
+        // (`hac_codegen`'s Rust renderer does the same, `const_products`).
+        for i in 0..rows {
+            let mut line = format!("{y}[{i}] = 0.0");
+            for j in 0..cols {
+                if keep.is_none_or(|k| k[i * cols + j]) {
+                    let _ = write!(line, " + {a}[{}] * {x}[{j}]", i * cols + j);
+                }
+            }
+            line.push(';');
+            self.line(&line);
         }
-        // Loop names of their own: a product may sit inside a loop over `i` or `j`.
-        self.line(&format!("for (int mr = 0; mr < {rows}; ++mr) {{"));
-        self.line("    double acc = 0.0;");
-        if cols > 0 {
-            self.line(&format!("    for (int mc = 0; mc < {cols}; ++mc) {{"));
-            self.line(&format!("        acc += {a}[mr * {cols} + mc] * {x}[mc];"));
-            self.line("    }");
-        }
-        self.line(&format!("    {y}[mr] = acc;"));
-        self.line("}");
     }
     /// `dst[at + i] = src[start + i] scale` for `i < n`.
     fn copy(&mut self, dst: &str, at: usize, src: &str, start: usize, n: usize, scale: &str) {

@@ -110,6 +110,78 @@ fn law_consts(law: &Law, real: Real) -> TokenStream {
     out
 }
 
+/// The constant matrices a step multiplies by (an op's [`MatRef::Const`], Gamma, each
+/// limiter's K_lim and k_r), in the law's order.
+fn product_matrices(law: &Law) -> Vec<&law::Const> {
+    let mut names: Vec<&str> = vec!["GAMMA"];
+    fn walk<'a>(ops: &'a [Op], names: &mut Vec<&'a str>) {
+        for op in ops {
+            match op {
+                Op::MatVec {
+                    a: MatRef::Const(n),
+                    ..
+                } => names.push(n),
+                Op::Adaptation(inner) => walk(inner, names),
+                _ => {}
+            }
+        }
+    }
+    walk(&law.step, &mut names);
+    for l in &law.limiters {
+        names.extend([l.k_lim.as_str(), l.k_r.as_str()]);
+    }
+    law.consts
+        .iter()
+        .filter(|c| names.contains(&c.name.as_str()) && matches!(c.shape, Shape::Matrix(..)))
+        .collect()
+}
+
+/// The name of the product with constant matrix `name` ([`const_products`]).
+fn product_fn(name: &str) -> Ident {
+    format_ident!("mul_{}", name.to_lowercase())
+}
+
+/// `fn mul_NAME(x) -> NAME x` for every constant a step multiplies by: the rows summed from
+/// `0.0` in column order like `hf::mat_vec`, with the terms whose entry is zero in the
+/// module's precision left out. Bit for bit `hf::mat_vec` on finite `x` (what every product of
+/// a step reads: the state and the checked inputs): `acc + (+-0)` is `acc` for every `acc` but
+/// `-0`, and a sum from `+0` is never `-0` in round-to-nearest. The error map (42 of 48 zero on
+/// the GHV's lateral loop), Gamma (diagonal) and the limiters' gains lose most of their terms.
+fn const_products(law: &Law, real: Real) -> TokenStream {
+    let mut out = TokenStream::new();
+    for c in product_matrices(law) {
+        let Shape::Matrix(r, cols) = c.shape else {
+            continue;
+        };
+        let (rows, ncols) = (r.value(), cols.value());
+        let zero = |v: f64| match real {
+            Real::F64 => v == 0.0,
+            Real::F32 => v as f32 == 0.0,
+        };
+        let name = format_ident!("{}", c.name);
+        let row_sums = (0..rows).map(|i| {
+            let terms = (0..ncols)
+                .filter(|&j| !zero(c.data[i * ncols + j]))
+                .map(|j| {
+                    let (ii, jj) = (idx(i), idx(j));
+                    quote!(+ #name[#ii][#jj] * x[#jj])
+                });
+            quote!(0.0 #(#terms)*)
+        });
+        let f = product_fn(&c.name);
+        let (r, cl) = (idx(rows), idx(ncols));
+        let doc = format!(" `{} x` without its zero terms.", c.name);
+        out.extend(quote! {
+            #[doc = #doc]
+            #[inline(always)]
+            fn #f(x: &[Real; #cl]) -> [Real; #r] {
+                [#(#row_sums),*]
+            }
+        });
+    }
+    out
+}
+
 /// A subsystem's module, and in `f32` the check's largest relative deviation of `u`
 /// (`precision`).
 pub(super) fn module(
@@ -146,6 +218,7 @@ pub(super) fn render(
     let identity = identity_consts(shown, hash, law.has_outer, law.dt, real);
     let dims = dims_consts(sz);
     let consts = law_consts(law, real);
+    let products = const_products(law, real);
     let limiter_enum = limiter_enum(law, &variants);
     let state = state_struct(law.carry);
     let switches = mode_switches(law.carry);
@@ -164,6 +237,7 @@ pub(super) fn render(
             clippy::let_unit_value,
             clippy::match_single_binding,
             clippy::needless_range_loop,
+            clippy::identity_op,
             non_snake_case,
             unused_mut,
             dead_code
@@ -174,6 +248,7 @@ pub(super) fn render(
             #identity
             #dims
             #consts
+            #products
 
             #limiter_enum
 
@@ -599,6 +674,14 @@ fn op(law: &Law, variants: &[Ident], o: &Op, real: Real) -> TokenStream {
                 quote! { let (#(#names),*) = (#(&#open),*); }
             }
         }
+        Op::MatVec {
+            dst,
+            a: MatRef::Const(n),
+            x,
+        } => {
+            let (dst, f, x) = (format_ident!("{}", dst), product_fn(n), operand(*x));
+            quote! { let #dst = #f(#x); }
+        }
         Op::MatVec { dst, a, x } => {
             let (dst, a, x) = (format_ident!("{}", dst), matrix(a), operand(*x));
             quote! { let #dst = hf::mat_vec(#a, #x); }
@@ -793,8 +876,8 @@ fn step_commands(law: &Law, variants: &[Ident], real: Real) -> TokenStream {
 fn limiter_arms(law: &Law, variants: &[Ident], real: Real) -> TokenStream {
     let mut lim_arms = TokenStream::new();
     for (ld, v) in law.limiters.iter().zip(variants) {
-        let ik = format_ident!("{}", ld.k_lim);
-        let ikr = format_ident!("{}", ld.k_r);
+        let ik = product_fn(&ld.k_lim);
+        let ikr = product_fn(&ld.k_r);
         let ramps = ld.limits.iter().map(|lm| {
             let (i, a, b) = (
                 idx(lm.index),
@@ -812,9 +895,9 @@ fn limiter_arms(law: &Law, variants: &[Ident], real: Real) -> TokenStream {
                 // gamma = max_i ramp(|xbar_m[idx_i]|), folded from 0 in the limits' order.
                 #(#ramps)*
                 // v = (K_lim xbar_m) gamma;  c_r = k_r v
-                let kx = hf::mat_vec(&#ik, &xbar);
+                let kx = #ik(&xbar);
                 let v: [Real; NE] = [#(#scale),*];
-                c_r = hf::mat_vec(&#ikr, &v);
+                c_r = #ikr(&v);
                 vlim = Some(v);
             }
         });
@@ -839,7 +922,7 @@ fn theta_update(freeze: bool, projection: bool, carry: bool) -> TokenStream {
     let plain_update = if carry {
         quote! {
             // Theta - (Gamma x_avg) s^T, compensated
-            let gx = hf::mat_vec(&GAMMA, &x_avg);
+            let gx = mul_gamma(&x_avg);
             for i in 0..N {
                 for j in 0..M {
                     theta_next[i][j] =
@@ -850,7 +933,7 @@ fn theta_update(freeze: bool, projection: bool, carry: bool) -> TokenStream {
     } else {
         quote! {
             // Theta - (Gamma x_avg) s^T
-            let gx = hf::mat_vec(&GAMMA, &x_avg);
+            let gx = mul_gamma(&x_avg);
             for (trow, gi) in theta_next.iter_mut().zip(gx.iter()) {
                 for (tij, sj) in trow.iter_mut().zip(s.iter()) {
                     *tij -= *gi * *sj;
@@ -893,7 +976,7 @@ fn theta_update(freeze: bool, projection: bool, carry: bool) -> TokenStream {
             }
         };
         quote! {
-            let gt = hf::mat_vec(&GAMMA, &theta_j);
+            let gt = mul_gamma(&theta_j);
             let radius = PROJECTION_RADIUS[j];
             hf::smooth_projection(&theta_j, &mut delta, &gt, radius, PROJECTION_TOLERANCE);
             let mut col: [Real; N] = [0.0; N];
@@ -921,7 +1004,7 @@ fn theta_update(freeze: bool, projection: bool, carry: bool) -> TokenStream {
             #plain_update
         } else {
         // Column by column (runtime: freeze, smooth projection, safeguard).
-        let gx = hf::mat_vec(&GAMMA, &x_avg);
+        let gx = mul_gamma(&x_avg);
         for j in 0..M {
             #skip
             let mut delta: [Real; N] = [0.0; N];
