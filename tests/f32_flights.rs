@@ -85,7 +85,7 @@ fn f32_controllers_fly_every_shipped_scenario() {
 /// Why the state increment is accumulated in `f64` (`Law::delta_form`, `wide`): with `f32`
 /// sums the GHV's 60 s climb (adaptation off) strays by 1.4e-2 of the elevator's range and the
 /// JSBSim 747's altitude step on its linear model by 2.5e-3; with the shipped realisation both
-/// are within 1e-3 (measured 8.7e-4 and 8.1e-5).
+/// are within 1e-3 (measured 7.9e-4 and 4.3e-5).
 #[test]
 fn the_state_increment_needs_f64_sums() {
     for (name, scenario) in [("ghv.spec", "climb_nominal"), ("b747-jsbsim.spec", "outer")] {

@@ -14,8 +14,8 @@
 //! for the +8.3 1/s short period, which no saturation handling changes.) Above 7e9 the turn's
 //! outcome hangs on the last bits: the turn flies near the alpha and beta bounds (a departure is
 //! |alpha| or |beta| beyond 20 deg by 0.01 to 1 %), and the error integral's fused map (a
-//! rounding-level change of the f64 law) turned the robust law's 1.5e10 and 2e10 from flying into
-//! departing at 59.5 s and 35.4 s, and 8e9 departs while 1e10 flies. The window that holds is
+//! rounding-level change of the f64 law) turned the robust law's 1.2e10, 1.5e10 and 2e10 from
+//! flying into departing (at 34.3 s, 59.5 s and 35.4 s), and 8e9 departs while 1e10 flies. The window that holds is
 //! therefore 3e8-7e9 (1.4 decades) with either law; the 3e8-2e10 (1.8 decades) the anti-windup
 //! seemed to give was one rounding's luck, and the two decades issue 16 asks for are not met.
 
@@ -55,7 +55,7 @@ fn fly(spec: &Spec, design: &synth::Design, name: &str, robust: bool) -> hac::si
 /// law; below, at 2e8, both depart (at 11.0 s). 7e9 flies on this build but sits next to the
 /// chaotic band above (8e9 departs), so it is measured, not asserted; nothing above is asserted.
 #[test]
-fn the_gamma_window_is_3e8_to_7e9_with_either_law() {
+fn the_gamma_window_holds_3e8_to_5e9_with_either_law() {
     for gamma in [3e8, 1e9, 5e9] {
         let spec = ghv(gamma);
         let design = synth::synthesize(&spec).unwrap();

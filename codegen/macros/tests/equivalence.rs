@@ -650,14 +650,17 @@ fn c99_controllers_equal_the_runtime() {
     }
 }
 
-/// Issue 18 item 3: the C and Rust targets in `float` (the delta form with a compensated state update,
-/// `Law::delta_form`) flying its own closed loop against the runtime in `f64` flying its own,
-/// every case of the equivalence runs (every mode and limiter of the shipped subsystems, an
-/// uncertainty event, adaptation on for the second half): every output stays within 1e-3 of
-/// the range of the runtime's signal (e_y, near zero when tracking is good, against the range of
-/// the signal it compares) and every flight completes. Measured on this machine: at most
-/// 7.2e-4 (GHV longitudinal z_p,cmd), u at most 2.0e-4; the same operations in plain `float`
-/// (no delta form) reached 4.5e-3 in u (747 outer loop), the delta form alone 1.6e-3.
+/// Issue 18 item 3: the C and Rust targets in `float` (`Law::delta_form`: compensated state and
+/// Theta, the two cancelling products in `double` on `double` matrices) flying its own closed
+/// loop against the runtime in `f64` flying its own, every case of the equivalence runs (every
+/// mode and limiter of the shipped subsystems, an uncertainty event, adaptation on for the
+/// second half): every output stays within 1e-3 of the range of the runtime's signal (e_y, near
+/// zero when tracking is good, against the range of the signal it compares) and every flight
+/// completes. Measured on this machine: at most 6.8e-4 (GHV longitudinal z_p,cmd), u at most
+/// 8.7e-6; the same operations in plain `float` (no delta form) reached 4.5e-3 in u (747 outer
+/// loop), the delta form alone 1.6e-3. The Rust target, the C target and the law evaluated in
+/// `f32` (`hac_codegen::law::eval`, what `hac gen` checks and `hac::single` flies) fly the same
+/// flights bit for bit.
 #[test]
 fn f32_controllers_fly_within_1e_3_of_the_runtime() {
     let mut failures = Vec::new();
@@ -701,6 +704,12 @@ fn f32_controllers_fly_within_1e_3_of_the_runtime() {
         if rust != c {
             failures.push(format!(
                 "{label}: Rust f32 {rust:?} differs from C f32 {c:?}"
+            ));
+        }
+        let evaluated = fly_own(case, &mut evaluated::<f32>(&case, true));
+        if evaluated != rust {
+            failures.push(format!(
+                "{label}: the law evaluated in f32 {evaluated:?} differs from Rust f32 {rust:?}"
             ));
         }
         match c {

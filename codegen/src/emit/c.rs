@@ -13,7 +13,8 @@
 //! is told not to by a pragma in the file, and with either the output equals the runtime's bit
 //! for bit (tested: `codegen/macros/tests/equivalence.rs` and `robust_equivalence.rs`, through
 //! the driver in `tests/c_driver/`). Literals are the shortest decimal that round-trips an
-//! `f64` (`{:?}`), which GCC and Clang convert correctly rounded.
+//! `f64` (`{:?}`), which GCC and Clang convert correctly rounded; in a `float` file the
+//! constants the law keeps in `double` are exact hexadecimal literals ([`c_hex`]).
 //!
 //! With [`Real::F32`] the same renderer writes `float` (the law in its delta form,
 //! `Law::delta_form`; docs/c-target.md).
@@ -1393,9 +1394,8 @@ impl Body {
         }
     }
     /// `y = A x` for `A` row-major `rows x cols`, each entry summed from `0.0` in column order
-    /// (`hac_runtime::fixed::mat_vec`). Written out at each use with its literal bounds, as the
-    /// Rust target's const-generic `mat_vec` is inlined with its. (Unrolling the rows into one
-    /// expression each was measured slower with GCC 12 at -O3 and no faster at -O2.)
+    /// (`hac_runtime::fixed::mat_vec`), one expression per row (measured with the zero terms of
+    /// constants left out: GHV lateral at `-O2` 261 -> 158 ns, one noisy run each).
     fn mat_vec(
         &mut self,
         a: &str,

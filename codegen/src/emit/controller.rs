@@ -143,10 +143,13 @@ fn product_fn(name: &str) -> Ident {
 
 /// `fn mul_NAME(x) -> NAME x` for every constant a step multiplies by: the rows summed from
 /// `0.0` in column order like `hf::mat_vec`, with the terms whose entry is zero in the
-/// module's precision left out. Bit for bit `hf::mat_vec` on finite `x` (what every product of
-/// a step reads: the state and the checked inputs): `acc + (+-0)` is `acc` for every `acc` but
-/// `-0`, and a sum from `+0` is never `-0` in round-to-nearest. The error map (42 of 48 zero on
-/// the GHV's lateral loop), Gamma (diagonal) and the limiters' gains lose most of their terms.
+/// module's precision left out. Bit for bit `hf::mat_vec` on finite `x`: `acc + (+-0)` is `acc`
+/// for every `acc` but `-0`, and a sum from `+0` is never `-0` in round-to-nearest. The
+/// products read the state, the checked inputs and values computed from them (`x_avg`, the
+/// limiter's `v`); where one of those overflows to infinity, `0 * inf = NaN` is left out here
+/// but not in the runtime, and both refuse the step alike (the next state is then not finite,
+/// `StateNonFinite`). The error map (42 of 48 zero on the GHV's lateral loop), Gamma (diagonal)
+/// and the limiters' gains lose most of their terms.
 fn const_products(law: &Law, real: Real) -> TokenStream {
     let mut out = TokenStream::new();
     for c in product_matrices(law) {
@@ -239,6 +242,7 @@ pub(super) fn render(
             clippy::needless_range_loop,
             clippy::identity_op,
             non_snake_case,
+            unused_variables,
             unused_mut,
             dead_code
         )]
