@@ -175,16 +175,10 @@ pub fn mat_vec2_wide<T: Real, const R: usize, const C: usize, const D: usize>(
     b: &[[f64; D]; R],
     w: &[f64; D],
 ) -> [T; R] {
+    let (p, q) = (mat_vec(a, x), mat_vec(b, w));
     let mut y = [T::ZERO; R];
-    for (i, yi) in y.iter_mut().enumerate() {
-        let (mut p, mut q) = (0.0f64, 0.0f64);
-        for (aij, xj) in a[i].iter().zip(x.iter()) {
-            p += aij * xj;
-        }
-        for (bij, wj) in b[i].iter().zip(w.iter()) {
-            q += bij * wj;
-        }
-        *yi = T::from_f64(p + q);
+    for ((yi, pi), qi) in y.iter_mut().zip(p.iter()).zip(q.iter()) {
+        *yi = T::from_f64(pi + qi);
     }
     y
 }

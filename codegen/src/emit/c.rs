@@ -88,6 +88,14 @@ impl Real {
             Real::F32 => format!("{:?}", v as f32),
         }
     }
+    /// `v` is zero in this scalar (an `f64` below `float`'s range rounds to zero in `F32`): its
+    /// term can be left out of a product.
+    pub fn is_zero(self, v: f64) -> bool {
+        match self {
+            Real::F64 => v == 0.0,
+            Real::F32 => v as f32 == 0.0,
+        }
+    }
 }
 
 /// The default prefix of a spec file: its stem with every character that cannot be in a C
@@ -760,12 +768,7 @@ impl<'a> Sub<'a> {
     /// Which entries of constant `name` are not zero in this file's precision.
     fn nonzero(&self, name: &str) -> Vec<bool> {
         let data = self.law.constant(name).map_or(&[][..], |c| &c.data[..]);
-        data.iter()
-            .map(|v| match self.real {
-                Real::F64 => *v != 0.0,
-                Real::F32 => *v as f32 != 0.0,
-            })
-            .collect()
+        data.iter().map(|v| !self.real.is_zero(*v)).collect()
     }
 
     /// A matrix operand: a constant, or the selected mode's pointer.
@@ -1056,10 +1059,15 @@ impl<'a> Sub<'a> {
                     w.line("/* Kahan: the sum's rounding error is carried into the next sample */");
                     w.decl("z_lo_next", n);
                     w.line(&format!("for (int i = 0; i < {n}; ++i) {{"));
-                    w.line(&format!("    double d = {b}[i] + c->z_lo[i];"));
-                    w.line(&format!("    double s_i = {a}[i] + d;"));
-                    w.line(&format!("    z_lo_next[i] = d - (s_i - {a}[i]);"));
-                    w.line(&format!("    {dst}[i] = s_i;"));
+                    w.line("    z_lo_next[i] = c->z_lo[i];");
+                    w.depth += 1;
+                    w.kahan(
+                        &format!("{dst}[i]"),
+                        &format!("{a}[i]"),
+                        &format!("{b}[i]"),
+                        "z_lo_next[i]",
+                    );
+                    w.depth -= 1;
                     w.line("}");
                 } else {
                     w.line(&format!("for (int i = 0; i < {n}; ++i) {{"));
@@ -1240,12 +1248,7 @@ impl<'a> Sub<'a> {
         // `d = delta + lo; t = theta + d; lo = d - (t - theta)`).
         let add = |w: &mut Body, dst: &str, theta: &str, delta: &str, lo: &str| {
             if carry {
-                w.line("{");
-                w.line(&format!("    double kd = {delta} + {lo};"));
-                w.line(&format!("    double kt = {theta} + kd;"));
-                w.line(&format!("    {lo} = kd - (kt - {theta});"));
-                w.line(&format!("    {dst} = kt;"));
-                w.line("}");
+                w.kahan(dst, theta, delta, lo);
             } else {
                 w.line(&format!("{dst} = {theta} + {delta};"));
             }
@@ -1420,6 +1423,16 @@ impl Body {
             line.push(';');
             self.line(&line);
         }
+    }
+    /// `dst = a + b` compensated, `lo` carrying the rounding error in and out
+    /// (`hac_runtime::fixed::kahan_add`'s operations in its order), in a block of its own.
+    fn kahan(&mut self, dst: &str, a: &str, b: &str, lo: &str) {
+        self.line("{");
+        self.line(&format!("    double kd = {b} + {lo};"));
+        self.line(&format!("    double kt = {a} + kd;"));
+        self.line(&format!("    {lo} = kd - (kt - {a});"));
+        self.line(&format!("    {dst} = kt;"));
+        self.line("}");
     }
     /// `dst[at + i] = src[start + i] scale` for `i < n`.
     fn copy(&mut self, dst: &str, at: usize, src: &str, start: usize, n: usize, scale: &str) {

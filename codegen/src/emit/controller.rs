@@ -157,14 +157,10 @@ fn const_products(law: &Law, real: Real) -> TokenStream {
             continue;
         };
         let (rows, ncols) = (r.value(), cols.value());
-        let zero = |v: f64| match real {
-            Real::F64 => v == 0.0,
-            Real::F32 => v as f32 == 0.0,
-        };
         let name = format_ident!("{}", c.name);
         let row_sums = (0..rows).map(|i| {
             let terms = (0..ncols)
-                .filter(|&j| !zero(c.data[i * ncols + j]))
+                .filter(|&j| !real.is_zero(c.data[i * ncols + j]))
                 .map(|j| {
                     let (ii, jj) = (idx(i), idx(j));
                     quote!(+ #name[#ii][#jj] * x[#jj])
@@ -703,10 +699,8 @@ fn op(law: &Law, variants: &[Ident], o: &Op, real: Real) -> TokenStream {
                 let mut z_lo_next: [Real; #n] = [0.0; #n];
                 let mut #dst: [Real; #n] = [0.0; #n];
                 for i in 0..#n {
-                    let d = (#b)[i] + self.z_lo[i];
-                    let s_i = self.z[i] + d;
-                    z_lo_next[i] = d - (s_i - self.z[i]);
-                    #dst[i] = s_i;
+                    z_lo_next[i] = self.z_lo[i];
+                    #dst[i] = hf::kahan_add(self.z[i], (#b)[i], &mut z_lo_next[i]);
                 }
             }
         }

@@ -325,13 +325,10 @@ impl<'a, T: Real> Eval<'a, T> {
                 } => {
                     let (va, vb) = (self.src(f, *a).to_vec(), self.src(f, *b).to_vec());
                     if *compensated {
-                        let mut lo = vec![T::ZERO; *len];
+                        let mut lo = self.z_lo.clone();
                         let mut out = vec![T::ZERO; *len];
                         for i in 0..*len {
-                            let d = vb[i] + self.z_lo[i];
-                            let s = va[i] + d;
-                            lo[i] = d - (s - va[i]);
-                            out[i] = s;
+                            out[i] = hf::kahan_add(va[i], vb[i], &mut lo[i]);
                         }
                         f.locals.insert("z_lo_next", lo);
                         f.locals.insert(dst, out);
